@@ -1,0 +1,45 @@
+"""Batched quaternion helpers. Quaternions are (w, x, y, z), as in MuJoCo; arrays [..., 4]."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def quat_to_matrix(q: np.ndarray) -> np.ndarray:
+    """Rotation matrices [..., 3, 3] (body to world) from unit quaternions [..., 4]."""
+    w, x, y, z = np.moveaxis(q, -1, 0)
+    return np.stack(
+        [
+            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+        ],
+        axis=-1,
+    ).reshape(q.shape[:-1] + (3, 3))
+
+
+def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v [..., 3] from body to world frame by quaternions q [..., 4]."""
+    w = q[..., :1]
+    u = q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def rotate_inverse(q: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Rotate vectors v [..., 3] from world to body frame (by the conjugate of q)."""
+    w = q[..., :1]
+    u = -q[..., 1:]
+    t = 2.0 * np.cross(u, v)
+    return v + w * t + np.cross(u, t)
+
+
+def quat_from_z_axis(z: np.ndarray) -> np.ndarray:
+    """Shortest-arc unit quaternions [..., 4] turning body +z onto the unit vectors z [..., 3]."""
+    z = np.asarray(z, dtype=float)
+    w = 1.0 + z[..., 2]
+    xyz = np.stack([-z[..., 1], z[..., 0], np.zeros_like(w)], axis=-1)
+    q = np.concatenate([w[..., None], xyz], axis=-1)
+    antiparallel = w < 1e-12  # z = -e_z: any half turn about a horizontal axis
+    q = np.where(antiparallel[..., None], np.array([0.0, 1.0, 0.0, 0.0]), q)
+    return q / np.linalg.norm(q, axis=-1, keepdims=True)

@@ -1,0 +1,457 @@
+"""The batched physics world: N envs x K CubeSats, stepped by MuJoCo without a Python loop over envs.
+
+One ``MjModel`` per env (agents of one env share a model; morphologies may differ per env
+and change at reset). A control step holds the thrust command for ``decimation`` physics
+substeps and runs all envs in one ``mujoco.rollout`` call on a thread pool.
+
+Integrator: MuJoCo's ``implicitfast`` by default. All of MuJoCo's first-order integrators
+drift on torque-free tumbling (the gyroscopic term is explicit): at 40 Hz a 6U tumbling at
+0.37 rad/s loses about 1% of its angular momentum over 100 s, and the error halves when the
+step halves (tests/test_world.py). That error torque is under 1% of any morphology's
+control authority, so it does not matter while thrusters fly the craft. Semi-implicit
+``euler`` is 10-25% faster but diverged in our tests once random thrust spun a 3U/6U up to
+a few rad/s; ``implicitfast`` stays bounded (it can only lose energy). ``rk4`` conserves
+momentum to 1e-9 but costs 3x per step: use it for passive-tumbling fidelity.
+
+Frames: positions and linear velocities are of the centre of mass (the body origin) in the
+world frame; quaternions (w, x, y, z) rotate body to world; MuJoCo's free-joint angular
+velocity is in the body frame, and both frames are offered.
+"""
+
+from __future__ import annotations
+
+import copy
+import os
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from avist_ma.assets.spacecraft import NUM_THRUSTERS, Morphology, get_morphology
+from avist_ma.sim.disturbances import FaultConfig, PushConfig, sample_faults, sample_push_gap, sample_push_wrench
+from avist_ma.sim.mjcf import INTEGRATORS, build_env_model, write_morphology
+from avist_ma.sim.orbit import OrbitConfig, cw_acceleration
+from avist_ma.sim.rotations import rotate, rotate_inverse
+
+THRUST_MAPS = ("clip", "affine")
+"""``clip``: u = clip(a, 0, 1) (negative commands are off); ``affine``: u = (clip(a, -1, 1) + 1) / 2."""
+
+_STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+
+@dataclass(frozen=True)
+class WorldConfig:
+    """Physics settings of a :class:`World`. Validated at construction."""
+
+    physics_dt: float = 0.025
+    """Physics substep, s (40 Hz, as the reference task)."""
+    decimation: int = 4
+    """Physics substeps per control step (control at 10 Hz by default)."""
+    integrator: str = "implicitfast"
+    """MuJoCo integrator: one of ``INTEGRATORS`` (see the module doc for the choice)."""
+    n_threads: int = 0
+    """Threads for the rollout; 0 = all cores."""
+    thrust_map: str = "clip"
+    """How a command a in [-1, 1] becomes an applied thrust fraction (see ``THRUST_MAPS``)."""
+    pushes: PushConfig = field(default_factory=PushConfig)
+    faults: FaultConfig = field(default_factory=FaultConfig)
+    orbit: OrbitConfig = field(default_factory=OrbitConfig)
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.physics_dt) or self.physics_dt <= 0.0:
+            raise ValueError(f"physics_dt must be a positive time step in s, got {self.physics_dt}")
+        if int(self.decimation) != self.decimation or self.decimation < 1:
+            raise ValueError(f"decimation must be an integer >= 1, got {self.decimation}")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {self.integrator!r}")
+        if int(self.n_threads) != self.n_threads or self.n_threads < 0:
+            raise ValueError(f"n_threads must be an integer >= 0 (0 = all cores), got {self.n_threads}")
+        if self.thrust_map not in THRUST_MAPS:
+            raise ValueError(f"thrust_map must be one of {THRUST_MAPS}, got {self.thrust_map!r}")
+        for key, cls in (("pushes", PushConfig), ("faults", FaultConfig), ("orbit", OrbitConfig)):
+            if not isinstance(getattr(self, key), cls):
+                raise ValueError(f"{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
+
+    @property
+    def control_dt(self) -> float:
+        """Control period, s."""
+        return self.physics_dt * self.decimation
+
+
+def env_seed_sequences(seed: int | Sequence[int | np.random.SeedSequence] | None, n_envs: int) -> list[np.random.SeedSequence]:
+    """One SeedSequence per env: ``SeedSequence(seed).spawn(n_envs)`` for an int, or the given list."""
+    if seed is None or isinstance(seed, (int, np.integer)):
+        return np.random.SeedSequence(seed).spawn(n_envs)
+    seeds = [s if isinstance(s, np.random.SeedSequence) else np.random.SeedSequence(s) for s in seed]
+    if len(seeds) != n_envs:
+        raise ValueError(f"got {len(seeds)} per-env seeds for {n_envs} envs")
+    return seeds
+
+
+def _resolve_team(spec, n_envs: int) -> list[list[Morphology]]:
+    """Morphologies [n_envs][n_agents] from one team (shared by all envs) or one team per env."""
+    if isinstance(spec, (str, Morphology)) or not isinstance(spec, Sequence) or len(spec) == 0:
+        raise ValueError("morphologies must be a non-empty list of agents' morphologies (or one such list per env)")
+    per_env = all(isinstance(t, Sequence) and not isinstance(t, str) for t in spec)
+    teams = [list(t) for t in spec] if per_env else [list(spec)] * n_envs
+    if len(teams) != n_envs:
+        raise ValueError(f"got morphologies for {len(teams)} envs, expected {n_envs}")
+    if len({len(t) for t in teams}) != 1:
+        raise ValueError("every env must hold the same number of agents")
+    return [[get_morphology(m) for m in team] for team in teams]
+
+
+class World:
+    """N envs x K agents of rigid CubeSats with 8 thrusters each.
+
+    Arrays are shaped [n_envs, n_agents, ...], float64, SI units.
+    """
+
+    n_envs: int
+    """Number of independent envs in the batch."""
+    n_agents: int
+    """CubeSats per env."""
+    config: WorldConfig
+    """Physics settings."""
+    morphologies: list[list[Morphology]]
+    """Current morphology of each agent, [n_envs][n_agents]."""
+
+    def __init__(
+        self,
+        n_envs: int,
+        morphologies: Sequence,
+        config: WorldConfig | None = None,
+        seed: int | Sequence[int | np.random.SeedSequence] | None = 0,
+    ) -> None:
+        if int(n_envs) != n_envs or n_envs < 1:
+            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs}")
+        self.n_envs = int(n_envs)
+        self.config = config if config is not None else WorldConfig()
+        self.morphologies = _resolve_team(morphologies, self.n_envs)
+        self.n_agents = len(self.morphologies[0])
+        cfg = self.config
+
+        compiled: dict[tuple[Morphology, ...], mujoco.MjModel] = {}
+        self.models: list[mujoco.MjModel] = []
+        for team in self.morphologies:
+            key = tuple(team)
+            if key not in compiled:
+                compiled[key] = build_env_model(team, cfg.physics_dt, cfg.integrator)
+            self.models.append(copy.copy(compiled[key]))  # own copy: morphology writes stay per env
+        n_threads = cfg.n_threads or os.cpu_count() or 1
+        self._datas = [mujoco.MjData(self.models[0]) for _ in range(n_threads)]
+        self._rollout = rollout.Rollout(nthread=n_threads)
+
+        m0 = self.models[0]
+        self._nu = m0.nu
+        self._nstate = mujoco.mj_stateSize(m0, _STATE_SPEC)
+        self._qpos = slice(1, 1 + m0.nq)
+        self._qvel = slice(1 + m0.nq, 1 + m0.nq + m0.nv)
+        self._uses_xfrc = cfg.pushes.enabled or cfg.orbit.enabled
+        spec = mujoco.mjtState.mjSTATE_CTRL
+        if self._uses_xfrc:
+            spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
+        self._control_spec = int(spec)
+        ncontrol = mujoco.mj_stateSize(m0, spec)
+        n, k = self.n_envs, self.n_agents
+        self._control = np.zeros((n, cfg.decimation, ncontrol))
+        self._trajectory = np.zeros((n, cfg.decimation, self._nstate))
+        self._sensordata = np.zeros((n, cfg.decimation, m0.nsensordata))
+
+        self._state = np.zeros((n, self._nstate))
+        self._initial_state = np.zeros((n, self._nstate))
+        for i, model in enumerate(self.models):
+            data = mujoco.MjData(model)
+            mujoco.mj_getState(model, data, self._initial_state[i], _STATE_SPEC)
+        self._rngs = [np.random.default_rng(s) for s in env_seed_sequences(seed, n)]
+
+        self._mass = np.zeros((n, k))
+        self._max_thrust = np.zeros((n, k))
+        self._directions = np.zeros((n, k, NUM_THRUSTERS, 3))
+        self.step_count = np.zeros(n, dtype=np.int64)
+        """Control steps since each env's last reset."""
+        self.thrust_fraction = np.zeros((n, k, NUM_THRUSTERS))
+        """Applied thrust fraction of the last control step, after faults, in [0, 1]."""
+        self.fuel_delta_v = np.zeros((n, k))
+        """Fuel-equivalent delta-v since reset: sum over thrusters of u P dt / m, m/s."""
+        self.net_delta_v = np.zeros((n, k))
+        """Sum over control steps of |net thrust force| dt / m since reset, m/s."""
+        self.thruster_on_time = np.zeros((n, k, NUM_THRUSTERS))
+        """Time each thruster spent firing (u > 0) since reset, s."""
+        self.fault_efficiency = np.ones((n, k, NUM_THRUSTERS))
+        """Thrust each thruster delivers once its fault is active (1 = healthy)."""
+        self.fault_onset_step = np.zeros((n, k, NUM_THRUSTERS), dtype=np.int64)
+        """Control step (since reset) from which ``fault_efficiency`` applies."""
+        self.push_count = np.zeros((n, k), dtype=np.int64)
+        """Pushes started since reset."""
+        self.disturbance_impulse = np.zeros((n, k, 6))
+        """World-frame push impulse received since reset: [force * time (N s), torque * time (N m s)]."""
+        self.diverged = np.zeros(n, dtype=bool)
+        """Envs whose physics blew up in the last step (MuJoCo reset them); reset them yourself."""
+        self._push_start = np.full((n, k), np.iinfo(np.int64).max)
+        self._push_end = np.full((n, k), np.iinfo(np.int64).max)
+        self._push_wrench = np.zeros((n, k, 6))
+        self._push_steps = max(1, int(round(cfg.pushes.duration / cfg.control_dt)))
+        self._refresh_morphology_arrays(range(n))
+        self.reset(np.arange(n))
+
+    # ----------------------------------------------------------------- state access
+    def _qpos_view(self) -> np.ndarray:
+        return self._state[:, self._qpos].reshape(self.n_envs, self.n_agents, 7)
+
+    def _qvel_view(self) -> np.ndarray:
+        return self._state[:, self._qvel].reshape(self.n_envs, self.n_agents, 6)
+
+    @property
+    def time(self) -> np.ndarray:
+        """Simulated time since each env's reset, [n_envs], s."""
+        return self._state[:, 0].copy()
+
+    @property
+    def position(self) -> np.ndarray:
+        """Centre-of-mass positions in the world frame, [N, K, 3], m."""
+        return self._qpos_view()[..., :3].copy()
+
+    @property
+    def quaternion(self) -> np.ndarray:
+        """Attitudes (w, x, y, z), body to world, [N, K, 4]."""
+        return self._qpos_view()[..., 3:].copy()
+
+    @property
+    def linear_velocity(self) -> np.ndarray:
+        """Centre-of-mass velocity in the world frame, [N, K, 3], m/s."""
+        return self._qvel_view()[..., :3].copy()
+
+    @property
+    def angular_velocity_body(self) -> np.ndarray:
+        """Angular velocity in the body frame, [N, K, 3], rad/s."""
+        return self._qvel_view()[..., 3:].copy()
+
+    @property
+    def angular_velocity(self) -> np.ndarray:
+        """Angular velocity in the world frame, [N, K, 3], rad/s."""
+        return rotate(self._qpos_view()[..., 3:], self._qvel_view()[..., 3:])
+
+    @property
+    def linear_velocity_body(self) -> np.ndarray:
+        """Centre-of-mass velocity in the body frame, [N, K, 3], m/s."""
+        return rotate_inverse(self._qpos_view()[..., 3:], self._qvel_view()[..., :3])
+
+    @property
+    def mass(self) -> np.ndarray:
+        """Agent masses, [N, K], kg."""
+        return self._mass.copy()
+
+    @property
+    def control_dt(self) -> float:
+        return self.config.control_dt
+
+    def get_state(self) -> np.ndarray:
+        """MuJoCo full physics state of every env, [N, nstate] (time, qpos, qvel)."""
+        return self._state.copy()
+
+    # ----------------------------------------------------------------- reset
+    def reset(
+        self,
+        env_ids: Sequence[int] | np.ndarray,
+        position: np.ndarray | None = None,
+        quaternion: np.ndarray | None = None,
+        linear_velocity: np.ndarray | None = None,
+        angular_velocity: np.ndarray | None = None,
+        morphologies: Sequence[Sequence] | None = None,
+    ) -> None:
+        """Reset chosen envs to given states; unspecified parts go to the model's initial state.
+
+        Arrays are [len(env_ids), K, ...] in the world frame (``angular_velocity`` too).
+        ``morphologies`` ([len(env_ids)][K], names, Morphology or mappings) is written into
+        those envs' models first, without recompiling. Time, bookkeeping, push schedule and
+        faults restart; each env's random stream continues.
+        """
+        ids = self._check_env_ids(env_ids)
+        if len(ids) == 0:
+            return
+        if morphologies is not None:
+            if len(morphologies) != len(ids):
+                raise ValueError(f"morphologies: got {len(morphologies)} teams for {len(ids)} envs")
+            for i, team in zip(ids, morphologies):
+                if len(team) != self.n_agents:
+                    raise ValueError(f"morphologies: env {i} got {len(team)} agents, expected {self.n_agents}")
+                team = [get_morphology(m) for m in team]
+                for k, m in enumerate(team):
+                    if m != self.morphologies[i][k]:
+                        write_morphology(self.models[i], self._datas[0], k, m)
+                self.morphologies[i] = team
+            self._refresh_morphology_arrays(ids)
+
+        state = self._initial_state[ids].copy()
+        qpos = state[:, self._qpos].reshape(len(ids), self.n_agents, 7)
+        qvel = state[:, self._qvel].reshape(len(ids), self.n_agents, 6)
+        if position is not None:
+            qpos[..., :3] = self._check_array("position", position, (len(ids), self.n_agents, 3))
+        if quaternion is not None:
+            q = self._check_array("quaternion", quaternion, (len(ids), self.n_agents, 4))
+            norm = np.linalg.norm(q, axis=-1, keepdims=True)
+            if np.any(norm < 1e-9):
+                raise ValueError("quaternion: zero-norm quaternion")
+            qpos[..., 3:] = q / norm
+        if linear_velocity is not None:
+            qvel[..., :3] = self._check_array("linear_velocity", linear_velocity, (len(ids), self.n_agents, 3))
+        if angular_velocity is not None:
+            w = self._check_array("angular_velocity", angular_velocity, (len(ids), self.n_agents, 3))
+            qvel[..., 3:] = rotate_inverse(qpos[..., 3:], w)
+        state[:, self._qpos] = qpos.reshape(len(ids), -1)
+        state[:, self._qvel] = qvel.reshape(len(ids), -1)
+        self._state[ids] = state
+
+        self.step_count[ids] = 0
+        bookkeeping = (self.thrust_fraction, self.fuel_delta_v, self.net_delta_v, self.thruster_on_time,
+                       self.push_count, self.disturbance_impulse)
+        for arr in bookkeeping:
+            arr[ids] = 0
+        self._push_wrench[ids] = 0.0
+        never = np.iinfo(np.int64).max
+        cfg = self.config
+        for i in ids:  # resets are rare events: a loop over the reset envs, not per step
+            rng = self._rngs[i]
+            self.fault_efficiency[i], self.fault_onset_step[i] = sample_faults(rng, cfg.faults, self.n_agents, cfg.control_dt)
+            for k in range(self.n_agents):
+                self._push_start[i, k] = sample_push_gap(rng, cfg.pushes, cfg.control_dt) if cfg.pushes.enabled else never
+                self._push_end[i, k] = never
+
+    def set_thruster_fault(self, env: int, agent: int, thruster: int, efficiency: float, onset_step: int | None = None) -> None:
+        """Make one thruster deliver ``efficiency`` (0 = stuck off) of its thrust from ``onset_step`` on (default: now)."""
+        env, agent, thruster = int(env), int(agent), int(thruster)
+        if not (0 <= env < self.n_envs and 0 <= agent < self.n_agents and 0 <= thruster < NUM_THRUSTERS):
+            raise ValueError(f"no thruster {thruster} of agent {agent} in env {env}")
+        if not 0.0 <= efficiency <= 1.0:
+            raise ValueError(f"efficiency must lie in [0, 1], got {efficiency}")
+        self.fault_efficiency[env, agent, thruster] = efficiency
+        self.fault_onset_step[env, agent, thruster] = self.step_count[env] if onset_step is None else int(onset_step)
+
+    # ----------------------------------------------------------------- step
+    def thrust_fraction_from_command(self, command: np.ndarray) -> np.ndarray:
+        """Commanded thrust fraction u in [0, 1] from an action in [-1, 1] (before faults)."""
+        if self.config.thrust_map == "clip":
+            return np.clip(command, 0.0, 1.0)
+        return (np.clip(command, -1.0, 1.0) + 1.0) * 0.5
+
+    def step(self, command: np.ndarray) -> None:
+        """Advance every env by one control step under thrust commands [N, K, 8] in [-1, 1]."""
+        a = self._check_command(command)
+        cfg = self.config
+        health = np.where(self.step_count[:, None, None] >= self.fault_onset_step, self.fault_efficiency, 1.0)
+        u = self.thrust_fraction_from_command(a) * health
+        push = self._active_push_wrench() if cfg.pushes.enabled else None
+        ctrl = self._control
+        ctrl[:, :, : self._nu] = u.reshape(self.n_envs, 1, self._nu)
+        if self._uses_xfrc:
+            ctrl[:, :, self._nu :] = self._external_wrench(push).reshape(self.n_envs, 1, -1)
+        self._rollout.rollout(
+            self.models,
+            self._datas,
+            self._state,
+            ctrl,
+            control_spec=self._control_spec,
+            skip_checks=True,
+            nstep=cfg.decimation,
+            state=self._trajectory,
+            sensordata=self._sensordata,
+        )
+        expected_time = self._state[:, 0] + cfg.control_dt
+        self._state[:] = self._trajectory[:, -1]
+        # MuJoCo resets an env's data (time back to 0) when its accelerations blow up.
+        self.diverged = np.abs(self._state[:, 0] - expected_time) > 0.5 * cfg.physics_dt
+        self.step_count += 1
+
+        dt = cfg.control_dt
+        thrust = u * self._max_thrust[..., None]  # N per thruster
+        net_force = np.einsum("nkid,nki->nkd", self._directions, thrust)
+        self.thrust_fraction = u
+        self.fuel_delta_v += thrust.sum(-1) * dt / self._mass
+        self.net_delta_v += np.linalg.norm(net_force, axis=-1) * dt / self._mass
+        self.thruster_on_time += (u > 0.0) * dt
+        if push is not None:
+            self.disturbance_impulse += push * dt
+            self._advance_pushes()
+
+    def _external_wrench(self, push: np.ndarray | None) -> np.ndarray:
+        """World-frame xfrc_applied for this control step, [N, nbody, 6] (body 0 = world, zero)."""
+        wrench = np.zeros((self.n_envs, self.n_agents + 1, 6))
+        if push is not None:
+            wrench[:, 1:] += push
+        if self.config.orbit.enabled:
+            # Zero-order hold over the control step, evaluated at the predicted mid-step position
+            # so the position-dependent terms carry no half-step lag.
+            pos, vel = self._qpos_view()[..., :3], self._qvel_view()[..., :3]
+            mid = pos + vel * (0.5 * self.config.control_dt)
+            wrench[:, 1:, :3] += self._mass[..., None] * cw_acceleration(mid, vel, self.config.orbit.mean_motion)
+        return wrench
+
+    def _active_push_wrench(self) -> np.ndarray:
+        """Push wrench held during the current control step, [N, K, 6] (zero where no push)."""
+        step = self.step_count[:, None]
+        active = (step >= self._push_start) & (step < self._push_end)
+        return np.where(active[..., None], self._push_wrench, 0.0)
+
+    def _advance_pushes(self) -> None:
+        """Start due pushes and schedule the next one after each push ends (rare events only)."""
+        cfg, step = self.config.pushes, self.step_count[:, None]
+        for i, k in np.argwhere(step >= self._push_start):
+            if self._push_end[i, k] == np.iinfo(np.int64).max:  # a push starts at this step
+                self._push_wrench[i, k] = sample_push_wrench(self._rngs[i], cfg)
+                self._push_end[i, k] = self._push_start[i, k] + self._push_steps
+                self.push_count[i, k] += 1
+            elif step[i, 0] >= self._push_end[i, k]:  # it ended: schedule the next
+                self._push_start[i, k] = self._push_end[i, k] + sample_push_gap(self._rngs[i], cfg, self.config.control_dt)
+                self._push_end[i, k] = np.iinfo(np.int64).max
+
+    # ----------------------------------------------------------------- helpers
+    def _refresh_morphology_arrays(self, ids) -> None:
+        for i in ids:
+            for k, m in enumerate(self.morphologies[i]):
+                self._mass[i, k] = m.mass
+                self._max_thrust[i, k] = m.max_thrust
+                self._directions[i, k] = m.thruster_directions
+
+    def _check_env_ids(self, env_ids) -> np.ndarray:
+        ids = np.asarray(env_ids)
+        if ids.dtype == bool:
+            if ids.shape != (self.n_envs,):
+                raise ValueError(f"env mask must have shape ({self.n_envs},), got {ids.shape}")
+            return np.flatnonzero(ids)
+        ids = ids.reshape(-1)
+        if ids.size and (not np.issubdtype(ids.dtype, np.integer) or ids.min() < 0 or ids.max() >= self.n_envs):
+            raise ValueError(f"env_ids must be integers in [0, {self.n_envs}), got {env_ids}")
+        if len(np.unique(ids)) != len(ids):
+            raise ValueError(f"env_ids must not repeat, got {env_ids}")
+        return ids.astype(np.int64)
+
+    @staticmethod
+    def _check_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
+        arr = np.asarray(value)
+        if arr.dtype == bool or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+            raise ValueError(f"{name}: expected a real float or integer array, got dtype {arr.dtype}")
+        if arr.shape != shape:
+            raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
+        arr = arr.astype(np.float64, copy=False)
+        if not np.isfinite(arr).all():
+            bad = np.argwhere(~np.isfinite(arr))[0]
+            raise ValueError(f"{name}: non-finite value {arr[tuple(bad)]} at index {tuple(int(b) for b in bad)}")
+        return arr
+
+    def _check_command(self, command) -> np.ndarray:
+        return self._check_array("thrust command", command, (self.n_envs, self.n_agents, NUM_THRUSTERS))
+
+    def close(self) -> None:
+        """Shut down the rollout thread pool."""
+        if self._rollout is not None:
+            self._rollout.close()
+            self._rollout = None
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,32 @@
+import numpy as np
+import pytest
+
+from avist_ma.assets.spacecraft import MORPHOLOGIES
+from avist_ma.sim.world import World, WorldConfig
+
+
+@pytest.fixture
+def make_world():
+    """Build worlds and close their thread pools after the test."""
+    worlds = []
+
+    def make(n_envs=1, team=("3U",), seed=0, **cfg):
+        w = World(n_envs, list(team), WorldConfig(**cfg), seed=seed)
+        worlds.append(w)
+        return w
+
+    yield make
+    for w in worlds:
+        w.close()
+
+
+def pure_wrench_command(m, wrench):
+    """Thrust fractions in [0, 1] producing exactly ``wrench`` (N, N m) on morphology ``m``."""
+    from scipy.optimize import nnls
+
+    thrusts, residual = nnls(m.wrench_matrix, np.asarray(wrench, dtype=float))
+    assert residual < 1e-12 and thrusts.max() <= m.max_thrust
+    return thrusts / m.max_thrust
+
+
+MORPHS = list(MORPHOLOGIES.values())
