@@ -101,3 +101,14 @@ def test_config_round_trip_and_lookup():
     assert get_morphology("6U") is MORPHOLOGIES["6U"]
     with pytest.raises(ValueError, match="unknown morphology"):
         get_morphology("7U")
+
+
+def test_custom_morphology_from_shipped_config():
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    path = Path(__file__).resolve().parents[1] / "configs" / "spacecraft" / "custom.yaml"
+    m = Morphology.from_config(OmegaConf.to_container(OmegaConf.load(path)))
+    assert m.name == "custom_8U" and m.size == (0.2, 0.2, 0.2) and m.com_offset == (0.0, 0.0, 0.01)
+    np.testing.assert_allclose(m.thruster_positions[0], [0.1, 0.1, 0.09])
