@@ -1,6 +1,7 @@
 """The ``avist-ma`` command.
 
     avist-ma rollout [--envs 4] [--seconds 60] [--seed 0] [--team 1U 3U 6U 12U]
+    avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
 
 ``rollout`` flies a seeded batch of CubeSat teams under random thrust with pushes and
 thruster faults on, then prints what happened to each agent and a hash of the final state
@@ -88,8 +89,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=60.0, help="simulated time (default 60 s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="physics threads (0 = all cores)")
+    r = sub.add_parser("render", help="write an offscreen MuJoCo render of a target to a PNG file (MUJOCO_GL=egl)")
+    r.add_argument("--target", required=True, help="built-in target name or a mesh file (OBJ, STL, PLY, GLB)")
+    r.add_argument("--out", required=True, help="PNG file to write")
+    r.add_argument("--width", type=int, default=960)
+    r.add_argument("--height", type=int, default=720)
     args = parser.parse_args(argv)
-    if args.command == "rollout":
+    if args.command == "render":
+        from avist_ma.assets.targets import get_target
+        from avist_ma.sim.render import render_target_png
+
+        try:
+            target = get_target(args.target)
+        except ValueError as exc:
+            parser.error(str(exc))
+        path = render_target_png(target, args.out, width=args.width, height=args.height)
+        print(f"{target.name}: {len(target.mesh.faces)} faces, bounding radius {target.bounding_radius:.1f} m -> {path}")
+    elif args.command == "rollout":
         if args.envs < 1 or args.seconds <= 0:
             parser.error("--envs must be >= 1 and --seconds > 0")
         print(run_rollout(args.envs, args.team, args.seconds, args.seed, args.threads))

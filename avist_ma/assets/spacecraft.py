@@ -156,11 +156,11 @@ class Morphology:
         return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items() if k in self.__dataclass_fields__}
 
 
-def max_pure_wrench(wrench_matrix: np.ndarray, direction: np.ndarray, max_thrust: float) -> float:
+def max_pure_wrench(wrench_matrix: np.ndarray, direction: np.ndarray, max_thrust: float, return_thrusts: bool = False):
     """Largest t such that thrusts in [0, max_thrust] produce exactly the wrench t * direction.
 
     A small LP: maximize t subject to W f = t * direction, 0 <= f <= max_thrust.
-    Returns 0 if only t = 0 is reachable.
+    Returns t (0 if only t = 0 is reachable), and with ``return_thrusts`` also the thrusts f [n] in N.
     """
     n = wrench_matrix.shape[1]
     a_eq = np.hstack([wrench_matrix, -np.asarray(direction, dtype=float)[:, None]])
@@ -173,7 +173,8 @@ def max_pure_wrench(wrench_matrix: np.ndarray, direction: np.ndarray, max_thrust
     )
     if res.status != 0:
         raise RuntimeError(f"thrust-authority LP failed: {res.message}")
-    return float(res.x[-1])
+    t = float(res.x[-1])
+    return (t, res.x[:n].copy()) if return_thrusts else t
 
 
 # Standard CubeSat units (10 cm per U); masses mid-range of typical flight units.

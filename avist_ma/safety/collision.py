@@ -1,0 +1,137 @@
+"""Exact collision and distance between agent boxes, the target and each other (python-fcl).
+
+fcl calls cost ~30 us each from Python, so cheap bounds decide first:
+
+- agent vs target: the distance field gives a clearance lower bound
+  ``field(centre) - error_bound - circumradius``; fcl (box vs the target's BVH) runs only
+  where that bound is under ``margin``;
+- agent vs agent: bounding spheres about the centres of mass; fcl (box vs box) runs only
+  for pairs whose sphere gap is under ``margin``.
+
+Reported distances are exact where fcl ran and lower bounds elsewhere (``*_exact`` flags
+say which), so every reported distance under ``margin`` is exact. A box wholly inside a
+part touches no triangle of the BVH; the field's sign catches that case.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import igl
+import numpy as np
+
+from avist_ma.assets.spacecraft import Morphology
+from avist_ma.assets.targets import Target
+from avist_ma.safety.sdf import SignedDistanceField
+from avist_ma.sim.rotations import quat_to_matrix, rotate
+
+
+@dataclass
+class CollisionStatus:
+    """Per-agent collision state of a batch, arrays [N, K]."""
+
+    target_distance: np.ndarray
+    """Distance from the agent's box to the target, m (exact where ``target_exact``, else a lower bound; 0 in contact)."""
+    target_exact: np.ndarray
+    agent_distance: np.ndarray
+    """Distance to the nearest other agent's box, m (exact where ``agent_exact``; inf with one agent)."""
+    agent_exact: np.ndarray
+    collided_target: np.ndarray
+    collided_agent: np.ndarray
+
+    @property
+    def collided(self) -> np.ndarray:
+        """Agent touches the target or another agent, [N, K] bool."""
+        return self.collided_target | self.collided_agent
+
+    @property
+    def min_distance(self) -> np.ndarray:
+        """Smaller of the target and agent distances, [N, K] m."""
+        return np.minimum(self.target_distance, self.agent_distance)
+
+
+def _transform(rotation: np.ndarray, translation: np.ndarray) -> fcl.Transform:
+    return fcl.Transform(np.asarray(rotation, dtype=np.float64), np.asarray(translation, dtype=np.float64))
+
+
+class CollisionChecker:
+    """Collision queries against one target for batches of agents."""
+
+    def __init__(self, target: Target, field: SignedDistanceField, margin: float = 1.0) -> None:
+        if not np.isfinite(margin) or margin < 0:
+            raise ValueError(f"margin must be a finite distance >= 0 in m, got {margin}")
+        self.target = target
+        self.field = field
+        self.margin = float(margin)
+        mesh = target.mesh
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(mesh.vertices), len(mesh.faces))
+        bvh.addSubModel(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32))
+        bvh.endModel()
+        self._target_object = fcl.CollisionObject(bvh, fcl.Transform())
+        self._vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
+        self._faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
+        self._boxes: dict[Morphology, fcl.Box] = {}
+
+    def _box_object(self, m: Morphology, position: np.ndarray, rotation: np.ndarray) -> fcl.CollisionObject:
+        box = self._boxes.get(m)
+        if box is None:
+            box = self._boxes[m] = fcl.Box(*m.size)
+        centre = position + rotation @ m.box_center  # the box centre is offset from the centre of mass
+        return fcl.CollisionObject(box, _transform(rotation, centre))
+
+    def _inside(self, point: np.ndarray) -> bool:
+        """Exact inside test (generalized winding number > 1/2) for one point."""
+        return bool(igl.fast_winding_number(self._vertices, self._faces, point[None].astype(np.float64))[0] > 0.5)
+
+    @staticmethod
+    def exact_distance(a: fcl.CollisionObject, b: fcl.CollisionObject) -> tuple[float, bool]:
+        """(distance, in contact) between two fcl objects; distance 0 in contact."""
+        if fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
+            return 0.0, True
+        return float(fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())), False
+
+    def check(self, position: np.ndarray, quaternion: np.ndarray, morphologies: list[list[Morphology]]) -> CollisionStatus:
+        """Collision state of agents at ``position`` [N, K, 3] with attitude ``quaternion`` [N, K, 4]."""
+        n, k = position.shape[:2]
+        radius = np.array([[m.circumradius for m in team] for team in morphologies])
+        rotation = quat_to_matrix(quaternion)
+        field_d, _, field_err = self.field.query(position)
+        target_distance = np.maximum(field_d - field_err - radius, 0.0)
+        target_exact = np.zeros((n, k), dtype=bool)
+        collided_target = field_d + field_err < 0.0  # centre of mass surely inside the target
+        for i, j in np.argwhere(target_distance < self.margin):
+            obj = self._box_object(morphologies[i][j], position[i, j], rotation[i, j])
+            d, contact = self.exact_distance(obj, self._target_object)
+            target_distance[i, j], target_exact[i, j] = d, True
+            # no triangle touched: the box is clear of the target or wholly inside a part
+            collided_target[i, j] = contact or self._inside(position[i, j])
+
+        agent_distance = np.full((n, k), np.inf)
+        agent_exact = np.zeros((n, k), dtype=bool)
+        collided_agent = np.zeros((n, k), dtype=bool)
+        if k > 1:
+            gap = np.linalg.norm(position[:, :, None] - position[:, None], axis=-1) - radius[:, :, None] - radius[:, None]
+            gap[:, np.arange(k), np.arange(k)] = np.inf
+            pair_distance = np.maximum(gap, 0.0)
+            exact = np.zeros_like(pair_distance, dtype=bool)
+            for i, a, b in np.argwhere(np.triu(gap < self.margin, 1)):
+                oa = self._box_object(morphologies[i][a], position[i, a], rotation[i, a])
+                ob = self._box_object(morphologies[i][b], position[i, b], rotation[i, b])
+                d, contact = self.exact_distance(oa, ob)
+                pair_distance[i, a, b] = pair_distance[i, b, a] = d
+                exact[i, a, b] = exact[i, b, a] = True
+                collided_agent[i, a] |= contact
+                collided_agent[i, b] |= contact
+            nearest = pair_distance.argmin(axis=2)
+            agent_distance = np.take_along_axis(pair_distance, nearest[..., None], axis=2)[..., 0]
+            agent_exact = np.take_along_axis(exact, nearest[..., None], axis=2)[..., 0]
+        return CollisionStatus(target_distance, target_exact, agent_distance, agent_exact, collided_target, collided_agent)
+
+
+def box_corners(position: np.ndarray, quaternion: np.ndarray, m: Morphology) -> np.ndarray:
+    """World coordinates of the 8 corners of an agent's box, [8, 3] m."""
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+    local = signs * m.half_extents + m.box_center
+    return position + rotate(np.broadcast_to(quaternion, (8, 4)), local)

@@ -1,0 +1,105 @@
+"""Rendering: one MuJoCo model holding the target mesh and the agents' visual boxes.
+
+Used only for images; the physics models of ``world.py`` never hold the target. Agents are
+mocap bodies, so a frame is drawn by writing poses, with no dynamics. Offscreen rendering
+needs an OpenGL backend: set ``MUJOCO_GL=egl`` (Mesa's EGL works on a CPU-only machine).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Sequence
+
+import mujoco
+import numpy as np
+
+from avist_ma.assets.spacecraft import Morphology
+from avist_ma.assets.targets import Target
+
+TARGET_RGBA = (0.78, 0.78, 0.74, 1.0)
+ARRAY_RGBA = (0.16, 0.22, 0.48, 1.0)
+AGENT_RGBA = (0.95, 0.55, 0.1, 1.0)
+
+
+def build_render_model(target: Target, morphologies: Sequence[Morphology] = ()) -> mujoco.MjModel:
+    """A static model: the target's parts as mesh geoms, one mocap box per agent, lights."""
+    spec = mujoco.MjSpec()
+    spec.modelname = f"avist_ma_render_{target.name}"
+    spec.visual.global_.offwidth = 1920
+    spec.visual.global_.offheight = 1080
+    spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
+    spec.option.gravity = [0.0, 0.0, 0.0]
+    world = spec.worldbody
+    for name, part in target.parts.items():
+        mesh = spec.add_mesh()
+        mesh.name = f"target_{name}"
+        mesh.uservert = np.asarray(part.vertices, dtype=np.float32).ravel().tolist()
+        mesh.userface = np.asarray(part.faces, dtype=np.int32).ravel().tolist()
+        mesh.inertia = mujoco.mjtMeshInertia.mjMESH_INERTIA_SHELL
+        geom = world.add_geom()
+        geom.name = f"target_{name}"
+        geom.type = mujoco.mjtGeom.mjGEOM_MESH
+        geom.meshname = mesh.name
+        geom.contype = geom.conaffinity = 0
+        geom.rgba = ARRAY_RGBA if "array" in name else TARGET_RGBA
+    light = world.add_light()
+    light.pos = [0.0, 0.0, 3.0 * target.bounding_radius]
+    light.dir = [0.3, 0.2, -1.0]
+    light.diffuse = [0.7, 0.7, 0.7]
+    for k, m in enumerate(morphologies):
+        body = world.add_body()
+        body.name = f"agent{k}"
+        body.mocap = True
+        geom = body.add_geom()
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.size = m.half_extents.tolist()
+        geom.pos = m.box_center.tolist()
+        geom.contype = geom.conaffinity = 0
+        geom.rgba = AGENT_RGBA
+    return spec.compile()
+
+
+class SceneRenderer:
+    """Offscreen frames of a target with agents at given poses."""
+
+    def __init__(self, target: Target, morphologies: Sequence[Morphology] = (), width: int = 640, height: int = 480) -> None:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        self.target = target
+        self.model = build_render_model(target, morphologies)
+        self.data = mujoco.MjData(self.model)
+        self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.lookat[:] = 0.0
+        self.camera.distance = 2.2 * target.bounding_radius
+        self.camera.azimuth, self.camera.elevation = 135.0, -30.0
+
+    def render(self, positions: np.ndarray | None = None, quaternions: np.ndarray | None = None) -> np.ndarray:
+        """RGB image [H, W, 3] uint8 with agents at ``positions`` [K, 3] and ``quaternions`` [K, 4]."""
+        if positions is not None:
+            self.data.mocap_pos[:] = positions
+        if quaternions is not None:
+            self.data.mocap_quat[:] = quaternions
+        mujoco.mj_forward(self.model, self.data)
+        self._renderer.update_scene(self.data, camera=self.camera)
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        self._renderer.close()
+
+
+def render_target_png(target: Target, path: str | Path, width: int = 960, height: int = 720) -> Path:
+    """Write an offscreen render of ``target`` to a PNG file and return its path."""
+    from PIL import Image
+
+    renderer = SceneRenderer(target, width=width, height=height)
+    try:
+        image = renderer.render()
+    finally:
+        renderer.close()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(image).save(path)
+    return path

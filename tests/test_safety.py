@@ -1,0 +1,220 @@
+"""Distance field, exact collision checks and the safety filter, around the Lunar Gateway."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from avist_ma.assets.spacecraft import MORPHOLOGIES
+from avist_ma.assets.targets import lunar_gateway
+from avist_ma.safety.collision import CollisionChecker, box_corners
+from avist_ma.safety.filter import SafetyFilter, SafetyFilterConfig, brake_basis
+from avist_ma.safety.sdf import SDFConfig, SignedDistanceField
+from avist_ma.sim.world import World, WorldConfig
+
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def gateway():
+    return lunar_gateway()
+
+
+@pytest.fixture(scope="module")
+def field(gateway, tmp_path_factory):
+    return SignedDistanceField.for_target(gateway, SDFConfig(), cache_dir=tmp_path_factory.mktemp("cache"))
+
+
+def _exact_signed(target, points):
+    """Independent reference: trimesh closest point, sign from per-part containment (parts are closed)."""
+    _, dist, _ = trimesh.proximity.closest_point(target.mesh, points)
+    inside = np.zeros(len(points), dtype=bool)
+    for part in target.parts.values():
+        inside |= part.contains(points)
+    return np.where(inside, -dist, dist)
+
+
+def _array_top(gateway):
+    a = gateway.parts["solar_array_starboard"]
+    return a.bounds, a.bounds[1, 2]
+
+
+def test_field_accuracy_near_surface_edges_and_standoff(gateway, field):
+    rng = np.random.default_rng(0)
+    surface, _ = trimesh.sample.sample_surface(gateway.mesh, 1500, seed=3)
+    edges = gateway.mesh.vertices[rng.integers(0, len(gateway.mesh.vertices), 500)]  # corners and rims
+    base = np.vstack([surface, edges])
+    direction = rng.normal(size=base.shape)
+    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+    near = base + direction * rng.uniform(0.0, 1.0, (len(base), 1))
+    at_standoff = base[:300] + direction[:300] * gateway.standoff
+    points = np.vstack([near, at_standoff])
+    exact = _exact_signed(gateway, points)
+    d, grad, bound = field.query(points)
+    err = np.abs(d - exact)
+    assert np.all(err <= bound), err.max()
+    in_band = np.abs(exact) <= 1.0
+    assert np.all(bound[: len(near)][in_band[: len(near)]] <= field.fine_error_bound)
+    assert field.fine_error_bound < 0.09  # 0.1 m cells: 0.1 * sqrt(3) / 2
+    # the sign is right wherever the bound guarantees it, and some points are inside
+    sure = np.abs(exact) > bound
+    assert np.all(np.sign(d[sure]) == np.sign(exact[sure])) and (exact[sure] < 0).sum() > 20
+    np.testing.assert_allclose(np.linalg.norm(grad, axis=1), 1.0, rtol=1e-6)
+
+
+def test_field_gradient_points_away_from_a_flat_face(gateway, field):
+    (lo, hi), top = _array_top(gateway)
+    xy = np.c_[np.linspace(lo[0] + 1, hi[0] - 1, 20), np.linspace(lo[1] + 1, hi[1] - 1, 20)]
+    points = np.c_[xy, np.full(20, top + 0.5)]
+    d, grad, _ = field.query(points)
+    np.testing.assert_allclose(d, 0.5, atol=1e-3)
+    np.testing.assert_allclose(grad, np.tile([0, 0, 1.0], (20, 1)), atol=1e-3)
+
+
+def test_field_cache_round_trip(gateway, field, tmp_path):
+    small = SDFConfig(cell=0.4, band_out=0.5, band_in=0.2, padding=2.0)
+    built = SignedDistanceField.for_target(gateway, small, cache_dir=tmp_path)
+    assert built.build_seconds > 0
+    files = list((tmp_path / "sdf").glob("*.npz"))
+    assert len(files) == 1
+    loaded = SignedDistanceField.for_target(gateway, small, cache_dir=tmp_path)
+    assert loaded.build_seconds == 0.0
+    np.testing.assert_array_equal(loaded.tiles, built.tiles)
+    np.testing.assert_array_equal(loaded.coarse, built.coarse)
+    SignedDistanceField.for_target(gateway, SDFConfig(cell=0.5, band_out=0.5, band_in=0.2, padding=2.0), cache_dir=tmp_path)
+    assert len(list((tmp_path / "sdf").glob("*.npz"))) == 2  # keyed by resolution
+    files[0].write_bytes(b"damaged")
+    assert SignedDistanceField.for_target(gateway, small, cache_dir=tmp_path).build_seconds > 0  # rebuilt
+
+
+def test_field_beyond_grid_and_bad_input(field):
+    far = np.array([[500.0, 0.0, 0.0]])
+    d, grad, bound = field.query(far)
+    assert d[0] - bound[0] <= 500.0 - 11.65 <= d[0] + bound[0]
+    np.testing.assert_allclose(grad[0], [1, 0, 0], atol=1e-9)
+    with pytest.raises(ValueError, match="shape"):
+        field.query(np.zeros((4, 2)))
+    with pytest.raises(ValueError, match="cell"):
+        SDFConfig(cell=-1.0)
+
+
+def test_box_on_solar_array_contact_and_distance(gateway, field):
+    checker = CollisionChecker(gateway, field, margin=1.0)
+    m = MORPHOLOGIES["3U"]
+    (lo, hi), top = _array_top(gateway)
+    centre = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, 0.0])
+
+    def at(z):
+        pos = np.array([[centre + [0, 0, z]]])
+        return checker.check(pos, IDENTITY[None, None], [[m]])
+
+    hz = m.half_extents[2]
+    touching = at(top + hz - 0.02)
+    assert touching.collided_target[0, 0] and touching.target_distance[0, 0] == 0.0
+    off = at(top + hz + 0.01)
+    assert not off.collided_target[0, 0] and off.target_exact[0, 0]
+    assert abs(off.target_distance[0, 0] - 0.01) < 1e-3
+    # a tilted box: the distance is that of its lowest corner to the array's top face
+    q = np.array([np.cos(0.3), np.sin(0.3), 0.0, 0.0])
+    q = trimesh.transformations.quaternion_multiply(q, [np.cos(0.2), 0, np.sin(0.2), 0])
+    pos = centre + [0, 0, top + 0.3]
+    lowest = box_corners(pos, q, m)[:, 2].min()
+    tilted = checker.check(pos[None, None], q[None, None], [[m]])
+    assert abs(tilted.target_distance[0, 0] - (lowest - top)) < 1e-3
+    # far away: a lower bound, no fcl call
+    far = at(top + 5.0)
+    assert not far.target_exact[0, 0] and far.target_distance[0, 0] <= 5.0 - hz
+
+
+def test_box_inside_a_module_is_colliding(gateway, field):
+    checker = CollisionChecker(gateway, field)
+    halo_centre = gateway.parts["halo"].centroid
+    status = checker.check(halo_centre[None, None], IDENTITY[None, None], [[MORPHOLOGIES["1U"]]])
+    assert status.collided_target[0, 0]
+
+
+def test_agent_pairs(gateway, field):
+    checker = CollisionChecker(gateway, field, margin=0.5)
+    m = MORPHOLOGIES["1U"]
+    far_from_station = np.array([0.0, 0.0, 30.0])
+    quats = np.tile(IDENTITY, (1, 3, 1))
+    for gap, colliding in ((0.01, False), (-0.01, True)):
+        pos = far_from_station + np.array([[[0, 0, 0], [0.1 + gap, 0, 0], [0, 0, 5.0]]])
+        status = checker.check(pos, quats, [[m, m, m]])
+        assert status.collided_agent[0, :2].tolist() == [colliding] * 2 and not status.collided_agent[0, 2]
+        if not colliding:
+            assert np.all(np.abs(status.agent_distance[0, :2] - gap) < 1e-3) and status.agent_exact[0, :2].all()
+    # the third agent is 5 m away: a sphere lower bound below the exact 4.9 m
+    assert not status.agent_exact[0, 2] and status.agent_distance[0, 2] <= 4.9
+
+
+def test_clearance_bound_never_exceeds_exact_distance(gateway, field):
+    rng = np.random.default_rng(5)
+    checker = CollisionChecker(gateway, field, margin=0.0)  # bounds only: fcl never runs in check()
+    surface, _ = trimesh.sample.sample_surface(gateway.mesh, 300, seed=9)
+    normal_ish = rng.normal(size=surface.shape)
+    normal_ish /= np.linalg.norm(normal_ish, axis=1, keepdims=True)
+    pos = surface + normal_ish * rng.uniform(0.3, 3.0, (300, 1))
+    quat = rng.normal(size=(300, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    morphs = [list(MORPHOLOGIES.values())[i % 4] for i in range(300)]
+    status = checker.check(pos[:, None], quat[:, None], [[m] for m in morphs])
+    assert not status.target_exact.any()
+    from avist_ma.sim.rotations import quat_to_matrix
+
+    rotation = quat_to_matrix(quat)
+    for i in range(300):
+        exact, _ = checker.exact_distance(checker._box_object(morphs[i], pos[i], rotation[i]), checker._target_object)
+        assert status.target_distance[i, 0] <= exact + 1e-9
+
+
+def test_brake_authority_is_real():
+    for m in MORPHOLOGIES.values():
+        basis, a_min = brake_basis(m)
+        # 1 N pure force along each axis, zero torque, nonnegative
+        np.testing.assert_allclose(m.wrench_matrix @ (basis.T * m.max_thrust), np.vstack([np.kron(np.eye(3), [1, -1]), np.zeros((3, 6))]), atol=1e-9)
+        assert np.all(basis >= -1e-12) and a_min > 0
+
+
+def _fly_at_target(gateway, field, enabled, seconds=80.0):
+    m = MORPHOLOGIES["6U"]
+    world = World(1, [m], WorldConfig(), seed=0)
+    (lo, hi), top = _array_top(gateway)
+    start = np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, top + m.half_extents[2] + 10.0])
+    world.reset([0], position=start[None, None])
+    checker = CollisionChecker(gateway, field, margin=1.0)
+    safety = SafetyFilter(SafetyFilterConfig(enabled=enabled, margin=1.0))
+    u_down = brake_basis(m)[0][5]  # -z pure force, 1 N
+    command = (u_down / u_down.max())[None, None]  # full thrust straight at the array
+    min_distance, intervened = np.inf, False
+    for _ in range(int(seconds / world.control_dt)):
+        status = checker.check(world.position, world.quaternion, world.morphologies)
+        min_distance = min(min_distance, status.target_distance[0, 0])
+        if status.collided[0, 0]:
+            break
+        _, normal, _ = field.query(world.position)
+        filtered, hit = safety.apply(world, command, status.target_distance, normal)
+        intervened |= bool(hit[0, 0])
+        world.step(filtered)
+    world.close()
+    return status.collided[0, 0], min_distance, intervened
+
+
+def test_safety_filter_stops_a_full_thrust_approach(gateway, field):
+    collided, _, _ = _fly_at_target(gateway, field, enabled=False)
+    assert collided
+    collided, min_distance, intervened = _fly_at_target(gateway, field, enabled=True)
+    assert not collided and intervened
+    assert min_distance >= 1.0 - 1e-6
+
+
+def test_safety_filter_passes_safe_commands_unchanged(gateway, field):
+    world = World(2, ["1U", "12U"], WorldConfig(), seed=0)
+    pos = np.array([[[0.0, 0.0, 30.0], [5.0, 0.0, 30.0]], [[0.0, 30.0, 10.0], [0.0, 35.0, 10.0]]])
+    world.reset([0, 1], position=pos, linear_velocity=np.full((2, 2, 3), 0.05))
+    command = np.random.default_rng(0).uniform(-1, 1, (2, 2, 8))
+    d, normal, err = field.query(world.position)
+    safety = SafetyFilter(SafetyFilterConfig(enabled=True))
+    out, hit = safety.apply(world, command, d - err, normal)
+    world.close()
+    assert not hit.any()
+    np.testing.assert_array_equal(out, command)
