@@ -1,3 +1,9 @@
 """avist_ma: multi-agent CubeSat inspection environments around space-station meshes."""
 
+import os
+
+# Offscreen rendering is the norm here (servers, CI): MuJoCo reads this when it is imported.
+# A user who wants a window sets MUJOCO_GL=glfw before importing avist_ma.
+os.environ.setdefault("MUJOCO_GL", "egl")
+
 __version__ = "0.1.0"

@@ -218,3 +218,22 @@ def test_safety_filter_passes_safe_commands_unchanged(gateway, field):
     world.close()
     assert not hit.any()
     np.testing.assert_array_equal(out, command)
+
+
+def test_collision_monitor_records_first_collision_and_minimum():
+    from avist_ma.safety.collision import CollisionMonitor, CollisionStatus
+
+    mon = CollisionMonitor(2, 2)
+    z = np.zeros((2, 2), dtype=bool)
+
+    def status(target_d, hit):
+        return CollisionStatus(np.array(target_d, float), z, np.full((2, 2), 3.0), z, np.array(hit), z)
+
+    mon.update(status([[2.0, 1.0], [4.0, 4.0]], [[False, False], [False, False]]), np.array([0, 0]))
+    new = mon.update(status([[0.0, 1.5], [4.0, 4.0]], [[True, False], [False, False]]), np.array([1, 1]))
+    assert new.tolist() == [[True, False], [False, False]]
+    mon.update(status([[0.5, 1.5], [4.0, 4.0]], [[True, False], [False, False]]), np.array([2, 2]))
+    assert mon.first_collision_step.tolist() == [[1, -1], [-1, -1]]
+    np.testing.assert_array_equal(mon.min_distance, [[0.0, 1.0], [3.0, 3.0]])
+    mon.reset([0])
+    assert not mon.collided.any() and np.isinf(mon.min_target_distance[0]).all() and mon.min_distance[1, 0] == 3.0

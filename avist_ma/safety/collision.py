@@ -105,8 +105,14 @@ class CollisionChecker:
             obj = self._box_object(morphologies[i][j], position[i, j], rotation[i, j])
             d, contact = self.exact_distance(obj, self._target_object)
             target_distance[i, j], target_exact[i, j] = d, True
-            # no triangle touched: the box is clear of the target or wholly inside a part
-            collided_target[i, j] = contact or self._inside(position[i, j])
+            # no triangle touched: the box is clear of the target or wholly inside a part; the
+            # field's sign decides unless the centre is within its error bound of the surface
+            if contact:
+                collided_target[i, j] = True
+            elif abs(field_d[i, j]) > field_err[i, j]:
+                collided_target[i, j] = field_d[i, j] < 0.0
+            else:
+                collided_target[i, j] = self._inside(position[i, j])
 
         agent_distance = np.full((n, k), np.inf)
         agent_exact = np.zeros((n, k), dtype=bool)
@@ -135,3 +141,36 @@ def box_corners(position: np.ndarray, quaternion: np.ndarray, m: Morphology) -> 
     signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
     local = signs * m.half_extents + m.box_center
     return position + rotate(np.broadcast_to(quaternion, (8, 4)), local)
+
+
+class CollisionMonitor:
+    """Per-episode collision record of a batch: sticky collided flags, first collision step, minimum distance."""
+
+    def __init__(self, n_envs: int, n_agents: int) -> None:
+        self.collided = np.zeros((n_envs, n_agents), dtype=bool)
+        """Agent has collided since its env's reset."""
+        self.first_collision_step = np.full((n_envs, n_agents), -1, dtype=np.int64)
+        """Control step of the first collision, -1 if none."""
+        self.min_target_distance = np.full((n_envs, n_agents), np.inf)
+        """Smallest distance to the target since reset, m."""
+        self.min_agent_distance = np.full((n_envs, n_agents), np.inf)
+        """Smallest distance to another agent since reset, m."""
+
+    def update(self, status: CollisionStatus, step: np.ndarray) -> np.ndarray:
+        """Fold in one step's status (``step`` [N], each env's step count); return agents that collided just now."""
+        new = status.collided & ~self.collided
+        self.first_collision_step = np.where(new, np.asarray(step)[:, None], self.first_collision_step)
+        self.collided |= status.collided
+        self.min_target_distance = np.minimum(self.min_target_distance, status.target_distance)
+        self.min_agent_distance = np.minimum(self.min_agent_distance, status.agent_distance)
+        return new
+
+    @property
+    def min_distance(self) -> np.ndarray:
+        return np.minimum(self.min_target_distance, self.min_agent_distance)
+
+    def reset(self, env_ids) -> None:
+        self.collided[env_ids] = False
+        self.first_collision_step[env_ids] = -1
+        self.min_target_distance[env_ids] = np.inf
+        self.min_agent_distance[env_ids] = np.inf
