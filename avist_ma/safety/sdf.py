@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -35,13 +33,9 @@ import igl
 import numpy as np
 
 from avist_ma.assets.targets import Target
+from avist_ma.cache import atomic_write, default_cache_dir
 
 _FORMAT_VERSION = 2
-
-
-def default_cache_dir() -> Path:
-    """``$AVIST_MA_CACHE`` or ``~/.cache/avist_ma``."""
-    return Path(os.environ.get("AVIST_MA_CACHE", Path.home() / ".cache" / "avist_ma"))
 
 
 @dataclass(frozen=True)
@@ -168,16 +162,11 @@ class SignedDistanceField:
             except (OSError, ValueError, KeyError):
                 pass  # a damaged cache entry is rebuilt below
         field = cls.build(target, config)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp.npz")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, origin=field.origin, coarse=field.coarse, tile_index=field.tile_index, tiles=field.tiles,
-                         target_bounds=field.target_bounds)
-            os.replace(tmp, path)  # atomic: readers never see a partial file
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        atomic_write(
+            path,
+            lambda fh: np.savez(fh, origin=field.origin, coarse=field.coarse, tile_index=field.tile_index,
+                                tiles=field.tiles, target_bounds=field.target_bounds),
+        )
         return field
 
     # ------------------------------------------------------------------ queries
