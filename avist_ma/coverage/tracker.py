@@ -78,14 +78,17 @@ class CoverageTracker:
         """Views of faces already seen (earlier, or by a lower-index teammate in the same update)."""
         self.milestone_time = np.full((n_envs, len(config.milestones)), np.nan)
         """Time at which reachable coverage first reached each milestone, [N, M] s (nan: not yet)."""
+        self._seen_area = np.zeros(n_envs)  # running sums, so coverage() costs O(N)
+        self._seen_reachable_area = np.zeros(n_envs)
+        self._reachable_area_of_face = np.where(self.reachable, self.area, 0.0)
 
     def coverage(self) -> np.ndarray:
         """Seen area / total area, [N]."""
-        return self.seen @ self.area / self.total_area
+        return self._seen_area / self.total_area
 
     def coverage_reachable(self) -> np.ndarray:
         """Seen reachable area / reachable area, [N]."""
-        return (self.seen & self.reachable) @ self.area / self.reachable_area
+        return self._seen_reachable_area / self.reachable_area
 
     def update(self, position: np.ndarray, quaternion: np.ndarray, time: np.ndarray, active: np.ndarray | None = None) -> CoverageUpdate:
         """Look through every active camera (agents at ``position`` [N, K, 3], ``quaternion``
@@ -112,8 +115,10 @@ class CoverageTracker:
             self.seen[ne, nf] = True
             self.first_seer[ne, nf] = a
             new_area[:, a] = np.bincount(ne, weights=self.area[nf], minlength=n)
+            self._seen_reachable_area += np.bincount(ne, weights=self._reachable_area_of_face[nf], minlength=n)
             redundant += np.bincount(e[~new], minlength=n)
         self.agent_area += new_area
+        self._seen_area += new_area.sum(axis=1)
         self.redundant_views += redundant
 
         reached = self.coverage_reachable()[:, None] >= np.asarray(self.config.milestones)[None] - 1e-12
@@ -122,5 +127,8 @@ class CoverageTracker:
 
     def reset(self, env_ids) -> None:
         """Forget everything seen in the given envs."""
-        for arr, value in ((self.seen, False), (self.first_seer, -1), (self.view_count, 0), (self.agent_area, 0.0), (self.redundant_views, 0), (self.milestone_time, np.nan)):
-            arr[env_ids] = value
+        state = (self.seen, self.first_seer, self.view_count, self.agent_area, self.redundant_views, self.milestone_time,
+                 self._seen_area, self._seen_reachable_area)
+        for arr in state:
+            arr[env_ids] = np.nan if arr is self.milestone_time else 0
+        self.first_seer[env_ids] = -1

@@ -59,7 +59,7 @@ class RayCaster:
         self._pool = ThreadPoolExecutor(self.n_threads) if self.n_threads > 1 else None
 
     def first_hit(self, origins: np.ndarray, directions: np.ndarray) -> np.ndarray:
-        """Distance along each unit ray to the first triangle, inf where none, [R]."""
+        """Distance along each unit ray to the first triangle, inf where none, [R] float32."""
         o = np.ascontiguousarray(origins, dtype=np.float32)
         d = np.ascontiguousarray(directions, dtype=np.float32)
         if len(o) == 0:
@@ -72,7 +72,9 @@ class RayCaster:
 
     def _run(self, o: np.ndarray, d: np.ndarray) -> np.ndarray:
         res = self._scene.run(o, d, output=1)
-        return np.where(res["primID"] >= 0, res["tfar"].astype(np.float64), np.inf)
+        tfar = res["tfar"]
+        tfar[res["primID"] < 0] = np.inf
+        return tfar
 
 
 def lit_faces(mesh: CoverageMesh, camera: CameraConfig, rays: RayCaster) -> np.ndarray:
@@ -92,10 +94,10 @@ def lit_faces(mesh: CoverageMesh, camera: CameraConfig, rays: RayCaster) -> np.n
 class Visibility:
     """Seen faces of a coverage mesh for batches of cameras."""
 
-    def __init__(self, mesh: CoverageMesh, occluder: trimesh.Trimesh, camera: CameraConfig = CameraConfig(), n_threads: int = 1) -> None:
+    def __init__(self, mesh: CoverageMesh, occluder: trimesh.Trimesh, camera: CameraConfig = CameraConfig()) -> None:
         self.mesh = mesh
         self.camera = camera
-        self.rays = RayCaster(occluder, n_threads)
+        self.rays = RayCaster(occluder)
         self.lit = lit_faces(mesh, camera, self.rays)
         """Faces the sun lights (all True without a sun), [F]."""
         self._build_patches()
@@ -130,9 +132,14 @@ class Visibility:
             normal /= np.linalg.norm(normal)
             self.patch_axis[i] = normal
             self.patch_cone[i] = np.arccos(np.clip(m.normals[faces] @ normal, -1.0, 1.0)).max()
+        self._patch_center32 = self.patch_center.astype(np.float32)
+        self._patch_axis32 = self.patch_axis.astype(np.float32)
+        self._patch_center_sq = (self.patch_center**2).sum(1).astype(np.float32)
+        self._patch_axis_dot = (self.patch_center * self.patch_axis).sum(1).astype(np.float32)
         padded = np.where(self.patch_faces >= 0, self.patch_faces, 0)
-        self._patch_centroids = m.centroids[padded].astype(np.float32)  # [P, G, 3], patch-contiguous
-        self._patch_normals = m.normals[padded].astype(np.float32)
+        # [3, P, G]: one contiguous [P, G] block per vector component
+        self._patch_centroids = np.ascontiguousarray(m.centroids[padded].transpose(2, 0, 1), dtype=np.float32)
+        self._patch_normals = np.ascontiguousarray(m.normals[padded].transpose(2, 0, 1), dtype=np.float32)
         self._patch_ok = self.patch_faces >= 0  # real faces (not padding) that are lit
         self._patch_ok[self._patch_ok] &= self.lit[self.patch_faces[self._patch_ok]]
 
@@ -149,39 +156,49 @@ class Visibility:
         planes = np.array([[np.sin(a), -np.cos(a), 0], [np.sin(a), np.cos(a), 0], [np.sin(b), 0, -np.cos(b)], [np.sin(b), 0, np.cos(b)]])
         planes_world = (cam_rot @ planes.T).transpose(0, 2, 1).reshape(-1, 3)  # [M * 4, 3]
 
-        # stage 1: cameras x patches, conservative sphere and normal-cone bounds; every
-        # (camera, patch) product is one matrix product, no [M, P, 3] temporaries
-        pc, r = self.patch_center, self.patch_radius
-        cross = cam_pos @ pc.T  # [M, P]
-        dist = np.sqrt(np.maximum((cam_pos**2).sum(1)[:, None] + (pc**2).sum(1)[None] - 2.0 * cross, 0.0))
-        keep = (dist + r >= cam.range_min) & (dist - r <= cam.range_max)
-        pw = planes_world.reshape(n_cam, 4, 3)
+        # stage 1: cameras x patches, conservative sphere and normal-cone bounds. Range and
+        # frustum tests on the full grid are matrix products (no [M, P, 3] temporaries); the
+        # costlier normal-cone test runs on their survivors only.
+        pc, r = self.patch_center, self.patch_radius + 1e-3  # slack covers float32 rounding
+        p32 = cam_pos.astype(np.float32)
+        dist2 = (p32 * p32).sum(1)[:, None] + self._patch_center_sq[None] - 2.0 * (p32 @ self._patch_center32.T)
+        keep = dist2 <= (cam.range_max + r) ** 2
+        keep &= dist2 >= np.maximum(cam.range_min - r, 0.0) ** 2
+        pw = planes_world.reshape(n_cam, 4, 3).astype(np.float32)
         for k in range(4):  # sphere wholly outside one side plane: culled
-            keep &= pw[:, k] @ pc.T - (pw[:, k] * cam_pos).sum(1)[:, None] >= -r
-        # angle between the view ray (patch -> camera) and the patch axis, less the sphere's spread and the normal cone
-        cos_facing = (cam_pos @ self.patch_axis.T - (pc * self.patch_axis).sum(1)[None]) / np.maximum(dist, 1e-12)
-        spread = np.where(dist > r, np.arcsin(np.clip(r / np.maximum(dist, 1e-12), 0.0, 1.0)), np.pi)
-        keep &= np.arccos(np.clip(cos_facing, -1.0, 1.0)) - spread - self.patch_cone <= np.deg2rad(cam.max_incidence_deg)
+            keep &= pw[:, k] @ self._patch_center32.T >= (pw[:, k] * p32).sum(1)[:, None] - r
         cam_idx, patch_idx = np.nonzero(keep)
+        dist = np.sqrt(np.maximum(dist2[cam_idx, patch_idx], 1e-12))
+        rp = r[patch_idx]
+        # angle between the view ray (patch -> camera) and the patch axis, less the sphere's spread and the normal cone
+        cos_facing = ((p32 @ self._patch_axis32.T)[cam_idx, patch_idx] - self._patch_axis_dot[patch_idx]) / dist
+        spread = np.where(dist > rp, np.arcsin(np.clip(rp / dist, 0.0, 1.0)), np.pi)
+        facing = np.arccos(np.clip(cos_facing, -1.0, 1.0)) - spread - self.patch_cone[patch_idx] <= np.deg2rad(cam.max_incidence_deg)
+        cam_idx, patch_idx = cam_idx[facing], patch_idx[facing]
 
-        # stage 2: the faces of surviving patches, exact tests, [S pairs, G faces], float32
-        c32 = cam_pos.astype(np.float32)[cam_idx][:, None]
-        v = np.take(self._patch_centroids, patch_idx, axis=0) - c32
-        local = v @ cam_rot.astype(np.float32)[cam_idx]  # camera frame: x forward, y left, z up
-        d = np.sqrt(np.einsum("sgd,sgd->sg", v, v))
+        # stage 2: the faces of surviving patches, exact tests on [S pairs, G faces] arrays,
+        # float32, one contiguous array per vector component (much faster than [S, G, 3])
+        g = self.patch_faces.shape[1]
+        c = np.take(self._patch_centroids, patch_idx, axis=1)  # [3, S, G]
+        nrm = np.take(self._patch_normals, patch_idx, axis=1)
+        p32 = cam_pos.astype(np.float32).T[:, cam_idx, None]  # [3, S, 1]
+        r32 = cam_rot.astype(np.float32)[cam_idx].transpose(1, 2, 0)[..., None]  # [3, 3, S, 1]: columns forward, left, up
+        vx, vy, vz = c - p32
+        fwd, left, up = (r32[0, k] * vx + r32[1, k] * vy + r32[2, k] * vz for k in range(3))
+        d = np.sqrt(vx * vx + vy * vy + vz * vz)
         th, tv = np.float32(np.tan(a)), np.float32(np.tan(b))
-        ok = self._patch_ok[patch_idx] & (local[..., 0] > 0)
-        ok &= (np.abs(local[..., 1]) <= local[..., 0] * th) & (np.abs(local[..., 2]) <= local[..., 0] * tv)
+        ok = self._patch_ok[patch_idx] & (fwd > 0) & (np.abs(left) <= fwd * th) & (np.abs(up) <= fwd * tv)
         ok &= (d >= cam.range_min) & (d <= cam.range_max)
-        ok &= -np.einsum("sgd,sgd->sg", np.take(self._patch_normals, patch_idx, axis=0), v) >= np.float32(cam.cos_max_incidence) * d
+        ok &= -(nrm[0] * vx + nrm[1] * vy + nrm[2] * vz) >= np.float32(cam.cos_max_incidence) * d
         s_idx, g_idx = np.nonzero(ok)
         d = d[s_idx, g_idx]
-        return cam_idx[s_idx], self.patch_faces[patch_idx[s_idx], g_idx], d, v[s_idx, g_idx] / d[:, None]
+        direction = np.stack([vx[s_idx, g_idx], vy[s_idx, g_idx], vz[s_idx, g_idx]], axis=1) / d[:, None]
+        return cam_idx[s_idx], self.patch_faces[patch_idx[s_idx], g_idx], d, direction
 
     def visible(self, cam_pos: np.ndarray, cam_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(camera index, face index) of every face each camera sees, cameras flattened [M]."""
         cam_idx, face_idx, dist, direction = self.candidates(cam_pos, cam_rot)
-        origins = np.asarray(cam_pos, dtype=np.float64).reshape(-1, 3)[cam_idx]
+        origins = np.asarray(cam_pos, dtype=np.float32).reshape(-1, 3)[cam_idx]
         hit = self.rays.first_hit(origins, direction)
         # the ray reaches the centroid before anything else (float32 rays: a relative tolerance)
         clear = hit >= dist * (1.0 - 1e-5) - 1e-4
