@@ -4,7 +4,7 @@ Each camera sits 3-5 m from the nearest surface and is aimed at it (the worst ca
 episode, every candidate ray cast). Prints the time of the culling and of the rays, then
 one JSON object.
 
-    python benchmarks/coverage.py [--envs 64] [--agents 4] [--repeat 20]
+    python benchmarks/coverage.py [--envs 64] [--agents 4] [--repeat 20] [--heatmap FILE.png]
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ def main() -> None:
     parser.add_argument("--envs", type=int, default=64)
     parser.add_argument("--agents", type=int, default=4)
     parser.add_argument("--repeat", type=int, default=20)
+    parser.add_argument("--heatmap", help="also write a PNG heatmap of env 0's views after the update")
     args = parser.parse_args()
     n, k = args.envs, args.agents
     gateway = lunar_gateway()
@@ -83,6 +84,11 @@ def main() -> None:
     print(f"{n * k} cameras, {len(tracker.mesh.faces)} faces in {len(vis.patch_faces)} patches: update {ms:.2f} ms "
           f"(culling {ms_cull:.2f} ms, {rays} rays); coverage after one update {tracker.coverage().mean():.3f} "
           f"of the area, {tracker.coverage_reachable().mean():.3f} of the reachable area")
+    if args.heatmap:
+        from avist_ma.coverage.export import heatmap_png
+
+        heatmap_png(tracker.mesh, tracker.view_count.sum(axis=0), args.heatmap)
+        print(f"heatmap of all {n} envs' views (seen counts summed over envs): {args.heatmap}")
     print(json.dumps({"cameras": n * k, "faces": len(tracker.mesh.faces), "ms_per_update": round(ms, 2),
                       "rays_per_update": rays, "rays_per_s": round(rays / (ms * 1e-3))}))
 
