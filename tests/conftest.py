@@ -1,5 +1,12 @@
+import os
+import tempfile
+
 import numpy as np
 import pytest
+
+# One cache of distance fields and reachable masks for the whole test session, never the
+# user's: the Gateway's field is built once (~15 s) and shared by every test that needs it.
+os.environ["AVIST_MA_CACHE"] = tempfile.mkdtemp(prefix="avist_ma_test_cache_")
 
 from avist_ma.assets.spacecraft import MORPHOLOGIES
 from avist_ma.sim.world import World, WorldConfig

@@ -58,12 +58,18 @@ def _transform(rotation: np.ndarray, translation: np.ndarray) -> fcl.Transform:
 class CollisionChecker:
     """Collision queries against one target for batches of agents."""
 
-    def __init__(self, target: Target, field: SignedDistanceField, margin: float = 1.0) -> None:
+    def __init__(self, target: Target | None, field: SignedDistanceField | None, margin: float = 1.0) -> None:
+        """``target`` and ``field`` may both be None (free space: agent pairs only)."""
         if not np.isfinite(margin) or margin < 0:
             raise ValueError(f"margin must be a finite distance >= 0 in m, got {margin}")
+        if (target is None) != (field is None):
+            raise ValueError("give both a target and its distance field, or neither")
         self.target = target
         self.field = field
         self.margin = float(margin)
+        self._boxes: dict[Morphology, fcl.Box] = {}
+        if target is None:
+            return
         mesh = target.mesh
         bvh = fcl.BVHModel()
         bvh.beginModel(len(mesh.vertices), len(mesh.faces))
@@ -72,7 +78,6 @@ class CollisionChecker:
         self._target_object = fcl.CollisionObject(bvh, fcl.Transform())
         self._vertices = np.ascontiguousarray(mesh.vertices, dtype=np.float64)
         self._faces = np.ascontiguousarray(mesh.faces, dtype=np.int64)
-        self._boxes: dict[Morphology, fcl.Box] = {}
 
     def _box_object(self, m: Morphology, position: np.ndarray, rotation: np.ndarray) -> fcl.CollisionObject:
         box = self._boxes.get(m)
@@ -97,6 +102,16 @@ class CollisionChecker:
         n, k = position.shape[:2]
         radius = np.array([[m.circumradius for m in team] for team in morphologies])
         rotation = quat_to_matrix(quaternion)
+        if self.field is None:
+            no = np.zeros((n, k), dtype=bool)
+            target_distance, target_exact, collided_target = np.full((n, k), np.inf), no, no.copy()
+        else:
+            target_distance, target_exact, collided_target = self._check_target(position, rotation, radius, morphologies)
+        agent_distance, agent_exact, collided_agent = self._check_agents(position, rotation, radius, morphologies)
+        return CollisionStatus(target_distance, target_exact, agent_distance, agent_exact, collided_target, collided_agent)
+
+    def _check_target(self, position, rotation, radius, morphologies):
+        n, k = position.shape[:2]
         field_d, _, field_err = self.field.query(position)
         target_distance = np.maximum(field_d - field_err - radius, 0.0)
         target_exact = np.zeros((n, k), dtype=bool)
@@ -114,6 +129,10 @@ class CollisionChecker:
             else:
                 collided_target[i, j] = self._inside(position[i, j])
 
+        return target_distance, target_exact, collided_target
+
+    def _check_agents(self, position, rotation, radius, morphologies):
+        n, k = position.shape[:2]
         agent_distance = np.full((n, k), np.inf)
         agent_exact = np.zeros((n, k), dtype=bool)
         collided_agent = np.zeros((n, k), dtype=bool)
@@ -133,7 +152,7 @@ class CollisionChecker:
             nearest = pair_distance.argmin(axis=2)
             agent_distance = np.take_along_axis(pair_distance, nearest[..., None], axis=2)[..., 0]
             agent_exact = np.take_along_axis(exact, nearest[..., None], axis=2)[..., 0]
-        return CollisionStatus(target_distance, target_exact, agent_distance, agent_exact, collided_target, collided_agent)
+        return agent_distance, agent_exact, collided_agent
 
 
 def box_corners(position: np.ndarray, quaternion: np.ndarray, m: Morphology) -> np.ndarray:

@@ -320,6 +320,33 @@ class World:
                 self._push_start[i, k] = sample_push_gap(rng, cfg.pushes, cfg.control_dt) if cfg.pushes.enabled else never
                 self._push_end[i, k] = never
 
+    def reseed(self, seed: int | Sequence[int | np.random.SeedSequence] | None) -> None:
+        """New per-env random streams (as at construction); takes effect from the next reset."""
+        self._rngs = [np.random.default_rng(s) for s in env_seed_sequences(seed, self.n_envs)]
+
+    def set_agent_state(
+        self,
+        env: int,
+        agent: int,
+        position: np.ndarray,
+        quaternion: np.ndarray,
+        linear_velocity: np.ndarray = (0.0, 0.0, 0.0),
+        angular_velocity: np.ndarray = (0.0, 0.0, 0.0),
+    ) -> None:
+        """Place one agent (world-frame velocities); the rest of its env, time and bookkeeping stay."""
+        env, agent = int(env), int(agent)
+        if not (0 <= env < self.n_envs and 0 <= agent < self.n_agents):
+            raise ValueError(f"no agent {agent} in env {env}")
+        q = self._check_array("quaternion", quaternion, (4,))
+        q = q / np.linalg.norm(q)
+        qpos, qvel = self._qpos_view(), self._qvel_view()
+        qpos[env, agent, :3] = self._check_array("position", position, (3,))
+        qpos[env, agent, 3:] = q
+        qvel[env, agent, :3] = self._check_array("linear_velocity", linear_velocity, (3,))
+        qvel[env, agent, 3:] = rotate_inverse(q, self._check_array("angular_velocity", angular_velocity, (3,)))
+        self._state[env, self._qpos] = qpos[env].reshape(-1)
+        self._state[env, self._qvel] = qvel[env].reshape(-1)
+
     def set_thruster_fault(self, env: int, agent: int, thruster: int, efficiency: float, onset_step: int | None = None) -> None:
         """Make one thruster deliver ``efficiency`` (0 = stuck off) of its thrust from ``onset_step`` on (default: now)."""
         env, agent, thruster = int(env), int(agent), int(thruster)

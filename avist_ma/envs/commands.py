@@ -1,0 +1,175 @@
+"""Goals, batched over envs and agents: fixed trajectories, random walks, inspection orbits.
+
+Every generator answers ``position(step)`` style queries with arrays [N, K, 3] and keeps
+its random draws per env (one generator per env), so env i behaves the same in any batch.
+Goal attitudes are rotation matrices [N, K, 3, 3] (columns: body x, y, z in the world).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+PATTERNS = ("circle", "rectangle", "capsule", "lemniscate", "lissajous", "spiral")
+"""Fixed trajectory patterns (planar in a local frame, then placed in 3D)."""
+
+DEFAULT_PATTERN_PARAMS = {
+    "circle": {"radius": 5.0},
+    "rectangle": {"width": 8.0, "height": 4.0},
+    "capsule": {"length": 10.0, "radius": 2.0},
+    "lemniscate": {"scale": 7.0},
+    "lissajous": {"scale": 4.0},
+    "spiral": {"radius": 6.0, "turns": 2.0},
+}
+"""The reference evaluation values, m."""
+
+
+def _dense_pattern(pattern: str, params: dict, n: int = 20001) -> np.ndarray:
+    """Closed planar curve [n, 2] (first point repeated at the end), densely sampled."""
+    t = np.linspace(0.0, 2.0 * np.pi, n)
+    if pattern == "circle":
+        r = params["radius"]
+        return np.c_[r * np.cos(t), r * np.sin(t)]
+    if pattern == "lemniscate":
+        s, d = params["scale"], 1.0 + np.sin(t) ** 2
+        return np.c_[s * np.cos(t) / d, s * np.sin(t) * np.cos(t) / d]
+    if pattern == "lissajous":
+        s = params["scale"]
+        return np.c_[s * np.sin(2 * t), s * np.sin(t)]
+    if pattern == "spiral":
+        big_r, turns = params["radius"], params["turns"]
+        p = np.linspace(0.0, 2.0, n)
+        r = np.where(p <= 1.0, big_r * p, big_r * (2.0 - p))  # out, then back in
+        theta = 2 * np.pi * turns * p
+        return np.c_[r * np.cos(theta), r * np.sin(theta)]
+    if pattern == "rectangle":
+        w, h = params["width"] / 2, params["height"] / 2
+        corners = np.array([[w, -h], [w, h], [-w, h], [-w, -h], [w, -h]])
+        return _polyline(corners, n)
+    if pattern == "capsule":
+        length, r = params["length"], params["radius"]
+        half = length / 2
+        arc = np.linspace(-np.pi / 2, np.pi / 2, 200)
+        right = np.c_[half + r * np.cos(arc), r * np.sin(arc)]
+        left = np.c_[-half - r * np.cos(arc), -r * np.sin(arc)]
+        return _polyline(np.vstack([right, left, right[:1]]), n)
+    raise ValueError(f"unknown pattern {pattern!r}; allowed: {PATTERNS}")
+
+
+def _polyline(vertices: np.ndarray, n: int) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(vertices, axis=0), axis=1)
+    s = np.r_[0.0, np.cumsum(seg)]
+    u = np.linspace(0.0, s[-1], n)
+    return np.c_[np.interp(u, s, vertices[:, 0]), np.interp(u, s, vertices[:, 1])]
+
+
+def pattern_polyline(pattern: str, params: dict | None = None, n_points: int = 1024) -> tuple[np.ndarray, float]:
+    """``n_points`` points [n, 2] equally spaced in arc length around a closed pattern, and its length (m).
+
+    Point i is at arc length i * length / n_points; the point after the last is the first.
+    """
+    params = {**DEFAULT_PATTERN_PARAMS.get(pattern, {}), **(params or {})}
+    for key, value in params.items():
+        if not np.isfinite(value) or value <= 0:
+            raise ValueError(f"pattern {pattern}: {key} must be positive, got {value}")
+    dense = _dense_pattern(pattern, params)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(dense, axis=0), axis=1))]
+    length = float(s[-1])
+    u = np.arange(n_points) * length / n_points
+    return np.c_[np.interp(u, s, dense[:, 0]), np.interp(u, s, dense[:, 1])], length
+
+
+def look_rotation(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """Rotations [..., 3, 3] with body x along ``forward`` and body z as close to ``up`` as allowed."""
+    x = forward / np.maximum(np.linalg.norm(forward, axis=-1, keepdims=True), 1e-12)
+    up = np.broadcast_to(up, x.shape)
+    fallback = np.broadcast_to(np.array([0.0, 1.0, 0.0]), x.shape)
+    up = np.where((np.abs(np.einsum("...i,...i->...", x, up)) > 0.999)[..., None], fallback, up)
+    z = up - np.einsum("...i,...i->...", up, x)[..., None] * x
+    z /= np.linalg.norm(z, axis=-1, keepdims=True)
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=-1)
+
+
+class PathGoals:
+    """Goals moving at constant speed around closed polylines, one per (env, agent).
+
+    ``points`` [N, K, M, 3] are equally spaced in arc length; ``length`` [N, K] m; the goal
+    starts at point 0 (plus ``phase`` m) and moves at ``speed`` m/s.
+    """
+
+    def __init__(self, points: np.ndarray, length: np.ndarray, speed: float, phase: np.ndarray | None = None) -> None:
+        self.points = np.asarray(points, dtype=np.float64)
+        self.length = np.asarray(length, dtype=np.float64)
+        self.speed = float(speed)
+        self.phase = np.zeros(self.length.shape) if phase is None else np.asarray(phase, dtype=np.float64)
+
+    def set(self, env_ids, points: np.ndarray, length: np.ndarray, phase: np.ndarray) -> None:
+        self.points[env_ids], self.length[env_ids], self.phase[env_ids] = points, length, phase
+
+    def sample(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Goal positions and unit tangents [N, K, 3] at each env's ``time`` [N] s."""
+        m = self.points.shape[2]
+        s = np.mod(self.phase + self.speed * np.asarray(time)[:, None], self.length)
+        f = s / self.length * m
+        i0 = np.floor(f).astype(np.int64) % m
+        i1 = (i0 + 1) % m
+        w = (f - np.floor(f))[..., None]
+        p0 = np.take_along_axis(self.points, i0[..., None, None].repeat(3, -1), axis=2)[:, :, 0]
+        p1 = np.take_along_axis(self.points, i1[..., None, None].repeat(3, -1), axis=2)[:, :, 0]
+        tangent = p1 - p0
+        tangent /= np.maximum(np.linalg.norm(tangent, axis=-1, keepdims=True), 1e-12)
+        return p0 + (p1 - p0) * w, tangent
+
+
+def place_pattern(points2d: np.ndarray, centre: np.ndarray, rotation: np.ndarray, clockwise: bool) -> np.ndarray:
+    """Planar points [M, 2] placed in 3D: ``centre + rotation @ [x, y, 0]``; clockwise reverses the sense."""
+    pts = points2d[::-1] if clockwise else points2d
+    pts = np.roll(pts, 1, axis=0) if clockwise else pts  # keep point 0 as the start
+    return centre + np.c_[pts, np.zeros(len(pts))] @ rotation.T
+
+
+def random_rotation(rng: np.random.Generator) -> np.ndarray:
+    q = rng.normal(size=4)
+    q /= np.linalg.norm(q)
+    w, x, y, z = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+class RandomWalkGoals:
+    """The generalist regime: each control step the goal moves by a smoothed random step.
+
+    Step length is smoothed toward U(step_min, step_max) with factor ``step_smoothing``,
+    the heading toward a random unit vector with ``heading_smoothing`` (reference: 0.01-0.1 m
+    per 0.1 s, 0.8, 0.96); goals reflect off the +-``bound`` box and, with a distance field,
+    off the target's standoff.
+    """
+
+    def __init__(self, n_envs: int, n_agents: int, step_range=(0.01, 0.1), step_smoothing=0.8, heading_smoothing=0.96, bound=50.0) -> None:
+        self.position = np.zeros((n_envs, n_agents, 3))
+        self.heading = np.tile([1.0, 0.0, 0.0], (n_envs, n_agents, 1))
+        self.step = np.full((n_envs, n_agents), np.mean(step_range))
+        self.step_range, self.step_smoothing, self.heading_smoothing, self.bound = step_range, step_smoothing, heading_smoothing, bound
+
+    def advance(self, noise: np.ndarray, field=None, standoff: float = 0.0) -> None:
+        """One control step; ``noise`` [N, K, 4] uniform in [0, 1) from each env's generator."""
+        lo, hi = self.step_range
+        self.step = self.step_smoothing * self.step + (1 - self.step_smoothing) * (lo + (hi - lo) * noise[..., 0])
+        kick = noise[..., 1:] * 2.0 - 1.0
+        kick /= np.maximum(np.linalg.norm(kick, axis=-1, keepdims=True), 1e-9)
+        h = self.heading_smoothing * self.heading + (1 - self.heading_smoothing) * kick
+        h /= np.linalg.norm(h, axis=-1, keepdims=True)
+        out = np.abs(self.position + h * self.step[..., None]) > self.bound
+        h = np.where(out & (np.sign(h) == np.sign(self.position)), -h, h)  # reflect off the box
+        if field is not None:
+            d, n, _ = field.query(self.position + h * self.step[..., None])
+            inside = d < standoff
+            toward = np.einsum("nki,nki->nk", h, n) < 0
+            h = np.where((inside & toward)[..., None], h - 2 * np.einsum("nki,nki->nk", h, n)[..., None] * n, h)
+        self.heading = h
+        self.position = self.position + h * self.step[..., None]

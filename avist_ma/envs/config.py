@@ -1,0 +1,140 @@
+"""Configuration of the task envs: plain dataclasses, validated at construction.
+
+Hydra YAML under ``configs/`` maps onto these (see :func:`avist_ma.envs.make`); a bad value
+fails at build with a message naming the key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from avist_ma.assets.spacecraft import get_morphology
+from avist_ma.coverage.tracker import CoverageConfig
+from avist_ma.envs.commands import PATTERNS
+from avist_ma.envs.terms import RewardWeights
+from avist_ma.safety.filter import SafetyFilterConfig
+from avist_ma.safety.sdf import SDFConfig
+from avist_ma.sim.world import WorldConfig
+
+TASKS = ("track", "inspect")
+GOALS = ("random_walk", "orbit", "mixed") + PATTERNS
+COLLISION_RULES = ("respawn", "reset_env", "freeze")
+
+# Inspect rescales the tracking terms so that a perfect tracking step earns about 1
+# (16 + 64 + 128 = 208 per step at the reference weights): over a 600 s episode tracking
+# is worth at most ~6000, full coverage 3000, and one collision costs 10000.
+INSPECT_REWARD = RewardWeights(tracking_scale=1.0 / 208.0)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """One task env family; ``n_agents`` CubeSats per env."""
+
+    task: str = "track"
+    """``track``: follow goals; ``inspect``: tracking + safety + team coverage."""
+    n_agents: int = 4
+    morphologies: tuple[str, ...] = ("1U", "3U", "6U", "12U")
+    """Morphology set: agent k gets entry k mod len (``morphology_draw="cycle"``) or a random entry per reset."""
+    morphology_draw: str = "cycle"
+    target: str | None = None
+    """Built-in target name or mesh file; None: free space (track only). Inspect defaults to ``gateway``."""
+    episode_seconds: float | None = None
+    """None: 60 s for track, 600 s for inspect."""
+    goal: str | None = None
+    """``random_walk``, ``orbit`` (inspect default), ``mixed`` (a random pattern per agent) or a pattern name."""
+    goal_speed: float = 0.25
+    """Speed along fixed trajectories and orbits, m/s."""
+    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    """World vector that fixes the goal attitude's roll."""
+    look_at: str = "surface"
+    """Inspect goal attitude: camera boresight toward the nearest ``surface`` point or the target ``centre``."""
+    spawn_offset: float = 0.2
+    """Spawn within +- this of the goal's start per axis, m (the reference reset)."""
+    spawn_speed: float = 0.2
+    """Initial velocity components drawn in +- this, m/s."""
+    spawn_spin_deg: float = 10.0
+    """Initial angular velocity components drawn in +- this, deg/s."""
+    spawn_box: float = 20.0
+    """Free-space goals start inside +- this box, m."""
+    min_separation: float = 2.0
+    """Smallest distance between two agents' spawn points, m."""
+    collision: str = "respawn"
+    """What happens to an agent that collides: ``respawn`` near its goal, ``reset_env``, or ``freeze`` (masked)."""
+    auto_reset: bool = True
+    """Reset envs whose episode ended (the batched adapters); PettingZoo turns it off."""
+    neighbors: int = 3
+    """Teammates in the inspect observation (nearest first, zero-padded with a mask)."""
+    unseen_patches: int = 48
+    """Clusters of target faces used to point each agent at unseen surface (inspect)."""
+    safety_margin: float = 1.0
+    """Clearance below which the proximity penalty acts and distances are exact (fcl), m."""
+    world: WorldConfig = field(default_factory=WorldConfig)
+    reward: RewardWeights | None = None
+    """None: the reference weights for track, ``INSPECT_REWARD`` for inspect."""
+    coverage: CoverageConfig = field(default_factory=CoverageConfig)
+    safety: SafetyFilterConfig = field(default_factory=SafetyFilterConfig)
+    sdf: SDFConfig = field(default_factory=SDFConfig)
+
+    def __post_init__(self) -> None:
+        def bad(key, value, allowed):
+            raise ValueError(f"{key}={value!r} is invalid; allowed: {allowed}")
+
+        if self.task not in TASKS:
+            bad("task", self.task, TASKS)
+        if int(self.n_agents) != self.n_agents or self.n_agents < 1:
+            bad("n_agents", self.n_agents, "an integer >= 1")
+        if not self.morphologies:
+            bad("morphologies", self.morphologies, "a non-empty list of morphology names or configs")
+        for m in self.morphologies:
+            get_morphology(m)
+        if self.morphology_draw not in ("cycle", "random"):
+            bad("morphology_draw", self.morphology_draw, ("cycle", "random"))
+        if self.goal is not None and self.goal not in GOALS:
+            bad("goal", self.goal, GOALS)
+        if self.collision not in COLLISION_RULES:
+            bad("collision", self.collision, COLLISION_RULES)
+        if self.look_at not in ("surface", "centre"):
+            bad("look_at", self.look_at, ("surface", "centre"))
+        if self.episode_seconds is not None and not (np.isfinite(self.episode_seconds) and self.episode_seconds > 0):
+            bad("episode_seconds", self.episode_seconds, "a positive number of seconds")
+        for key in ("goal_speed", "min_separation", "spawn_box"):
+            value = getattr(self, key)
+            if not (np.isfinite(value) and value > 0):
+                bad(key, value, "a positive number")
+        for key in ("spawn_offset", "spawn_speed", "spawn_spin_deg", "safety_margin"):
+            value = getattr(self, key)
+            if not (np.isfinite(value) and value >= 0):
+                bad(key, value, "a number >= 0")
+        if np.linalg.norm(self.up) < 1e-9:
+            bad("up", self.up, "a nonzero vector")
+        if int(self.neighbors) != self.neighbors or self.neighbors < 0:
+            bad("neighbors", self.neighbors, "an integer >= 0")
+        if int(self.unseen_patches) != self.unseen_patches or self.unseen_patches < 1:
+            bad("unseen_patches", self.unseen_patches, "an integer >= 1")
+        if self.goal == "orbit" and self.resolved_target is None:
+            bad("goal", self.goal, "orbit needs a target")
+
+    # resolved defaults ------------------------------------------------------
+    @property
+    def resolved_target(self) -> str | None:
+        return self.target if self.target is not None or self.task == "track" else "gateway"
+
+    @property
+    def resolved_goal(self) -> str:
+        if self.goal is not None:
+            return self.goal
+        return "orbit" if self.task == "inspect" else "random_walk"
+
+    @property
+    def resolved_episode_seconds(self) -> float:
+        if self.episode_seconds is not None:
+            return float(self.episode_seconds)
+        return 600.0 if self.task == "inspect" else 60.0
+
+    @property
+    def resolved_reward(self) -> RewardWeights:
+        if self.reward is not None:
+            return self.reward
+        return INSPECT_REWARD if self.task == "inspect" else RewardWeights()

@@ -1,0 +1,427 @@
+"""The batched task env: N envs x K CubeSats over the physics world, safety and coverage.
+
+Everything an agent sees or is rewarded for is computed here, once, on arrays [N, K, ...];
+the PettingZoo, gymnasium and rsl-rl adapters only reshape. One rule for collisions: the
+agent is reported terminated and then, per ``EnvConfig.collision``, respawned near its
+goal, its whole env reset, or frozen and masked (PettingZoo).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from avist_ma.assets.spacecraft import NUM_THRUSTERS, get_morphology
+from avist_ma.assets.targets import get_target
+from avist_ma.coverage.tracker import CoverageTracker
+from avist_ma.envs import terms
+from avist_ma.envs.commands import PATTERNS, PathGoals, RandomWalkGoals, look_rotation, pattern_polyline, place_pattern, random_rotation
+from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.orbits import contour_orbit, orbit_normals
+from avist_ma.safety.collision import CollisionChecker, CollisionMonitor
+from avist_ma.safety.filter import SafetyFilter
+from avist_ma.safety.sdf import SignedDistanceField
+from avist_ma.sim.rotations import quat_to_matrix
+from avist_ma.sim.world import World, env_seed_sequences
+
+PATH_POINTS = 2048
+"""Samples per goal path (equal arc length)."""
+
+
+@dataclass
+class StepResult:
+    """What one batched step returns; arrays [N, K, ...] unless noted."""
+
+    observation: np.ndarray
+    """float32 [N, K, obs_size]; after an auto-reset, the first observation of the new episode."""
+    reward: np.ndarray
+    terminated: np.ndarray
+    """Agent collided this step."""
+    truncated: np.ndarray
+    """Episode reached its time limit this step."""
+    info: dict
+    """``reward_terms`` (dict of [N, K]), ``coverage`` [N], ``coverage_reachable`` [N],
+    ``collided`` [N, K], ``active`` [N, K], ``reset_envs`` [N] bool, ``final_observation``."""
+
+
+class BatchedEnv:
+    """Track or inspect, batched; see :class:`EnvConfig`."""
+
+    def __init__(self, config: EnvConfig = EnvConfig(), n_envs: int = 1, seed: int | None = 0, cache_dir: str | Path | None = None) -> None:
+        self.config = config
+        self.n_envs, self.n_agents = int(n_envs), int(config.n_agents)
+        n, k = self.n_envs, self.n_agents
+        self._seed_envs(seed)
+        self._morph_set = [get_morphology(m) for m in config.morphologies]
+        teams = [[self._morph_set[j % len(self._morph_set)] for j in range(k)] for _ in range(n)]
+        self.world = World(n, teams, config.world, seed=[r.bit_generator.seed_seq for r in self._world_rngs])
+        self.weights = config.resolved_reward
+        self.max_steps = int(round(config.resolved_episode_seconds / self.world.control_dt))
+        self.inspect = config.task == "inspect"
+
+        target_name = config.resolved_target
+        self.target = get_target(target_name) if target_name is not None else None
+        self.field = SignedDistanceField.for_target(self.target, config.sdf, cache_dir) if self.target is not None else None
+        self.standoff = self.target.standoff if self.target is not None else 0.0
+        self.checker = CollisionChecker(self.target, self.field, margin=config.safety_margin)
+        self.monitor = CollisionMonitor(n, k)
+        self.safety = SafetyFilter(config.safety)
+        self.coverage = CoverageTracker(n, k, self.target, config.coverage, cache_dir) if self.inspect else None
+        self._coverage_every = config.coverage.interval_steps(self.world.control_dt)
+        if self.inspect:
+            self._build_unseen_patches()
+
+        self.goal_kind = config.resolved_goal
+        self.walk = RandomWalkGoals(n, k) if self.goal_kind == "random_walk" else None
+        self.paths = PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed) if self.walk is None else None
+        if self.goal_kind == "orbit":
+            self._orbits = self._build_orbits()
+        self._up = np.asarray(config.up, dtype=float) / np.linalg.norm(config.up)
+
+        self.active = np.ones((n, k), dtype=bool)
+        """Agents still flying (False: frozen after a collision, ``collision="freeze"``)."""
+        self.previous_action = np.zeros((n, k, NUM_THRUSTERS))
+        self.previous_thrust = np.zeros((n, k, NUM_THRUSTERS))
+        self.episode_return = np.zeros((n, k))
+        self.goal_position = np.zeros((n, k, 3))
+        self.goal_rotation = np.tile(np.eye(3), (n, k, 1, 1))
+        self._status = None
+        self._frozen_pose: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+        self.safety_intervened = np.zeros((n, k), dtype=bool)
+        self.reset()
+
+    # ------------------------------------------------------------------ sizes
+    @property
+    def observation_size(self) -> int:
+        base = 23
+        if not self.inspect:
+            return base
+        return base + 4 + 7 * self.config.neighbors + 1 + 5
+
+    @property
+    def state_size(self) -> int:
+        return self.n_agents * self.observation_size + (1 if self.inspect else 0)
+
+    # ------------------------------------------------------------------ seeding
+    def _seed_envs(self, seed) -> None:
+        seqs = env_seed_sequences(seed, self.n_envs)
+        # per env: one child for the physics world (pushes, faults), one for spawns and goals
+        children = [s.spawn(2) for s in seqs]
+        self._world_rngs = [np.random.default_rng(c[0]) for c in children]
+        self._rngs = [np.random.default_rng(c[1]) for c in children]
+
+    def reseed(self, seed: int | list) -> None:
+        """New random streams for every env (the world's too): the same seed replays the same episodes."""
+        self._seed_envs(seed)
+        self.world.reseed([r.bit_generator.seed_seq for r in self._world_rngs])
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, env_ids=None) -> np.ndarray:
+        """Reset envs (all by default) and return the observation of every env [N, K, D]."""
+        ids = np.arange(self.n_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        if len(ids) == 0:
+            return self._observe()
+        if self.config.morphology_draw == "random":
+            teams = [[self._morph_set[j] for j in self._rngs[i].integers(0, len(self._morph_set), self.n_agents)] for i in ids]
+        else:
+            teams = None
+        self.world.reset(ids, morphologies=teams)
+        for i in ids:
+            self._new_episode_goals(i)
+        self._refresh_goals()
+        pos, quat, vel, spin = self._spawn_states(ids)
+        self.world.reset(ids, position=pos, quaternion=quat, linear_velocity=vel, angular_velocity=spin)
+        self.active[ids] = True
+        for key in [key for key in self._frozen_pose if key[0] in set(ids.tolist())]:
+            del self._frozen_pose[key]
+        self.previous_action[ids] = 0.0
+        self.previous_thrust[ids] = 0.0
+        self.episode_return[ids] = 0.0
+        self.monitor.reset(ids)
+        if self.coverage is not None:
+            self.coverage.reset(ids)
+        self._status = self.checker.check(self.world.position, self.world.quaternion, self.world.morphologies)
+        return self._observe()
+
+    def _new_episode_goals(self, i: int) -> None:
+        """Goal paths (or random-walk starts) of env ``i``, agents' starts apart from each other."""
+        rng, cfg, k = self._rngs[i], self.config, self.n_agents
+        for _ in range(100):
+            if self.walk is not None:
+                starts = rng.uniform(-cfg.spawn_box, cfg.spawn_box, (k, 3))
+                if self.field is not None:
+                    starts = self._push_outside(starts)
+                heading = rng.normal(size=(k, 3))
+                heading /= np.linalg.norm(heading, axis=1, keepdims=True)
+                self.walk.position[i], self.walk.heading[i] = starts, heading
+                self.walk.step[i] = np.mean(self.walk.step_range)
+            else:
+                points, length, phase = self._episode_paths(rng)
+                self.paths.set(i, points, length, phase)
+                starts = self.paths.sample(np.zeros(self.n_envs))[0][i]
+            gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1) + np.eye(k) * 1e9
+            if gaps.min() >= cfg.min_separation + 2 * cfg.spawn_offset * np.sqrt(3):
+                return
+        raise RuntimeError(f"could not place {k} agents {cfg.min_separation} m apart in 100 tries; lower min_separation")
+
+    def _push_outside(self, points: np.ndarray) -> np.ndarray:
+        """Move points closer than standoff + spawn slack to the target out along the field's gradient."""
+        need = self.standoff + 2.0 * self.config.spawn_offset * np.sqrt(3) + max(m.circumradius for m in self._morph_set)
+        for _ in range(50):
+            d, grad, err = self.field.query(points)
+            short = d - err < need
+            if not short.any():
+                return points
+            points = np.where(short[:, None], points + grad * (need - d + err + 0.1)[:, None], points)
+        return points
+
+    def _episode_paths(self, rng):
+        k, cfg = self.n_agents, self.config
+        points = np.zeros((k, PATH_POINTS, 3))
+        length = np.zeros(k)
+        phase = np.zeros(k)
+        for j in range(k):
+            if self.goal_kind == "orbit":
+                points[j], length[j] = self._orbits[j]
+                phase[j] = rng.uniform(0.0, length[j])
+                continue
+            pattern = self.goal_kind if self.goal_kind in PATTERNS else PATTERNS[rng.integers(len(PATTERNS))]
+            pts2d, length[j] = pattern_polyline(pattern, n_points=PATH_POINTS)
+            extent = np.linalg.norm(pts2d, axis=1).max()
+            if self.target is None:
+                centre = rng.uniform(-cfg.spawn_box, cfg.spawn_box, 3)
+            else:  # outside the target's bounding sphere by the standoff, so no goal comes inside it
+                direction = rng.normal(size=3)
+                direction /= np.linalg.norm(direction)
+                centre = direction * (self.target.bounding_radius + self.standoff + extent + 2.0)
+            points[j] = place_pattern(pts2d, centre, random_rotation(rng), clockwise=bool(rng.integers(2)))
+        return points, length, phase
+
+    def _build_orbits(self) -> list[tuple[np.ndarray, float]]:
+        """One contour orbit per agent index, resampled to equal arc length (same for every env)."""
+        distance = self.standoff + 1.0 + 2.0 * self.config.spawn_offset * np.sqrt(3) + max(m.circumradius for m in self._morph_set)
+        centre = self.target.mesh.bounds.mean(axis=0)
+        reach = self.target.bounding_radius + distance + 5.0
+        orbits = []
+        for normal in orbit_normals(self.n_agents):
+            loop = contour_orbit(self.field, centre, normal, distance, reach)
+            closed = np.vstack([loop, loop[:1]])
+            s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))]
+            u = np.arange(PATH_POINTS) * s[-1] / PATH_POINTS
+            pts = np.stack([np.interp(u, s, closed[:, a]) for a in range(3)], axis=1)
+            orbits.append((pts, float(s[-1])))
+        return orbits
+
+    def _spawn_states(self, ids):
+        cfg, k = self.config, self.n_agents
+        pos, quat, vel, spin = [], [], [], []
+        for i in ids:
+            rng = self._rngs[i]
+            pos.append(self.goal_position[i] + rng.uniform(-cfg.spawn_offset, cfg.spawn_offset, (k, 3)))
+            q = rng.normal(size=(k, 4))
+            quat.append(q / np.linalg.norm(q, axis=1, keepdims=True))
+            vel.append(rng.uniform(-cfg.spawn_speed, cfg.spawn_speed, (k, 3)))
+            spin.append(np.deg2rad(rng.uniform(-cfg.spawn_spin_deg, cfg.spawn_spin_deg, (k, 3))))
+        return np.array(pos), np.array(quat), np.array(vel), np.array(spin)
+
+    # ------------------------------------------------------------------ goals
+    def _refresh_goals(self) -> None:
+        """Goal positions and attitudes at each env's current time."""
+        if self.walk is not None:
+            self.goal_position = self.walk.position.copy()
+            forward = self.walk.heading
+        else:
+            self.goal_position, forward = self.paths.sample(self.world.step_count * self.world.control_dt)
+        if self.inspect:
+            if self.config.look_at == "surface":
+                _, grad, _ = self.field.query(self.goal_position)
+                forward = -grad
+            else:
+                forward = self.target.mesh.bounds.mean(axis=0) - self.goal_position
+        look = look_rotation(forward, self._up)
+        if self.inspect:  # the camera, not the body, must look: undo the camera mount
+            mount = quat_to_matrix(np.asarray(self.config.coverage.camera.mount_quaternion, dtype=float))
+            look = look @ mount.T
+        self.goal_rotation = look
+
+    def _advance_goals(self) -> None:
+        if self.walk is not None:
+            noise = np.stack([r.random((self.n_agents, 4)) for r in self._rngs])
+            self.walk.advance(noise, self.field, self.standoff + 0.5)
+        self._refresh_goals()
+
+    # ------------------------------------------------------------------ step
+    def step(self, action: np.ndarray) -> StepResult:
+        """Advance every env by one control step under actions [N, K, 8] in [-1, 1]."""
+        action = self.world._check_array("action", action, (self.n_envs, self.n_agents, NUM_THRUSTERS))
+        command = np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
+        if self.config.safety.enabled:
+            _, normal, _ = self.field.query(self.world.position) if self.field is not None else (None, np.zeros((self.n_envs, self.n_agents, 3)), None)
+            clearance = self._status.target_distance if self.field is not None else np.full((self.n_envs, self.n_agents), np.inf)
+            command, self.safety_intervened = self.safety.apply(self.world, command, clearance, normal)
+        self.world.step(command)
+        self._freeze_inactive()
+        self._advance_goals()
+
+        status = self.checker.check(self.world.position, self.world.quaternion, self.world.morphologies)
+        self._status = status
+        newly = self.monitor.update(status, self.world.step_count) & self.active
+        u = self.world.thrust_fraction
+        components = self._rewards(action, u)
+        if self.inspect:
+            components["collision"] = self.weights.collision * newly
+        reward = sum(components.values()) * self.active
+        for key in components:
+            components[key] = components[key] * self.active
+        self.episode_return += reward
+        self.previous_action = np.where(self.active[..., None], action, 0.0)
+        self.previous_thrust = u.copy()
+
+        terminated = newly.copy()
+        truncated = np.broadcast_to((self.world.step_count >= self.max_steps)[:, None], terminated.shape).copy()
+        info = {"reward_terms": components, "collided": newly, "active": self.active.copy()}
+        if self.coverage is not None:
+            info["coverage"] = self.coverage.coverage()
+            info["coverage_reachable"] = self.coverage.coverage_reachable()
+
+        self._handle_collisions(newly)
+        done_envs = truncated[:, 0] | (~self.active).all(axis=1)
+        observation = self._observe()
+        info["reset_envs"] = np.zeros(self.n_envs, dtype=bool)
+        if self.config.auto_reset and done_envs.any():
+            info["final_observation"] = observation.copy()
+            info["reset_envs"] = done_envs
+            observation = self.reset(np.flatnonzero(done_envs))
+        return StepResult(observation, reward.astype(np.float32), terminated, truncated, info)
+
+    def _freeze_inactive(self) -> None:
+        for i, j in np.argwhere(~self.active):
+            self.world.set_agent_state(i, j, self._frozen_pose[(i, j)][0], self._frozen_pose[(i, j)][1])
+
+    def _handle_collisions(self, newly: np.ndarray) -> None:
+        if not newly.any():
+            return
+        rule = self.config.collision
+        if rule == "reset_env":
+            self.reset(np.flatnonzero(newly.any(axis=1)))
+            return
+        for i, j in np.argwhere(newly):
+            if rule == "freeze":
+                self.active[i, j] = False
+                self._frozen_pose[(i, j)] = (self.world.position[i, j], self.world.quaternion[i, j])
+                self.world.set_agent_state(i, j, *self._frozen_pose[(i, j)])
+            else:  # respawn near the goal, clear of teammates
+                self._respawn(i, j)
+        self._status = self.checker.check(self.world.position, self.world.quaternion, self.world.morphologies)
+
+    def _respawn(self, i: int, j: int) -> None:
+        rng, cfg = self._rngs[i], self.config
+        others = np.delete(self.world.position[i], j, axis=0)
+        for _ in range(50):
+            p = self.goal_position[i, j] + rng.uniform(-cfg.spawn_offset, cfg.spawn_offset, 3)
+            if len(others) == 0 or np.linalg.norm(others - p, axis=1).min() >= cfg.min_separation:
+                break
+        q = rng.normal(size=4)
+        self.world.set_agent_state(i, j, p, q / np.linalg.norm(q))
+        self.monitor.collided[i, j] = False
+
+    # ------------------------------------------------------------------ rewards
+    def _rewards(self, action: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        rotation = quat_to_matrix(self.world.quaternion)
+        offset = terms.to_body(rotation, self.goal_position - self.world.position)
+        rel = terms.relative_rotation(rotation, self.goal_rotation)
+        out = terms.tracking_rewards(self.weights, action, u, self.previous_thrust, offset, rel)
+        if self.inspect:
+            out["coverage"] = np.zeros((self.n_envs, self.n_agents))
+            due = self.world.step_count % self._coverage_every == 0
+            if due.any():
+                upd = self.coverage.update(self.world.position, self.world.quaternion, self.world.time, active=self.active & due[:, None])
+                out["coverage"] = self.weights.coverage * np.broadcast_to(upd.new_area_fraction[:, None], out["coverage"].shape).copy()
+                self._unseen_dirty = True
+            clearance = np.minimum(self._status.target_distance, self._status.agent_distance)
+            out["proximity"] = self.weights.proximity * terms.proximity_penalty(clearance, self.config.safety_margin)
+        return out
+
+    # ------------------------------------------------------------------ observations
+    def _observe(self) -> np.ndarray:
+        w = self.world
+        rotation = quat_to_matrix(w.quaternion)
+        offset = terms.to_body(rotation, self.goal_position - w.position)
+        rel = terms.relative_rotation(rotation, self.goal_rotation)
+        parts = [terms.tracking_observation(self.previous_action, w.linear_velocity_body, w.angular_velocity_body, offset, rel)]
+        if self.inspect:
+            parts.append(self._inspect_observation(rotation))
+        obs = np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
+        return np.where(self.active[..., None], obs, 0.0).astype(np.float32)
+
+    def _inspect_observation(self, rotation: np.ndarray) -> np.ndarray:
+        w, n, k = self.world, self.n_envs, self.n_agents
+        pos, vel = w.position, w.linear_velocity
+        d, grad, _ = self.field.query(pos)
+        surface = np.concatenate([d[..., None], terms.to_body(rotation, -grad)], axis=-1)
+        # nearest teammates: relative position and velocity in the body frame, and a mask
+        m = self.config.neighbors
+        mates = np.zeros((n, k, m, 7))
+        if m and k > 1:
+            gap = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
+            gap[:, np.arange(k), np.arange(k)] = np.inf
+            gap = np.where(self.active[:, None, :], gap, np.inf)
+            order = np.argsort(gap, axis=2)[:, :, :m]
+            count = min(m, k - 1)
+            idx = order[:, :, :count]
+            rel_p = np.take_along_axis(pos[:, None].repeat(k, 1), idx[..., None].repeat(3, -1), axis=2) - pos[:, :, None]
+            rel_v = np.take_along_axis(vel[:, None].repeat(k, 1), idx[..., None].repeat(3, -1), axis=2) - vel[:, :, None]
+            valid = np.isfinite(np.take_along_axis(gap, idx, axis=2))
+            mates[:, :, :count, 0:3] = np.einsum("nkji,nkmj->nkmi", rotation, rel_p) * valid[..., None]
+            mates[:, :, :count, 3:6] = np.einsum("nkji,nkmj->nkmi", rotation, rel_v) * valid[..., None]
+            mates[:, :, :count, 6] = valid
+        progress = np.broadcast_to(self.coverage.coverage_reachable()[:, None, None], (n, k, 1))
+        return np.concatenate([surface, mates.reshape(n, k, -1), progress, self._unseen_direction(rotation)], axis=-1)
+
+    def _build_unseen_patches(self) -> None:
+        """Group the coverage faces into clusters once (area-weighted k-means, seeded)."""
+        mesh, p = self.coverage.mesh, self.config.unseen_patches
+        c = mesh.centroids
+        rng = np.random.default_rng(0)
+        centres = c[rng.choice(len(c), size=min(p, len(c)), replace=False, p=mesh.areas / mesh.areas.sum())]
+        for _ in range(20):
+            label = np.argmin(((c[:, None] - centres[None]) ** 2).sum(-1), axis=1)
+            for j in range(len(centres)):
+                members = label == j
+                if members.any():
+                    centres[j] = np.average(c[members], axis=0, weights=mesh.areas[members])
+        self.patch_centres = centres
+        membership = np.zeros((len(c), len(centres)))
+        membership[np.arange(len(c)), label] = mesh.areas * self.coverage.reachable
+        self._patch_membership = membership
+        self._patch_area = np.maximum(membership.sum(axis=0), 1e-12)
+        self._unseen_dirty = True
+
+    def _unseen_direction(self, rotation: np.ndarray) -> np.ndarray:
+        """Body-frame direction [3], distance and unseen fraction of the nearest patch with unseen reachable area."""
+        if self._unseen_dirty:
+            self._unseen_fraction = ((~self.coverage.seen).astype(np.float64) @ self._patch_membership) / self._patch_area
+            self._unseen_dirty = False
+        offset = self.patch_centres[None, None] - self.world.position[:, :, None]  # [N, K, P, 3]
+        dist = np.linalg.norm(offset, axis=-1)
+        open_ = self._unseen_fraction[:, None, :] > 1e-9
+        masked = np.where(open_, dist, np.inf)
+        best = np.argmin(masked, axis=2)
+        found = np.isfinite(np.take_along_axis(masked, best[..., None], axis=2))[..., 0]
+        off = np.take_along_axis(offset, best[..., None, None].repeat(3, -1), axis=2)[:, :, 0]
+        dist_b = np.take_along_axis(dist, best[..., None], axis=2)[..., 0]
+        direction = terms.to_body(rotation, off / np.maximum(dist_b, 1e-9)[..., None])
+        frac = np.take_along_axis(np.broadcast_to(self._unseen_fraction[:, None], masked.shape), best[..., None], axis=2)[..., 0]
+        return np.concatenate([direction * found[..., None], (dist_b * found)[..., None], (frac * found)[..., None]], axis=-1)
+
+    def state(self) -> np.ndarray:
+        """Global state for centralized critics: every agent's observation and the team coverage, [N, S]."""
+        obs = self._observe().reshape(self.n_envs, -1)
+        if self.inspect:
+            obs = np.concatenate([obs, self.coverage.coverage_reachable()[:, None].astype(np.float32)], axis=1)
+        return obs
+
+    def close(self) -> None:
+        self.world.close()

@@ -1,0 +1,101 @@
+"""PettingZoo ``ParallelEnv`` over one env of the batched core (agents leave on collision)."""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import replace
+
+import numpy as np
+from gymnasium import spaces
+from pettingzoo import ParallelEnv
+
+from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.core import BatchedEnv
+
+
+class AvistParallelEnv(ParallelEnv):
+    """Dict-per-agent view of :class:`BatchedEnv` with ``n_envs=1``, ``collision="freeze"``."""
+
+    metadata = {"name": "avist_ma_v0", "render_modes": ["rgb_array"], "render_fps": 10, "is_parallelizable": True}
+
+    def __init__(self, config: EnvConfig = EnvConfig(), render_mode: str | None = None, seed: int | None = None, cache_dir=None) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.core = BatchedEnv(replace(config, collision="freeze", auto_reset=False), n_envs=1, seed=seed, cache_dir=cache_dir)
+        self.render_mode = render_mode
+        self.possible_agents = [f"cubesat_{k}" for k in range(config.n_agents)]
+        self.agents: list[str] = []
+        self._index = {a: k for k, a in enumerate(self.possible_agents)}
+        self._renderer = None
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> spaces.Box:
+        return spaces.Box(-np.inf, np.inf, shape=(self.core.observation_size,), dtype=np.float32)
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> spaces.Box:
+        return spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.core.reseed(seed)
+        obs = self.core.reset()[0]
+        self.agents = list(self.possible_agents)
+        return {a: obs[k] for a, k in self._index.items()}, {a: {} for a in self.agents}
+
+    def step(self, actions: dict):
+        if not self.agents:
+            raise RuntimeError("step() called after every agent is done; call reset()")
+        unknown = set(actions) - set(self.possible_agents)
+        if unknown:
+            raise ValueError(f"actions for unknown agent(s) {sorted(unknown)}; agents are {self.possible_agents}")
+        missing = set(self.agents) - set(actions)
+        if missing:
+            raise ValueError(f"no action for live agent(s) {sorted(missing)}")
+        gone = set(actions) - set(self.agents)
+        if gone:
+            raise ValueError(f"actions for agent(s) that are done: {sorted(gone)}")
+        batch = np.zeros((1, len(self.possible_agents), 8))
+        for a, act in actions.items():
+            arr = np.asarray(act)
+            if arr.shape != (8,):
+                raise ValueError(f"action of {a} must have shape (8,), got {arr.shape}")
+            batch[0, self._index[a]] = self.core.world._check_array(f"action of {a}", arr, (8,))
+        res = self.core.step(batch)
+        live = list(self.agents)
+        obs = {a: res.observation[0, self._index[a]] for a in live}
+        rew = {a: float(res.reward[0, self._index[a]]) for a in live}
+        term = {a: bool(res.terminated[0, self._index[a]]) for a in live}
+        trunc = {a: bool(res.truncated[0, self._index[a]]) for a in live}
+        terms = res.info["reward_terms"]
+        infos = {a: {"reward_terms": {t: float(v[0, self._index[a]]) for t, v in terms.items()}} for a in live}
+        self.agents = [a for a in live if not (term[a] or trunc[a])]
+        return obs, rew, term, trunc, infos
+
+    def state(self) -> np.ndarray:
+        return self.core.state()[0]
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        from avist_ma.sim.render import SceneRenderer
+
+        if self._renderer is None:
+            target = self.core.target
+            if target is None:  # free space: frame the team with an empty scene
+                from avist_ma.assets.targets import Target
+                import trimesh
+
+                target = Target("origin_marker", {"marker": trimesh.creation.icosphere(1, radius=0.05)}, standoff=1.0)
+            self._renderer = SceneRenderer(target, self.core.world.morphologies[0], width=640, height=480)
+            if self.core.target is None:
+                self._renderer.camera.distance = 3.0 * max(5.0, float(np.abs(self.core.world.position[0]).max()))
+        if self.core.target is None:
+            self._renderer.camera.lookat[:] = self.core.world.position[0].mean(axis=0)
+        return self._renderer.render(self.core.world.position[0], self.core.world.quaternion[0])
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        self.core.close()

@@ -1,0 +1,260 @@
+"""Task envs: adapter conformance, determinism, goals, observation and reward terms, collisions."""
+
+import copy
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from pettingzoo.test import parallel_api_test, parallel_seed_test
+
+import avist_ma.envs  # noqa: F401 - registers the gymnasium ids
+from avist_ma.envs import BatchedEnv, EnvConfig
+from avist_ma.envs import terms
+from avist_ma.envs.commands import PATTERNS, PathGoals, look_rotation, pattern_polyline
+from avist_ma.envs.pettingzoo_env import AvistParallelEnv
+from avist_ma.sim.rotations import quat_to_matrix
+
+
+@pytest.mark.parametrize("task", ["track", "inspect"])
+@pytest.mark.parametrize("n_agents", [1, 3, 6])
+def test_pettingzoo_api_and_seed(task, n_agents):
+    cfg = EnvConfig(task=task, n_agents=n_agents)
+    parallel_api_test(AvistParallelEnv(cfg), num_cycles=30)
+    parallel_seed_test(lambda: AvistParallelEnv(cfg))
+
+
+@pytest.mark.parametrize("task", ["track", "inspect"])
+def test_same_seed_same_1000_steps(task):
+    cfg = EnvConfig(task=task, n_agents=3)
+    envs = [AvistParallelEnv(cfg) for _ in range(2)]
+    outs = [e.reset(seed=42)[0] for e in envs]
+    np.testing.assert_array_equal(np.stack(list(outs[0].values())), np.stack(list(outs[1].values())))
+    rng = np.random.default_rng(0)
+    for _ in range(1000):
+        if not envs[0].agents:
+            break
+        act = {a: rng.uniform(-1, 1, 8).astype(np.float32) for a in envs[0].agents}
+        r0, r1 = envs[0].step(act), envs[1].step(act)
+        for a in r0[0]:
+            np.testing.assert_array_equal(r0[0][a], r1[0][a])
+            assert r0[1][a] == r1[1][a]
+    assert envs[0].core.world.step_count[0] > 100
+
+
+@pytest.mark.parametrize("env_id", ["avist_ma/Track-v0", "avist_ma/Inspect-v0"])
+def test_gymnasium_check_env(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # unbounded Box observations are intended
+        check_env(gym.make(env_id).unwrapped)
+
+
+def test_rsl_rl_runner_learns_two_iterations_with_a_collision(tmp_path):
+    from rsl_rl.runners import OnPolicyRunner
+
+    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+
+    env = AvistRslRlEnv(EnvConfig(task="inspect", target="venus_express", n_agents=2, episode_seconds=30.0), n_envs=2, seed=0)
+    assert env.num_envs == 4
+    centre = env.core.target.parts["bus"].centroid
+    env.core.world.set_agent_state(0, 0, centre, [1.0, 0, 0, 0])  # inside the bus: collides at the first step
+    cfg = {
+        "num_steps_per_env": 8, "save_interval": 50, "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "algorithm": {"class_name": "PPO", "learning_rate": 1e-3, "num_learning_epochs": 1, "num_mini_batches": 2,
+                      "clip_param": 0.2, "gamma": 0.99, "lam": 0.95, "value_loss_coef": 1.0, "entropy_coef": 0.005,
+                      "max_grad_norm": 1.0, "schedule": "fixed", "desired_kl": 0.01},
+        "actor": {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True,
+                  "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0}},
+        "critic": {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True},
+    }
+    collisions = []
+    step = env.step
+
+    def spy(actions):
+        out = step(actions)
+        collisions.append(out[3]["log"]["/collisions"])
+        return out
+
+    env.step = spy
+    runner = OnPolicyRunner(env, copy.deepcopy(cfg), log_dir=None, device="cpu")
+    runner.learn(num_learning_iterations=2)
+    assert len(collisions) == 16 and collisions[0] > 0
+    # the collided row respawned outside the target
+    assert env.core.field.distance(env.core.world.position)[0, 0] > 0
+
+
+def test_trajectories_constant_speed_closed_and_sized():
+    sizes = {"circle": (10.0, 10.0), "rectangle": (8.0, 4.0), "capsule": (14.0, 4.0), "lissajous": (8.0, 8.0)}
+    for pattern in PATTERNS:
+        pts, length = pattern_polyline(pattern, n_points=2048)
+        seg = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
+        assert seg.max() / seg.mean() < 1.01 + (0.02 if pattern in ("rectangle", "capsule") else 0)  # corners cut chords
+        np.testing.assert_allclose(seg.sum(), length, rtol=0.01)
+        if pattern in sizes:
+            np.testing.assert_allclose(np.ptp(pts, axis=0), sizes[pattern], rtol=0.01)
+        if pattern == "lemniscate":
+            np.testing.assert_allclose(np.ptp(pts[:, 0]), 14.0, rtol=0.01)
+        if pattern == "spiral":
+            np.testing.assert_allclose(np.linalg.norm(pts, axis=1).max(), 6.0, rtol=0.01)
+        # goals move at constant speed: 0.25 m/s for 0.1 s steps, over a whole lap
+        p3 = np.c_[pts, np.zeros(len(pts))][None, None]
+        goals = PathGoals(p3, np.array([[length]]), speed=0.25)
+        t = np.arange(0, length / 0.25, 0.1)
+        path = np.array([goals.sample(np.array([s]))[0][0, 0] for s in t])
+        step = np.linalg.norm(np.diff(path, axis=0), axis=1)
+        corners = pattern in ("rectangle", "capsule")
+        assert np.median(np.abs(step / 0.025 - 1)) < 0.01 and (corners or np.abs(step / 0.025 - 1).max() < 0.01)
+        np.testing.assert_allclose(goals.sample(np.array([length / 0.25]))[0][0, 0], path[0], atol=1e-6)  # closed
+
+
+@pytest.mark.parametrize("target", ["gateway", "venus_express"])
+def test_orbits_and_patterns_stay_outside_standoff(target):
+    for goal in ("orbit", "mixed", "random_walk"):
+        env = BatchedEnv(EnvConfig(task="track", target=target, goal=goal, n_agents=4), n_envs=3, seed=1)
+        for _ in range(50):
+            env.step(np.full((3, 4, 8), -1.0))
+            d = env.field.distance(env.goal_position)
+            assert d.min() >= env.standoff, (goal, d.min())
+        env.close()
+
+
+def _spawn_check(target, n=1000):
+    env = BatchedEnv(EnvConfig(task="track", target=target, goal="orbit", n_agents=6), n_envs=n, seed=3)
+    status = env.checker.check(env.world.position, env.world.quaternion, env.world.morphologies)
+    assert not status.collided.any()
+    assert status.target_distance.min() >= env.standoff * 0.5
+    pos = env.world.position
+    gaps = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1) + np.eye(6) * 1e9
+    assert gaps.min() >= env.config.min_separation
+    env.close()
+
+
+@pytest.mark.parametrize("target", ["gateway", "iss", "venus_express"])
+def test_thousand_spawns_collision_free(target):
+    _spawn_check(target)
+
+
+def test_tracking_observation_by_hand():
+    env = BatchedEnv(EnvConfig(task="track", n_agents=1), n_envs=1, seed=0)
+    q = np.array([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])  # 90 deg about z: body x = world y
+    env.world.reset([0], position=np.array([[[1.0, 2.0, 3.0]]]), quaternion=q[None, None],
+                    linear_velocity=np.array([[[1.0, 0, 0]]]), angular_velocity=np.array([[[0, 0, 0.5]]]))
+    env.goal_position = np.array([[[1.0, 4.0, 3.0]]])
+    env.goal_rotation = np.eye(3)[None, None]
+    env.previous_action = np.full((1, 1, 8), 0.5)
+    obs = env._observe()[0, 0]
+    np.testing.assert_allclose(obs[:8], 0.5)
+    np.testing.assert_allclose(obs[8:11], [0, -1, 0], atol=1e-12)  # world +x seen from a body turned 90 deg left
+    np.testing.assert_allclose(obs[11:14], [0, 0, 0.5], atol=1e-12)
+    np.testing.assert_allclose(obs[14:17], [2, 0, 0], atol=1e-6)  # the goal is straight ahead, 2 m
+    # R_rel = R^T: columns of the world axes in the body frame
+    np.testing.assert_allclose(obs[17:23], [0, -1, 0, 1, 0, 0], atol=1e-6)
+    env.close()
+
+
+def test_reward_terms_by_hand():
+    w = terms.RewardWeights()
+    d = np.array([[0.05]])
+    offset = np.array([[[0.03, 0.04, 0.0]]])
+    rel = look_rotation(np.array([[[1.0, 0.1, 0.0]]]), np.array([0, 0, 1.0]))
+    u = np.array([[[0.0, 0.5, 1.0, 0, 0, 0, 0, 0]]])
+    u_prev = np.zeros((1, 1, 8))
+    action = np.array([[[-3.0, 0.5, 1.5, -1, -1, -1, -1, -1]]])
+    out = terms.tracking_rewards(w, action, u, u_prev, offset, rel)
+    precision = 1 - np.tanh(0.05 / 0.1)
+    orient = precision * (1 - np.tanh(np.linalg.norm(rel[0, 0] - np.eye(3)) / 0.25))
+    np.testing.assert_allclose(out["position_tracking"], -2 * 0.05**2)
+    np.testing.assert_allclose(out["position_precision"], 16 * precision)
+    np.testing.assert_allclose(out["orientation"], 64 * orient)
+    np.testing.assert_allclose(out["action_magnitude"], -16 * (0.25 + 1) / 8)
+    np.testing.assert_allclose(out["action_rate"], -16 * (0.25 + 1) / 8)
+    np.testing.assert_allclose(out["calm"], 128 * orient * (1 - np.tanh(np.sqrt(1.25) / 0.2)))
+    np.testing.assert_allclose(out["raw_action"], -0.1 * (4 + 0.25) / 8)
+    far = terms.tracking_rewards(w, action, u, u_prev, np.array([[[10.0, 0, 0]]]), rel)
+    assert far["position_tracking"][0, 0] == -16.0  # clamped
+    # zero thrust costs nothing in the magnitude penalty, whatever the raw action below zero
+    env = BatchedEnv(EnvConfig(task="track", n_agents=2), n_envs=1, seed=0)
+    res = env.step(np.array([[[-1.0] * 8, [-0.3] * 8]]))
+    assert np.all(res.info["reward_terms"]["action_magnitude"] == 0.0)
+    env.close()
+
+
+def test_inspect_goal_attitude_sees_the_target():
+    env = BatchedEnv(EnvConfig(task="inspect", n_agents=2), n_envs=1, seed=0)
+    from avist_ma.sim.rotations import quat_to_matrix as q2m  # noqa: F401
+    import trimesh
+
+    rot = env.goal_rotation[0]
+    quats = []
+    for r in rot:
+        m = np.eye(4)
+        m[:3, :3] = r
+        quats.append(trimesh.transformations.quaternion_from_matrix(m))
+    upd = env.coverage.update(env.goal_position, np.array(quats)[None], np.zeros(1))
+    assert np.all(upd.views[0] > 0)
+    env.close()
+
+
+def test_collided_agent_leaves_pettingzoo_and_respawns_in_rows():
+    pz = AvistParallelEnv(EnvConfig(task="inspect", target="venus_express", n_agents=2))
+    pz.reset(seed=0)
+    pz.core.world.set_agent_state(0, 1, pz.core.target.parts["bus"].centroid, [1.0, 0, 0, 0])
+    _, rew, term, _, _ = pz.step({a: np.full(8, -1.0, dtype=np.float32) for a in pz.agents})
+    assert term["cubesat_1"] and pz.agents == ["cubesat_0"]
+    assert rew["cubesat_1"] <= pz.core.weights.collision
+    pz.step({"cubesat_0": np.full(8, -1.0, dtype=np.float32)})
+    rows = BatchedEnv(EnvConfig(task="inspect", target="venus_express", n_agents=2), n_envs=1, seed=0)
+    rows.world.set_agent_state(0, 1, rows.target.parts["bus"].centroid, [1.0, 0, 0, 0])
+    res = rows.step(np.full((1, 2, 8), -1.0))
+    assert res.terminated[0, 1] and rows.active.all()
+    assert rows.field.distance(rows.world.position)[0, 1] > rows.standoff * 0.5
+    rows.close()
+
+
+def test_coverage_reward_sums_to_final_coverage():
+    env = BatchedEnv(EnvConfig(task="inspect", target="venus_express", n_agents=3, episode_seconds=40.0), n_envs=2, seed=0)
+    total = np.zeros((2, 3))
+    for _ in range(env.max_steps - 1):
+        res = env.step(np.full((2, 3, 8), -1.0))
+        total += res.info["reward_terms"]["coverage"]
+    final = env.coverage.coverage()
+    assert final.min() > 0.0  # something was seen, so the sum is not trivially zero
+    np.testing.assert_allclose(total, (env.weights.coverage * final)[:, None].repeat(3, 1), rtol=1e-9)
+    env.close()
+
+
+def test_bad_input_names_the_problem():
+    pz = AvistParallelEnv(EnvConfig(n_agents=2))
+    pz.reset(seed=0)
+    ok = np.zeros(8, dtype=np.float32)
+    with pytest.raises(ValueError, match="no action for live agent"):
+        pz.step({"cubesat_0": ok})
+    with pytest.raises(ValueError, match="unknown agent"):
+        pz.step({"cubesat_0": ok, "cubesat_1": ok, "cubesat_9": ok})
+    with pytest.raises(ValueError, match="non-finite"):
+        pz.step({"cubesat_0": np.full(8, np.nan), "cubesat_1": ok})
+    with pytest.raises(ValueError, match="shape"):
+        pz.step({"cubesat_0": np.zeros(7), "cubesat_1": ok})
+    env = BatchedEnv(EnvConfig(n_agents=2), n_envs=2)
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.zeros((2, 3, 8)))
+    for key, value in (("task", "dance"), ("goal", "zigzag"), ("collision", "bounce"), ("n_agents", 0), ("episode_seconds", -1.0)):
+        with pytest.raises(ValueError, match=key):
+            EnvConfig(**{key: value})
+
+
+def test_render_returns_a_picture():
+    env = AvistParallelEnv(EnvConfig(task="inspect", target="venus_express", n_agents=2), render_mode="rgb_array")
+    env.reset(seed=0)
+    try:
+        frame = env.render()
+    except Exception as exc:
+        import os
+
+        if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
+            raise
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    assert frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 5
+    env.close()
