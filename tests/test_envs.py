@@ -141,6 +141,7 @@ def test_tracking_observation_by_hand():
     q = np.array([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])  # 90 deg about z: body x = world y
     env.world.reset([0], position=np.array([[[1.0, 2.0, 3.0]]]), quaternion=q[None, None],
                     linear_velocity=np.array([[[1.0, 0, 0]]]), angular_velocity=np.array([[[0, 0, 0.5]]]))
+    env.sync()
     env.goal_position = np.array([[[1.0, 4.0, 3.0]]])
     env.goal_rotation = np.eye(3)[None, None]
     env.previous_action = np.full((1, 1, 8), 0.5)

@@ -97,12 +97,12 @@ class Morphology:
             raise ValueError(f"morphology config: missing key(s) {sorted(missing)}")
         return cls(**{k: (tuple(v) if k in ("size", "com_offset") else v) for k, v in cfg.items()})
 
-    @property
+    @cached_property
     def half_extents(self) -> np.ndarray:
         """Half edge lengths, shape [3], m."""
         return np.asarray(self.size) / 2.0
 
-    @property
+    @cached_property
     def circumradius(self) -> float:
         """Radius of the smallest sphere about the centre of mass enclosing the box, m."""
         return float(np.linalg.norm(self.half_extents + np.abs(self.com_offset)))

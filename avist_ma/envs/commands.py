@@ -114,8 +114,10 @@ class PathGoals:
         i0 = np.floor(f).astype(np.int64) % m
         i1 = (i0 + 1) % m
         w = (f - np.floor(f))[..., None]
-        p0 = np.take_along_axis(self.points, i0[..., None, None].repeat(3, -1), axis=2)[:, :, 0]
-        p1 = np.take_along_axis(self.points, i1[..., None, None].repeat(3, -1), axis=2)[:, :, 0]
+        n, k = self.length.shape
+        flat = self.points.reshape(n * k * m, 3)
+        base = (np.arange(n * k) * m).reshape(n, k)
+        p0, p1 = flat[base + i0], flat[base + i1]
         tangent = p1 - p0
         tangent /= np.maximum(np.linalg.norm(tangent, axis=-1, keepdims=True), 1e-12)
         return p0 + (p1 - p0) * w, tangent

@@ -88,6 +88,9 @@ class BatchedEnv:
         self.goal_position = np.zeros((n, k, 3))
         self.goal_rotation = np.tile(np.eye(3), (n, k, 1, 1))
         self._status = None
+        self._bound = np.full((n, k), -np.inf)  # clearance lower bounds and where they were taken
+        self._bound_at = np.zeros((n, k, 3))
+        self._rotation = np.tile(np.eye(3), (n, k, 1, 1))
         self._frozen_pose: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.safety_intervened = np.zeros((n, k), dtype=bool)
         self.reset()
@@ -111,6 +114,7 @@ class BatchedEnv:
         children = [s.spawn(2) for s in seqs]
         self._world_rngs = [np.random.default_rng(c[0]) for c in children]
         self._rngs = [np.random.default_rng(c[1]) for c in children]
+        self._noise, self._noise_pos = np.zeros((self.n_envs, 0, self.n_agents, 4)), 0  # random-walk draws
 
     def reseed(self, seed: int | list) -> None:
         """New random streams for every env (the world's too): the same seed replays the same episodes."""
@@ -142,7 +146,9 @@ class BatchedEnv:
         self.monitor.reset(ids)
         if self.coverage is not None:
             self.coverage.reset(ids)
-        self._status = self.checker.check(self.world.position, self.world.quaternion, self.world.morphologies)
+        self._bound[ids] = -np.inf  # teleported: query the field afresh
+        self._rotation = quat_to_matrix(self.world.quaternion)
+        self._status = self._check_collisions()
         return self._observe()
 
     def _new_episode_goals(self, i: int) -> None:
@@ -246,10 +252,19 @@ class BatchedEnv:
             look = look @ mount.T
         self.goal_rotation = look
 
+    def _walk_noise(self) -> np.ndarray:
+        """[N, K, 4] uniforms for one random-walk step: each env draws blocks of 256 steps from its
+        own generator, so the stream of env i does not depend on the batch."""
+        if self._noise_pos >= self._noise.shape[1]:
+            self._noise = np.stack([r.random((256, self.n_agents, 4)) for r in self._rngs], axis=0)
+            self._noise_pos = 0
+        out = self._noise[:, self._noise_pos]
+        self._noise_pos += 1
+        return out
+
     def _advance_goals(self) -> None:
         if self.walk is not None:
-            noise = np.stack([r.random((self.n_agents, 4)) for r in self._rngs])
-            self.walk.advance(noise, self.field, self.standoff + 0.5)
+            self.walk.advance(self._walk_noise(), self.field, self.standoff + 0.5)
         self._refresh_goals()
 
     # ------------------------------------------------------------------ step
@@ -265,7 +280,8 @@ class BatchedEnv:
         self._freeze_inactive()
         self._advance_goals()
 
-        status = self.checker.check(self.world.position, self.world.quaternion, self.world.morphologies)
+        self._rotation = quat_to_matrix(self.world.quaternion)
+        status = self._check_collisions()
         self._status = status
         newly = self.monitor.update(status, self.world.step_count) & self.active
         u = self.world.thrust_fraction
@@ -296,6 +312,34 @@ class BatchedEnv:
             observation = self.reset(np.flatnonzero(done_envs))
         return StepResult(observation, reward.astype(np.float32), terminated, truncated, info)
 
+    def _check_collisions(self):
+        """Collision status of every agent. The field is queried only where it can matter: the
+        distance is 1-Lipschitz, so a clearance bound minus the distance moved since it was
+        taken stays a bound (inspect queries everyone anyway, for the observation)."""
+        w, radius = self.world, self.world._radius
+        pos = w.position
+        if self.field is None:
+            return self.checker.check(pos, w.quaternion, w.morphologies, radius)
+        if self.inspect:
+            d, self._surface_normal, err = self.field.query(pos)
+            self._surface_distance = d
+        else:
+            bound = self._bound - np.linalg.norm(pos - self._bound_at, axis=-1)
+            need = bound < self.config.safety_margin + 1.0
+            d, err = bound + radius, np.zeros_like(bound)
+            if need.any():
+                dq, _, eq = self.field.query(pos[need])
+                d[need], err[need] = dq, eq
+                self._bound[need] = dq - eq - radius[need]
+                self._bound_at[need] = pos[need]
+        return self.checker.check(pos, w.quaternion, w.morphologies, radius, field_values=(d, err))
+
+    def sync(self) -> None:
+        """Recompute derived state after the world was edited directly (poses set by hand)."""
+        self._rotation = quat_to_matrix(self.world.quaternion)
+        self._bound[:] = -np.inf
+        self._status = self._check_collisions()
+
     def _freeze_inactive(self) -> None:
         for i, j in np.argwhere(~self.active):
             self.world.set_agent_state(i, j, self._frozen_pose[(i, j)][0], self._frozen_pose[(i, j)][1])
@@ -314,7 +358,8 @@ class BatchedEnv:
                 self.world.set_agent_state(i, j, *self._frozen_pose[(i, j)])
             else:  # respawn near the goal, clear of teammates
                 self._respawn(i, j)
-        self._status = self.checker.check(self.world.position, self.world.quaternion, self.world.morphologies)
+        self._rotation = quat_to_matrix(self.world.quaternion)
+        self._status = self._check_collisions()
 
     def _respawn(self, i: int, j: int) -> None:
         rng, cfg = self._rngs[i], self.config
@@ -329,7 +374,7 @@ class BatchedEnv:
 
     # ------------------------------------------------------------------ rewards
     def _rewards(self, action: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
-        rotation = quat_to_matrix(self.world.quaternion)
+        rotation = self._rotation
         offset = terms.to_body(rotation, self.goal_position - self.world.position)
         rel = terms.relative_rotation(rotation, self.goal_rotation)
         out = terms.tracking_rewards(self.weights, action, u, self.previous_thrust, offset, rel)
@@ -347,10 +392,11 @@ class BatchedEnv:
     # ------------------------------------------------------------------ observations
     def _observe(self) -> np.ndarray:
         w = self.world
-        rotation = quat_to_matrix(w.quaternion)
+        rotation = self._rotation
         offset = terms.to_body(rotation, self.goal_position - w.position)
         rel = terms.relative_rotation(rotation, self.goal_rotation)
-        parts = [terms.tracking_observation(self.previous_action, w.linear_velocity_body, w.angular_velocity_body, offset, rel)]
+        v_body = terms.to_body(rotation, w.linear_velocity)
+        parts = [terms.tracking_observation(self.previous_action, v_body, w.angular_velocity_body, offset, rel)]
         if self.inspect:
             parts.append(self._inspect_observation(rotation))
         obs = np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
@@ -359,7 +405,7 @@ class BatchedEnv:
     def _inspect_observation(self, rotation: np.ndarray) -> np.ndarray:
         w, n, k = self.world, self.n_envs, self.n_agents
         pos, vel = w.position, w.linear_velocity
-        d, grad, _ = self.field.query(pos)
+        d, grad = self._surface_distance, self._surface_normal
         surface = np.concatenate([d[..., None], terms.to_body(rotation, -grad)], axis=-1)
         # nearest teammates: relative position and velocity in the body frame, and a mask
         m = self.config.neighbors
@@ -404,17 +450,21 @@ class BatchedEnv:
         if self._unseen_dirty:
             self._unseen_fraction = ((~self.coverage.seen).astype(np.float64) @ self._patch_membership) / self._patch_area
             self._unseen_dirty = False
-        offset = self.patch_centres[None, None] - self.world.position[:, :, None]  # [N, K, P, 3]
-        dist = np.linalg.norm(offset, axis=-1)
-        open_ = self._unseen_fraction[:, None, :] > 1e-9
-        masked = np.where(open_, dist, np.inf)
-        best = np.argmin(masked, axis=2)
-        found = np.isfinite(np.take_along_axis(masked, best[..., None], axis=2))[..., 0]
-        off = np.take_along_axis(offset, best[..., None, None].repeat(3, -1), axis=2)[:, :, 0]
-        dist_b = np.take_along_axis(dist, best[..., None], axis=2)[..., 0]
-        direction = terms.to_body(rotation, off / np.maximum(dist_b, 1e-9)[..., None])
-        frac = np.take_along_axis(np.broadcast_to(self._unseen_fraction[:, None], masked.shape), best[..., None], axis=2)[..., 0]
-        return np.concatenate([direction * found[..., None], (dist_b * found)[..., None], (frac * found)[..., None]], axis=-1)
+        n, k = self.n_envs, self.n_agents
+        pos = self.world.position.reshape(n * k, 3)
+        c = self.patch_centres
+        dist2 = (pos * pos).sum(1)[:, None] + (c * c).sum(1)[None] - 2.0 * pos @ c.T  # [N*K, P], one product
+        open_ = np.repeat(self._unseen_fraction > 1e-9, k, axis=0)
+        masked = np.where(open_, dist2, np.inf)
+        best = np.argmin(masked, axis=1)
+        rows = np.arange(n * k)
+        found = np.isfinite(masked[rows, best])
+        off = c[best] - pos
+        dist = np.linalg.norm(off, axis=1)
+        direction = terms.to_body(rotation, (off / np.maximum(dist, 1e-9)[:, None]).reshape(n, k, 3))
+        frac = np.repeat(self._unseen_fraction, k, axis=0)[rows, best]
+        out = np.concatenate([direction.reshape(n * k, 3), dist[:, None], frac[:, None]], axis=1) * found[:, None]
+        return out.reshape(n, k, 5)
 
     def state(self) -> np.ndarray:
         """Global state for centralized critics: every agent's observation and the team coverage, [N, S]."""

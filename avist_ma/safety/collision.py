@@ -97,22 +97,37 @@ class CollisionChecker:
             return 0.0, True
         return float(fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())), False
 
-    def check(self, position: np.ndarray, quaternion: np.ndarray, morphologies: list[list[Morphology]]) -> CollisionStatus:
-        """Collision state of agents at ``position`` [N, K, 3] with attitude ``quaternion`` [N, K, 4]."""
+    def check(
+        self,
+        position: np.ndarray,
+        quaternion: np.ndarray,
+        morphologies: list[list[Morphology]],
+        radius: np.ndarray | None = None,
+        field_values: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> CollisionStatus:
+        """Collision state of agents at ``position`` [N, K, 3] with attitude ``quaternion`` [N, K, 4].
+
+        ``radius`` [N, K] (the morphologies' circumradii) and ``field_values`` (field distance
+        and error bound at the positions, [N, K] each) may be passed when the caller has them.
+        """
         n, k = position.shape[:2]
-        radius = np.array([[m.circumradius for m in team] for team in morphologies])
+        if radius is None:
+            radius = np.array([[m.circumradius for m in team] for team in morphologies])
         rotation = quat_to_matrix(quaternion)
         if self.field is None:
             no = np.zeros((n, k), dtype=bool)
             target_distance, target_exact, collided_target = np.full((n, k), np.inf), no, no.copy()
         else:
-            target_distance, target_exact, collided_target = self._check_target(position, rotation, radius, morphologies)
+            target_distance, target_exact, collided_target = self._check_target(position, rotation, radius, morphologies, field_values)
         agent_distance, agent_exact, collided_agent = self._check_agents(position, rotation, radius, morphologies)
         return CollisionStatus(target_distance, target_exact, agent_distance, agent_exact, collided_target, collided_agent)
 
-    def _check_target(self, position, rotation, radius, morphologies):
+    def _check_target(self, position, rotation, radius, morphologies, field_values=None):
         n, k = position.shape[:2]
-        field_d, _, field_err = self.field.query(position)
+        if field_values is None:
+            field_d, _, field_err = self.field.query(position)
+        else:
+            field_d, field_err = field_values
         target_distance = np.maximum(field_d - field_err - radius, 0.0)
         target_exact = np.zeros((n, k), dtype=bool)
         collided_target = field_d + field_err < 0.0  # centre of mass surely inside the target

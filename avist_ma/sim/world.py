@@ -75,6 +75,11 @@ class WorldConfig:
                 raise ValueError(f"{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
 
     @property
+    def circumradius(self) -> np.ndarray:
+        """Radius of each agent's box about its centre of mass, [N, K] m."""
+        return self._radius.copy()
+
+    @property
     def control_dt(self) -> float:
         """Control period, s."""
         return self.physics_dt * self.decimation
@@ -170,6 +175,7 @@ class World:
         self._mass = np.zeros((n, k))
         self._max_thrust = np.zeros((n, k))
         self._directions = np.zeros((n, k, NUM_THRUSTERS, 3))
+        self._radius = np.zeros((n, k))
         self.step_count = np.zeros(n, dtype=np.int64)
         """Control steps since each env's last reset."""
         self.thrust_fraction = np.zeros((n, k, NUM_THRUSTERS))
@@ -243,6 +249,11 @@ class World:
     def mass(self) -> np.ndarray:
         """Agent masses, [N, K], kg."""
         return self._mass.copy()
+
+    @property
+    def circumradius(self) -> np.ndarray:
+        """Radius of each agent's box about its centre of mass, [N, K] m."""
+        return self._radius.copy()
 
     @property
     def control_dt(self) -> float:
@@ -441,6 +452,7 @@ class World:
                 self._mass[i, k] = m.mass
                 self._max_thrust[i, k] = m.max_thrust
                 self._directions[i, k] = m.thruster_directions
+                self._radius[i, k] = m.circumradius
 
     def _check_env_ids(self, env_ids) -> np.ndarray:
         ids = np.asarray(env_ids)

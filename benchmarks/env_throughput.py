@@ -1,0 +1,119 @@
+"""Env throughput at N = 64 envs x K = 4 agents, and peak memory, on the Gateway (and the ISS).
+
+(a) the raw physics limit: the bare MuJoCo rollout of the env's own physics models;
+(b) the full track step and (c) the full inspect step (coverage at its 1 Hz default), in
+agent-steps per second; (d) env-steps per second of the PettingZoo env with 4 agents on
+inspect. Peak resident memory of a process that builds and runs the inspect env, for the
+Gateway and for the ISS (each in its own process, caches warm).
+
+    python benchmarks/env_throughput.py [--steps 300] [--skip-iss]
+
+The last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from avist_ma.envs import BatchedEnv, EnvConfig
+from avist_ma.envs.pettingzoo_env import AvistParallelEnv
+
+N, K = 64, 4
+
+
+def raw_limit(env: BatchedEnv, steps: int) -> float:
+    w = env.world
+    models, dec = w.models, w.config.decimation
+    datas = [mujoco.MjData(models[0]) for _ in range(len(w._datas))]
+    runner = rollout.Rollout(nthread=len(datas))
+    state = w.get_state()
+    traj = np.zeros((N, dec, state.shape[1]))
+    sens = np.zeros((N, dec, 0))
+    ctrl = np.random.default_rng(0).uniform(0, 1, (steps, N, 1, models[0].nu)).repeat(dec, axis=2)
+    t0 = time.perf_counter()
+    for i in range(steps):
+        runner.rollout(models, datas, state, ctrl[i], control_spec=int(mujoco.mjtState.mjSTATE_CTRL), skip_checks=True,
+                       nstep=dec, state=traj, sensordata=sens)
+        state = traj[:, -1].copy()
+    runner.close()
+    return steps * N * K / (time.perf_counter() - t0)
+
+
+def batched_rate(env: BatchedEnv, steps: int) -> float:
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, N, K, 8)) * 0.3
+    env.step(actions[0])
+    t0 = time.perf_counter()
+    for a in actions:
+        env.step(a)
+    return steps * N * K / (time.perf_counter() - t0)
+
+
+def pettingzoo_rate(steps: int) -> float:
+    env = AvistParallelEnv(EnvConfig(task="inspect", target="gateway", n_agents=K))
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    done = 0
+    t0 = time.perf_counter()
+    while done < steps:
+        if not env.agents:
+            env.reset()
+        env.step({a: rng.uniform(-1, 1, 8).astype(np.float32) * 0.3 for a in env.agents})
+        done += 1
+    rate = steps / (time.perf_counter() - t0)
+    env.close()
+    return rate
+
+
+def peak_rss_of(target: str, steps: int) -> float:
+    """Peak RSS (MB) of a fresh process that builds and steps the inspect env on ``target``."""
+    code = (
+        "import resource, numpy as np\n"
+        "from avist_ma.envs import BatchedEnv, EnvConfig\n"
+        f"env = BatchedEnv(EnvConfig(task='inspect', target='{target}', n_agents={K}), n_envs={N}, seed=0)\n"
+        f"for _ in range({steps}): env.step(np.random.default_rng(0).uniform(-1, 1, ({N}, {K}, 8)) * 0.3)\n"
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True).stdout
+    return float(out.strip().splitlines()[-1])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--skip-iss", action="store_true")
+    args = parser.parse_args()
+
+    track = BatchedEnv(EnvConfig(task="track", target="gateway", n_agents=K), n_envs=N, seed=0)
+    inspect = BatchedEnv(EnvConfig(task="inspect", target="gateway", n_agents=K), n_envs=N, seed=0)
+    limit = raw_limit(track, args.steps)
+    track_rate = batched_rate(track, args.steps)
+    inspect_rate = batched_rate(inspect, args.steps)
+    limit = max(limit, raw_limit(track, args.steps))  # again after, so noise cannot flatter the ratios
+    pz = pettingzoo_rate(args.steps * 2)
+    print(f"N={N} K={K} on the gateway: limit {limit:,.0f}, track {track_rate:,.0f} ({track_rate / limit:.2f}), "
+          f"inspect {inspect_rate:,.0f} ({inspect_rate / limit:.2f}) agent-steps/s; PettingZoo inspect {pz:,.0f} env-steps/s")
+    track.close()
+    inspect.close()
+    rss = peak_rss_of("gateway", 50)
+    result = {
+        "limit": round(limit), "track": round(track_rate), "inspect": round(inspect_rate),
+        "track_ratio": round(track_rate / limit, 3), "inspect_ratio": round(inspect_rate / limit, 3),
+        "pettingzoo_env_steps_per_s": round(pz), "peak_rss_mb": round(rss),
+    }
+    if not args.skip_iss:
+        result["peak_rss_mb_iss"] = round(peak_rss_of("iss", 50))
+    print(f"peak RSS: gateway {result['peak_rss_mb']} MB" + (f", iss {result['peak_rss_mb_iss']} MB" if "peak_rss_mb_iss" in result else ""))
+    print(json.dumps(result))
+
+
+if __name__ == "__main__":
+    main()
