@@ -1,0 +1,4 @@
+# @package _global_
+# free space (track only)
+env:
+  target: null
