@@ -157,6 +157,12 @@ class RandomWalkGoals:
         self.heading = np.tile([1.0, 0.0, 0.0], (n_envs, n_agents, 1))
         self.step = np.full((n_envs, n_agents), np.mean(step_range))
         self.step_range, self.step_smoothing, self.heading_smoothing, self.bound = step_range, step_smoothing, heading_smoothing, bound
+        self._bound = np.full((n_envs, n_agents), -np.inf)  # lower bounds of the goals' clearance
+        self._bound_at = np.zeros((n_envs, n_agents, 3))
+
+    def forget(self, env_ids) -> None:
+        """Drop the clearance bounds of envs whose goals jumped (a reset)."""
+        self._bound[env_ids] = -np.inf
 
     def advance(self, noise: np.ndarray, field=None, standoff: float = 0.0) -> None:
         """One control step; ``noise`` [N, K, 4] uniform in [0, 1) from each env's generator."""
@@ -169,9 +175,18 @@ class RandomWalkGoals:
         out = np.abs(self.position + h * self.step[..., None]) > self.bound
         h = np.where(out & (np.sign(h) == np.sign(self.position)), -h, h)  # reflect off the box
         if field is not None:
-            d, n, _ = field.query(self.position + h * self.step[..., None])
-            inside = d < standoff
-            toward = np.einsum("nki,nki->nk", h, n) < 0
-            h = np.where((inside & toward)[..., None], h - 2 * np.einsum("nki,nki->nk", h, n)[..., None] * n, h)
+            nxt = self.position + h * self.step[..., None]
+            # distance is 1-Lipschitz: a bound taken earlier, less the distance moved since,
+            # still bounds it; only goals whose bound nears the standoff query the field
+            bound = self._bound - np.linalg.norm(nxt - self._bound_at, axis=-1)
+            near = bound < standoff + 1.0
+            if near.any():
+                d, n, err = field.query(nxt[near])
+                self._bound[near], self._bound_at[near] = d - err, nxt[near]
+                hn = h[near]
+                toward = np.einsum("si,si->s", hn, n) < 0
+                reflect = (d < standoff) & toward
+                hn[reflect] -= 2 * np.einsum("si,si->s", hn[reflect], n[reflect])[:, None] * n[reflect]
+                h[near] = hn
         self.heading = h
         self.position = self.position + h * self.step[..., None]

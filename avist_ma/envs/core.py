@@ -91,6 +91,7 @@ class BatchedEnv:
         self._bound = np.full((n, k), -np.inf)  # clearance lower bounds and where they were taken
         self._bound_at = np.zeros((n, k, 3))
         self._rotation = np.tile(np.eye(3), (n, k, 1, 1))
+        self._goal_error_cache = None  # the step's goal errors, shared by rewards and observation
         self._frozen_pose: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.safety_intervened = np.zeros((n, k), dtype=bool)
         self.reset()
@@ -147,6 +148,7 @@ class BatchedEnv:
         if self.coverage is not None:
             self.coverage.reset(ids)
         self._bound[ids] = -np.inf  # teleported: query the field afresh
+        self._goal_error_cache = None
         self._rotation = quat_to_matrix(self.world.quaternion)
         self._status = self._check_collisions()
         return self._observe()
@@ -163,6 +165,7 @@ class BatchedEnv:
                 heading /= np.linalg.norm(heading, axis=1, keepdims=True)
                 self.walk.position[i], self.walk.heading[i] = starts, heading
                 self.walk.step[i] = np.mean(self.walk.step_range)
+                self.walk.forget([i])
             else:
                 points, length, phase = self._episode_paths(rng)
                 self.paths.set(i, points, length, phase)
@@ -347,6 +350,7 @@ class BatchedEnv:
     def _handle_collisions(self, newly: np.ndarray) -> None:
         if not newly.any():
             return
+        self._goal_error_cache = None  # agents move below
         rule = self.config.collision
         if rule == "reset_env":
             self.reset(np.flatnonzero(newly.any(axis=1)))
@@ -373,10 +377,14 @@ class BatchedEnv:
         self.monitor.collided[i, j] = False
 
     # ------------------------------------------------------------------ rewards
-    def _rewards(self, action: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+    def _goal_error(self) -> tuple[np.ndarray, np.ndarray]:
+        """Goal offset in the body frame [N, K, 3] and goal attitude in the body frame [N, K, 3, 3]."""
         rotation = self._rotation
-        offset = terms.to_body(rotation, self.goal_position - self.world.position)
-        rel = terms.relative_rotation(rotation, self.goal_rotation)
+        return terms.to_body(rotation, self.goal_position - self.world.position), terms.relative_rotation(rotation, self.goal_rotation)
+
+    def _rewards(self, action: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
+        offset, rel = self._goal_error()
+        self._goal_error_cache = (offset, rel)
         out = terms.tracking_rewards(self.weights, action, u, self.previous_thrust, offset, rel)
         if self.inspect:
             out["coverage"] = np.zeros((self.n_envs, self.n_agents))
@@ -393,8 +401,8 @@ class BatchedEnv:
     def _observe(self) -> np.ndarray:
         w = self.world
         rotation = self._rotation
-        offset = terms.to_body(rotation, self.goal_position - w.position)
-        rel = terms.relative_rotation(rotation, self.goal_rotation)
+        cached, self._goal_error_cache = self._goal_error_cache, None
+        offset, rel = cached if cached is not None else self._goal_error()
         v_body = terms.to_body(rotation, w.linear_velocity)
         parts = [terms.tracking_observation(self.previous_action, v_body, w.angular_velocity_body, offset, rel)]
         if self.inspect:

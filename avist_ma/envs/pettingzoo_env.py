@@ -76,23 +76,36 @@ class AvistParallelEnv(ParallelEnv):
         return self.core.state()[0]
 
     def render(self):
+        """Overview of the scene above a strip of each agent's camera view, H x W x 3 uint8."""
         if self.render_mode is None:
             return None
         from avist_ma.sim.render import SceneRenderer
 
+        world = self.core.world
         if self._renderer is None:
             target = self.core.target
-            if target is None:  # free space: frame the team with an empty scene
-                from avist_ma.assets.targets import Target
+            if target is None:  # free space: an empty scene around the team
                 import trimesh
 
+                from avist_ma.assets.targets import Target
+
                 target = Target("origin_marker", {"marker": trimesh.creation.icosphere(1, radius=0.05)}, standoff=1.0)
-            self._renderer = SceneRenderer(target, self.core.world.morphologies[0], width=640, height=480)
-            if self.core.target is None:
-                self._renderer.camera.distance = 3.0 * max(5.0, float(np.abs(self.core.world.position[0]).max()))
+            self._renderer = SceneRenderer(target, world.morphologies[0], width=640, height=480)
         if self.core.target is None:
-            self._renderer.camera.lookat[:] = self.core.world.position[0].mean(axis=0)
-        return self._renderer.render(self.core.world.position[0], self.core.world.quaternion[0])
+            self._renderer.camera.lookat[:] = world.position[0].mean(axis=0)
+            self._renderer.camera.distance = 3.0 * max(5.0, float(np.ptp(world.position[0], axis=0).max()))
+        overview = self._renderer.render(world.position[0], world.quaternion[0])
+        cam_pos, cam_rot = self.core.config.coverage.camera.world_pose(world.position[0], world.quaternion[0])
+        k = len(self.possible_agents)
+        tile_w = 640 // max(k, 1)
+        tiles = []
+        for j in range(k):
+            view = self._renderer.render_view(cam_pos[j], cam_rot[j][:, 0])
+            step = max(1, 640 // tile_w)
+            tiles.append(view[::step, ::step][: 480 // step, :tile_w])
+        strip = np.concatenate(tiles, axis=1)
+        strip = np.pad(strip, ((0, 0), (0, 640 - strip.shape[1]), (0, 0)))
+        return np.concatenate([overview, strip], axis=0)
 
     def close(self) -> None:
         if self._renderer is not None:

@@ -86,6 +86,18 @@ class SceneRenderer:
         self._renderer.update_scene(self.data, camera=self.camera)
         return self._renderer.render().copy()
 
+    def render_view(self, position: np.ndarray, forward: np.ndarray) -> np.ndarray:
+        """RGB image from a camera at ``position`` looking along ``forward`` (world z up)."""
+        f = np.asarray(forward, dtype=float) / np.linalg.norm(forward)
+        view = mujoco.MjvCamera()
+        view.type = mujoco.mjtCamera.mjCAMERA_FREE
+        view.lookat[:] = np.asarray(position) + f  # a free camera sits at lookat - distance * forward
+        view.distance = 1.0
+        view.azimuth = float(np.degrees(np.arctan2(f[1], f[0])))
+        view.elevation = float(np.degrees(np.arcsin(np.clip(f[2], -1.0, 1.0))))
+        self._renderer.update_scene(self.data, camera=view)
+        return self._renderer.render().copy()
+
     def close(self) -> None:
         self._renderer.close()
 
