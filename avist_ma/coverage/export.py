@@ -48,7 +48,8 @@ def heatmap_png(mesh: CoverageMesh, counts: np.ndarray, path: str | Path, width:
     MuJoCo colours per geom, so faces are grouped into ``bins`` colour bins, one mesh each.
     """
     import mujoco
-    from PIL import Image
+
+    from avist_ma.sim.render import overview_camera, save_png
 
     counts = np.asarray(counts)
     colors = count_colors(counts)
@@ -74,17 +75,12 @@ def heatmap_png(mesh: CoverageMesh, counts: np.ndarray, path: str | Path, width:
     model = spec.compile()
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
-    camera = mujoco.MjvCamera()
-    camera.lookat[:] = 0.5 * (mesh.vertices.min(axis=0) + mesh.vertices.max(axis=0))
-    camera.distance = 2.2 * float(np.linalg.norm(mesh.vertices - camera.lookat, axis=1).max())
-    camera.azimuth, camera.elevation = 135.0, -30.0
+    centre = 0.5 * (mesh.vertices.min(axis=0) + mesh.vertices.max(axis=0))
+    camera = overview_camera(centre, np.linalg.norm(mesh.vertices - centre, axis=1).max())
     renderer = mujoco.Renderer(model, height=height, width=width)
     try:
         renderer.update_scene(data, camera=camera)
         image = renderer.render()
     finally:
         renderer.close()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(image).save(path)
-    return path
+    return save_png(image, path)

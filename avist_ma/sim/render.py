@@ -70,11 +70,7 @@ class SceneRenderer:
         self.model = build_render_model(target, morphologies)
         self.data = mujoco.MjData(self.model)
         self._renderer = mujoco.Renderer(self.model, height=height, width=width)
-        self.camera = mujoco.MjvCamera()
-        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self.camera.lookat[:] = 0.0
-        self.camera.distance = 2.2 * target.bounding_radius
-        self.camera.azimuth, self.camera.elevation = 135.0, -30.0
+        self.camera = overview_camera(np.zeros(3), target.bounding_radius)
 
     def render(self, positions: np.ndarray | None = None, quaternions: np.ndarray | None = None) -> np.ndarray:
         """RGB image [H, W, 3] uint8 with agents at ``positions`` [K, 3] and ``quaternions`` [K, 4]."""
@@ -102,16 +98,31 @@ class SceneRenderer:
         self._renderer.close()
 
 
-def render_target_png(target: Target, path: str | Path, width: int = 960, height: int = 720) -> Path:
-    """Write an offscreen render of ``target`` to a PNG file and return its path."""
+def overview_camera(centre: np.ndarray, radius: float) -> mujoco.MjvCamera:
+    """A free camera looking at ``centre`` from 2.2 radii, 135 deg azimuth, 30 deg above."""
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = centre
+    camera.distance = 2.2 * float(radius)
+    camera.azimuth, camera.elevation = 135.0, -30.0
+    return camera
+
+
+def save_png(image: np.ndarray, path: str | Path) -> Path:
+    """Write an H x W x 3 uint8 image to a PNG file (folders created) and return its path."""
     from PIL import Image
 
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(image).save(path)
+    return path
+
+
+def render_target_png(target: Target, path: str | Path, width: int = 960, height: int = 720) -> Path:
+    """Write an offscreen render of ``target`` to a PNG file and return its path."""
     renderer = SceneRenderer(target, width=width, height=height)
     try:
         image = renderer.render()
     finally:
         renderer.close()
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(image).save(path)
-    return path
+    return save_png(image, path)
