@@ -322,7 +322,7 @@ class BatchedEnv:
         w, radius = self.world, self.world._radius
         pos = w.position
         if self.field is None:
-            return self.checker.check(pos, w.quaternion, w.morphologies, radius)
+            return self.checker.check(pos, w.quaternion, w.morphologies, radius, rotation=self._rotation)
         if self.inspect:
             d, self._surface_normal, err = self.field.query(pos)
             self._surface_distance = d
@@ -335,7 +335,7 @@ class BatchedEnv:
                 d[need], err[need] = dq, eq
                 self._bound[need] = dq - eq - radius[need]
                 self._bound_at[need] = pos[need]
-        return self.checker.check(pos, w.quaternion, w.morphologies, radius, field_values=(d, err))
+        return self.checker.check(pos, w.quaternion, w.morphologies, radius, field_values=(d, err), rotation=self._rotation)
 
     def sync(self) -> None:
         """Recompute derived state after the world was edited directly (poses set by hand)."""

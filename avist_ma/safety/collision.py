@@ -104,16 +104,19 @@ class CollisionChecker:
         morphologies: list[list[Morphology]],
         radius: np.ndarray | None = None,
         field_values: tuple[np.ndarray, np.ndarray] | None = None,
+        rotation: np.ndarray | None = None,
     ) -> CollisionStatus:
         """Collision state of agents at ``position`` [N, K, 3] with attitude ``quaternion`` [N, K, 4].
 
         ``radius`` [N, K] (the morphologies' circumradii) and ``field_values`` (field distance
-        and error bound at the positions, [N, K] each) may be passed when the caller has them.
+        and error bound at the positions, [N, K] each) and ``rotation`` (body-to-world matrices
+        [N, K, 3, 3]) may be passed when the caller has them.
         """
         n, k = position.shape[:2]
         if radius is None:
             radius = np.array([[m.circumradius for m in team] for team in morphologies])
-        rotation = quat_to_matrix(quaternion)
+        if rotation is None:
+            rotation = quat_to_matrix(quaternion)
         if self.field is None:
             no = np.zeros((n, k), dtype=bool)
             target_distance, target_exact, collided_target = np.full((n, k), np.inf), no, no.copy()

@@ -116,6 +116,7 @@ class SignedDistanceField:
         self._coarse_cell = config.cell * t
         self._fine_shape = np.array(tile_index.shape) * t  # fine cells per axis
         self._tiles_flat = tiles.reshape(-1)
+        self._tile_index_flat = tile_index.reshape(-1)
         self._coarse_flat = coarse.reshape(-1)
 
     # ------------------------------------------------------------------ build
@@ -193,41 +194,47 @@ class SignedDistanceField:
         p = points.reshape(-1, 3)
         cfg = self.config
         t = cfg.tile_cells
-        g = (p - self.origin) / cfg.cell  # fine-grid coordinates
+        g = (p - self.origin) * (1.0 / cfg.cell)  # fine-grid coordinates
         gc = np.clip(g, 0.0, self._fine_shape - 1e-9)
-        outside = np.linalg.norm(g - gc, axis=1) * cfg.cell  # distance beyond the grid
+        off_grid = g - gc
+        beyond = (off_grid * off_grid).sum(1) > 0.0
 
-        cell = np.floor(gc).astype(np.int64)
+        cell = gc.astype(np.int64)  # gc >= 0: truncation is floor
         tile = cell // t
-        slot = self.tile_index[tile[:, 0], tile[:, 1], tile[:, 2]]
+        ty, tz = self.tile_index.shape[1:]
+        slot = self._tile_index_flat[(tile[:, 0] * ty + tile[:, 1]) * tz + tile[:, 2]]
         fine = slot >= 0
-
-        dist = np.empty(len(p))
-        grad = np.empty((len(p), 3))
-        err = np.empty(len(p))
-        if fine.any():
-            local = cell[fine] - tile[fine] * t
-            n = t + 1
-            base = slot[fine].astype(np.int64) * n**3 + local[:, 0] * n * n + local[:, 1] * n + local[:, 2]
-            dist[fine], grad[fine] = _trilinear(self._tiles_flat, base, (n * n, n, 1), gc[fine] - cell[fine], cfg.cell)
-            err[fine] = self.fine_error_bound
-        if (~fine).any():
-            c = gc[~fine] / t
-            ci = np.minimum(np.floor(c).astype(np.int64), np.array(self.tile_index.shape) - 1)
+        n = t + 1
+        if fine.all():  # the usual case near the target: no masking
+            local = cell - tile * t
+            base = slot.astype(np.int64) * n**3 + local[:, 0] * n * n + local[:, 1] * n + local[:, 2]
+            dist, grad = _trilinear(self._tiles_flat, base, (n * n, n, 1), gc - cell, cfg.cell)
+            err = np.full(len(p), self.fine_error_bound)
+        else:
+            dist = np.empty(len(p))
+            grad = np.empty((len(p), 3))
+            err = np.full(len(p), self._coarse_cell * np.sqrt(3) / 2 + 1e-4)
+            if fine.any():
+                local = cell[fine] - tile[fine] * t
+                base = slot[fine].astype(np.int64) * n**3 + local[:, 0] * n * n + local[:, 1] * n + local[:, 2]
+                dist[fine], grad[fine] = _trilinear(self._tiles_flat, base, (n * n, n, 1), gc[fine] - cell[fine], cfg.cell)
+                err[fine] = self.fine_error_bound
+            coarse = ~fine
+            c = gc[coarse] / t
+            ci = np.minimum(c.astype(np.int64), np.array(self.tile_index.shape) - 1)
             sy, sz = self.coarse.shape[1], self.coarse.shape[2]
             base = ci[:, 0] * sy * sz + ci[:, 1] * sz + ci[:, 2]
-            dist[~fine], grad[~fine] = _trilinear(self._coarse_flat, base, (sy * sz, sz, 1), c - ci, self._coarse_cell)
-            err[~fine] = self._coarse_cell * np.sqrt(3) / 2 + 1e-4
+            dist[coarse], grad[coarse] = _trilinear(self._coarse_flat, base, (sy * sz, sz, 1), c - ci, self._coarse_cell)
 
-        beyond = outside > 0
         if beyond.any():
-            direction = (g - gc)[beyond]
-            dist[beyond] += outside[beyond]
-            grad[beyond] = direction / np.linalg.norm(direction, axis=1, keepdims=True)
+            direction = off_grid[beyond]
+            outside = np.sqrt((direction * direction).sum(1)) * cfg.cell  # distance beyond the grid
+            dist[beyond] += outside
+            grad[beyond] = direction / (outside / cfg.cell)[:, None]
             pb = p[beyond]
             box_distance = np.linalg.norm(pb - np.clip(pb, self.target_bounds[0], self.target_bounds[1]), axis=1)
             err[beyond] = np.maximum(dist[beyond] - box_distance, 0.0)
-        norm = np.linalg.norm(grad, axis=1, keepdims=True)
+        norm = np.sqrt((grad * grad).sum(1))[:, None]
         grad = np.where(norm > 1e-12, grad / np.maximum(norm, 1e-12), 0.0)
         return dist.reshape(shape), grad.reshape(shape + (3,)), err.reshape(shape)
 
