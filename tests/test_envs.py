@@ -259,3 +259,19 @@ def test_render_returns_a_picture():
         pytest.skip(f"offscreen rendering unavailable: {exc}")
     assert frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 5
     env.close()
+
+
+def test_free_space_render_shows_the_team():
+    env = AvistParallelEnv(EnvConfig(task="track", n_agents=3), render_mode="rgb_array")
+    env.reset(seed=1)
+    try:
+        frame = env.render()
+    except Exception as exc:
+        import os
+
+        if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
+            raise
+        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    overview = frame[:480]
+    assert frame.dtype == np.uint8 and (overview.max(axis=2) > 30).sum() > 50  # the markers are drawn
+    env.close()

@@ -90,10 +90,11 @@ class AvistParallelEnv(ParallelEnv):
                 from avist_ma.assets.targets import Target
 
                 target = Target("origin_marker", {"marker": trimesh.creation.icosphere(1, radius=0.05)}, standoff=1.0)
-            self._renderer = SceneRenderer(target, world.morphologies[0], width=640, height=480)
+            marker = 0.5 if self.core.target is None else 0.0  # craft are specks in a wide free-space view
+            self._renderer = SceneRenderer(target, world.morphologies[0], width=640, height=480, marker_radius=marker)
         if self.core.target is None:
             self._renderer.camera.lookat[:] = world.position[0].mean(axis=0)
-            self._renderer.camera.distance = 3.0 * max(5.0, float(np.ptp(world.position[0], axis=0).max()))
+            self._renderer.camera.distance = 1.5 * max(5.0, float(np.ptp(world.position[0], axis=0).max()))
         overview = self._renderer.render(world.position[0], world.quaternion[0])
         cam_pos, cam_rot = self.core.config.coverage.camera.world_pose(world.position[0], world.quaternion[0])
         k = len(self.possible_agents)

@@ -22,8 +22,16 @@ ARRAY_RGBA = (0.16, 0.22, 0.48, 1.0)
 AGENT_RGBA = (0.95, 0.55, 0.1, 1.0)
 
 
-def build_render_model(target: Target, morphologies: Sequence[Morphology] = ()) -> mujoco.MjModel:
-    """A static model: the target's parts as mesh geoms, one mocap box per agent, lights."""
+def build_render_model(
+    target: Target, morphologies: Sequence[Morphology] = (), extent: float | None = None, marker_radius: float = 0.0
+) -> mujoco.MjModel:
+    """A static model: the target's parts as mesh geoms, one mocap box per agent, lights.
+
+    ``extent`` (m) sets the scene size that MuJoCo scales its clipping planes by; by default the
+    target's bounding radius, at least 30 m so agents flying around it stay in view.
+    ``marker_radius`` > 0 adds a translucent sphere around each agent, so that 10 cm craft
+    stay visible in wide free-space views.
+    """
     spec = mujoco.MjSpec()
     spec.modelname = f"avist_ma_render_{target.name}"
     spec.visual.global_.offwidth = 1920
@@ -31,6 +39,7 @@ def build_render_model(target: Target, morphologies: Sequence[Morphology] = ()) 
     spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
     spec.visual.headlight.diffuse = [0.6, 0.6, 0.6]
     spec.option.gravity = [0.0, 0.0, 0.0]
+    spec.stat.extent = float(extent if extent is not None else max(target.bounding_radius, 30.0))
     world = spec.worldbody
     for name, part in target.parts.items():
         mesh = spec.add_mesh()
@@ -58,16 +67,24 @@ def build_render_model(target: Target, morphologies: Sequence[Morphology] = ()) 
         geom.pos = m.box_center.tolist()
         geom.contype = geom.conaffinity = 0
         geom.rgba = AGENT_RGBA
+        if marker_radius > 0:
+            marker = body.add_geom()
+            marker.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            marker.size = [marker_radius, 0.0, 0.0]
+            marker.contype = marker.conaffinity = 0
+            marker.rgba = [*AGENT_RGBA[:3], 0.35]
     return spec.compile()
 
 
 class SceneRenderer:
     """Offscreen frames of a target with agents at given poses."""
 
-    def __init__(self, target: Target, morphologies: Sequence[Morphology] = (), width: int = 640, height: int = 480) -> None:
+    def __init__(
+        self, target: Target, morphologies: Sequence[Morphology] = (), width: int = 640, height: int = 480, marker_radius: float = 0.0
+    ) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         self.target = target
-        self.model = build_render_model(target, morphologies)
+        self.model = build_render_model(target, morphologies, marker_radius=marker_radius)
         self.data = mujoco.MjData(self.model)
         self._renderer = mujoco.Renderer(self.model, height=height, width=width)
         self.camera = overview_camera(np.zeros(3), target.bounding_radius)
