@@ -96,9 +96,12 @@ class CoverageTracker:
         n, k = self.n_envs, self.n_agents
         cam_pos, cam_rot = self.config.camera.world_pose(position, quaternion)
         cam_pos, cam_rot = cam_pos.reshape(n * k, 3), cam_rot.reshape(n * k, 3, 3)
-        cams = np.arange(n * k) if active is None else np.flatnonzero(np.asarray(active, dtype=bool).reshape(-1))
-        cam_idx, face_idx = self.visibility.visible(cam_pos[cams], cam_rot[cams])
-        cam_idx = cams[cam_idx]
+        if active is None or np.all(active):
+            cam_idx, face_idx = self.visibility.visible(cam_pos, cam_rot)
+        else:
+            cams = np.flatnonzero(np.asarray(active, dtype=bool).reshape(-1))
+            cam_idx, face_idx = self.visibility.visible(cam_pos[cams], cam_rot[cams])
+            cam_idx = cams[cam_idx]
         env, agent = cam_idx // k, cam_idx % k
 
         views = np.bincount(cam_idx, minlength=n * k).reshape(n, k)
