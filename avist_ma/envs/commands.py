@@ -103,12 +103,17 @@ class PathGoals:
         self.length = np.asarray(length, dtype=np.float64)
         self.speed = float(speed)
         self.phase = np.zeros(self.length.shape) if phase is None else np.asarray(phase, dtype=np.float64)
+        self.attribute = np.zeros_like(self.points)
+        """A per-point vector [N, K, M, 3] interpolated with the goal (e.g. a precomputed look direction)."""
 
-    def set(self, env_ids, points: np.ndarray, length: np.ndarray, phase: np.ndarray) -> None:
+    def set(self, env_ids, points: np.ndarray, length: np.ndarray, phase: np.ndarray, attribute: np.ndarray | None = None) -> None:
         self.points[env_ids], self.length[env_ids], self.phase[env_ids] = points, length, phase
+        if attribute is not None:
+            self.attribute[env_ids] = attribute
 
-    def sample(self, time: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Goal positions and unit tangents [N, K, 3] at each env's ``time`` [N] s."""
+    def sample(self, time: np.ndarray, with_attribute: bool = False):
+        """Goal positions and unit tangents [N, K, 3] at each env's ``time`` [N] s (and the
+        interpolated attribute, with ``with_attribute``)."""
         m = self.points.shape[2]
         s = np.mod(self.phase + self.speed * np.asarray(time)[:, None], self.length)
         f = s / self.length * m
@@ -121,7 +126,11 @@ class PathGoals:
         p0, p1 = flat[base + i0], flat[base + i1]
         tangent = p1 - p0
         tangent /= np.maximum(np.linalg.norm(tangent, axis=-1, keepdims=True), 1e-12)
-        return p0 + (p1 - p0) * w, tangent
+        if not with_attribute:
+            return p0 + (p1 - p0) * w, tangent
+        a_flat = self.attribute.reshape(n * k * m, 3)
+        a0, a1 = a_flat[base + i0], a_flat[base + i1]
+        return p0 + (p1 - p0) * w, tangent, a0 + (a1 - a0) * w
 
 
 def place_pattern(points2d: np.ndarray, centre: np.ndarray, rotation: np.ndarray, clockwise: bool) -> np.ndarray:

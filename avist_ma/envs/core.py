@@ -78,7 +78,11 @@ class BatchedEnv:
         self.paths = PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed) if self.walk is None else None
         if self.goal_kind == "orbit":
             self._orbits = self._build_orbits()
+            pts = np.stack([p for p, _ in self._orbits])
+            self._orbit_look = -self.field.query(pts.reshape(-1, 3))[1].reshape(pts.shape)
         self._up = np.asarray(config.up, dtype=float) / np.linalg.norm(config.up)
+        mount = quat_to_matrix(np.asarray(config.coverage.camera.mount_quaternion, dtype=float))
+        self._camera_mount = mount if self.inspect and not np.allclose(mount, np.eye(3)) else None
 
         self.active = np.ones((n, k), dtype=bool)
         """Agents still flying (False: frozen after a collision, ``collision="freeze"``)."""
@@ -168,7 +172,13 @@ class BatchedEnv:
                 self.walk.forget([i])
             else:
                 points, length, phase = self._episode_paths(rng)
-                self.paths.set(i, points, length, phase)
+                look = None
+                if self.inspect and self.config.look_at == "surface":  # fixed paths: look directions once per episode
+                    if self.goal_kind == "orbit":
+                        look = self._orbit_look  # the same orbits in every env: computed once
+                    else:
+                        look = -self.field.query(points.reshape(-1, 3))[1].reshape(points.shape)
+                self.paths.set(i, points, length, phase, look)
                 starts = self.paths.sample(np.zeros(self.n_envs))[0][i]
             gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1) + np.eye(k) * 1e9
             if gaps.min() >= cfg.min_separation + 2 * cfg.spawn_offset * np.sqrt(3):
@@ -238,21 +248,21 @@ class BatchedEnv:
     # ------------------------------------------------------------------ goals
     def _refresh_goals(self) -> None:
         """Goal positions and attitudes at each env's current time."""
+        surface_look = self.inspect and self.config.look_at == "surface"
         if self.walk is not None:
             self.goal_position = self.walk.position.copy()
             forward = self.walk.heading
+            if surface_look:
+                forward = -self.field.query(self.goal_position)[1]
+        elif surface_look:
+            self.goal_position, _, forward = self.paths.sample(self.world.step_count * self.world.control_dt, with_attribute=True)
         else:
             self.goal_position, forward = self.paths.sample(self.world.step_count * self.world.control_dt)
-        if self.inspect:
-            if self.config.look_at == "surface":
-                _, grad, _ = self.field.query(self.goal_position)
-                forward = -grad
-            else:
-                forward = self.target.mesh.bounds.mean(axis=0) - self.goal_position
+        if self.inspect and not surface_look:
+            forward = self.target.mesh.bounds.mean(axis=0) - self.goal_position
         look = look_rotation(forward, self._up)
-        if self.inspect:  # the camera, not the body, must look: undo the camera mount
-            mount = quat_to_matrix(np.asarray(self.config.coverage.camera.mount_quaternion, dtype=float))
-            look = look @ mount.T
+        if self._camera_mount is not None:  # the camera, not the body, must look: undo the camera mount
+            look = look @ self._camera_mount.T
         self.goal_rotation = look
 
     def _walk_noise(self) -> np.ndarray:
@@ -422,11 +432,11 @@ class BatchedEnv:
             gap = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
             gap[:, np.arange(k), np.arange(k)] = np.inf
             gap = np.where(self.active[:, None, :], gap, np.inf)
-            order = np.argsort(gap, axis=2)[:, :, :m]
             count = min(m, k - 1)
-            idx = order[:, :, :count]
-            rel_p = np.take_along_axis(pos[:, None].repeat(k, 1), idx[..., None].repeat(3, -1), axis=2) - pos[:, :, None]
-            rel_v = np.take_along_axis(vel[:, None].repeat(k, 1), idx[..., None].repeat(3, -1), axis=2) - vel[:, :, None]
+            idx = np.argsort(gap, axis=2)[:, :, :count]
+            flat = idx + (np.arange(n) * k)[:, None, None]  # rows of the [N * K, 3] arrays
+            rel_p = pos.reshape(n * k, 3)[flat] - pos[:, :, None]
+            rel_v = vel.reshape(n * k, 3)[flat] - vel[:, :, None]
             valid = np.isfinite(np.take_along_axis(gap, idx, axis=2))
             mates[:, :, :count, 0:3] = np.einsum("nkji,nkmj->nkmi", rotation, rel_p) * valid[..., None]
             mates[:, :, :count, 3:6] = np.einsum("nkji,nkmj->nkmi", rotation, rel_v) * valid[..., None]

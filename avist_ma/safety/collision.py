@@ -158,8 +158,11 @@ class CollisionChecker:
             gap = np.linalg.norm(position[:, :, None] - position[:, None], axis=-1) - radius[:, :, None] - radius[:, None]
             gap[:, np.arange(k), np.arange(k)] = np.inf
             pair_distance = np.maximum(gap, 0.0)
+            close = gap < self.margin
+            if not close.any():  # the usual case: every pair is decided by its spheres
+                return pair_distance.min(axis=2), agent_exact, collided_agent
             exact = np.zeros_like(pair_distance, dtype=bool)
-            for i, a, b in np.argwhere(np.triu(gap < self.margin, 1)):
+            for i, a, b in np.argwhere(np.triu(close, 1)):
                 oa = self._box_object(morphologies[i][a], position[i, a], rotation[i, a])
                 ob = self._box_object(morphologies[i][b], position[i, b], rotation[i, b])
                 d, contact = self.exact_distance(oa, ob)
