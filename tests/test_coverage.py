@@ -264,3 +264,21 @@ def test_invalid_camera_and_coverage_config():
     with pytest.raises(ValueError, match="rate_hz"):
         CoverageConfig(rate_hz=0)
     assert CoverageConfig(rate_hz=1.0).interval_steps(0.1) == 10
+
+
+def test_count_views_off_keeps_coverage_and_credit(gateway, tmp_path):
+    rng = np.random.default_rng(5)
+    pos, fwd = _random_views(gateway, 8, rng)  # 2 updates x 2 envs x 2 agents
+    quat = np.array([_quat_look(f) for f in fwd]).reshape(2, 2, 2, 4)
+    pos = pos.reshape(2, 2, 2, 3)
+    pos[1, :, 1], quat[1, :, 1] = pos[0, :, 0], quat[0, :, 0]  # the second update re-sees what agent 0 saw
+    full = CoverageTracker(2, 2, gateway, CoverageConfig(), cache_dir=tmp_path)
+    lean = CoverageTracker(2, 2, gateway, CoverageConfig(count_views=False), cache_dir=tmp_path)
+    for step in range(2):  # the second update sees faces the first already saw
+        a = full.update(pos[step], quat[step], np.full(2, float(step)))
+        b = lean.update(pos[step], quat[step], np.full(2, float(step)))
+        np.testing.assert_array_equal(a.new_area_fraction, b.new_area_fraction)
+    np.testing.assert_array_equal(full.seen, lean.seen)
+    np.testing.assert_array_equal(full.first_seer, lean.first_seer)
+    assert full.redundant_views.sum() > 0 and lean.redundant_views.sum() == 0
+    assert (lean.view_count <= 1).all() and full.view_count.max() >= 1

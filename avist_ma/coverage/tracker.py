@@ -27,6 +27,10 @@ class CoverageConfig:
     camera: CameraConfig = field(default_factory=CameraConfig)
     milestones: tuple[float, ...] = (0.5, 0.9, 0.95)
     """Fractions of the reachable area whose first time is recorded."""
+    count_views: bool = True
+    """Ray-test views of faces already seen too, for ``view_count`` and ``redundant_views``. Off,
+    only unseen faces get rays: the coverage, reward and credit are the same, much cheaper late
+    in an episode, but ``view_count`` then counts first views only and ``redundant_views`` stays 0."""
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.max_edge) or self.max_edge <= 0:
@@ -96,11 +100,16 @@ class CoverageTracker:
         n, k = self.n_envs, self.n_agents
         cam_pos, cam_rot = self.config.camera.world_pose(position, quaternion)
         cam_pos, cam_rot = cam_pos.reshape(n * k, 3), cam_rot.reshape(n * k, 3, 3)
-        if active is None or np.all(active):
-            cam_idx, face_idx = self.visibility.visible(cam_pos, cam_rot)
+        cams = None if active is None or np.all(active) else np.flatnonzero(np.asarray(active, dtype=bool).reshape(-1))
+        keep = None
+        if not self.config.count_views:
+            def keep(c, f):  # only faces this env has not seen yet need a ray
+                c = c if cams is None else cams[c]
+                return ~self.seen[c // k, f]
+        if cams is None:
+            cam_idx, face_idx = self.visibility.visible(cam_pos, cam_rot, keep)
         else:
-            cams = np.flatnonzero(np.asarray(active, dtype=bool).reshape(-1))
-            cam_idx, face_idx = self.visibility.visible(cam_pos[cams], cam_rot[cams])
+            cam_idx, face_idx = self.visibility.visible(cam_pos[cams], cam_rot[cams], keep)
             cam_idx = cams[cam_idx]
         env, agent = cam_idx // k, cam_idx % k
 

@@ -195,9 +195,15 @@ class Visibility:
         direction = np.stack([vx[s_idx, g_idx], vy[s_idx, g_idx], vz[s_idx, g_idx]], axis=1) / d[:, None]
         return cam_idx[s_idx], self.patch_faces[patch_idx[s_idx], g_idx], d, direction
 
-    def visible(self, cam_pos: np.ndarray, cam_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(camera index, face index) of every face each camera sees, cameras flattened [M]."""
+    def visible(self, cam_pos: np.ndarray, cam_rot: np.ndarray, keep=None) -> tuple[np.ndarray, np.ndarray]:
+        """(camera index, face index) of every face each camera sees, cameras flattened [M].
+
+        ``keep(cam_idx, face_idx) -> bool mask`` may drop candidates before any ray is cast.
+        """
         cam_idx, face_idx, dist, direction = self.candidates(cam_pos, cam_rot)
+        if keep is not None:
+            mask = keep(cam_idx, face_idx)
+            cam_idx, face_idx, dist, direction = cam_idx[mask], face_idx[mask], dist[mask], direction[mask]
         origins = np.asarray(cam_pos, dtype=np.float32).reshape(-1, 3)[cam_idx]
         hit = self.rays.first_hit(origins, direction)
         # the ray reaches the centroid before anything else (float32 rays: a relative tolerance)

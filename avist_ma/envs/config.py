@@ -73,7 +73,8 @@ class EnvConfig:
     world: WorldConfig = field(default_factory=WorldConfig)
     reward: RewardWeights | None = None
     """None: the reference weights for track, ``INSPECT_REWARD`` for inspect."""
-    coverage: CoverageConfig = field(default_factory=CoverageConfig)
+    coverage: CoverageConfig = field(default_factory=lambda: CoverageConfig(count_views=False))
+    """The envs need only what is new (the reward); evaluation sets ``count_views`` for heatmaps."""
     safety: SafetyFilterConfig = field(default_factory=SafetyFilterConfig)
     sdf: SDFConfig = field(default_factory=SDFConfig)
 
