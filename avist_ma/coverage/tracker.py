@@ -118,8 +118,10 @@ class CoverageTracker:
         redundant = np.zeros(n, dtype=np.int64)
         # agents in index order, so a face two teammates see in one update goes to the lower
         # index; one camera sees a face at most once, so (env, face) pairs of one agent are unique
+        order = np.argsort(agent.astype(np.int16), kind="stable")  # radix sort: agent-major, cheap
+        bounds = np.searchsorted(agent[order], np.arange(k + 1))
         for a in range(k):
-            mine = agent == a
+            mine = order[bounds[a] : bounds[a + 1]]
             e, f = env[mine], face_idx[mine]
             self.view_count[e, f] += 1
             new = ~self.seen[e, f]
