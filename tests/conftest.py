@@ -37,3 +37,13 @@ def pure_wrench_command(m, wrench):
 
 
 MORPHS = list(MORPHOLOGIES.values())
+
+
+def render_or_skip(render):
+    """Call ``render()``; skip the test when no OpenGL backend exists here, unless CI requires one."""
+    try:
+        return render()
+    except Exception as exc:
+        if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
+            raise
+        pytest.skip(f"offscreen rendering unavailable: {exc}")

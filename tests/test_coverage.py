@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import trimesh
+from conftest import render_or_skip
 from trimesh.ray.ray_triangle import RayMeshIntersector  # pure numpy, independent of embree
 
 from avist_ma.assets.targets import Target, coverage_mesh, lunar_gateway
@@ -243,14 +244,7 @@ def test_deterministic_and_exports(gateway, tmp_path):
     assert (count_colors(a.view_count[0])[a.view_count[0] == 0] == [90, 90, 90]).all()
     with pytest.raises(ValueError, match="one value per face"):
         export_ply(a.mesh, a.view_count[0][:-1], tmp_path / "bad.ply")
-    try:
-        png = heatmap_png(a.mesh, a.view_count[0], tmp_path / "heat.png", width=160, height=120)
-    except Exception as exc:  # no OpenGL backend here; CI requires one
-        import os
-
-        if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
-            raise
-        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    png = render_or_skip(lambda: heatmap_png(a.mesh, a.view_count[0], tmp_path / "heat.png", width=160, height=120))
     assert png.stat().st_size > 0
 
 

@@ -6,6 +6,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import render_or_skip
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import avist_ma.envs  # noqa: F401 - registers the gymnasium ids
@@ -249,14 +250,7 @@ def test_bad_input_names_the_problem():
 def test_render_returns_a_picture():
     env = AvistParallelEnv(EnvConfig(task="inspect", target="venus_express", n_agents=2), render_mode="rgb_array")
     env.reset(seed=0)
-    try:
-        frame = env.render()
-    except Exception as exc:
-        import os
-
-        if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
-            raise
-        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    frame = render_or_skip(env.render)
     assert frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 5
     env.close()
 
@@ -264,14 +258,7 @@ def test_render_returns_a_picture():
 def test_free_space_render_shows_the_team():
     env = AvistParallelEnv(EnvConfig(task="track", n_agents=3), render_mode="rgb_array")
     env.reset(seed=1)
-    try:
-        frame = env.render()
-    except Exception as exc:
-        import os
-
-        if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
-            raise
-        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    frame = render_or_skip(env.render)
     overview = frame[:480]
     assert frame.dtype == np.uint8 and (overview.max(axis=2) > 30).sum() > 50  # the markers are drawn
     env.close()

@@ -3,7 +3,7 @@
 import os
 
 import numpy as np
-import pytest
+from conftest import render_or_skip
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -27,12 +27,7 @@ def test_render_model_holds_target_and_agent_boxes_only():
 
 def test_offscreen_frame_shows_target_and_agent():
     target = venus_express()
-    try:
-        renderer = SceneRenderer(target, [MORPHOLOGIES["12U"]], width=160, height=120)
-    except Exception as exc:  # no OpenGL backend on this machine; CI requires one
-        if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
-            raise
-        pytest.skip(f"offscreen rendering unavailable: {exc}")
+    renderer = render_or_skip(lambda: SceneRenderer(target, [MORPHOLOGIES["12U"]], width=160, height=120))
     empty = renderer.render(np.array([[100.0, 100.0, 100.0]]), np.array([[1.0, 0, 0, 0]]))
     assert empty.shape == (120, 160, 3) and empty.dtype == np.uint8
     assert (empty.max(axis=2) > 30).mean() > 0.05  # the target covers part of the frame
