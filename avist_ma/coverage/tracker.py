@@ -120,14 +120,18 @@ class CoverageTracker:
         # index; one camera sees a face at most once, so (env, face) pairs of one agent are unique
         order = np.argsort(agent.astype(np.int16), kind="stable")  # radix sort: agent-major, cheap
         bounds = np.searchsorted(agent[order], np.arange(k + 1))
+        n_faces = self.seen.shape[1]
+        seen, first, count = self.seen.reshape(-1), self.first_seer.reshape(-1), self.view_count.reshape(-1)  # views
+        flat_all = env * n_faces + face_idx  # 1-D indices: cheaper than (env, face) pairs
         for a in range(k):
             mine = order[bounds[a] : bounds[a + 1]]
-            e, f = env[mine], face_idx[mine]
-            self.view_count[e, f] += 1
-            new = ~self.seen[e, f]
-            ne, nf = e[new], f[new]
-            self.seen[ne, nf] = True
-            self.first_seer[ne, nf] = a
+            e, flat = env[mine], flat_all[mine]
+            count[flat] += 1
+            new = ~seen[flat]
+            ne, nflat = e[new], flat[new]
+            seen[nflat] = True
+            first[nflat] = a
+            nf = nflat - ne * n_faces
             new_area[:, a] = np.bincount(ne, weights=self.area[nf], minlength=n)
             self._seen_reachable_area += np.bincount(ne, weights=self._reachable_area_of_face[nf], minlength=n)
             redundant += np.bincount(e[~new], minlength=n)
