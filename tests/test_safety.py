@@ -237,3 +237,16 @@ def test_collision_monitor_records_first_collision_and_minimum():
     np.testing.assert_array_equal(mon.min_distance, [[0.0, 1.0], [3.0, 3.0]])
     mon.reset([0])
     assert not mon.collided.any() and np.isinf(mon.min_target_distance[0]).all() and mon.min_distance[1, 0] == 3.0
+
+
+def test_safety_filter_in_free_space_keeps_teammates_apart_only():
+    """No target: zero normals and infinite clearance must pass commands through, not NaN."""
+    from avist_ma.envs import BatchedEnv, EnvConfig
+
+    env = BatchedEnv(EnvConfig(task="track", target=None, n_agents=2, safety=SafetyFilterConfig(enabled=True)), n_envs=2, seed=0)
+    command = np.random.default_rng(0).uniform(-1, 1, (2, 2, 8))
+    for _ in range(5):
+        res = env.step(command)
+        assert np.isfinite(res.observation).all()
+    assert not env.safety_intervened.any()  # teammates spawn at least 2 m apart and drift slowly
+    env.close()

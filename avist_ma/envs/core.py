@@ -286,9 +286,7 @@ class BatchedEnv:
         action = self.world._check_array("action", action, (self.n_envs, self.n_agents, NUM_THRUSTERS))
         command = np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
         if self.config.safety.enabled:
-            _, normal, _ = self.field.query(self.world.position) if self.field is not None else (None, np.zeros((self.n_envs, self.n_agents, 3)), None)
-            clearance = self._status.target_distance if self.field is not None else np.full((self.n_envs, self.n_agents), np.inf)
-            command, self.safety_intervened = self.safety.apply(self.world, command, clearance, normal)
+            command, self.safety_intervened = self.safety.apply(self.world, command, *self._target_clearance_and_normal())
         self.world.step(command)
         self._freeze_inactive()
         self._advance_goals()
@@ -324,6 +322,14 @@ class BatchedEnv:
             info["reset_envs"] = done_envs
             observation = self.reset(np.flatnonzero(done_envs))
         return StepResult(observation, reward.astype(np.float32), terminated, truncated, info)
+
+    def _target_clearance_and_normal(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each agent's clearance to the target [N, K] m and the unit direction away from it [N, K, 3]."""
+        if self.field is None:  # free space: only teammates to keep clear of
+            return np.full((self.n_envs, self.n_agents), np.inf), np.zeros((self.n_envs, self.n_agents, 3))
+        # inspect already queried the field at these positions for the observation
+        normal = self._surface_normal if self.inspect else self.field.query(self.world.position)[1]
+        return self._status.target_distance, normal
 
     def _check_collisions(self):
         """Collision status of every agent. The field is queried only where it can matter: the

@@ -32,7 +32,10 @@ class AvistGymEnv(gym.Env):
         return self.core.reset()[0, 0], {}
 
     def step(self, action):
-        res = self.core.step(np.asarray(action, dtype=np.float64).reshape(1, 1, 8) if np.asarray(action).shape == (8,) else action)
+        arr = np.asarray(action)
+        if arr.shape != (8,):
+            raise ValueError(f"action must have shape (8,), got {arr.shape}")
+        res = self.core.step(arr.reshape(1, 1, 8))  # the core checks dtype and finiteness
         info = {"reward_terms": {k: float(v[0, 0]) for k, v in res.info["reward_terms"].items()}}
         return res.observation[0, 0], float(res.reward[0, 0]), bool(res.terminated[0, 0]), bool(res.truncated[0, 0]), info
 

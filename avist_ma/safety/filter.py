@@ -135,7 +135,10 @@ class SafetyFilter:
         normal_body = rotate_inverse(quat, normal)
         pos_part, neg_part = np.maximum(normal_body, 0.0), np.maximum(-normal_body, 0.0)
         per_newton = np.einsum("nkd,nkdt->nkt", pos_part, basis[:, :, 0::2]) + np.einsum("nkd,nkdt->nkt", neg_part, basis[:, :, 1::2])
-        brake_force = 1.0 / per_newton.max(axis=-1)  # N along the normal, at the largest feasible scale
+        # no obstacle (zero normal, infinite clearance, as in free space): nothing to enforce
+        obstacle = (np.abs(normal).sum(-1) > 1e-12) & np.isfinite(clearance)
+        peak = per_newton.max(axis=-1)
+        brake_force = np.where(obstacle, 1.0 / np.where(obstacle, peak, 1.0), 0.0)  # N along the normal, largest feasible scale
         brake = per_newton * brake_force[..., None]
         brake_accel = brake_force / mass
         thrust_body = np.einsum("nkdt,nkt->nkd", force_rows, u)
@@ -152,7 +155,8 @@ class SafetyFilter:
             d_next = clearance - closing * dt + a_n * gain
             return d_next - cfg.margin >= np.maximum(v_next, 0.0) ** 2 / (2.0 * a_b)
 
-        ok = safe(accel_cmd)
+        with np.errstate(invalid="ignore"):  # inf clearance rows are masked by ``obstacle``
+            ok = safe(accel_cmd) | ~obstacle
         lam = np.where(ok, 0.0, 1.0)
         lo, hi = np.zeros_like(lam), np.ones_like(lam)
         if not ok.all():
