@@ -47,7 +47,11 @@ class EnvConfig:
     goal_speed: float = 0.25
     """Speed along fixed trajectories and orbits, m/s."""
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
-    """World vector that fixes the goal attitude's roll."""
+    """World vector that fixes the goal attitude's roll (random-walk goals, look-at goals)."""
+    pattern_up: str = "plane"
+    """Roll on fixed trajectories: ``plane`` (body z along the pattern plane's normal, never
+    degenerate since the heading lies in the plane) or ``world`` (``up``; the roll flips where
+    the heading passes ``up``)."""
     look_at: str = "surface"
     """Inspect goal attitude: camera boresight toward the nearest ``surface`` point or the target ``centre``."""
     spawn_offset: float = 0.2
@@ -96,6 +100,8 @@ class EnvConfig:
             bad("goal", self.goal, GOALS)
         if self.collision not in COLLISION_RULES:
             bad("collision", self.collision, COLLISION_RULES)
+        if self.pattern_up not in ("plane", "world"):
+            bad("pattern_up", self.pattern_up, ("plane", "world"))
         if self.look_at not in ("surface", "centre"):
             bad("look_at", self.look_at, ("surface", "centre"))
         if self.episode_seconds is not None and not (np.isfinite(self.episode_seconds) and self.episode_seconds > 0):

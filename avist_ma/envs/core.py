@@ -81,6 +81,7 @@ class BatchedEnv:
             pts = np.stack([p for p, _ in self._orbits])
             self._orbit_look = -self.field.query(pts.reshape(-1, 3))[1].reshape(pts.shape)
         self._up = np.asarray(config.up, dtype=float) / np.linalg.norm(config.up)
+        self._goal_up = np.tile(self._up, (n, k, 1))  # per agent: fixed patterns may use their plane's normal
         mount = quat_to_matrix(np.asarray(config.coverage.camera.mount_quaternion, dtype=float))
         self._camera_mount = mount if self.inspect and not np.allclose(mount, np.eye(3)) else None
 
@@ -171,7 +172,9 @@ class BatchedEnv:
                 self.walk.step[i] = np.mean(self.walk.step_range)
                 self.walk.forget([i])
             else:
-                points, length, phase = self._episode_paths(rng)
+                points, length, phase, normals = self._episode_paths(rng)
+                if not self.inspect and cfg.pattern_up == "plane" and self.goal_kind != "orbit":
+                    self._goal_up[i] = normals
                 look = None
                 if self.inspect and self.config.look_at == "surface":  # fixed paths: look directions once per episode
                     if self.goal_kind == "orbit":
@@ -201,6 +204,7 @@ class BatchedEnv:
         points = np.zeros((k, PATH_POINTS, 3))
         length = np.zeros(k)
         phase = np.zeros(k)
+        normals = np.tile([0.0, 0.0, 1.0], (k, 1))
         for j in range(k):
             if self.goal_kind == "orbit":
                 points[j], length[j] = self._orbits[j]
@@ -215,8 +219,10 @@ class BatchedEnv:
                 direction = rng.normal(size=3)
                 direction /= np.linalg.norm(direction)
                 centre = direction * (self.target.bounding_radius + self.standoff + extent + 2.0)
-            points[j] = place_pattern(pts2d, centre, random_rotation(rng), clockwise=bool(rng.integers(2)))
-        return points, length, phase
+            rotation = random_rotation(rng)
+            points[j] = place_pattern(pts2d, centre, rotation, clockwise=bool(rng.integers(2)))
+            normals[j] = rotation[:, 2]
+        return points, length, phase, normals
 
     def _build_orbits(self) -> list[tuple[np.ndarray, float]]:
         """One contour orbit per agent index, resampled to equal arc length (same for every env)."""
@@ -260,7 +266,7 @@ class BatchedEnv:
             self.goal_position, forward = self.paths.sample(self.world.step_count * self.world.control_dt)
         if self.inspect and not surface_look:
             forward = self.target.mesh.bounds.mean(axis=0) - self.goal_position
-        look = look_rotation(forward, self._up)
+        look = look_rotation(forward, self._goal_up)
         if self._camera_mount is not None:  # the camera, not the body, must look: undo the camera mount
             look = look @ self._camera_mount.T
         self.goal_rotation = look

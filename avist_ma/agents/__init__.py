@@ -1,0 +1,1 @@
+"""Policies: the classical baseline controller, PPO (rsl-rl-lib) and DreamerV3."""
