@@ -1,25 +1,176 @@
-"""The ``avist-ma`` command.
+"""The ``avist-ma`` command. Config values are Hydra overrides (``key=value``, ``group=option``).
 
-    avist-ma rollout [--envs 4] [--seconds 60] [--seed 0] [--team 1U 3U 6U 12U]
+    avist-ma train [agent=ppo] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
+    avist-ma eval  [policy=controller|random|zero | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
+    avist-ma bench NAME [ARGS...]       (runs benchmarks/NAME.py)
+    avist-ma rollout [--envs 4] [--seconds 60] [--seed 0] [--team 1U 3U 6U 12U]
 
-``rollout`` flies a seeded batch of CubeSat teams under random thrust with pushes and
-thruster faults on, then prints what happened to each agent and a hash of the final state
-(the same seed prints the same hash).
+A bad override fails at once, naming the key. ``avist-ma COMMAND --help`` says more.
 """
 
 from __future__ import annotations
 
 import argparse
 import hashlib
+import json
+import runpy
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from avist_ma.assets.spacecraft import MORPHOLOGIES
 from avist_ma.sim.disturbances import FaultConfig, PushConfig
-from avist_ma.sim.world import World, WorldConfig
+from avist_ma.sim.world import World
+
+AGENTS = ("ppo", "controller")
+BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+class UsageError(ValueError):
+    """A bad command line: printed without a traceback, exit status 2."""
+
+
+# ----------------------------------------------------------------------------- config
+def split_args(args: list[str], special: dict[str, type]) -> tuple[dict, list[str]]:
+    """Pull ``key=value`` pairs of the command's own keys out of the Hydra overrides."""
+    own, overrides = {}, []
+    for arg in args:
+        key, eq, value = arg.partition("=")
+        if not eq:
+            raise UsageError(f"expected key=value, got {arg!r}")
+        if key in special:
+            kind = special[key]
+            if kind is bool:
+                if value.lower() not in ("true", "false", "1", "0"):
+                    raise UsageError(f"{key} must be true or false, got {value!r}")
+                own[key] = value.lower() in ("true", "1")
+            else:
+                try:
+                    own[key] = kind(value)
+                except ValueError:
+                    raise UsageError(f"{key} must be {kind.__name__}, got {value!r}") from None
+        else:
+            overrides.append(arg)
+    return own, overrides
+
+
+def compose(overrides: list[str]) -> tuple[dict, object]:
+    """The composed config dict and its validated EnvConfig."""
+    from avist_ma.envs.factory import build_dataclass, load_config
+    from avist_ma.envs.config import EnvConfig
+
+    try:
+        cfg = load_config(overrides)
+        env_dict = dict(cfg.get("env") or {})
+        if isinstance(env_dict.get("morphologies"), list):
+            env_dict["morphologies"] = tuple(m if isinstance(m, str) else dict(m) for m in env_dict["morphologies"])
+        env_cfg = build_dataclass(EnvConfig, env_dict, "env")
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    agent = cfg.get("agent") or {}
+    if agent.get("name") not in AGENTS:
+        raise UsageError(f"agent={agent.get('name')!r} is not available; allowed: {AGENTS}")
+    return cfg, env_cfg
+
+
+# ----------------------------------------------------------------------------- commands
+def cmd_train(args: list[str]) -> int:
+    own, overrides = split_args(args, {"run_dir": str, "resume": str, "eval": bool, "iterations": int, "wall_seconds": float, "eval_envs": int})
+    cfg, env_cfg = compose(overrides)
+    agent = cfg["agent"]
+    if agent["name"] != "ppo":
+        raise UsageError(f"agent={agent['name']} does not train; use `avist-ma eval policy={agent['name']}`")
+    from avist_ma.agents.ppo import train, train_cfg_from
+
+    try:
+        train_cfg_from(agent)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    run_dir = Path(own.get("run_dir") or f"runs/{agent['name']}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}")
+    print(f"avist-ma train: {agent['name']} on {env_cfg.task} ({env_cfg.resolved_target or 'free space'}), "
+          f"{env_cfg.n_agents} agents x {agent['n_envs']} envs -> {run_dir}", flush=True)
+    t0 = time.perf_counter()
+    checkpoint = train(env_cfg, agent, run_dir, seed=int(cfg.get("seed", 0)), resume=own.get("resume"),
+                       iterations=own.get("iterations"), wall_seconds=own.get("wall_seconds"))
+    from avist_ma.agents.ppo import read_checkpoint
+    from avist_ma.eval.report import plot_training_curve
+
+    history = read_checkpoint(checkpoint)["infos"]["history"]
+    plot_training_curve(history, run_dir / "training_curve.png")
+    last = history[-1]
+    print(f"trained {last['iteration']} iterations, {last['agent_steps']:,} agent-steps in {time.perf_counter() - t0:.0f} s; "
+          f"checkpoint {checkpoint}", flush=True)
+    if own.get("eval", True):
+        return _evaluate(checkpoint, env_cfg, run_dir / "report", n_envs=own.get("eval_envs", 1), seed=int(cfg.get("seed", 0)))
+    return 0
+
+
+def cmd_eval(args: list[str]) -> int:
+    own, overrides = split_args(args, {"policy": str, "checkpoint": str, "pattern": str, "out": str, "envs": int, "video": bool, "seconds": float})
+    if "checkpoint" in own and "policy" in own:
+        raise UsageError("give policy= or checkpoint=, not both")
+    spec = own.get("checkpoint") or own.get("policy", "controller")
+    if "pattern" in own:
+        overrides.append(f"env.goal={own['pattern']}")
+    if "seconds" in own:
+        overrides.append(f"env.episode_seconds={own['seconds']}")
+    if "checkpoint" in own:  # the checkpoint's own task, morphologies and rewards, then the overrides
+        from avist_ma.agents.ppo import read_checkpoint
+
+        try:
+            saved = read_checkpoint(own["checkpoint"])["infos"]["env"]
+        except (FileNotFoundError, ValueError) as exc:
+            raise UsageError(str(exc)) from None
+        overrides = [_as_override(k, v) for k, v in _flatten(saved, "env")] + overrides
+    cfg, env_cfg = compose(overrides)
+    out = Path(own.get("out") or f"reports/{Path(spec).stem}_{env_cfg.task}_{env_cfg.resolved_goal}_{time.strftime('%Y%m%d_%H%M%S')}")
+    return _evaluate(spec, env_cfg, out, n_envs=own.get("envs", 1), seed=int(cfg.get("seed", 0)), video=own.get("video", False),
+                     controller=cfg["agent"] if cfg["agent"].get("name") == "controller" else None)
+
+
+def _flatten(d: dict, prefix: str):
+    for k, v in d.items():
+        if isinstance(v, dict):
+            yield from _flatten(v, f"{prefix}.{k}")
+        else:
+            yield f"{prefix}.{k}", v
+
+
+def _as_override(key: str, value) -> str:
+    return f"{key}={json.dumps(value)}" if value is not None else f"{key}=null"
+
+
+def _evaluate(spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: bool = False, controller: dict | None = None) -> int:
+    from avist_ma.eval import evaluate, make_policy
+
+    try:
+        policy = make_policy(str(spec), seed=seed, controller=controller)
+    except (FileNotFoundError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    t0 = time.perf_counter()
+    m = evaluate(env_cfg, policy, out, n_envs=n_envs, seed=seed, video=video, extra={"policy": str(spec)})
+    line = (f"eval {spec} on {m['task']}/{m['goal']} ({m['target'] or 'free space'}), {m['seconds']:.0f} s: "
+            f"position error {m['position_error_mean_m']['mean']:.3f} m (settled {m['position_error_settled_mean_m']['mean']:.3f}), "
+            f"orientation error {m['orientation_error_mean_deg']['mean']:.1f} deg, collisions {m['collisions']['total']}")
+    if "coverage" in m:
+        line += f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area ({m['coverage']['total_final']:.3f} of all)"
+    print(line + f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})", flush=True)
+    return 0
+
+
+def cmd_bench(args: list[str]) -> int:
+    names = sorted(p.stem for p in BENCH_DIR.glob("*.py")) if BENCH_DIR.is_dir() else []
+    if not args or args[0] in ("-h", "--help"):
+        print(f"usage: avist-ma bench NAME [ARGS...]; NAME one of {names}")
+        return 0 if args else 2
+    if args[0] not in names:
+        raise UsageError(f"unknown benchmark {args[0]!r}; available: {names}")
+    sys.argv = [str(BENCH_DIR / f"{args[0]}.py"), *args[1:]]
+    runpy.run_path(sys.argv[0], run_name="__main__")
+    return 0
 
 
 def _random_unit_quaternions(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
@@ -28,36 +179,26 @@ def _random_unit_quaternions(rng: np.random.Generator, shape: tuple[int, ...]) -
 
 
 def run_rollout(n_envs: int, team: list[str], seconds: float, seed: int, threads: int) -> str:
-    """Fly the batch and return the printed summary."""
-    cfg = WorldConfig(
-        n_threads=threads,
-        pushes=PushConfig(enabled=True),
-        faults=FaultConfig(probability=0.1, onset=(0.0, seconds)),
-    )
+    """Fly a seeded batch under random thrust with pushes and faults on; return the printed summary."""
+    from avist_ma.sim.world import WorldConfig
+
+    cfg = WorldConfig(n_threads=threads, pushes=PushConfig(enabled=True), faults=FaultConfig(probability=0.1, onset=(0.0, seconds)))
     world = World(n_envs, team, cfg, seed=seed)
     rng = np.random.default_rng(seed)
     k = len(team)
-    # Spawn as the reference task resets: random attitude, +-0.2 m/s, +-10 deg/s; agents 2 m apart.
     start = np.stack([np.array([2.0 * j, 0.0, 0.0]) for j in range(k)])[None] + rng.uniform(-0.2, 0.2, (n_envs, k, 3))
-    world.reset(
-        np.arange(n_envs),
-        position=start,
-        quaternion=_random_unit_quaternions(rng, (n_envs, k)),
-        linear_velocity=rng.uniform(-0.2, 0.2, (n_envs, k, 3)),
-        angular_velocity=np.deg2rad(rng.uniform(-10.0, 10.0, (n_envs, k, 3))),
-    )
+    world.reset(np.arange(n_envs), position=start, quaternion=_random_unit_quaternions(rng, (n_envs, k)),
+                linear_velocity=rng.uniform(-0.2, 0.2, (n_envs, k, 3)), angular_velocity=np.deg2rad(rng.uniform(-10.0, 10.0, (n_envs, k, 3))))
     steps = int(round(seconds / world.control_dt))
     commands = rng.uniform(-1.0, 1.0, size=(steps, n_envs, k, 8))
     t0 = time.perf_counter()
     for c in commands:
         world.step(c)
     wall = time.perf_counter() - t0
-
     lines = [
         f"avist-ma rollout: {n_envs} envs x {k} agents, {steps} control steps of {world.control_dt:.3f} s "
         f"({world.config.decimation} physics substeps each, {world.config.integrator}), seed {seed}",
-        f"{'env':>3} {'agent':>5} {'morph':>5} {'moved m':>8} {'speed m/s':>9} {'spin deg/s':>10} "
-        f"{'fuel dv':>8} {'net dv':>7} {'pushes':>6} {'faulty':>6}",
+        f"{'env':>3} {'agent':>5} {'morph':>5} {'moved m':>8} {'speed m/s':>9} {'spin deg/s':>10} {'fuel dv':>8} {'net dv':>7} {'pushes':>6} {'faulty':>6}",
     ]
     moved = np.linalg.norm(world.position - start, axis=-1)
     speed = np.linalg.norm(world.linear_velocity, axis=-1)
@@ -65,36 +206,62 @@ def run_rollout(n_envs: int, team: list[str], seconds: float, seed: int, threads
     faulty = (world.fault_efficiency < 1.0).sum(-1)
     for i in range(n_envs):
         for j in range(k):
-            lines.append(
-                f"{i:>3} {j:>5} {world.morphologies[i][j].name:>5} {moved[i, j]:>8.2f} {speed[i, j]:>9.3f} "
-                f"{spin[i, j]:>10.1f} {world.fuel_delta_v[i, j]:>8.3f} {world.net_delta_v[i, j]:>7.3f} "
-                f"{world.push_count[i, j]:>6d} {faulty[i, j]:>6d}"
-            )
+            lines.append(f"{i:>3} {j:>5} {world.morphologies[i][j].name:>5} {moved[i, j]:>8.2f} {speed[i, j]:>9.3f} {spin[i, j]:>10.1f} "
+                         f"{world.fuel_delta_v[i, j]:>8.3f} {world.net_delta_v[i, j]:>7.3f} {world.push_count[i, j]:>6d} {faulty[i, j]:>6d}")
     digest = hashlib.sha256(world.get_state().tobytes()).hexdigest()[:16]
-    lines.append(
-        f"simulated {steps * world.control_dt:.1f} s in {wall:.2f} s wall "
-        f"({steps * n_envs * k / wall:,.0f} agent-steps/s); final state sha256 {digest}"
-    )
+    lines.append(f"simulated {steps * world.control_dt:.1f} s in {wall:.2f} s wall ({steps * n_envs * k / wall:,.0f} agent-steps/s); final state sha256 {digest}")
     world.close()
     return "\n".join(lines)
 
 
+HELP = {
+    "train": "Train a shared policy (PPO, rsl-rl-lib) on a task, then evaluate it. Own keys: run_dir=DIR, resume=CKPT "
+             "(continues the iteration count and optimizer), iterations=N, wall_seconds=S, eval=true|false, eval_envs=N. "
+             "Everything else is a Hydra override: agent=ppo, task=track|inspect, target=gateway|iss|venus_express|none, "
+             "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",
+    "eval": "Roll out a policy for one episode and write a report folder (metrics.json, trajectory.npz, plots; heatmap for "
+            "inspect). Own keys: policy=controller|random|zero|module:function, checkpoint=CKPT, pattern=circle|rectangle|"
+            "capsule|lemniscate|lissajous|spiral, seconds=S, envs=N, out=DIR, video=true. Other keys are Hydra overrides.",
+}
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="avist-ma", description="avist_ma: multi-agent CubeSat inspection environments.")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    parser = argparse.ArgumentParser(prog="avist-ma", description="avist_ma: multi-agent CubeSat inspection environments.",
+                                     epilog="train and eval take Hydra overrides (key=value); see `avist-ma train --help`.")
     sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("rollout", help="fly a seeded batch of CubeSat teams under random thrust and print a summary")
-    p.add_argument("--envs", type=int, default=4, help="envs in the batch (default 4)")
-    p.add_argument("--team", nargs="+", default=["1U", "3U", "6U", "12U"], choices=sorted(MORPHOLOGIES),
-                   help="morphology of each agent (default: 1U 3U 6U 12U)")
-    p.add_argument("--seconds", type=float, default=60.0, help="simulated time (default 60 s)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--threads", type=int, default=0, help="physics threads (0 = all cores)")
+    for name in ("train", "eval"):
+        p = sub.add_parser(name, help=HELP[name].split(". ")[0], description=HELP[name])
+        p.add_argument("overrides", nargs="*", help="key=value pairs")
+    b = sub.add_parser("bench", help="run a benchmark script from benchmarks/", description="avist-ma bench NAME [ARGS...]")
+    b.add_argument("name", nargs="?")
+    b.add_argument("rest", nargs=argparse.REMAINDER)
     r = sub.add_parser("render", help="write an offscreen MuJoCo render of a target to a PNG file (MUJOCO_GL=egl)")
     r.add_argument("--target", required=True, help="built-in target name or a mesh file (OBJ, STL, PLY, GLB)")
     r.add_argument("--out", required=True, help="PNG file to write")
     r.add_argument("--width", type=int, default=960)
     r.add_argument("--height", type=int, default=720)
+    p = sub.add_parser("rollout", help="fly a seeded batch of CubeSat teams under random thrust and print a summary")
+    p.add_argument("--envs", type=int, default=4, help="envs in the batch (default 4)")
+    p.add_argument("--team", nargs="+", default=["1U", "3U", "6U", "12U"], choices=sorted(MORPHOLOGIES), help="morphology of each agent")
+    p.add_argument("--seconds", type=float, default=60.0, help="simulated time (default 60 s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=0, help="physics threads (0 = all cores)")
+
+    if argv and argv[0] == "bench":  # everything after the name belongs to the benchmark
+        try:
+            return cmd_bench(argv[1:])
+        except UsageError as exc:
+            parser.error(str(exc))
     args = parser.parse_args(argv)
+    try:
+        if args.command == "train":
+            return cmd_train(args.overrides)
+        if args.command == "eval":
+            return cmd_eval(args.overrides)
+    except UsageError as exc:
+        print(f"avist-ma {args.command}: error: {exc}", file=sys.stderr)
+        return 2
     if args.command == "render":
         from avist_ma.assets.targets import get_target
         from avist_ma.sim.render import render_target_png

@@ -1,9 +1,10 @@
-# avist_ma env config. Groups: task/, target/, spacecraft/, experiment/ (presets).
+# avist_ma config. Groups: task/, target/, spacecraft/, agent/ (ppo, controller), experiment/ (presets).
 # Build an env from it with avist_ma.make(overrides=["task=inspect", "target=iss", ...]).
 defaults:
   - task: track
   - target: none
   - spacecraft: mixed
+  - agent: ppo
   - _self_
   - optional experiment: null
 

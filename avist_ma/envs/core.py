@@ -42,7 +42,7 @@ class StepResult:
     truncated: np.ndarray
     """Episode reached its time limit this step."""
     info: dict
-    """``reward_terms`` (dict of [N, K]), ``coverage`` [N], ``coverage_reachable`` [N],
+    """``reward_terms`` (dict of [N, K]), ``goal_distance`` [N, K] m, ``coverage`` [N], ``coverage_reachable`` [N],
     ``collided`` [N, K], ``active`` [N, K], ``reset_envs`` [N] bool, ``final_observation``."""
 
 
@@ -59,6 +59,8 @@ class BatchedEnv:
         self.world = World(n, teams, config.world, seed=[r.bit_generator.seed_seq for r in self._world_rngs])
         self.weights = config.resolved_reward
         self.max_steps = int(round(config.resolved_episode_seconds / self.world.control_dt))
+        self.episode_limit = np.full(n, self.max_steps)
+        """Per env: the step count at which the current episode truncates (``max_steps`` after a reset)."""
         self.inspect = config.task == "inspect"
 
         target_name = config.resolved_target
@@ -144,6 +146,7 @@ class BatchedEnv:
         pos, quat, vel, spin = self._spawn_states(ids)
         self.world.reset(ids, position=pos, quaternion=quat, linear_velocity=vel, angular_velocity=spin)
         self.active[ids] = True
+        self.episode_limit[ids] = self.max_steps
         for key in [key for key in self._frozen_pose if key[0] in set(ids.tolist())]:
             del self._frozen_pose[key]
         self.previous_action[ids] = 0.0
@@ -157,6 +160,11 @@ class BatchedEnv:
         self._rotation = quat_to_matrix(self.world.quaternion)
         self._status = self._check_collisions()
         return self._observe()
+
+    def stagger_episodes(self, rng: np.random.Generator) -> None:
+        """Truncate each env's current episode at a random step, so later resets are spread out
+        in time (a learner's batch then holds every phase of an episode, not all envs in step)."""
+        self.episode_limit = np.maximum(self.world.step_count + 1, rng.integers(1, self.max_steps + 1, self.n_envs))
 
     def _new_episode_goals(self, i: int) -> None:
         """Goal paths (or random-walk starts) of env ``i``, agents' starts apart from each other."""
@@ -313,8 +321,9 @@ class BatchedEnv:
         self.previous_thrust = u.copy()
 
         terminated = newly.copy()
-        truncated = np.broadcast_to((self.world.step_count >= self.max_steps)[:, None], terminated.shape).copy()
-        info = {"reward_terms": components, "collided": newly, "active": self.active.copy()}
+        truncated = np.broadcast_to((self.world.step_count >= self.episode_limit)[:, None], terminated.shape).copy()
+        info = {"reward_terms": components, "collided": newly, "active": self.active.copy(),
+                "goal_distance": np.linalg.norm(self.goal_position - self.world.position, axis=-1)}
         if self.coverage is not None:
             info["coverage"] = self.coverage.coverage()
             info["coverage_reachable"] = self.coverage.coverage_reachable()

@@ -79,17 +79,13 @@ class AvistParallelEnv(ParallelEnv):
         """Overview of the scene above a strip of each agent's camera view, H x W x 3 uint8."""
         if self.render_mode is None:
             return None
-        from avist_ma.sim.render import SceneRenderer
+        from avist_ma.sim.render import SceneRenderer, free_space_target
 
         world = self.core.world
         if self._renderer is None:
             target = self.core.target
             if target is None:  # free space: an empty scene around the team
-                import trimesh
-
-                from avist_ma.assets.targets import Target
-
-                target = Target("origin_marker", {"marker": trimesh.creation.icosphere(1, radius=0.05)}, standoff=1.0)
+                target = free_space_target()
             marker = 0.5 if self.core.target is None else 0.0  # craft are specks in a wide free-space view
             self._renderer = SceneRenderer(target, world.morphologies[0], width=640, height=480, marker_radius=marker)
         if self.core.target is None:

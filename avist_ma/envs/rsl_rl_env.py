@@ -16,7 +16,10 @@ from avist_ma.envs.core import BatchedEnv
 class AvistRslRlEnv(VecEnv):
     """Rows are (env, agent) pairs: row = env * n_agents + agent. Collided agents respawn."""
 
-    def __init__(self, config: EnvConfig = EnvConfig(), n_envs: int = 64, seed: int | None = 0, device: str = "cpu", cache_dir=None) -> None:
+    def __init__(self, config: EnvConfig = EnvConfig(), n_envs: int = 64, seed: int | None = 0, device: str = "cpu", cache_dir=None, reward_scale: float = 1.0) -> None:
+        if not (np.isfinite(reward_scale) and reward_scale > 0):
+            raise ValueError(f"reward_scale must be a positive number, got {reward_scale}")
+        self.reward_scale = float(reward_scale)  # the learner's view only; logged reward terms stay unscaled
         if config.collision == "freeze":
             config = replace(config, collision="respawn")  # rows are fixed: a frozen row would waste the policy's batch
         self.core = BatchedEnv(replace(config, auto_reset=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir)
@@ -27,6 +30,10 @@ class AvistRslRlEnv(VecEnv):
         self.max_episode_length = self.core.max_steps
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=device)
         self._obs = self.core._observe()
+
+    def stagger_episodes(self, seed: int = 0) -> None:
+        """Spread the envs' resets over an episode (rsl-rl's ``init_at_random_ep_len``, done in the core)."""
+        self.core.stagger_episodes(np.random.default_rng(seed))
 
     def _tensors(self, obs: np.ndarray) -> TensorDict:
         k = self.core.n_agents
@@ -48,10 +55,11 @@ class AvistRslRlEnv(VecEnv):
         self.episode_length_buf[torch.as_tensor(done, device=self.device)] = 0
         log = {f"/reward/{name}": float(v.mean()) for name, v in res.info["reward_terms"].items()}
         log["/collisions"] = float(res.terminated.mean())
+        log["/goal_distance"] = float(res.info["goal_distance"].mean())
         if "coverage" in res.info:
             log["/coverage"] = float(res.info["coverage_reachable"].mean())
         extras = {"time_outs": torch.as_tensor(res.truncated.reshape(-1), device=self.device), "log": log}
-        rewards = torch.as_tensor(res.reward.reshape(-1), device=self.device)
+        rewards = torch.as_tensor(res.reward.reshape(-1) * self.reward_scale, device=self.device)
         return self._tensors(self._obs), rewards, torch.as_tensor(done, device=self.device), extras
 
     def close(self) -> None:

@@ -76,6 +76,13 @@ def build_render_model(
     return spec.compile()
 
 
+def free_space_target() -> Target:
+    """A 5 cm marker at the origin: the scene of a free-space (target-less) env."""
+    import trimesh
+
+    return Target("origin_marker", {"marker": trimesh.creation.icosphere(1, radius=0.05)}, standoff=1.0)
+
+
 class SceneRenderer:
     """Offscreen frames of a target with agents at given poses."""
 

@@ -1,0 +1,280 @@
+"""PPO from rsl-rl-lib on the rsl-rl adapter: one policy shared by every agent (rows = envs x agents).
+
+:class:`AvistRunner` is rsl-rl's ``OnPolicyRunner`` with three changes: checkpoints are
+written atomically (temp file, then rename) and carry the env config, so a checkpoint alone
+rebuilds its policy; the stored iteration count is the number of iterations done, so a
+resumed run continues the count; and the learning loop can stop on a wall-clock budget and
+reports progress on one line instead of rsl-rl's console block. TensorBoard logs (losses,
+reward components, collisions, coverage) are rsl-rl's.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import dataclasses
+import io
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+from rsl_rl.runners import OnPolicyRunner
+from tensordict import TensorDict
+
+from avist_ma.cache import atomic_write
+from avist_ma.envs.config import EnvConfig
+
+CHECKPOINT_FORMAT = 1
+
+
+def train_cfg_from(agent: dict) -> dict:
+    """rsl-rl's ``train_cfg`` from the ``agent`` block of the Hydra config (``configs/agent/ppo.yaml``)."""
+    known = {"name", "num_steps_per_env", "save_interval", "algorithm", "actor", "critic", "iterations", "wall_seconds", "n_envs", "logger", "reward_scale"}
+    unknown = sorted(set(agent) - known)
+    if unknown:
+        raise ValueError(f"agent: unknown key(s) {[f'agent.{k}' for k in unknown]}; allowed: {sorted(known)}")
+    for key in ("num_steps_per_env", "save_interval"):
+        if int(agent[key]) != agent[key] or agent[key] < 1:
+            raise ValueError(f"agent.{key} must be an integer >= 1, got {agent[key]!r}")
+    return {
+        "num_steps_per_env": int(agent["num_steps_per_env"]),
+        "save_interval": int(agent["save_interval"]),
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "algorithm": {"class_name": "PPO", **dict(agent["algorithm"])},
+        "actor": {"class_name": "MLPModel", **dict(agent["actor"])},
+        "critic": {"class_name": "MLPModel", **dict(agent["critic"])},
+        "logger": agent.get("logger", "tensorboard"),
+    }
+
+
+def env_config_dict(config: EnvConfig) -> dict:
+    """A plain mapping that :func:`avist_ma.envs.factory.build_dataclass` turns back into ``config``."""
+
+    def plain(v):
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        return v
+
+    return plain(dataclasses.asdict(config))
+
+
+def env_config_from_dict(data: dict) -> EnvConfig:
+    from avist_ma.envs.factory import build_dataclass
+
+    data = dict(data)
+    if isinstance(data.get("morphologies"), list):
+        data["morphologies"] = tuple(m if isinstance(m, str) else dict(m) for m in data["morphologies"])
+    return build_dataclass(EnvConfig, data, "env")
+
+
+class AvistRunner(OnPolicyRunner):
+    """``OnPolicyRunner`` with atomic checkpoints, exact iteration counts and a wall-clock budget."""
+
+    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", progress: bool = True) -> None:
+        with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints both networks
+            super().__init__(env, copy.deepcopy(train_cfg), log_dir=log_dir, device=device)
+        self.train_cfg = copy.deepcopy(train_cfg)
+        self.progress = progress
+        self.history: list[dict] = []
+        """One row per iteration: iteration, agent_steps, wall_s, mean_return, coverage."""
+        self.agent_steps = 0
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self, path: str, infos: dict | None = None) -> None:
+        state = self.alg.save()
+        state["iter"] = self.current_learning_iteration  # iterations done (see learn)
+        state["infos"] = {
+            "format": CHECKPOINT_FORMAT,
+            "env": env_config_dict(self.env.cfg),
+            "train_cfg": self.train_cfg,
+            "agent_steps": self.agent_steps,
+            "history": self.history,
+            **(infos or {}),
+        }
+        atomic_write(Path(path), lambda fh: torch.save(state, fh))
+        self.logger.save_model(path, self.current_learning_iteration)
+
+    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None) -> dict:
+        infos = super().load(path, load_cfg, strict, map_location)
+        self.agent_steps = int(infos.get("agent_steps", 0))
+        self.history = list(infos.get("history", []))
+        return infos
+
+    # ------------------------------------------------------------------ learning
+    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False, wall_seconds: float | None = None) -> None:
+        """rsl-rl's loop (rollout, returns, update, log, save), stopping early once ``wall_seconds`` have passed.
+
+        ``current_learning_iteration`` counts iterations done, so after a resume the next
+        iteration is numbered one past the last saved one.
+        """
+        obs = self.env.get_observations().to(self.device)
+        self.alg.train_mode()
+        with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl announces its git-diff snapshot
+            self.logger.init_logging_writer()
+        start_it = self.current_learning_iteration
+        total_it = start_it + num_learning_iterations
+        t_start = time.perf_counter()
+        bar = _progress_bar(num_learning_iterations, wall_seconds) if self.progress else None
+        rows = self.cfg["num_steps_per_env"] * self.env.num_envs
+        scale = getattr(self.env, "reward_scale", 1.0)
+        running = torch.zeros(self.env.num_envs)
+        self._returns: list[float] = []
+        self._goal_distance: list[float] = []
+        for it in range(start_it, total_it):
+            start = time.time()
+            with torch.inference_mode():
+                for _ in range(self.cfg["num_steps_per_env"]):
+                    actions = self.alg.act(obs)
+                    obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
+                    obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                    self.alg.process_env_step(obs, rewards, dones, extras)
+                    self.logger.process_env_step(rewards, dones, extras, None)
+                    running += rewards.cpu() / scale
+                    ended = dones.cpu() > 0
+                    self._returns.extend(running[ended].tolist())
+                    running[ended] = 0.0
+                    self._goal_distance.append(extras["log"].get("/goal_distance", float("nan")))
+                collect_time = time.time() - start
+                start = time.time()
+                self.alg.compute_returns(obs)
+            loss_dict = self.alg.update()
+            learn_time = time.time() - start
+            self.agent_steps += rows
+            self.current_learning_iteration = it + 1
+            row = self._history_row(it, time.perf_counter() - t_start, rows / (collect_time + learn_time))
+            with contextlib.redirect_stdout(io.StringIO()):  # keep rsl-rl's TensorBoard scalars, not its console block
+                self.logger.log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time,
+                                loss_dict=loss_dict, learning_rate=self.alg.learning_rate, action_std=self.alg.get_policy().output_std,
+                                rnd_weight=None)
+            if bar is not None:
+                bar.update(1 if wall_seconds is None else min(time.perf_counter() - t_start, wall_seconds) - bar.n)
+                bar.set_postfix(ret=f"{row['mean_return']:.1f}", cov=f"{row['coverage']:.3f}", sps=f"{row['steps_per_s']:.0f}")
+            if self.logger.writer is not None and (it + 1) % self.cfg["save_interval"] == 0:
+                self.save(os.path.join(self.logger.log_dir, f"model_{it + 1}.pt"))
+            if wall_seconds is not None and time.perf_counter() - t_start >= wall_seconds:
+                break
+        if bar is not None:
+            bar.close()
+        if self.logger.writer is not None:
+            self.save(os.path.join(self.logger.log_dir, "checkpoint.pt"))
+            self.logger.stop_logging_writer()
+
+    def _history_row(self, it: int, wall: float, steps_per_s: float) -> dict:
+        """Mean return (unscaled reward) of the episodes that ended in this iteration, and its goal distance."""
+        ret = float(np.mean(self._returns[-200:])) if self._returns else (self.history[-1]["mean_return"] if self.history else float("nan"))
+        self._returns = self._returns[-200:]
+        cov = [e["/coverage"] for e in self.logger.ep_extras if "/coverage" in e]
+        row = {"iteration": it + 1, "agent_steps": self.agent_steps, "wall_s": round(wall, 3), "mean_return": ret,
+               "goal_distance": float(np.mean(self._goal_distance)), "coverage": float(np.mean(cov)) if cov else float("nan"),
+               "steps_per_s": float(steps_per_s)}
+        self._goal_distance = []
+        self.history.append(row)
+        return row
+
+
+def _progress_bar(iterations: int, wall_seconds: float | None):
+    """Progress in iterations, or in seconds of the wall-clock budget when there is one."""
+    from tqdm import tqdm
+
+    if wall_seconds is None:
+        return tqdm(total=iterations, desc="ppo", unit="it", dynamic_ncols=True, mininterval=1.0)
+    return tqdm(total=float(wall_seconds), desc="ppo", unit="s", dynamic_ncols=True, mininterval=1.0,
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s{postfix}")
+
+
+# ----------------------------------------------------------------------------- inference
+class PPOPolicy:
+    """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: deterministic actions [N, K, 8]."""
+
+    def __init__(self, actor, env_config: EnvConfig, iteration: int, agent_steps: int) -> None:
+        self.actor, self.env_config, self.iteration, self.agent_steps = actor, env_config, iteration, agent_steps
+
+    def reset(self) -> None:
+        pass
+
+    @torch.inference_mode()
+    def act(self, env, obs: np.ndarray) -> np.ndarray:
+        n, k, d = obs.shape
+        rows = torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32)
+        td = TensorDict({"policy": rows}, batch_size=[n * k])
+        return self.actor(td).double().numpy().reshape(n, k, -1)
+
+    __call__ = act
+
+
+def read_checkpoint(path: str | Path) -> dict:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as exc:
+        raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
+    infos = state.get("infos") or {}
+    if not isinstance(infos, dict) or infos.get("format") != CHECKPOINT_FORMAT or "actor_state_dict" not in state:
+        raise ValueError(f"{path} is not an avist_ma PPO checkpoint (written by `avist-ma train agent=ppo`)")
+    return state
+
+
+def runner_for_checkpoint(path: str | Path, n_envs: int = 1, log_dir: str | None = None, env_config: EnvConfig | None = None) -> AvistRunner:
+    """A runner on a fresh rsl-rl env, with the checkpoint's models and optimizer loaded."""
+    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+
+    state = read_checkpoint(path)
+    cfg = env_config or env_config_from_dict(state["infos"]["env"])
+    env = AvistRslRlEnv(cfg, n_envs=n_envs, seed=0)
+    runner = AvistRunner(env, state["infos"]["train_cfg"], log_dir=log_dir, progress=False)
+    runner.load(str(path))
+    return runner
+
+
+def load_policy(path: str | Path) -> PPOPolicy:
+    state = read_checkpoint(path)
+    runner = runner_for_checkpoint(path)
+    actor = runner.get_inference_policy()
+    runner.env.close()
+    return PPOPolicy(actor, env_config_from_dict(state["infos"]["env"]), int(state["iter"]), int(state["infos"].get("agent_steps", 0)))
+
+
+def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Path:
+    """Write the checkpoint's actor (with its observation normalizer) as TorchScript (``jit``) or ``onnx``."""
+    if fmt not in ("jit", "onnx"):
+        raise ValueError(f"export format must be 'jit' or 'onnx', got {fmt!r}")
+    runner = runner_for_checkpoint(path)
+    out_dir = Path(out_dir)
+    if fmt == "jit":
+        runner.export_policy_to_jit(str(out_dir), "policy.pt")
+        out = out_dir / "policy.pt"
+    else:
+        runner.export_policy_to_onnx(str(out_dir), "policy.onnx")
+        out = out_dir / "policy.onnx"
+    runner.env.close()
+    return out
+
+
+# ----------------------------------------------------------------------------- training
+def train(env_config: EnvConfig, agent: dict, run_dir: str | Path, seed: int = 0, resume: str | Path | None = None,
+          iterations: int | None = None, wall_seconds: float | None = None, progress: bool = True) -> Path:
+    """Train (or resume) PPO on the rsl-rl adapter; returns the path of the final ``checkpoint.pt`` in ``run_dir``."""
+    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+
+    train_cfg = train_cfg_from(agent)
+    iterations = int(iterations if iterations is not None else agent.get("iterations", 1000))
+    wall_seconds = wall_seconds if wall_seconds is not None else agent.get("wall_seconds")
+    if iterations < 1:
+        raise ValueError(f"agent.iterations must be >= 1, got {iterations}")
+    torch.manual_seed(seed)
+    env = AvistRslRlEnv(env_config, n_envs=int(agent.get("n_envs", 64)), seed=seed, reward_scale=float(agent.get("reward_scale", 1.0)))
+    env.stagger_episodes(seed)
+    run_dir = Path(run_dir)
+    runner = AvistRunner(env, train_cfg, log_dir=str(run_dir), progress=progress)
+    if resume is not None:
+        read_checkpoint(resume)  # a clear error before rsl-rl's
+        runner.load(str(resume))
+    runner.learn(iterations, wall_seconds=wall_seconds)
+    env.close()
+    return run_dir / "checkpoint.pt"

@@ -1,0 +1,108 @@
+"""Episode metrics from a :class:`~avist_ma.eval.rollout.Trajectory`: pure functions over its arrays.
+
+Per agent index (averaged over envs) and their mean:
+
+- position error |goal - p| (m): mean, max, final, and the mean after ``settle_seconds``
+  (the spawn transient: random attitude, velocity and spin);
+- orientation error, the angle of R^T R_goal (deg): mean, max, final, mean after settling;
+- jerk: mean |d^3 p / dt^3| of the flown path (m/s^3, finite differences of the velocity);
+- action smoothness: mean over steps and thrusters of (u_t - u_{t-1})^2 (applied thrust fraction);
+- delta-v: thrust impulse / mass, sum over thrusters (m/s), from the recorded thrusts;
+- collisions: count; minimum distance to the target (m);
+- team (per env, then mean): final coverage of the total and of the reachable area, and the
+  time at which reachable coverage first reached 90% (null if never).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from avist_ma.sim.rotations import quat_to_matrix
+
+
+def position_error(traj) -> np.ndarray:
+    """[T + 1, N, K] m."""
+    return np.linalg.norm(traj.goal_position - traj.position, axis=-1)
+
+
+def orientation_error_deg(traj) -> np.ndarray:
+    """[T + 1, N, K] deg: rotation angle from the body attitude to the goal attitude."""
+    rel = np.einsum("...ji,...jl->...il", quat_to_matrix(traj.quaternion), traj.goal_rotation)
+    cos = (np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0
+    return np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+
+def jerk(traj) -> np.ndarray:
+    """[T - 1, N, K] m/s^3."""
+    accel = np.diff(traj.velocity, axis=0) / traj.dt
+    return np.linalg.norm(np.diff(accel, axis=0), axis=-1) / traj.dt
+
+
+def action_rate(traj) -> np.ndarray:
+    """[T, N, K]: mean over thrusters of the squared change of applied thrust fraction (from zero before step 1)."""
+    u = np.concatenate([np.zeros_like(traj.thrust_fraction[:1]), traj.thrust_fraction], axis=0)
+    return np.mean(np.diff(u, axis=0) ** 2, axis=-1)
+
+
+def delta_v(traj) -> np.ndarray:
+    """[N, K] m/s used: sum of thrust x dt / mass over steps and thrusters."""
+    return (traj.thrust_fraction * traj.max_thrust[None, ..., None]).sum(axis=(0, -1)) * traj.dt / traj.mass
+
+
+def time_to(fraction: float, time: np.ndarray, coverage: np.ndarray) -> list[float | None]:
+    """Per env: first time coverage >= fraction, or None."""
+    out = []
+    for c in coverage.T:
+        hit = np.flatnonzero(c >= fraction - 1e-12)
+        out.append(float(time[hit[0], 0] if time.ndim == 2 else time[hit[0]]) if len(hit) else None)
+    return out
+
+
+def _summary(values: np.ndarray) -> dict:
+    """Per-agent values [N, K] -> mean over envs per agent, and the mean over agents."""
+    per_agent = values.mean(axis=0)
+    return {"per_agent": [float(v) for v in per_agent], "mean": float(per_agent.mean())}
+
+
+def compute_metrics(traj, settle_seconds: float = 20.0) -> dict:
+    pos, ori = position_error(traj), orientation_error_deg(traj)
+    settle = min(int(round(settle_seconds / traj.dt)), len(pos) - 1)
+    clearance = traj.target_clearance.min(axis=0)
+    per_agent = {
+        "position_error_mean_m": pos.mean(axis=0),
+        "position_error_max_m": pos.max(axis=0),
+        "position_error_final_m": pos[-1],
+        "position_error_settled_mean_m": pos[settle:].mean(axis=0),
+        "orientation_error_mean_deg": ori.mean(axis=0),
+        "orientation_error_max_deg": ori.max(axis=0),
+        "orientation_error_final_deg": ori[-1],
+        "orientation_error_settled_mean_deg": ori[settle:].mean(axis=0),
+        "jerk_mean_m_s3": jerk(traj).mean(axis=0),
+        "action_smoothness": action_rate(traj).mean(axis=0),
+        "delta_v_m_s": delta_v(traj),
+        "collisions": traj.collided.sum(axis=0).astype(float),
+        "return": traj.reward.sum(axis=0),
+    }
+    out = {
+        "task": traj.task, "goal": traj.goal, "target": traj.target or None,
+        "envs": int(pos.shape[1]), "agents": int(pos.shape[2]), "morphologies": [str(m) for m in traj.morphologies],
+        "steps": int(len(traj.action)), "seconds": float(len(traj.action) * traj.dt), "settle_seconds": float(settle * traj.dt),
+        **{key: _summary(v) for key, v in per_agent.items()},
+    }
+    out["collisions"]["total"] = int(traj.collided.sum())
+    finite = np.isfinite(clearance)
+    out["min_target_distance_m"] = {
+        "per_agent": [float(v) if np.isfinite(v) else None for v in clearance.min(axis=0)],
+        "min": float(clearance[finite].min()) if finite.any() else None,
+    }
+    if traj.coverage.size:
+        t90 = time_to(0.9, traj.time, traj.coverage_reachable)
+        reached = [t for t in t90 if t is not None]
+        out["coverage"] = {
+            "total_final": float(traj.coverage[-1].mean()),
+            "reachable_final": float(traj.coverage_reachable[-1].mean()),
+            "reachable_final_per_env": [float(c) for c in traj.coverage_reachable[-1]],
+            "time_to_90_reachable_s": t90,
+            "time_to_90_reachable_mean_s": float(np.mean(reached)) if len(reached) == len(t90) else None,
+        }
+    return out

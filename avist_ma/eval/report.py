@@ -1,0 +1,165 @@
+"""Report folder of one evaluation: ``metrics.json``, ``trajectory.npz``, PNG plots, optional MP4.
+
+    path_<goal>.png       3D paths of env 0's agents against their goal trajectories
+    errors.png            position and orientation error over time, per agent (env 0)
+    coverage.png          team coverage over time (inspect)
+    heatmap.png           the target coloured by how often each face was seen (inspect)
+    coverage.ply          the same per-face counts on the coverage mesh (inspect)
+    video.mp4             the MuJoCo scene of env 0 (with ``video=True``)
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from avist_ma.cache import atomic_write
+from avist_ma.eval.metrics import compute_metrics, orientation_error_deg, position_error
+from avist_ma.eval.rollout import Trajectory, rollout
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def plot_paths(traj: Trajectory, path: Path, env: int = 0) -> Path:
+    """One 3D panel per agent of env 0: the flown path over its goal path (the whole pattern where there is one)."""
+    plt = _pyplot()
+    k = len(traj.morphologies)
+    cols = min(k, 2)
+    rows = (k + cols - 1) // cols
+    fig = plt.figure(figsize=(5.0 * cols, 4.4 * rows))
+    for j, name in enumerate(traj.morphologies):
+        ax = fig.add_subplot(rows, cols, j + 1, projection="3d")
+        if traj.reference_path.size:
+            ax.plot(*traj.reference_path[env, j].T, color="0.6", lw=1.0, label="reference")
+        ax.plot(*traj.goal_position[:, env, j].T, color="tab:orange", lw=1.2, ls="--", label="goal")
+        ax.plot(*traj.position[:, env, j].T, color="tab:blue", lw=1.2, label="flown")
+        ax.scatter(*traj.position[0, env, j], color="tab:blue", s=10)
+        pts = np.concatenate([traj.position[:, env, j], traj.goal_position[:, env, j]])
+        mid, half = (pts.max(0) + pts.min(0)) / 2, max(np.ptp(pts, axis=0).max() / 2, 0.5)
+        ax.set_xlim(mid[0] - half, mid[0] + half), ax.set_ylim(mid[1] - half, mid[1] + half), ax.set_zlim(mid[2] - half, mid[2] + half)
+        ax.set_title(f"agent {j} ({name})", fontsize=9)
+        ax.tick_params(labelsize=6)
+        if j == 0:
+            ax.legend(fontsize=7, loc="upper left")
+    fig.suptitle(f"{traj.task} / {traj.goal}: flown path against the goal (m)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def plot_errors(traj: Trajectory, path: Path, env: int = 0) -> Path:
+    plt = _pyplot()
+    fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
+    t = traj.time[:, env]
+    pos, ori = position_error(traj)[:, env], orientation_error_deg(traj)[:, env]
+    for j, name in enumerate(traj.morphologies):
+        axes[0].plot(t, pos[:, j], lw=1, label=f"agent {j} ({name})")
+        axes[1].plot(t, ori[:, j], lw=1)
+    axes[0].set_ylabel("position error (m)"), axes[0].set_yscale("log"), axes[0].legend(fontsize=8)
+    axes[1].set_ylabel("orientation error (deg)"), axes[1].set_yscale("log"), axes[1].set_xlabel("time (s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_coverage(traj: Trajectory, path: Path) -> Path:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    t = traj.time[:, 0]
+    for i in range(traj.coverage.shape[1]):
+        ax.plot(t, traj.coverage_reachable[:, i], lw=1.2, label=f"env {i}, reachable area" if i < 4 else None)
+        ax.plot(t, traj.coverage[:, i], lw=0.8, ls=":", color=ax.lines[-1].get_color())
+    ax.axhline(0.9, color="grey", lw=0.5)
+    ax.set_xlabel("time (s)"), ax.set_ylabel("coverage"), ax.set_ylim(0, 1)
+    ax.set_title(f"team coverage of {traj.target} (solid: reachable area, dotted: total area)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_video(env, traj: Trajectory, path: Path, fps: int = 20, width: int = 640, height: int = 480) -> Path:
+    """Replay env 0's recorded poses in the render scene (MUJOCO_GL=egl) into an MP4 (imageio-ffmpeg)."""
+    try:
+        import imageio.v2 as imageio
+    except ImportError as exc:
+        raise RuntimeError("video=True needs imageio and imageio-ffmpeg: pip install 'avist_ma[video]'") from exc
+    from avist_ma.sim.render import SceneRenderer, free_space_target
+
+    free = env.target is None
+    renderer = SceneRenderer(free_space_target() if free else env.target, env.world.morphologies[0], width=width, height=height,
+                             marker_radius=0.5 if free else 0.0)
+    if free:  # frame the whole flight
+        p = traj.position[:, 0].reshape(-1, 3)
+        renderer.camera.lookat[:] = p.mean(axis=0)
+        renderer.camera.distance = 1.5 * max(5.0, float(np.ptp(p, axis=0).max()))
+    every = max(1, int(round(1.0 / (fps * traj.dt))))
+    with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8) as writer:
+        for t in range(0, len(traj.position), every):
+            writer.append_data(renderer.render(traj.position[t, 0], traj.quaternion[t, 0]))
+    renderer.close()
+    return path
+
+
+def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False, extra: dict | None = None, settle_seconds: float = 20.0) -> dict:
+    """Write the report folder (see the module doc); returns the metrics."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    metrics = compute_metrics(traj, settle_seconds=settle_seconds)
+    metrics.update(extra or {})
+    traj.save(out / "trajectory.npz")
+    files = [plot_paths(traj, out / f"path_{traj.goal}.png"), plot_errors(traj, out / "errors.png")]
+    if traj.coverage.size:
+        from avist_ma.coverage.export import export_ply, heatmap_png
+
+        files.append(plot_coverage(traj, out / "coverage.png"))
+        files.append(export_ply(env.coverage.mesh, traj.seen_counts[0], out / "coverage.ply"))
+        files.append(heatmap_png(env.coverage.mesh, traj.seen_counts[0], out / "heatmap.png"))
+    if video:
+        files.append(write_video(env, traj, out / "video.mp4"))
+    metrics["files"] = sorted(["metrics.json", "trajectory.npz"] + [Path(f).name for f in files])
+    atomic_write(out / "metrics.json", lambda fh: fh.write(json.dumps(metrics, indent=2).encode()))
+    return metrics
+
+
+def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int = 0, video: bool = False, extra: dict | None = None,
+             settle_seconds: float = 20.0) -> dict:
+    """Build the env (auto-reset off, view counting on for the heatmap), roll ``policy`` out for one episode, write the report."""
+    from dataclasses import replace
+
+    from avist_ma.envs.core import BatchedEnv
+
+    cfg = replace(env_config, auto_reset=False, coverage=replace(env_config.coverage, count_views=True))
+    env = BatchedEnv(cfg, n_envs=n_envs, seed=seed)
+    try:
+        traj = rollout(env, policy)
+        return write_report(env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds)
+    finally:
+        env.close()
+
+
+def plot_training_curve(history: list[dict], path: str | Path) -> Path:
+    """Mean episode return and goal distance against agent-steps, from a PPO checkpoint's history."""
+    plt = _pyplot()
+    steps = np.array([h["agent_steps"] for h in history])
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+    axes[0].plot(steps, [h["mean_return"] for h in history], lw=1.2)
+    axes[0].set_xlabel("agent-steps"), axes[0].set_ylabel("mean episode return")
+    axes[1].plot(steps, [h.get("goal_distance", np.nan) for h in history], lw=1.2, color="tab:orange")
+    axes[1].set_xlabel("agent-steps"), axes[1].set_ylabel("mean distance to goal (m)"), axes[1].set_yscale("log")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return Path(path)

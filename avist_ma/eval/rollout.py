@@ -1,0 +1,108 @@
+"""Roll a policy out on a :class:`~avist_ma.envs.core.BatchedEnv` for one episode and record everything."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+
+import numpy as np
+
+from avist_ma.eval.policies import policy_actions
+
+
+@dataclass
+class Trajectory:
+    """One episode of N envs x K agents. States [T + 1, N, K, ...] (index 0 = after reset), per-step values [T, N, K, ...]."""
+
+    dt: float
+    time: np.ndarray
+    position: np.ndarray
+    quaternion: np.ndarray
+    velocity: np.ndarray
+    goal_position: np.ndarray
+    goal_rotation: np.ndarray
+    target_clearance: np.ndarray
+    """[T + 1, N, K] m: exact inside the safety margin, a lower bound beyond it (inf without a target)."""
+    action: np.ndarray
+    thrust_fraction: np.ndarray
+    reward: np.ndarray
+    collided: np.ndarray
+    max_thrust: np.ndarray
+    """[N, K] N per thruster."""
+    mass: np.ndarray
+    fuel_delta_v: np.ndarray
+    """[N, K] m/s, the world's own bookkeeping at the end."""
+    coverage: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """[T + 1, N] seen / total area (inspect; empty otherwise)."""
+    coverage_reachable: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    seen_counts: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """[N, F] views per coverage face at the end (inspect)."""
+    reference_path: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0, 3)))
+    """[N, K, M, 3] the whole goal path of fixed trajectories and orbits (empty for random-walk goals)."""
+    morphologies: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype="U8"))
+    """[K] names (env 0)."""
+    goal: str = ""
+    task: str = ""
+    target: str = ""
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        np.savez_compressed(path, **{f.name: np.asarray(getattr(self, f.name)) for f in fields(self)})
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Trajectory":
+        with np.load(path) as data:
+            values = {f.name: data[f.name] for f in fields(cls)}
+        for key in ("dt",):
+            values[key] = float(values[key])
+        for key in ("goal", "task", "target"):
+            values[key] = str(values[key])
+        return cls(**values)
+
+
+def rollout(env, policy, steps: int | None = None) -> Trajectory:
+    """Reset ``env`` (auto-reset must be off) and step ``policy`` for ``steps`` (default: one whole episode)."""
+    if env.config.auto_reset:
+        raise ValueError("rollout needs an env built with auto_reset=False (one episode per env)")
+    steps = env.max_steps if steps is None else int(steps)
+    obs = env.reset()
+    if hasattr(policy, "reset"):
+        policy.reset()
+    w = env.world
+    rec = {key: [] for key in ("time", "position", "quaternion", "velocity", "goal_position", "goal_rotation", "target_clearance", "coverage", "coverage_reachable")}
+    per_step = {key: [] for key in ("action", "thrust_fraction", "reward", "collided")}
+
+    def snapshot():
+        rec["time"].append(w.step_count * w.control_dt)
+        rec["position"].append(w.position.copy())
+        rec["quaternion"].append(w.quaternion.copy())
+        rec["velocity"].append(w.linear_velocity.copy())
+        rec["goal_position"].append(env.goal_position.copy())
+        rec["goal_rotation"].append(env.goal_rotation.copy())
+        rec["target_clearance"].append(env._status.target_distance.copy())
+        if env.coverage is not None:
+            rec["coverage"].append(env.coverage.coverage())
+            rec["coverage_reachable"].append(env.coverage.coverage_reachable())
+
+    snapshot()
+    for _ in range(steps):
+        action = policy_actions(policy, env, obs)
+        res = env.step(action)
+        obs = res.observation
+        per_step["action"].append(action)
+        per_step["thrust_fraction"].append(w.thrust_fraction.copy())
+        per_step["reward"].append(res.reward)
+        per_step["collided"].append(res.terminated)
+        snapshot()
+    out = {k: np.array(v) for k, v in {**rec, **per_step}.items() if v}
+    extra = {}
+    if env.coverage is not None:
+        extra["seen_counts"] = env.coverage.view_count.copy()
+    if env.paths is not None:
+        extra["reference_path"] = env.paths.points[:, :, :: max(1, env.paths.points.shape[2] // 512)].copy()
+    return Trajectory(
+        dt=w.control_dt, max_thrust=np.array([[m.max_thrust for m in team] for team in w.morphologies]), mass=w.mass.copy(),
+        fuel_delta_v=w.fuel_delta_v.copy(), morphologies=np.array([m.name for m in w.morphologies[0]]),
+        goal=env.goal_kind, task=env.config.task, target=env.target.name if env.target is not None else "", **out, **extra,
+    )

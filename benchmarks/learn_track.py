@@ -1,0 +1,65 @@
+"""PPO on ``track`` with random velocity goals (the generalist regime) for a fixed wall-clock budget,
+then evaluated on the capsule trajectory (L = 10 m, r = 2 m, 0.25 m/s) beside the classical controller.
+
+    python benchmarks/learn_track.py [--minutes 20] [--out runs/learn_track] [--seed 0]
+
+The PPO config is ``configs/agent/ppo.yaml`` as it is (the baseline of later comparisons). Both
+policies fly the same seeded capsule episodes (4 envs x the mixed 1U/3U/6U/12U team, 60 s each);
+errors are means over all agents after the 20 s spawn transient. Writes the training curve
+(``training_curve.png``) and both eval reports under ``--out``. The last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from avist_ma.agents.ppo import load_policy, read_checkpoint, train
+from avist_ma.envs.factory import build_dataclass, load_config
+from avist_ma.envs.config import EnvConfig
+from avist_ma.eval import evaluate, make_policy
+from avist_ma.eval.report import plot_training_curve
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=20.0, help="training budget, wall-clock minutes")
+    parser.add_argument("--out", default="runs/learn_track")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--eval-envs", type=int, default=4)
+    args = parser.parse_args()
+    out = Path(args.out)
+    cfg = load_config(["task=track", "agent=ppo"])
+    env_dict = dict(cfg["env"])
+    env_dict["morphologies"] = tuple(env_dict["morphologies"])
+    env_cfg = build_dataclass(EnvConfig, env_dict, "env")
+    assert env_cfg.resolved_goal == "random_walk"
+
+    t0 = time.perf_counter()
+    ckpt = train(env_cfg, cfg["agent"], out / "ppo", seed=args.seed, iterations=10**9, wall_seconds=args.minutes * 60.0)
+    wall = time.perf_counter() - t0
+    history = read_checkpoint(ckpt)["infos"]["history"]
+    plot_training_curve(history, out / "training_curve.png")
+
+    from dataclasses import replace
+
+    capsule = replace(env_cfg, goal="capsule", goal_speed=0.25)
+    ppo = evaluate(capsule, load_policy(ckpt), out / "eval_ppo", n_envs=args.eval_envs, seed=1000 + args.seed)
+    ctrl = evaluate(capsule, make_policy("controller"), out / "eval_controller", n_envs=args.eval_envs, seed=1000 + args.seed)
+    for name, m in (("ppo", ppo), ("controller", ctrl)):
+        print(f"{name:>10}: position error settled {m['position_error_settled_mean_m']['mean']:.3f} m (whole episode "
+              f"{m['position_error_mean_m']['mean']:.3f}), orientation error settled {m['orientation_error_settled_mean_deg']['mean']:.1f} deg "
+              f"(whole {m['orientation_error_mean_deg']['mean']:.1f}), delta-v {m['delta_v_m_s']['mean']:.2f} m/s")
+    print(f"trained {history[-1]['iteration']} iterations, {history[-1]['agent_steps']:,} agent-steps in {wall:.0f} s; curve {out / 'training_curve.png'}")
+    print(json.dumps({
+        "algo": "ppo", "agent_steps": history[-1]["agent_steps"], "wall_s": round(wall, 1),
+        "pos_err_m": round(ppo["position_error_settled_mean_m"]["mean"], 4), "ori_err_deg": round(ppo["orientation_error_settled_mean_deg"]["mean"], 3),
+        "controller_pos_err_m": round(ctrl["position_error_settled_mean_m"]["mean"], 4),
+        "controller_ori_err_deg": round(ctrl["orientation_error_settled_mean_deg"]["mean"], 3),
+    }))
+
+
+if __name__ == "__main__":
+    main()

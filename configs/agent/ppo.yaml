@@ -1,0 +1,37 @@
+# PPO (rsl-rl-lib) shared by every agent: rows = envs x agents. The baseline every learned
+# comparison runs against (benchmarks/learn_track.py); change it only with a note.
+# From the reference hyperparameters (lr 1e-4, clip 0.1, 16 epochs, gamma 0.997, lambda
+# 0.9, [384, 384]) tuned for a 2-core CPU: fewer epochs and smaller networks, rewards scaled
+# so returns suit the value function, a fixed learning rate (rsl-rl's adaptive schedule drove it
+# to its 1e-5 floor within 20 iterations here) and a small initial action noise (with noise
+# 0.5 random thrust swamps the 0.14 m/s^2 authority; at 0.2 station keeping is learned in ~1M steps).
+name: ppo
+n_envs: 64                 # envs of the rsl-rl adapter (x n_agents rows)
+iterations: 1000           # learning iterations (train stops at whichever of these comes first)
+wall_seconds: null         # wall-clock budget, s
+num_steps_per_env: 32
+save_interval: 50          # iterations between checkpoints (model_<iterations>.pt); checkpoint.pt at the end
+reward_scale: 0.01         # the learner sees reward x this (the env's reward terms stay as documented)
+algorithm:
+  learning_rate: 1.0e-3
+  schedule: fixed
+  desired_kl: 0.01
+  num_learning_epochs: 5
+  num_mini_batches: 4
+  clip_param: 0.2
+  gamma: 0.99
+  lam: 0.95
+  value_loss_coef: 1.0
+  entropy_coef: 0.005
+  max_grad_norm: 1.0
+actor:
+  hidden_dims: [256, 256]
+  activation: elu
+  obs_normalization: true
+  distribution_cfg:
+    class_name: GaussianDistribution
+    init_std: 0.2
+critic:
+  hidden_dims: [256, 256]
+  activation: elu
+  obs_normalization: true

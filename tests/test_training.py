@@ -1,0 +1,147 @@
+"""PPO through rsl-rl: train, save, resume, atomic checkpoints, export; the eval report; the CLI."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from avist_ma.agents import ppo
+from avist_ma.envs import EnvConfig
+from avist_ma.eval import Trajectory, evaluate, make_policy
+from avist_ma.eval.metrics import compute_metrics
+
+TINY = {
+    "name": "ppo", "n_envs": 2, "iterations": 2, "wall_seconds": None, "num_steps_per_env": 8, "save_interval": 1, "reward_scale": 0.01,
+    "algorithm": {"learning_rate": 1e-3, "schedule": "fixed", "desired_kl": 0.01, "num_learning_epochs": 1, "num_mini_batches": 2,
+                  "clip_param": 0.2, "gamma": 0.99, "lam": 0.95, "value_loss_coef": 1.0, "entropy_coef": 0.005, "max_grad_norm": 1.0},
+    "actor": {"hidden_dims": [16, 16], "activation": "elu", "obs_normalization": True,
+              "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 0.5}},
+    "critic": {"hidden_dims": [16, 16], "activation": "elu", "obs_normalization": True},
+}
+TRACK = EnvConfig(task="track", n_agents=2, morphologies=("1U", "12U"), episode_seconds=5.0)
+
+
+def test_train_save_resume_continues_iterations_and_optimizer(tmp_path):
+    first = ppo.train(TRACK, TINY, tmp_path / "a", progress=False)
+    state = ppo.read_checkpoint(first)
+    assert state["iter"] == 2 and state["infos"]["agent_steps"] == 2 * 8 * 4
+    assert (tmp_path / "a" / "model_1.pt").is_file() and (tmp_path / "a" / "model_2.pt").is_file()
+    assert any(p.name.startswith("events.out.tfevents") for p in (tmp_path / "a").iterdir())  # TensorBoard log
+
+    runner = ppo.runner_for_checkpoint(first, n_envs=2)
+    assert runner.current_learning_iteration == 2
+    saved_opt = state["optimizer_state_dict"]["state"]
+    loaded_opt = runner.alg.optimizer.state_dict()["state"]
+    assert saved_opt.keys() == loaded_opt.keys() and int(loaded_opt[0]["step"]) == 2 * 2  # 2 iterations x 2 mini-batches
+    for key in saved_opt:
+        torch.testing.assert_close(loaded_opt[key]["exp_avg"], saved_opt[key]["exp_avg"])
+    runner.env.close()
+
+    second = ppo.train(TRACK, TINY, tmp_path / "b", resume=first, iterations=1, progress=False)
+    state2 = ppo.read_checkpoint(second)
+    assert state2["iter"] == 3 and [h["iteration"] for h in state2["infos"]["history"]] == [1, 2, 3]
+    assert int(state2["optimizer_state_dict"]["state"][0]["step"]) == 3 * 2  # Adam's step count went on
+    assert (tmp_path / "b" / "model_3.pt").is_file()
+
+
+def test_interrupted_checkpoint_write_never_replaces_a_good_one(tmp_path, monkeypatch):
+    good = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
+    before = good.read_bytes()
+    runner = ppo.runner_for_checkpoint(good, n_envs=2)
+
+    def broken_save(obj, fh, *args, **kwargs):
+        fh.write(b"partial checkpoint bytes")
+        raise KeyboardInterrupt  # killed mid-write
+
+    monkeypatch.setattr(torch, "save", broken_save)
+    with pytest.raises(KeyboardInterrupt):
+        runner.save(str(good))
+    assert good.read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir() if p.suffix == ".tmp" or ".tmp" in p.name) == []
+    runner.env.close()
+
+
+def test_checkpoint_errors_name_the_problem(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no checkpoint"):
+        ppo.read_checkpoint(tmp_path / "missing.pt")
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="not a readable checkpoint"):
+        ppo.read_checkpoint(bad)
+    torch.save({"something": 1}, tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="not an avist_ma PPO checkpoint"):
+        ppo.read_checkpoint(tmp_path / "other.pt")
+    with pytest.raises(ValueError, match="agent.bogus"):
+        ppo.train_cfg_from({**TINY, "bogus": 1})
+
+
+def test_exported_policy_matches_the_checkpoint_policy(tmp_path):
+    ckpt = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
+    policy = ppo.load_policy(ckpt)
+    jit = torch.jit.load(str(ppo.export_policy(ckpt, tmp_path / "export", "jit")))
+    obs = np.random.default_rng(0).normal(size=(3, 2, 23)).astype(np.float32)
+    expected = policy.act(None, obs).reshape(6, 8)
+    got = jit(torch.as_tensor(obs.reshape(6, 23))).detach().numpy()
+    np.testing.assert_allclose(got, expected, rtol=1e-5, atol=1e-6)
+
+
+def _recompute(traj: Trajectory) -> dict:
+    """The report's headline numbers, recomputed here from the saved arrays by other means."""
+    pos = np.sqrt(((traj.goal_position - traj.position) ** 2).sum(-1))
+    w, x, y, z = np.moveaxis(traj.quaternion, -1, 0)
+    body_x = np.stack([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)], -1)  # R[:, 0]
+    body_y = np.stack([2 * (x * y - w * z), 1 - 2 * (x * x + z * z), 2 * (y * z + w * x)], -1)
+    body_z = np.cross(body_x, body_y)
+    trace = sum((b * traj.goal_rotation[..., :, c]).sum(-1) for c, b in enumerate((body_x, body_y, body_z)))
+    ori = np.degrees(np.arccos(np.clip((trace - 1) / 2, -1, 1)))
+    thrust = traj.thrust_fraction * traj.max_thrust[None, :, :, None]
+    dv = thrust.sum(axis=(0, 3)) * traj.dt / traj.mass
+    return {"pos_mean": pos.mean(axis=(0, 1)), "pos_max": pos.max(axis=(0, 1)), "pos_final": pos[-1].mean(0),
+            "ori_mean": ori.mean(axis=(0, 1)), "dv": dv.mean(0), "collisions": traj.collided.sum()}
+
+
+def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp_path):
+    cfg = EnvConfig(task="inspect", target="venus_express", n_agents=2, morphologies=("3U", "6U"), episode_seconds=20.0)
+    metrics = evaluate(cfg, make_policy("controller"), tmp_path, n_envs=1, video=True)
+    promised = {"metrics.json", "trajectory.npz", "path_orbit.png", "errors.png", "coverage.png", "heatmap.png", "coverage.ply", "video.mp4"}
+    assert promised <= {p.name for p in tmp_path.iterdir()} and set(metrics["files"]) == promised
+    on_disk = json.loads((tmp_path / "metrics.json").read_text())
+    traj = Trajectory.load(tmp_path / "trajectory.npz")
+    assert compute_metrics(traj) == {k: v for k, v in on_disk.items() if k not in ("files", "policy")}
+    ref = _recompute(traj)
+    np.testing.assert_allclose(on_disk["position_error_mean_m"]["per_agent"], ref["pos_mean"], rtol=1e-9)
+    np.testing.assert_allclose(on_disk["position_error_max_m"]["per_agent"], ref["pos_max"], rtol=1e-9)
+    np.testing.assert_allclose(on_disk["position_error_final_m"]["per_agent"], ref["pos_final"], rtol=1e-9)
+    np.testing.assert_allclose(on_disk["orientation_error_mean_deg"]["per_agent"], ref["ori_mean"], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(on_disk["delta_v_m_s"]["per_agent"], ref["dv"], rtol=1e-9)
+    np.testing.assert_allclose(on_disk["delta_v_m_s"]["per_agent"], traj.fuel_delta_v.mean(0), rtol=1e-9)  # the world's own bookkeeping
+    assert on_disk["collisions"]["total"] == ref["collisions"] == 0
+    cov = on_disk["coverage"]
+    assert 0 < cov["total_final"] <= cov["reachable_final"] <= 1 and np.all(np.diff(traj.coverage_reachable[:, 0]) >= 0)
+    assert on_disk["min_target_distance_m"]["min"] > 0
+
+
+def _cli(*args):
+    return subprocess.run([sys.executable, "-m", "avist_ma.cli", *args], capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.parametrize(
+    "args, key",
+    [(["train", "env.n_agnets=3"], "env.n_agnets"), (["eval", "env.goal=zigzag"], "goal"), (["train", "agent.foo=1"], "agent.foo"),
+     (["train", "target=nowhere"], "target"), (["eval", "envs=two"], "envs")],
+)
+def test_cli_bad_override_fails_naming_the_key(args, key):
+    res = _cli(*args)
+    assert res.returncode != 0 and key in res.stderr, res.stderr
+
+
+def test_cli_help_and_eval(tmp_path):
+    for cmd in ("train", "eval", "render", "bench", "rollout"):
+        res = _cli(cmd, "--help")
+        assert res.returncode == 0 and res.stdout.strip(), cmd
+    res = _cli("eval", "policy=controller", "pattern=circle", "seconds=5", f"out={tmp_path}")
+    assert res.returncode == 0, res.stderr
+    assert json.loads((tmp_path / "metrics.json").read_text())["goal"] == "circle"
