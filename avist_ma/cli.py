@@ -3,6 +3,8 @@
     avist-ma train [agent=ppo] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
     avist-ma eval  [policy=controller|random|zero | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
+    avist-ma scenario run FILE... [--record] [--out DIR] [--batch N] [--threads N]
+    avist-ma scenario list
     avist-ma bench NAME [ARGS...]       (runs benchmarks/NAME.py)
     avist-ma rollout [--envs 4] [--seconds 60] [--seed 0] [--team 1U 3U 6U 12U]
 
@@ -173,6 +175,35 @@ def cmd_bench(args: list[str]) -> int:
     return 0
 
 
+def cmd_scenario(args) -> int:
+    from avist_ma.scenarios import LIBRARY, ScenarioError
+    from avist_ma.scenarios.pytest_plugin import golden_path
+    from avist_ma.scenarios.runner import run_scenario
+
+    if args.action == "list":
+        for path in sorted(LIBRARY.glob("scenario_*.yaml")):
+            from avist_ma.scenarios import load_scenario
+
+            print(f"{path}\n    {load_scenario(path).description}")
+        return 0
+    if not args.files:
+        raise UsageError("scenario run needs at least one FILE (avist-ma scenario list shows the shipped ones)")
+    failed = 0
+    for name in args.files:
+        path = Path(name)
+        golden = golden_path(path)
+        out = Path(args.out) / path.stem if args.out else None
+        try:
+            result = run_scenario(path, batch=args.batch, threads=args.threads, out_dir=out,
+                                  record=golden if args.record else None, golden=golden if golden.is_file() and not args.record else None)
+        except (ScenarioError, FileNotFoundError) as exc:
+            print(f"avist-ma scenario: error: {exc}", file=sys.stderr)
+            return 2
+        print(result.summary() + (f"\n  trace recorded: {golden}" if args.record else "") + (f"\n  report: {out}" if out else ""), flush=True)
+        failed += not result.passed
+    return 1 if failed else 0
+
+
 def _random_unit_quaternions(rng: np.random.Generator, shape: tuple[int, ...]) -> np.ndarray:
     q = rng.normal(size=shape + (4,))
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
@@ -233,6 +264,15 @@ def main(argv: list[str] | None = None) -> int:
     for name in ("train", "eval"):
         p = sub.add_parser(name, help=HELP[name].split(". ")[0], description=HELP[name])
         p.add_argument("overrides", nargs="*", help="key=value pairs")
+    sc = sub.add_parser("scenario", help="run scenario files: pass or fail per check, golden traces",
+                        description="Run scenario files (YAML; see avist_ma/scenarios/spec.py). A recorded golden trace beside a "
+                                    "file (FILE.trace.npz) is compared; --record writes it. Exit status 1 when a scenario fails.")
+    sc.add_argument("action", choices=("run", "list"))
+    sc.add_argument("files", nargs="*", help="scenario YAML files")
+    sc.add_argument("--record", action="store_true", help="record each file's golden trace beside it")
+    sc.add_argument("--out", default=None, help="write each scenario's report folder under this directory")
+    sc.add_argument("--batch", type=int, default=1, help="run the scenario as env 0 of a batch of this many envs")
+    sc.add_argument("--threads", type=int, default=None, help="physics threads")
     b = sub.add_parser("bench", help="run a benchmark script from benchmarks/", description="avist-ma bench NAME [ARGS...]")
     b.add_argument("name", nargs="?")
     b.add_argument("rest", nargs=argparse.REMAINDER)
@@ -259,6 +299,8 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_train(args.overrides)
         if args.command == "eval":
             return cmd_eval(args.overrides)
+        if args.command == "scenario":
+            return cmd_scenario(args)
     except UsageError as exc:
         print(f"avist-ma {args.command}: error: {exc}", file=sys.stderr)
         return 2

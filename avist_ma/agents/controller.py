@@ -45,12 +45,18 @@ class ControllerConfig:
     """Share of each morphology's pure-force (pure-torque) authority the loops may ask for."""
     feedforward: bool = True
     """Add the goal's velocity, acceleration and angular velocity (finite differences)."""
+    feedforward_filter_s: float = 0.5
+    """Time constant of the low-pass on the fed-forward acceleration and angular velocity, s:
+    goal paths are polylines and look-at attitudes switch between surfaces, so the raw
+    differences spike, and chasing the spikes burns fuel for no tracking gain."""
 
     def __post_init__(self) -> None:
         for key in ("position_bandwidth", "attitude_bandwidth"):
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"controller.{key} must be a positive frequency in rad/s, got {value}")
+        if not (np.isfinite(self.feedforward_filter_s) and self.feedforward_filter_s >= 0):
+            raise ValueError(f"controller.feedforward_filter_s must be a time >= 0 in s, got {self.feedforward_filter_s}")
         if not 0 < self.authority_fraction <= 1:
             raise ValueError(f"controller.authority_fraction must lie in (0, 1], got {self.authority_fraction}")
 
@@ -206,22 +212,25 @@ class TrackingController:
         return 2.0 * u - 1.0 if thrust_map == "affine" else u
 
     def _goal_rates(self, step_count, dt, goal_position, goal_rotation):
-        """Goal velocity and acceleration (world) and angular velocity (goal frame) by finite differences;
-        zero in envs that just reset (their step count did not advance by one)."""
+        """Goal velocity and acceleration (world) and angular velocity (goal frame) by finite differences,
+        acceleration and angular velocity low-passed; zero in envs that just reset (step count did not advance by one)."""
         zero = np.zeros_like(goal_position)
         prev, self._previous = self._previous, None
         if not self.config.feedforward:
             return zero, zero, zero
         velocity, accel, omega = zero.copy(), zero.copy(), zero.copy()
-        if prev is not None and prev[1].shape == goal_position.shape:
-            steps, p0, v0, r0 = prev
-            cont = (step_count == steps + 1)[:, None]
-            velocity = np.where(cont[..., None], (goal_position - p0) / dt, 0.0)
-            accel = np.where(cont[..., None] & v0[1], (velocity - v0[0]) / dt, 0.0)
-            step_rot = np.einsum("nkji,nkjl->nkil", r0, goal_rotation).reshape(-1, 3, 3)
-            omega = np.where(cont[..., None], Rotation.from_matrix(step_rot).as_rotvec().reshape(goal_position.shape) / dt, 0.0)
-            have_v = np.broadcast_to(cont[..., None], goal_position.shape)
+        if prev is not None and prev["position"].shape == goal_position.shape:
+            cont = (step_count == prev["steps"] + 1)[:, None, None]
+            velocity = np.where(cont, (goal_position - prev["position"]) / dt, 0.0)
+            raw_accel = np.where(cont & prev["has_velocity"], (velocity - prev["velocity"]) / dt, 0.0)
+            step_rot = np.einsum("nkji,nkjl->nkil", prev["rotation"], goal_rotation).reshape(-1, 3, 3)
+            raw_omega = np.where(cont, Rotation.from_matrix(step_rot).as_rotvec().reshape(goal_position.shape) / dt, 0.0)
+            keep = self.config.feedforward_filter_s / (self.config.feedforward_filter_s + dt)
+            accel = np.where(cont, keep * prev["accel"] + (1 - keep) * raw_accel, 0.0)
+            omega = np.where(cont, keep * prev["omega"] + (1 - keep) * raw_omega, 0.0)
+            has_velocity = np.broadcast_to(cont, goal_position.shape[:2] + (1,))
         else:
-            have_v = np.zeros(goal_position.shape, dtype=bool)
-        self._previous = (np.array(step_count, copy=True), goal_position.copy(), (velocity, have_v), goal_rotation.copy())
+            has_velocity = np.zeros(goal_position.shape[:2] + (1,), dtype=bool)
+        self._previous = {"steps": np.array(step_count, copy=True), "position": goal_position.copy(), "velocity": velocity,
+                          "has_velocity": has_velocity, "rotation": goal_rotation.copy(), "accel": accel, "omega": omega}
         return velocity, accel, omega

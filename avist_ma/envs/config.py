@@ -88,6 +88,13 @@ class EnvConfig:
 
         if self.task not in TASKS:
             bad("task", self.task, TASKS)
+        if self.target is not None:
+            from pathlib import Path
+
+            from avist_ma.assets.targets import BUILTIN_TARGETS, MESH_SUFFIXES
+
+            if self.target not in BUILTIN_TARGETS and Path(str(self.target)).suffix.lower() not in MESH_SUFFIXES:
+                bad("target", self.target, f"a built-in target {sorted(BUILTIN_TARGETS)} or a mesh file {MESH_SUFFIXES}")
         if int(self.n_agents) != self.n_agents or self.n_agents < 1:
             bad("n_agents", self.n_agents, "an integer >= 1")
         if not self.morphologies:

@@ -19,7 +19,7 @@ from avist_ma.coverage.tracker import CoverageTracker
 from avist_ma.envs import terms
 from avist_ma.envs.commands import PATTERNS, PathGoals, RandomWalkGoals, look_rotation, pattern_polyline, place_pattern, random_rotation
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.orbits import contour_orbit, orbit_normals
+from avist_ma.envs.orbits import contour_orbit, orbit_normals, smooth_directions
 from avist_ma.safety.collision import CollisionChecker, CollisionMonitor
 from avist_ma.safety.filter import SafetyFilter
 from avist_ma.safety.sdf import SignedDistanceField
@@ -81,7 +81,7 @@ class BatchedEnv:
         if self.goal_kind == "orbit":
             self._orbits = self._build_orbits()
             pts = np.stack([p for p, _ in self._orbits])
-            self._orbit_look = -self.field.query(pts.reshape(-1, 3))[1].reshape(pts.shape)
+            self._orbit_look = smooth_directions(-self.field.query(pts.reshape(-1, 3))[1].reshape(pts.shape))
         self._up = np.asarray(config.up, dtype=float) / np.linalg.norm(config.up)
         self._goal_up = np.tile(self._up, (n, k, 1))  # per agent: fixed patterns may use their plane's normal
         mount = quat_to_matrix(np.asarray(config.coverage.camera.mount_quaternion, dtype=float))
@@ -101,6 +101,11 @@ class BatchedEnv:
         self._goal_error_cache = None  # the step's goal errors, shared by rewards and observation
         self._frozen_pose: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.safety_intervened = np.zeros((n, k), dtype=bool)
+        self.camera_on = np.ones((n, k), dtype=bool)
+        """Cameras that count toward coverage (scenarios switch one off); all on after a reset."""
+        self._held = np.zeros((n, k), dtype=bool)  # agents whose goal is a fixed pose (set_goal)
+        self._held_position = np.zeros((n, k, 3))
+        self._held_rotation = np.tile(np.eye(3), (n, k, 1, 1))
         self.reset()
 
     # ------------------------------------------------------------------ sizes
@@ -140,6 +145,8 @@ class BatchedEnv:
         else:
             teams = None
         self.world.reset(ids, morphologies=teams)
+        self._held[ids] = False
+        self.camera_on[ids] = True
         for i in ids:
             self._new_episode_goals(i)
         self._refresh_goals()
@@ -188,7 +195,7 @@ class BatchedEnv:
                     if self.goal_kind == "orbit":
                         look = self._orbit_look  # the same orbits in every env: computed once
                     else:
-                        look = -self.field.query(points.reshape(-1, 3))[1].reshape(points.shape)
+                        look = smooth_directions(-self.field.query(points.reshape(-1, 3))[1].reshape(points.shape))
                 self.paths.set(i, points, length, phase, look)
                 starts = self.paths.sample(np.zeros(self.n_envs))[0][i]
             gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1) + np.eye(k) * 1e9
@@ -278,6 +285,30 @@ class BatchedEnv:
         if self._camera_mount is not None:  # the camera, not the body, must look: undo the camera mount
             look = look @ self._camera_mount.T
         self.goal_rotation = look
+        if self._held.any():
+            self.goal_position = np.where(self._held[..., None], self._held_position, self.goal_position)
+            self.goal_rotation = np.where(self._held[..., None, None], self._held_rotation, self.goal_rotation)
+
+    def set_goal(self, env: int, agent: int, position, rotation=None) -> None:
+        """Hold one agent's goal at a fixed pose (body-to-world ``rotation``, default: the camera
+        looking at the nearest target surface, or identity in free space) until its env resets."""
+        env, agent = int(env), int(agent)
+        if not (0 <= env < self.n_envs and 0 <= agent < self.n_agents):
+            raise ValueError(f"no agent {agent} in env {env}")
+        position = np.asarray(position, dtype=float).reshape(3)
+        if rotation is None:
+            rotation = np.eye(3)
+            if self.field is not None:
+                rotation = look_rotation(-self.field.query(position[None])[1][0], self._up)
+                if self._camera_mount is not None:
+                    rotation = rotation @ self._camera_mount.T
+        rotation = np.asarray(rotation, dtype=float).reshape(3, 3)
+        if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
+            raise ValueError("goal rotation must be a proper rotation matrix")
+        self._held[env, agent] = True
+        self._held_position[env, agent], self._held_rotation[env, agent] = position, rotation
+        self._refresh_goals()
+        self._goal_error_cache = None
 
     def _walk_noise(self) -> np.ndarray:
         """[N, K, 4] uniforms for one random-walk step: each env draws blocks of 256 steps from its
@@ -421,7 +452,7 @@ class BatchedEnv:
             out["coverage"] = np.zeros((self.n_envs, self.n_agents))
             due = self.world.step_count % self._coverage_every == 0
             if due.any():
-                upd = self.coverage.update(self.world.position, self.world.quaternion, self.world.time, active=self.active & due[:, None])
+                upd = self.coverage.update(self.world.position, self.world.quaternion, self.world.time, active=self.active & self.camera_on & due[:, None])
                 out["coverage"] = self.weights.coverage * np.broadcast_to(upd.new_area_fraction[:, None], out["coverage"].shape).copy()
                 self._unseen_dirty = True
             clearance = np.minimum(self._status.target_distance, self._status.agent_distance)

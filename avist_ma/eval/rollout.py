@@ -19,10 +19,16 @@ class Trajectory:
     position: np.ndarray
     quaternion: np.ndarray
     velocity: np.ndarray
+    angular_velocity: np.ndarray
+    """[T + 1, N, K, 3] rad/s, body frame."""
     goal_position: np.ndarray
     goal_rotation: np.ndarray
     target_clearance: np.ndarray
     """[T + 1, N, K] m: exact inside the safety margin, a lower bound beyond it (inf without a target)."""
+    agent_clearance: np.ndarray
+    """[T + 1, N, K] m to the nearest teammate's box (same rule; inf when alone)."""
+    push_count: np.ndarray
+    """[T + 1, N, K] pushes started since reset."""
     action: np.ndarray
     thrust_fraction: np.ndarray
     reward: np.ndarray
@@ -61,16 +67,21 @@ class Trajectory:
         return cls(**values)
 
 
-def rollout(env, policy, steps: int | None = None) -> Trajectory:
-    """Reset ``env`` (auto-reset must be off) and step ``policy`` for ``steps`` (default: one whole episode)."""
+def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool = True) -> Trajectory:
+    """Reset ``env`` (auto-reset must be off) and step ``policy`` for ``steps`` (default: one whole episode).
+
+    ``before_step(env, step)``, if given, runs before each step (scenario events); with
+    ``reset=False`` the episode starts from the env's current state (set up by the caller).
+    """
     if env.config.auto_reset:
         raise ValueError("rollout needs an env built with auto_reset=False (one episode per env)")
     steps = env.max_steps if steps is None else int(steps)
-    obs = env.reset()
+    obs = env.reset() if reset else env._observe()
     if hasattr(policy, "reset"):
         policy.reset()
     w = env.world
-    rec = {key: [] for key in ("time", "position", "quaternion", "velocity", "goal_position", "goal_rotation", "target_clearance", "coverage", "coverage_reachable")}
+    rec = {key: [] for key in ("time", "position", "quaternion", "velocity", "angular_velocity", "goal_position", "goal_rotation",
+                               "target_clearance", "agent_clearance", "push_count", "coverage", "coverage_reachable")}
     per_step = {key: [] for key in ("action", "thrust_fraction", "reward", "collided")}
 
     def snapshot():
@@ -78,6 +89,9 @@ def rollout(env, policy, steps: int | None = None) -> Trajectory:
         rec["position"].append(w.position.copy())
         rec["quaternion"].append(w.quaternion.copy())
         rec["velocity"].append(w.linear_velocity.copy())
+        rec["angular_velocity"].append(w.angular_velocity_body.copy())
+        rec["agent_clearance"].append(env._status.agent_distance.copy())
+        rec["push_count"].append(w.push_count.copy())
         rec["goal_position"].append(env.goal_position.copy())
         rec["goal_rotation"].append(env.goal_rotation.copy())
         rec["target_clearance"].append(env._status.target_distance.copy())
@@ -86,7 +100,10 @@ def rollout(env, policy, steps: int | None = None) -> Trajectory:
             rec["coverage_reachable"].append(env.coverage.coverage_reachable())
 
     snapshot()
-    for _ in range(steps):
+    for step in range(steps):
+        if before_step is not None:
+            before_step(env, step)
+            obs = env._observe()
         action = policy_actions(policy, env, obs)
         res = env.step(action)
         obs = res.observation

@@ -368,6 +368,24 @@ class World:
         self.fault_efficiency[env, agent, thruster] = efficiency
         self.fault_onset_step[env, agent, thruster] = self.step_count[env] if onset_step is None else int(onset_step)
 
+    def push(self, env: int, agent: int, force, torque=(0.0, 0.0, 0.0), duration: float | None = None) -> None:
+        """Push one agent now: a world-frame force (N) and torque (N m) held for ``duration`` s
+        (default ``pushes.duration``), replacing any push in progress. The next random push,
+        if any, is scheduled after it ends as usual."""
+        if not self._uses_xfrc:
+            raise ValueError("World.push needs pushes.enabled=true (with a long pushes.interval to have only explicit pushes)")
+        env, agent = int(env), int(agent)
+        if not (0 <= env < self.n_envs and 0 <= agent < self.n_agents):
+            raise ValueError(f"no agent {agent} in env {env}")
+        wrench = np.r_[np.asarray(force, dtype=float).reshape(3), np.asarray(torque, dtype=float).reshape(3)]
+        if not np.isfinite(wrench).all():
+            raise ValueError(f"push force and torque must be finite, got {wrench}")
+        steps = self._push_steps if duration is None else max(1, int(round(float(duration) / self.config.control_dt)))
+        self._push_wrench[env, agent] = wrench
+        self._push_start[env, agent] = self.step_count[env]
+        self._push_end[env, agent] = self.step_count[env] + steps
+        self.push_count[env, agent] += 1
+
     # ----------------------------------------------------------------- step
     def thrust_fraction_from_command(self, command: np.ndarray) -> np.ndarray:
         """Commanded thrust fraction u in [0, 1] from an action in [-1, 1] (before faults)."""
