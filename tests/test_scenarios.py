@@ -113,19 +113,19 @@ def test_invalid_scenario_fails_at_load_naming_the_key(change, key, tmp_path):
 
 def test_pytest_plugin_collects_scenario_files_as_tests(pytester):
     good = copy.deepcopy(SMALL)
-    good["duration"] = 3.0
+    good["duration"] = 5.0
     bad = copy.deepcopy(good)
     bad["checks"] = [{"type": "coverage", "at_least": 1.01}]
     pytester.makefile(".yaml", scenario_holds=yaml.safe_dump(good), scenario_cannot_hold=yaml.safe_dump(bad), other=yaml.safe_dump(good))
     result = pytester.runpytest_subprocess("-v")  # the plugin loads through its pytest11 entry point
     result.assert_outcomes(passed=1, failed=1)
-    result.stdout.fnmatch_lines(["*scenario_holds*PASSED*", "*scenario_cannot_hold*FAILED*", "*coverage (reachable area)*need >= 1.01*"])
+    result.stdout.fnmatch_lines(["*scenario_cannot_hold*FAILED*", "*scenario_holds*PASSED*", "*coverage (reachable area)*need >= 1.01*"])
 
 
 def test_cli_scenario_run_record_and_compare(tmp_path):
     path = tmp_path / "scenario_cli.yaml"
     data = copy.deepcopy(SMALL)
-    data["duration"] = 3.0
+    data["duration"] = 5.0
     path.write_text(yaml.safe_dump(data))
     run = lambda *a: subprocess.run([sys.executable, "-m", "avist_ma.cli", "scenario", "run", str(path), *a], capture_output=True, text=True, timeout=300)  # noqa: E731
     rec = run("--record")

@@ -57,6 +57,12 @@ def heatmap_png(mesh: CoverageMesh, counts: np.ndarray, path: str | Path, width:
     seen = counts > 0
     if seen.any():
         key[seen] = 1 + np.minimum((np.log1p(counts[seen]) / np.log1p(counts.max()) * (bins - 1)).astype(int), bins - 2)
+    # MuJoCo needs at least 4 vertices per mesh: a bin holding one face joins its nearest neighbour bin
+    present, counts_per_bin = np.unique(key, return_counts=True)
+    for b, c in zip(present, counts_per_bin):
+        if c < 2 and len(present) > 1:
+            others = present[present != b]
+            key[key == b] = others[np.argmin(np.abs(others - b))]
     spec = mujoco.MjSpec()
     spec.visual.global_.offwidth, spec.visual.global_.offheight = max(width, 640), max(height, 480)
     spec.visual.headlight.ambient = [0.45, 0.45, 0.45]

@@ -144,7 +144,7 @@ def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int
     cfg = replace(env_config, auto_reset=False, coverage=replace(env_config.coverage, count_views=True))
     env = BatchedEnv(cfg, n_envs=n_envs, seed=seed)
     try:
-        traj = rollout(env, policy)
+        traj = rollout(env, policy, reset=False)  # the env's first episode, as a scenario with the same seed flies it
         return write_report(env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds)
     finally:
         env.close()

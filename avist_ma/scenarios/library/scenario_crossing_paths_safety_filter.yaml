@@ -1,5 +1,5 @@
 name: crossing_paths_safety_filter
-description: Two 3U CubeSats swap places on crossing paths in free space, timed to meet at the crossing, with the safety filter on; it must keep their boxes apart.
+description: "Two 3U CubeSats swap places on crossing paths in free space, timed to meet at the crossing, with the safety filter on; it must keep their boxes apart."
 env:
   task: track
   n_agents: 2

@@ -1,5 +1,5 @@
 name: inspection_baseline_iss
-description: The scripted inspection baseline on the iss: a mixed 1U/3U/6U/12U team, each agent on its assigned look-at orbit flown by the controller, safety filter on.
+description: "The scripted inspection baseline on the iss: a mixed 1U/3U/6U/12U team, each agent on its assigned look-at orbit flown by the controller, safety filter on."
 env:
   task: inspect
   target: iss
@@ -12,4 +12,4 @@ policy: controller
 checks:
   - {type: no_collision}
   - {type: min_target_distance, at_least: 1.0}
-  - {type: coverage, area: reachable, at_least: 0.0, by: 600}
+  - {type: coverage, area: reachable, at_least: 0.2, by: 600}    # measured 0.219: four craft at 0.25 m/s see a fifth of a 109 m station in 10 min

@@ -1,5 +1,5 @@
 name: mixed_team_iss
-description: Eight CubeSats, two each of 1U, 3U, 6U and 12U, inspect the ISS on their orbits under the default random pushes, safety filter on.
+description: "Eight CubeSats, two each of 1U, 3U, 6U and 12U, inspect the ISS on their orbits under the default random pushes, safety filter on."
 env:
   task: inspect
   target: iss
@@ -14,4 +14,4 @@ checks:
   - {type: no_collision}
   - {type: min_target_distance, at_least: 1.0}
   - {type: min_agent_distance, at_least: 0.5}
-  - {type: coverage, area: reachable, at_least: 0.0, by: 180}
+  - {type: coverage, area: reachable, at_least: 0.09, by: 180}   # measured 0.098
