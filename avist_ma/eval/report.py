@@ -156,7 +156,7 @@ def plot_training_curve(history: list[dict], path: str | Path) -> Path:
     steps = np.array([h["agent_steps"] for h in history])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     axes[0].plot(steps, [h["mean_return"] for h in history], lw=1.2)
-    axes[0].set_xlabel("agent-steps"), axes[0].set_ylabel("mean episode return")
+    axes[0].set_xlabel("agent-steps"), axes[0].set_ylabel("mean episode return"), axes[0].set_yscale("symlog", linthresh=100.0)
     axes[1].plot(steps, [h.get("goal_distance", np.nan) for h in history], lw=1.2, color="tab:orange")
     axes[1].set_xlabel("agent-steps"), axes[1].set_ylabel("mean distance to goal (m)"), axes[1].set_yscale("log")
     fig.tight_layout()
