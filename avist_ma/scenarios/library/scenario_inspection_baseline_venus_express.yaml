@@ -12,4 +12,4 @@ policy: controller
 checks:
   - {type: no_collision}
   - {type: min_target_distance, at_least: 1.0}
-  - {type: coverage, area: reachable, at_least: 0.99, by: 600}   # measured 0.9998, 90 % at 49 s
+  - {type: coverage, area: reachable, at_least: 0.99, by: 600}   # measured 0.9998, 90 % at 50 s
