@@ -70,7 +70,7 @@ def _morphology_tables(m: Morphology) -> dict[str, np.ndarray | float]:
     reach = np.array([max_pure_wrench(w, d, m.max_thrust) for d in axes])  # N on 3 force axes, N m on 3 torque axes
     inertia = m.inertia
     return {
-        "w": w,
+        "mass": float(m.mass),
         "pinv": np.linalg.pinv(w),
         "null": null_space(w),  # [8, 2]: the layout spans the wrench space, so rank 6
         "p": float(m.max_thrust),
@@ -107,14 +107,14 @@ def _min_fuel_vertex(f0, null, p, rows, upper: bool):
     return f[np.arange(len(f)), best], feasible.any(axis=1)
 
 
-def allocate(wrench: np.ndarray, w: np.ndarray, pinv: np.ndarray, null: np.ndarray, p: np.ndarray) -> np.ndarray:
+def allocate(wrench: np.ndarray, pinv: np.ndarray, null: np.ndarray, p: np.ndarray) -> np.ndarray:
     """Thrusts [M, 8] in [0, P] for body wrenches [M, 6] ([F; tau] about the centre of mass).
 
     Exact solutions f = W^+ wrench + N z span a plane (the null space N of the 6 x 8 wrench
     matrix is 2D), so least total thrust is a linear program in z, solved by visiting its
-    vertices (two active bounds each), all rows at once. ``w`` is unused but kept for checks.
+    vertices (two active bounds each), all rows at once. ``pinv`` [M, 8, 6] and ``null``
+    [M, 8, 2] come from :func:`_morphology_tables`, ``p`` [M] is each row's thrust limit.
     """
-    del w
     f0 = np.einsum("mtd,md->mt", pinv, wrench)
     f, inside = _min_fuel_vertex(f0, null, p, _PAIRS, upper=True)
     if not inside.all():  # out of reach: the cheapest nonnegative solution, scaled into the box
@@ -142,7 +142,7 @@ class ThrustAllocator:
         """Thrusts in N [N, K, 8] for body wrenches [N, K, 6]."""
         t = self.tables(morphologies)
         n, k = wrench.shape[:2]
-        f = allocate(wrench.reshape(n * k, 6), t["w"], t["pinv"], t["null"], t["p"])
+        f = allocate(wrench.reshape(n * k, 6), t["pinv"], t["null"], t["p"])
         return f.reshape(n, k, NUM_THRUSTERS)
 
 
@@ -194,7 +194,7 @@ class TrackingController:
         wn = cfg.position_bandwidth
         v_cmd = goal_velocity + shaped_rate(goal_position - position, wn / 2.0, accel)
         a_cmd = clip_norm(goal_accel + 2.0 * wn * (v_cmd - velocity), accel)
-        force_body = np.einsum("nkji,nkj->nki", rotation, a_cmd * np.array([[m.mass for m in team] for team in morphologies])[..., None])
+        force_body = np.einsum("nkji,nkj->nki", rotation, a_cmd * t["mass"].reshape(n, k, 1))
 
         # attitude loop on the rotation vector that takes the body onto the goal attitude
         relative = np.einsum("nkji,nkjl->nkil", rotation, goal_rotation)
