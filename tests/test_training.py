@@ -145,3 +145,13 @@ def test_cli_help_and_eval(tmp_path):
     res = _cli("eval", "policy=controller", "pattern=circle", "seconds=5", f"out={tmp_path}")
     assert res.returncode == 0, res.stderr
     assert json.loads((tmp_path / "metrics.json").read_text())["goal"] == "circle"
+
+
+def test_cli_eval_of_a_checkpoint_rebuilds_its_task(tmp_path):
+    cfg = EnvConfig(task="track", goal="circle", n_agents=2, morphologies=("1U", "12U"), episode_seconds=5.0, spawn_box=7.5)
+    ckpt = ppo.train(cfg, TINY, tmp_path / "run", iterations=1, progress=False)
+    res = _cli("eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'report'}")
+    assert res.returncode == 0, res.stderr
+    m = json.loads((tmp_path / "report" / "metrics.json").read_text())
+    assert (m["goal"], m["morphologies"], m["steps"]) == ("circle", ["1U", "12U"], 20)  # the checkpoint's task, the override's length
+    assert _cli("eval", f"checkpoint={tmp_path / 'nope.pt'}").returncode == 2
