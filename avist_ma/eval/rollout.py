@@ -70,7 +70,8 @@ class Trajectory:
 def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool = True) -> Trajectory:
     """Reset ``env`` (auto-reset must be off) and step ``policy`` for ``steps`` (default: one whole episode).
 
-    ``before_step(env, step)``, if given, runs before each step (scenario events); with
+    ``before_step(env, step)``, if given, runs before each step (scenario events) and returns
+    whether it changed anything an agent observes; with
     ``reset=False`` the episode starts from the env's current state (set up by the caller).
     """
     if env.config.auto_reset:
@@ -101,8 +102,7 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
 
     snapshot()
     for step in range(steps):
-        if before_step is not None:
-            before_step(env, step)
+        if before_step is not None and before_step(env, step):  # it changed the env: observe afresh
             obs = env._observe()
         action = policy_actions(policy, env, obs)
         res = env.step(action)

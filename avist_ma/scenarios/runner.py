@@ -73,8 +73,9 @@ def _event_schedule(env, scenario: Scenario):
     for e in scenario.events:
         by_step.setdefault(int(round(e["time"] / env.world.control_dt)), []).append(e)
 
-    def before_step(env, step):
-        for e in by_step.get(step, ()):
+    def before_step(env, step) -> bool:
+        events = by_step.get(step, ())
+        for e in events:
             for i in range(env.n_envs):
                 if e["type"] == "push":
                     env.world.push(i, e["agent"], e["force"], e["torque"], e["duration"])
@@ -82,6 +83,7 @@ def _event_schedule(env, scenario: Scenario):
                     env.world.set_thruster_fault(i, e["agent"], e["thruster"], e["efficiency"])
                 else:
                     env.camera_on[i, e["agent"]] = e["type"] == "camera_on"
+        return bool(events)
 
     return before_step
 
