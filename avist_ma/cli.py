@@ -1,6 +1,6 @@
 """The ``avist-ma`` command. Config values are Hydra overrides (``key=value``, ``group=option``).
 
-    avist-ma train [agent=ppo] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
+    avist-ma train [agent=ppo|dreamer] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
     avist-ma eval  [policy=controller|random|zero | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
     avist-ma scenario run FILE... [--record] [--out DIR] [--batch N] [--threads N]
@@ -27,7 +27,7 @@ from avist_ma.assets.spacecraft import MORPHOLOGIES
 from avist_ma.sim.disturbances import FaultConfig, PushConfig
 from avist_ma.sim.world import World
 
-AGENTS = ("ppo", "controller")
+AGENTS = ("ppo", "dreamer", "controller")
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
@@ -80,33 +80,58 @@ def compose(overrides: list[str]) -> tuple[dict, object]:
 
 # ----------------------------------------------------------------------------- commands
 def cmd_train(args: list[str]) -> int:
-    own, overrides = split_args(args, {"run_dir": str, "resume": str, "eval": bool, "iterations": int, "wall_seconds": float, "eval_envs": int})
+    own, overrides = split_args(args, {"run_dir": str, "resume": str, "eval": bool, "iterations": int, "agent_steps": int,
+                                       "wall_seconds": float, "eval_envs": int})
     cfg, env_cfg = compose(overrides)
     agent = cfg["agent"]
-    if agent["name"] != "ppo":
+    if agent["name"] not in ("ppo", "dreamer"):
         raise UsageError(f"agent={agent['name']} does not train; use `avist-ma eval policy={agent['name']}`")
-    from avist_ma.agents.ppo import train, train_cfg_from
+    if agent["name"] == "ppo" and "agent_steps" in own:
+        raise UsageError("agent_steps= is for agent=dreamer; PPO counts iterations=")
+    if agent["name"] == "dreamer" and "iterations" in own:
+        raise UsageError("iterations= is for agent=ppo; Dreamer counts agent_steps=")
+    from avist_ma.agents.checkpoints import checkpoint_info
 
     try:
-        train_cfg_from(agent)
-    except ValueError as exc:
+        if agent["name"] == "ppo":
+            from avist_ma.agents.ppo import train_cfg_from
+
+            train_cfg_from(agent)
+        else:
+            from avist_ma.agents.dreamer.trainer import split_agent_config
+
+            split_agent_config(agent)
+        if own.get("resume"):
+            found = checkpoint_info(own["resume"])["algo"]
+            if found != agent["name"]:
+                raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={agent['name']}")
+    except (ValueError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
     run_dir = Path(own.get("run_dir") or f"runs/{agent['name']}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}")
     print(f"avist-ma train: {agent['name']} on {env_cfg.task} ({env_cfg.resolved_target or 'free space'}), "
           f"{env_cfg.n_agents} agents x {agent['n_envs']} envs -> {run_dir}", flush=True)
     t0 = time.perf_counter()
-    checkpoint = train(env_cfg, agent, run_dir, seed=int(cfg.get("seed", 0)), resume=own.get("resume"),
-                       iterations=own.get("iterations"), wall_seconds=own.get("wall_seconds"))
-    from avist_ma.agents.ppo import read_checkpoint
+    seed = int(cfg.get("seed", 0))
+    if agent["name"] == "ppo":
+        from avist_ma.agents.ppo import train
+
+        checkpoint = train(env_cfg, agent, run_dir, seed=seed, resume=own.get("resume"), iterations=own.get("iterations"),
+                           wall_seconds=own.get("wall_seconds"))
+    else:
+        from avist_ma.agents.dreamer.trainer import train
+
+        checkpoint = train(env_cfg, agent, run_dir, seed=seed, resume=own.get("resume"), agent_steps=own.get("agent_steps"),
+                           wall_seconds=own.get("wall_seconds"))
     from avist_ma.eval.report import plot_training_curve
 
-    history = read_checkpoint(checkpoint)["infos"]["history"]
+    history = checkpoint_info(checkpoint)["history"]
     plot_training_curve(history, run_dir / "training_curve.png")
     last = history[-1]
-    print(f"trained {last['iteration']} iterations, {last['agent_steps']:,} agent-steps in {time.perf_counter() - t0:.0f} s; "
+    count = f"{last['iteration']} iterations" if "iteration" in last else f"{last['updates']} updates"
+    print(f"trained {count}, {last['agent_steps']:,} agent-steps in {time.perf_counter() - t0:.0f} s; "
           f"checkpoint {checkpoint}", flush=True)
     if own.get("eval", True):
-        return _evaluate(checkpoint, env_cfg, run_dir / "report", n_envs=own.get("eval_envs", 1), seed=int(cfg.get("seed", 0)))
+        return _evaluate(checkpoint, env_cfg, run_dir / "report", n_envs=own.get("eval_envs", 1), seed=seed)
     return 0
 
 
@@ -120,10 +145,10 @@ def cmd_eval(args: list[str]) -> int:
     if "seconds" in own:
         overrides.append(f"env.episode_seconds={own['seconds']}")
     if "checkpoint" in own:  # the checkpoint's own task, morphologies and rewards, then the overrides
-        from avist_ma.agents.ppo import read_checkpoint
+        from avist_ma.agents.checkpoints import checkpoint_info
 
         try:
-            saved = read_checkpoint(own["checkpoint"])["infos"]["env"]
+            saved = checkpoint_info(own["checkpoint"])["env"]
         except (FileNotFoundError, ValueError) as exc:
             raise UsageError(str(exc)) from None
         overrides = [_as_override(k, v) for k, v in _flatten(saved, "env")] + overrides
@@ -246,9 +271,10 @@ def run_rollout(n_envs: int, team: list[str], seconds: float, seed: int, threads
 
 
 HELP = {
-    "train": "Train a shared policy (PPO, rsl-rl-lib) on a task, then evaluate it. Own keys: run_dir=DIR, resume=CKPT "
-             "(continues the iteration count and optimizer), iterations=N, wall_seconds=S, eval=true|false, eval_envs=N. "
-             "Everything else is a Hydra override: agent=ppo, task=track|inspect, target=gateway|iss|venus_express|none, "
+    "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: run_dir=DIR, "
+             "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), iterations=N (PPO), agent_steps=N "
+             "(Dreamer), wall_seconds=S, eval=true|false, eval_envs=N. "
+             "Everything else is a Hydra override: agent=ppo|dreamer, task=track|inspect, target=gateway|iss|venus_express|none, "
              "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",
     "eval": "Roll out a policy for one episode and write a report folder (metrics.json, trajectory.npz, plots; heatmap for "
             "inspect). Own keys: policy=controller|random|zero|module:function, checkpoint=CKPT, pattern=circle|rectangle|"

@@ -72,7 +72,7 @@ def test_checkpoint_errors_name_the_problem(tmp_path):
     with pytest.raises(ValueError, match="not a readable checkpoint"):
         ppo.read_checkpoint(bad)
     torch.save({"something": 1}, tmp_path / "other.pt")
-    with pytest.raises(ValueError, match="not an avist_ma PPO checkpoint"):
+    with pytest.raises(ValueError, match="not an avist_ma checkpoint"):
         ppo.read_checkpoint(tmp_path / "other.pt")
     with pytest.raises(ValueError, match="agent.bogus"):
         ppo.train_cfg_from({**TINY, "bogus": 1})

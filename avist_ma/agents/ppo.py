@@ -216,7 +216,7 @@ def read_checkpoint(path: str | Path) -> dict:
         raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
     infos = state.get("infos") or {}
     if not isinstance(infos, dict) or infos.get("format") != CHECKPOINT_FORMAT or "actor_state_dict" not in state:
-        raise ValueError(f"{path} is not an avist_ma PPO checkpoint (written by `avist-ma train agent=ppo`)")
+        raise ValueError(f"{path} is not an avist_ma checkpoint (written by `avist-ma train agent=ppo` or `agent=dreamer`)")
     return state
 
 

@@ -43,7 +43,9 @@ class StepResult:
     """Episode reached its time limit this step."""
     info: dict
     """``reward_terms`` (dict of [N, K]), ``goal_distance`` [N, K] m, ``coverage`` [N], ``coverage_reachable`` [N],
-    ``collided`` [N, K], ``active`` [N, K], ``reset_envs`` [N] bool, ``final_observation``."""
+    ``collided`` [N, K], ``active`` [N, K], ``reset_envs`` [N] bool; with auto-reset ``final_observation``
+    [N, K, D]: every agent's observation before this step's resets and respawns (the last frame of an
+    ended episode or of a collided agent)."""
 
 
 class BatchedEnv:
@@ -359,14 +361,21 @@ class BatchedEnv:
             info["coverage"] = self.coverage.coverage()
             info["coverage_reachable"] = self.coverage.coverage_reachable()
 
+        # what a collided agent saw before it respawns (or its env resets): the last frame of its stream
+        before = self._observe() if newly.any() and self.config.collision != "freeze" else None
         self._handle_collisions(newly)
         done_envs = truncated[:, 0] | (~self.active).all(axis=1)
         observation = self._observe()
         info["reset_envs"] = np.zeros(self.n_envs, dtype=bool)
-        if self.config.auto_reset and done_envs.any():
-            info["final_observation"] = observation.copy()
-            info["reset_envs"] = done_envs
-            observation = self.reset(np.flatnonzero(done_envs))
+        if self.config.auto_reset:
+            final = observation.copy()
+            if before is not None:
+                ended = np.repeat(newly.any(axis=1, keepdims=True), self.n_agents, axis=1) if self.config.collision == "reset_env" else newly
+                final[ended] = before[ended]
+            info["final_observation"] = final
+            if done_envs.any():
+                info["reset_envs"] = done_envs
+                observation = self.reset(np.flatnonzero(done_envs))
         return StepResult(observation, reward.astype(np.float32), terminated, truncated, info)
 
     def _target_clearance_and_normal(self) -> tuple[np.ndarray, np.ndarray]:

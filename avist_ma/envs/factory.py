@@ -58,9 +58,10 @@ def load_config(overrides: list[str] = (), config_dir: str | Path | None = None)
         raise FileNotFoundError(f"no config.yaml in {config_dir}; pass config_dir=")
     from hydra.errors import HydraException
 
-    # env.* keys are checked against the dataclasses (with better messages than Hydra's
-    # struct mode), so let them through whether or not a YAML file mentions them
-    overrides = [f"++{o}" if o.startswith("env.") else o for o in overrides]
+    # env.* and agent.* keys are checked against the dataclasses and the learners' configs (with
+    # better messages than Hydra's struct mode), so let them through whether or not a YAML file
+    # mentions them
+    overrides = [f"++{o}" if o.startswith(("env.", "agent.")) else o for o in overrides]
     with initialize_config_dir(config_dir=str(config_dir), version_base=None):
         try:
             cfg = compose(config_name="config", overrides=list(overrides))

@@ -1,4 +1,4 @@
-"""Policies by name: ``controller``, ``random``, ``zero``, a PPO checkpoint path, or ``module:function``.
+"""Policies by name: ``controller``, ``random``, ``zero``, a PPO or Dreamer checkpoint path, or ``module:function``.
 
 A policy is anything with ``act(env, obs) -> actions [N, K, 8]`` (and optionally ``reset()``);
 a plain function ``f(env, obs)`` works too.
@@ -48,9 +48,9 @@ def make_policy(spec: str, seed: int = 0, controller: dict | None = None):
     if spec == "zero":
         return ZeroPolicy()
     if spec.endswith(".pt") or Path(spec).is_file():
-        from avist_ma.agents.ppo import load_policy
+        from avist_ma.agents.checkpoints import load_checkpoint_policy
 
-        return load_policy(spec)
+        return load_checkpoint_policy(spec)
     if ":" in spec:
         module, _, name = spec.partition(":")
         try:

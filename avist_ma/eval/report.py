@@ -151,7 +151,7 @@ def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int
 
 
 def plot_training_curve(history: list[dict], path: str | Path) -> Path:
-    """Mean episode return and goal distance against agent-steps, from a PPO checkpoint's history."""
+    """Mean episode return and goal distance against agent-steps, from a checkpoint's history (PPO or Dreamer)."""
     plt = _pyplot()
     steps = np.array([h["agent_steps"] for h in history])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))

@@ -1,0 +1,39 @@
+"""Checkpoints of either learner (PPO or Dreamer): which one wrote it, its env config, its history, its policy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+
+
+def checkpoint_info(path: str | Path) -> dict:
+    """``{"algo": "ppo"|"dreamer", "env": env config dict, "history": [...]}``; a clear error for anything else."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    try:
+        state = torch.load(path, weights_only=False, map_location="cpu")
+    except Exception as exc:
+        raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
+    if isinstance(state, dict) and state.get("algo") == "dreamer":
+        from avist_ma.agents.dreamer.trainer import read_checkpoint
+
+        state = read_checkpoint(path)
+        return {"algo": "dreamer", "env": state["env"], "history": state["history"]}
+    from avist_ma.agents.ppo import read_checkpoint
+
+    state = read_checkpoint(path)  # raises naming both kinds below when it is neither
+    return {"algo": "ppo", "env": state["infos"]["env"], "history": state["infos"]["history"]}
+
+
+def load_checkpoint_policy(path: str | Path):
+    """The deterministic policy of a PPO or Dreamer checkpoint."""
+    algo = checkpoint_info(path)["algo"]
+    if algo == "dreamer":
+        from avist_ma.agents.dreamer.trainer import load_policy
+
+        return load_policy(path)
+    from avist_ma.agents.ppo import load_policy
+
+    return load_policy(path)

@@ -1,0 +1,107 @@
+"""The DreamerV3 agent: one world model and one actor-critic shared by every row (agent x env).
+
+``act`` steps every row in one forward pass, carrying each row's recurrent state (reset where
+``is_first``); ``update`` makes one gradient step on a replayed batch [B, T]: world-model
+losses, then imagination from the (detached) posterior states, actor and critic losses, and the
+critic's loss on the replayed returns, all summed with the method's loss scales into one
+optimizer step. All randomness (latent samples, action noise) comes from the agent's own
+``torch.Generator``, so a seeded run repeats exactly and a checkpoint resumes exactly.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from avist_ma.agents.dreamer.behavior import Actor, Critic, PercentileNormalizer, imagination_losses, replay_value_loss
+from avist_ma.agents.dreamer.config import DreamerConfig
+from avist_ma.agents.dreamer.optim import LaProp
+from avist_ma.agents.dreamer.world_model import WorldModel
+
+
+class DreamerAgent(nn.Module):
+    def __init__(self, cfg: DreamerConfig, obs_size: int, act_size: int, seed: int = 0) -> None:
+        super().__init__()
+        self.cfg, self.obs_size, self.act_size = cfg, int(obs_size), int(act_size)
+        torch.manual_seed(seed)  # initial weights
+        self.wm = WorldModel(cfg, obs_size, act_size)
+        self.actor = Actor(cfg, act_size)
+        self.critic = Critic(cfg)
+        self.retnorm = PercentileNormalizer(cfg.retnorm_rate, cfg.retnorm_limit, cfg.retnorm_low, cfg.retnorm_high)
+        params = [*self.wm.parameters(), *self.actor.parameters(), *self.critic.net.parameters()]
+        self.opt = LaProp(params, lr=cfg.lr, agc=cfg.agc, eps=cfg.eps, beta1=cfg.beta1, beta2=cfg.beta2, warmup=cfg.warmup)
+        self.generator = torch.Generator().manual_seed(seed)
+        self.updates = 0
+
+    # ------------------------------------------------------------------ acting
+    def initial_state(self, rows: int) -> dict:
+        return {**self.wm.rssm.initial(rows), "action": torch.zeros(rows, self.act_size)}
+
+    @torch.no_grad()
+    def act(self, obs: torch.Tensor, state: dict, is_first: torch.Tensor, explore: bool = True) -> tuple[torch.Tensor, dict]:
+        """Actions [R, A] in [-1, 1] for observations [R, D]; ``is_first`` [R] bool resets a row's state."""
+        token = self.wm.encode(obs)
+        rssm, _ = self.wm.rssm.obs_step({"deter": state["deter"], "stoch": state["stoch"]}, state["action"], token, is_first, self.generator)
+        dist = self.actor(self.wm.rssm.feat(rssm))
+        action = (dist.sample(self.generator) if explore else dist.mean).clamp(-1.0, 1.0)
+        return action, {**rssm, "action": action}
+
+    # ------------------------------------------------------------------ learning
+    @torch.no_grad()
+    def imagine(self, start: dict, horizon: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """Roll the prior forward under the actor: features [B, H + 1, F] and actions [B, H + 1, A]."""
+        rssm = self.wm.rssm
+        state = start
+        feats = [rssm.feat(state)]
+        actions = []
+        for _ in range(horizon):
+            actions.append(self.actor(feats[-1]).sample(self.generator))
+            state = rssm.img_step(state, actions[-1], self.generator)
+            feats.append(rssm.feat(state))
+        actions.append(self.actor(feats[-1]).sample(self.generator))
+        return torch.stack(feats, 1), torch.stack(actions, 1)
+
+    def losses(self, batch: dict) -> tuple[dict, dict]:
+        """Every loss term (means over its steps) and metrics for one replayed batch of tensors [B, T, ...]."""
+        cfg = self.cfg
+        wm_losses, states, metrics = self.wm.loss(batch, self.generator)
+        b, t = batch["is_first"].shape
+        k = cfg.imag_last or t
+        start = {key: v[:, -k:].reshape(b * k, *v.shape[2:]).detach() for key, v in states.items()}
+        feat, action = self.imagine(start, cfg.imag_horizon)
+        with torch.no_grad():
+            reward = self.wm.reward(feat)
+            cont = self.wm.cont(feat)
+        ac_losses, ret, ac_metrics = imagination_losses(cfg, self.actor, self.critic, self.retnorm, feat, action, reward, cont)
+        replayed = self.wm.rssm.feat(states).detach()[:, -k:]
+        tail = {key: v[:, -k:] for key, v in batch.items()}
+        repval = replay_value_loss(cfg, self.critic, replayed, tail, ret[:, 0].reshape(b, k)) if k > 1 else torch.zeros(1)
+        losses = {**{key: v.mean() for key, v in {**wm_losses, **ac_losses}.items()}, "repval": repval.mean()}
+        return losses, {**metrics, **ac_metrics}
+
+    def update(self, batch: dict) -> dict:
+        """One optimizer step on a batch of numpy arrays from :class:`~avist_ma.agents.dreamer.replay.Replay`."""
+        tensors = {key: torch.as_tensor(v) for key, v in batch.items()}
+        losses, metrics = self.losses(tensors)
+        scales = self.cfg.loss_scales
+        total = sum(scales[key] * value for key, value in losses.items())
+        if not torch.isfinite(total):
+            raise FloatingPointError(f"dreamer: non-finite loss at update {self.updates}: { {k: float(v) for k, v in losses.items()} }")
+        self.opt.zero_grad(set_to_none=True)
+        total.backward()
+        self.opt.step()
+        self.critic.update_slow()
+        self.updates += 1
+        return {**{f"loss/{k}": float(v.detach()) for k, v in losses.items()}, **metrics, "loss/total": float(total.detach())}
+
+    # ------------------------------------------------------------------ checkpoints
+    def checkpoint_state(self) -> dict:
+        return {"modules": self.state_dict(), "opt": self.opt.state_dict(), "generator": self.generator.get_state(),
+                "updates": self.updates}
+
+    def load_checkpoint_state(self, state: dict) -> None:
+        self.load_state_dict(state["modules"])
+        self.opt.load_state_dict(state["opt"])
+        self.generator.set_state(state["generator"])
+        self.updates = int(state["updates"])
+

@@ -1,0 +1,104 @@
+"""Row environments for the Dreamer trainer: a fixed batch of rows, each one agent's stream, auto-reset.
+
+``step(actions [R, A] in [-1, 1])`` returns a :class:`RowStep`: ``obs`` (the next observation, the
+first of a new episode where a row ended), ``final_obs`` (what the row saw before any reset: the
+last frame of an ended episode), ``reward`` [R], ``last`` [R] (the row's episode ended this step)
+and ``terminal`` [R] (ended without a future: a collision, or a gymnasium termination).
+
+- :class:`AvistRows`: the batched core, rows = envs x agents (row = env * K + agent). A
+  collided agent ends its stream (terminal) and respawns (or its env resets, per config).
+- :class:`GymRows`: n copies of a gymnasium env with a Box action space (e.g. Pendulum-v1),
+  actions mapped from [-1, 1] onto the space's bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+
+@dataclass
+class RowStep:
+    obs: np.ndarray
+    final_obs: np.ndarray
+    reward: np.ndarray
+    last: np.ndarray
+    terminal: np.ndarray
+    log: dict = field(default_factory=dict)
+    """Per-step means for the logs (reward components, coverage, goal distance)."""
+
+
+class AvistRows:
+    def __init__(self, config, n_envs: int = 16, seed: int = 0, reward_scale: float = 1.0) -> None:
+        from avist_ma.envs.core import BatchedEnv
+
+        if not (np.isfinite(reward_scale) and reward_scale > 0):
+            raise ValueError(f"reward_scale must be a positive number, got {reward_scale}")
+        if config.collision == "freeze":
+            config = replace(config, collision="respawn")  # fixed rows: a frozen row would waste the batch
+        self.cfg = config
+        self.core = BatchedEnv(replace(config, auto_reset=True), n_envs=n_envs, seed=seed)
+        self.core.stagger_episodes(np.random.default_rng(seed))
+        self.n_envs, self.n_agents = n_envs, config.n_agents
+        self.rows = n_envs * config.n_agents
+        self.obs_size, self.act_size = self.core.observation_size, 8
+        self.reward_scale = float(reward_scale)
+
+    def reset(self) -> np.ndarray:
+        return self.core._observe().reshape(self.rows, -1)
+
+    def step(self, actions: np.ndarray) -> RowStep:
+        n, k = self.n_envs, self.n_agents
+        res = self.core.step(np.asarray(actions, np.float64).reshape(n, k, 8))
+        env_ended = res.info["reset_envs"]
+        if self.cfg.collision == "reset_env":
+            env_ended = env_ended | res.terminated.any(axis=1)
+        last = res.terminated | res.truncated | env_ended[:, None]
+        log = {f"reward/{name}": float(v.mean()) for name, v in res.info["reward_terms"].items()}
+        log["collisions"] = float(res.terminated.mean())
+        log["goal_distance"] = float(res.info["goal_distance"].mean())
+        if "coverage_reachable" in res.info:
+            log["coverage"] = float(res.info["coverage_reachable"].mean())
+        return RowStep(obs=res.observation.reshape(self.rows, -1), final_obs=res.info["final_observation"].reshape(self.rows, -1),
+                       reward=(res.reward * self.reward_scale).reshape(-1).astype(np.float32), last=last.reshape(-1),
+                       terminal=res.terminated.reshape(-1), log=log)
+
+    def close(self) -> None:
+        self.core.close()
+
+
+class GymRows:
+    def __init__(self, env_id: str, n_envs: int = 1, seed: int = 0, **kwargs) -> None:
+        import gymnasium as gym
+
+        self.envs = [gym.make(env_id, **kwargs) for _ in range(n_envs)]
+        space = self.envs[0].action_space
+        if not isinstance(space, gym.spaces.Box):
+            raise ValueError(f"{env_id}: GymRows needs a Box action space, got {space}")
+        self.low, self.high = space.low.astype(np.float64), space.high.astype(np.float64)
+        self.rows = n_envs
+        self.obs_size = int(np.prod(self.envs[0].observation_space.shape))
+        self.act_size = int(np.prod(space.shape))
+        self.seed = seed
+        self.reward_scale = 1.0
+
+    def reset(self) -> np.ndarray:
+        return np.stack([env.reset(seed=self.seed + i)[0].reshape(-1) for i, env in enumerate(self.envs)]).astype(np.float32)
+
+    def step(self, actions: np.ndarray) -> RowStep:
+        actions = np.asarray(actions, np.float64).reshape(self.rows, self.act_size)
+        scaled = self.low + (np.clip(actions, -1.0, 1.0) + 1.0) * 0.5 * (self.high - self.low)
+        obs, final, reward, last, terminal = [], [], [], [], []
+        for env, a in zip(self.envs, scaled):
+            o, r, term, trunc, _ = env.step(a.astype(env.action_space.dtype))
+            final.append(np.asarray(o, np.float32).reshape(-1))
+            reward.append(r)
+            last.append(term or trunc)
+            terminal.append(term)
+            obs.append(np.asarray(env.reset()[0], np.float32).reshape(-1) if term or trunc else final[-1])
+        return RowStep(np.stack(obs), np.stack(final), np.asarray(reward, np.float32), np.asarray(last), np.asarray(terminal))
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()

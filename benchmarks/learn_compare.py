@@ -1,0 +1,113 @@
+"""Dreamer against PPO on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
+
+    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 32] [--out runs/learn_compare]
+
+Both learners use their configs as they are (``configs/agent/ppo.yaml``, ``configs/agent/dreamer.yaml``;
+``--train-ratio`` and ``--set key=value`` change Dreamer's only) on the default ``track`` task
+(the mixed 1U/3U/6U/12U team, 60 s episodes). Returns are the mean training-episode return
+(unscaled reward) over the last episodes before the budget ran out; errors are the settled
+capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4 envs, after the 20 s spawn
+transient) of each final policy. Writes ``curves.png`` (return against agent-steps, every seed)
+and each run's folder under ``--out``. The last line is one JSON object (means over seeds).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy
+from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.factory import build_dataclass, load_config
+from avist_ma.eval import evaluate
+
+
+def _task(agent: str) -> tuple[EnvConfig, dict]:
+    cfg = load_config(["task=track", f"agent={agent}"])
+    env = dict(cfg["env"])
+    env["morphologies"] = tuple(env["morphologies"])
+    env_cfg = build_dataclass(EnvConfig, env, "env")
+    assert env_cfg.resolved_goal == "random_walk"
+    return env_cfg, cfg["agent"]
+
+
+def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> float:
+    m = evaluate(replace(env_cfg, goal="capsule", goal_speed=0.25), load_checkpoint_policy(ckpt), out, n_envs=4, seed=1000 + seed)
+    return float(m["position_error_settled_mean_m"]["mean"])
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--agent-steps", type=int, default=1_000_000)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--train-ratio", type=float, default=None, help="Dreamer's train ratio (default: its config's)")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
+    parser.add_argument("--out", default="runs/learn_compare")
+    args = parser.parse_args()
+    out = Path(args.out)
+    from avist_ma.agents import ppo
+    from avist_ma.agents.dreamer import trainer as dreamer
+
+    results = {"ppo": [], "dreamer": []}
+    for seed in args.seeds:
+        env_cfg, agent = _task("ppo")
+        rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+        t0 = time.perf_counter()
+        ckpt = ppo.train(env_cfg, agent, out / f"ppo_{seed}", seed=seed, iterations=math.ceil(args.agent_steps / rows_per_iteration),
+                         progress=False)
+        wall = time.perf_counter() - t0
+        results["ppo"].append({"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
+                               "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"ppo_{seed}" / "capsule", seed)})
+
+        env_cfg, agent = _task("dreamer")
+        agent = {**agent, **({"train_ratio": args.train_ratio} if args.train_ratio else {}),
+                 **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in args.set)}}
+        t0 = time.perf_counter()
+        ckpt = dreamer.train(env_cfg, agent, out / f"dreamer_{seed}", seed=seed, agent_steps=args.agent_steps, progress=False)
+        wall = time.perf_counter() - t0
+        results["dreamer"].append({"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
+                                   "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"dreamer_{seed}" / "capsule", seed)})
+        for algo in ("ppo", "dreamer"):
+            r = results[algo][-1]
+            print(f"seed {seed} {algo:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s, "
+                  f"final return {r['history'][-1]['mean_return']:.1f}, capsule position error {r['pos_err_m']:.3f} m", flush=True)
+
+    _plot(results, out / "curves.png")
+    mean = lambda algo, key: float(np.mean([r[key] if key != "return" else r["history"][-1]["mean_return"] for r in results[algo]]))
+    print(json.dumps({
+        "agent_steps": args.agent_steps, "seeds": args.seeds,
+        "dreamer_return": round(mean("dreamer", "return"), 1), "ppo_return": round(mean("ppo", "return"), 1),
+        "dreamer_pos_err_m": round(mean("dreamer", "pos_err_m"), 4), "ppo_pos_err_m": round(mean("ppo", "pos_err_m"), 4),
+        "dreamer_wall_s": round(mean("dreamer", "wall_s"), 1), "ppo_wall_s": round(mean("ppo", "wall_s"), 1),
+    }))
+
+
+def _plot(results: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for algo, color in (("ppo", "tab:blue"), ("dreamer", "tab:red")):
+        for i, r in enumerate(results[algo]):
+            h = r["history"]
+            ax.plot([x["agent_steps"] for x in h], [x["mean_return"] for x in h], color=color, lw=1.0, alpha=0.8,
+                    label=algo if i == 0 else None)
+    ax.set_xlabel("agent-steps"), ax.set_ylabel("mean training-episode return"), ax.set_yscale("symlog", linthresh=100.0)
+    ax.legend()
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()

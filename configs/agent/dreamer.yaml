@@ -1,0 +1,24 @@
+# DreamerV3 (2024+ revision, written here in PyTorch): one world model and one actor-critic
+# shared by every agent; each agent's stream is its own sequence in replay. Defaults are the
+# method's (REFERENCE.md, DreamerV3 section); any DreamerConfig field can be set here or as
+# agent.<field>=... (see avist_ma/agents/dreamer/config.py).
+name: dreamer
+# trainer
+n_envs: 16                 # envs of the batched core (x n_agents rows, one replay stream each)
+agent_steps: 1000000       # agent-steps to collect (train stops at whichever of these comes first)
+wall_seconds: null         # wall-clock budget, s
+save_every: 100000         # agent-steps between checkpoints (model_<agent_steps>.pt); checkpoint.pt at the end
+log_every: 50              # updates between TensorBoard rows
+reward_scale: 1.0          # symlog two-hot heads need no reward scaling
+save_replay: true          # false: smaller checkpoints, resume not exact (replay refills)
+# model
+size: 1m                   # 1m | 12m | 25m | 50m (deter, hidden, classes, units from the preset)
+# learning
+train_ratio: 32.0          # replayed steps per agent-step
+batch_size: 16
+batch_length: 64
+imag_horizon: 15
+imag_last: 0               # 0: imagine from every replayed step (the method); K: from the last K only (K x cheaper)
+lr: 4.0e-5
+warmup: 1000
+replay_capacity: 5000000
