@@ -161,6 +161,16 @@ def test_replay_windows_and_ring():
     assert batch["is_first"][:, 0].all()
     with pytest.raises(ValueError, match="no sequence"):
         Replay(1, 1, 1, 10).sample(1, 3, rng)
+    copy = Replay(streams=2, obs_size=1, act_size=1, capacity=20)
+    copy.load_state_dict(rep.state_dict())
+    a, b = rep.sample(50, 3, np.random.default_rng(1)), copy.sample(50, 3, np.random.default_rng(1))
+    assert all(np.array_equal(a[k], b[k]) for k in a)
+    partial = Replay(streams=3, obs_size=2, act_size=1, capacity=3000)
+    partial.add(np.arange(3), obs=np.ones((3, 2)), action=np.zeros((3, 1)), reward=np.zeros(3), is_first=np.ones(3, bool),
+                is_last=np.zeros(3, bool), is_terminal=np.zeros(3, bool))
+    assert partial.state_dict()["obs"].shape == (3, 1, 2)  # only what it holds is saved
+    with pytest.raises(ValueError, match="does not fit"):
+        Replay(streams=2, obs_size=2, act_size=1, capacity=3000).load_state_dict(partial.state_dict())
 
 
 def _structured_batch(b=4, t=8, obs=3, act=2, seed=0):
@@ -350,3 +360,14 @@ def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", "agent=dreamer", "agent.train_ratoi=3"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "agent.train_ratoi" in bad.stderr
+
+
+def test_presets_build_and_act():
+    sizes = {}
+    for size in ("1m", "12m"):
+        agent = DreamerAgent(DreamerConfig(size=size), obs_size=23, act_size=8)
+        sizes[size] = sum(p.numel() for p in agent.parameters() if p.requires_grad)
+        action, state = agent.act(torch.randn(3, 23), agent.initial_state(3), torch.ones(3, dtype=torch.bool))
+        assert action.shape == (3, 8) and float(action.abs().max()) <= 1.0
+        assert state["deter"].shape == (3, agent.cfg.deter) and state["stoch"].shape == (3, 32, agent.cfg.classes)
+    assert 0.4e6 < sizes["1m"] < 1.5e6 and 5e6 < sizes["12m"] < 15e6

@@ -71,11 +71,15 @@ class Replay:
         return int(np.minimum(self.count, self.size).sum())
 
     def state_dict(self) -> dict:
-        return {"count": self.count.copy(), **{k: v.copy() for k, v in self.data.items()}}
+        """The filled part of every stream (a fresh replay of millions of entries saves only what it holds)."""
+        used = int(min(self.count.max(initial=0), self.size))
+        return {"count": self.count.copy(), **{k: v[:, :used].copy() for k, v in self.data.items()}}
 
     def load_state_dict(self, state: dict) -> None:
+        used = state["obs"].shape[1]
         for key in KEYS:
-            if state[key].shape != self.data[key].shape:
-                raise ValueError(f"replay {key}: checkpoint shape {state[key].shape} != {self.data[key].shape}")
-            self.data[key][...] = state[key]
+            want = (self.streams, used, *self.data[key].shape[2:])
+            if used > self.size or state[key].shape != want:
+                raise ValueError(f"replay {key}: checkpoint shape {state[key].shape} does not fit this replay {self.data[key].shape}")
+            self.data[key][:, :used] = state[key]
         self.count[...] = state["count"]

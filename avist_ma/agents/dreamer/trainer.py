@@ -1,8 +1,9 @@
 """Dreamer training loop over row envs: act, record every row's stream, update at the train ratio, log, checkpoint.
 
-Checkpoints (``checkpoint.pt``, written atomically) hold the models, the optimizer, the whole
-replay (unless ``save_replay=False``), the agent's torch generator, the replay sampler's numpy
-state, the step and update counters and the history. Resuming one continues the learner
+Checkpoints (``checkpoint.pt``, rewritten atomically every ``save_every`` agent-steps and at
+the end) hold the models, the optimizer, the whole replay (unless ``save_replay=False``), the
+agent's torch generator, the replay sampler's numpy state, the step and update counters and
+the history; the ``model_<agent_steps>.pt`` snapshots beside it leave the replay out. Resuming one continues the learner
 exactly: the next update equals the one the uninterrupted run makes. The envs are not part of
 a checkpoint: a resumed run starts fresh episodes (seeded from the seed and the step count),
 and without the replay it refills the replay from scratch (not exact).
@@ -108,7 +109,8 @@ class DreamerTrainer:
                 if self.history:
                     bar.set_postfix(ret=f"{self.history[-1]['mean_return']:.1f}", upd=self.agent.updates)
             if next_save is not None and self.agent_steps >= next_save and self.run_dir is not None:
-                self.save(self.run_dir / f"model_{self.agent_steps}.pt")
+                self.save(self.run_dir / "checkpoint.pt")  # the whole state, replay included: a crash loses little
+                self.save(self.run_dir / f"model_{self.agent_steps}.pt", replay=False)  # light snapshots to keep
                 next_save += save_every
         if bar is not None:
             bar.close()
@@ -142,13 +144,15 @@ class DreamerTrainer:
             self.writer.flush()
 
     # ------------------------------------------------------------------ checkpoints
-    def save(self, path: str | Path) -> Path:
+    def save(self, path: str | Path, replay: bool | None = None) -> Path:
+        """Write a checkpoint atomically; ``replay`` (default: ``save_replay``) includes the replay."""
+        replay = self.save_replay if replay is None else replay
         state = {
             "format": CHECKPOINT_FORMAT, "algo": "dreamer", "config": dataclasses.asdict(self.cfg), "seed": self.seed,
             "obs_size": self.env.obs_size, "act_size": self.env.act_size, "rows": self.env.rows,
             "agent": self.agent.checkpoint_state(), "rng": self.rng.bit_generator.state, "agent_steps": self.agent_steps,
             "owed": self.owed, "history": self.history, "env": self.env_config, "trainer": self.trainer_config,
-            "replay": self.replay.state_dict() if self.save_replay else None,
+            "replay": self.replay.state_dict() if replay else None,
         }
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
