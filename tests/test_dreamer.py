@@ -360,6 +360,13 @@ def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", "agent=dreamer", "agent.train_ratoi=3"],
                          capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "agent.train_ratoi" in bad.stderr
+    wrong = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", "agent=ppo", f"resume={ckpt}"],
+                           capture_output=True, text=True, timeout=300)
+    assert wrong.returncode == 2 and "is a dreamer checkpoint" in wrong.stderr
+    ev = subprocess.run([sys.executable, "-m", "avist_ma.cli", "eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'ev'}"],
+                        capture_output=True, text=True, timeout=300)
+    assert ev.returncode == 0, ev.stderr
+    assert json.loads((tmp_path / "ev" / "metrics.json").read_text())["steps"] == 20  # the checkpoint's task, 2 s of it
 
 
 def test_presets_build_and_act():
