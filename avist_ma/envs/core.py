@@ -362,7 +362,7 @@ class BatchedEnv:
             info["coverage_reachable"] = self.coverage.coverage_reachable()
 
         # what a collided agent saw before it respawns (or its env resets): the last frame of its stream
-        before = self._observe() if newly.any() and self.config.collision != "freeze" else None
+        before = self._observe() if self.config.auto_reset and newly.any() and self.config.collision != "freeze" else None
         self._handle_collisions(newly)
         done_envs = truncated[:, 0] | (~self.active).all(axis=1)
         observation = self._observe()
