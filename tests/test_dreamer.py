@@ -79,7 +79,7 @@ def test_free_bits_hold_the_kl_loss_at_the_floor():
     prior = rssm.prior_logits(deter).detach()
     post = (prior + 0.01 * torch.randn_like(prior)).log_softmax(-1).requires_grad_(True)
     true_kl = categorical_kl(post, prior)
-    assert float(true_kl.max()) < 1.0  # below the floor
+    assert float(true_kl.detach().max()) < 1.0  # below the floor
     losses = rssm.kl_losses(deter, post)
     assert torch.all(losses["dyn"] == 1.0) and torch.all(losses["rep"] == 1.0)
     (losses["dyn"].sum() + losses["rep"].sum()).backward()
