@@ -7,15 +7,20 @@ from pathlib import Path
 import torch
 
 
-def checkpoint_info(path: str | Path) -> dict:
-    """``{"algo": "ppo"|"dreamer", "env": env config dict, "history": [...]}``; a clear error for anything else."""
+def load_file(path: str | Path):
+    """What ``torch.save`` wrote at ``path``; a clear error when there is nothing or it is unreadable."""
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"no checkpoint at {path}")
     try:
-        state = torch.load(path, weights_only=False, map_location="cpu")
+        return torch.load(path, weights_only=False, map_location="cpu")
     except Exception as exc:
         raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
+
+
+def checkpoint_info(path: str | Path) -> dict:
+    """``{"algo": "ppo"|"dreamer", "env": env config dict, "history": [...]}``; a clear error for anything else."""
+    state = load_file(path)
     if isinstance(state, dict) and state.get("algo") == "dreamer":
         from avist_ma.agents.dreamer.trainer import read_checkpoint
 
@@ -23,7 +28,7 @@ def checkpoint_info(path: str | Path) -> dict:
         return {"algo": "dreamer", "env": state["env"], "history": state["history"]}
     from avist_ma.agents.ppo import read_checkpoint
 
-    state = read_checkpoint(path)  # raises naming both kinds below when it is neither
+    state = read_checkpoint(path)  # raises naming both kinds when it is neither
     return {"algo": "ppo", "env": state["infos"]["env"], "history": state["infos"]["history"]}
 
 

@@ -207,13 +207,10 @@ class PPOPolicy:
 
 
 def read_checkpoint(path: str | Path) -> dict:
+    from avist_ma.agents.checkpoints import load_file
+
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    try:
-        state = torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
+    state = load_file(path)
     infos = state.get("infos") or {}
     if not isinstance(infos, dict) or infos.get("format") != CHECKPOINT_FORMAT or "actor_state_dict" not in state:
         raise ValueError(f"{path} is not an avist_ma checkpoint (written by `avist-ma train agent=ppo` or `agent=dreamer`)")

@@ -176,13 +176,10 @@ class DreamerTrainer:
 
 
 def read_checkpoint(path: str | Path) -> dict:
+    from avist_ma.agents.checkpoints import load_file
+
     path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    try:
-        state = torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
+    state = load_file(path)
     if not isinstance(state, dict) or state.get("algo") != "dreamer" or state.get("format") != CHECKPOINT_FORMAT:
         raise ValueError(f"{path} is not an avist_ma Dreamer checkpoint (written by `avist-ma train agent=dreamer`)")
     return state
