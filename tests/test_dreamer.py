@@ -352,6 +352,13 @@ def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
     assert state["agent_steps"] == 60 and state["agent"]["updates"] > 0
     m = json.loads((tmp_path / "run" / "report" / "metrics.json").read_text())
     assert m["task"] == "track" and len(m["morphologies"]) == 2
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    events = EventAccumulator(str(tmp_path / "run"))
+    events.Reload()
+    tags = set(events.Tags()["scalars"])
+    assert {"loss/dyn", "loss/rep", "loss/rec", "loss/policy", "loss/value", "train/kl", "train/return_scale",
+            "episode/return", "env/goal_distance"} <= tags, tags
     again = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", *tiny, "agent_steps=20", f"resume={ckpt}", "eval=false",
                             f"run_dir={tmp_path / 'more'}"], capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
