@@ -57,6 +57,7 @@ class DreamerTrainer:
         self.writer = None
         self._returns: list[float] = []
         self._last_metrics: dict = {}
+        self._on_log = None
 
     # ------------------------------------------------------------------ the loop
     def train(self, agent_steps: int, wall_seconds: float | None = None, save_every: int | None = None, log_every: int = 50,
@@ -130,7 +131,7 @@ class DreamerTrainer:
         row = {"updates": self.agent.updates, "agent_steps": self.agent_steps, "wall_s": round(wall, 3), "mean_return": ret,
                "coverage": env_means.get("coverage", float("nan")), "goal_distance": env_means.get("goal_distance", float("nan"))}
         self.history.append(row)
-        if getattr(self, "_on_log", None) is not None:
+        if self._on_log is not None:
             self._on_log(row)
         if self.run_dir is not None:
             if self.writer is None:

@@ -12,7 +12,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from avist_ma.agents.dreamer.config import DreamerConfig
-from avist_ma.agents.dreamer.networks import MLP, BlockLinear, NormAct, TwoHot, categorical_kl, init_linear, sample_onehot, symlog, unimix_logits
+from avist_ma.agents.dreamer.networks import MLP, BlockLinear, NormAct, TwoHot, categorical_kl, sample_onehot, symlog, unimix_logits
 
 
 class RSSM(nn.Module):
@@ -129,5 +129,3 @@ class WorldModel(nn.Module):
         metrics = {"kl": float(kl.mean()), "post_entropy": float(-(post.detach().exp() * post.detach()).sum(-1).sum(-1).mean())}
         return losses, states, metrics
 
-
-__all__ = ["RSSM", "WorldModel", "init_linear"]
