@@ -10,7 +10,7 @@ from avist_ma.assets.targets import Target, coverage_mesh, lunar_gateway
 from avist_ma.coverage.camera import CameraConfig
 from avist_ma.coverage.export import count_colors, export_ply, heatmap_png
 from avist_ma.coverage.tracker import CoverageConfig, CoverageTracker
-from avist_ma.coverage.visibility import Visibility, reachable_faces
+from avist_ma.coverage.visibility import RayCaster, Visibility, reachable_faces
 
 WIDE = dict(hfov_deg=120.0, vfov_deg=120.0, range_min=0.0, range_max=100.0)
 
@@ -56,6 +56,25 @@ def _front_area_seen(target, camera, position=(0, 0, 0), forward=(1, 0, 0), tilt
     t = np.deg2rad(tilt_deg)
     front = mesh.normals @ np.array([-np.cos(t), -np.sin(t), 0.0]) > 0.99
     return mesh.areas[np.intersect1d(faces, np.flatnonzero(front))].sum() / mesh.areas[front].sum()
+
+
+def test_occlusion_query_agrees_with_an_independent_first_hit():
+    """RayCaster.clear (embree's occlusion query, stopped at a distance) against trimesh's
+    pure-numpy first hit: a ray is clear exactly when its first hit lies beyond the limit."""
+    box = trimesh.creation.box((2.0, 2.0, 2.0))
+    rng = np.random.default_rng(3)
+    origins = rng.uniform(-6, 6, (400, 3))
+    origins = origins[np.abs(origins).max(axis=1) > 1.5]  # outside the box
+    directions = rng.uniform(-1.5, 1.5, origins.shape) - origins  # about two in three aim at the box
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    limit = rng.uniform(0.5, 12.0, len(origins))
+    first = np.full(len(origins), np.inf)
+    loc, ray, _ = RayMeshIntersector(box).intersects_location(origins, directions, multiple_hits=True)
+    np.minimum.at(first, ray, np.linalg.norm(loc - origins[ray], axis=1))
+    margin = np.abs(first - limit) > 1e-3  # float32 rays: skip limits within a hair of the surface
+    assert margin.sum() > 300 and (first < limit).sum() > 50 and (first > limit).sum() > 50
+    clear = RayCaster(box).clear(origins, directions, limit)
+    np.testing.assert_array_equal(clear[margin], (first >= limit)[margin])
 
 
 def test_plate_in_band_seen_outside_band_or_behind_or_tilted_not():

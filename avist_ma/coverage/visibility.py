@@ -70,6 +70,17 @@ class RayCaster:
         parts = self._pool.map(lambda idx: self._run(o[idx[0] : idx[-1] + 1], d[idx[0] : idx[-1] + 1]), chunks)
         return np.concatenate(list(parts))
 
+    def clear(self, origins: np.ndarray, directions: np.ndarray, distance: np.ndarray) -> np.ndarray:
+        """Whether each unit ray meets no triangle before ``distance``, [R] bool. An occlusion
+        query: embree stops at the first triangle found in range, about 40% cheaper here
+        than the first hit."""
+        o = np.ascontiguousarray(origins, dtype=np.float32)
+        d = np.ascontiguousarray(directions, dtype=np.float32)
+        if len(o) == 0:
+            return np.zeros(0, dtype=bool)
+        limit = np.ascontiguousarray(distance, dtype=np.float32)
+        return self._scene.run(o, d, query="OCCLUDED", dists=limit) < 0
+
     def _run(self, o: np.ndarray, d: np.ndarray) -> np.ndarray:
         res = self._scene.run(o, d, output=1)
         tfar = res["tfar"]
@@ -98,6 +109,8 @@ class Visibility:
         self.mesh = mesh
         self.camera = camera
         self.rays = RayCaster(occluder)
+        self._tan_h = np.float32(np.tan(np.deg2rad(camera.hfov_deg) / 2))
+        self._tan_v = np.float32(np.tan(np.deg2rad(camera.vfov_deg) / 2))
         self.lit = lit_faces(mesh, camera, self.rays)
         """Faces the sun lights (all True without a sun), [F]."""
         self._build_patches()
@@ -159,14 +172,16 @@ class Visibility:
         # stage 1: cameras x patches, conservative sphere and normal-cone bounds. Range and
         # frustum tests on the full grid are matrix products (no [M, P, 3] temporaries); the
         # costlier normal-cone test runs on their survivors only.
-        pc, r = self.patch_center, self.patch_radius + 1e-3  # slack covers float32 rounding
+        r = self.patch_radius + 1e-3  # slack covers float32 rounding
         p32 = cam_pos.astype(np.float32)
         dist2 = (p32 * p32).sum(1)[:, None] + self._patch_center_sq[None] - 2.0 * (p32 @ self._patch_center32.T)
         keep = dist2 <= (cam.range_max + r) ** 2
         keep &= dist2 >= np.maximum(cam.range_min - r, 0.0) ** 2
-        pw = planes_world.reshape(n_cam, 4, 3).astype(np.float32)
-        for k in range(4):  # sphere wholly outside one side plane: culled
-            keep &= pw[:, k] @ self._patch_center32.T >= (pw[:, k] * p32).sum(1)[:, None] - r
+        pw = planes_world.astype(np.float32)  # [M * 4, 3]
+        offset = (pw.reshape(n_cam, 4, 3) * p32[:, None]).sum(2)  # [M, 4]
+        side = (pw @ self._patch_center32.T).reshape(n_cam, 4, -1)  # signed distances to the 4 side planes
+        for k in range(4):  # a sphere wholly outside one side plane is culled
+            keep &= side[:, k] >= offset[:, k, None] - r
         cam_idx, patch_idx = np.nonzero(keep)
         dist = np.sqrt(np.maximum(dist2[cam_idx, patch_idx], 1e-12))
         rp = r[patch_idx]
@@ -176,24 +191,32 @@ class Visibility:
         facing = np.arccos(np.clip(cos_facing, -1.0, 1.0)) - spread - self.patch_cone[patch_idx] <= np.deg2rad(cam.max_incidence_deg)
         cam_idx, patch_idx = cam_idx[facing], patch_idx[facing]
 
-        # stage 2: the faces of surviving patches, exact tests on [S pairs, G faces] arrays,
-        # float32, one contiguous array per vector component (much faster than [S, G, 3])
+        # stage 2: the faces of the surviving patches, tested exactly. (Splitting it over two
+        # threads was measured here: no faster, the arrays are memory-bound.)
+        return self._faces_seen(cam_pos.astype(np.float32), cam_rot.astype(np.float32), cam_idx, patch_idx)
+
+    def _faces_seen(self, pos32, rot32, cam_idx, patch_idx):
+        """Stage 2 on (camera, patch) pairs [S]: the exact per-face tests on [S, G] float32
+        arrays, one contiguous array per vector component (much faster than [S, G, 3])."""
+        cam = self.camera
         g = self.patch_faces.shape[1]
-        c = np.take(self._patch_centroids, patch_idx, axis=1)  # [3, S, G]
-        nrm = np.take(self._patch_normals, patch_idx, axis=1)
-        p32 = cam_pos.astype(np.float32).T[:, cam_idx, None]  # [3, S, 1]
-        r32 = cam_rot.astype(np.float32)[cam_idx].transpose(1, 2, 0)[..., None]  # [3, 3, S, 1]: columns forward, left, up
-        vx, vy, vz = c - p32
+        v = np.take(self._patch_centroids, patch_idx, axis=1)  # [3, S, G]
+        v -= pos32.T[:, cam_idx, None]  # camera -> face centroid
+        vx, vy, vz = v
+        r32 = rot32[cam_idx].transpose(1, 2, 0)[..., None]  # [3, 3, S, 1]: columns forward, left, up
         fwd, left, up = (r32[0, k] * vx + r32[1, k] * vy + r32[2, k] * vz for k in range(3))
         d = np.sqrt(vx * vx + vy * vy + vz * vz)
-        th, tv = np.float32(np.tan(a)), np.float32(np.tan(b))
-        ok = self._patch_ok[patch_idx] & (fwd > 0) & (np.abs(left) <= fwd * th) & (np.abs(up) <= fwd * tv)
+        ok = self._patch_ok[patch_idx] & (fwd > 0)
+        ok &= np.abs(left) <= fwd * self._tan_h
+        ok &= np.abs(up) <= fwd * self._tan_v
         ok &= (d >= cam.range_min) & (d <= cam.range_max)
+        nrm = np.take(self._patch_normals, patch_idx, axis=1)
         ok &= -(nrm[0] * vx + nrm[1] * vy + nrm[2] * vz) >= np.float32(cam.cos_max_incidence) * d
-        s_idx, g_idx = np.nonzero(ok)
-        d = d[s_idx, g_idx]
-        direction = np.stack([vx[s_idx, g_idx], vy[s_idx, g_idx], vz[s_idx, g_idx]], axis=1) / d[:, None]
-        return cam_idx[s_idx], self.patch_faces[patch_idx[s_idx], g_idx], d, direction
+        flat = np.flatnonzero(ok)
+        s_idx, g_idx = flat // g, flat % g
+        d = d.reshape(-1)[flat]
+        direction = v.reshape(3, -1)[:, flat].T / d[:, None]
+        return cam_idx[s_idx], self.patch_faces.reshape(-1)[patch_idx[s_idx] * g + g_idx], d, direction
 
     def visible(self, cam_pos: np.ndarray, cam_rot: np.ndarray, keep=None) -> tuple[np.ndarray, np.ndarray]:
         """(camera index, face index) of every face each camera sees, cameras flattened [M].
@@ -204,10 +227,9 @@ class Visibility:
         if keep is not None:
             mask = keep(cam_idx, face_idx)
             cam_idx, face_idx, dist, direction = cam_idx[mask], face_idx[mask], dist[mask], direction[mask]
-        origins = np.asarray(cam_pos, dtype=np.float32).reshape(-1, 3)[cam_idx]
-        hit = self.rays.first_hit(origins, direction)
+        origins = np.take(np.asarray(cam_pos, dtype=np.float32).reshape(-1, 3), cam_idx, axis=0)
         # the ray reaches the centroid before anything else (float32 rays: a relative tolerance)
-        clear = hit >= dist * (1.0 - 1e-5) - 1e-4
+        clear = self.rays.clear(origins, direction, dist * (1.0 - 1e-5) - 1e-4)
         return cam_idx[clear], face_idx[clear]
 
 
