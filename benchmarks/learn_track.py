@@ -3,7 +3,11 @@ then evaluated on the capsule trajectory (L = 10 m, r = 2 m, 0.25 m/s) beside th
 
     python benchmarks/learn_track.py [--minutes 20] [--out runs/learn_track] [--seed 0]
 
-The PPO config is ``configs/agent/ppo.yaml`` as it is (the baseline of later comparisons). Both
+The PPO config is ``configs/agent/ppo.yaml`` as it is (the baseline of later comparisons, with
+its goal-speed and spawn-attitude curriculum); the env adds the goal's velocity to the paper's
+23-value observation (``env.observe_goal_velocity``), since the MLP policy has no memory, and a
+cost of 1 per (rad/s)^2 of body rate (``env.reward.angular_rate=-1``; 0 in the reference), without
+which PPO learns to tumble, pointing each thruster in turn. Both
 policies fly the same seeded capsule episodes (4 envs x the mixed 1U/3U/6U/12U team, 60 s each);
 errors are means over all agents after the 20 s spawn transient. Writes the training curve
 (``training_curve.png``) and both eval reports under ``--out``. The last line is one JSON object.
@@ -29,9 +33,13 @@ def main() -> None:
     parser.add_argument("--out", default="runs/learn_track")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-envs", type=int, default=4)
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="a config override, e.g. env.observe_goal_velocity=true (repeatable; state it with the figures)")
     args = parser.parse_args()
     out = Path(args.out)
-    cfg = load_config(["task=track", "agent=ppo"])
+    # a memoryless MLP cannot infer a moving goal's velocity from one frame: it observes it; and a
+    # small cost on body rates (not a reference term) keeps PPO from learning to tumble
+    cfg = load_config(["task=track", "agent=ppo", "env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", *args.set])
     env_dict = dict(cfg["env"])
     env_dict["morphologies"] = tuple(env_dict["morphologies"])
     env_cfg = build_dataclass(EnvConfig, env_dict, "env")

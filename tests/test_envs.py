@@ -156,6 +156,30 @@ def test_tracking_observation_by_hand():
     env.close()
 
 
+def test_goal_velocity_observation():
+    """With ``observe_goal_velocity`` the observation ends in the goal's velocity, body frame:
+    on a capsule at 0.25 m/s its norm is the speed and it points along the path; on random
+    walks it is the goal's last step over the control period."""
+    env = BatchedEnv(EnvConfig(task="track", n_agents=2, goal="capsule", goal_speed=0.25, observe_goal_velocity=True), n_envs=2, seed=1)
+    assert env.observation_size == 26
+    dt = env.world.control_dt
+    for _ in range(5):
+        before = env.goal_position.copy()
+        result = env.step(np.full((2, 2, 8), -1.0))
+        rotation = quat_to_matrix(env.world.quaternion)
+        world_v = np.einsum("nkij,nkj->nki", rotation, result.observation[..., 23:26])  # back to the world frame
+        np.testing.assert_allclose(np.linalg.norm(world_v, axis=-1), 0.25, rtol=1e-5)
+        np.testing.assert_allclose(world_v, (env.goal_position - before) / dt, atol=0.25 * 0.02)  # chord vs tangent
+    walk = BatchedEnv(EnvConfig(task="track", n_agents=2, observe_goal_velocity=True), n_envs=2, seed=1)
+    for _ in range(5):
+        before = walk.goal_position.copy()
+        result = walk.step(np.full((2, 2, 8), -1.0))
+        rotation = quat_to_matrix(walk.world.quaternion)
+        world_v = np.einsum("nkij,nkj->nki", rotation, result.observation[..., 23:26])
+        np.testing.assert_allclose(world_v, (walk.goal_position - before) / dt, atol=1e-5)
+    assert BatchedEnv(EnvConfig(task="track", n_agents=1), n_envs=1).observation_size == 23  # off by default: the paper's 23
+
+
 def test_reward_terms_by_hand():
     w = terms.RewardWeights()
     d = np.array([[0.05]])
@@ -174,6 +198,9 @@ def test_reward_terms_by_hand():
     np.testing.assert_allclose(out["action_rate"], -16 * (0.25 + 1) / 8)
     np.testing.assert_allclose(out["calm"], 128 * orient * (1 - np.tanh(np.sqrt(1.25) / 0.2)))
     np.testing.assert_allclose(out["raw_action"], -0.1 * (4 + 0.25) / 8)
+    spin = terms.tracking_rewards(terms.RewardWeights(angular_rate=-0.5), action, u, u_prev, offset, rel, np.array([[[0.3, -0.4, 1.2]]]))
+    np.testing.assert_allclose(spin["angular_rate"], -0.5 * (0.09 + 0.16 + 1.44))
+    assert "angular_rate" not in out
     far = terms.tracking_rewards(w, action, u, u_prev, np.array([[[10.0, 0, 0]]]), rel)
     assert far["position_tracking"][0, 0] == -16.0  # clamped
     # zero thrust costs nothing in the magnitude penalty, whatever the raw action below zero

@@ -47,6 +47,44 @@ def test_train_save_resume_continues_iterations_and_optimizer(tmp_path):
     assert (tmp_path / "b" / "model_3.pt").is_file()
 
 
+def test_goal_speed_curriculum_ramps_with_agent_steps(tmp_path):
+    """``curriculum_steps``: the difficulty before each iteration is agent-steps done / ramp
+    (2 envs x 2 agents x 8 steps = 32 per iteration here, ramp 64: 0, 0.5, then 1 from the third on)."""
+    ckpt = ppo.train(TRACK, {**TINY, "iterations": 4, "curriculum_steps": 64}, tmp_path, progress=False)
+    history = ppo.read_checkpoint(ckpt)["infos"]["history"]
+    assert [h["curriculum"] for h in history] == [0.0, 0.5, 1.0, 1.0]
+    with pytest.raises(ValueError, match="curriculum_steps"):
+        ppo.train_cfg_from({**TINY, "curriculum_steps": -1})
+
+
+def test_curriculum_slows_random_walks_and_paths():
+    from avist_ma.envs import BatchedEnv
+
+    walk = BatchedEnv(EnvConfig(task="track", n_agents=2), n_envs=2, seed=0)
+    walk.set_curriculum(0.0)
+    for _ in range(10):  # the walk's smoothed step decays toward zero: 0.8 per step
+        walk.step(np.full((2, 2, 8), -1.0))
+    before = walk.goal_position.copy()
+    walk.step(np.full((2, 2, 8), -1.0))
+    assert np.linalg.norm(walk.goal_position - before, axis=-1).max() <= 0.1 * 0.8**10 + 1e-12
+    path = BatchedEnv(EnvConfig(task="track", n_agents=2, goal="circle", goal_speed=0.4), n_envs=1, seed=0)
+    path.set_curriculum(0.5)
+    before = path.goal_position.copy()
+    path.step(np.full((1, 2, 8), -1.0))
+    np.testing.assert_allclose(np.linalg.norm(path.goal_position - before, axis=-1), 0.2 * path.world.control_dt, rtol=0.02)
+    with pytest.raises(ValueError, match="curriculum scale"):
+        path.set_curriculum(1.5)
+    # spawn attitudes: within scale x 180 deg of the goal's
+    from avist_ma.sim.rotations import quat_to_matrix
+
+    for scale in (0.0, 0.25):
+        walk.set_curriculum(scale)
+        walk.reset()
+        rel = np.einsum("nkji,nkjl->nkil", quat_to_matrix(walk.world.quaternion), walk.goal_rotation)
+        angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+        assert angle.max() <= 180 * scale + 1e-4
+
+
 def test_interrupted_checkpoint_write_never_replaces_a_good_one(tmp_path, monkeypatch):
     good = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
     before = good.read_bytes()

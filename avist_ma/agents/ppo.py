@@ -31,13 +31,16 @@ CHECKPOINT_FORMAT = 1
 
 def train_cfg_from(agent: dict) -> dict:
     """rsl-rl's ``train_cfg`` from the ``agent`` block of the Hydra config (``configs/agent/ppo.yaml``)."""
-    known = {"name", "num_steps_per_env", "save_interval", "algorithm", "actor", "critic", "iterations", "wall_seconds", "n_envs", "logger", "reward_scale"}
+    known = {"name", "num_steps_per_env", "save_interval", "algorithm", "actor", "critic", "iterations", "wall_seconds", "n_envs", "logger", "reward_scale", "curriculum_steps"}
     unknown = sorted(set(agent) - known)
     if unknown:
         raise ValueError(f"agent: unknown key(s) {[f'agent.{k}' for k in unknown]}; allowed: {sorted(known)}")
     for key in ("num_steps_per_env", "save_interval"):
         if int(agent[key]) != agent[key] or agent[key] < 1:
             raise ValueError(f"agent.{key} must be an integer >= 1, got {agent[key]!r}")
+    ramp = agent.get("curriculum_steps", 0)
+    if ramp is None or int(ramp) != ramp or ramp < 0:
+        raise ValueError(f"agent.curriculum_steps must be an integer >= 0 (agent-steps; 0 = off), got {ramp!r}")
     return {
         "num_steps_per_env": int(agent["num_steps_per_env"]),
         "save_interval": int(agent["save_interval"]),
@@ -74,7 +77,8 @@ def env_config_from_dict(data: dict) -> EnvConfig:
 class AvistRunner(OnPolicyRunner):
     """``OnPolicyRunner`` with atomic checkpoints, exact iteration counts and a wall-clock budget."""
 
-    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", progress: bool = True) -> None:
+    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", progress: bool = True,
+                 curriculum_steps: int = 0) -> None:
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints both networks
             super().__init__(env, copy.deepcopy(train_cfg), log_dir=log_dir, device=device)
         self.train_cfg = copy.deepcopy(train_cfg)
@@ -82,6 +86,8 @@ class AvistRunner(OnPolicyRunner):
         self.history: list[dict] = []
         """One row per iteration: iteration, agent_steps, wall_s, mean_return, coverage."""
         self.agent_steps = 0
+        self.curriculum_steps = int(curriculum_steps)
+        """Goal speeds ramp linearly from 0 to the configured speed over this many agent-steps (0: off)."""
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str, infos: dict | None = None) -> None:
@@ -125,6 +131,7 @@ class AvistRunner(OnPolicyRunner):
         self._returns: list[float] = []
         self._goal_distance: list[float] = []
         for it in range(start_it, total_it):
+            self._apply_goal_speed_curriculum()
             start = time.time()
             with torch.inference_mode():
                 for _ in range(self.cfg["num_steps_per_env"]):
@@ -163,6 +170,11 @@ class AvistRunner(OnPolicyRunner):
             self.save(os.path.join(self.logger.log_dir, "checkpoint.pt"))
             self.logger.stop_logging_writer()
 
+    def _apply_goal_speed_curriculum(self) -> None:
+        """Set the env's goal speed scale from the agent-steps done (so a resumed run picks up where it was)."""
+        if self.curriculum_steps > 0:
+            self.env.core.set_curriculum(min(1.0, self.agent_steps / self.curriculum_steps))
+
     def _history_row(self, it: int, wall: float, steps_per_s: float) -> dict:
         """Mean return (unscaled reward) of the episodes that ended in this iteration, and its goal distance."""
         ret = float(np.mean(self._returns[-200:])) if self._returns else (self.history[-1]["mean_return"] if self.history else float("nan"))
@@ -170,7 +182,7 @@ class AvistRunner(OnPolicyRunner):
         cov = [e["/coverage"] for e in self.logger.ep_extras if "/coverage" in e]
         row = {"iteration": it + 1, "agent_steps": self.agent_steps, "wall_s": round(wall, 3), "mean_return": ret,
                "goal_distance": float(np.mean(self._goal_distance)), "coverage": float(np.mean(cov)) if cov else float("nan"),
-               "steps_per_s": float(steps_per_s)}
+               "steps_per_s": float(steps_per_s), "curriculum": float(getattr(getattr(self.env, "core", None), "curriculum", 1.0))}
         self._goal_distance = []
         self.history.append(row)
         return row
@@ -268,7 +280,7 @@ def train(env_config: EnvConfig, agent: dict, run_dir: str | Path, seed: int = 0
     env = AvistRslRlEnv(env_config, n_envs=int(agent.get("n_envs", 64)), seed=seed, reward_scale=float(agent.get("reward_scale", 1.0)))
     env.stagger_episodes(seed)
     run_dir = Path(run_dir)
-    runner = AvistRunner(env, train_cfg, log_dir=str(run_dir), progress=progress)
+    runner = AvistRunner(env, train_cfg, log_dir=str(run_dir), progress=progress, curriculum_steps=int(agent.get("curriculum_steps", 0)))
     if resume is not None:
         read_checkpoint(resume)  # a clear error before rsl-rl's
         runner.load(str(resume))

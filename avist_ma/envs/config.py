@@ -68,6 +68,9 @@ class EnvConfig:
     """What happens to an agent that collides: ``respawn`` near its goal, ``reset_env``, or ``freeze`` (masked)."""
     auto_reset: bool = True
     """Reset envs whose episode ended (the batched adapters); PettingZoo turns it off."""
+    observe_goal_velocity: bool = False
+    """Append the goal's velocity, body frame, to the observation (3 values after the paper's 23).
+    A memoryless policy (PPO's MLP) cannot infer it from one frame; a recurrent one (DreamerV3) can."""
     neighbors: int = 3
     """Teammates in the inspect observation (nearest first, zero-padded with a mask)."""
     unseen_patches: int = 48

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 
 from avist_ma.assets.spacecraft import NUM_THRUSTERS, get_morphology
 from avist_ma.assets.targets import get_target
@@ -79,6 +80,9 @@ class BatchedEnv:
 
         self.goal_kind = config.resolved_goal
         self.walk = RandomWalkGoals(n, k) if self.goal_kind == "random_walk" else None
+        self._walk_step_range = self.walk.step_range if self.walk is not None else None
+        self.curriculum = 1.0
+        """Difficulty in [0, 1] (1: the task as configured); see :meth:`set_curriculum`."""
         self.paths = PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed) if self.walk is None else None
         if self.goal_kind == "orbit":
             self._orbits = self._build_orbits()
@@ -96,6 +100,8 @@ class BatchedEnv:
         self.episode_return = np.zeros((n, k))
         self.goal_position = np.zeros((n, k, 3))
         self.goal_rotation = np.tile(np.eye(3), (n, k, 1, 1))
+        self.goal_velocity = np.zeros((n, k, 3))
+        """World-frame velocity of each goal, m/s (zero for held goals)."""
         self._status = None
         self._bound = np.full((n, k), -np.inf)  # clearance lower bounds and where they were taken
         self._bound_at = np.zeros((n, k, 3))
@@ -113,7 +119,7 @@ class BatchedEnv:
     # ------------------------------------------------------------------ sizes
     @property
     def observation_size(self) -> int:
-        base = 23
+        base = 23 + (3 if self.config.observe_goal_velocity else 0)
         if not self.inspect:
             return base
         return base + 4 + 7 * self.config.neighbors + 1 + 5
@@ -263,7 +269,13 @@ class BatchedEnv:
             rng = self._rngs[i]
             pos.append(self.goal_position[i] + rng.uniform(-cfg.spawn_offset, cfg.spawn_offset, (k, 3)))
             q = rng.normal(size=(k, 4))
-            quat.append(q / np.linalg.norm(q, axis=1, keepdims=True))
+            q /= np.linalg.norm(q, axis=1, keepdims=True)
+            if self.curriculum < 1.0:  # near the goal attitude: a turn of up to curriculum x 180 deg
+                axis = q[:, 1:] / np.maximum(np.linalg.norm(q[:, 1:], axis=1, keepdims=True), 1e-12)
+                angle = rng.uniform(0.0, np.pi * self.curriculum, k)
+                xyzw = (Rotation.from_matrix(self.goal_rotation[i]) * Rotation.from_rotvec(axis * angle[:, None])).as_quat()
+                q = xyzw[:, [3, 0, 1, 2]]  # MuJoCo's (w, x, y, z)
+            quat.append(q)
             vel.append(rng.uniform(-cfg.spawn_speed, cfg.spawn_speed, (k, 3)))
             spin.append(np.deg2rad(rng.uniform(-cfg.spawn_spin_deg, cfg.spawn_spin_deg, (k, 3))))
         return np.array(pos), np.array(quat), np.array(vel), np.array(spin)
@@ -275,12 +287,17 @@ class BatchedEnv:
         if self.walk is not None:
             self.goal_position = self.walk.position.copy()
             forward = self.walk.heading
+            self.goal_velocity = self.walk.heading * (self.walk.step / self.world.control_dt)[..., None]
             if surface_look:
                 forward = -self.field.query(self.goal_position)[1]
-        elif surface_look:
-            self.goal_position, _, forward = self.paths.sample(self.world.step_count * self.world.control_dt, with_attribute=True)
         else:
-            self.goal_position, forward = self.paths.sample(self.world.step_count * self.world.control_dt)
+            t = self.world.step_count * self.world.control_dt
+            if surface_look:
+                self.goal_position, tangent, forward = self.paths.sample(t, with_attribute=True)
+            else:
+                self.goal_position, tangent = self.paths.sample(t)
+                forward = tangent
+            self.goal_velocity = tangent * self.paths.speed
         if self.inspect and not surface_look:
             forward = self.target.mesh.bounds.mean(axis=0) - self.goal_position
         look = look_rotation(forward, self._goal_up)
@@ -290,6 +307,7 @@ class BatchedEnv:
         if self._held.any():
             self.goal_position = np.where(self._held[..., None], self._held_position, self.goal_position)
             self.goal_rotation = np.where(self._held[..., None, None], self._held_rotation, self.goal_rotation)
+            self.goal_velocity = np.where(self._held[..., None], 0.0, self.goal_velocity)
 
     def set_goal(self, env: int, agent: int, position, rotation=None) -> None:
         """Hold one agent's goal at a fixed pose (body-to-world ``rotation``, default: the camera
@@ -311,6 +329,20 @@ class BatchedEnv:
         self._held_position[env, agent], self._held_rotation[env, agent] = position, rotation
         self._refresh_goals()
         self._goal_error_cache = None
+
+    def set_curriculum(self, scale: float) -> None:
+        """Set the task's difficulty in [0, 1] for a training curriculum: goal speeds (the random
+        walk's step range, or the speed along paths) are ``scale`` times the configured ones, and
+        below 1 each spawn attitude is the goal's turned by an angle up to ``scale`` x 180 deg
+        about a random axis (at 1: uniformly random, as configured). 0: still goals, spawned aligned."""
+        if not (np.isfinite(scale) and 0.0 <= scale <= 1.0):
+            raise ValueError(f"curriculum scale must lie in [0, 1], got {scale}")
+        self.curriculum = float(scale)
+        if self.walk is not None:
+            lo, hi = self._walk_step_range
+            self.walk.step_range = (lo * scale, hi * scale)
+        else:
+            self.paths.speed = self.config.goal_speed * scale
 
     def _walk_noise(self) -> np.ndarray:
         """[N, K, 4] uniforms for one random-walk step: each env draws blocks of 256 steps from its
@@ -456,7 +488,7 @@ class BatchedEnv:
     def _rewards(self, action: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
         offset, rel = self._goal_error()
         self._goal_error_cache = (offset, rel)
-        out = terms.tracking_rewards(self.weights, action, u, self.previous_thrust, offset, rel)
+        out = terms.tracking_rewards(self.weights, action, u, self.previous_thrust, offset, rel, self.world.angular_velocity_body)
         if self.inspect:
             out["coverage"] = np.zeros((self.n_envs, self.n_agents))
             due = self.world.step_count % self._coverage_every == 0
@@ -476,6 +508,8 @@ class BatchedEnv:
         offset, rel = cached if cached is not None else self._goal_error()
         v_body = terms.to_body(rotation, w.linear_velocity)
         parts = [terms.tracking_observation(self.previous_action, v_body, w.angular_velocity_body, offset, rel)]
+        if self.config.observe_goal_velocity:
+            parts.append(terms.to_body(rotation, self.goal_velocity))
         if self.inspect:
             parts.append(self._inspect_observation(rotation))
         obs = np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]

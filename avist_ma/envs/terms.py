@@ -20,7 +20,7 @@ def to_body(rotation: np.ndarray, v: np.ndarray) -> np.ndarray:
 
 def relative_rotation(rotation: np.ndarray, goal_rotation: np.ndarray) -> np.ndarray:
     """R_rel = R^T R_goal: the goal attitude in the body frame, [N, K, 3, 3]."""
-    return np.einsum("nkji,nkjl->nkil", rotation, goal_rotation)
+    return np.matmul(rotation.swapaxes(-1, -2), goal_rotation)  # matmul: about twice einsum's speed here
 
 
 def rotation_6d(r: np.ndarray) -> np.ndarray:
@@ -56,6 +56,10 @@ class RewardWeights:
     calm: float = 128.0
     """x orientation term x (1 - tanh(|du| / calm_scale)): holding still at the goal."""
     calm_scale: float = 0.2
+    angular_rate: float = 0.0
+    """x |omega|^2, body rates in (rad/s)^2. Not a reference term (0 there): a learner that
+    cannot yet earn the orientation reward (it counts only within ~0.1 m of the goal) may
+    tumble to point its thrusters; a small weight rules that out and costs a slew little."""
     raw_action: float = -0.1
     """x mean of the raw action's excess beyond [-1, 1], squared (keeps unbounded policies bounded)."""
     coverage: float = 3000.0
@@ -109,8 +113,12 @@ def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
     return np.clip((margin - clearance) / margin, 0.0, 1.0) ** 2
 
 
-def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_rot) -> dict[str, np.ndarray]:
-    """Every tracking component, weighted, [N, K] each."""
+def angular_rate_penalty(angular_velocity: np.ndarray) -> np.ndarray:
+    return np.sum(angular_velocity * angular_velocity, axis=-1)
+
+
+def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_rot, angular_velocity=None) -> dict[str, np.ndarray]:
+    """Every tracking component, weighted, [N, K] each (``angular_rate`` only with ``angular_velocity``)."""
     d = np.linalg.norm(goal_offset, axis=-1)
     precision = position_precision(d, w.precision_scale)
     orient = orientation_alignment(relative_rot, precision, w.orientation_scale)
@@ -123,4 +131,4 @@ def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_
         "orientation": s * w.orientation * orient,
         "calm": s * w.calm * calm_at_goal(orient, u, u_prev, w.calm_scale),
         "raw_action": s * w.raw_action * raw_action_excess(action),
-    }
+    } | ({} if angular_velocity is None else {"angular_rate": s * w.angular_rate * angular_rate_penalty(angular_velocity)})

@@ -5,6 +5,8 @@
 # so returns suit the value function, a fixed learning rate (rsl-rl's adaptive schedule drove it
 # to its 1e-5 floor within 20 iterations here) and a small initial action noise (with noise
 # 0.5 random thrust swamps the 0.14 m/s^2 authority; at 0.2 station keeping is learned in ~1M steps).
+# Curriculum (added with a note, issue 6): without it PPO settles on zero thrust on random-walk goals, which
+# outrun its reach before it learns anything; started on still goals and aligned spawns it keeps up as they speed up.
 name: ppo
 n_envs: 64                 # envs of the rsl-rl adapter (x n_agents rows)
 iterations: 1000           # learning iterations (train stops at whichever of these comes first)
@@ -12,6 +14,7 @@ wall_seconds: null         # wall-clock budget, s
 num_steps_per_env: 32
 save_interval: 50          # iterations between checkpoints (model_<iterations>.pt); checkpoint.pt at the end
 reward_scale: 0.01         # the learner sees reward x this (the env's reward terms stay as documented)
+curriculum_steps: 8000000  # goal speeds and spawn attitude spread ramp from 0 to the task's over this many agent-steps (0 = off)
 algorithm:
   learning_rate: 1.0e-3
   schedule: fixed

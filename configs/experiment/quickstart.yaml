@@ -10,3 +10,4 @@ agent:
   n_envs: 16
   wall_seconds: 180
   reward_scale: 0.1
+  curriculum_steps: 0      # inspect from the first step: a 3-minute run has no time for the track curriculum
