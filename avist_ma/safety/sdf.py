@@ -243,11 +243,14 @@ class SignedDistanceField:
         return self.query(points)[0]
 
 
+_CELL_CORNERS = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=np.int64)
+
+
 def _trilinear(values: np.ndarray, base: np.ndarray, strides: tuple[int, int, int], frac: np.ndarray, h: float):
     """Trilinear value and gradient in cells whose corner (0,0,0) sits at flat index ``base``."""
-    sx, sy, sz = strides
-    c = [values[base + dx * sx + dy * sy + dz * sz].astype(np.float64) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)]
-    c000, c001, c010, c011, c100, c101, c110, c111 = c
+    offsets = _CELL_CORNERS @ np.asarray(strides)  # the 8 corners' flat offsets, x-major as unpacked below
+    c = values[base[:, None] + offsets].astype(np.float64)  # one gather [P, 8]: far fewer numpy calls than eight
+    c000, c001, c010, c011, c100, c101, c110, c111 = c.T
     fx, fy, fz = frac[:, 0], frac[:, 1], frac[:, 2]
     # interpolate along z, then y, then x
     c00 = c000 + (c001 - c000) * fz
