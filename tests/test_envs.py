@@ -242,6 +242,22 @@ def test_collided_agent_leaves_pettingzoo_and_respawns_in_rows():
     rows.close()
 
 
+def test_unseen_patch_area_kept_in_step_with_the_seen_mask():
+    """The per-patch unseen area, updated from each coverage update's new faces, equals a
+    recount from the tracker's seen mask, across updates and a reset of one env."""
+    env = BatchedEnv(EnvConfig(task="inspect", n_agents=2, episode_seconds=4.0), n_envs=2, seed=0)
+    rng = np.random.default_rng(0)
+    for step in range(60):
+        if step == 25:
+            env.reset([1])
+        env.step(rng.uniform(-1, 1, (2, 2, 8)))
+        direct = np.stack([np.bincount(env._face_patch, weights=env._face_weight * ~env.coverage.seen[i], minlength=len(env.patch_centres))
+                           for i in range(2)])
+        np.testing.assert_allclose(env._unseen_area, direct, atol=1e-9)
+    assert env.coverage.seen.any()  # the cameras saw something, so the bookkeeping was exercised
+    env.close()
+
+
 def test_coverage_reward_sums_to_final_coverage():
     env = BatchedEnv(EnvConfig(task="inspect", target="venus_express", n_agents=3, episode_seconds=40.0), n_envs=2, seed=0)
     total = np.zeros((2, 3))

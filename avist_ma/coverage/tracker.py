@@ -55,6 +55,8 @@ class CoverageUpdate:
     """Newly seen area credited to each agent (first seer), [N, K] m^2."""
     views: np.ndarray
     """Faces each camera saw in this update, [N, K]."""
+    new_faces: np.ndarray
+    """Faces first seen in this update, as flat indices env * F + face into [N, F]."""
 
 
 class CoverageTracker:
@@ -123,6 +125,7 @@ class CoverageTracker:
         n_faces = self.seen.shape[1]
         seen, first, count = self.seen.reshape(-1), self.first_seer.reshape(-1), self.view_count.reshape(-1)  # views
         flat_all = env * n_faces + face_idx  # 1-D indices: cheaper than (env, face) pairs
+        new_flat = []
         for a in range(k):
             mine = order[bounds[a] : bounds[a + 1]]
             e, flat = env[mine], flat_all[mine]
@@ -131,6 +134,7 @@ class CoverageTracker:
             ne, nflat = e[new], flat[new]
             seen[nflat] = True
             first[nflat] = a
+            new_flat.append(nflat)
             nf = nflat - ne * n_faces
             new_area[:, a] = np.bincount(ne, weights=self.area[nf], minlength=n)
             self._seen_reachable_area += np.bincount(ne, weights=self._reachable_area_of_face[nf], minlength=n)
@@ -141,7 +145,7 @@ class CoverageTracker:
 
         reached = self.coverage_reachable()[:, None] >= np.asarray(self.config.milestones)[None] - 1e-12
         self.milestone_time = np.where(reached & np.isnan(self.milestone_time), np.asarray(time, dtype=float)[:, None], self.milestone_time)
-        return CoverageUpdate(new_area.sum(axis=1) / self.total_area, new_area, views)
+        return CoverageUpdate(new_area.sum(axis=1) / self.total_area, new_area, views, np.concatenate(new_flat))
 
     def reset(self, env_ids) -> None:
         """Forget everything seen in the given envs."""

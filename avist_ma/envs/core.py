@@ -170,6 +170,7 @@ class BatchedEnv:
         self.monitor.reset(ids)
         if self.coverage is not None:
             self.coverage.reset(ids)
+            self._unseen_area[ids] = self._patch_reachable
         self._bound[ids] = -np.inf  # teleported: query the field afresh
         self._goal_error_cache = None
         self._rotation = quat_to_matrix(self.world.quaternion)
@@ -495,7 +496,10 @@ class BatchedEnv:
             if due.any():
                 upd = self.coverage.update(self.world.position, self.world.quaternion, self.world.time, active=self.active & self.camera_on & due[:, None])
                 out["coverage"] = self.weights.coverage * np.broadcast_to(upd.new_area_fraction[:, None], out["coverage"].shape).copy()
-                self._unseen_dirty = True
+                env, face = np.divmod(upd.new_faces, self.coverage.seen.shape[1])
+                n_patch = len(self.patch_centres)
+                self._unseen_area -= np.bincount(env * n_patch + self._face_patch[face], weights=self._face_weight[face],
+                                                 minlength=self.n_envs * n_patch).reshape(self.n_envs, n_patch)
             clearance = np.minimum(self._status.target_distance, self._status.agent_distance)
             out["proximity"] = self.weights.proximity * terms.proximity_penalty(clearance, self.config.safety_margin)
         return out
@@ -552,17 +556,18 @@ class BatchedEnv:
                 if members.any():
                     centres[j] = np.average(c[members], axis=0, weights=mesh.areas[members])
         self.patch_centres = centres
-        membership = np.zeros((len(c), len(centres)))
-        membership[np.arange(len(c)), label] = mesh.areas * self.coverage.reachable
-        self._patch_membership = membership
-        self._patch_area = np.maximum(membership.sum(axis=0), 1e-12)
-        self._unseen_dirty = True
+        self._face_patch = label
+        self._face_weight = mesh.areas * self.coverage.reachable  # reachable area of each face
+        self._patch_reachable = np.bincount(label, weights=self._face_weight, minlength=len(centres))
+        self._patch_area = np.maximum(self._patch_reachable, 1e-12)
+        # unseen reachable area per (env, patch), kept up to date from each update's new faces:
+        # O(new faces) per update instead of a [N, F] x [F, P] product (whose threaded BLAS
+        # workers then spin and take a core from the physics)
+        self._unseen_area = np.tile(self._patch_reachable, (self.n_envs, 1))
 
     def _unseen_direction(self, rotation: np.ndarray) -> np.ndarray:
         """Body-frame direction [3], distance and unseen fraction of the nearest patch with unseen reachable area."""
-        if self._unseen_dirty:
-            self._unseen_fraction = ((~self.coverage.seen).astype(np.float64) @ self._patch_membership) / self._patch_area
-            self._unseen_dirty = False
+        self._unseen_fraction = self._unseen_area / self._patch_area
         n, k = self.n_envs, self.n_agents
         pos = self.world.position.reshape(n * k, 3)
         c = self.patch_centres

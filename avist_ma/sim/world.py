@@ -145,7 +145,7 @@ class World:
             if key not in compiled:
                 compiled[key] = build_env_model(team, cfg.physics_dt, cfg.integrator)
             self.models.append(copy.copy(compiled[key]))  # own copy: morphology writes stay per env
-        n_threads = cfg.n_threads or os.cpu_count() or 1
+        n_threads = min(cfg.n_threads or os.cpu_count() or 1, self.n_envs)  # a thread per env at most
         self._datas = [mujoco.MjData(self.models[0]) for _ in range(n_threads)]
         self._rollout = rollout.Rollout(nthread=n_threads)
 
