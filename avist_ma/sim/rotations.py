@@ -5,24 +5,21 @@ from __future__ import annotations
 import numpy as np
 
 
-# R (flattened row-major) = 1 + 2 * (q q^T flattened) @ _QQ_TO_R: each entry of R is a signed sum of
-# products of two quaternion components, so one outer product and one small matmul build every matrix.
-_QQ_TO_R = np.zeros((16, 9))
-for _entry, _terms in enumerate([
-    [(-1, 2, 2), (-1, 3, 3)], [(1, 1, 2), (-1, 0, 3)], [(1, 1, 3), (1, 0, 2)],
-    [(1, 1, 2), (1, 0, 3)], [(-1, 1, 1), (-1, 3, 3)], [(1, 2, 3), (-1, 0, 1)],
-    [(1, 1, 3), (-1, 0, 2)], [(1, 2, 3), (1, 0, 1)], [(-1, 1, 1), (-1, 2, 2)],
-]):
-    for _sign, _a, _b in _terms:
-        _QQ_TO_R[4 * _a + _b, _entry] += 2.0 * _sign
-_IDENTITY_FLAT = np.eye(3).reshape(9)
-
-
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] (body to world) from unit quaternions [..., 4] (w, x, y, z)."""
-    q = np.asarray(q, dtype=np.float64)
-    outer = (q[..., :, None] * q[..., None, :]).reshape(-1, 16)
-    return (outer @ _QQ_TO_R + _IDENTITY_FLAT).reshape(q.shape[:-1] + (3, 3))
+    """Rotation matrices [..., 3, 3] (body to world) from unit quaternions [..., 4] (w, x, y, z).
+
+    Element-wise on purpose: an outer product and a small matmul measured no faster inside the
+    env step (numpy's BLAS threads then spin, taking a core from the physics)."""
+    q = np.asarray(q)
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack(
+        [
+            1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y),
+            2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x),
+            2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y),
+        ],
+        axis=-1,
+    ).reshape(q.shape[:-1] + (3, 3))
 
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
