@@ -192,12 +192,12 @@ def test_world_model_learns_a_fixed_batch():
         losses, _, _ = agent.wm.loss(batch, agent.generator)
         return sum(cfg.loss_scales[k] * v.mean() for k, v in losses.items())
 
-    before = float(wm_loss())
+    before = float(wm_loss().detach())
     for _ in range(300):
         opt.zero_grad()
         wm_loss().backward()
         opt.step()
-    after = float(wm_loss())
+    after = float(wm_loss().detach())
     assert after <= 0.5 * before, (before, after)
 
 
