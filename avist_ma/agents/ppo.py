@@ -38,9 +38,9 @@ def train_cfg_from(agent: dict) -> dict:
     for key in ("num_steps_per_env", "save_interval"):
         if int(agent[key]) != agent[key] or agent[key] < 1:
             raise ValueError(f"agent.{key} must be an integer >= 1, got {agent[key]!r}")
-    ramp = agent.get("curriculum_steps", 0)
-    if ramp is None or int(ramp) != ramp or ramp < 0:
-        raise ValueError(f"agent.curriculum_steps must be an integer >= 0 (agent-steps; 0 = off), got {ramp!r}")
+    steps = agent.get("curriculum_steps", 0)
+    if steps is None or int(steps) != steps or steps < 0:
+        raise ValueError(f"agent.curriculum_steps must be an integer >= 0 (agent-steps; 0 = off), got {steps!r}")
     return {
         "num_steps_per_env": int(agent["num_steps_per_env"]),
         "save_interval": int(agent["save_interval"]),
@@ -87,7 +87,7 @@ class AvistRunner(OnPolicyRunner):
         """One row per iteration: iteration, agent_steps, wall_s, mean_return, coverage."""
         self.agent_steps = 0
         self.curriculum_steps = int(curriculum_steps)
-        """Goal speeds ramp linearly from 0 to the configured speed over this many agent-steps (0: off)."""
+        """The task's difficulty (``BatchedEnv.set_curriculum``) ramps from 0 to 1 over this many agent-steps (0: off)."""
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str, infos: dict | None = None) -> None:
@@ -131,7 +131,7 @@ class AvistRunner(OnPolicyRunner):
         self._returns: list[float] = []
         self._goal_distance: list[float] = []
         for it in range(start_it, total_it):
-            self._apply_goal_speed_curriculum()
+            self._apply_curriculum()
             start = time.time()
             with torch.inference_mode():
                 for _ in range(self.cfg["num_steps_per_env"]):
@@ -170,8 +170,8 @@ class AvistRunner(OnPolicyRunner):
             self.save(os.path.join(self.logger.log_dir, "checkpoint.pt"))
             self.logger.stop_logging_writer()
 
-    def _apply_goal_speed_curriculum(self) -> None:
-        """Set the env's goal speed scale from the agent-steps done (so a resumed run picks up where it was)."""
+    def _apply_curriculum(self) -> None:
+        """Set the env's difficulty from the agent-steps done (so a resumed run picks up where it was)."""
         if self.curriculum_steps > 0:
             self.env.core.set_curriculum(min(1.0, self.agent_steps / self.curriculum_steps))
 
