@@ -182,7 +182,7 @@ class AvistRunner(OnPolicyRunner):
         cov = [e["/coverage"] for e in self.logger.ep_extras if "/coverage" in e]
         row = {"iteration": it + 1, "agent_steps": self.agent_steps, "wall_s": round(wall, 3), "mean_return": ret,
                "goal_distance": float(np.mean(self._goal_distance)), "coverage": float(np.mean(cov)) if cov else float("nan"),
-               "steps_per_s": float(steps_per_s), "curriculum": float(getattr(getattr(self.env, "core", None), "curriculum", 1.0))}
+               "steps_per_s": float(steps_per_s), "curriculum": self.env.core.curriculum}
         self._goal_distance = []
         self.history.append(row)
         return row
