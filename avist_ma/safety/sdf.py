@@ -108,16 +108,26 @@ class SignedDistanceField:
         self.config = config
         self.target_bounds = np.asarray(target_bounds, dtype=np.float64)
         self.origin = np.asarray(origin, dtype=np.float64)
-        self.coarse = coarse
         self.tile_index = tile_index
-        self.tiles = tiles
         self.build_seconds = build_seconds
         t = config.tile_cells
         self._coarse_cell = config.cell * t
         self._fine_shape = np.array(tile_index.shape) * t  # fine cells per axis
-        self._tiles_flat = tiles.reshape(-1)
         self._tile_index_flat = tile_index.reshape(-1)
-        self._coarse_flat = coarse.reshape(-1)
+        # fine tiles then coarse nodes in one flat array, so one gather serves a query that
+        # mixes fine and coarse points (tiles and coarse are views into it: no second copy)
+        self._values = np.concatenate([np.asarray(tiles, dtype=np.float32).reshape(-1), np.asarray(coarse, dtype=np.float32).reshape(-1)])
+        self.tiles = self._values[: tiles.size].reshape(tiles.shape)
+        self.coarse = self._values[tiles.size :].reshape(coarse.shape)
+        n = t + 1
+        sy, sz = coarse.shape[1], coarse.shape[2]
+        self._fine_strides = np.array([n * n, n, 1])
+        self._coarse_strides = np.array([sy * sz, sz, 1])
+        self._corner_offsets = np.stack([_CELL_CORNERS @ self._fine_strides, _CELL_CORNERS @ self._coarse_strides])  # [2, 8]
+        self._coarse_start = tiles.size
+        self._max_coarse_cell = np.array(tile_index.shape) - 1
+        self._error_bounds = np.array([self.fine_error_bound, self._coarse_cell * np.sqrt(3) / 2 + 1e-4])
+        self._cell_sizes = np.array([config.cell, self._coarse_cell])
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -203,28 +213,16 @@ class SignedDistanceField:
         tile = cell // t
         ty, tz = self.tile_index.shape[1:]
         slot = self._tile_index_flat[(tile[:, 0] * ty + tile[:, 1]) * tz + tile[:, 2]]
-        fine = slot >= 0
-        n = t + 1
-        if fine.all():  # the usual case near the target: no masking
-            local = cell - tile * t
-            base = slot.astype(np.int64) * n**3 + local[:, 0] * n * n + local[:, 1] * n + local[:, 2]
-            dist, grad = _trilinear(self._tiles_flat, base, (n * n, n, 1), gc - cell, cfg.cell)
-            err = np.full(len(p), self.fine_error_bound)
-        else:
-            dist = np.empty(len(p))
-            grad = np.empty((len(p), 3))
-            err = np.full(len(p), self._coarse_cell * np.sqrt(3) / 2 + 1e-4)
-            if fine.any():
-                local = cell[fine] - tile[fine] * t
-                base = slot[fine].astype(np.int64) * n**3 + local[:, 0] * n * n + local[:, 1] * n + local[:, 2]
-                dist[fine], grad[fine] = _trilinear(self._tiles_flat, base, (n * n, n, 1), gc[fine] - cell[fine], cfg.cell)
-                err[fine] = self.fine_error_bound
-            coarse = ~fine
-            c = gc[coarse] / t
-            ci = np.minimum(c.astype(np.int64), np.array(self.tile_index.shape) - 1)
-            sy, sz = self.coarse.shape[1], self.coarse.shape[2]
-            base = ci[:, 0] * sy * sz + ci[:, 1] * sz + ci[:, 2]
-            dist[coarse], grad[coarse] = _trilinear(self._coarse_flat, base, (sy * sz, sz, 1), c - ci, self._coarse_cell)
+        coarse = (slot < 0).astype(np.int64)  # 0: in a fine tile, 1: the coarse grid
+        # fine cell: node (slot, local) of the tiles; coarse cell: node ci of the coarse grid
+        c = gc / t  # coarse-grid coordinates
+        ci = np.minimum(c.astype(np.int64), self._max_coarse_cell)
+        fine_base = slot.astype(np.int64) * (t + 1) ** 3 + (cell - tile * t) @ self._fine_strides
+        coarse_base = self._coarse_start + ci @ self._coarse_strides
+        base = np.where(coarse, coarse_base, fine_base)
+        frac = np.where(coarse[:, None], c - ci, gc - cell)
+        dist, grad = _trilinear(self._values, base, self._corner_offsets[coarse], frac, self._cell_sizes[coarse])
+        err = self._error_bounds[coarse]
 
         if beyond.any():
             direction = off_grid[beyond]
@@ -246,9 +244,9 @@ class SignedDistanceField:
 _CELL_CORNERS = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=np.int64)
 
 
-def _trilinear(values: np.ndarray, base: np.ndarray, strides: tuple[int, int, int], frac: np.ndarray, h: float):
-    """Trilinear value and gradient in cells whose corner (0,0,0) sits at flat index ``base``."""
-    offsets = _CELL_CORNERS @ np.asarray(strides)  # the 8 corners' flat offsets, x-major as unpacked below
+def _trilinear(values: np.ndarray, base: np.ndarray, offsets: np.ndarray, frac: np.ndarray, h: np.ndarray):
+    """Trilinear value and gradient in cells whose corner (0,0,0) sits at flat index ``base`` [P];
+    ``offsets`` [P, 8] are the corners' flat offsets (x-major, as unpacked below), ``h`` [P] the cell sizes."""
     c = values[base[:, None] + offsets].astype(np.float64)  # one gather [P, 8]: far fewer numpy calls than eight
     c000, c001, c010, c011, c100, c101, c110, c111 = c.T
     fx, fy, fz = frac[:, 0], frac[:, 1], frac[:, 2]
@@ -265,4 +263,4 @@ def _trilinear(values: np.ndarray, base: np.ndarray, strides: tuple[int, int, in
     dz0 = (c001 - c000) * (1 - fy) + (c011 - c010) * fy
     dz1 = (c101 - c100) * (1 - fy) + (c111 - c110) * fy
     gz = dz0 * (1 - fx) + dz1 * fx
-    return value, np.stack([gx, gy, gz], axis=1) / h
+    return value, np.stack([gx, gy, gz], axis=1) / h[:, None]
