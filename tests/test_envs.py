@@ -121,6 +121,26 @@ def test_orbits_and_patterns_stay_outside_standoff(target):
         env.close()
 
 
+def test_walk_goals_share_the_agents_field_query():
+    """The env batches the goals' distance queries with the agents': the goals move exactly as
+    a standalone random walk that queries the field itself, fed the same noise."""
+    import copy
+
+    env = BatchedEnv(EnvConfig(task="track", target="gateway", goal="random_walk", n_agents=4), n_envs=4, seed=2)
+    alone = copy.deepcopy(env.walk)
+    drawn, draw = [], env._walk_noise
+    env._walk_noise = lambda: drawn.append(draw()) or drawn[-1]
+    queried = 0
+    for _ in range(200):
+        env.step(np.full((4, 4, 8), -1.0))
+        alone.advance(drawn[-1], env.field, env.standoff + 0.5)
+        queried += int(alone._near.sum())
+        np.testing.assert_array_equal(env.walk.position, alone.position)
+        np.testing.assert_array_equal(env.walk.heading, alone.heading)
+    assert queried > 0  # the field was consulted
+    env.close()
+
+
 def _spawn_check(target, n=1000):
     env = BatchedEnv(EnvConfig(task="track", target=target, goal="orbit", n_agents=6), n_envs=n, seed=3)
     status = env.checker.check(env.world.position, env.world.quaternion, env.world.morphologies)
@@ -201,6 +221,10 @@ def test_reward_terms_by_hand():
     spin = terms.tracking_rewards(terms.RewardWeights(angular_rate=-0.5), action, u, u_prev, offset, rel, np.array([[[0.3, -0.4, 1.2]]]))
     np.testing.assert_allclose(spin["angular_rate"], -0.5 * (0.09 + 0.16 + 1.44))
     assert "angular_rate" not in out
+    theta = np.arctan2(0.1, 1.0)  # rel turns by atan(0.1) about z
+    np.testing.assert_allclose(terms.tracking_rewards(terms.RewardWeights(attitude=-4.0), action, u, u_prev, offset, rel)["attitude"],
+                               -4.0 * (1 - np.cos(theta)) / 2)
+    np.testing.assert_allclose(out["attitude"], 0.0)  # off in the reference
     far = terms.tracking_rewards(w, action, u, u_prev, np.array([[[10.0, 0, 0]]]), rel)
     assert far["position_tracking"][0, 0] == -16.0  # clamped
     # zero thrust costs nothing in the magnitude penalty, whatever the raw action below zero

@@ -176,6 +176,13 @@ class RandomWalkGoals:
 
     def advance(self, noise: np.ndarray, field=None, standoff: float = 0.0) -> None:
         """One control step; ``noise`` [N, K, 4] uniform in [0, 1) from each env's generator."""
+        h, query_at = self.propose(noise, standoff if field is not None else None)
+        self.commit(h, query_at, field.query(query_at) if query_at is not None and len(query_at) else None, standoff)
+
+    def propose(self, noise: np.ndarray, standoff: float | None):
+        """First half of :meth:`advance`: the new headings [N, K, 3] and the points where the
+        distance field is needed ([S, 3]; None without a field, ``standoff`` None), so a caller
+        can batch that query with others."""
         lo, hi = self.step_range
         self.step = self.step_smoothing * self.step + (1 - self.step_smoothing) * (lo + (hi - lo) * noise[..., 0])
         kick = noise[..., 1:] * 2.0 - 1.0
@@ -184,19 +191,26 @@ class RandomWalkGoals:
         h /= np.linalg.norm(h, axis=-1, keepdims=True)
         out = np.abs(self.position + h * self.step[..., None]) > self.bound
         h = np.where(out & (np.sign(h) == np.sign(self.position)), -h, h)  # reflect off the box
-        if field is not None:
-            nxt = self.position + h * self.step[..., None]
-            # distance is 1-Lipschitz: a bound taken earlier, less the distance moved since,
-            # still bounds it; only goals whose bound nears the standoff query the field
-            bound = self._bound - np.linalg.norm(nxt - self._bound_at, axis=-1)
-            near = bound < standoff + 1.0
-            if near.any():
-                d, n, err = field.query(nxt[near])
-                self._bound[near], self._bound_at[near] = d - err, nxt[near]
-                hn = h[near]
-                toward = np.einsum("si,si->s", hn, n) < 0
-                reflect = (d < standoff) & toward
-                hn[reflect] -= 2 * np.einsum("si,si->s", hn[reflect], n[reflect])[:, None] * n[reflect]
-                h[near] = hn
+        if standoff is None:
+            self._near = None
+            return h, None
+        nxt = self.position + h * self.step[..., None]
+        # distance is 1-Lipschitz: a bound taken earlier, less the distance moved since,
+        # still bounds it; only goals whose bound nears the standoff query the field
+        self._near = self._bound - np.linalg.norm(nxt - self._bound_at, axis=-1) < standoff + 1.0
+        return h, nxt[self._near]
+
+    def commit(self, h: np.ndarray, query_at, field_values, standoff: float) -> None:
+        """Second half of :meth:`advance`: reflect off the standoff where the field (distance,
+        unit gradient, error at ``query_at``) says so, then move."""
+        if field_values is not None:
+            near = self._near
+            d, n, err = field_values
+            self._bound[near], self._bound_at[near] = d - err, query_at
+            hn = h[near]
+            toward = np.einsum("si,si->s", hn, n) < 0
+            reflect = (d < standoff) & toward
+            hn[reflect] -= 2 * np.einsum("si,si->s", hn[reflect], n[reflect])[:, None] * n[reflect]
+            h[near] = hn
         self.heading = h
         self.position = self.position + h * self.step[..., None]

@@ -174,7 +174,7 @@ class BatchedEnv:
         self._bound[ids] = -np.inf  # teleported: query the field afresh
         self._goal_error_cache = None
         self._rotation = quat_to_matrix(self.world.quaternion)
-        self._status = self._check_collisions()
+        self._status = self._check_collisions()[0]
         return self._observe()
 
     def stagger_episodes(self, rng: np.random.Generator) -> None:
@@ -355,11 +355,6 @@ class BatchedEnv:
         self._noise_pos += 1
         return out
 
-    def _advance_goals(self) -> None:
-        if self.walk is not None:
-            self.walk.advance(self._walk_noise(), self.field, self.standoff + 0.5)
-        self._refresh_goals()
-
     # ------------------------------------------------------------------ step
     def step(self, action: np.ndarray) -> StepResult:
         """Advance every env by one control step under actions [N, K, 8] in [-1, 1]."""
@@ -367,12 +362,16 @@ class BatchedEnv:
         command = np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
         if self.config.safety.enabled:
             command, self.safety_intervened = self.safety.apply(self.world, command, *self._target_clearance_and_normal())
-        self.world.step(command)
+        self.world._advance(command)  # checked above
         self._freeze_inactive()
-        self._advance_goals()
-
         self._rotation = quat_to_matrix(self.world.quaternion)
-        status = self._check_collisions()
+        if self.walk is not None:  # the goals' field query rides along with the agents' (one call)
+            heading, goal_points = self.walk.propose(self._walk_noise(), self.standoff + 0.5 if self.field is not None else None)
+            status, goal_field = self._check_collisions(goal_points)
+            self.walk.commit(heading, goal_points, goal_field, self.standoff + 0.5)
+        else:  # paths: goals follow from each env's time
+            status = self._check_collisions()[0]
+        self._refresh_goals()
         self._status = status
         newly = self.monitor.update(status, self.world.step_count) & self.active
         u = self.world.thrust_fraction
@@ -419,35 +418,48 @@ class BatchedEnv:
         normal = self._surface_normal if self.inspect else self.field.query(self.world.position)[1]
         return self._status.target_distance, normal
 
-    def _check_collisions(self):
-        """Collision status of every agent. The field is queried only where it can matter: the
-        distance is 1-Lipschitz, so a clearance bound minus the distance moved since it was
-        taken stays a bound (inspect queries everyone anyway, for the observation)."""
+    def _check_collisions(self, also_at: np.ndarray | None = None):
+        """Collision status of every agent, and the field (distance, gradient, error) at the
+        points ``also_at`` [S, 3] when given (None otherwise), from the same query. The field
+        is queried only where it can matter: the distance is 1-Lipschitz, so a clearance bound
+        minus the distance moved since it was taken stays a bound (inspect queries everyone
+        anyway, for the observation)."""
         w, radius = self.world, self.world._radius
         pos = w.position
         if self.field is None:
-            return self.checker.check(pos, w.quaternion, w.morphologies, radius, rotation=self._rotation)
+            return self.checker.check(pos, w.quaternion, w.morphologies, radius, rotation=self._rotation), None
+        extra = None if also_at is None or len(also_at) == 0 else also_at
         if self.inspect:
-            d, self._surface_normal, err = self.field.query(pos)
-            self._surface_distance = d
+            queried = np.ones(pos.shape[:2], dtype=bool)
         else:
             bound = self._bound - np.linalg.norm(pos - self._bound_at, axis=-1)
-            need = bound < self.config.safety_margin + 1.0
+            queried = bound < self.config.safety_margin + 1.0
             d, err = bound + radius, np.zeros_like(bound)
-            if need.any():
-                dq, _, eq = self.field.query(pos[need])
-                d[need], err[need] = dq, eq
-                self._bound[need] = dq - eq - radius[need]
-                self._bound_at[need] = pos[need]
-        return self.checker.check(pos, w.quaternion, w.morphologies, radius, field_values=(d, err), rotation=self._rotation)
+        m = int(queried.sum())
+        points = pos[queried] if extra is None else np.concatenate([pos[queried], extra])
+        found = None
+        if len(points):
+            dq, normal, eq = self.field.query(points)
+            found = (dq[m:], normal[m:], eq[m:]) if extra is not None else None
+            if self.inspect:
+                d, err = dq[:m].reshape(pos.shape[:2]), eq[:m].reshape(pos.shape[:2])
+                self._surface_distance, self._surface_normal = d, normal[:m].reshape(pos.shape)
+            else:
+                d[queried], err[queried] = dq[:m], eq[:m]
+                self._bound[queried] = dq[:m] - eq[:m] - radius[queried]
+                self._bound_at[queried] = pos[queried]
+        status = self.checker.check(pos, w.quaternion, w.morphologies, radius, field_values=(d, err), rotation=self._rotation)
+        return status, found
 
     def sync(self) -> None:
         """Recompute derived state after the world was edited directly (poses set by hand)."""
         self._rotation = quat_to_matrix(self.world.quaternion)
         self._bound[:] = -np.inf
-        self._status = self._check_collisions()
+        self._status = self._check_collisions()[0]
 
     def _freeze_inactive(self) -> None:
+        if self.active.all():
+            return
         for i, j in np.argwhere(~self.active):
             self.world.set_agent_state(i, j, self._frozen_pose[(i, j)][0], self._frozen_pose[(i, j)][1])
 
@@ -467,7 +479,7 @@ class BatchedEnv:
             else:  # respawn near the goal, clear of teammates
                 self._respawn(i, j)
         self._rotation = quat_to_matrix(self.world.quaternion)
-        self._status = self._check_collisions()
+        self._status = self._check_collisions()[0]
 
     def _respawn(self, i: int, j: int) -> None:
         rng, cfg = self._rngs[i], self.config
@@ -537,8 +549,9 @@ class BatchedEnv:
             rel_p = pos.reshape(n * k, 3)[flat] - pos[:, :, None]
             rel_v = vel.reshape(n * k, 3)[flat] - vel[:, :, None]
             valid = np.isfinite(np.take_along_axis(gap, idx, axis=2))
-            mates[:, :, :count, 0:3] = np.einsum("nkji,nkmj->nkmi", rotation, rel_p) * valid[..., None]
-            mates[:, :, :count, 3:6] = np.einsum("nkji,nkmj->nkmi", rotation, rel_v) * valid[..., None]
+            # row vectors times R: R^T v for each mate, into the body frame (matmul: ~4x einsum here)
+            mates[:, :, :count, 0:3] = (rel_p @ rotation) * valid[..., None]
+            mates[:, :, :count, 3:6] = (rel_v @ rotation) * valid[..., None]
             mates[:, :, :count, 6] = valid
         progress = np.broadcast_to(self.coverage.coverage_reachable()[:, None, None], (n, k, 1))
         return np.concatenate([surface, mates.reshape(n, k, -1), progress, self._unseen_direction(rotation)], axis=-1)
