@@ -395,10 +395,14 @@ class World:
 
     def step(self, command: np.ndarray) -> None:
         """Advance every env by one control step under thrust commands [N, K, 8] in [-1, 1]."""
-        a = self._check_command(command)
+        self._advance(self._check_command(command))
+
+    def _advance(self, a: np.ndarray) -> None:
+        """:meth:`step` on a command already checked (float64 [N, K, 8], finite)."""
         cfg = self.config
-        health = np.where(self.step_count[:, None, None] >= self.fault_onset_step, self.fault_efficiency, 1.0)
-        u = self.thrust_fraction_from_command(a) * health
+        u = self.thrust_fraction_from_command(a)
+        if self.fault_efficiency.min() < 1.0:  # some thruster is (or will be) degraded
+            u = u * np.where(self.step_count[:, None, None] >= self.fault_onset_step, self.fault_efficiency, 1.0)
         push = self._active_push_wrench() if cfg.pushes.enabled else None
         ctrl = self._control
         ctrl[:, :, : self._nu] = u.reshape(self.n_envs, 1, self._nu)
