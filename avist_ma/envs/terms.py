@@ -60,6 +60,10 @@ class RewardWeights:
     """x |omega|^2, body rates in (rad/s)^2. Not a reference term (0 there): a learner that
     cannot yet earn the orientation reward (it counts only within ~0.1 m of the goal) may
     tumble to point its thrusters; a small weight rules that out and costs a slew little."""
+    attitude: float = 0.0
+    """x (1 - cos theta) / 2 = |R_rel - I|_F^2 / 8, theta the angle to the goal attitude, at any
+    distance. Not a reference term (0 there): the orientation term counts only within ~0.1 m of the
+    goal, so a learner that tracks at 0.3 m has no attitude signal at all; this one always has."""
     raw_action: float = -0.1
     """x mean of the raw action's excess beyond [-1, 1], squared (keeps unbounded policies bounded)."""
     coverage: float = 3000.0
@@ -81,25 +85,35 @@ class RewardWeights:
                 raise ValueError(f"reward.{key} must be positive, got {getattr(self, key)}")
 
 
+def _mean_last(x: np.ndarray) -> np.ndarray:
+    return x.sum(-1) / x.shape[-1]  # np.mean's arithmetic without its Python overhead
+
+
 def action_rate_penalty(u: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
-    return np.mean((u - u_prev) ** 2, axis=-1)
+    du = u - u_prev
+    return _mean_last(du * du)
 
 
 def action_magnitude_penalty(u: np.ndarray) -> np.ndarray:
-    return np.mean(u**2, axis=-1)
+    return _mean_last(u * u)
 
 
 def raw_action_excess(action: np.ndarray) -> np.ndarray:
-    return np.mean(np.maximum(np.abs(action) - 1.0, 0.0) ** 2, axis=-1)
+    excess = np.maximum(np.abs(action) - 1.0, 0.0)
+    return _mean_last(excess * excess)
 
 
 def position_precision(distance: np.ndarray, scale: float) -> np.ndarray:
     return 1.0 - np.tanh(distance / scale)
 
 
-def orientation_alignment(relative_rot: np.ndarray, precision: np.ndarray, scale: float) -> np.ndarray:
+def attitude_error(relative_rot: np.ndarray) -> np.ndarray:
+    """|R_rel - I|_F, in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)."""
+    return np.linalg.norm(relative_rot - np.eye(3), axis=(-2, -1))
+
+
+def orientation_alignment(err: np.ndarray, precision: np.ndarray, scale: float) -> np.ndarray:
     """P (1 - tanh(|R_rel - I|_F / scale)): counts only once close to the goal position."""
-    err = np.linalg.norm(relative_rot - np.eye(3), axis=(-2, -1))
     return precision * (1.0 - np.tanh(err / scale))
 
 
@@ -121,7 +135,8 @@ def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_
     """Every tracking component, weighted, [N, K] each (``angular_rate`` only with ``angular_velocity``)."""
     d = np.linalg.norm(goal_offset, axis=-1)
     precision = position_precision(d, w.precision_scale)
-    orient = orientation_alignment(relative_rot, precision, w.orientation_scale)
+    err = attitude_error(relative_rot)
+    orient = orientation_alignment(err, precision, w.orientation_scale)
     s = w.tracking_scale
     return {
         "action_rate": s * w.action_rate * action_rate_penalty(u, u_prev),
@@ -130,5 +145,6 @@ def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_
         "position_precision": s * w.position_precision * precision,
         "orientation": s * w.orientation * orient,
         "calm": s * w.calm * calm_at_goal(orient, u, u_prev, w.calm_scale),
+        "attitude": s * w.attitude * (err * err / 8.0),
         "raw_action": s * w.raw_action * raw_action_excess(action),
     } | ({} if angular_velocity is None else {"angular_rate": s * w.angular_rate * angular_rate_penalty(angular_velocity)})
