@@ -304,6 +304,10 @@ def test_bad_input_names_the_problem():
         pz.step({"cubesat_0": ok, "cubesat_1": ok, "cubesat_9": ok})
     with pytest.raises(ValueError, match="non-finite"):
         pz.step({"cubesat_0": np.full(8, np.nan), "cubesat_1": ok})
+    with pytest.raises(ValueError, match="action of cubesat_1: non-finite value inf at index .3,"):
+        pz.step({"cubesat_0": ok, "cubesat_1": np.r_[ok[:3], np.inf, ok[4:]]})
+    with pytest.raises(ValueError, match="action of cubesat_0: expected a real"):
+        pz.step({"cubesat_0": np.ones(8, dtype=bool), "cubesat_1": ok})
     with pytest.raises(ValueError, match="shape"):
         pz.step({"cubesat_0": np.zeros(7), "cubesat_1": ok})
     env = BatchedEnv(EnvConfig(n_agents=2), n_envs=2)

@@ -58,17 +58,21 @@ class AvistParallelEnv(ParallelEnv):
         batch = np.zeros((1, len(self.possible_agents), 8))
         for a, act in actions.items():
             arr = np.asarray(act)
-            if arr.shape != (8,):
-                raise ValueError(f"action of {a} must have shape (8,), got {arr.shape}")
-            batch[0, self._index[a]] = self.core.world._check_array(f"action of {a}", arr, (8,))
+            if arr.shape != (8,) or arr.dtype.kind not in "fiu":
+                self.core.world._check_array(f"action of {a}", arr, (8,))  # raises, naming what is wrong
+            batch[0, self._index[a]] = arr
+        if not np.isfinite(batch).all():  # one check for the team; then find the agent to name
+            for a, act in actions.items():
+                self.core.world._check_array(f"action of {a}", np.asarray(act), (8,))
         res = self.core.step(batch)
         live = list(self.agents)
-        obs = {a: res.observation[0, self._index[a]] for a in live}
-        rew = {a: float(res.reward[0, self._index[a]]) for a in live}
-        term = {a: bool(res.terminated[0, self._index[a]]) for a in live}
-        trunc = {a: bool(res.truncated[0, self._index[a]]) for a in live}
-        terms = res.info["reward_terms"]
-        infos = {a: {"reward_terms": {t: float(v[0, self._index[a]]) for t, v in terms.items()}} for a in live}
+        cols = [self._index[a] for a in live]
+        obs = {a: res.observation[0, k] for a, k in zip(live, cols)}
+        rew = dict(zip(live, res.reward[0, cols].tolist()))
+        term = dict(zip(live, res.terminated[0, cols].tolist()))
+        trunc = dict(zip(live, res.truncated[0, cols].tolist()))
+        terms = {t: v[0, cols].tolist() for t, v in res.info["reward_terms"].items()}
+        infos = {a: {"reward_terms": {t: v[i] for t, v in terms.items()}} for i, a in enumerate(live)}
         self.agents = [a for a in live if not (term[a] or trunc[a])]
         return obs, rew, term, trunc, infos
 
