@@ -5,7 +5,7 @@ import pytest
 from conftest import MORPHS, pure_wrench_command
 
 from avist_ma.sim.orbit import ISS_MEAN_MOTION, OrbitConfig
-from avist_ma.sim.rotations import rotate
+from avist_ma.sim.rotations import norm, rotate
 
 
 def _single_thruster_accels(world, env, agent, m):
@@ -322,3 +322,10 @@ def test_divergence_is_reported(make_world):
     world.reset([0])
     world.step(np.zeros((1, 1, 8)))
     assert not world.diverged[0]
+
+
+def test_vector_norm_helper_matches_numpy_to_the_bit():
+    v = np.random.default_rng(0).normal(size=(7, 5, 3)) * 10.0 ** np.arange(-3, 4)[:, None, None]
+    np.testing.assert_array_equal(norm(v), np.linalg.norm(v, axis=-1))
+    np.testing.assert_array_equal(norm(v, keepdims=True), np.linalg.norm(v, axis=-1, keepdims=True))
+    np.testing.assert_allclose(norm(np.array([3.0, 4.0])), 5.0)

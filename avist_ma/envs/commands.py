@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from avist_ma.sim.rotations import norm
+
 PATTERNS = ("circle", "rectangle", "capsule", "lemniscate", "lissajous", "spiral")
 """Fixed trajectory patterns (planar in a local frame, then placed in 3D)."""
 
@@ -125,7 +127,7 @@ class PathGoals:
         base = (np.arange(n * k) * m).reshape(n, k)
         p0, p1 = flat[base + i0], flat[base + i1]
         tangent = p1 - p0
-        tangent /= np.maximum(np.linalg.norm(tangent, axis=-1, keepdims=True), 1e-12)
+        tangent /= np.maximum(norm(tangent, keepdims=True), 1e-12)
         if not with_attribute:
             return p0 + (p1 - p0) * w, tangent
         a_flat = self.attribute.reshape(n * k * m, 3)
@@ -186,9 +188,9 @@ class RandomWalkGoals:
         lo, hi = self.step_range
         self.step = self.step_smoothing * self.step + (1 - self.step_smoothing) * (lo + (hi - lo) * noise[..., 0])
         kick = noise[..., 1:] * 2.0 - 1.0
-        kick /= np.maximum(np.linalg.norm(kick, axis=-1, keepdims=True), 1e-9)
+        kick /= np.maximum(norm(kick, keepdims=True), 1e-9)
         h = self.heading_smoothing * self.heading + (1 - self.heading_smoothing) * kick
-        h /= np.linalg.norm(h, axis=-1, keepdims=True)
+        h /= norm(h, keepdims=True)
         out = np.abs(self.position + h * self.step[..., None]) > self.bound
         h = np.where(out & (np.sign(h) == np.sign(self.position)), -h, h)  # reflect off the box
         if standoff is None:
@@ -197,7 +199,7 @@ class RandomWalkGoals:
         nxt = self.position + h * self.step[..., None]
         # distance is 1-Lipschitz: a bound taken earlier, less the distance moved since,
         # still bounds it; only goals whose bound nears the standoff query the field
-        self._near = self._bound - np.linalg.norm(nxt - self._bound_at, axis=-1) < standoff + 1.0
+        self._near = self._bound - norm(nxt - self._bound_at) < standoff + 1.0
         return h, nxt[self._near]
 
     def commit(self, h: np.ndarray, query_at, field_values, standoff: float) -> None:

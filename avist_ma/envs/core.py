@@ -24,7 +24,7 @@ from avist_ma.envs.orbits import contour_orbit, orbit_normals, smooth_directions
 from avist_ma.safety.collision import CollisionChecker, CollisionMonitor
 from avist_ma.safety.filter import SafetyFilter
 from avist_ma.safety.sdf import SignedDistanceField
-from avist_ma.sim.rotations import quat_to_matrix
+from avist_ma.sim.rotations import norm, quat_to_matrix
 from avist_ma.sim.world import World, env_seed_sequences
 
 PATH_POINTS = 2048
@@ -388,7 +388,7 @@ class BatchedEnv:
         terminated = newly.copy()
         truncated = np.broadcast_to((self.world.step_count >= self.episode_limit)[:, None], terminated.shape).copy()
         info = {"reward_terms": components, "collided": newly, "active": self.active.copy(),
-                "goal_distance": np.linalg.norm(self.goal_position - self.world.position, axis=-1)}
+                "goal_distance": norm(self.goal_position - self.world.position)}
         if self.coverage is not None:
             info["coverage"] = self.coverage.coverage()
             info["coverage_reachable"] = self.coverage.coverage_reachable()
@@ -432,7 +432,7 @@ class BatchedEnv:
         if self.inspect:
             queried = np.ones(pos.shape[:2], dtype=bool)
         else:
-            bound = self._bound - np.linalg.norm(pos - self._bound_at, axis=-1)
+            bound = self._bound - norm(pos - self._bound_at)
             queried = bound < self.config.safety_margin + 1.0
             d, err = bound + radius, np.zeros_like(bound)
         m = int(queried.sum())
@@ -540,7 +540,7 @@ class BatchedEnv:
         m = self.config.neighbors
         mates = np.zeros((n, k, m, 7))
         if m and k > 1:
-            gap = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=-1)
+            gap = norm(pos[:, :, None] - pos[:, None])
             gap[:, np.arange(k), np.arange(k)] = np.inf
             gap = np.where(self.active[:, None, :], gap, np.inf)
             count = min(m, k - 1)
@@ -591,7 +591,7 @@ class BatchedEnv:
         rows = np.arange(n * k)
         found = np.isfinite(masked[rows, best])
         off = c[best] - pos
-        dist = np.linalg.norm(off, axis=1)
+        dist = norm(off)
         direction = terms.to_body(rotation, (off / np.maximum(dist, 1e-9)[:, None]).reshape(n, k, 3))
         frac = np.repeat(self._unseen_fraction, k, axis=0)[rows, best]
         out = np.concatenate([direction.reshape(n * k, 3), dist[:, None], frac[:, None]], axis=1) * found[:, None]

@@ -11,6 +11,8 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from avist_ma.sim.rotations import norm
+
 
 # ----------------------------------------------------------------------------- observation
 def to_body(rotation: np.ndarray, v: np.ndarray) -> np.ndarray:
@@ -118,7 +120,7 @@ def orientation_alignment(err: np.ndarray, precision: np.ndarray, scale: float) 
 
 
 def calm_at_goal(orientation_term: np.ndarray, u: np.ndarray, u_prev: np.ndarray, scale: float) -> np.ndarray:
-    return orientation_term * (1.0 - np.tanh(np.linalg.norm(u - u_prev, axis=-1) / scale))
+    return orientation_term * (1.0 - np.tanh(norm(u - u_prev) / scale))
 
 
 def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
@@ -133,7 +135,7 @@ def angular_rate_penalty(angular_velocity: np.ndarray) -> np.ndarray:
 
 def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_rot, angular_velocity=None) -> dict[str, np.ndarray]:
     """Every tracking component, weighted, [N, K] each (``angular_rate`` only with ``angular_velocity``)."""
-    d = np.linalg.norm(goal_offset, axis=-1)
+    d = norm(goal_offset)
     precision = position_precision(d, w.precision_scale)
     err = attitude_error(relative_rot)
     orient = orientation_alignment(err, precision, w.orientation_scale)

@@ -24,7 +24,7 @@ import numpy as np
 from avist_ma.assets.spacecraft import Morphology
 from avist_ma.assets.targets import Target
 from avist_ma.safety.sdf import SignedDistanceField
-from avist_ma.sim.rotations import quat_to_matrix, rotate
+from avist_ma.sim.rotations import norm, quat_to_matrix, rotate
 
 
 @dataclass
@@ -155,7 +155,7 @@ class CollisionChecker:
         agent_exact = np.zeros((n, k), dtype=bool)
         collided_agent = np.zeros((n, k), dtype=bool)
         if k > 1:
-            gap = np.linalg.norm(position[:, :, None] - position[:, None], axis=-1) - radius[:, :, None] - radius[:, None]
+            gap = norm(position[:, :, None] - position[:, None]) - radius[:, :, None] - radius[:, None]
             gap[:, np.arange(k), np.arange(k)] = np.inf
             pair_distance = np.maximum(gap, 0.0)
             close = gap < self.margin

@@ -1,8 +1,14 @@
-"""Batched quaternion helpers. Quaternions are (w, x, y, z), as in MuJoCo; arrays [..., 4]."""
+"""Batched quaternion and vector helpers. Quaternions are (w, x, y, z), as in MuJoCo; arrays [..., 4]."""
 
 from __future__ import annotations
 
 import numpy as np
+
+
+def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
+    """Euclidean norm over the last axis: ``np.linalg.norm(v, axis=-1)`` to the bit, without its
+    Python overhead (it runs several times per env step on small arrays)."""
+    return np.sqrt((v * v).sum(-1, keepdims=keepdims))
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:

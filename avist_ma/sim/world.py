@@ -33,7 +33,7 @@ from avist_ma.assets.spacecraft import NUM_THRUSTERS, Morphology, get_morphology
 from avist_ma.sim.disturbances import FaultConfig, PushConfig, sample_faults, sample_push_gap, sample_push_wrench
 from avist_ma.sim.mjcf import INTEGRATORS, build_env_model, write_morphology
 from avist_ma.sim.orbit import OrbitConfig, cw_acceleration
-from avist_ma.sim.rotations import rotate, rotate_inverse
+from avist_ma.sim.rotations import norm, rotate, rotate_inverse
 
 THRUST_MAPS = ("clip", "affine")
 """``clip``: u = clip(a, 0, 1) (negative commands are off); ``affine``: u = (clip(a, -1, 1) + 1) / 2."""
@@ -303,10 +303,10 @@ class World:
             qpos[..., :3] = self._check_array("position", position, (len(ids), self.n_agents, 3))
         if quaternion is not None:
             q = self._check_array("quaternion", quaternion, (len(ids), self.n_agents, 4))
-            norm = np.linalg.norm(q, axis=-1, keepdims=True)
-            if np.any(norm < 1e-9):
+            length = np.linalg.norm(q, axis=-1, keepdims=True)
+            if np.any(length < 1e-9):
                 raise ValueError("quaternion: zero-norm quaternion")
-            qpos[..., 3:] = q / norm
+            qpos[..., 3:] = q / length
         if linear_velocity is not None:
             qvel[..., :3] = self._check_array("linear_velocity", linear_velocity, (len(ids), self.n_agents, 3))
         if angular_velocity is not None:
@@ -430,7 +430,7 @@ class World:
         net_force = np.einsum("nkid,nki->nkd", self._directions, thrust)
         self.thrust_fraction = u
         self.fuel_delta_v += thrust.sum(-1) * dt / self._mass
-        self.net_delta_v += np.linalg.norm(net_force, axis=-1) * dt / self._mass
+        self.net_delta_v += norm(net_force) * dt / self._mass
         self.thruster_on_time += (u > 0.0) * dt
         if push is not None:
             self.disturbance_impulse += push * dt
