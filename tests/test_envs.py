@@ -141,6 +141,26 @@ def test_walk_goals_share_the_agents_field_query():
     env.close()
 
 
+def test_walk_speed_spread_spreads_episode_speeds():
+    """The reference walk keeps every goal near 0.55 m/s (mean step 0.055 m per 0.1 s, smoothed);
+    with a spread of 1 each episode's speed scales by U(0, 1): mean goal speeds then spread over [0, 0.55]."""
+    speeds = {}
+    for spread in (0.0, 1.0):
+        env = BatchedEnv(EnvConfig(task="track", n_agents=2, walk_speed_spread=spread), n_envs=16, seed=0)
+        v = []
+        for _ in range(200):
+            env.step(np.full((16, 2, 8), -1.0))
+            v.append(np.linalg.norm(env.goal_velocity, axis=-1))
+        speeds[spread] = np.array(v)[50:].mean(axis=(0, 2))  # per env, after the smoothing settles
+        if spread:
+            np.testing.assert_allclose(speeds[spread], 0.55 * env._walk_speed[:, 0], rtol=0.15, atol=0.01)
+        env.close()
+    np.testing.assert_allclose(speeds[0.0], 0.55, rtol=0.08)
+    assert speeds[1.0].min() < 0.15 and speeds[1.0].max() > 0.4
+    with pytest.raises(ValueError, match="walk_speed_spread"):
+        EnvConfig(walk_speed_spread=1.5)
+
+
 def _spawn_check(target, n=1000):
     env = BatchedEnv(EnvConfig(task="track", target=target, goal="orbit", n_agents=6), n_envs=n, seed=3)
     status = env.checker.check(env.world.position, env.world.quaternion, env.world.morphologies)

@@ -46,6 +46,11 @@ class EnvConfig:
     """``random_walk``, ``orbit`` (inspect default), ``mixed`` (a random pattern per agent) or a pattern name."""
     goal_speed: float = 0.25
     """Speed along fixed trajectories and orbits, m/s."""
+    walk_speed_spread: float = 0.0
+    """Random-walk goals: each episode scales its env's step range by a factor drawn uniformly
+    in [1 - spread, 1]. 0 is the reference walk, whose smoothed steps keep the goal near 0.55 m/s
+    (+- about 0.09) all the time; 1 spreads episodes over 0 to that speed, so a learner also
+    meets the slow goals of fixed trajectories (0.25 m/s by default)."""
     up: tuple[float, float, float] = (0.0, 0.0, 1.0)
     """World vector that fixes the goal attitude's roll (random-walk goals, look-at goals)."""
     pattern_up: str = "plane"
@@ -124,6 +129,8 @@ class EnvConfig:
             value = getattr(self, key)
             if not (np.isfinite(value) and value >= 0):
                 bad(key, value, "a number >= 0")
+        if not (np.isfinite(self.walk_speed_spread) and 0.0 <= self.walk_speed_spread <= 1.0):
+            bad("walk_speed_spread", self.walk_speed_spread, "a number in [0, 1]")
         if np.linalg.norm(self.up) < 1e-9:
             bad("up", self.up, "a nonzero vector")
         if int(self.neighbors) != self.neighbors or self.neighbors < 0:

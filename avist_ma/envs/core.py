@@ -83,6 +83,9 @@ class BatchedEnv:
         self._walk_step_range = self.walk.step_range if self.walk is not None else None
         self.curriculum = 1.0
         """Difficulty in [0, 1] (1: the task as configured); see :meth:`set_curriculum`."""
+        self._walk_speed = np.ones((n, 1))  # per env: this episode's factor on the walk's step range
+        if self.walk is not None:
+            self._set_walk_step_range()
         self.paths = PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed) if self.walk is None else None
         if self.goal_kind == "orbit":
             self._orbits = self._build_orbits()
@@ -185,6 +188,9 @@ class BatchedEnv:
     def _new_episode_goals(self, i: int) -> None:
         """Goal paths (or random-walk starts) of env ``i``, agents' starts apart from each other."""
         rng, cfg, k = self._rngs[i], self.config, self.n_agents
+        if self.walk is not None and cfg.walk_speed_spread > 0:  # drawn only with a spread: the reference streams stay as they were
+            self._walk_speed[i] = rng.uniform(1.0 - cfg.walk_speed_spread, 1.0)
+            self._set_walk_step_range()
         for _ in range(100):
             if self.walk is not None:
                 starts = rng.uniform(-cfg.spawn_box, cfg.spawn_box, (k, 3))
@@ -193,7 +199,8 @@ class BatchedEnv:
                 heading = rng.normal(size=(k, 3))
                 heading /= np.linalg.norm(heading, axis=1, keepdims=True)
                 self.walk.position[i], self.walk.heading[i] = starts, heading
-                self.walk.step[i] = np.mean(self.walk.step_range)
+                lo, hi = self.walk.step_range
+                self.walk.step[i] = 0.5 * (lo[i, 0] + hi[i, 0])
                 self.walk.forget([i])
             else:
                 points, length, phase, normals = self._episode_paths(rng)
@@ -340,10 +347,15 @@ class BatchedEnv:
             raise ValueError(f"curriculum scale must lie in [0, 1], got {scale}")
         self.curriculum = float(scale)
         if self.walk is not None:
-            lo, hi = self._walk_step_range
-            self.walk.step_range = (lo * scale, hi * scale)
+            self._set_walk_step_range()
         else:
             self.paths.speed = self.config.goal_speed * scale
+
+    def _set_walk_step_range(self) -> None:
+        """The walk's step range per env, [N, 1] each: the configured one x curriculum x this episode's factor."""
+        lo, hi = self._walk_step_range
+        scale = self.curriculum * self._walk_speed
+        self.walk.step_range = (lo * scale, hi * scale)
 
     def _walk_noise(self) -> np.ndarray:
         """[N, K, 4] uniforms for one random-walk step: each env draws blocks of 256 steps from its
