@@ -1,13 +1,19 @@
 """PPO on ``track`` with random velocity goals (the generalist regime) for a fixed wall-clock budget,
 then evaluated on the capsule trajectory (L = 10 m, r = 2 m, 0.25 m/s) beside the classical controller.
 
-    python benchmarks/learn_track.py [--minutes 20] [--out runs/learn_track] [--seed 0]
+    python benchmarks/learn_track.py [--minutes 25] [--out runs/learn_track] [--seed 0]
 
 The PPO config is ``configs/agent/ppo.yaml`` as it is (the baseline of later comparisons, with
-its goal-speed and spawn-attitude curriculum); the env adds the goal's velocity to the paper's
-23-value observation (``env.observe_goal_velocity``), since the MLP policy has no memory, and a
-cost of 1 per (rad/s)^2 of body rate (``env.reward.angular_rate=-1``; 0 in the reference), without
-which PPO learns to tumble, pointing each thruster in turn. Both
+its goal-speed and spawn-attitude curriculum); the env departs from the reference task in three
+stated ways: it adds the goal's velocity to the paper's 23-value observation
+(``env.observe_goal_velocity``), since the MLP policy has no memory; a cost of 1 per (rad/s)^2
+of body rate (``env.reward.angular_rate=-1``), without which PPO learns to tumble, pointing each
+thruster in turn; an attitude cost of 4 x (1 - cos theta) / 2 at any distance
+(``env.reward.attitude=-4``), since the reference's orientation term counts only within about
+0.1 m of the goal and a policy that tracks at 0.3-0.4 m then never learns the attitude (two seeds
+in three did not); both reference weights are 0. And each episode's random-walk speed is scaled
+by U(0, 1) (``env.walk_speed_spread=1``): the reference walk keeps every goal near 0.55 m/s, and
+a policy trained on it alone flew 0.25-0.46 m ahead of slower goals (the capsule's 0.25 m/s). Both
 policies fly the same seeded capsule episodes (4 envs x the mixed 1U/3U/6U/12U team, 60 s each);
 errors are means over all agents after the 20 s spawn transient. Writes the training curve
 (``training_curve.png``) and both eval reports under ``--out``. The last line is one JSON object.
@@ -29,7 +35,7 @@ from avist_ma.eval.report import plot_training_curve
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--minutes", type=float, default=20.0, help="training budget, wall-clock minutes")
+    parser.add_argument("--minutes", type=float, default=25.0, help="training budget, wall-clock minutes")
     parser.add_argument("--out", default="runs/learn_track")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-envs", type=int, default=4)
@@ -37,9 +43,13 @@ def main() -> None:
                         help="a config override, e.g. env.observe_goal_velocity=true (repeatable; state it with the figures)")
     args = parser.parse_args()
     out = Path(args.out)
-    # a memoryless MLP cannot infer a moving goal's velocity from one frame: it observes it; and a
-    # small cost on body rates (not a reference term) keeps PPO from learning to tumble
-    cfg = load_config(["task=track", "agent=ppo", "env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", *args.set])
+    # a memoryless MLP cannot infer a moving goal's velocity from one frame: it observes it; a
+    # small cost on body rates keeps PPO from learning to tumble; an attitude cost at any
+    # distance gives the attitude a signal before the agent is within the orientation term's
+    # ~0.1 m; and episodes at spread walk speeds show it the slow goals it is evaluated on
+    departures = ["env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", "env.reward.attitude=-4.0",
+                  "env.walk_speed_spread=1.0"]
+    cfg = load_config(["task=track", "agent=ppo", *departures, *args.set])
     env_dict = dict(cfg["env"])
     env_dict["morphologies"] = tuple(env_dict["morphologies"])
     env_cfg = build_dataclass(EnvConfig, env_dict, "env")
