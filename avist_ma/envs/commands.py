@@ -161,7 +161,8 @@ class RandomWalkGoals:
     Step length is smoothed toward U(step_min, step_max) with factor ``step_smoothing``,
     the heading toward a random unit vector with ``heading_smoothing`` (reference: 0.01-0.1 m
     per 0.1 s, 0.8, 0.96); goals reflect off the +-``bound`` box and, with a distance field,
-    off the target's standoff.
+    off the target's standoff. ``step_range`` holds two floats, or two [N, 1] arrays for a
+    range per env (the env's curriculum and per-episode speed factor).
     """
 
     def __init__(self, n_envs: int, n_agents: int, step_range=(0.01, 0.1), step_smoothing=0.8, heading_smoothing=0.96, bound=50.0) -> None:
