@@ -204,8 +204,9 @@ class RandomWalkGoals:
         return h, nxt[self._near]
 
     def commit(self, h: np.ndarray, query_at, field_values, standoff: float) -> None:
-        """Second half of :meth:`advance`: reflect off the standoff where the field (distance,
-        unit gradient, error at ``query_at``) says so, then move."""
+        """Second half of :meth:`advance`, after :meth:`propose` (which marks the goals that
+        ``query_at`` belongs to): reflect off the standoff where the field (distance, unit
+        gradient, error at ``query_at``; None if nothing was queried) says so, then move."""
         if field_values is not None:
             near = self._near
             d, n, err = field_values
