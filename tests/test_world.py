@@ -329,3 +329,18 @@ def test_vector_norm_helper_matches_numpy_to_the_bit():
     np.testing.assert_array_equal(norm(v), np.linalg.norm(v, axis=-1))
     np.testing.assert_array_equal(norm(v, keepdims=True), np.linalg.norm(v, axis=-1, keepdims=True))
     np.testing.assert_allclose(norm(np.array([3.0, 4.0])), 5.0)
+
+
+def test_single_threaded_blas_limits_and_restores():
+    from threadpoolctl import threadpool_info
+
+    from avist_ma.sim.threads import single_threaded_blas
+
+    def blas_threads():
+        return [lib["num_threads"] for lib in threadpool_info() if lib["user_api"] == "blas"]
+
+    before = blas_threads()
+    with single_threaded_blas():
+        inside = blas_threads()
+    assert inside == [1] * len(before)
+    assert blas_threads() == before

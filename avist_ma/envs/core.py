@@ -25,6 +25,7 @@ from avist_ma.safety.collision import CollisionChecker, CollisionMonitor
 from avist_ma.safety.filter import SafetyFilter
 from avist_ma.safety.sdf import SignedDistanceField
 from avist_ma.sim.rotations import norm, quat_to_matrix
+from avist_ma.sim.threads import single_threaded_blas
 from avist_ma.sim.world import World, env_seed_sequences
 
 PATH_POINTS = 2048
@@ -370,6 +371,10 @@ class BatchedEnv:
     # ------------------------------------------------------------------ step
     def step(self, action: np.ndarray) -> StepResult:
         """Advance every env by one control step under actions [N, K, 8] in [-1, 1]."""
+        with single_threaded_blas():  # threaded products (coverage culling, patch distances) would slow the physics: sim/threads.py
+            return self._step(action)
+
+    def _step(self, action: np.ndarray) -> StepResult:
         action = self.world._check_array("action", action, (self.n_envs, self.n_agents, NUM_THRUSTERS))
         command = np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
         if self.config.safety.enabled:
