@@ -133,6 +133,8 @@ class AvistRunner(OnPolicyRunner):
         for it in range(start_it, total_it):
             self._apply_curriculum()
             start = time.time()
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)  # acting on one thread: idle OpenMP workers would spin on the cores the physics needs
             with torch.inference_mode():
                 for _ in range(self.cfg["num_steps_per_env"]):
                     actions = self.alg.act(obs)
@@ -148,6 +150,7 @@ class AvistRunner(OnPolicyRunner):
                 collect_time = time.time() - start
                 start = time.time()
                 self.alg.compute_returns(obs)
+            torch.set_num_threads(threads)
             loss_dict = self.alg.update()
             learn_time = time.time() - start
             self.agent_steps += rows
