@@ -23,6 +23,7 @@ import torch
 from rsl_rl.runners import OnPolicyRunner
 from tensordict import TensorDict
 
+from avist_ma.agents.threads import one_torch_thread
 from avist_ma.cache import atomic_write
 from avist_ma.envs.config import EnvConfig
 
@@ -133,9 +134,7 @@ class AvistRunner(OnPolicyRunner):
         for it in range(start_it, total_it):
             self._apply_curriculum()
             start = time.time()
-            threads = torch.get_num_threads()
-            torch.set_num_threads(1)  # acting on one thread: idle OpenMP workers would spin on the cores the physics needs
-            with torch.inference_mode():
+            with one_torch_thread(), torch.inference_mode():  # idle OpenMP workers would slow the physics (agents/threads.py)
                 for _ in range(self.cfg["num_steps_per_env"]):
                     actions = self.alg.act(obs)
                     obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
@@ -150,7 +149,6 @@ class AvistRunner(OnPolicyRunner):
                 collect_time = time.time() - start
                 start = time.time()
                 self.alg.compute_returns(obs)
-            torch.set_num_threads(threads)
             loss_dict = self.alg.update()
             learn_time = time.time() - start
             self.agent_steps += rows
