@@ -97,6 +97,9 @@ class BatchedEnv:
         mount = quat_to_matrix(np.asarray(config.coverage.camera.mount_quaternion, dtype=float))
         self._camera_mount = mount if self.inspect and not np.allclose(mount, np.eye(3)) else None
 
+        self._self_gap = np.where(np.eye(k, dtype=bool), np.inf, 0.0)  # excludes each agent from its own teammates
+        self._env_row = (np.arange(n) * k)[:, None, None]  # first row of each env in [N * K, ...] arrays
+        self._agent_row = np.arange(n * k)[:, None]
         self.active = np.ones((n, k), dtype=bool)
         """Agents still flying (False: frozen after a collision, ``collision="freeze"``)."""
         self.previous_action = np.zeros((n, k, NUM_THRUSTERS))
@@ -396,14 +399,15 @@ class BatchedEnv:
         if self.inspect:
             components["collision"] = self.weights.collision * newly
         reward = sum(components.values()) * self.active
-        for key in components:
-            components[key] = components[key] * self.active
+        if not self.active.all():  # frozen agents earn nothing (x 1 would change no bit)
+            for key in components:
+                components[key] = components[key] * self.active
         self.episode_return += reward
         self.previous_action = np.where(self.active[..., None], action, 0.0)
         self.previous_thrust = u.copy()
 
         terminated = newly.copy()
-        truncated = np.broadcast_to((self.world.step_count >= self.episode_limit)[:, None], terminated.shape).copy()
+        truncated = np.repeat((self.world.step_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
         info = {"reward_terms": components, "collided": newly, "active": self.active.copy(),
                 "goal_distance": norm(self.goal_position - self.world.position)}
         if self.coverage is not None:
@@ -557,20 +561,19 @@ class BatchedEnv:
         m = self.config.neighbors
         mates = np.zeros((n, k, m, 7))
         if m and k > 1:
-            gap = norm(pos[:, :, None] - pos[:, None])
-            gap[:, np.arange(k), np.arange(k)] = np.inf
+            gap = norm(pos[:, :, None] - pos[:, None]) + self._self_gap  # +inf on the diagonal
             gap = np.where(self.active[:, None, :], gap, np.inf)
             count = min(m, k - 1)
             idx = np.argsort(gap, axis=2)[:, :, :count]
-            flat = idx + (np.arange(n) * k)[:, None, None]  # rows of the [N * K, 3] arrays
+            flat = idx + self._env_row  # rows of the [N * K, 3] arrays
             rel_p = pos.reshape(n * k, 3)[flat] - pos[:, :, None]
             rel_v = vel.reshape(n * k, 3)[flat] - vel[:, :, None]
-            valid = np.isfinite(np.take_along_axis(gap, idx, axis=2))
+            valid = np.isfinite(gap.reshape(n * k, k)[self._agent_row, idx.reshape(n * k, count)]).reshape(n, k, count)
             # row vectors times R: R^T v for each mate, into the body frame (matmul: ~4x einsum here)
             mates[:, :, :count, 0:3] = (rel_p @ rotation) * valid[..., None]
             mates[:, :, :count, 3:6] = (rel_v @ rotation) * valid[..., None]
             mates[:, :, :count, 6] = valid
-        progress = np.broadcast_to(self.coverage.coverage_reachable()[:, None, None], (n, k, 1))
+        progress = np.repeat(self.coverage.coverage_reachable()[:, None, None], k, axis=1)
         return np.concatenate([surface, mates.reshape(n, k, -1), progress, self._unseen_direction(rotation)], axis=-1)
 
     def _build_unseen_patches(self) -> None:
@@ -586,6 +589,7 @@ class BatchedEnv:
                 if members.any():
                     centres[j] = np.average(c[members], axis=0, weights=mesh.areas[members])
         self.patch_centres = centres
+        self._patch_centre_sq = (centres * centres).sum(1)[None]
         self._face_patch = label
         self._face_weight = mesh.areas * self.coverage.reachable  # reachable area of each face
         self._patch_reachable = np.bincount(label, weights=self._face_weight, minlength=len(centres))
@@ -601,7 +605,7 @@ class BatchedEnv:
         n, k = self.n_envs, self.n_agents
         pos = self.world.position.reshape(n * k, 3)
         c = self.patch_centres
-        dist2 = (pos * pos).sum(1)[:, None] + (c * c).sum(1)[None] - 2.0 * pos @ c.T  # [N*K, P], one product
+        dist2 = (pos * pos).sum(1)[:, None] + self._patch_centre_sq - 2.0 * pos @ c.T  # [N*K, P], one product
         open_ = np.repeat(self._unseen_fraction > 1e-9, k, axis=0)
         masked = np.where(open_, dist2, np.inf)
         best = np.argmin(masked, axis=1)

@@ -34,6 +34,7 @@ import numpy as np
 
 from avist_ma.assets.targets import Target
 from avist_ma.cache import atomic_write, default_cache_dir
+from avist_ma.sim.rotations import norm
 
 _FORMAT_VERSION = 2
 
@@ -113,6 +114,7 @@ class SignedDistanceField:
         t = config.tile_cells
         self._coarse_cell = config.cell * t
         self._fine_shape = np.array(tile_index.shape) * t  # fine cells per axis
+        self._fine_top = self._fine_shape - 1e-9  # largest fine-grid coordinate inside the grid
         self._tile_index_flat = tile_index.reshape(-1)
         # fine tiles then coarse nodes in one flat array, so one gather serves a query that
         # mixes fine and coarse points (tiles and coarse are views into it: no second copy)
@@ -205,7 +207,7 @@ class SignedDistanceField:
         cfg = self.config
         t = cfg.tile_cells
         g = (p - self.origin) * (1.0 / cfg.cell)  # fine-grid coordinates
-        gc = np.clip(g, 0.0, self._fine_shape - 1e-9)
+        gc = np.minimum(np.maximum(g, 0.0), self._fine_top)  # np.clip's arithmetic without its overhead
         off_grid = g - gc
         beyond = (off_grid * off_grid).sum(1) > 0.0
 
@@ -230,10 +232,10 @@ class SignedDistanceField:
             dist[beyond] += outside
             grad[beyond] = direction / (outside / cfg.cell)[:, None]
             pb = p[beyond]
-            box_distance = np.linalg.norm(pb - np.clip(pb, self.target_bounds[0], self.target_bounds[1]), axis=1)
+            box_distance = norm(pb - np.minimum(np.maximum(pb, self.target_bounds[0]), self.target_bounds[1]))
             err[beyond] = np.maximum(dist[beyond] - box_distance, 0.0)
-        norm = np.sqrt((grad * grad).sum(1))[:, None]
-        grad = np.where(norm > 1e-12, grad / np.maximum(norm, 1e-12), 0.0)
+        length = norm(grad, keepdims=True)
+        grad = np.where(length > 1e-12, grad / np.maximum(length, 1e-12), 0.0)
         return dist.reshape(shape), grad.reshape(shape + (3,)), err.reshape(shape)
 
     def distance(self, points: np.ndarray) -> np.ndarray:
@@ -247,20 +249,16 @@ _CELL_CORNERS = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz 
 def _trilinear(values: np.ndarray, base: np.ndarray, offsets: np.ndarray, frac: np.ndarray, h: np.ndarray):
     """Trilinear value and gradient in cells whose corner (0,0,0) sits at flat index ``base`` [P];
     ``offsets`` [P, 8] are the corners' flat offsets (x-major, as unpacked below), ``h`` [P] the cell sizes."""
-    c = values[base[:, None] + offsets].astype(np.float64)  # one gather [P, 8]: far fewer numpy calls than eight
-    c000, c001, c010, c011, c100, c101, c110, c111 = c.T
-    fx, fy, fz = frac[:, 0], frac[:, 1], frac[:, 2]
-    # interpolate along z, then y, then x
-    c00 = c000 + (c001 - c000) * fz
-    c01 = c010 + (c011 - c010) * fz
-    c10 = c100 + (c101 - c100) * fz
-    c11 = c110 + (c111 - c110) * fz
-    c0 = c00 + (c01 - c00) * fy
-    c1 = c10 + (c11 - c10) * fy
-    value = c0 + (c1 - c0) * fx
-    gx = c1 - c0
-    gy = (c01 - c00) * (1 - fx) + (c11 - c10) * fx
-    dz0 = (c001 - c000) * (1 - fy) + (c011 - c010) * fy
-    dz1 = (c101 - c100) * (1 - fy) + (c111 - c110) * fy
-    gz = dz0 * (1 - fx) + dz1 * fx
-    return value, np.stack([gx, gy, gz], axis=1) / h[:, None]
+    c = values[base[:, None] + offsets].astype(np.float64).reshape(-1, 2, 2, 2)  # one gather, corners [P, x, y, z]
+    fx, fy, fz = frac[:, 0], frac[:, 1, None], frac[:, 2, None, None]
+    # interpolate along z, then y, then x; each pair of corners at once
+    dz = c[..., 1] - c[..., 0]  # [P, x, y]
+    cz = c[..., 0] + dz * fz
+    dy = cz[..., 1] - cz[..., 0]  # [P, x]
+    cy = cz[..., 0] + dy * fy
+    gx = cy[:, 1] - cy[:, 0]
+    value = cy[:, 0] + gx * fx
+    dzy = dz[..., 0] * (1 - fy) + dz[..., 1] * fy  # [P, x]: the z slope at y
+    pair = np.stack([dy, dzy], axis=1)  # [P, (y, z) slope, x]
+    gyz = pair[..., 0] * (1 - fx)[:, None] + pair[..., 1] * fx[:, None]
+    return value, np.concatenate([gx[:, None], gyz], axis=1) / h[:, None]
