@@ -353,3 +353,17 @@ def test_free_space_render_shows_the_team():
     overview = frame[:480]
     assert frame.dtype == np.uint8 and (overview.max(axis=2) > 30).sum() > 50  # the markers are drawn
     env.close()
+
+
+def test_look_rotation_points_x_forward_with_z_nearest_up():
+    rng = np.random.default_rng(0)
+    forward = np.concatenate([rng.normal(size=(50, 3)), [[0.0, 0.0, 2.0], [0.0, 0.0, -1.0]]])  # the last two along up
+    up = np.array([0.0, 0.0, 1.0])
+    r = look_rotation(forward, up)
+    assert np.allclose(r.swapaxes(-1, -2) @ r, np.eye(3), atol=1e-12) and np.allclose(np.linalg.det(r), 1.0)
+    assert np.allclose(r[..., 0], forward / np.linalg.norm(forward, axis=1, keepdims=True))
+    # body z is up less its component along x, normalized (world y takes up's place when x is along up)
+    ref_up = np.where((np.abs(forward[:, 2]) / np.linalg.norm(forward, axis=1) > 0.999)[:, None], [0.0, 1.0, 0.0], up)
+    x = r[..., 0]
+    z = ref_up - (ref_up * x).sum(1, keepdims=True) * x
+    assert np.allclose(r[..., 2], z / np.linalg.norm(z, axis=1, keepdims=True))

@@ -83,14 +83,21 @@ def pattern_polyline(pattern: str, params: dict | None = None, n_points: int = 1
 def look_rotation(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotations [..., 3, 3] with body x along ``forward`` and body z as close to ``up`` as allowed."""
     x = forward / np.maximum(np.sqrt((forward * forward).sum(-1, keepdims=True)), 1e-12)
-    up = np.broadcast_to(np.asarray(up, dtype=float), x.shape)
-    parallel = np.abs((x * up).sum(-1)) > 0.999
+    up = np.asarray(up, dtype=float)
+    if up.shape != x.shape:
+        up = np.broadcast_to(up, x.shape)
+    dot = (x * up).sum(-1, keepdims=True)
+    parallel = np.abs(dot[..., 0]) > 0.999
     if parallel.any():  # looking straight along ``up``: fix the roll with world y instead
         up = np.where(parallel[..., None], np.array([0.0, 1.0, 0.0]), up)
-    z = up - (up * x).sum(-1, keepdims=True) * x
+        dot = (x * up).sum(-1, keepdims=True)
+    z = up - dot * x
     z /= np.sqrt((z * z).sum(-1, keepdims=True))
-    y = np.stack([z[..., 1] * x[..., 2] - z[..., 2] * x[..., 1], z[..., 2] * x[..., 0] - z[..., 0] * x[..., 2], z[..., 0] * x[..., 1] - z[..., 1] * x[..., 0]], axis=-1)
+    y = z[..., _NEXT] * x[..., _AFTER] - z[..., _AFTER] * x[..., _NEXT]  # z x x
     return np.stack([x, y, z], axis=-1)
+
+
+_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # cyclic index shifts of a cross product
 
 
 class PathGoals:

@@ -109,9 +109,13 @@ def position_precision(distance: np.ndarray, scale: float) -> np.ndarray:
     return 1.0 - np.tanh(distance / scale)
 
 
+_EYE = np.eye(3)
+
+
 def attitude_error(relative_rot: np.ndarray) -> np.ndarray:
     """|R_rel - I|_F, in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)."""
-    return np.linalg.norm(relative_rot - np.eye(3), axis=(-2, -1))
+    e = relative_rot - _EYE
+    return np.sqrt((e * e).sum(axis=(-2, -1)))  # np.linalg.norm's Frobenius arithmetic without its overhead
 
 
 def orientation_alignment(err: np.ndarray, precision: np.ndarray, scale: float) -> np.ndarray:
@@ -126,11 +130,11 @@ def calm_at_goal(orientation_term: np.ndarray, u: np.ndarray, u_prev: np.ndarray
 def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
     if margin <= 0:
         return np.zeros_like(clearance)
-    return np.clip((margin - clearance) / margin, 0.0, 1.0) ** 2
+    return np.minimum(np.maximum((margin - clearance) / margin, 0.0), 1.0) ** 2
 
 
 def angular_rate_penalty(angular_velocity: np.ndarray) -> np.ndarray:
-    return np.sum(angular_velocity * angular_velocity, axis=-1)
+    return (angular_velocity * angular_velocity).sum(-1)
 
 
 def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_rot, angular_velocity=None) -> dict[str, np.ndarray]:
