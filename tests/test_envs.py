@@ -277,7 +277,9 @@ def test_collided_agent_leaves_pettingzoo_and_respawns_in_rows():
     _, rew, term, _, _ = pz.step({a: np.full(8, -1.0, dtype=np.float32) for a in pz.agents})
     assert term["cubesat_1"] and pz.agents == ["cubesat_0"]
     assert rew["cubesat_1"] <= pz.core.weights.collision
-    pz.step({"cubesat_0": np.full(8, -1.0, dtype=np.float32)})
+    _, rew, _, _, infos = pz.step({"cubesat_0": np.full(8, -1.0, dtype=np.float32)})
+    assert list(infos) == ["cubesat_0"]  # the agent that left gets no more rewards or infos
+    assert np.isclose(sum(infos["cubesat_0"]["reward_terms"].values()), rew["cubesat_0"], rtol=1e-6)
     rows = BatchedEnv(EnvConfig(task="inspect", target="venus_express", n_agents=2), n_envs=1, seed=0)
     rows.world.set_agent_state(0, 1, rows.target.parts["bus"].centroid, [1.0, 0, 0, 0])
     res = rows.step(np.full((1, 2, 8), -1.0))

@@ -71,8 +71,9 @@ class AvistParallelEnv(ParallelEnv):
         rew = dict(zip(live, res.reward[0, cols].tolist()))
         term = dict(zip(live, res.terminated[0, cols].tolist()))
         trunc = dict(zip(live, res.truncated[0, cols].tolist()))
-        terms = {t: v[0, cols].tolist() for t, v in res.info["reward_terms"].items()}
-        infos = {a: {"reward_terms": {t: v[i] for t, v in terms.items()}} for i, a in enumerate(live)}
+        names = list(res.info["reward_terms"])
+        table = np.stack([v[0] for v in res.info["reward_terms"].values()], axis=1)[cols].tolist()  # [agent][term], one read
+        infos = {a: {"reward_terms": dict(zip(names, row))} for a, row in zip(live, table)}
         self.agents = [a for a in live if not (term[a] or trunc[a])]
         return obs, rew, term, trunc, infos
 
