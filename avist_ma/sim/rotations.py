@@ -8,7 +8,11 @@ import numpy as np
 def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
     """Euclidean norm over the last axis: ``np.linalg.norm(v, axis=-1)`` to the bit, without its
     Python overhead (it runs several times per env step on small arrays)."""
-    return np.sqrt((v * v).sum(-1, keepdims=keepdims))
+    if v.shape[-1:] != (3,):
+        return np.sqrt((v * v).sum(-1, keepdims=keepdims))
+    s = v * v  # 3-vectors: two adds in the reduction's order, 3x faster than a reduce over a length-3 axis
+    length = np.sqrt(s[..., 0] + s[..., 1] + s[..., 2])
+    return length[..., None] if keepdims else length
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
