@@ -344,3 +344,12 @@ def test_single_threaded_blas_limits_and_restores():
         inside = blas_threads()
     assert inside == [1] * len(before)
     assert blas_threads() == before
+
+
+def test_vector_dot_helper_matches_the_sum_to_the_bit():
+    from avist_ma.sim.rotations import dot
+
+    rng = np.random.default_rng(1)
+    a, b = rng.normal(size=(2, 9, 4, 3)) * 10.0 ** np.arange(-4, 5)[:, None, None]
+    np.testing.assert_array_equal(dot(a, b), (a * b).sum(-1))
+    np.testing.assert_array_equal(dot(a, b, keepdims=True), (a * b).sum(-1, keepdims=True))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from avist_ma.sim.rotations import norm
+from avist_ma.sim.rotations import dot, norm
 
 PATTERNS = ("circle", "rectangle", "capsule", "lemniscate", "lissajous", "spiral")
 """Fixed trajectory patterns (planar in a local frame, then placed in 3D)."""
@@ -82,17 +82,17 @@ def pattern_polyline(pattern: str, params: dict | None = None, n_points: int = 1
 
 def look_rotation(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotations [..., 3, 3] with body x along ``forward`` and body z as close to ``up`` as allowed."""
-    x = forward / np.maximum(np.sqrt((forward * forward).sum(-1, keepdims=True)), 1e-12)
+    x = forward / np.maximum(norm(forward, keepdims=True), 1e-12)
     up = np.asarray(up, dtype=float)
     if up.shape != x.shape:
         up = np.broadcast_to(up, x.shape)
-    dot = (x * up).sum(-1, keepdims=True)
-    parallel = np.abs(dot[..., 0]) > 0.999
+    along = dot(x, up, keepdims=True)
+    parallel = np.abs(along[..., 0]) > 0.999
     if parallel.any():  # looking straight along ``up``: fix the roll with world y instead
         up = np.where(parallel[..., None], np.array([0.0, 1.0, 0.0]), up)
-        dot = (x * up).sum(-1, keepdims=True)
-    z = up - dot * x
-    z /= np.sqrt((z * z).sum(-1, keepdims=True))
+        along = dot(x, up, keepdims=True)
+    z = up - along * x
+    z /= norm(z, keepdims=True)
     y = z[..., _NEXT] * x[..., _AFTER] - z[..., _AFTER] * x[..., _NEXT]  # z x x
     return np.stack([x, y, z], axis=-1)
 
@@ -219,9 +219,9 @@ class RandomWalkGoals:
             d, n, err = field_values
             self._bound[near], self._bound_at[near] = d - err, query_at
             hn = h[near]
-            toward = np.einsum("si,si->s", hn, n) < 0
+            toward = dot(hn, n) < 0
             reflect = (d < standoff) & toward
-            hn[reflect] -= 2 * np.einsum("si,si->s", hn[reflect], n[reflect])[:, None] * n[reflect]
+            hn[reflect] -= 2 * dot(hn[reflect], n[reflect])[:, None] * n[reflect]
             h[near] = hn
         self.heading = h
         self.position = self.position + h * self.step[..., None]
