@@ -1,10 +1,15 @@
 """Dreamer against PPO on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
 
-    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 32] [--out runs/learn_compare]
+    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 4] [--out runs/learn_compare]
 
-Both learners use their configs as they are (``configs/agent/ppo.yaml``, ``configs/agent/dreamer.yaml``;
-``--train-ratio`` and ``--set key=value`` change Dreamer's only) on the default ``track`` task
-(the mixed 1U/3U/6U/12U team, 60 s episodes). Returns are the mean training-episode return
+PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
+``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes). Dreamer (``configs/agent/dreamer.yaml``)
+flies the same task under the same curriculum (PPO's ``curriculum_steps``: without it both settle
+on zero thrust), with three settings for a budget of a few thousand updates on 2 cores, as
+``benchmarks/dreamer_pendulum.py``: train ratio 4 (the method's 32 would take about 5 hours a
+seed), lr 3e-4 with 100 warm-up updates (the method's 4e-5 and 1000 leave it warming up for a
+quarter of the run) and imagination from the last 16 steps of each sequence (half the cost).
+``--train-ratio`` and ``--set key=value`` change Dreamer's settings. Returns are the mean training-episode return
 (unscaled reward) over the last episodes before the budget ran out; errors are the settled
 capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4 envs, after the 20 s spawn
 transient) of each final policy. Writes ``curves.png`` (return against agent-steps, every seed)
@@ -29,6 +34,10 @@ from avist_ma.envs.factory import build_dataclass, load_config
 from avist_ma.eval import evaluate
 
 
+DREAMER_BUDGET = {"lr": 3.0e-4, "warmup": 100, "imag_last": 16}
+"""Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
+
+
 def _task(agent: str) -> tuple[EnvConfig, dict]:
     cfg = load_config(["task=track", f"agent={agent}"])
     env = dict(cfg["env"])
@@ -47,7 +56,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agent-steps", type=int, default=1_000_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--train-ratio", type=float, default=None, help="Dreamer's train ratio (default: its config's)")
+    parser.add_argument("--train-ratio", type=float, default=4.0, help="Dreamer's train ratio")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
     parser.add_argument("--out", default="runs/learn_compare")
     args = parser.parse_args()
@@ -66,8 +75,9 @@ def main() -> None:
         results["ppo"].append({"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
                                "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"ppo_{seed}" / "capsule", seed)})
 
+        curriculum = agent["curriculum_steps"]  # PPO's
         env_cfg, agent = _task("dreamer")
-        agent = {**agent, **({"train_ratio": args.train_ratio} if args.train_ratio else {}),
+        agent = {**agent, **DREAMER_BUDGET, "curriculum_steps": curriculum, "train_ratio": args.train_ratio,
                  **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in args.set)}}
         t0 = time.perf_counter()
         ckpt = dreamer.train(env_cfg, agent, out / f"dreamer_{seed}", seed=seed, agent_steps=args.agent_steps, progress=False)

@@ -15,7 +15,7 @@ from avist_ma.agents.dreamer.behavior import PercentileNormalizer, lambda_return
 from avist_ma.agents.dreamer.networks import TwoHot, categorical_kl, symexp, symlog, unimix_logits
 from avist_ma.agents.dreamer.optim import LaProp
 from avist_ma.agents.dreamer.rows import GymRows
-from avist_ma.agents.dreamer.trainer import DreamerTrainer, read_checkpoint
+from avist_ma.agents.dreamer.trainer import DreamerTrainer, read_checkpoint, split_agent_config
 
 @pytest.fixture(autouse=True)
 def one_thread():
@@ -334,6 +334,25 @@ def test_trainer_streams_mark_episode_ends(tmp_path):
     assert first[0] and np.all(first[ends + 1][ends + 1 < n[0]])
     assert not trainer.replay.data["is_terminal"][0, : n[0]].any()  # time limits are not terminal
     np.testing.assert_array_equal(trainer.replay.data["action"][0, ends], 0.0)
+
+
+def test_curriculum_ramps_the_env_with_the_agent_steps():
+    from avist_ma.agents.dreamer.rows import AvistRows
+    from avist_ma.envs.config import EnvConfig
+
+    env = AvistRows(EnvConfig(task="track", n_agents=2), n_envs=1, seed=0)  # 2 rows
+    seen = []
+    env.set_curriculum = lambda scale, f=env.set_curriculum: (seen.append(scale), f(scale))
+    trainer = DreamerTrainer(env, DreamerConfig(**TINY, train_ratio=0.5), seed=0, curriculum_steps=40)
+    trainer.train(30)
+    env.close()
+    # one call per env step, before it, with the agent-steps done so far / 40
+    np.testing.assert_allclose(seen, np.arange(0, 30, 2) / 40)
+    assert env.core.curriculum == 28 / 40 and env.core.walk.step_range[1][0, 0] < 0.1
+    with pytest.raises(ValueError, match="curriculum_steps"):
+        DreamerTrainer(GymRows("Pendulum-v1", n_envs=1, seed=0), DreamerConfig(**TINY), curriculum_steps=10)
+    with pytest.raises(ValueError, match=r"agent\.curriculum_steps"):
+        split_agent_config({"curriculum_steps": -1})
 
 
 def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):

@@ -11,6 +11,7 @@ save_every: 100000         # agent-steps between checkpoint.pt rewrites (with th
 log_every: 50              # updates between TensorBoard rows
 reward_scale: 1.0          # symlog two-hot heads need no reward scaling
 save_replay: true          # false: smaller checkpoints, resume not exact (replay refills)
+curriculum_steps: 0        # goal speeds and spawn attitude spread ramp from 0 to the task's over this many agent-steps (0 = off, the method; PPO's config uses 8M)
 # model
 size: 1m                   # 1m | 12m | 25m | 50m (deter, hidden, classes, units from the preset)
 # learning

@@ -48,6 +48,11 @@ class AvistRows:
     def reset(self) -> np.ndarray:
         return self.core._observe().reshape(self.rows, -1)
 
+    def set_curriculum(self, scale: float) -> None:
+        """The task's difficulty in [0, 1]: :meth:`~avist_ma.envs.core.BatchedEnv.set_curriculum`."""
+        if scale != self.core.curriculum:
+            self.core.set_curriculum(scale)
+
     def step(self, actions: np.ndarray) -> RowStep:
         n, k = self.n_envs, self.n_agents
         res = self.core.step(np.asarray(actions, np.float64).reshape(n, k, 8))

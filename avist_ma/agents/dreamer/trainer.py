@@ -24,7 +24,7 @@ from avist_ma.agents.dreamer.replay import Replay
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
-TRAINER_KEYS = {"name", "n_envs", "agent_steps", "wall_seconds", "save_every", "log_every", "reward_scale", "save_replay"}
+TRAINER_KEYS = {"name", "n_envs", "agent_steps", "wall_seconds", "save_every", "log_every", "reward_scale", "save_replay", "curriculum_steps"}
 
 
 def split_agent_config(agent: dict) -> tuple[DreamerConfig, dict]:
@@ -33,17 +33,24 @@ def split_agent_config(agent: dict) -> tuple[DreamerConfig, dict]:
     trainer = {k: agent.pop(k) for k in list(agent) if k in TRAINER_KEYS}
     trainer.pop("name", None)
     trainer = {"n_envs": 16, "agent_steps": 1_000_000, "wall_seconds": None, "save_every": 100_000, "log_every": 50,
-               "reward_scale": 1.0, "save_replay": True, **trainer}
+               "reward_scale": 1.0, "save_replay": True, "curriculum_steps": 0, **trainer}
     for key in ("n_envs", "agent_steps", "save_every", "log_every"):
         if int(trainer[key]) != trainer[key] or trainer[key] < 1:
             raise ValueError(f"agent.{key} must be an integer >= 1, got {trainer[key]!r}")
+    steps = trainer["curriculum_steps"]
+    if steps is None or int(steps) != steps or steps < 0:
+        raise ValueError(f"agent.curriculum_steps must be an integer >= 0 (agent-steps; 0 = off), got {steps!r}")
     return DreamerConfig.from_dict(agent), trainer
 
 
 class DreamerTrainer:
     def __init__(self, env, cfg: DreamerConfig, seed: int = 0, run_dir: str | Path | None = None, save_replay: bool = True,
-                 env_config: dict | None = None, trainer_config: dict | None = None) -> None:
+                 env_config: dict | None = None, trainer_config: dict | None = None, curriculum_steps: int = 0) -> None:
+        if curriculum_steps > 0 and not hasattr(env, "set_curriculum"):
+            raise ValueError(f"agent.curriculum_steps={curriculum_steps}: {type(env).__name__} has no curriculum (avist_ma tasks only)")
         self.env, self.cfg, self.seed = env, cfg, int(seed)
+        self.curriculum_steps = int(curriculum_steps)
+        """Agent-steps over which the env's difficulty ramps from 0 to 1 (0: off), as PPO's ``agent.curriculum_steps``."""
         self.agent = DreamerAgent(cfg, env.obs_size, env.act_size, seed=seed)
         self.replay = Replay(env.rows, env.obs_size, env.act_size, cfg.replay_capacity)
         self.rng = np.random.default_rng(seed)
@@ -80,6 +87,8 @@ class DreamerTrainer:
         bar = _progress(goal - self.agent_steps, wall_seconds) if progress else None
         logs: list[dict] = []
         while self.agent_steps < goal and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
+            if self.curriculum_steps > 0:  # from the agent-steps done, so a resumed run picks up where it was
+                env.set_curriculum(min(1.0, self.agent_steps / self.curriculum_steps))
             action, state = agent.act(torch.as_tensor(obs), state, torch.as_tensor(first), explore=True)
             action = action.numpy()
             self.replay.add(np.arange(env.rows), obs=obs, action=action, reward=reward, is_first=first,
@@ -207,7 +216,8 @@ def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: s
     # a resumed run starts fresh episodes, seeded apart from the ones already flown
     env = AvistRows(env_config, n_envs=int(settings["n_envs"]), seed=seed + done, reward_scale=float(settings["reward_scale"]))
     trainer = DreamerTrainer(env, cfg, seed=seed, run_dir=run_dir, save_replay=bool(settings["save_replay"]),
-                             env_config=env_config_dict(env_config), trainer_config=settings)
+                             env_config=env_config_dict(env_config), trainer_config=settings,
+                             curriculum_steps=int(settings["curriculum_steps"]))
     if resume is not None:
         trainer.load(resume)
     steps = int(agent_steps if agent_steps is not None else settings["agent_steps"])
