@@ -76,6 +76,10 @@ def test_rsl_rl_runner_learns_two_iterations_with_a_collision(tmp_path):
     def spy(actions):
         out = step(actions)
         collisions.append(out[3]["log"]["/collisions"])
+        # the critic group: each row's observation, then its env's global state (recomputed here from the env)
+        policy, critic = out[0]["policy"].numpy(), out[0]["critic"].numpy()
+        np.testing.assert_array_equal(critic[:, : policy.shape[1]], policy)
+        np.testing.assert_array_equal(critic[:, policy.shape[1] :], np.repeat(env.core.state(), 2, axis=0))
         return out
 
     env.step = spy

@@ -618,9 +618,10 @@ class BatchedEnv:
         out = np.concatenate([direction.reshape(n * k, 3), dist[:, None], frac[:, None]], axis=1) * found[:, None]
         return out.reshape(n, k, 5)
 
-    def state(self) -> np.ndarray:
-        """Global state for centralized critics: every agent's observation and the team coverage, [N, S]."""
-        obs = self._observe().reshape(self.n_envs, -1)
+    def state(self, observation: np.ndarray | None = None) -> np.ndarray:
+        """Global state for centralized critics: every agent's observation and the team coverage, [N, S].
+        ``observation`` [N, K, D], if given, is the current one (a step's result): not computed again."""
+        obs = (self._observe() if observation is None else observation).reshape(self.n_envs, -1)
         if self.inspect:
             obs = np.concatenate([obs, self.coverage.coverage_reachable()[:, None].astype(np.float32)], axis=1)
         return obs

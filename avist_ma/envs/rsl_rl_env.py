@@ -38,7 +38,7 @@ class AvistRslRlEnv(VecEnv):
     def _tensors(self, obs: np.ndarray) -> TensorDict:
         k = self.core.n_agents
         policy = torch.as_tensor(obs.reshape(self.num_envs, -1), device=self.device)
-        state = torch.as_tensor(np.repeat(self.core.state(), k, axis=0), device=self.device)
+        state = torch.as_tensor(np.repeat(self.core.state(obs), k, axis=0), device=self.device)
         return TensorDict({"policy": policy, "critic": torch.cat([policy, state], dim=1)}, batch_size=[self.num_envs], device=self.device)
 
     def get_observations(self) -> TensorDict:
@@ -53,7 +53,9 @@ class AvistRslRlEnv(VecEnv):
         reset_rows = np.repeat(res.info["reset_envs"], k)
         done = res.terminated.reshape(-1) | res.truncated.reshape(-1) | reset_rows
         self.episode_length_buf[torch.as_tensor(done, device=self.device)] = 0
-        log = {f"/reward/{name}": float(v.mean()) for name, v in res.info["reward_terms"].items()}
+        terms = res.info["reward_terms"]
+        means = np.stack(list(terms.values())).reshape(len(terms), -1).mean(axis=1).tolist()  # one reduction for all
+        log = {f"/reward/{name}": m for name, m in zip(terms, means)}
         log["/collisions"] = float(res.terminated.mean())
         log["/goal_distance"] = float(res.info["goal_distance"].mean())
         if "coverage" in res.info:
