@@ -373,3 +373,10 @@ def test_look_rotation_points_x_forward_with_z_nearest_up():
     x = r[..., 0]
     z = ref_up - (ref_up * x).sum(1, keepdims=True) * x
     assert np.allclose(r[..., 2], z / np.linalg.norm(z, axis=1, keepdims=True))
+
+
+def test_component_means_are_each_terms_mean():
+    from avist_ma.envs.terms import component_means
+
+    parts = {"a": np.array([[1.0, 2.0], [3.0, 6.0]]), "b": np.array([[-4.0, 0.0], [0.0, 0.0]])}
+    assert component_means(parts) == {"a": 3.0, "b": -1.0}

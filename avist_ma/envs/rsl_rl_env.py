@@ -11,6 +11,7 @@ from tensordict import TensorDict
 
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.core import BatchedEnv
+from avist_ma.envs.terms import component_means
 
 
 class AvistRslRlEnv(VecEnv):
@@ -53,9 +54,7 @@ class AvistRslRlEnv(VecEnv):
         reset_rows = np.repeat(res.info["reset_envs"], k)
         done = res.terminated.reshape(-1) | res.truncated.reshape(-1) | reset_rows
         self.episode_length_buf[torch.as_tensor(done, device=self.device)] = 0
-        terms = res.info["reward_terms"]
-        means = np.stack(list(terms.values())).reshape(len(terms), -1).mean(axis=1).tolist()  # one reduction for all
-        log = {f"/reward/{name}": m for name, m in zip(terms, means)}
+        log = {f"/reward/{name}": m for name, m in component_means(res.info["reward_terms"]).items()}
         log["/collisions"] = float(res.terminated.mean())
         log["/goal_distance"] = float(res.info["goal_distance"].mean())
         if "coverage" in res.info:

@@ -154,3 +154,9 @@ def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_
         "attitude": s * w.attitude * (err * err / 8.0),
         "raw_action": s * w.raw_action * raw_action_excess(action),
     } | ({} if angular_velocity is None else {"angular_rate": s * w.angular_rate * angular_rate_penalty(angular_velocity)})
+
+
+def component_means(components: dict[str, np.ndarray]) -> dict[str, float]:
+    """Mean of each reward component over all agents, for the logs (one reduction for all of them)."""
+    means = np.stack(list(components.values())).reshape(len(components), -1).mean(axis=1).tolist()
+    return dict(zip(components, means))

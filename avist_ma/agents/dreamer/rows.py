@@ -17,6 +17,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from avist_ma.envs.terms import component_means
+
 
 @dataclass
 class RowStep:
@@ -60,7 +62,7 @@ class AvistRows:
         if self.cfg.collision == "reset_env":
             env_ended = env_ended | res.terminated.any(axis=1)
         last = res.terminated | res.truncated | env_ended[:, None]
-        log = {f"reward/{name}": float(v.mean()) for name, v in res.info["reward_terms"].items()}
+        log = {f"reward/{name}": m for name, m in component_means(res.info["reward_terms"]).items()}
         log["collisions"] = float(res.terminated.mean())
         log["goal_distance"] = float(res.info["goal_distance"].mean())
         if "coverage_reachable" in res.info:
