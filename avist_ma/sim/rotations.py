@@ -10,13 +10,12 @@ def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
     Python overhead (it runs several times per env step on small arrays)."""
     if v.shape[-1:] != (3,):
         return np.sqrt((v * v).sum(-1, keepdims=keepdims))
-    s = v * v  # 3-vectors: two adds in the reduction's order, 3x faster than a reduce over a length-3 axis
-    length = np.sqrt(s[..., 0] + s[..., 1] + s[..., 2])
-    return length[..., None] if keepdims else length
+    return np.sqrt(dot(v, v, keepdims))  # 3-vectors: two adds in the reduction's order, 3x faster
 
 
 def dot(a: np.ndarray, b: np.ndarray, keepdims: bool = False) -> np.ndarray:
-    """Dot products of 3-vectors over the last axis: ``(a * b).sum(-1)`` to the bit, 3x faster on [N, K, 3]."""
+    """Dot products of 3-vectors over the last axis: ``(a * b).sum(-1)`` to the bit, 3x faster on [N, K, 3]
+    (two adds in the reduction's order instead of a reduce over a length-3 axis)."""
     s = a * b
     out = s[..., 0] + s[..., 1] + s[..., 2]
     return out[..., None] if keepdims else out
