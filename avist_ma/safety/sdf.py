@@ -30,11 +30,11 @@ from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import igl
+import numba
 import numpy as np
 
 from avist_ma.assets.targets import Target
 from avist_ma.cache import atomic_write, default_cache_dir
-from avist_ma.sim.rotations import norm
 
 _FORMAT_VERSION = 2
 
@@ -112,24 +112,19 @@ class SignedDistanceField:
         self.tile_index = tile_index
         self.build_seconds = build_seconds
         t = config.tile_cells
-        self._coarse_cell = config.cell * t
-        self._fine_shape = np.array(tile_index.shape) * t  # fine cells per axis
-        self._fine_top = self._fine_shape - 1e-9  # largest fine-grid coordinate inside the grid
-        self._tile_index_flat = tile_index.reshape(-1)
-        # fine tiles then coarse nodes in one flat array, so one gather serves a query that
-        # mixes fine and coarse points (tiles and coarse are views into it: no second copy)
         self._values = np.concatenate([np.asarray(tiles, dtype=np.float32).reshape(-1), np.asarray(coarse, dtype=np.float32).reshape(-1)])
+        # fine tiles then coarse nodes in one flat array (tiles and coarse are views into it: no second copy)
         self.tiles = self._values[: tiles.size].reshape(tiles.shape)
         self.coarse = self._values[tiles.size :].reshape(coarse.shape)
-        n = t + 1
+        coarse_cell = config.cell * t
+        fine_top = np.array(tile_index.shape) * t - 1e-9  # largest fine-grid coordinate inside the grid
+        coarse_error = coarse_cell * np.sqrt(3) / 2 + 1e-4
+        # the query kernel's constants, packed (each argument of a compiled call costs ~0.2 us)
+        self._grid_real = np.concatenate([self.origin, fine_top, self.target_bounds[0], self.target_bounds[1],
+                                          [config.cell, coarse_cell, self.fine_error_bound, coarse_error]])
         sy, sz = coarse.shape[1], coarse.shape[2]
-        self._fine_strides = np.array([n * n, n, 1])
-        self._coarse_strides = np.array([sy * sz, sz, 1])
-        self._corner_offsets = np.stack([_CELL_CORNERS @ self._fine_strides, _CELL_CORNERS @ self._coarse_strides])  # [2, 8]
-        self._coarse_start = tiles.size
-        self._max_coarse_cell = np.array(tile_index.shape) - 1
-        self._error_bounds = np.array([self.fine_error_bound, self._coarse_cell * np.sqrt(3) / 2 + 1e-4])
-        self._cell_sizes = np.array([config.cell, self._coarse_cell])
+        self._grid_int = np.array([t, *tile_index.shape, sy * sz, sz, tiles.size], dtype=np.int64)
+        self._tile_index_flat = tile_index.reshape(-1)
 
     # ------------------------------------------------------------------ build
     @classmethod
@@ -203,39 +198,9 @@ class SignedDistanceField:
         if points.shape[-1:] != (3,):
             raise ValueError(f"points must have shape [..., 3], got {points.shape}")
         shape = points.shape[:-1]
-        p = points.reshape(-1, 3)
-        cfg = self.config
-        t = cfg.tile_cells
-        g = (p - self.origin) * (1.0 / cfg.cell)  # fine-grid coordinates
-        gc = np.minimum(np.maximum(g, 0.0), self._fine_top)  # np.clip's arithmetic without its overhead
-        off_grid = g - gc
-        beyond = (off_grid * off_grid).sum(1) > 0.0
-
-        cell = gc.astype(np.int64)  # gc >= 0: truncation is floor
-        tile = cell // t
-        ty, tz = self.tile_index.shape[1:]
-        slot = self._tile_index_flat[(tile[:, 0] * ty + tile[:, 1]) * tz + tile[:, 2]]
-        coarse = (slot < 0).astype(np.int64)  # 0: in a fine tile, 1: the coarse grid
-        # fine cell: node (slot, local) of the tiles; coarse cell: node ci of the coarse grid
-        c = gc / t  # coarse-grid coordinates
-        ci = np.minimum(c.astype(np.int64), self._max_coarse_cell)
-        fine_base = slot.astype(np.int64) * (t + 1) ** 3 + (cell - tile * t) @ self._fine_strides
-        coarse_base = self._coarse_start + ci @ self._coarse_strides
-        base = np.where(coarse, coarse_base, fine_base)
-        frac = np.where(coarse[:, None], c - ci, gc - cell)
-        dist, grad = _trilinear(self._values, base, self._corner_offsets[coarse], frac, self._cell_sizes[coarse])
-        err = self._error_bounds[coarse]
-
-        if beyond.any():
-            direction = off_grid[beyond]
-            outside = np.sqrt((direction * direction).sum(1)) * cfg.cell  # distance beyond the grid
-            dist[beyond] += outside
-            grad[beyond] = direction / (outside / cfg.cell)[:, None]
-            pb = p[beyond]
-            box_distance = norm(pb - np.minimum(np.maximum(pb, self.target_bounds[0]), self.target_bounds[1]))
-            err[beyond] = np.maximum(dist[beyond] - box_distance, 0.0)
-        length = norm(grad, keepdims=True)
-        grad = np.where(length > 1e-12, grad / np.maximum(length, 1e-12), 0.0)
+        p = np.ascontiguousarray(points.reshape(-1, 3))
+        dist, grad, err = np.empty(len(p)), np.empty((len(p), 3)), np.empty(len(p))
+        _query(p, self._values, self._tile_index_flat, self._grid_real, self._grid_int, dist, grad, err)
         return dist.reshape(shape), grad.reshape(shape + (3,)), err.reshape(shape)
 
     def distance(self, points: np.ndarray) -> np.ndarray:
@@ -243,22 +208,62 @@ class SignedDistanceField:
         return self.query(points)[0]
 
 
-_CELL_CORNERS = np.array([(dx, dy, dz) for dx in (0, 1) for dy in (0, 1) for dz in (0, 1)], dtype=np.int64)
+@numba.njit(cache=True)
+def _query(p, values, tile_index, real, ints, dist, grad, err):
+    """Trilinear value and gradient of the two-level grid at points ``p`` [P, 3] into
+    ``dist`` [P], ``grad`` [P, 3] (unit) and ``err`` [P]; ``real`` and ``ints`` are the
+    field's packed constants (see ``SignedDistanceField.__init__``)."""
+    t, cx, cy, cz, coarse_sx, coarse_sy, coarse_start = ints[0], ints[1], ints[2], ints[3], ints[4], ints[5], ints[6]
+    n = t + 1
+    cell, coarse_cell, fine_error, coarse_error = real[12], real[13], real[14], real[15]
+    inv_cell = 1.0 / cell
+    for i in range(p.shape[0]):
+        # fine-grid coordinates clamped into the grid, and how far the point lies beyond it (fine cells)
+        x0, x1, x2 = (p[i, 0] - real[0]) * inv_cell, (p[i, 1] - real[1]) * inv_cell, (p[i, 2] - real[2]) * inv_cell
+        g0, g1, g2 = min(max(x0, 0.0), real[3]), min(max(x1, 0.0), real[4]), min(max(x2, 0.0), real[5])
+        o0, o1, o2 = x0 - g0, x1 - g1, x2 - g2
+        k0, k1, k2 = int(g0), int(g1), int(g2)  # g >= 0: truncation is floor
+        slot = tile_index[((k0 // t) * cy + k1 // t) * cz + k2 // t]
+        if slot >= 0:  # a fine tile: its own (t + 1)^3 nodes
+            s0, s1, s2 = n * n, n, 1
+            base = slot * n * n * n + (k0 % t) * s0 + (k1 % t) * s1 + (k2 % t)
+            fx, fy, fz = g0 - k0, g1 - k1, g2 - k2
+            h, e = cell, fine_error
+        else:  # the coarse grid
+            s0, s1, s2 = coarse_sx, coarse_sy, 1
+            c0, c1, c2 = g0 / t, g1 / t, g2 / t
+            i0, i1, i2 = min(int(c0), cx - 1), min(int(c1), cy - 1), min(int(c2), cz - 1)
+            base = coarse_start + i0 * s0 + i1 * s1 + i2
+            fx, fy, fz = c0 - i0, c1 - i1, c2 - i2
+            h, e = coarse_cell, coarse_error
+        v000, v001 = np.float64(values[base]), np.float64(values[base + s2])
+        v010, v011 = np.float64(values[base + s1]), np.float64(values[base + s1 + s2])
+        v100, v101 = np.float64(values[base + s0]), np.float64(values[base + s0 + s2])
+        v110, v111 = np.float64(values[base + s0 + s1]), np.float64(values[base + s0 + s1 + s2])
+        # interpolate along z, then y, then x; the slopes along the way are the gradient
+        dz00, dz01, dz10, dz11 = v001 - v000, v011 - v010, v101 - v100, v111 - v110
+        z00, z01, z10, z11 = v000 + dz00 * fz, v010 + dz01 * fz, v100 + dz10 * fz, v110 + dz11 * fz
+        dy0, dy1 = z01 - z00, z11 - z10
+        y0, y1 = z00 + dy0 * fy, z10 + dy1 * fy
+        gx = y1 - y0
+        d = y0 + gx * fx
+        gy = dy0 * (1 - fx) + dy1 * fx
+        gz = (dz00 * (1 - fy) + dz01 * fy) * (1 - fx) + (dz10 * (1 - fy) + dz11 * fy) * fx
+        gx, gy, gz = gx / h, gy / h, gz / h
+        beyond2 = o0 * o0 + o1 * o1 + o2 * o2
+        if beyond2 > 0.0:  # d(c) + |x - c|; the bound makes d - err the distance to the target's box
+            r = np.sqrt(beyond2)
+            d += r * cell
+            gx, gy, gz = o0 / r, o1 / r, o2 / r
+            b2 = 0.0
+            for a in range(3):
+                q = p[i, a] - min(max(p[i, a], real[6 + a]), real[9 + a])
+                b2 += q * q
+            e = max(d - np.sqrt(b2), 0.0)
+        length = np.sqrt(gx * gx + gy * gy + gz * gz)
+        if length > 1e-12:
+            gx, gy, gz = gx / length, gy / length, gz / length
+        else:
+            gx, gy, gz = 0.0, 0.0, 0.0
+        dist[i], grad[i, 0], grad[i, 1], grad[i, 2], err[i] = d, gx, gy, gz, e
 
-
-def _trilinear(values: np.ndarray, base: np.ndarray, offsets: np.ndarray, frac: np.ndarray, h: np.ndarray):
-    """Trilinear value and gradient in cells whose corner (0,0,0) sits at flat index ``base`` [P];
-    ``offsets`` [P, 8] are the corners' flat offsets (x-major, as unpacked below), ``h`` [P] the cell sizes."""
-    c = values[base[:, None] + offsets].astype(np.float64).reshape(-1, 2, 2, 2)  # one gather, corners [P, x, y, z]
-    fx, fy, fz = frac[:, 0], frac[:, 1, None], frac[:, 2, None, None]
-    # interpolate along z, then y, then x; each pair of corners at once
-    dz = c[..., 1] - c[..., 0]  # [P, x, y]
-    cz = c[..., 0] + dz * fz
-    dy = cz[..., 1] - cz[..., 0]  # [P, x]
-    cy = cz[..., 0] + dy * fy
-    gx = cy[:, 1] - cy[:, 0]
-    value = cy[:, 0] + gx * fx
-    dzy = dz[..., 0] * (1 - fy) + dz[..., 1] * fy  # [P, x]: the z slope at y
-    pair = np.stack([dy, dzy], axis=1)  # [P, (y, z) slope, x]
-    gyz = pair[..., 0] * (1 - fx)[:, None] + pair[..., 1] * fx[:, None]
-    return value, np.concatenate([gx[:, None], gyz], axis=1) / h[:, None]
