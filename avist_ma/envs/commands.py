@@ -7,6 +7,7 @@ Goal attitudes are rotation matrices [N, K, 3, 3] (columns: body x, y, z in the 
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from avist_ma.sim.rotations import dot, norm
@@ -81,23 +82,34 @@ def pattern_polyline(pattern: str, params: dict | None = None, n_points: int = 1
 
 
 def look_rotation(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """Rotations [..., 3, 3] with body x along ``forward`` and body z as close to ``up`` as allowed."""
-    x = forward / np.maximum(norm(forward, keepdims=True), 1e-12)
-    up = np.asarray(up, dtype=float)
-    if up.shape != x.shape:
-        up = np.broadcast_to(up, x.shape)
-    along = dot(x, up, keepdims=True)
-    parallel = np.abs(along[..., 0]) > 0.999
-    if parallel.any():  # looking straight along ``up``: fix the roll with world y instead
-        up = np.where(parallel[..., None], np.array([0.0, 1.0, 0.0]), up)
-        along = dot(x, up, keepdims=True)
-    z = up - along * x
-    z /= norm(z, keepdims=True)
-    y = z[..., _NEXT] * x[..., _AFTER] - z[..., _AFTER] * x[..., _NEXT]  # z x x
-    return np.stack([x, y, z], axis=-1)
+    """Rotations [..., 3, 3] with body x along ``forward`` and body z as close to ``up`` as allowed
+    (looking straight along ``up``, the roll is fixed with world y instead)."""
+    forward = np.asarray(forward, dtype=np.float64)
+    up = np.asarray(up, dtype=np.float64)
+    if up.shape != forward.shape:
+        up = np.broadcast_to(up, forward.shape)
+    out = np.empty(forward.shape + (3,))
+    _look_rotation(np.ascontiguousarray(forward.reshape(-1, 3)), np.ascontiguousarray(up.reshape(-1, 3)), out.reshape(-1, 3, 3))
+    return out
 
 
-_NEXT, _AFTER = [1, 2, 0], [2, 0, 1]  # cyclic index shifts of a cross product
+@numba.njit(cache=True)
+def _look_rotation(forward, up, out):
+    for m in range(forward.shape[0]):
+        f0, f1, f2 = forward[m, 0], forward[m, 1], forward[m, 2]
+        length = max(np.sqrt(f0 * f0 + f1 * f1 + f2 * f2), 1e-12)
+        x0, x1, x2 = f0 / length, f1 / length, f2 / length
+        u0, u1, u2 = up[m, 0], up[m, 1], up[m, 2]
+        along = x0 * u0 + x1 * u1 + x2 * u2
+        if abs(along) > 0.999:
+            u0, u1, u2 = 0.0, 1.0, 0.0
+            along = x1
+        z0, z1, z2 = u0 - along * x0, u1 - along * x1, u2 - along * x2
+        length = np.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
+        z0, z1, z2 = z0 / length, z1 / length, z2 / length
+        out[m, 0, 0], out[m, 1, 0], out[m, 2, 0] = x0, x1, x2
+        out[m, 0, 1], out[m, 1, 1], out[m, 2, 1] = z1 * x2 - z2 * x1, z2 * x0 - z0 * x2, z0 * x1 - z1 * x0  # z x x
+        out[m, 0, 2], out[m, 1, 2], out[m, 2, 2] = z0, z1, z2
 
 
 class PathGoals:
@@ -193,22 +205,17 @@ class RandomWalkGoals:
         """First half of :meth:`advance`: the new headings [N, K, 3] and the points where the
         distance field is needed ([S, 3]; None without a field, ``standoff`` None), so a caller
         can batch that query with others."""
-        lo, hi = self.step_range
-        self.step = self.step_smoothing * self.step + (1 - self.step_smoothing) * (lo + (hi - lo) * noise[..., 0])
-        kick = noise[..., 1:] * 2.0 - 1.0
-        kick /= np.maximum(norm(kick, keepdims=True), 1e-9)
-        h = self.heading_smoothing * self.heading + (1 - self.heading_smoothing) * kick
-        h /= norm(h, keepdims=True)
-        out = np.abs(self.position + h * self.step[..., None]) > self.bound
-        h = np.where(out & (np.sign(h) == np.sign(self.position)), -h, h)  # reflect off the box
+        n, k = self.step.shape
+        lo, hi = (np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=np.float64), (n, 1))[:, 0]) for x in self.step_range)
+        h, nxt, near = np.empty((n, k, 3)), np.empty((n, k, 3)), np.zeros((n, k), dtype=np.bool_)
+        _walk_propose(np.ascontiguousarray(noise, dtype=np.float64), self.position, self.heading, self.step, lo, hi,
+                      self.step_smoothing, self.heading_smoothing, self.bound, self._bound, self._bound_at,
+                      -np.inf if standoff is None else standoff + 1.0, h, nxt, near)
         if standoff is None:
             self._near = None
             return h, None
-        nxt = self.position + h * self.step[..., None]
-        # distance is 1-Lipschitz: a bound taken earlier, less the distance moved since,
-        # still bounds it; only goals whose bound nears the standoff query the field
-        self._near = self._bound - norm(nxt - self._bound_at) < standoff + 1.0
-        return h, nxt[self._near]
+        self._near = near
+        return h, nxt[near]
 
     def commit(self, h: np.ndarray, query_at, field_values, standoff: float) -> None:
         """Second half of :meth:`advance`, after :meth:`propose` (which marks the goals that
@@ -216,12 +223,51 @@ class RandomWalkGoals:
         gradient, error at ``query_at``; None if nothing was queried) says so, then move."""
         if field_values is not None:
             near = self._near
-            d, n, err = field_values
+            d, normal, err = field_values
             self._bound[near], self._bound_at[near] = d - err, query_at
-            hn = h[near]
-            toward = dot(hn, n) < 0
-            reflect = (d < standoff) & toward
-            hn[reflect] -= 2 * dot(hn[reflect], n[reflect])[:, None] * n[reflect]
-            h[near] = hn
+            _reflect_off_standoff(h, near, d, normal, standoff)
         self.heading = h
         self.position = self.position + h * self.step[..., None]
+
+
+@numba.njit(cache=True)
+def _walk_propose(noise, position, heading, step, lo, hi, step_smoothing, heading_smoothing, box, bound, bound_at, near_within, h, nxt, near):
+    """The smoothed step (``step`` in place) and heading (into ``h``) of every goal, reflected off the
+    box; with a field (``near_within`` finite) the next points and which of them need the field:
+    distance is 1-Lipschitz, so a bound taken earlier, less the distance moved since, still bounds it."""
+    for i in range(step.shape[0]):
+        for j in range(step.shape[1]):
+            step[i, j] = step_smoothing * step[i, j] + (1 - step_smoothing) * (lo[i] + (hi[i] - lo[i]) * noise[i, j, 0])
+            k0, k1, k2 = noise[i, j, 1] * 2.0 - 1.0, noise[i, j, 2] * 2.0 - 1.0, noise[i, j, 3] * 2.0 - 1.0
+            length = max(np.sqrt(k0 * k0 + k1 * k1 + k2 * k2), 1e-9)
+            k0, k1, k2 = k0 / length, k1 / length, k2 / length
+            a = 1 - heading_smoothing
+            h0 = heading_smoothing * heading[i, j, 0] + a * k0
+            h1 = heading_smoothing * heading[i, j, 1] + a * k1
+            h2 = heading_smoothing * heading[i, j, 2] + a * k2
+            length = np.sqrt(h0 * h0 + h1 * h1 + h2 * h2)
+            h[i, j, 0], h[i, j, 1], h[i, j, 2] = h0 / length, h1 / length, h2 / length
+            moved = 0.0
+            for c in range(3):
+                p, hc = position[i, j, c], h[i, j, c]
+                if abs(p + hc * step[i, j]) > box and np.sign(hc) == np.sign(p):  # reflect off the box
+                    h[i, j, c] = -hc
+                nxt[i, j, c] = p + h[i, j, c] * step[i, j]
+                g = nxt[i, j, c] - bound_at[i, j, c]
+                moved += g * g
+            near[i, j] = bound[i, j] - np.sqrt(moved) < near_within
+
+
+@numba.njit(cache=True)
+def _reflect_off_standoff(h, near, d, normal, standoff):
+    """Reflect the headings of goals marked ``near`` (their field values in order) that head into the standoff."""
+    q = 0
+    for i in range(near.shape[0]):
+        for j in range(near.shape[1]):
+            if not near[i, j]:
+                continue
+            toward = h[i, j, 0] * normal[q, 0] + h[i, j, 1] * normal[q, 1] + h[i, j, 2] * normal[q, 2]
+            if d[q] < standoff and toward < 0:
+                for c in range(3):
+                    h[i, j, c] -= 2 * toward * normal[q, c]
+            q += 1

@@ -7,22 +7,44 @@ Reward weights live in :class:`RewardWeights` (the reference implementation's by
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields
 
+import numba
 import numpy as np
-
-from avist_ma.sim.rotations import norm
 
 
 # ----------------------------------------------------------------------------- observation
 def to_body(rotation: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """World vectors [N, K, 3] in the body frame."""
-    return np.einsum("nkji,nkj->nki", rotation, v)
+    """World vectors [N, K, 3] in the body frame: R^T v."""
+    out = np.empty(np.shape(v))
+    _transpose_times(_rows(rotation, (3, 3)), _rows(v, (3,)), out.reshape(-1, 3))
+    return out
 
 
 def relative_rotation(rotation: np.ndarray, goal_rotation: np.ndarray) -> np.ndarray:
     """R_rel = R^T R_goal: the goal attitude in the body frame, [N, K, 3, 3]."""
-    return np.matmul(rotation.swapaxes(-1, -2), goal_rotation)  # matmul: about twice einsum's speed here
+    out = np.empty(np.shape(goal_rotation))
+    _transpose_times(_rows(rotation, (3, 3)), _rows(goal_rotation, (3, 3)), out.reshape(-1, 3, 3))
+    return out
+
+
+def _rows(x: np.ndarray, tail: tuple) -> np.ndarray:
+    """A float64 C-contiguous view [rows, *tail] of ``x`` (a copy only when it is not one already)."""
+    return np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape((-1,) + tail))
+
+
+@numba.njit(cache=True)
+def _transpose_times(r, b, out):
+    """out[m] = r[m]^T b[m] for matrices r [M, 3, 3] and vectors or matrices b [M, 3(, C)]."""
+    for m in range(r.shape[0]):
+        rm, bm, om = r[m], b[m], out[m]
+        for i in range(3):
+            if b.ndim == 2:
+                om[i] = rm[0, i] * bm[0] + rm[1, i] * bm[1] + rm[2, i] * bm[2]
+            else:
+                for c in range(3):
+                    om[i, c] = rm[0, i] * bm[0, c] + rm[1, i] * bm[1, c] + rm[2, i] * bm[2, c]
 
 
 def rotation_6d(r: np.ndarray) -> np.ndarray:
@@ -87,44 +109,64 @@ class RewardWeights:
                 raise ValueError(f"reward.{key} must be positive, got {getattr(self, key)}")
 
 
-def _mean_last(x: np.ndarray) -> np.ndarray:
-    return x.sum(-1) / x.shape[-1]  # np.mean's arithmetic without its Python overhead
+# Each term is a small compiled function of one agent's values; ``tracking_rewards`` runs them all
+# in one pass over the batch (a numpy expression per term cost ~40 calls of 2-5 us a step). They
+# loop over scalars: an array or list built per agent would cost more than the math.
+@numba.njit(cache=True)
+def squared_change(u: np.ndarray, u_prev: np.ndarray) -> float:
+    """Sum over the thrusters of (u - u_prev)^2."""
+    acc = 0.0
+    for i in range(u.shape[0]):
+        d = u[i] - u_prev[i]
+        acc += d * d
+    return acc
 
 
-def action_rate_penalty(u: np.ndarray, u_prev: np.ndarray) -> np.ndarray:
-    du = u - u_prev
-    return _mean_last(du * du)
+@numba.njit(cache=True)
+def squared_magnitude(u: np.ndarray) -> float:
+    """Sum over the thrusters of u^2."""
+    acc = 0.0
+    for i in range(u.shape[0]):
+        acc += u[i] * u[i]
+    return acc
 
 
-def action_magnitude_penalty(u: np.ndarray) -> np.ndarray:
-    return _mean_last(u * u)
+@numba.njit(cache=True)
+def squared_excess(action: np.ndarray) -> float:
+    """Sum over the thrusters of the raw action's excess beyond [-1, 1], squared."""
+    acc = 0.0
+    for i in range(action.shape[0]):
+        e = max(abs(action[i]) - 1.0, 0.0)
+        acc += e * e
+    return acc
 
 
-def raw_action_excess(action: np.ndarray) -> np.ndarray:
-    excess = np.maximum(np.abs(action) - 1.0, 0.0)
-    return _mean_last(excess * excess)
-
-
-def position_precision(distance: np.ndarray, scale: float) -> np.ndarray:
+@numba.njit(cache=True)
+def position_precision(distance: float, scale: float) -> float:
     return 1.0 - np.tanh(distance / scale)
 
 
-_EYE = np.eye(3)
+@numba.njit(cache=True)
+def attitude_error(r: np.ndarray) -> float:
+    """|R_rel - I|_F of one 3 x 3 rotation, in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)."""
+    acc = 0.0
+    for i in range(3):
+        for j in range(3):
+            e = r[i, j] - (1.0 if i == j else 0.0)
+            acc += e * e
+    return np.sqrt(acc)
 
 
-def attitude_error(relative_rot: np.ndarray) -> np.ndarray:
-    """|R_rel - I|_F, in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)."""
-    e = relative_rot - _EYE
-    return np.sqrt((e * e).sum(axis=(-2, -1)))  # np.linalg.norm's Frobenius arithmetic without its overhead
-
-
-def orientation_alignment(err: np.ndarray, precision: np.ndarray, scale: float) -> np.ndarray:
+@numba.njit(cache=True)
+def orientation_alignment(err: float, precision: float, scale: float) -> float:
     """P (1 - tanh(|R_rel - I|_F / scale)): counts only once close to the goal position."""
     return precision * (1.0 - np.tanh(err / scale))
 
 
-def calm_at_goal(orientation_term: np.ndarray, u: np.ndarray, u_prev: np.ndarray, scale: float) -> np.ndarray:
-    return orientation_term * (1.0 - np.tanh(norm(u - u_prev) / scale))
+@numba.njit(cache=True)
+def calm_at_goal(orientation_term: float, change: float, scale: float) -> float:
+    """Orientation term x (1 - tanh(|u - u_prev| / scale)): holding still at the goal."""
+    return orientation_term * (1.0 - np.tanh(np.sqrt(change) / scale))
 
 
 def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
@@ -133,27 +175,69 @@ def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
     return np.minimum(np.maximum((margin - clearance) / margin, 0.0), 1.0) ** 2
 
 
-def angular_rate_penalty(angular_velocity: np.ndarray) -> np.ndarray:
-    return (angular_velocity * angular_velocity).sum(-1)
+_NO_OMEGA = np.zeros((0, 3))
+
+TRACKING_TERMS = ("action_rate", "action_magnitude", "position_tracking", "position_precision", "orientation", "calm",
+                  "attitude", "raw_action", "angular_rate")
+"""The tracking reward components, in the order the kernel writes them."""
+
+
+@numba.njit(cache=True)
+def _tracking_kernel(w, action, u, u_prev, offset, rel, omega, out):
+    """Every weighted tracking term of agents [M] into ``out`` [9, M]; ``w`` packed as in ``_packed``."""
+    s = w[0]
+    for m in range(action.shape[0]):
+        change = squared_change(u[m], u_prev[m])
+        o = offset[m]
+        d = np.sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2])
+        precision = position_precision(d, w[6])
+        err = attitude_error(rel[m])
+        orient = orientation_alignment(err, precision, w[8])
+        thrusters = u.shape[1]
+        out[0, m] = s * w[1] * (change / thrusters)
+        out[1, m] = s * w[2] * (squared_magnitude(u[m]) / thrusters)
+        out[2, m] = s * max(w[3] * d * d, w[4])
+        out[3, m] = s * w[5] * precision
+        out[4, m] = s * w[7] * orient
+        out[5, m] = s * w[9] * calm_at_goal(orient, change, w[10])
+        out[6, m] = s * w[11] * (err * err / 8.0)
+        out[7, m] = s * w[12] * (squared_excess(action[m]) / thrusters)
+        if omega.shape[0]:
+            v = omega[m]
+            out[8, m] = s * w[13] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def _packed(w: RewardWeights) -> np.ndarray:
+    return np.array([w.tracking_scale, w.action_rate, w.action_magnitude, w.position_tracking, w.position_tracking_clamp,
+                     w.position_precision, w.precision_scale, w.orientation, w.orientation_scale, w.calm, w.calm_scale,
+                     w.attitude, w.raw_action, w.angular_rate])
 
 
 def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_rot, angular_velocity=None) -> dict[str, np.ndarray]:
-    """Every tracking component, weighted, [N, K] each (``angular_rate`` only with ``angular_velocity``)."""
-    d = norm(goal_offset)
-    precision = position_precision(d, w.precision_scale)
-    err = attitude_error(relative_rot)
-    orient = orientation_alignment(err, precision, w.orientation_scale)
-    s = w.tracking_scale
-    return {
-        "action_rate": s * w.action_rate * action_rate_penalty(u, u_prev),
-        "action_magnitude": s * w.action_magnitude * action_magnitude_penalty(u),
-        "position_tracking": s * np.maximum(w.position_tracking * d * d, w.position_tracking_clamp),
-        "position_precision": s * w.position_precision * precision,
-        "orientation": s * w.orientation * orient,
-        "calm": s * w.calm * calm_at_goal(orient, u, u_prev, w.calm_scale),
-        "attitude": s * w.attitude * (err * err / 8.0),
-        "raw_action": s * w.raw_action * raw_action_excess(action),
-    } | ({} if angular_velocity is None else {"angular_rate": s * w.angular_rate * angular_rate_penalty(angular_velocity)})
+    """Every tracking component, weighted, [N, K] each (``angular_rate`` only with ``angular_velocity``):
+
+    - action_rate: mean over thrusters of (u - u_prev)^2 (u the applied thrust fraction);
+    - action_magnitude: mean of u^2 (fuel);
+    - position_tracking: d^2, the weighted value clamped below at ``position_tracking_clamp``;
+    - position_precision: P = 1 - tanh(d / precision_scale);
+    - orientation: P (1 - tanh(|R_rel - I|_F / orientation_scale));
+    - calm: the orientation term x (1 - tanh(|u - u_prev| / calm_scale));
+    - attitude: |R_rel - I|_F^2 / 8 = (1 - cos theta) / 2;
+    - raw_action: mean of the raw action's excess beyond [-1, 1], squared;
+    - angular_rate: |omega|^2.
+    """
+    shape = np.shape(goal_offset)[:-1]
+    rows = int(np.prod(shape))
+
+    def flat(x, tail):  # [rows, ...] float64 views of the [N, K, ...] inputs (a copy only if they are not contiguous)
+        return np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape((rows,) + tail))
+
+    omega = _NO_OMEGA if angular_velocity is None else flat(angular_velocity, (3,))
+    out = np.zeros((len(TRACKING_TERMS), rows))
+    _tracking_kernel(_packed(w), flat(action, (8,)), flat(u, (8,)), flat(u_prev, (8,)), flat(goal_offset, (3,)),
+                     flat(relative_rot, (3, 3)), omega, out)
+    names = TRACKING_TERMS if angular_velocity is not None else TRACKING_TERMS[:-1]
+    return {name: out[i].reshape(shape) for i, name in enumerate(names)}
 
 
 def component_means(components: dict[str, np.ndarray]) -> dict[str, float]:

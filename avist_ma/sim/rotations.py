@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 
@@ -22,21 +23,21 @@ def dot(a: np.ndarray, b: np.ndarray, keepdims: bool = False) -> np.ndarray:
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices [..., 3, 3] (body to world) from unit quaternions [..., 4] (w, x, y, z).
+    """Rotation matrices [..., 3, 3] (body to world, float64) from unit quaternions [..., 4] (w, x, y, z)."""
+    q = np.asarray(q, dtype=np.float64)
+    out = np.empty(q.shape[:-1] + (3, 3))
+    _quat_to_matrix(np.ascontiguousarray(q.reshape(-1, 4)), out.reshape(-1, 3, 3))
+    return out
 
-    Element-wise on purpose: an outer product and a small matmul measured no faster inside the
-    env step (numpy's BLAS threads then spin, taking a core from the physics)."""
-    q = np.asarray(q)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
-    return np.stack(
-        [
-            1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy),
-            2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx),
-            2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy),
-        ],
-        axis=-1,
-    ).reshape(q.shape[:-1] + (3, 3))
+
+@numba.njit(cache=True)
+def _quat_to_matrix(q, out):
+    for m in range(q.shape[0]):
+        w, x, y, z = q[m, 0], q[m, 1], q[m, 2], q[m, 3]
+        xx, yy, zz, xy, xz, yz, wx, wy, wz = x * x, y * y, z * z, x * y, x * z, y * z, w * x, w * y, w * z
+        out[m, 0, 0], out[m, 0, 1], out[m, 0, 2] = 1 - 2 * (yy + zz), 2 * (xy - wz), 2 * (xz + wy)
+        out[m, 1, 0], out[m, 1, 1], out[m, 1, 2] = 2 * (xy + wz), 1 - 2 * (xx + zz), 2 * (yz - wx)
+        out[m, 2, 0], out[m, 2, 1], out[m, 2, 2] = 2 * (xz - wy), 2 * (yz + wx), 1 - 2 * (xx + yy)
 
 
 def rotate(q: np.ndarray, v: np.ndarray) -> np.ndarray:
