@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from avist_ma.sim.rotations import dot, norm
+from avist_ma.sim.rotations import norm
 
 PATTERNS = ("circle", "rectangle", "capsule", "lemniscate", "lissajous", "spiral")
 """Fixed trajectory patterns (planar in a local frame, then placed in 3D)."""
@@ -192,6 +192,16 @@ class RandomWalkGoals:
         self._bound = np.full((n_envs, n_agents), -np.inf)  # lower bounds of the goals' clearance
         self._bound_at = np.zeros((n_envs, n_agents, 3))
 
+    @property
+    def step_range(self):
+        return self._step_range
+
+    @step_range.setter
+    def step_range(self, value) -> None:
+        n = self.step.shape[0]
+        self._step_range = value
+        self._lo, self._hi = (np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=np.float64), (n, 1))[:, 0]) for x in value)
+
     def forget(self, env_ids) -> None:
         """Drop the clearance bounds of envs whose goals jumped (a reset)."""
         self._bound[env_ids] = -np.inf
@@ -206,9 +216,8 @@ class RandomWalkGoals:
         distance field is needed ([S, 3]; None without a field, ``standoff`` None), so a caller
         can batch that query with others."""
         n, k = self.step.shape
-        lo, hi = (np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=np.float64), (n, 1))[:, 0]) for x in self.step_range)
         h, nxt, near = np.empty((n, k, 3)), np.empty((n, k, 3)), np.zeros((n, k), dtype=np.bool_)
-        _walk_propose(np.ascontiguousarray(noise, dtype=np.float64), self.position, self.heading, self.step, lo, hi,
+        _walk_propose(np.ascontiguousarray(noise, dtype=np.float64), self.position, self.heading, self.step, self._lo, self._hi,
                       self.step_smoothing, self.heading_smoothing, self.bound, self._bound, self._bound_at,
                       -np.inf if standoff is None else standoff + 1.0, h, nxt, near)
         if standoff is None:

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -379,7 +380,8 @@ class BatchedEnv:
 
     def _step(self, action: np.ndarray) -> StepResult:
         action = self.world._check_array("action", action, (self.n_envs, self.n_agents, NUM_THRUSTERS))
-        command = np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
+        all_active = self.active.all()
+        command = action if all_active else np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
         if self.config.safety.enabled:
             command, self.safety_intervened = self.safety.apply(self.world, command, *self._target_clearance_and_normal())
         self.world._advance(command)  # checked above
@@ -403,7 +405,7 @@ class BatchedEnv:
             for key in components:
                 components[key] = components[key] * self.active
         self.episode_return += reward
-        self.previous_action = np.where(self.active[..., None], action, 0.0)
+        self.previous_action = action.copy() if all_active else np.where(self.active[..., None], action, 0.0)
         self.previous_thrust = u.copy()
 
         terminated = newly.copy()
@@ -453,9 +455,8 @@ class BatchedEnv:
         if self.inspect:
             queried = np.ones(pos.shape[:2], dtype=bool)
         else:
-            bound = self._bound - norm(pos - self._bound_at)
-            queried = bound < self.config.safety_margin + 1.0
-            d, err = bound + radius, np.zeros_like(bound)
+            d, err, queried = np.empty(pos.shape[:2]), np.zeros(pos.shape[:2]), np.empty(pos.shape[:2], dtype=bool)
+            _clearance_from_bounds(pos, self._bound, self._bound_at, radius, self.config.safety_margin + 1.0, d, queried)
         m = int(queried.sum())
         points = pos[queried] if extra is None else np.concatenate([pos[queried], extra])
         found = None
@@ -465,10 +466,8 @@ class BatchedEnv:
             if self.inspect:
                 d, err = dq[:m].reshape(pos.shape[:2]), eq[:m].reshape(pos.shape[:2])
                 self._surface_distance, self._surface_normal = d, normal[:m].reshape(pos.shape)
-            else:
-                d[queried], err[queried] = dq[:m], eq[:m]
-                self._bound[queried] = dq[:m] - eq[:m] - radius[queried]
-                self._bound_at[queried] = pos[queried]
+            elif m:
+                _fold_in_queries(queried, dq, eq, pos, radius, d, err, self._bound, self._bound_at)
         status = self.checker.check(pos, w.quaternion, w.morphologies, radius, field_values=(d, err), rotation=self._rotation)
         return status, found
 
@@ -549,8 +548,8 @@ class BatchedEnv:
             parts.append(terms.to_body(rotation, self.goal_velocity))
         if self.inspect:
             parts.append(self._inspect_observation(rotation))
-        obs = np.concatenate(parts, axis=-1) if len(parts) > 1 else parts[0]
-        return np.where(self.active[..., None], obs, 0.0).astype(np.float32)
+        obs = np.concatenate(parts, axis=-1, dtype=np.float32) if len(parts) > 1 else parts[0]
+        return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 
     def _inspect_observation(self, rotation: np.ndarray) -> np.ndarray:
         w, n, k = self.world, self.n_envs, self.n_agents
@@ -628,3 +627,30 @@ class BatchedEnv:
 
     def close(self) -> None:
         self.world.close()
+
+
+@numba.njit(cache=True)
+def _clearance_from_bounds(pos, bound, bound_at, radius, within, d, queried):
+    """Field distances [N, K] implied by each agent's clearance bound less the distance moved
+    since it was taken (into ``d``), and which agents must query the field instead (the bound
+    is under ``within``)."""
+    for i in range(pos.shape[0]):
+        for j in range(pos.shape[1]):
+            g0, g1, g2 = pos[i, j, 0] - bound_at[i, j, 0], pos[i, j, 1] - bound_at[i, j, 1], pos[i, j, 2] - bound_at[i, j, 2]
+            b = bound[i, j] - np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+            queried[i, j] = b < within
+            d[i, j] = b + radius[i, j]
+
+
+@numba.njit(cache=True)
+def _fold_in_queries(queried, dq, eq, pos, radius, d, err, bound, bound_at):
+    """Write the field's answers (in order, for the agents marked ``queried``) into ``d`` and
+    ``err``, and take fresh clearance bounds there."""
+    q = 0
+    for i in range(queried.shape[0]):
+        for j in range(queried.shape[1]):
+            if queried[i, j]:
+                d[i, j], err[i, j] = dq[q], eq[q]
+                bound[i, j] = dq[q] - eq[q] - radius[i, j]
+                bound_at[i, j] = pos[i, j]
+                q += 1

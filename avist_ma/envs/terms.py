@@ -47,16 +47,24 @@ def _transpose_times(r, b, out):
                     om[i, c] = rm[0, i] * bm[0, c] + rm[1, i] * bm[1, c] + rm[2, i] * bm[2, c]
 
 
-def rotation_6d(r: np.ndarray) -> np.ndarray:
-    """6D representation: the first two columns of each rotation, [..., 6]."""
-    return np.concatenate([r[..., :, 0], r[..., :, 1]], axis=-1)
-
-
 def tracking_observation(previous_action, linear_velocity_body, angular_velocity_body, goal_offset_body, relative_rot) -> np.ndarray:
     """The paper's 23 values [a_prev 8, v 3, w 3, dp 3, dR 6], float32 [N, K, 23]."""
-    return np.concatenate(
-        [previous_action, linear_velocity_body, angular_velocity_body, goal_offset_body, rotation_6d(relative_rot)], axis=-1
-    ).astype(np.float32)
+    shape = np.shape(goal_offset_body)[:-1]
+    out = np.empty(shape + (23,), dtype=np.float32)
+    _tracking_observation(_rows(previous_action, (8,)), _rows(linear_velocity_body, (3,)), _rows(angular_velocity_body, (3,)),
+                          _rows(goal_offset_body, (3,)), _rows(relative_rot, (3, 3)), out.reshape(-1, 23))
+    return out
+
+
+@numba.njit(cache=True)
+def _tracking_observation(a, v, w, dp, r, out):
+    for m in range(out.shape[0]):
+        out[m, 0:8] = a[m]
+        out[m, 8:11] = v[m]
+        out[m, 11:14] = w[m]
+        out[m, 14:17] = dp[m]
+        out[m, 17:20] = r[m, :, 0]  # the 6D rotation: the first two columns
+        out[m, 20:23] = r[m, :, 1]
 
 
 # ----------------------------------------------------------------------------- reward
@@ -207,6 +215,7 @@ def _tracking_kernel(w, action, u, u_prev, offset, rel, omega, out):
             out[8, m] = s * w[13] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
+@functools.lru_cache(maxsize=64)
 def _packed(w: RewardWeights) -> np.ndarray:
     return np.array([w.tracking_scale, w.action_rate, w.action_magnitude, w.position_tracking, w.position_tracking_clamp,
                      w.position_precision, w.precision_scale, w.orientation, w.orientation_scale, w.calm, w.calm_scale,

@@ -19,12 +19,13 @@ from dataclasses import dataclass
 
 import fcl
 import igl
+import numba
 import numpy as np
 
 from avist_ma.assets.spacecraft import Morphology
 from avist_ma.assets.targets import Target
 from avist_ma.safety.sdf import SignedDistanceField
-from avist_ma.sim.rotations import norm, quat_to_matrix, rotate
+from avist_ma.sim.rotations import quat_to_matrix, rotate
 
 
 @dataclass
@@ -155,12 +156,12 @@ class CollisionChecker:
         agent_exact = np.zeros((n, k), dtype=bool)
         collided_agent = np.zeros((n, k), dtype=bool)
         if k > 1:
-            gap = norm(position[:, :, None] - position[:, None]) - radius[:, :, None] - radius[:, None]
-            gap[:, np.arange(k), np.arange(k)] = np.inf
+            gap = np.empty((n, k, k))
+            if not _sphere_gaps(np.ascontiguousarray(position, dtype=np.float64), np.ascontiguousarray(radius, dtype=np.float64),
+                                self.margin, gap, agent_distance):
+                return agent_distance, agent_exact, collided_agent  # the usual case: every pair is decided by its spheres
             pair_distance = np.maximum(gap, 0.0)
             close = gap < self.margin
-            if not close.any():  # the usual case: every pair is decided by its spheres
-                return pair_distance.min(axis=2), agent_exact, collided_agent
             exact = np.zeros_like(pair_distance, dtype=bool)
             for i, a, b in np.argwhere(np.triu(close, 1)):
                 oa = self._box_object(morphologies[i][a], position[i, a], rotation[i, a])
@@ -174,6 +175,28 @@ class CollisionChecker:
             agent_distance = np.take_along_axis(pair_distance, nearest[..., None], axis=2)[..., 0]
             agent_exact = np.take_along_axis(exact, nearest[..., None], axis=2)[..., 0]
         return agent_distance, agent_exact, collided_agent
+
+
+@numba.njit(cache=True)
+def _sphere_gaps(position, radius, margin, gap, nearest) -> bool:
+    """Gaps between the bounding spheres of every pair of agents of each env into ``gap`` [N, K, K]
+    (inf on the diagonal), each agent's smallest one, floored at 0, into ``nearest`` [N, K]; True if
+    any gap is under ``margin`` (those pairs need an exact check)."""
+    close = False
+    for i in range(position.shape[0]):
+        for a in range(position.shape[1]):
+            gap[i, a, a] = np.inf
+            nearest[i, a] = np.inf
+        for a in range(position.shape[1]):
+            for b in range(a + 1, position.shape[1]):
+                d0, d1, d2 = position[i, a, 0] - position[i, b, 0], position[i, a, 1] - position[i, b, 1], position[i, a, 2] - position[i, b, 2]
+                centres = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                gap[i, a, b] = centres - radius[i, a] - radius[i, b]
+                gap[i, b, a] = centres - radius[i, b] - radius[i, a]
+                nearest[i, a] = min(nearest[i, a], max(gap[i, a, b], 0.0))
+                nearest[i, b] = min(nearest[i, b], max(gap[i, b, a], 0.0))
+                close |= gap[i, a, b] < margin or gap[i, b, a] < margin
+    return close
 
 
 def box_corners(position: np.ndarray, quaternion: np.ndarray, m: Morphology) -> np.ndarray:

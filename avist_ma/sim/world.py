@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Sequence
 
 import mujoco
+import numba
 import numpy as np
 from mujoco import rollout
 
@@ -33,7 +34,7 @@ from avist_ma.assets.spacecraft import NUM_THRUSTERS, Morphology, get_morphology
 from avist_ma.sim.disturbances import FaultConfig, PushConfig, sample_faults, sample_push_gap, sample_push_wrench
 from avist_ma.sim.mjcf import INTEGRATORS, build_env_model, write_morphology
 from avist_ma.sim.orbit import OrbitConfig, cw_acceleration
-from avist_ma.sim.rotations import norm, rotate, rotate_inverse
+from avist_ma.sim.rotations import rotate, rotate_inverse
 
 THRUST_MAPS = ("clip", "affine")
 """``clip``: u = clip(a, 0, 1) (negative commands are off); ``affine``: u = (clip(a, -1, 1) + 1) / 2."""
@@ -425,15 +426,11 @@ class World:
         self.diverged = np.abs(self._state[:, 0] - expected_time) > 0.5 * cfg.physics_dt
         self.step_count += 1
 
-        dt = cfg.control_dt
-        thrust = u * self._max_thrust[..., None]  # N per thruster
-        net_force = np.einsum("nkid,nki->nkd", self._directions, thrust)
         self.thrust_fraction = u
-        self.fuel_delta_v += thrust.sum(-1) * dt / self._mass
-        self.net_delta_v += norm(net_force) * dt / self._mass
-        self.thruster_on_time += (u > 0.0) * dt
+        _count_thrust(u, self._max_thrust, self._directions, self._mass, cfg.control_dt, self.fuel_delta_v, self.net_delta_v,
+                      self.thruster_on_time)
         if push is not None:
-            self.disturbance_impulse += push * dt
+            self.disturbance_impulse += push * cfg.control_dt
             self._advance_pushes()
 
     def _external_wrench(self, push: np.ndarray | None) -> np.ndarray:
@@ -497,7 +494,7 @@ class World:
         if arr.shape != shape:
             raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
         arr = arr.astype(np.float64, copy=False)
-        if not np.isfinite(arr).all():
+        if not np.isfinite(arr.sum()) and not np.isfinite(arr).all():  # a finite sum (the usual case) rules out NaN and inf
             bad = np.argwhere(~np.isfinite(arr))[0]
             raise ValueError(f"{name}: non-finite value {arr[tuple(bad)]} at index {tuple(int(b) for b in bad)}")
         return arr
@@ -516,3 +513,22 @@ class World:
             self.close()
         except Exception:
             pass
+
+
+@numba.njit(cache=True)
+def _count_thrust(u, max_thrust, directions, mass, dt, fuel_delta_v, net_delta_v, on_time):
+    """Add one control step of thrust to the fuel and net delta-v [N, K] (m/s) and to each
+    thruster's on-time [N, K, 8] (s): thrust u x max_thrust along each thruster's direction."""
+    for i in range(u.shape[0]):
+        for k in range(u.shape[1]):
+            total, f0, f1, f2 = 0.0, 0.0, 0.0, 0.0
+            for t in range(u.shape[2]):
+                thrust = u[i, k, t] * max_thrust[i, k]  # N
+                total += thrust
+                f0 += directions[i, k, t, 0] * thrust
+                f1 += directions[i, k, t, 1] * thrust
+                f2 += directions[i, k, t, 2] * thrust
+                if u[i, k, t] > 0.0:
+                    on_time[i, k, t] += dt
+            fuel_delta_v[i, k] += total * dt / mass[i, k]
+            net_delta_v[i, k] += np.sqrt(f0 * f0 + f1 * f1 + f2 * f2) * dt / mass[i, k]
