@@ -135,23 +135,33 @@ class PathGoals:
     def sample(self, time: np.ndarray, with_attribute: bool = False):
         """Goal positions and unit tangents [N, K, 3] at each env's ``time`` [N] s (and the
         interpolated attribute, with ``with_attribute``)."""
-        m = self.points.shape[2]
-        s = np.mod(self.phase + self.speed * np.asarray(time)[:, None], self.length)
-        f = s / self.length * m
-        i0 = np.floor(f).astype(np.int64) % m
-        i1 = (i0 + 1) % m
-        w = (f - np.floor(f))[..., None]
-        n, k = self.length.shape
-        flat = self.points.reshape(n * k * m, 3)
-        base = (np.arange(n * k) * m).reshape(n, k)
-        p0, p1 = flat[base + i0], flat[base + i1]
-        tangent = p1 - p0
-        tangent /= np.maximum(norm(tangent, keepdims=True), 1e-12)
-        if not with_attribute:
-            return p0 + (p1 - p0) * w, tangent
-        a_flat = self.attribute.reshape(n * k * m, 3)
-        a0, a1 = a_flat[base + i0], a_flat[base + i1]
-        return p0 + (p1 - p0) * w, tangent, a0 + (a1 - a0) * w
+        n, k, m = self.points.shape[:3]
+        position, tangent, attribute = np.empty((n, k, 3)), np.empty((n, k, 3)), np.empty((n, k, 3) if with_attribute else (0, 0, 3))
+        _sample_paths(self.points, self.length, self.phase, self.speed, np.ascontiguousarray(np.broadcast_to(np.asarray(time, dtype=np.float64), (n,))),
+                      self.attribute, position, tangent, attribute)
+        return (position, tangent, attribute) if with_attribute else (position, tangent)
+
+
+@numba.njit(cache=True)
+def _sample_paths(points, length, phase, speed, time, attribute, position, tangent, attribute_out):
+    """Each goal's position and unit tangent at arc length phase + speed x time around its closed
+    polyline of equally spaced points, linearly between the two points about it (and the
+    attribute likewise, when ``attribute_out`` has rows)."""
+    m = points.shape[2]
+    for i in range(points.shape[0]):
+        for j in range(points.shape[1]):
+            s = np.mod(phase[i, j] + speed * time[i], length[i, j])
+            f = s / length[i, j] * m
+            i0 = int(np.floor(f)) % m
+            i1 = (i0 + 1) % m
+            w = f - np.floor(f)
+            t0, t1, t2 = points[i, j, i1, 0] - points[i, j, i0, 0], points[i, j, i1, 1] - points[i, j, i0, 1], points[i, j, i1, 2] - points[i, j, i0, 2]
+            for c in range(3):
+                position[i, j, c] = points[i, j, i0, c] + (points[i, j, i1, c] - points[i, j, i0, c]) * w
+                if attribute_out.shape[0]:
+                    attribute_out[i, j, c] = attribute[i, j, i0, c] + (attribute[i, j, i1, c] - attribute[i, j, i0, c]) * w
+            size = max(np.sqrt(t0 * t0 + t1 * t1 + t2 * t2), 1e-12)
+            tangent[i, j, 0], tangent[i, j, 1], tangent[i, j, 2] = t0 / size, t1 / size, t2 / size
 
 
 def place_pattern(points2d: np.ndarray, centre: np.ndarray, rotation: np.ndarray, clockwise: bool) -> np.ndarray:

@@ -98,9 +98,6 @@ class BatchedEnv:
         mount = quat_to_matrix(np.asarray(config.coverage.camera.mount_quaternion, dtype=float))
         self._camera_mount = mount if self.inspect and not np.allclose(mount, np.eye(3)) else None
 
-        self._self_gap = np.where(np.eye(k, dtype=bool), np.inf, 0.0)  # excludes each agent from its own teammates
-        self._env_row = (np.arange(n) * k)[:, None, None]  # first row of each env in [N * K, ...] arrays
-        self._agent_row = np.arange(n * k)[:, None]
         self.active = np.ones((n, k), dtype=bool)
         """Agents still flying (False: frozen after a collision, ``collision="freeze"``)."""
         self.previous_action = np.zeros((n, k, NUM_THRUSTERS))
@@ -560,18 +557,7 @@ class BatchedEnv:
         m = self.config.neighbors
         mates = np.zeros((n, k, m, 7))
         if m and k > 1:
-            gap = norm(pos[:, :, None] - pos[:, None]) + self._self_gap  # +inf on the diagonal
-            gap = np.where(self.active[:, None, :], gap, np.inf)
-            count = min(m, k - 1)
-            idx = np.argsort(gap, axis=2)[:, :, :count]
-            flat = idx + self._env_row  # rows of the [N * K, 3] arrays
-            rel_p = pos.reshape(n * k, 3)[flat] - pos[:, :, None]
-            rel_v = vel.reshape(n * k, 3)[flat] - vel[:, :, None]
-            valid = np.isfinite(gap.reshape(n * k, k)[self._agent_row, idx.reshape(n * k, count)]).reshape(n, k, count)
-            # row vectors times R: R^T v for each mate, into the body frame (matmul: ~4x einsum here)
-            mates[:, :, :count, 0:3] = (rel_p @ rotation) * valid[..., None]
-            mates[:, :, :count, 3:6] = (rel_v @ rotation) * valid[..., None]
-            mates[:, :, :count, 6] = valid
+            _nearest_teammates(pos, vel, rotation, self.active, mates)
         progress = np.repeat(self.coverage.coverage_reachable()[:, None, None], k, axis=1)
         return np.concatenate([surface, mates.reshape(n, k, -1), progress, self._unseen_direction(rotation)], axis=-1)
 
@@ -588,7 +574,6 @@ class BatchedEnv:
                 if members.any():
                     centres[j] = np.average(c[members], axis=0, weights=mesh.areas[members])
         self.patch_centres = centres
-        self._patch_centre_sq = (centres * centres).sum(1)[None]
         self._face_patch = label
         self._face_weight = mesh.areas * self.coverage.reachable  # reachable area of each face
         self._patch_reachable = np.bincount(label, weights=self._face_weight, minlength=len(centres))
@@ -601,21 +586,9 @@ class BatchedEnv:
     def _unseen_direction(self, rotation: np.ndarray) -> np.ndarray:
         """Body-frame direction [3], distance and unseen fraction of the nearest patch with unseen reachable area."""
         self._unseen_fraction = self._unseen_area / self._patch_area
-        n, k = self.n_envs, self.n_agents
-        pos = self.world.position.reshape(n * k, 3)
-        c = self.patch_centres
-        dist2 = (pos * pos).sum(1)[:, None] + self._patch_centre_sq - 2.0 * pos @ c.T  # [N*K, P], one product
-        open_ = np.repeat(self._unseen_fraction > 1e-9, k, axis=0)
-        masked = np.where(open_, dist2, np.inf)
-        best = np.argmin(masked, axis=1)
-        rows = np.arange(n * k)
-        found = np.isfinite(masked[rows, best])
-        off = c[best] - pos
-        dist = norm(off)
-        direction = terms.to_body(rotation, (off / np.maximum(dist, 1e-9)[:, None]).reshape(n, k, 3))
-        frac = np.repeat(self._unseen_fraction, k, axis=0)[rows, best]
-        out = np.concatenate([direction.reshape(n * k, 3), dist[:, None], frac[:, None]], axis=1) * found[:, None]
-        return out.reshape(n, k, 5)
+        out = np.zeros((self.n_envs, self.n_agents, 5))
+        _nearest_open_patch(self.world.position, rotation, self.patch_centres, self._unseen_fraction, out)
+        return out
 
     def state(self, observation: np.ndarray | None = None) -> np.ndarray:
         """Global state for centralized critics: every agent's observation and the team coverage, [N, S].
@@ -654,3 +627,51 @@ def _fold_in_queries(queried, dq, eq, pos, radius, d, err, bound, bound_at):
                 bound[i, j] = dq[q] - eq[q] - radius[i, j]
                 bound_at[i, j] = pos[i, j]
                 q += 1
+
+
+@numba.njit(cache=True)
+def _nearest_teammates(pos, vel, rotation, active, mates):
+    """For each agent its ``M`` nearest flying teammates, nearest first: their position and velocity
+    relative to it in its body frame and a 1 (``mates`` [N, K, M, 7], rows past the teammates left zero)."""
+    n, k, m = pos.shape[0], pos.shape[1], mates.shape[2]
+    gap = np.empty(k)
+    for i in range(n):
+        for a in range(k):
+            for b in range(k):
+                d0, d1, d2 = pos[i, b, 0] - pos[i, a, 0], pos[i, b, 1] - pos[i, a, 1], pos[i, b, 2] - pos[i, a, 2]
+                gap[b] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) if b != a and active[i, b] else np.inf
+            order = np.argsort(gap, kind="mergesort")  # stable: ties go to the lower index
+            for slot in range(min(m, k - 1)):
+                b = order[slot]
+                if not np.isfinite(gap[b]):
+                    break
+                for c in range(3):
+                    mates[i, a, slot, c] = ((pos[i, b, 0] - pos[i, a, 0]) * rotation[i, a, 0, c] + (pos[i, b, 1] - pos[i, a, 1]) * rotation[i, a, 1, c]
+                                            + (pos[i, b, 2] - pos[i, a, 2]) * rotation[i, a, 2, c])
+                    mates[i, a, slot, 3 + c] = ((vel[i, b, 0] - vel[i, a, 0]) * rotation[i, a, 0, c] + (vel[i, b, 1] - vel[i, a, 1]) * rotation[i, a, 1, c]
+                                                + (vel[i, b, 2] - vel[i, a, 2]) * rotation[i, a, 2, c])
+                mates[i, a, slot, 6] = 1.0
+
+
+@numba.njit(cache=True)
+def _nearest_open_patch(pos, rotation, centres, unseen_fraction, out):
+    """For each agent the nearest patch centre with unseen reachable area: its direction in the
+    body frame, distance and unseen fraction (``out`` [N, K, 5]; left zero when every patch is seen)."""
+    for i in range(pos.shape[0]):
+        for a in range(pos.shape[1]):
+            best, best_d2 = -1, np.inf
+            for p in range(centres.shape[0]):
+                if unseen_fraction[i, p] > 1e-9:
+                    d0, d1, d2 = centres[p, 0] - pos[i, a, 0], centres[p, 1] - pos[i, a, 1], centres[p, 2] - pos[i, a, 2]
+                    dist2 = d0 * d0 + d1 * d1 + d2 * d2
+                    if dist2 < best_d2:
+                        best, best_d2 = p, dist2
+            if best < 0:
+                continue
+            d0, d1, d2 = centres[best, 0] - pos[i, a, 0], centres[best, 1] - pos[i, a, 1], centres[best, 2] - pos[i, a, 2]
+            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            size = max(dist, 1e-9)
+            u0, u1, u2 = d0 / size, d1 / size, d2 / size
+            for c in range(3):
+                out[i, a, c] = rotation[i, a, 0, c] * u0 + rotation[i, a, 1, c] * u1 + rotation[i, a, 2, c] * u2
+            out[i, a, 3], out[i, a, 4] = dist, unseen_fraction[i, best]
