@@ -382,7 +382,8 @@ class BatchedEnv:
         if self.config.safety.enabled:
             command, self.safety_intervened = self.safety.apply(self.world, command, *self._target_clearance_and_normal())
         self.world._advance(command)  # checked above
-        self._freeze_inactive()
+        if not all_active:
+            self._freeze_inactive()
         self._rotation = quat_to_matrix(self.world.quaternion)
         if self.walk is not None:  # the goals' field query rides along with the agents' (one call)
             heading, goal_points = self.walk.propose(self._walk_noise(), self.standoff + 0.5 if self.field is not None else None)
@@ -397,8 +398,9 @@ class BatchedEnv:
         components = self._rewards(action, u)
         if self.inspect:
             components["collision"] = self.weights.collision * newly
-        reward = sum(components.values()) * self.active
-        if not self.active.all():  # frozen agents earn nothing (x 1 would change no bit)
+        reward = sum(components.values())
+        if not all_active:  # frozen agents earn nothing
+            reward = reward * self.active
             for key in components:
                 components[key] = components[key] * self.active
         self.episode_return += reward

@@ -135,7 +135,7 @@ class CollisionChecker:
         target_distance = np.maximum(field_d - field_err - radius, 0.0)
         target_exact = np.zeros((n, k), dtype=bool)
         collided_target = field_d + field_err < 0.0  # centre of mass surely inside the target
-        for i, j in np.argwhere(target_distance < self.margin):
+        for i, j in zip(*(ix.tolist() for ix in np.nonzero(target_distance < self.margin))):  # Python ints: cheaper indexing
             obj = self._box_object(morphologies[i][j], position[i, j], rotation[i, j])
             d, contact = self.exact_distance(obj, self._target_object)
             target_distance[i, j], target_exact[i, j] = d, True
@@ -221,11 +221,10 @@ class CollisionMonitor:
 
     def update(self, status: CollisionStatus, step: np.ndarray) -> np.ndarray:
         """Fold in one step's status (``step`` [N], each env's step count); return agents that collided just now."""
-        new = status.collided & ~self.collided
-        self.first_collision_step = np.where(new, np.asarray(step)[:, None], self.first_collision_step)
-        self.collided |= status.collided
-        self.min_target_distance = np.minimum(self.min_target_distance, status.target_distance)
-        self.min_agent_distance = np.minimum(self.min_agent_distance, status.agent_distance)
+        new = np.empty(self.collided.shape, dtype=bool)
+        _fold_in_status(status.collided_target, status.collided_agent, status.target_distance, status.agent_distance,
+                        np.asarray(step, dtype=np.int64).reshape(-1), self.collided, self.first_collision_step,
+                        self.min_target_distance, self.min_agent_distance, new)
         return new
 
     @property
@@ -237,3 +236,16 @@ class CollisionMonitor:
         self.first_collision_step[env_ids] = -1
         self.min_target_distance[env_ids] = np.inf
         self.min_agent_distance[env_ids] = np.inf
+
+
+@numba.njit(cache=True)
+def _fold_in_status(hit_target, hit_agent, target_distance, agent_distance, step, collided, first_step, min_target, min_agent, new):
+    for i in range(collided.shape[0]):
+        for j in range(collided.shape[1]):
+            hit = hit_target[i, j] or hit_agent[i, j]
+            new[i, j] = hit and not collided[i, j]
+            if new[i, j]:
+                first_step[i, j] = step[i]
+            collided[i, j] = collided[i, j] or hit
+            min_target[i, j] = min(min_target[i, j], target_distance[i, j])
+            min_agent[i, j] = min(min_agent[i, j], agent_distance[i, j])

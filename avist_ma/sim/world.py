@@ -489,7 +489,7 @@ class World:
     @staticmethod
     def _check_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
         arr = np.asarray(value)
-        if arr.dtype == bool or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        if arr.dtype != np.float64 and (arr.dtype == bool or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer))):
             raise ValueError(f"{name}: expected a real float or integer array, got dtype {arr.dtype}")
         if arr.shape != shape:
             raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
