@@ -7,7 +7,6 @@ Reward weights live in :class:`RewardWeights` (the reference implementation's by
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, fields
 
 import numba
@@ -30,8 +29,9 @@ def relative_rotation(rotation: np.ndarray, goal_rotation: np.ndarray) -> np.nda
 
 
 def _rows(x: np.ndarray, tail: tuple) -> np.ndarray:
-    """A float64 C-contiguous view [rows, *tail] of ``x`` (a copy only when it is not one already)."""
-    return np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape((-1,) + tail))
+    """``x`` as rows [M, *tail]: a view of the [N, K, ...] arrays of the step (the kernels take any
+    dtype and memory layout, so nothing is converted or copied)."""
+    return np.asarray(x).reshape((-1,) + tail)
 
 
 @numba.njit(cache=True)
@@ -121,30 +121,30 @@ class RewardWeights:
 # in one pass over the batch (a numpy expression per term cost ~40 calls of 2-5 us a step). They
 # loop over scalars: an array or list built per agent would cost more than the math.
 @numba.njit(cache=True)
-def squared_change(u: np.ndarray, u_prev: np.ndarray) -> float:
-    """Sum over the thrusters of (u - u_prev)^2."""
+def squared_change(u: np.ndarray, u_prev: np.ndarray, m: int) -> float:
+    """Sum over agent m's thrusters of (u - u_prev)^2."""
     acc = 0.0
-    for i in range(u.shape[0]):
-        d = u[i] - u_prev[i]
+    for i in range(u.shape[1]):
+        d = u[m, i] - u_prev[m, i]
         acc += d * d
     return acc
 
 
 @numba.njit(cache=True)
-def squared_magnitude(u: np.ndarray) -> float:
-    """Sum over the thrusters of u^2."""
+def squared_magnitude(u: np.ndarray, m: int) -> float:
+    """Sum over agent m's thrusters of u^2."""
     acc = 0.0
-    for i in range(u.shape[0]):
-        acc += u[i] * u[i]
+    for i in range(u.shape[1]):
+        acc += u[m, i] * u[m, i]
     return acc
 
 
 @numba.njit(cache=True)
-def squared_excess(action: np.ndarray) -> float:
-    """Sum over the thrusters of the raw action's excess beyond [-1, 1], squared."""
+def squared_excess(action: np.ndarray, m: int) -> float:
+    """Sum over agent m's thrusters of the raw action's excess beyond [-1, 1], squared."""
     acc = 0.0
-    for i in range(action.shape[0]):
-        e = max(abs(action[i]) - 1.0, 0.0)
+    for i in range(action.shape[1]):
+        e = max(abs(action[m, i]) - 1.0, 0.0)
         acc += e * e
     return acc
 
@@ -155,12 +155,12 @@ def position_precision(distance: float, scale: float) -> float:
 
 
 @numba.njit(cache=True)
-def attitude_error(r: np.ndarray) -> float:
-    """|R_rel - I|_F of one 3 x 3 rotation, in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)."""
+def attitude_error(r: np.ndarray, m: int) -> float:
+    """|R_rel - I|_F of agent m's relative rotation, in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)."""
     acc = 0.0
     for i in range(3):
         for j in range(3):
-            e = r[i, j] - (1.0 if i == j else 0.0)
+            e = r[m, i, j] - (1.0 if i == j else 0.0)
             acc += e * e
     return np.sqrt(acc)
 
@@ -195,31 +195,35 @@ def _tracking_kernel(w, action, u, u_prev, offset, rel, omega, out):
     """Every weighted tracking term of agents [M] into ``out`` [9, M]; ``w`` packed as in ``_packed``."""
     s = w[0]
     for m in range(action.shape[0]):
-        change = squared_change(u[m], u_prev[m])
-        o = offset[m]
-        d = np.sqrt(o[0] * o[0] + o[1] * o[1] + o[2] * o[2])
+        change = squared_change(u, u_prev, m)
+        d = np.sqrt(offset[m, 0] * offset[m, 0] + offset[m, 1] * offset[m, 1] + offset[m, 2] * offset[m, 2])
         precision = position_precision(d, w[6])
-        err = attitude_error(rel[m])
+        err = attitude_error(rel, m)
         orient = orientation_alignment(err, precision, w[8])
         thrusters = u.shape[1]
         out[0, m] = s * w[1] * (change / thrusters)
-        out[1, m] = s * w[2] * (squared_magnitude(u[m]) / thrusters)
+        out[1, m] = s * w[2] * (squared_magnitude(u, m) / thrusters)
         out[2, m] = s * max(w[3] * d * d, w[4])
         out[3, m] = s * w[5] * precision
         out[4, m] = s * w[7] * orient
         out[5, m] = s * w[9] * calm_at_goal(orient, change, w[10])
         out[6, m] = s * w[11] * (err * err / 8.0)
-        out[7, m] = s * w[12] * (squared_excess(action[m]) / thrusters)
+        out[7, m] = s * w[12] * (squared_excess(action, m) / thrusters)
         if omega.shape[0]:
-            v = omega[m]
-            out[8, m] = s * w[13] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+            out[8, m] = s * w[13] * (omega[m, 0] * omega[m, 0] + omega[m, 1] * omega[m, 1] + omega[m, 2] * omega[m, 2])
 
 
-@functools.lru_cache(maxsize=64)
+_PACKED: dict[int, tuple[RewardWeights, np.ndarray]] = {}
+
+
 def _packed(w: RewardWeights) -> np.ndarray:
-    return np.array([w.tracking_scale, w.action_rate, w.action_magnitude, w.position_tracking, w.position_tracking_clamp,
-                     w.position_precision, w.precision_scale, w.orientation, w.orientation_scale, w.calm, w.calm_scale,
-                     w.attitude, w.raw_action, w.angular_rate])
+    """The weights as the kernel's array, made once per weights object (hashing the dataclass each step costs more)."""
+    hit = _PACKED.get(id(w))
+    if hit is None or hit[0] is not w:
+        hit = _PACKED[id(w)] = (w, np.array([w.tracking_scale, w.action_rate, w.action_magnitude, w.position_tracking,
+                                             w.position_tracking_clamp, w.position_precision, w.precision_scale, w.orientation,
+                                             w.orientation_scale, w.calm, w.calm_scale, w.attitude, w.raw_action, w.angular_rate]))
+    return hit[1]
 
 
 def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_rot, angular_velocity=None) -> dict[str, np.ndarray]:
@@ -236,17 +240,12 @@ def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_
     - angular_rate: |omega|^2.
     """
     shape = np.shape(goal_offset)[:-1]
-    rows = int(np.prod(shape))
-
-    def flat(x, tail):  # [rows, ...] float64 views of the [N, K, ...] inputs (a copy only if they are not contiguous)
-        return np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape((rows,) + tail))
-
-    omega = _NO_OMEGA if angular_velocity is None else flat(angular_velocity, (3,))
-    out = np.zeros((len(TRACKING_TERMS), rows))
-    _tracking_kernel(_packed(w), flat(action, (8,)), flat(u, (8,)), flat(u_prev, (8,)), flat(goal_offset, (3,)),
-                     flat(relative_rot, (3, 3)), omega, out)
+    omega = _NO_OMEGA if angular_velocity is None else _rows(angular_velocity, (3,))
+    out = np.zeros((len(TRACKING_TERMS),) + shape)
+    _tracking_kernel(_packed(w), _rows(action, (8,)), _rows(u, (8,)), _rows(u_prev, (8,)), _rows(goal_offset, (3,)),
+                     _rows(relative_rot, (3, 3)), omega, out.reshape(len(TRACKING_TERMS), -1))
     names = TRACKING_TERMS if angular_velocity is not None else TRACKING_TERMS[:-1]
-    return {name: out[i].reshape(shape) for i, name in enumerate(names)}
+    return dict(zip(names, out))
 
 
 def component_means(components: dict[str, np.ndarray]) -> dict[str, float]:

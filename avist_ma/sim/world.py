@@ -401,12 +401,10 @@ class World:
     def _advance(self, a: np.ndarray) -> None:
         """:meth:`step` on a command already checked (float64 [N, K, 8], finite)."""
         cfg = self.config
-        u = self.thrust_fraction_from_command(a)
-        if self.fault_efficiency.min() < 1.0:  # some thruster is (or will be) degraded
-            u = u * np.where(self.step_count[:, None, None] >= self.fault_onset_step, self.fault_efficiency, 1.0)
-        push = self._active_push_wrench() if cfg.pushes.enabled else None
+        u = np.empty(a.shape)
         ctrl = self._control
-        ctrl[:, :, : self._nu] = u.reshape(self.n_envs, 1, self._nu)
+        _thrust_controls(a, cfg.thrust_map == "clip", self.step_count, self.fault_onset_step, self.fault_efficiency, u, ctrl)
+        push = self._active_push_wrench() if cfg.pushes.enabled else None
         if self._uses_xfrc:
             ctrl[:, :, self._nu :] = self._external_wrench(push).reshape(self.n_envs, 1, -1)
         self._rollout.rollout(
@@ -420,10 +418,9 @@ class World:
             state=self._trajectory,
             sensordata=self._sensordata,
         )
-        expected_time = self._state[:, 0] + cfg.control_dt
-        self._state[:] = self._trajectory[:, -1]
-        # MuJoCo resets an env's data (time back to 0) when its accelerations blow up.
-        self.diverged = np.abs(self._state[:, 0] - expected_time) > 0.5 * cfg.physics_dt
+        # MuJoCo resets an env's data (time back to 0) when its accelerations blow up: the clock tells
+        self.diverged = np.empty(self.n_envs, dtype=bool)
+        _take_final_states(self._state, self._trajectory, cfg.control_dt, 0.5 * cfg.physics_dt, self.diverged)
         self.step_count += 1
 
         self.thrust_fraction = u
@@ -532,3 +529,31 @@ def _count_thrust(u, max_thrust, directions, mass, dt, fuel_delta_v, net_delta_v
                     on_time[i, k, t] += dt
             fuel_delta_v[i, k] += total * dt / mass[i, k]
             net_delta_v[i, k] += np.sqrt(f0 * f0 + f1 * f1 + f2 * f2) * dt / mass[i, k]
+
+
+@numba.njit(cache=True)
+def _thrust_controls(command, clip, step, fault_onset, fault_efficiency, u, ctrl):
+    """Thrust fractions u [N, K, 8] of commands in [-1, 1] (``clip``: max(a, 0); else (a + 1) / 2),
+    derated by each thruster's fault from its onset step, and the same u as the first K x 8
+    controls of every substep of ``ctrl`` [N, decimation, ncontrol]."""
+    n, k, t = command.shape
+    for i in range(n):
+        for j in range(k):
+            for c in range(t):
+                a = command[i, j, c]
+                v = min(max(a, 0.0), 1.0) if clip else (min(max(a, -1.0), 1.0) + 1.0) * 0.5
+                if step[i] >= fault_onset[i, j, c]:
+                    v = v * fault_efficiency[i, j, c]
+                u[i, j, c] = v
+                for s in range(ctrl.shape[1]):
+                    ctrl[i, s, j * t + c] = v
+
+
+@numba.njit(cache=True)
+def _take_final_states(state, trajectory, control_dt, tolerance, diverged):
+    """Each env's state after the rollout's last substep, and whether its clock missed the step (a reset by MuJoCo)."""
+    last = trajectory.shape[1] - 1
+    for i in range(state.shape[0]):
+        expected = state[i, 0] + control_dt
+        state[i, :] = trajectory[i, last, :]
+        diverged[i] = abs(state[i, 0] - expected) > tolerance
