@@ -380,3 +380,49 @@ def test_component_means_are_each_terms_mean():
 
     parts = {"a": np.array([[1.0, 2.0], [3.0, 6.0]]), "b": np.array([[-4.0, 0.0], [0.0, 0.0]])}
     assert component_means(parts) == {"a": 3.0, "b": -1.0}
+
+
+def test_inspect_observation_teammates_and_unseen_patch_by_hand():
+    """The teammate rows hold each mate's offset and relative velocity in the agent's body frame,
+    nearest first, a 1, and zeros past the flying mates; the unseen-patch values point at the
+    nearest patch centre with unseen area, in the body frame, with its distance and unseen fraction."""
+    env = BatchedEnv(EnvConfig(task="inspect", n_agents=3, neighbors=2), n_envs=1, seed=0)
+    q = np.array([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])  # 90 deg about z: body x = world y
+    pos = np.array([[60.0, 0, 0], [60.0, 5, 0], [57.0, 0, 0]])  # mate 2 is 3 m away, mate 1 5 m
+    vel = np.array([[0.1, 0, 0], [0.1, 0.2, 0], [0.0, 0, 0.3]])
+    env.world.reset([0], position=pos[None], quaternion=np.tile(q, (1, 3, 1)), linear_velocity=vel[None], angular_velocity=np.zeros((1, 3, 3)))
+    env.sync()
+    r = quat_to_matrix(q)
+    mates = env._observe()[0, 0, 27:41].reshape(2, 7)
+    for row, b in zip(mates, (2, 1)):
+        np.testing.assert_allclose(row[:3], r.T @ (pos[b] - pos[0]), atol=1e-5)
+        np.testing.assert_allclose(row[3:6], r.T @ (vel[b] - vel[0]), atol=1e-6)
+        assert row[6] == 1.0
+    np.testing.assert_allclose(mates[0, :3], [0, 3, 0], atol=1e-5)  # world -x is body +y after the turn
+    env.active[0, 2] = False  # a frozen mate is no longer seen: the nearest flying one moves up, then zeros
+    mates = env._observe()[0, 0, 27:41].reshape(2, 7)
+    np.testing.assert_allclose(mates[0, :3], r.T @ (pos[1] - pos[0]), atol=1e-5)
+    assert np.all(mates[1] == 0.0)
+    env.active[0, 2] = True
+
+    only = 5  # one patch left with unseen area
+    env._unseen_area[:] = 0.0
+    env._unseen_area[0, only] = 0.25 * env._patch_area[only]
+    unseen = env._observe()[0, 0, 42:47]
+    offset = env.patch_centres[only] - pos[0]
+    np.testing.assert_allclose(unseen[:3], r.T @ offset / np.linalg.norm(offset), atol=1e-6)
+    np.testing.assert_allclose(unseen[3:], [np.linalg.norm(offset), 0.25], rtol=1e-6)
+    env._unseen_area[:] = 0.0  # all seen: nothing to point at
+    assert np.all(env._observe()[0, :, 42:47] == 0.0)
+    env.close()
+
+
+def test_quat_to_matrix_matches_scipy_for_any_leading_shape():
+    from scipy.spatial.transform import Rotation
+
+    q = np.random.default_rng(0).normal(size=(5, 3, 4))
+    q /= np.linalg.norm(q, axis=-1, keepdims=True)
+    expected = Rotation.from_quat(q.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix().reshape(5, 3, 3, 3)  # scipy: (x, y, z, w)
+    np.testing.assert_allclose(quat_to_matrix(q), expected, atol=1e-12)
+    np.testing.assert_allclose(quat_to_matrix(q[0, 0].astype(np.float32)), expected[0, 0], atol=1e-6)
+    np.testing.assert_allclose(terms.to_body(expected, np.ones((5, 3, 3))), np.einsum("...ji,...j->...i", expected, np.ones((5, 3, 3))), atol=1e-12)
