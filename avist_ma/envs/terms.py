@@ -1,5 +1,9 @@
 """Observation and reward terms: small pure functions over batched arrays [N, K, ...].
 
+The per-agent arithmetic runs in numba kernels, one pass over the batch each: a numpy
+expression per term costs a few microseconds of call overhead, dozens of them a step. Kernels
+compile on first use (a few seconds, once) and are cached beside the source.
+
 Frames: every vector an agent observes is in its body frame. ``rotation`` arrays are
 body-to-world matrices [N, K, 3, 3]; ``goal_rotation`` the goal attitude likewise.
 Reward weights live in :class:`RewardWeights` (the reference implementation's by default).
@@ -7,6 +11,7 @@ Reward weights live in :class:`RewardWeights` (the reference implementation's by
 
 from __future__ import annotations
 
+import collections
 from dataclasses import dataclass, fields
 
 import numba
@@ -118,8 +123,7 @@ class RewardWeights:
 
 
 # Each term is a small compiled function of one agent's values; ``tracking_rewards`` runs them all
-# in one pass over the batch (a numpy expression per term cost ~40 calls of 2-5 us a step). They
-# loop over scalars: an array or list built per agent would cost more than the math.
+# in one pass. They loop over scalars: an array built per agent would cost more than the math.
 @numba.njit(cache=True)
 def squared_change(u: np.ndarray, u_prev: np.ndarray, m: int) -> float:
     """Sum over agent m's thrusters of (u - u_prev)^2."""
@@ -192,37 +196,37 @@ TRACKING_TERMS = ("action_rate", "action_magnitude", "position_tracking", "posit
 
 @numba.njit(cache=True)
 def _tracking_kernel(w, action, u, u_prev, offset, rel, omega, out):
-    """Every weighted tracking term of agents [M] into ``out`` [9, M]; ``w`` packed as in ``_packed``."""
-    s = w[0]
+    """Every weighted tracking term of agents [M] into ``out`` [9, M], in ``TRACKING_TERMS`` order
+    (``w``: the weights as a named tuple; ``omega`` with no rows: no angular-rate term)."""
+    s = w.tracking_scale
+    thrusters = u.shape[1]
     for m in range(action.shape[0]):
         change = squared_change(u, u_prev, m)
         d = np.sqrt(offset[m, 0] * offset[m, 0] + offset[m, 1] * offset[m, 1] + offset[m, 2] * offset[m, 2])
-        precision = position_precision(d, w[6])
+        precision = position_precision(d, w.precision_scale)
         err = attitude_error(rel, m)
-        orient = orientation_alignment(err, precision, w[8])
-        thrusters = u.shape[1]
-        out[0, m] = s * w[1] * (change / thrusters)
-        out[1, m] = s * w[2] * (squared_magnitude(u, m) / thrusters)
-        out[2, m] = s * max(w[3] * d * d, w[4])
-        out[3, m] = s * w[5] * precision
-        out[4, m] = s * w[7] * orient
-        out[5, m] = s * w[9] * calm_at_goal(orient, change, w[10])
-        out[6, m] = s * w[11] * (err * err / 8.0)
-        out[7, m] = s * w[12] * (squared_excess(action, m) / thrusters)
+        orient = orientation_alignment(err, precision, w.orientation_scale)
+        out[0, m] = s * w.action_rate * (change / thrusters)
+        out[1, m] = s * w.action_magnitude * (squared_magnitude(u, m) / thrusters)
+        out[2, m] = s * max(w.position_tracking * d * d, w.position_tracking_clamp)
+        out[3, m] = s * w.position_precision * precision
+        out[4, m] = s * w.orientation * orient
+        out[5, m] = s * w.calm * calm_at_goal(orient, change, w.calm_scale)
+        out[6, m] = s * w.attitude * (err * err / 8.0)
+        out[7, m] = s * w.raw_action * (squared_excess(action, m) / thrusters)
         if omega.shape[0]:
-            out[8, m] = s * w[13] * (omega[m, 0] * omega[m, 0] + omega[m, 1] * omega[m, 1] + omega[m, 2] * omega[m, 2])
+            out[8, m] = s * w.angular_rate * (omega[m, 0] * omega[m, 0] + omega[m, 1] * omega[m, 1] + omega[m, 2] * omega[m, 2])
 
 
-_PACKED: dict[int, tuple[RewardWeights, np.ndarray]] = {}
+_WeightTuple = collections.namedtuple("_WeightTuple", [f.name for f in fields(RewardWeights)])  # one class: one compiled kernel
+_WEIGHT_TUPLES: dict[int, tuple] = {}
 
 
-def _packed(w: RewardWeights) -> np.ndarray:
-    """The weights as the kernel's array, made once per weights object (hashing the dataclass each step costs more)."""
-    hit = _PACKED.get(id(w))
+def _as_tuple(w: RewardWeights):
+    """The weights as a named tuple (what a compiled kernel can read by name), made once per weights object."""
+    hit = _WEIGHT_TUPLES.get(id(w))
     if hit is None or hit[0] is not w:
-        hit = _PACKED[id(w)] = (w, np.array([w.tracking_scale, w.action_rate, w.action_magnitude, w.position_tracking,
-                                             w.position_tracking_clamp, w.position_precision, w.precision_scale, w.orientation,
-                                             w.orientation_scale, w.calm, w.calm_scale, w.attitude, w.raw_action, w.angular_rate]))
+        hit = _WEIGHT_TUPLES[id(w)] = (w, _WeightTuple(*(float(getattr(w, f.name)) for f in fields(w))))
     return hit[1]
 
 
@@ -242,7 +246,7 @@ def tracking_rewards(w: RewardWeights, action, u, u_prev, goal_offset, relative_
     shape = np.shape(goal_offset)[:-1]
     omega = _NO_OMEGA if angular_velocity is None else _rows(angular_velocity, (3,))
     out = np.zeros((len(TRACKING_TERMS),) + shape)
-    _tracking_kernel(_packed(w), _rows(action, (8,)), _rows(u, (8,)), _rows(u_prev, (8,)), _rows(goal_offset, (3,)),
+    _tracking_kernel(_as_tuple(w), _rows(action, (8,)), _rows(u, (8,)), _rows(u_prev, (8,)), _rows(goal_offset, (3,)),
                      _rows(relative_rot, (3, 3)), omega, out.reshape(len(TRACKING_TERMS), -1))
     names = TRACKING_TERMS if angular_velocity is not None else TRACKING_TERMS[:-1]
     return dict(zip(names, out))
