@@ -4,7 +4,7 @@ Each camera sits 3-5 m from the nearest surface and is aimed at it (the worst ca
 episode, every candidate ray cast). Prints the time of the culling and of the rays, then
 one JSON object.
 
-    python benchmarks/coverage.py [--envs 64] [--agents 4] [--repeat 20] [--heatmap FILE.png]
+    python benchmarks/coverage_update.py [--envs 64] [--agents 4] [--repeat 20] [--heatmap FILE.png]
 """
 
 from __future__ import annotations
