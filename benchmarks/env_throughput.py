@@ -6,7 +6,11 @@ agent-steps per second; (d) env-steps per second of the PettingZoo env with 4 ag
 inspect. Peak resident memory of a process that builds and runs the inspect env, for the
 Gateway and for the ISS (each in its own process, caches warm).
 
-    python benchmarks/env_throughput.py [--steps 300] [--skip-iss]
+    python benchmarks/env_throughput.py [--steps 300] [--rounds 3] [--skip-iss]
+
+Each rate is the best of ``--rounds`` interleaved runs (the limit gets one more run at the
+end): on a shared machine noise only ever slows a run down, so the best is the closest to
+what the code costs (timeit reports its best repeat for the same reason).
 
 The last line is one JSON object.
 """
@@ -89,16 +93,19 @@ def peak_rss_of(target: str, steps: int) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--rounds", type=int, default=3, help="interleaved repeats; each figure is the best")
     parser.add_argument("--skip-iss", action="store_true")
     args = parser.parse_args()
 
     track = BatchedEnv(EnvConfig(task="track", target="gateway", n_agents=K), n_envs=N, seed=0)
     inspect = BatchedEnv(EnvConfig(task="inspect", target="gateway", n_agents=K), n_envs=N, seed=0)
-    limit = raw_limit(track, args.steps)
-    track_rate = batched_rate(track, args.steps)
-    inspect_rate = batched_rate(inspect, args.steps)
-    limit = max(limit, raw_limit(track, args.steps))  # again after, so noise cannot flatter the ratios
-    pz = pettingzoo_rate(args.steps * 2)
+    limit = track_rate = inspect_rate = pz = 0.0
+    for _ in range(args.rounds):  # interleaved; the best of each, as timeit: noise only ever slows a run
+        limit = max(limit, raw_limit(track, args.steps))
+        track_rate = max(track_rate, batched_rate(track, args.steps))
+        inspect_rate = max(inspect_rate, batched_rate(inspect, args.steps))
+        pz = max(pz, pettingzoo_rate(args.steps * 2))
+    limit = max(limit, raw_limit(track, args.steps))  # once more after, so noise cannot flatter the ratios
     print(f"N={N} K={K} on the gateway: limit {limit:,.0f}, track {track_rate:,.0f} ({track_rate / limit:.2f}), "
           f"inspect {inspect_rate:,.0f} ({inspect_rate / limit:.2f}) agent-steps/s; PettingZoo inspect {pz:,.0f} env-steps/s")
     track.close()

@@ -10,7 +10,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from avist_ma.sim.rotations import norm
 
 PATTERNS = ("circle", "rectangle", "capsule", "lemniscate", "lissajous", "spiral")
 """Fixed trajectory patterns (planar in a local frame, then placed in 3D)."""
@@ -89,7 +88,7 @@ def look_rotation(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     if up.shape != forward.shape:
         up = np.broadcast_to(up, forward.shape)
     out = np.empty(forward.shape + (3,))
-    _look_rotation(np.ascontiguousarray(forward.reshape(-1, 3)), np.ascontiguousarray(up.reshape(-1, 3)), out.reshape(-1, 3, 3))
+    _look_rotation(forward.reshape(-1, 3), up.reshape(-1, 3), out.reshape(-1, 3, 3))  # the kernel takes any layout
     return out
 
 
@@ -241,10 +240,8 @@ class RandomWalkGoals:
         ``query_at`` belongs to): reflect off the standoff where the field (distance, unit
         gradient, error at ``query_at``; None if nothing was queried) says so, then move."""
         if field_values is not None:
-            near = self._near
             d, normal, err = field_values
-            self._bound[near], self._bound_at[near] = d - err, query_at
-            _reflect_off_standoff(h, near, d, normal, standoff)
+            _reflect_off_standoff(h, self._near, query_at, d, normal, err, standoff, self._bound, self._bound_at)
         self.heading = h
         self.position = self.position + h * self.step[..., None]
 
@@ -278,13 +275,16 @@ def _walk_propose(noise, position, heading, step, lo, hi, step_smoothing, headin
 
 
 @numba.njit(cache=True)
-def _reflect_off_standoff(h, near, d, normal, standoff):
-    """Reflect the headings of goals marked ``near`` (their field values in order) that head into the standoff."""
+def _reflect_off_standoff(h, near, points, d, normal, err, standoff, bound, bound_at):
+    """For the goals marked ``near`` (their field values in order, queried at ``points``): take fresh
+    clearance bounds, and reflect the headings that head into the standoff."""
     q = 0
     for i in range(near.shape[0]):
         for j in range(near.shape[1]):
             if not near[i, j]:
                 continue
+            bound[i, j] = d[q] - err[q]
+            bound_at[i, j] = points[q]
             toward = h[i, j, 0] * normal[q, 0] + h[i, j, 1] * normal[q, 1] + h[i, j, 2] * normal[q, 2]
             if d[q] < standoff and toward < 0:
                 for c in range(3):

@@ -25,7 +25,7 @@ from avist_ma.envs.orbits import contour_orbit, orbit_normals, smooth_directions
 from avist_ma.safety.collision import CollisionChecker, CollisionMonitor
 from avist_ma.safety.filter import SafetyFilter
 from avist_ma.safety.sdf import SignedDistanceField
-from avist_ma.sim.rotations import norm, quat_to_matrix
+from avist_ma.sim.rotations import quat_to_matrix
 from avist_ma.sim.threads import single_threaded_blas
 from avist_ma.sim.world import World, env_seed_sequences
 
@@ -410,7 +410,7 @@ class BatchedEnv:
         terminated = newly.copy()
         truncated = np.repeat((self.world.step_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
         info = {"reward_terms": components, "collided": newly, "active": self.active.copy(),
-                "goal_distance": norm(self.goal_position - self.world.position)}
+                "goal_distance": self._goal_distance}  # from the rewards' goal errors: nothing has moved since
         if self.coverage is not None:
             info["coverage"] = self.coverage.coverage()
             info["coverage_reachable"] = self.coverage.coverage_reachable()
@@ -513,9 +513,10 @@ class BatchedEnv:
 
     # ------------------------------------------------------------------ rewards
     def _goal_error(self) -> tuple[np.ndarray, np.ndarray]:
-        """Goal offset in the body frame [N, K, 3] and goal attitude in the body frame [N, K, 3, 3]."""
-        rotation = self._rotation
-        return terms.to_body(rotation, self.goal_position - self.world.position), terms.relative_rotation(rotation, self.goal_rotation)
+        """Goal offset in the body frame [N, K, 3] and goal attitude in the body frame [N, K, 3, 3]
+        (and, in ``_goal_distance``, the distance [N, K] m)."""
+        offset, rel, self._goal_distance = terms.goal_error(self._rotation, self.world.position, self.goal_position, self.goal_rotation)
+        return offset, rel
 
     def _rewards(self, action: np.ndarray, u: np.ndarray) -> dict[str, np.ndarray]:
         offset, rel = self._goal_error()

@@ -26,11 +26,25 @@ def to_body(rotation: np.ndarray, v: np.ndarray) -> np.ndarray:
     return out
 
 
-def relative_rotation(rotation: np.ndarray, goal_rotation: np.ndarray) -> np.ndarray:
-    """R_rel = R^T R_goal: the goal attitude in the body frame, [N, K, 3, 3]."""
-    out = np.empty(np.shape(goal_rotation))
-    _transpose_times(_rows(rotation, (3, 3)), _rows(goal_rotation, (3, 3)), out.reshape(-1, 3, 3))
-    return out
+def goal_error(rotation: np.ndarray, position: np.ndarray, goal_position: np.ndarray, goal_rotation: np.ndarray):
+    """The goal seen from each agent, in one pass: its offset in the body frame R^T (p_goal - p) [N, K, 3],
+    its attitude in the body frame R^T R_goal [N, K, 3, 3], and its distance [N, K] m."""
+    shape = np.shape(position)[:-1]
+    offset, rel, distance = np.empty(shape + (3,)), np.empty(shape + (3, 3)), np.empty(shape)
+    _goal_error(_rows(rotation, (3, 3)), _rows(position, (3,)), _rows(goal_position, (3,)), _rows(goal_rotation, (3, 3)),
+                offset.reshape(-1, 3), rel.reshape(-1, 3, 3), distance.reshape(-1))
+    return offset, rel, distance
+
+
+@numba.njit(cache=True)
+def _goal_error(r, p, goal_p, goal_r, offset, rel, distance):
+    for m in range(r.shape[0]):
+        d0, d1, d2 = goal_p[m, 0] - p[m, 0], goal_p[m, 1] - p[m, 1], goal_p[m, 2] - p[m, 2]
+        distance[m] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        for i in range(3):
+            offset[m, i] = r[m, 0, i] * d0 + r[m, 1, i] * d1 + r[m, 2, i] * d2
+            for c in range(3):
+                rel[m, i, c] = r[m, 0, i] * goal_r[m, 0, c] + r[m, 1, i] * goal_r[m, 1, c] + r[m, 2, i] * goal_r[m, 2, c]
 
 
 def _rows(x: np.ndarray, tail: tuple) -> np.ndarray:
@@ -40,16 +54,11 @@ def _rows(x: np.ndarray, tail: tuple) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _transpose_times(r, b, out):
-    """out[m] = r[m]^T b[m] for matrices r [M, 3, 3] and vectors or matrices b [M, 3(, C)]."""
+def _transpose_times(r, v, out):
+    """out[m] = r[m]^T v[m] for matrices r [M, 3, 3] and vectors v [M, 3]."""
     for m in range(r.shape[0]):
-        rm, bm, om = r[m], b[m], out[m]
         for i in range(3):
-            if b.ndim == 2:
-                om[i] = rm[0, i] * bm[0] + rm[1, i] * bm[1] + rm[2, i] * bm[2]
-            else:
-                for c in range(3):
-                    om[i, c] = rm[0, i] * bm[0, c] + rm[1, i] * bm[1, c] + rm[2, i] * bm[2, c]
+            out[m, i] = r[m, 0, i] * v[m, 0] + r[m, 1, i] * v[m, 1] + r[m, 2, i] * v[m, 2]
 
 
 def tracking_observation(previous_action, linear_velocity_body, angular_velocity_body, goal_offset_body, relative_rot) -> np.ndarray:
