@@ -284,7 +284,8 @@ def _reflect_off_standoff(h, near, points, d, normal, err, standoff, bound, boun
             if not near[i, j]:
                 continue
             bound[i, j] = d[q] - err[q]
-            bound_at[i, j] = points[q]
+            for c in range(3):
+                bound_at[i, j, c] = points[q, c]
             toward = h[i, j, 0] * normal[q, 0] + h[i, j, 1] * normal[q, 1] + h[i, j, 2] * normal[q, 2]
             if d[q] < standoff and toward < 0:
                 for c in range(3):

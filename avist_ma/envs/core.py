@@ -628,7 +628,8 @@ def _fold_in_queries(queried, dq, eq, pos, radius, d, err, bound, bound_at):
             if queried[i, j]:
                 d[i, j], err[i, j] = dq[q], eq[q]
                 bound[i, j] = dq[q] - eq[q] - radius[i, j]
-                bound_at[i, j] = pos[i, j]
+                for c in range(3):
+                    bound_at[i, j, c] = pos[i, j, c]
                 q += 1
 
 

@@ -73,12 +73,14 @@ def tracking_observation(previous_action, linear_velocity_body, angular_velocity
 @numba.njit(cache=True)
 def _tracking_observation(a, v, w, dp, r, out):
     for m in range(out.shape[0]):
-        out[m, 0:8] = a[m]
-        out[m, 8:11] = v[m]
-        out[m, 11:14] = w[m]
-        out[m, 14:17] = dp[m]
-        out[m, 17:20] = r[m, :, 0]  # the 6D rotation: the first two columns
-        out[m, 20:23] = r[m, :, 1]
+        for i in range(8):
+            out[m, i] = a[m, i]
+        for i in range(3):
+            out[m, 8 + i] = v[m, i]
+            out[m, 11 + i] = w[m, i]
+            out[m, 14 + i] = dp[m, i]
+            out[m, 17 + i] = r[m, i, 0]  # the 6D rotation: the first two columns
+            out[m, 20 + i] = r[m, i, 1]
 
 
 # ----------------------------------------------------------------------------- reward

@@ -555,5 +555,6 @@ def _take_final_states(state, trajectory, control_dt, tolerance, diverged):
     last = trajectory.shape[1] - 1
     for i in range(state.shape[0]):
         expected = state[i, 0] + control_dt
-        state[i, :] = trajectory[i, last, :]
+        for c in range(state.shape[1]):
+            state[i, c] = trajectory[i, last, c]
         diverged[i] = abs(state[i, 0] - expected) > tolerance
