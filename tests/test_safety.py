@@ -9,6 +9,7 @@ from avist_ma.assets.targets import lunar_gateway
 from avist_ma.safety.collision import CollisionChecker, box_corners
 from avist_ma.safety.filter import SafetyFilter, SafetyFilterConfig, brake_basis
 from avist_ma.safety.sdf import SDFConfig, SignedDistanceField
+from avist_ma.sim.rotations import quat_to_matrix
 from avist_ma.sim.world import World, WorldConfig
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
@@ -130,6 +131,29 @@ def test_box_inside_a_module_is_colliding(gateway, field):
     halo_centre = gateway.parts["halo"].centroid
     status = checker.check(halo_centre[None, None], IDENTITY[None, None], [[MORPHOLOGIES["1U"]]])
     assert status.collided_target[0, 0]
+
+
+def test_one_distance_query_decides_contact_as_fcl_collide(gateway, field):
+    """exact_distance reads contact from fcl's distance (<= 0 in contact): on boxes placed across the
+    Gateway's surface, in and out of contact, it agrees with fcl's own collide test, and away from
+    contact the distance is positive."""
+    import fcl
+
+    checker = CollisionChecker(gateway, field)
+    rng = np.random.default_rng(0)
+    points = rng.uniform(gateway.bounds[0], gateway.bounds[1], (20000, 3))
+    d = field.distance(points)
+    points = points[np.abs(d) < 0.3][:200]  # the box's half-diagonal is ~0.19 m: both outcomes occur
+    q = rng.normal(size=(len(points), 4))
+    rotations = quat_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
+    hits = 0
+    for p, r in zip(points, rotations):
+        box = checker._box_object(MORPHOLOGIES["3U"], p, r)
+        distance, contact = checker.exact_distance(box, checker._target_object)
+        assert contact == (fcl.collide(box, checker._target_object, fcl.CollisionRequest(), fcl.CollisionResult()) > 0)
+        assert (distance == 0.0) if contact else (distance > 0.0)
+        hits += contact
+    assert 20 < hits < len(points) - 20
 
 
 def test_agent_pairs(gateway, field):

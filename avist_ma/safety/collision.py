@@ -93,10 +93,12 @@ class CollisionChecker:
 
     @staticmethod
     def exact_distance(a: fcl.CollisionObject, b: fcl.CollisionObject) -> tuple[float, bool]:
-        """(distance, in contact) between two fcl objects; distance 0 in contact."""
-        if fcl.collide(a, b, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
-            return 0.0, True
-        return float(fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult())), False
+        """(distance, in contact) between two fcl objects; distance 0 in contact.
+
+        One distance query: fcl reports a distance <= 0 (-1) for objects in contact, so a separate
+        collide call (a third of the cost) would add nothing."""
+        d = float(fcl.distance(a, b, fcl.DistanceRequest(), fcl.DistanceResult()))
+        return (d, False) if d > 0.0 else (0.0, True)
 
     def check(
         self,
