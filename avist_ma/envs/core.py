@@ -558,9 +558,7 @@ class BatchedEnv:
         surface = np.concatenate([d[..., None], terms.to_body(rotation, -grad)], axis=-1)
         # nearest teammates: relative position and velocity in the body frame, and a mask
         m = self.config.neighbors
-        mates = np.zeros((n, k, m, 7))
-        if m and k > 1:
-            _nearest_teammates(pos, vel, rotation, self.active, mates)
+        mates = terms.nearest_teammates(pos, vel, rotation, self.active, m)
         progress = np.repeat(self.coverage.coverage_reachable()[:, None, None], k, axis=1)
         return np.concatenate([surface, mates.reshape(n, k, -1), progress, self._unseen_direction(rotation)], axis=-1)
 
@@ -589,9 +587,7 @@ class BatchedEnv:
     def _unseen_direction(self, rotation: np.ndarray) -> np.ndarray:
         """Body-frame direction [3], distance and unseen fraction of the nearest patch with unseen reachable area."""
         self._unseen_fraction = self._unseen_area / self._patch_area
-        out = np.zeros((self.n_envs, self.n_agents, 5))
-        _nearest_open_patch(self.world.position, rotation, self.patch_centres, self._unseen_fraction, out)
-        return out
+        return terms.nearest_open_patch(self.world.position, rotation, self.patch_centres, self._unseen_fraction)
 
     def state(self, observation: np.ndarray | None = None) -> np.ndarray:
         """Global state for centralized critics: every agent's observation and the team coverage, [N, S].
@@ -631,51 +627,3 @@ def _fold_in_queries(queried, dq, eq, pos, radius, d, err, bound, bound_at):
                 for c in range(3):
                     bound_at[i, j, c] = pos[i, j, c]
                 q += 1
-
-
-@numba.njit(cache=True)
-def _nearest_teammates(pos, vel, rotation, active, mates):
-    """For each agent its ``M`` nearest flying teammates, nearest first: their position and velocity
-    relative to it in its body frame and a 1 (``mates`` [N, K, M, 7], rows past the teammates left zero)."""
-    n, k, m = pos.shape[0], pos.shape[1], mates.shape[2]
-    gap = np.empty(k)
-    for i in range(n):
-        for a in range(k):
-            for b in range(k):
-                d0, d1, d2 = pos[i, b, 0] - pos[i, a, 0], pos[i, b, 1] - pos[i, a, 1], pos[i, b, 2] - pos[i, a, 2]
-                gap[b] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) if b != a and active[i, b] else np.inf
-            order = np.argsort(gap, kind="mergesort")  # stable: ties go to the lower index
-            for slot in range(min(m, k - 1)):
-                b = order[slot]
-                if not np.isfinite(gap[b]):
-                    break
-                for c in range(3):
-                    mates[i, a, slot, c] = ((pos[i, b, 0] - pos[i, a, 0]) * rotation[i, a, 0, c] + (pos[i, b, 1] - pos[i, a, 1]) * rotation[i, a, 1, c]
-                                            + (pos[i, b, 2] - pos[i, a, 2]) * rotation[i, a, 2, c])
-                    mates[i, a, slot, 3 + c] = ((vel[i, b, 0] - vel[i, a, 0]) * rotation[i, a, 0, c] + (vel[i, b, 1] - vel[i, a, 1]) * rotation[i, a, 1, c]
-                                                + (vel[i, b, 2] - vel[i, a, 2]) * rotation[i, a, 2, c])
-                mates[i, a, slot, 6] = 1.0
-
-
-@numba.njit(cache=True)
-def _nearest_open_patch(pos, rotation, centres, unseen_fraction, out):
-    """For each agent the nearest patch centre with unseen reachable area: its direction in the
-    body frame, distance and unseen fraction (``out`` [N, K, 5]; left zero when every patch is seen)."""
-    for i in range(pos.shape[0]):
-        for a in range(pos.shape[1]):
-            best, best_d2 = -1, np.inf
-            for p in range(centres.shape[0]):
-                if unseen_fraction[i, p] > 1e-9:
-                    d0, d1, d2 = centres[p, 0] - pos[i, a, 0], centres[p, 1] - pos[i, a, 1], centres[p, 2] - pos[i, a, 2]
-                    dist2 = d0 * d0 + d1 * d1 + d2 * d2
-                    if dist2 < best_d2:
-                        best, best_d2 = p, dist2
-            if best < 0:
-                continue
-            d0, d1, d2 = centres[best, 0] - pos[i, a, 0], centres[best, 1] - pos[i, a, 1], centres[best, 2] - pos[i, a, 2]
-            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            size = max(dist, 1e-9)
-            u0, u1, u2 = d0 / size, d1 / size, d2 / size
-            for c in range(3):
-                out[i, a, c] = rotation[i, a, 0, c] * u0 + rotation[i, a, 1, c] * u1 + rotation[i, a, 2, c] * u2
-            out[i, a, 3], out[i, a, 4] = dist, unseen_fraction[i, best]

@@ -83,6 +83,71 @@ def _tracking_observation(a, v, w, dp, r, out):
             out[m, 20 + i] = r[m, i, 1]
 
 
+def nearest_teammates(position, velocity, rotation, active, count: int) -> np.ndarray:
+    """Each agent's ``count`` nearest flying teammates, nearest first: their position and velocity
+    relative to it in its body frame and a 1, [N, K, count, 7] (rows past the flying mates zero)."""
+    n, k = np.shape(position)[:2]
+    mates = np.zeros((n, k, count, 7))
+    if count and k > 1:
+        _nearest_teammates(position, velocity, rotation, active, mates)
+    return mates
+
+
+@numba.njit(cache=True)
+def _nearest_teammates(pos, vel, rotation, active, mates):
+    """:func:`nearest_teammates` into ``mates`` [N, K, M, 7] (zeros)."""
+    n, k, m = pos.shape[0], pos.shape[1], mates.shape[2]
+    gap = np.empty(k)
+    for i in range(n):
+        for a in range(k):
+            for b in range(k):
+                d0, d1, d2 = pos[i, b, 0] - pos[i, a, 0], pos[i, b, 1] - pos[i, a, 1], pos[i, b, 2] - pos[i, a, 2]
+                gap[b] = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2) if b != a and active[i, b] else np.inf
+            order = np.argsort(gap, kind="mergesort")  # stable: ties go to the lower index
+            for slot in range(min(m, k - 1)):
+                b = order[slot]
+                if not np.isfinite(gap[b]):
+                    break
+                for c in range(3):
+                    mates[i, a, slot, c] = ((pos[i, b, 0] - pos[i, a, 0]) * rotation[i, a, 0, c] + (pos[i, b, 1] - pos[i, a, 1]) * rotation[i, a, 1, c]
+                                            + (pos[i, b, 2] - pos[i, a, 2]) * rotation[i, a, 2, c])
+                    mates[i, a, slot, 3 + c] = ((vel[i, b, 0] - vel[i, a, 0]) * rotation[i, a, 0, c] + (vel[i, b, 1] - vel[i, a, 1]) * rotation[i, a, 1, c]
+                                                + (vel[i, b, 2] - vel[i, a, 2]) * rotation[i, a, 2, c])
+                mates[i, a, slot, 6] = 1.0
+
+
+def nearest_open_patch(position, rotation, centres, unseen_fraction) -> np.ndarray:
+    """For each agent the nearest patch centre [P, 3] with unseen reachable area (``unseen_fraction``
+    [N, P] above 1e-9): its direction in the body frame, distance (m) and unseen fraction, [N, K, 5]
+    (zeros when every patch is seen)."""
+    out = np.zeros(np.shape(position)[:2] + (5,))
+    _nearest_open_patch(position, rotation, centres, unseen_fraction, out)
+    return out
+
+
+@numba.njit(cache=True)
+def _nearest_open_patch(pos, rotation, centres, unseen_fraction, out):
+    """:func:`nearest_open_patch` into ``out`` [N, K, 5] (zeros)."""
+    for i in range(pos.shape[0]):
+        for a in range(pos.shape[1]):
+            best, best_d2 = -1, np.inf
+            for p in range(centres.shape[0]):
+                if unseen_fraction[i, p] > 1e-9:
+                    d0, d1, d2 = centres[p, 0] - pos[i, a, 0], centres[p, 1] - pos[i, a, 1], centres[p, 2] - pos[i, a, 2]
+                    dist2 = d0 * d0 + d1 * d1 + d2 * d2
+                    if dist2 < best_d2:
+                        best, best_d2 = p, dist2
+            if best < 0:
+                continue
+            d0, d1, d2 = centres[best, 0] - pos[i, a, 0], centres[best, 1] - pos[i, a, 1], centres[best, 2] - pos[i, a, 2]
+            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            size = max(dist, 1e-9)
+            u0, u1, u2 = d0 / size, d1 / size, d2 / size
+            for c in range(3):
+                out[i, a, c] = rotation[i, a, 0, c] * u0 + rotation[i, a, 1, c] * u1 + rotation[i, a, 2, c] * u2
+            out[i, a, 3], out[i, a, 4] = dist, unseen_fraction[i, best]
+
+
 # ----------------------------------------------------------------------------- reward
 @dataclass(frozen=True)
 class RewardWeights:
