@@ -390,9 +390,10 @@ class World:
     # ----------------------------------------------------------------- step
     def thrust_fraction_from_command(self, command: np.ndarray) -> np.ndarray:
         """Commanded thrust fraction u in [0, 1] from an action in [-1, 1] (before faults)."""
-        if self.config.thrust_map == "clip":
-            return np.clip(command, 0.0, 1.0)
-        return (np.clip(command, -1.0, 1.0) + 1.0) * 0.5
+        command = np.asarray(command, dtype=np.float64)
+        out = np.empty(command.shape)
+        _thrust_fractions(command.reshape(-1), self.config.thrust_map == "clip", out.reshape(-1))
+        return out
 
     def step(self, command: np.ndarray) -> None:
         """Advance every env by one control step under thrust commands [N, K, 8] in [-1, 1]."""
@@ -532,6 +533,18 @@ def _count_thrust(u, max_thrust, directions, mass, dt, fuel_delta_v, net_delta_v
 
 
 @numba.njit(cache=True)
+def _thrust_fraction(a: float, clip: bool) -> float:
+    """The thrust fraction in [0, 1] of one command in [-1, 1]: max(a, 0) (``clip``) or (a + 1) / 2, clipped."""
+    return min(max(a, 0.0), 1.0) if clip else (min(max(a, -1.0), 1.0) + 1.0) * 0.5
+
+
+@numba.njit(cache=True)
+def _thrust_fractions(command, clip, out):
+    for i in range(command.shape[0]):
+        out[i] = _thrust_fraction(command[i], clip)
+
+
+@numba.njit(cache=True)
 def _thrust_controls(command, clip, step, fault_onset, fault_efficiency, u, ctrl):
     """Thrust fractions u [N, K, 8] of commands in [-1, 1] (``clip``: max(a, 0); else (a + 1) / 2),
     derated by each thruster's fault from its onset step, and the same u as the first K x 8
@@ -540,8 +553,7 @@ def _thrust_controls(command, clip, step, fault_onset, fault_efficiency, u, ctrl
     for i in range(n):
         for j in range(k):
             for c in range(t):
-                a = command[i, j, c]
-                v = min(max(a, 0.0), 1.0) if clip else (min(max(a, -1.0), 1.0) + 1.0) * 0.5
+                v = _thrust_fraction(command[i, j, c], clip)
                 if step[i] >= fault_onset[i, j, c]:
                     v = v * fault_efficiency[i, j, c]
                 u[i, j, c] = v
