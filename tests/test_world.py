@@ -5,7 +5,7 @@ import pytest
 from conftest import MORPHS, pure_wrench_command
 
 from avist_ma.sim.orbit import ISS_MEAN_MOTION, OrbitConfig
-from avist_ma.sim.rotations import norm, rotate
+from avist_ma.sim.rotations import rotate
 
 
 def _single_thruster_accels(world, env, agent, m):
@@ -324,13 +324,6 @@ def test_divergence_is_reported(make_world):
     assert not world.diverged[0]
 
 
-def test_vector_norm_helper_matches_numpy_to_the_bit():
-    v = np.random.default_rng(0).normal(size=(7, 5, 3)) * 10.0 ** np.arange(-3, 4)[:, None, None]
-    np.testing.assert_array_equal(norm(v), np.linalg.norm(v, axis=-1))
-    np.testing.assert_array_equal(norm(v, keepdims=True), np.linalg.norm(v, axis=-1, keepdims=True))
-    np.testing.assert_allclose(norm(np.array([3.0, 4.0])), 5.0)
-
-
 def test_single_threaded_blas_limits_and_restores():
     from threadpoolctl import threadpool_info
 
@@ -344,12 +337,3 @@ def test_single_threaded_blas_limits_and_restores():
         inside = blas_threads()
     assert inside == [1] * len(before)
     assert blas_threads() == before
-
-
-def test_vector_dot_helper_matches_the_sum_to_the_bit():
-    from avist_ma.sim.rotations import dot
-
-    rng = np.random.default_rng(1)
-    a, b = rng.normal(size=(2, 9, 4, 3)) * 10.0 ** np.arange(-4, 5)[:, None, None]
-    np.testing.assert_array_equal(dot(a, b), (a * b).sum(-1))
-    np.testing.assert_array_equal(dot(a, b, keepdims=True), (a * b).sum(-1, keepdims=True))

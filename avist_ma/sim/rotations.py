@@ -6,22 +6,6 @@ import numba
 import numpy as np
 
 
-def norm(v: np.ndarray, keepdims: bool = False) -> np.ndarray:
-    """Euclidean norm over the last axis: ``np.linalg.norm(v, axis=-1)`` to the bit, without its
-    Python overhead (it runs several times per env step on small arrays)."""
-    if v.shape[-1:] != (3,):
-        return np.sqrt((v * v).sum(-1, keepdims=keepdims))
-    return np.sqrt(dot(v, v, keepdims))  # 3-vectors: two adds in the reduction's order, 3x faster
-
-
-def dot(a: np.ndarray, b: np.ndarray, keepdims: bool = False) -> np.ndarray:
-    """Dot products of 3-vectors over the last axis: ``(a * b).sum(-1)`` to the bit, 3x faster on [N, K, 3]
-    (two adds in the reduction's order instead of a reduce over a length-3 axis)."""
-    s = a * b
-    out = s[..., 0] + s[..., 1] + s[..., 2]
-    return out[..., None] if keepdims else out
-
-
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices [..., 3, 3] (body to world, float64) from unit quaternions [..., 4] (w, x, y, z)."""
     q = np.asarray(q, dtype=np.float64)
