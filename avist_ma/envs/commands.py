@@ -203,6 +203,7 @@ class RandomWalkGoals:
 
     @property
     def step_range(self):
+        """(lo, hi) of the step length, m: two floats, or two [N, 1] arrays (kept as [N] arrays for the kernel)."""
         return self._step_range
 
     @step_range.setter
