@@ -21,6 +21,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -52,6 +54,37 @@ def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> floa
     return float(m["position_error_settled_mean_m"]["mean"])
 
 
+def _run_seed(run: tuple) -> dict:
+    """PPO, then Dreamer, on one seed: {"ppo": ..., "dreamer": ...} with wall time, history and capsule error."""
+    seed, agent_steps, train_ratio, overrides, out, threads = run
+    import torch
+
+    from avist_ma.agents import ppo
+    from avist_ma.agents.dreamer import trainer as dreamer
+
+    torch.set_num_threads(threads)
+    out = Path(out)
+    result = {}
+    env_cfg, agent = _task("ppo")
+    rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+    t0 = time.perf_counter()
+    ckpt = ppo.train(env_cfg, agent, out / f"ppo_{seed}", seed=seed, iterations=math.ceil(agent_steps / rows_per_iteration), progress=False)
+    wall = time.perf_counter() - t0
+    result["ppo"] = {"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
+                     "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"ppo_{seed}" / "capsule", seed)}
+
+    curriculum = agent["curriculum_steps"]  # PPO's
+    env_cfg, agent = _task("dreamer")
+    agent = {**agent, **DREAMER_BUDGET, "curriculum_steps": curriculum, "train_ratio": train_ratio,
+             **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)}}
+    t0 = time.perf_counter()
+    ckpt = dreamer.train(env_cfg, agent, out / f"dreamer_{seed}", seed=seed, agent_steps=agent_steps, progress=False)
+    wall = time.perf_counter() - t0
+    result["dreamer"] = {"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
+                         "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"dreamer_{seed}" / "capsule", seed)}
+    return result
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agent-steps", type=int, default=1_000_000)
@@ -59,33 +92,22 @@ def main() -> None:
     parser.add_argument("--train-ratio", type=float, default=4.0, help="Dreamer's train ratio")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
     parser.add_argument("--out", default="runs/learn_compare")
+    parser.add_argument("--jobs", type=int, default=1, help="seeds run side by side, each on cores / jobs torch threads")
     args = parser.parse_args()
     out = Path(args.out)
-    from avist_ma.agents import ppo
-    from avist_ma.agents.dreamer import trainer as dreamer
 
+    jobs = max(1, min(args.jobs, len(args.seeds)))
+    runs = [(seed, args.agent_steps, args.train_ratio, args.set, str(out), max(1, (os.cpu_count() or 1) // jobs)) for seed in args.seeds]
+    if jobs == 1:
+        done = map(_run_seed, runs)
+    else:  # seeds side by side, each on its share of the cores
+        pool = multiprocessing.get_context("spawn").Pool(jobs)
+        done = pool.imap(_run_seed, runs)
     results = {"ppo": [], "dreamer": []}
-    for seed in args.seeds:
-        env_cfg, agent = _task("ppo")
-        rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
-        t0 = time.perf_counter()
-        ckpt = ppo.train(env_cfg, agent, out / f"ppo_{seed}", seed=seed, iterations=math.ceil(args.agent_steps / rows_per_iteration),
-                         progress=False)
-        wall = time.perf_counter() - t0
-        results["ppo"].append({"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
-                               "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"ppo_{seed}" / "capsule", seed)})
-
-        curriculum = agent["curriculum_steps"]  # PPO's
-        env_cfg, agent = _task("dreamer")
-        agent = {**agent, **DREAMER_BUDGET, "curriculum_steps": curriculum, "train_ratio": args.train_ratio,
-                 **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in args.set)}}
-        t0 = time.perf_counter()
-        ckpt = dreamer.train(env_cfg, agent, out / f"dreamer_{seed}", seed=seed, agent_steps=args.agent_steps, progress=False)
-        wall = time.perf_counter() - t0
-        results["dreamer"].append({"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
-                                   "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"dreamer_{seed}" / "capsule", seed)})
+    for seed, pair in zip(args.seeds, done):
         for algo in ("ppo", "dreamer"):
-            r = results[algo][-1]
+            r = pair[algo]
+            results[algo].append(r)
             print(f"seed {seed} {algo:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s, "
                   f"final return {r['history'][-1]['mean_return']:.1f}, capsule position error {r['pos_err_m']:.3f} m", flush=True)
 

@@ -65,6 +65,19 @@ def test_twohot_on_a_bin_edge_is_one_hot():
         assert enc[0, i] == 1.0 and enc.sum() == 1.0
 
 
+def test_twohot_loss_is_the_cross_entropy_to_the_dense_target():
+    th = TwoHot(31)
+    g = torch.Generator().manual_seed(0)
+    logits = torch.randn(6, 5, 31, generator=g, requires_grad=True)
+    target = torch.cat([torch.randn(6, 4, generator=g) * 50, th.bins[[0, 15, 30, 7, 22, 30]][:, None] * 1.5], 1)  # on bins, beyond the ends
+    dense = -(th.encode(target) * torch.log_softmax(logits, -1)).sum(-1)
+    loss = th.loss(logits, target)
+    assert torch.allclose(loss, dense, rtol=1e-6, atol=1e-6)
+    g1, = torch.autograd.grad(loss.sum(), logits)
+    g2, = torch.autograd.grad(dense.sum(), logits)
+    assert torch.allclose(g1, g2, atol=1e-6)
+
+
 def test_twohot_uniform_logits_predict_exactly_zero():
     th = TwoHot(255)
     assert float(th.pred(torch.zeros(7, 255)).abs().max()) == 0.0
@@ -212,6 +225,35 @@ def test_imagination_shapes():
     assert all(v.ndim == 0 and torch.isfinite(v) for v in losses.values())
 
 
+def test_both_actor_gradients_imagine_the_same_trajectory():
+    """backprop keeps the graph but draws the same random numbers: the same start gives the same rollout
+    (up to the rounding of the straight-through latents, one-hot + p - p)."""
+    runs = []
+    for grad in ("reinforce", "backprop"):
+        agent = DreamerAgent(DreamerConfig(**TINY, actor_grad=grad), obs_size=3, act_size=2, seed=3)
+        start = {k: v.normal_(generator=torch.Generator().manual_seed(1)) for k, v in agent.wm.rssm.initial(5).items()}
+        runs.append(agent.imagine(start, 4, grad=grad == "backprop"))
+    (f0, a0), (f1, a1) = runs
+    assert not f0.requires_grad and f1.requires_grad and a1.requires_grad
+    assert torch.allclose(f0, f1.detach(), atol=1e-6) and torch.allclose(a0, a1.detach(), atol=1e-6)
+
+
+@pytest.mark.parametrize("grad", ["reinforce", "backprop"])
+def test_policy_loss_trains_the_actor_alone(grad):
+    """Backprop differentiates the return through the world model and critic: into the actor's weights, not theirs."""
+    agent = DreamerAgent(DreamerConfig(**TINY, actor_grad=grad), obs_size=3, act_size=2, seed=0)
+    with torch.no_grad():  # a non-zero reward head and critic, so the imagined return depends on the actions
+        for head in (agent.wm.reward_head.out, agent.critic.net.out):
+            head.weight.normal_(generator=torch.Generator().manual_seed(2))
+    losses, _ = agent.losses({k: torch.as_tensor(v) for k, v in _structured_batch().items()})
+    others = [*agent.wm.parameters(), *agent.critic.net.parameters()]
+    grads = torch.autograd.grad(losses["policy"], [*agent.actor.parameters(), *others], allow_unused=True)
+    actor, rest = grads[:len(list(agent.actor.parameters()))], grads[len(list(agent.actor.parameters())):]
+    assert all(g is None for g in rest)
+    assert sum(float(g.abs().sum()) for g in actor if g is not None) > 0
+    assert all(p.requires_grad for p in others)  # unfrozen again after the imagination
+
+
 def test_acting_resets_rows_on_is_first():
     agent = DreamerAgent(DreamerConfig(**TINY), obs_size=3, act_size=2)
     obs = torch.randn(3, 3)
@@ -289,7 +331,8 @@ def test_interrupted_checkpoint_write_keeps_the_old_one(tmp_path, monkeypatch):
 
 def test_config_errors_name_the_key():
     for kwargs, key in ((dict(size="3m"), "agent.size"), (dict(deter=30, blocks=8), "agent.deter"), (dict(lam=2.0), "agent.lam"),
-                        (dict(batch_length=1), "agent.batch_length"), (dict(loss_scales={"recon": 1.0}), "agent.loss_scales")):
+                        (dict(batch_length=1), "agent.batch_length"), (dict(actor_grad="pathwise"), "agent.actor_grad"),
+                        (dict(loss_scales={"recon": 1.0}), "agent.loss_scales")):
         with pytest.raises(ValueError, match=key.replace(".", r"\.")):
             DreamerConfig(**kwargs)
     with pytest.raises(ValueError, match=r"agent\.horizonn"):

@@ -10,6 +10,8 @@ optimizer step. All randomness (latent samples, action noise) comes from the age
 
 from __future__ import annotations
 
+import contextlib
+
 import torch
 from torch import nn
 
@@ -47,19 +49,24 @@ class DreamerAgent(nn.Module):
         return action, {**rssm, "action": action}
 
     # ------------------------------------------------------------------ learning
-    @torch.no_grad()
-    def imagine(self, start: dict, horizon: int) -> tuple[torch.Tensor, torch.Tensor]:
-        """Roll the prior forward under the actor: features [B, H + 1, F] and actions [B, H + 1, A]."""
+    def imagine(self, start: dict, horizon: int, grad: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """Roll the prior forward under the actor: features [B, H + 1, F] and actions [B, H + 1, A].
+
+        ``grad``: keep the graph, with reparameterized actions, so the return can be differentiated
+        into the actor (``actor_grad=backprop``); the same random numbers are drawn either way.
+        """
         rssm = self.wm.rssm
-        state = start
-        feats = [rssm.feat(state)]
-        actions = []
-        for _ in range(horizon):
-            actions.append(self.actor(feats[-1]).sample(self.generator))
-            state = rssm.img_step(state, actions[-1], self.generator)
-            feats.append(rssm.feat(state))
-        actions.append(self.actor(feats[-1]).sample(self.generator))
-        return torch.stack(feats, 1), torch.stack(actions, 1)
+        sample = (lambda dist: dist.rsample(self.generator)) if grad else (lambda dist: dist.sample(self.generator))
+        with torch.set_grad_enabled(grad):
+            state = start
+            feats = [rssm.feat(state)]
+            actions = []
+            for _ in range(horizon):
+                actions.append(sample(self.actor(feats[-1])))
+                state = rssm.img_step(state, actions[-1], self.generator)
+                feats.append(rssm.feat(state))
+            actions.append(sample(self.actor(feats[-1])))
+            return torch.stack(feats, 1), torch.stack(actions, 1)
 
     def losses(self, batch: dict) -> tuple[dict, dict]:
         """Every loss term (means over its steps) and metrics for one replayed batch of tensors [B, T, ...]."""
@@ -68,11 +75,15 @@ class DreamerAgent(nn.Module):
         b, t = batch["is_first"].shape
         k = cfg.imag_last or t
         start = {key: v[:, -k:].reshape(b * k, *v.shape[2:]).detach() for key, v in states.items()}
-        feat, action = self.imagine(start, cfg.imag_horizon)
-        with torch.no_grad():
-            reward = self.wm.reward(feat)
-            cont = self.wm.cont(feat)
-        ac_losses, ret, ac_metrics = imagination_losses(cfg, self.actor, self.critic, self.retnorm, feat, action, reward, cont)
+        backprop = cfg.actor_grad == "backprop"
+        # backprop: gradients flow through the world model and critic into the actions, not into their weights
+        with frozen(self.wm, self.critic.net) if backprop else contextlib.nullcontext():
+            feat, action = self.imagine(start, cfg.imag_horizon, grad=backprop)
+            with torch.set_grad_enabled(backprop):
+                reward = self.wm.reward(feat)
+                cont = self.wm.cont(feat)
+                value = self.critic.twohot.pred(self.critic.net(feat)) if backprop else None
+        ac_losses, ret, ac_metrics = imagination_losses(cfg, self.actor, self.critic, self.retnorm, feat, action, reward, cont, value)
         replayed = self.wm.rssm.feat(states).detach()[:, -k:]
         tail = {key: v[:, -k:] for key, v in batch.items()}
         repval = replay_value_loss(cfg, self.critic, replayed, tail, ret[:, 0].reshape(b, k)) if k > 1 else torch.zeros(1)
@@ -105,3 +116,16 @@ class DreamerAgent(nn.Module):
         self.generator.set_state(state["generator"])
         self.updates = int(state["updates"])
 
+
+
+@contextlib.contextmanager
+def frozen(*modules: nn.Module):
+    """The modules' parameters take no gradient inside (gradients still flow through them to their inputs)."""
+    params = [p for m in modules for p in m.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)

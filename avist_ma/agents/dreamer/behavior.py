@@ -90,34 +90,51 @@ class Critic(nn.Module):
         logits = self.net(feat)
         with torch.no_grad():
             slow = self.twohot.pred(self.slow(feat))
-        return self.twohot.loss(logits, target) + slowreg * self.twohot.loss(logits, slow)
+        logp = torch.log_softmax(logits, -1)
+        return self.twohot.loss(logits, target, logp) + slowreg * self.twohot.loss(logits, slow, logp)
 
 
 def imagination_losses(cfg: DreamerConfig, actor: Actor, critic: Critic, retnorm: PercentileNormalizer, feat: torch.Tensor,
-                       action: torch.Tensor, reward: torch.Tensor, cont: torch.Tensor) -> tuple[dict, torch.Tensor, dict]:
-    """Policy (REINFORCE with normalized advantages and an entropy bonus) and value losses [B, H].
+                       action: torch.Tensor, reward: torch.Tensor, cont: torch.Tensor,
+                       value: torch.Tensor | None = None) -> tuple[dict, torch.Tensor, dict]:
+    """Policy (normalized advantages and an entropy bonus) and value losses [B, H].
 
-    ``feat`` [B, H + 1, F] detached imagined features, ``action`` [B, H + 1, A] the actions sampled
-    there, ``reward`` and ``cont`` [B, H + 1] predicted by the world model (cont already discounted).
+    ``feat`` [B, H + 1, F] imagined features, ``action`` [B, H + 1, A] the actions sampled there,
+    ``reward`` and ``cont`` [B, H + 1] predicted by the world model (cont already discounted).
+    REINFORCE (``value`` None): the policy loss is -log pi(a) x the advantage. Backprop
+    (``value`` [B, H + 1], the critic's values along ``feat``, given with ``feat`` and ``reward``
+    differentiable in the actor's parameters): the policy loss is minus the normalized advantage
+    itself, whose gradient is the lambda-return's, through the world model.
     Returns (losses, the lambda-returns [B, H], metrics).
     """
-    with torch.no_grad():
-        value = critic.twohot.pred(critic.net(feat))
-        weight = torch.cumprod(cont, 1)
-        ret = lambda_return(torch.zeros_like(cont), 1.0 - cont, reward, value, 1.0, cfg.lam)
-        retnorm.update(ret)
-        _, scale = retnorm.stats()
-        adv = (ret - value[:, :-1]) / scale
+    backprop = cfg.actor_grad == "backprop"
+    if backprop != (value is not None):
+        raise ValueError(f"actor_grad={cfg.actor_grad}: the critic's values along the trajectory are given with backprop only")
+    feat, cont = feat.detach(), cont.detach()
+    weight = torch.cumprod(cont, 1)
+    if backprop:
+        ret_grad = lambda_return(torch.zeros_like(cont), 1.0 - cont, reward, value, 1.0, cfg.lam)
+        ret, value = ret_grad.detach(), value.detach()
+    else:
+        with torch.no_grad():
+            value = critic.twohot.pred(critic.net(feat))
+            ret = lambda_return(torch.zeros_like(cont), 1.0 - cont, reward, value, 1.0, cfg.lam)
+    retnorm.update(ret)
+    _, scale = retnorm.stats()
+    adv = (ret - value[:, :-1]) / scale
     policy = actor(feat[:, :-1])
-    logp = policy.log_prob(action[:, :-1])
     entropy = policy.entropy()
+    if backprop:
+        objective = (ret_grad - value[:, :-1]) / scale
+    else:
+        objective = policy.log_prob(action[:, :-1].detach()) * adv
     w = weight[:, :-1]
     losses = {
-        "policy": w * -(logp * adv + cfg.actent * entropy),
+        "policy": w * -(objective + cfg.actent * entropy),
         "value": w * critic.loss(feat[:, :-1], ret, cfg.slowreg),
     }
     metrics = {"return_scale": float(scale), "imag_return": float(ret.mean()), "actor_entropy": float(entropy.detach().mean()),
-               "actor_std": float(policy.std.detach().mean()), "imag_reward": float(reward.mean())}
+               "actor_std": float(policy.std.detach().mean()), "imag_reward": float(reward.detach().mean())}
     return losses, ret, metrics
 
 

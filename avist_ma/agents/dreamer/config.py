@@ -13,6 +13,8 @@ PRESETS = {
     "50m": (4096, 512, 32, 512),
 }
 
+ACTOR_GRADS = ("reinforce", "backprop")
+
 LOSS_SCALES = {"rec": 1.0, "rew": 1.0, "con": 1.0, "dyn": 1.0, "rep": 0.1, "policy": 1.0, "value": 1.0, "repval": 0.3}
 
 
@@ -54,6 +56,10 @@ class DreamerConfig:
     """Discount gamma = 1 - 1 / horizon."""
     lam: float = 0.95
     actent: float = 3.0e-4
+    actor_grad: str = "reinforce"
+    """The actor's gradient: ``reinforce`` (the 2024+ method: log-probability times the normalized
+    advantage) or ``backprop`` (the 2023 method's choice for continuous actions: minus the normalized
+    imagined return, differentiated through the frozen world model and critic into the actions)."""
     slow_rate: float = 0.02
     slowreg: float = 1.0
     retnorm_rate: float = 0.01
@@ -90,6 +96,8 @@ class DreamerConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
                 raise ValueError(f"agent.{name} must be an integer >= 0, got {v!r}")
+        if self.actor_grad not in ACTOR_GRADS:
+            raise ValueError(f"agent.actor_grad={self.actor_grad!r} is unknown; allowed: {list(ACTOR_GRADS)}")
         if self.deter % self.blocks:
             raise ValueError(f"agent.deter={self.deter} must divide by agent.blocks={self.blocks}")
         if self.bins % 2 == 0 or self.bins < 3:

@@ -97,17 +97,26 @@ class TwoHot(nn.Module):
         values = torch.cat([half, -half[:-1].flip(0)])
         self.register_buffer("bins", values.float(), persistent=False)
 
+    def _neighbours(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The bins either side of each value and their weights: (below, above, w_below, w_above).
+
+        ``below`` is the last bin <= x, ``above`` the next one (both clamped to the ends, where all
+        weight goes to the end bin); a value on a bin gets all its weight there.
+        """
+        n = len(self.bins)
+        right = torch.searchsorted(self.bins, x.contiguous(), right=True)
+        below, above = (right - 1).clamp(0, n - 1), right.clamp(0, n - 1)
+        equal = below == above
+        to_below = torch.where(equal, 1.0, (self.bins[below] - x).abs())
+        to_above = torch.where(equal, 1.0, (self.bins[above] - x).abs())
+        total = to_below + to_above
+        return below, above, to_above / total, to_below / total
+
     def encode(self, x: torch.Tensor) -> torch.Tensor:
         """Target weights [..., bins] of values ``x`` [...]."""
-        bins = self.bins
-        n = len(bins)
-        below = ((bins <= x[..., None]).long().sum(-1) - 1).clamp(0, n - 1)
-        above = (n - (bins > x[..., None]).long().sum(-1)).clamp(0, n - 1)
-        equal = below == above
-        to_below = torch.where(equal, 1.0, (bins[below] - x).abs())
-        to_above = torch.where(equal, 1.0, (bins[above] - x).abs())
-        total = to_below + to_above
-        return F.one_hot(below, n) * (to_above / total)[..., None] + F.one_hot(above, n) * (to_below / total)[..., None]
+        below, above, w_below, w_above = self._neighbours(x)
+        n = len(self.bins)
+        return F.one_hot(below, n) * w_below[..., None] + F.one_hot(above, n) * w_above[..., None]
 
     def decode(self, probs: torch.Tensor) -> torch.Tensor:
         """Expected value of bin weights [..., bins]; summed symmetrically so uniform weights give exactly 0."""
@@ -119,9 +128,16 @@ class TwoHot(nn.Module):
     def pred(self, logits: torch.Tensor) -> torch.Tensor:
         return self.decode(torch.softmax(logits, -1))
 
-    def loss(self, logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-        """Cross-entropy of logits [..., bins] against the two-hot of ``target`` [...] (no gradient into target)."""
-        return -(self.encode(target.detach()) * torch.log_softmax(logits, -1)).sum(-1)
+    def loss(self, logits: torch.Tensor, target: torch.Tensor, logp: torch.Tensor | None = None) -> torch.Tensor:
+        """Cross-entropy of logits [..., bins] against the two-hot of ``target`` [...] (no gradient into target).
+
+        Reads the two target bins of each value (the dense two-hot is zero elsewhere); ``logp``, the
+        log-softmax of ``logits``, may be passed in when several targets share the logits.
+        """
+        logp = torch.log_softmax(logits, -1) if logp is None else logp
+        below, above, w_below, w_above = self._neighbours(target.detach())
+        at = lambda index: logp.gather(-1, index[..., None])[..., 0]
+        return -(w_below * at(below) + w_above * at(above))
 
 
 # ----------------------------------------------------------------------------- distributions
@@ -162,8 +178,12 @@ class BoundedNormal:
         self.std = (maxstd - minstd) * torch.sigmoid(std + 2.0) + minstd
 
     def sample(self, generator: torch.Generator | None) -> torch.Tensor:
+        return self.rsample(generator).detach()
+
+    def rsample(self, generator: torch.Generator | None) -> torch.Tensor:
+        """A sample that carries gradients into the mean and std (reparameterized)."""
         noise = torch.randn(self.mean.shape, generator=generator, dtype=self.mean.dtype)
-        return (self.mean + self.std * noise).detach()
+        return self.mean + self.std * noise
 
     def log_prob(self, x: torch.Tensor) -> torch.Tensor:
         return (-((x - self.mean) ** 2) / (2 * self.std**2) - torch.log(self.std) - 0.5 * math.log(2 * math.pi)).sum(-1)
