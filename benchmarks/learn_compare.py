@@ -1,6 +1,6 @@
 """Dreamer against PPO on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
 
-    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 4] [--out runs/learn_compare]
+    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 4] [--jobs 1] [--out runs/learn_compare]
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes). Dreamer (``configs/agent/dreamer.yaml``)
@@ -13,7 +13,8 @@ quarter of the run) and imagination from the last 16 steps of each sequence (hal
 (unscaled reward) over the last episodes before the budget ran out; errors are the settled
 capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4 envs, after the 20 s spawn
 transient) of each final policy. Writes ``curves.png`` (return against agent-steps, every seed)
-and each run's folder under ``--out``. The last line is one JSON object (means over seeds).
+and each run's folder under ``--out``. ``--jobs N`` runs N seeds side by side, each on cores / N torch
+threads (wall times then count a shared machine). The last line is one JSON object (means over seeds).
 """
 
 from __future__ import annotations
@@ -110,6 +111,9 @@ def main() -> None:
             results[algo].append(r)
             print(f"seed {seed} {algo:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s, "
                   f"final return {r['history'][-1]['mean_return']:.1f}, capsule position error {r['pos_err_m']:.3f} m", flush=True)
+    if jobs > 1:
+        pool.close()
+        pool.join()
 
     _plot(results, out / "curves.png")
     mean = lambda algo, key: float(np.mean([r[key] if key != "return" else r["history"][-1]["mean_return"] for r in results[algo]]))
