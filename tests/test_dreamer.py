@@ -254,22 +254,6 @@ def test_policy_loss_trains_the_actor_alone(grad):
     assert all(p.requires_grad for p in others)  # unfrozen again after the imagination
 
 
-def test_replay_value_loss_spans_the_sequence_when_imagining_from_its_tail():
-    """With imag_last=K the critic still learns from every replayed reward: changing a reward before the last K steps
-    changes its replay loss (those steps bootstrap from the critic), and nothing else."""
-    values = []
-    for early_reward in (0.0, 5.0):
-        agent = DreamerAgent(DreamerConfig(**TINY, imag_last=2), obs_size=3, act_size=2, seed=0)
-        with torch.no_grad():  # a zero-initialized critic's loss is the same for any target
-            agent.critic.net.out.weight.normal_(generator=torch.Generator().manual_seed(2))
-        batch = _structured_batch()
-        batch["reward"][:, 1] = early_reward
-        losses, _ = agent.losses({k: torch.as_tensor(v) for k, v in batch.items()})
-        values.append({k: float(v) for k, v in losses.items()})
-    assert values[0]["repval"] != values[1]["repval"]
-    assert values[0]["policy"] == values[1]["policy"] and values[0]["value"] == values[1]["value"]
-
-
 def test_acting_resets_rows_on_is_first():
     agent = DreamerAgent(DreamerConfig(**TINY), obs_size=3, act_size=2)
     obs = torch.randn(3, 3)

@@ -84,12 +84,9 @@ class DreamerAgent(nn.Module):
                 cont = self.wm.cont(feat)
                 value = self.critic.twohot.pred(self.critic.net(feat)) if backprop else None
         ac_losses, ret, ac_metrics = imagination_losses(cfg, self.actor, self.critic, self.retnorm, feat, action, reward, cont, value)
-        replayed = self.wm.rssm.feat(states).detach()
-        boot = ret[:, 0].reshape(b, k)
-        if k < t:  # steps no imagination started from bootstrap from the critic, so the loss still spans the sequence
-            with torch.no_grad():
-                boot = torch.cat([self.critic.twohot.pred(self.critic.net(replayed[:, :-k])), boot], 1)
-        repval = replay_value_loss(cfg, self.critic, replayed, batch, boot)
+        replayed = self.wm.rssm.feat(states).detach()[:, -k:]
+        tail = {key: v[:, -k:] for key, v in batch.items()}
+        repval = replay_value_loss(cfg, self.critic, replayed, tail, ret[:, 0].reshape(b, k)) if k > 1 else torch.zeros(1)
         losses = {**{key: v.mean() for key, v in {**wm_losses, **ac_losses}.items()}, "repval": repval.mean()}
         return losses, {**metrics, **ac_metrics}
 

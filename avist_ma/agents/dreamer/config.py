@@ -51,9 +51,7 @@ class DreamerConfig:
     """Replayed steps per env step (per agent-step: every agent's stream counts)."""
     imag_horizon: int = 15
     imag_last: int = 0
-    """Imagine from the last K steps of each replayed sequence; 0 = from every step (the method's default).
-    The critic's loss on replayed returns still spans the whole sequence: the steps before the last K
-    bootstrap from the critic's value instead of an imagined return."""
+    """Imagine from the last K steps of each replayed sequence; 0 = from every step (the method's default)."""
     horizon: float = 333.0
     """Discount gamma = 1 - 1 / horizon."""
     lam: float = 0.95
