@@ -76,6 +76,7 @@ def test_twohot_loss_is_the_cross_entropy_to_the_dense_target():
     g1, = torch.autograd.grad(loss.sum(), logits)
     g2, = torch.autograd.grad(dense.sum(), logits)
     assert torch.allclose(g1, g2, atol=1e-6)
+    assert torch.isnan(th.loss(logits[:1, 0], torch.tensor([float("nan")]))).all()  # a NaN target is not hidden
 
 
 def test_twohot_uniform_logits_predict_exactly_zero():

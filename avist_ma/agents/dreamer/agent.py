@@ -117,7 +117,6 @@ class DreamerAgent(nn.Module):
         self.updates = int(state["updates"])
 
 
-
 @contextlib.contextmanager
 def frozen(*modules: nn.Module):
     """The modules' parameters take no gradient inside (gradients still flow through them to their inputs)."""

@@ -106,7 +106,7 @@ class TwoHot(nn.Module):
         n = len(self.bins)
         right = torch.searchsorted(self.bins, x.contiguous(), right=True)
         below, above = (right - 1).clamp(0, n - 1), right.clamp(0, n - 1)
-        equal = below == above
+        equal = (below == above) & ~torch.isnan(x)  # a NaN stays NaN in the weights (and the loss), never one-hot
         to_below = torch.where(equal, 1.0, (self.bins[below] - x).abs())
         to_above = torch.where(equal, 1.0, (self.bins[above] - x).abs())
         total = to_below + to_above
