@@ -247,9 +247,9 @@ def test_policy_loss_trains_the_actor_alone(grad):
         for head in (agent.wm.reward_head.out, agent.critic.net.out):
             head.weight.normal_(generator=torch.Generator().manual_seed(2))
     losses, _ = agent.losses({k: torch.as_tensor(v) for k, v in _structured_batch().items()})
-    others = [*agent.wm.parameters(), *agent.critic.net.parameters()]
-    grads = torch.autograd.grad(losses["policy"], [*agent.actor.parameters(), *others], allow_unused=True)
-    actor, rest = grads[:len(list(agent.actor.parameters()))], grads[len(list(agent.actor.parameters())):]
+    mine, others = list(agent.actor.parameters()), [*agent.wm.parameters(), *agent.critic.net.parameters()]
+    grads = torch.autograd.grad(losses["policy"], mine + others, allow_unused=True)
+    actor, rest = grads[:len(mine)], grads[len(mine):]
     assert all(g is None for g in rest)
     assert sum(float(g.abs().sum()) for g in actor if g is not None) > 0
     assert all(p.requires_grad for p in others)  # unfrozen again after the imagination
