@@ -255,6 +255,21 @@ def test_policy_loss_trains_the_actor_alone(grad):
     assert all(p.requires_grad for p in others)  # unfrozen again after the imagination
 
 
+def test_ac_lr_steps_the_actor_and_critic_at_their_own_rate():
+    """LaProp's first step (no warm-up) moves every parameter with a gradient by exactly its group's rate:
+    g / sqrt(g^2) = sign(g), whatever the clipping. So the world model moves by lr, actor and critic by ac_lr
+    (to float32 rounding: parameters are at most ~1.5, so within 0.1 % of these rates)."""
+    agent = DreamerAgent(DreamerConfig(**TINY, lr=1e-2, ac_lr=1e-4, warmup=0), obs_size=3, act_size=2, seed=0)
+    groups = {"wm": list(agent.wm.parameters()), "ac": [*agent.actor.parameters(), *agent.critic.net.parameters()]}
+    before = {k: [p.detach().clone() for p in ps] for k, ps in groups.items()}
+    agent.update(_structured_batch())
+    for key, rate in (("wm", 1e-2), ("ac", 1e-4)):
+        steps = torch.cat([(p.detach() - b).abs().flatten() for p, b in zip(groups[key], before[key])])
+        moved = steps[steps > 0]
+        assert len(moved) > 0.5 * len(steps)
+        assert torch.allclose(moved, torch.full_like(moved, rate), rtol=5e-3, atol=0.0), (key, float(moved.min()), float(moved.max()))
+
+
 def test_acting_resets_rows_on_is_first():
     agent = DreamerAgent(DreamerConfig(**TINY), obs_size=3, act_size=2)
     obs = torch.randn(3, 3)
@@ -333,11 +348,15 @@ def test_interrupted_checkpoint_write_keeps_the_old_one(tmp_path, monkeypatch):
 def test_config_errors_name_the_key():
     for kwargs, key in ((dict(size="3m"), "agent.size"), (dict(deter=30, blocks=8), "agent.deter"), (dict(lam=2.0), "agent.lam"),
                         (dict(batch_length=1), "agent.batch_length"), (dict(actor_grad="pathwise"), "agent.actor_grad"),
+                        (dict(ac_lr=0.0), "agent.ac_lr"),
                         (dict(loss_scales={"recon": 1.0}), "agent.loss_scales")):
         with pytest.raises(ValueError, match=key.replace(".", r"\.")):
             DreamerConfig(**kwargs)
     with pytest.raises(ValueError, match=r"agent\.horizonn"):
         DreamerConfig.from_dict({"horizonn": 3})
+    with pytest.raises(ValueError, match=r"agent\.lr must be a number, got 'fast'"):
+        DreamerConfig(lr="fast")
+    assert DreamerConfig(lr="1e-3", ac_lr="2e-4").lr == 1e-3  # YAML 1.1 reads 1e-3 as a string
     assert DreamerConfig(size="12m").deter == 2048 and DreamerConfig().classes == 4
 
 

@@ -22,5 +22,6 @@ imag_horizon: 15
 imag_last: 0               # 0: imagine from every replayed step (the method); K: from the last K only (K x cheaper)
 actor_grad: reinforce      # reinforce (the 2024+ method) | backprop (the 2023 method's continuous-action gradient, through the frozen world model)
 lr: 4.0e-5
+ac_lr: null                # actor and critic learning rate; null: lr (the 2024+ method; the 2023 one gave them 3e-5 against the model's 1e-4)
 warmup: 1000
 replay_capacity: 5000000

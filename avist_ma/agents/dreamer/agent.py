@@ -30,7 +30,11 @@ class DreamerAgent(nn.Module):
         self.actor = Actor(cfg, act_size)
         self.critic = Critic(cfg)
         self.retnorm = PercentileNormalizer(cfg.retnorm_rate, cfg.retnorm_limit, cfg.retnorm_low, cfg.retnorm_high)
-        params = [*self.wm.parameters(), *self.actor.parameters(), *self.critic.net.parameters()]
+        behavior = [*self.actor.parameters(), *self.critic.net.parameters()]
+        if cfg.ac_lr is None:  # one group: the method
+            params = [*self.wm.parameters(), *behavior]
+        else:
+            params = [{"params": list(self.wm.parameters())}, {"params": behavior, "lr": cfg.ac_lr}]
         self.opt = LaProp(params, lr=cfg.lr, agc=cfg.agc, eps=cfg.eps, beta1=cfg.beta1, beta2=cfg.beta2, warmup=cfg.warmup)
         self.generator = torch.Generator().manual_seed(seed)
         self.updates = 0

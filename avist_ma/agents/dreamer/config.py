@@ -69,6 +69,10 @@ class DreamerConfig:
     loss_scales: dict = field(default_factory=lambda: dict(LOSS_SCALES))
 
     lr: float = 4.0e-5
+    ac_lr: float | None = None
+    """Learning rate of the actor and critic; None: ``lr`` (the 2024+ method's one rate for all). The
+    2023 method gave them 3e-5 against the world model's 1e-4: a world model sped up for a small
+    budget need not drag the actor along, which otherwise chases its early errors."""
     agc: float = 0.3
     eps: float = 1.0e-20
     beta1: float = 0.9
@@ -81,6 +85,13 @@ class DreamerConfig:
     """Agent-steps collected before the first update (at least one full sequence is always needed)."""
 
     def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):  # YAML 1.1 reads 1e-3 (no dot) as a string
+            value = getattr(self, f.name)
+            if f.type in ("float", "float | None") and isinstance(value, str):
+                try:
+                    object.__setattr__(self, f.name, float(value))
+                except ValueError:
+                    raise ValueError(f"agent.{f.name} must be a number, got {value!r}") from None
         if self.size not in PRESETS:
             raise ValueError(f"agent.size={self.size!r} is unknown; allowed: {sorted(PRESETS)}")
         for name, value in zip(("deter", "hidden", "classes", "units"), PRESETS[self.size]):
@@ -106,7 +117,7 @@ class DreamerConfig:
             raise ValueError(f"agent.batch_length must be >= 2, got {self.batch_length}")
         if self.imag_last > self.batch_length:
             raise ValueError(f"agent.imag_last={self.imag_last} exceeds agent.batch_length={self.batch_length}")
-        for name in ("train_ratio", "lr", "horizon"):
+        for name in ("train_ratio", "lr", "horizon") + (("ac_lr",) if self.ac_lr is not None else ()):
             if not getattr(self, name) > 0:
                 raise ValueError(f"agent.{name} must be > 0, got {getattr(self, name)!r}")
         if self.horizon < 1:
