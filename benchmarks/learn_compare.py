@@ -24,6 +24,8 @@ import json
 import math
 import multiprocessing
 import os
+import signal
+import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -103,6 +105,8 @@ def main() -> None:
         done = map(_run_seed, runs)
     else:  # seeds side by side, each on its share of the cores
         pool = multiprocessing.get_context("spawn").Pool(jobs)
+        # SIGTERM (kill) exits through atexit, which terminates the pool: no orphaned workers left training
+        signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
         done = pool.imap(_run_seed, runs)
     results = {"ppo": [], "dreamer": []}
     for seed, pair in zip(args.seeds, done):
