@@ -5,10 +5,13 @@
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes). Dreamer (``configs/agent/dreamer.yaml``)
 flies the same task under the same curriculum (PPO's ``curriculum_steps``: without it both settle
-on zero thrust), with three settings for a budget of a few thousand updates on 2 cores, as
-``benchmarks/dreamer_pendulum.py``: train ratio 4 (the method's 32 would take about 5 hours a
-seed), lr 3e-4 with 100 warm-up updates (the method's 4e-5 and 1000 leave it warming up for a
-quarter of the run) and imagination from the last 16 steps of each sequence (half the cost).
+on zero thrust), with settings for a budget of a few thousand updates on 2 cores: train ratio 4
+(the method's 32 would take about 5 hours a seed), imagination from the last 16 steps of each
+sequence (half the cost), 100 warm-up updates (the method's 1000 are a quarter of the run), the
+world model at lr 1e-3 and the actor and critic at 1e-4 (the method: 4e-5 for all; a faster model
+fits the replay in fewer updates, and a slower actor does not lock onto its early errors), and an
+action std in [0.05, 0.2] (the method: [0.1, 1]; PPO starts at 0.2: wider noise tumbles the
+CubeSats, whose rotation authority dwarfs their translation, and fills the replay with spin).
 ``--train-ratio`` and ``--set key=value`` change Dreamer's settings. Returns are the mean training-episode return
 (unscaled reward) over the last episodes before the budget ran out; errors are the settled
 capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4 envs, after the 20 s spawn
@@ -39,7 +42,7 @@ from avist_ma.envs.factory import build_dataclass, load_config
 from avist_ma.eval import evaluate
 
 
-DREAMER_BUDGET = {"lr": 3.0e-4, "warmup": 100, "imag_last": 16}
+DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16, "minstd": 0.05, "maxstd": 0.2}
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
 
 
