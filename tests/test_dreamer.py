@@ -258,7 +258,7 @@ def test_policy_loss_trains_the_actor_alone(grad):
 def test_ac_lr_steps_the_actor_and_critic_at_their_own_rate():
     """LaProp's first step (no warm-up) moves every parameter with a gradient by exactly its group's rate:
     g / sqrt(g^2) = sign(g), whatever the clipping. So the world model moves by lr, actor and critic by ac_lr
-    (to float32 rounding: parameters are at most ~1.5, so within 0.1 % of these rates)."""
+    (to float32 rounding: parameters are at most ~1.5, so within 0.5 % of these rates)."""
     agent = DreamerAgent(DreamerConfig(**TINY, lr=1e-2, ac_lr=1e-4, warmup=0), obs_size=3, act_size=2, seed=0)
     groups = {"wm": list(agent.wm.parameters()), "ac": [*agent.actor.parameters(), *agent.critic.net.parameters()]}
     before = {k: [p.detach().clone() for p in ps] for k, ps in groups.items()}
