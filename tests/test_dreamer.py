@@ -14,8 +14,8 @@ from avist_ma.agents.dreamer import DreamerAgent, DreamerConfig, Replay
 from avist_ma.agents.dreamer.behavior import PercentileNormalizer, lambda_return
 from avist_ma.agents.dreamer.networks import TwoHot, categorical_kl, symexp, symlog, unimix_logits
 from avist_ma.agents.dreamer.optim import LaProp
-from avist_ma.agents.dreamer.rows import GymRows
-from avist_ma.agents.dreamer.trainer import DreamerTrainer, read_checkpoint, split_agent_config
+from avist_ma.agents.dreamer.rows import GymRows, RepeatedRows, RowStep
+from avist_ma.agents.dreamer.trainer import DreamerPolicy, DreamerTrainer, read_checkpoint, split_agent_config
 
 @pytest.fixture(autouse=True)
 def one_thread():
@@ -348,7 +348,7 @@ def test_interrupted_checkpoint_write_keeps_the_old_one(tmp_path, monkeypatch):
 def test_config_errors_name_the_key():
     for kwargs, key in ((dict(size="3m"), "agent.size"), (dict(deter=30, blocks=8), "agent.deter"), (dict(lam=2.0), "agent.lam"),
                         (dict(batch_length=1), "agent.batch_length"), (dict(actor_grad="pathwise"), "agent.actor_grad"),
-                        (dict(ac_lr=0.0), "agent.ac_lr"),
+                        (dict(ac_lr=0.0), "agent.ac_lr"), (dict(action_repeat=0), "agent.action_repeat"),
                         (dict(loss_scales={"recon": 1.0}), "agent.loss_scales")):
         with pytest.raises(ValueError, match=key.replace(".", r"\.")):
             DreamerConfig(**kwargs)
@@ -358,6 +358,75 @@ def test_config_errors_name_the_key():
         DreamerConfig(lr="fast")
     assert DreamerConfig(lr="1e-3", ac_lr="2e-4").lr == 1e-3  # YAML 1.1 reads 1e-3 as a string
     assert DreamerConfig(size="12m").deter == 2048 and DreamerConfig().classes == 4
+
+
+class CountingRows:
+    """Rows with fixed episode lengths; the reward of step t (from 0) of episode e is 10 e + t + 1, the obs (e, t)."""
+
+    def __init__(self, lengths) -> None:
+        self.lengths = np.asarray(lengths)
+        self.rows, self.obs_size, self.act_size, self.reward_scale = len(lengths), 2, 1, 1.0
+        self.episode, self.t = np.zeros(self.rows, int), np.zeros(self.rows, int)
+        self.actions = []
+
+    def reset(self) -> np.ndarray:
+        return np.stack([self.episode, self.t], 1).astype(np.float32)
+
+    def step(self, actions) -> RowStep:
+        self.actions.append(np.array(actions, copy=True))
+        reward = (10 * self.episode + self.t + 1).astype(np.float32)
+        self.t += 1
+        last = self.t == self.lengths
+        final = self.reset()
+        self.episode[last] += 1
+        self.t[last] = 0
+        return RowStep(self.reset(), final, reward, last, np.zeros(self.rows, bool), {"t": float(self.t.mean())})
+
+    def close(self) -> None:
+        pass
+
+
+def test_action_repeat_holds_the_action_sums_the_rewards_and_ends_episodes_within_a_step():
+    env = CountingRows([5, 7])
+    rows = RepeatedRows(env, 3)
+    first = rows.step(np.array([[0.5], [-0.5]]))  # control steps 1-3 of both
+    assert first.reward.tolist() == [1 + 2 + 3, 1 + 2 + 3] and not first.last.any() and first.obs.tolist() == [[0, 3], [0, 3]]
+    assert len(env.actions) == 3 and all(np.array_equal(a, [[0.5], [-0.5]]) for a in env.actions)
+    second = rows.step(np.zeros((2, 1)))  # row 0 ends after its 5th step and flies one step of its next episode
+    assert second.last.tolist() == [True, False] and second.reward.tolist() == [4 + 5, 4 + 5 + 6]
+    assert second.final_obs.tolist() == [[0, 5], [0, 6]] and second.obs.tolist() == [[1, 1], [0, 6]]
+    assert second.start_reward.tolist() == [10 + 1, 0] and not second.terminal.any()
+    with pytest.raises(ValueError, match="action repeat"):
+        RepeatedRows(env, 0)
+
+
+def test_trainer_with_action_repeat_counts_control_steps_and_whole_episode_returns():
+    env = CountingRows([5, 7])
+    trainer = DreamerTrainer(env, DreamerConfig(**TINY, train_ratio=1.0, action_repeat=3, train_start=48), seed=0)
+    trainer.train(2 * 3 * 40)  # 40 policy steps of 2 rows x 3 control steps
+    assert trainer.agent_steps == 240 and len(env.actions) == 120
+    # every episode that ended (row 0: every 5 control steps, row 1: every 7) returns the sum of its own rewards
+    row0 = [sum(10 * e + t + 1 for t in range(5)) for e in range(120 // 5)]
+    row1 = [sum(10 * e + t + 1 for t in range(7)) for e in range(120 // 7)]
+    # (the trainer keeps the latest ten; returns grow with the time an episode ends, so they are the largest ten)
+    assert sorted(trainer._returns) == sorted(row0 + row1)[-len(trainer._returns):] and len(trainer._returns) >= 10
+    # updates per agent-step as without repeat: policy steps 8-40 (agent-steps 48-240) owe 6 agent-steps x ratio / (4 x 8) each
+    assert trainer.agent.updates == (40 - 8 + 1) * 6 // 32
+
+
+def test_policy_with_action_repeat_decides_every_kth_call():
+    agent = DreamerAgent(DreamerConfig(**TINY, action_repeat=4), 5, 3, seed=0)
+    calls = []
+    act = agent.act
+    agent.act = lambda *a, **k: (calls.append(1), act(*a, **k))[1]
+    policy = DreamerPolicy(agent, None, 0)
+    obs = np.random.default_rng(0).normal(size=(2, 2, 5))
+    actions = [policy.act(None, obs * (1 + i)) for i in range(9)]
+    assert len(calls) == 3  # calls 0, 4 and 8
+    assert all(np.array_equal(actions[i], actions[0]) for i in range(4)) and not np.array_equal(actions[4], actions[0])
+    policy.reset()
+    policy.act(None, obs)
+    assert len(calls) == 4
 
 
 # ----------------------------------------------------------------------------- on the avist_ma tasks

@@ -16,6 +16,7 @@ curriculum_steps: 0        # goal speeds and spawn attitude spread ramp from 0 t
 size: 1m                   # 1m | 12m | 25m | 50m (deter, hidden, classes, units from the preset)
 # learning
 train_ratio: 32.0          # replayed steps per agent-step
+action_repeat: 1           # control steps each action is held for (rewards summed); the train ratio stays per agent-step
 batch_size: 16
 batch_length: 64
 imag_horizon: 15

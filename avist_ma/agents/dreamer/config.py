@@ -48,7 +48,11 @@ class DreamerConfig:
     batch_size: int = 16
     batch_length: int = 64
     train_ratio: float = 32.0
-    """Replayed steps per env step (per agent-step: every agent's stream counts)."""
+    """Replayed steps per env step (per agent-step: every agent's stream counts). With action
+    repeat k a replayed step spans k agent-steps, and the updates per agent-step stay the same."""
+    action_repeat: int = 1
+    """Control steps each action is held for (rewards summed): the policy, the replay and the
+    imagination then step k control steps at a time (the method uses 2 on DMC, 4 on Atari)."""
     imag_horizon: int = 15
     imag_last: int = 0
     """Imagine from the last K steps of each replayed sequence; 0 = from every step (the method's default)."""
@@ -98,7 +102,7 @@ class DreamerConfig:
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
         positive_ints = ("deter", "hidden", "classes", "units", "stoch", "blocks", "bins", "batch_size", "batch_length",
-                         "imag_horizon", "replay_capacity")
+                         "imag_horizon", "replay_capacity", "action_repeat")
         for name in positive_ints:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:

@@ -9,6 +9,8 @@ and ``terminal`` [R] (ended without a future: a collision, or a gymnasium termin
   collided agent ends its stream (terminal) and respawns (or its env resets, per config).
 - :class:`GymRows`: n copies of a gymnasium env with a Box action space (e.g. Pendulum-v1),
   actions mapped from [-1, 1] onto the space's bounds.
+- :class:`RepeatedRows`: any of these with each action held for ``repeat`` control steps
+  (Dreamer's action repeat), rewards summed.
 """
 
 from __future__ import annotations
@@ -29,6 +31,9 @@ class RowStep:
     terminal: np.ndarray
     log: dict = field(default_factory=dict)
     """Per-step means for the logs (reward components, coverage, goal distance)."""
+    start_reward: np.ndarray | None = None
+    """[R], with action repeat only: the reward a row's new episode earned within the step in
+    which its last one ended (it belongs to no stored transition, but to the new episode's return)."""
 
 
 class AvistRows:
@@ -109,3 +114,48 @@ class GymRows:
     def close(self) -> None:
         for env in self.envs:
             env.close()
+
+
+class RepeatedRows:
+    """Rows whose every action is held for ``repeat`` control steps of ``env`` (Dreamer's action repeat).
+
+    The reward of one step is the sum over its control steps. A row whose episode ends within a
+    step reports that episode's end (``final_obs``, ``last``, ``terminal``, its reward so far) and
+    goes on flying the same action in its new episode until the step is done; what that new
+    episode earned meanwhile is ``start_reward``, and ``obs`` is where it then is (marked first).
+    """
+
+    def __init__(self, env, repeat: int) -> None:
+        if not (isinstance(repeat, int) and repeat >= 1):
+            raise ValueError(f"action repeat must be an integer >= 1, got {repeat!r}")
+        self.env, self.repeat = env, repeat
+        self.rows, self.obs_size, self.act_size, self.reward_scale = env.rows, env.obs_size, env.act_size, env.reward_scale
+
+    def __getattr__(self, name):  # set_curriculum, core, ...: the wrapped env's
+        if name == "env":  # not yet set (unpickling): no recursion
+            raise AttributeError(name)
+        return getattr(self.env, name)
+
+    def reset(self) -> np.ndarray:
+        return self.env.reset()
+
+    def step(self, actions: np.ndarray) -> RowStep:
+        reward, start_reward = np.zeros(self.rows, np.float32), np.zeros(self.rows, np.float32)
+        last, terminal = np.zeros(self.rows, bool), np.zeros(self.rows, bool)
+        final_obs, logs = None, []
+        for _ in range(self.repeat):
+            out = self.env.step(actions)
+            logs.append(out.log)
+            # rows still in the episode they began this step with earn for it; the others for their next one
+            reward += np.where(last, 0.0, out.reward).astype(np.float32)
+            start_reward += np.where(last, out.reward, 0.0).astype(np.float32)
+            ended = out.last & ~last
+            final_obs = out.final_obs.copy() if final_obs is None else np.where(ended[:, None], out.final_obs, final_obs)
+            terminal |= out.terminal & ended
+            last |= out.last
+        log = {k: float(np.mean([d[k] for d in logs])) for k in logs[0]}
+        final_obs = np.where(last[:, None], final_obs, out.obs)  # a row that went on: what it sees now
+        return RowStep(obs=out.obs, final_obs=final_obs, reward=reward, last=last, terminal=terminal, log=log, start_reward=start_reward)
+
+    def close(self) -> None:
+        self.env.close()

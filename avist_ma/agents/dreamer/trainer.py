@@ -21,6 +21,7 @@ import torch
 from avist_ma.agents.dreamer.agent import DreamerAgent
 from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.replay import Replay
+from avist_ma.agents.dreamer.rows import RepeatedRows
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
@@ -48,6 +49,8 @@ class DreamerTrainer:
                  env_config: dict | None = None, trainer_config: dict | None = None, curriculum_steps: int = 0) -> None:
         if curriculum_steps > 0 and not hasattr(env, "set_curriculum"):
             raise ValueError(f"agent.curriculum_steps={curriculum_steps}: {type(env).__name__} has no curriculum (avist_ma tasks only)")
+        if cfg.action_repeat > 1:
+            env = RepeatedRows(env, cfg.action_repeat)
         self.env, self.cfg, self.seed = env, cfg, int(seed)
         self.curriculum_steps = int(curriculum_steps)
         """Agent-steps over which the env's difficulty ramps from 0 to 1 (0: off), as PPO's ``agent.curriculum_steps``."""
@@ -76,6 +79,7 @@ class DreamerTrainer:
         self._on_log = on_log
         env, cfg, agent = self.env, self.cfg, self.agent
         per_update = cfg.batch_size * cfg.batch_length
+        steps_per_call = env.rows * cfg.action_repeat  # agent-steps of one env.step
         obs = env.reset()
         first = np.ones(env.rows, bool)
         reward = np.zeros(env.rows, np.float32)
@@ -102,12 +106,12 @@ class DreamerTrainer:
                                 is_terminal=out.terminal[ended])
             running += out.reward / env.reward_scale
             self._returns.extend(running[ended].tolist())
-            running[ended] = 0.0
+            running[ended] = 0.0 if out.start_reward is None else out.start_reward[ended] / env.reward_scale
             obs, first = out.obs, out.last.copy()
             reward = np.where(out.last, 0.0, out.reward).astype(np.float32)
-            self.agent_steps += env.rows
+            self.agent_steps += steps_per_call
             if self.agent_steps >= cfg.train_start and self.replay.can_sample(cfg.batch_length):
-                self.owed += cfg.train_ratio * env.rows / per_update
+                self.owed += cfg.train_ratio * steps_per_call / per_update
                 while self.owed >= 1.0:
                     self._last_metrics = self.update()
                     self.owed -= 1.0
@@ -115,7 +119,7 @@ class DreamerTrainer:
                         self._log(logs, time.perf_counter() - t0)
                         logs = []
             if bar is not None:
-                bar.update(env.rows if wall_seconds is None else min(time.perf_counter() - t0, wall_seconds) - bar.n)
+                bar.update(steps_per_call if wall_seconds is None else min(time.perf_counter() - t0, wall_seconds) - bar.n)
                 if self.history:
                     bar.set_postfix(ret=f"{self.history[-1]['mean_return']:.1f}", upd=self.agent.updates)
             if next_save is not None and self.agent_steps >= next_save and self.run_dir is not None:
@@ -233,22 +237,29 @@ def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: s
 
 class DreamerPolicy:
     """A trained Dreamer actor over a :class:`~avist_ma.envs.core.BatchedEnv`: the mean action of each row's
-    posterior state, the recurrent state carried between calls and cleared by ``reset()``."""
+    posterior state, the recurrent state carried between calls and cleared by ``reset()``. With action
+    repeat k it decides on every k-th call (from the first) and holds that action in between, as in training."""
 
     def __init__(self, agent: DreamerAgent, env_config, agent_steps: int) -> None:
         self.agent, self.env_config, self.agent_steps = agent, env_config, agent_steps
-        self.state = None
+        self.repeat = agent.cfg.action_repeat
+        self.state, self.action, self.calls = None, None, 0
 
     def reset(self) -> None:
-        self.state = None
+        self.state, self.action, self.calls = None, None, 0
 
     def act(self, env, obs: np.ndarray) -> np.ndarray:
         n, k, d = obs.shape
         first = self.state is None or self.state["deter"].shape[0] != n * k
-        state = self.agent.initial_state(n * k) if first else self.state
-        is_first = torch.full((n * k,), bool(first))
-        action, self.state = self.agent.act(torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32), state, is_first, explore=False)
-        return action.double().numpy().reshape(n, k, -1)
+        if first:
+            self.calls = 0
+        if self.calls % self.repeat == 0:
+            state = self.agent.initial_state(n * k) if first else self.state
+            is_first = torch.full((n * k,), bool(first))
+            action, self.state = self.agent.act(torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32), state, is_first, explore=False)
+            self.action = action.double().numpy().reshape(n, k, -1)
+        self.calls += 1
+        return self.action.copy()
 
     __call__ = act
 
