@@ -1,9 +1,14 @@
 """Dreamer against PPO on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
 
-    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 4] [--jobs 1] [--out runs/learn_compare]
+    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 4] [--jobs 1]
+                                       [--spawn-motion-curriculum on|off] [--out runs/learn_compare]
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
-``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes). Dreamer (``configs/agent/dreamer.yaml``)
+``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes), its curriculum also ramping the
+spawn speed and spin (``curriculum_spawn_motion``; ``--spawn-motion-curriculum off``: spawns fly
+at 0.2 m/s and 10 deg/s from the start, which sends both learners' agents out of the position
+term's 2.8 m reach within about 14 s and holds both on the zero-thrust plateau for 1M
+agent-steps). Dreamer (``configs/agent/dreamer.yaml``)
 flies the same task under the same curriculum (PPO's ``curriculum_steps``: without it both settle
 on zero thrust), with settings for a budget of a few thousand updates on 2 cores: train ratio 4
 (the method's 32 would take about 5 hours a seed), imagination from the last 16 steps of each
@@ -46,11 +51,11 @@ DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16,
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
 
 
-def _task(agent: str) -> tuple[EnvConfig, dict]:
+def _task(agent: str, spawn_motion: bool = True) -> tuple[EnvConfig, dict]:
     cfg = load_config(["task=track", f"agent={agent}"])
     env = dict(cfg["env"])
     env["morphologies"] = tuple(env["morphologies"])
-    env_cfg = build_dataclass(EnvConfig, env, "env")
+    env_cfg = replace(build_dataclass(EnvConfig, env, "env"), curriculum_spawn_motion=spawn_motion)
     assert env_cfg.resolved_goal == "random_walk"
     return env_cfg, cfg["agent"]
 
@@ -62,7 +67,7 @@ def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> floa
 
 def _run_seed(run: tuple) -> dict:
     """PPO, then Dreamer, on one seed: {"ppo": ..., "dreamer": ...} with wall time, history and capsule error."""
-    seed, agent_steps, train_ratio, overrides, out, threads = run
+    seed, agent_steps, train_ratio, overrides, spawn_motion, out, threads = run
     import torch
 
     from avist_ma.agents import ppo
@@ -71,7 +76,7 @@ def _run_seed(run: tuple) -> dict:
     torch.set_num_threads(threads)
     out = Path(out)
     result = {}
-    env_cfg, agent = _task("ppo")
+    env_cfg, agent = _task("ppo", spawn_motion)
     rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
     t0 = time.perf_counter()
     ckpt = ppo.train(env_cfg, agent, out / f"ppo_{seed}", seed=seed, iterations=math.ceil(agent_steps / rows_per_iteration), progress=False)
@@ -80,7 +85,7 @@ def _run_seed(run: tuple) -> dict:
                      "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"ppo_{seed}" / "capsule", seed)}
 
     curriculum = agent["curriculum_steps"]  # PPO's
-    env_cfg, agent = _task("dreamer")
+    env_cfg, agent = _task("dreamer", spawn_motion)
     agent = {**agent, **DREAMER_BUDGET, "curriculum_steps": curriculum, "train_ratio": train_ratio,
              **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)}}
     t0 = time.perf_counter()
@@ -97,13 +102,15 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--train-ratio", type=float, default=4.0, help="Dreamer's train ratio")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
+    parser.add_argument("--spawn-motion-curriculum", choices=("on", "off"), default="on",
+                        help="the curriculum also ramps the spawn speed and spin (env.curriculum_spawn_motion)")
     parser.add_argument("--out", default="runs/learn_compare")
     parser.add_argument("--jobs", type=int, default=1, help="seeds run side by side, each on cores / jobs torch threads")
     args = parser.parse_args()
     out = Path(args.out)
 
     jobs = max(1, min(args.jobs, len(args.seeds)))
-    runs = [(seed, args.agent_steps, args.train_ratio, args.set, str(out), max(1, (os.cpu_count() or 1) // jobs)) for seed in args.seeds]
+    runs = [(seed, args.agent_steps, args.train_ratio, args.set, args.spawn_motion_curriculum == "on", str(out), max(1, (os.cpu_count() or 1) // jobs)) for seed in args.seeds]
     if jobs == 1:
         done = map(_run_seed, runs)
     else:  # seeds side by side, each on its share of the cores
@@ -125,7 +132,7 @@ def main() -> None:
     _plot(results, out / "curves.png")
     mean = lambda algo, key: float(np.mean([r[key] if key != "return" else r["history"][-1]["mean_return"] for r in results[algo]]))
     print(json.dumps({
-        "agent_steps": args.agent_steps, "seeds": args.seeds,
+        "agent_steps": args.agent_steps, "seeds": args.seeds, "spawn_motion_curriculum": args.spawn_motion_curriculum,
         "dreamer_return": round(mean("dreamer", "return"), 1), "ppo_return": round(mean("ppo", "return"), 1),
         "dreamer_pos_err_m": round(mean("dreamer", "pos_err_m"), 4), "ppo_pos_err_m": round(mean("ppo", "pos_err_m"), 4),
         "dreamer_wall_s": round(mean("dreamer", "wall_s"), 1), "ppo_wall_s": round(mean("ppo", "wall_s"), 1),

@@ -85,6 +85,25 @@ def test_curriculum_slows_random_walks_and_paths():
         assert angle.max() <= 180 * scale + 1e-4
 
 
+def test_curriculum_spawn_motion_scales_spawn_speed_and_spin():
+    from avist_ma.envs import BatchedEnv
+
+    cfg = EnvConfig(task="track", n_agents=4, spawn_speed=0.2, spawn_spin_deg=10.0)
+    plain = BatchedEnv(cfg, n_envs=8, seed=0)
+    plain.set_curriculum(0.0)
+    plain.reset()
+    assert np.abs(plain.world.linear_velocity).max() > 0.1  # off: spawns fly as configured at any difficulty
+    env = BatchedEnv(EnvConfig(**{**cfg.__dict__, "curriculum_spawn_motion": True}), n_envs=8, seed=0)
+    for scale in (0.0, 0.25, 1.0):
+        env.set_curriculum(scale)
+        env.reset()
+        v = np.linalg.norm(env.world.linear_velocity, axis=-1)
+        w = np.degrees(np.linalg.norm(env.world.angular_velocity_body, axis=-1))  # norms: whichever frame the draws are in
+        assert v.max() <= np.sqrt(3) * 0.2 * scale + 1e-12 and w.max() <= np.sqrt(3) * 10.0 * scale + 1e-9
+        if scale > 0:  # and the range is used, not just respected: 32 draws of 3 uniform components each
+            assert v.max() > 0.8 * 0.2 * scale and w.max() > 0.8 * 10.0 * scale
+
+
 def test_interrupted_checkpoint_write_never_replaces_a_good_one(tmp_path, monkeypatch):
     good = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
     before = good.read_bytes()

@@ -65,6 +65,9 @@ class EnvConfig:
     """Initial velocity components drawn in +- this, m/s."""
     spawn_spin_deg: float = 10.0
     """Initial angular velocity components drawn in +- this, deg/s."""
+    curriculum_spawn_motion: bool = False
+    """A training curriculum (``BatchedEnv.set_curriculum``) also scales the spawn speed and spin by
+    its difficulty, so its easiest episodes start at rest. Off: they start as configured."""
     spawn_box: float = 20.0
     """Free-space goals start inside +- this box, m."""
     min_separation: float = 2.0

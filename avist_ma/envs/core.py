@@ -274,6 +274,7 @@ class BatchedEnv:
 
     def _spawn_states(self, ids):
         cfg, k = self.config, self.n_agents
+        motion = self.curriculum if cfg.curriculum_spawn_motion else 1.0  # same draws either way: only their scale changes
         pos, quat, vel, spin = [], [], [], []
         for i in ids:
             rng = self._rngs[i]
@@ -286,8 +287,8 @@ class BatchedEnv:
                 xyzw = (Rotation.from_matrix(self.goal_rotation[i]) * Rotation.from_rotvec(axis * angle[:, None])).as_quat()
                 q = xyzw[:, [3, 0, 1, 2]]  # MuJoCo's (w, x, y, z)
             quat.append(q)
-            vel.append(rng.uniform(-cfg.spawn_speed, cfg.spawn_speed, (k, 3)))
-            spin.append(np.deg2rad(rng.uniform(-cfg.spawn_spin_deg, cfg.spawn_spin_deg, (k, 3))))
+            vel.append(rng.uniform(-cfg.spawn_speed, cfg.spawn_speed, (k, 3)) * motion)
+            spin.append(np.deg2rad(rng.uniform(-cfg.spawn_spin_deg, cfg.spawn_spin_deg, (k, 3))) * motion)
         return np.array(pos), np.array(quat), np.array(vel), np.array(spin)
 
     # ------------------------------------------------------------------ goals
@@ -344,7 +345,9 @@ class BatchedEnv:
         """Set the task's difficulty in [0, 1] for a training curriculum: goal speeds (the random
         walk's step range, or the speed along paths) are ``scale`` times the configured ones, and
         below 1 each spawn attitude is the goal's turned by an angle up to ``scale`` x 180 deg
-        about a random axis (at 1: uniformly random, as configured). 0: still goals, spawned aligned."""
+        about a random axis (at 1: uniformly random, as configured); with ``curriculum_spawn_motion``
+        the spawn speed and spin are ``scale`` times the configured ones too. 0: still goals, spawned
+        aligned (and at rest)."""
         if not (np.isfinite(scale) and 0.0 <= scale <= 1.0):
             raise ValueError(f"curriculum scale must lie in [0, 1], got {scale}")
         self.curriculum = float(scale)
