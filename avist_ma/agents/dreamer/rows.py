@@ -123,6 +123,7 @@ class RepeatedRows:
     step reports that episode's end (``final_obs``, ``last``, ``terminal``, its reward so far) and
     goes on flying the same action in its new episode until the step is done; what that new
     episode earned meanwhile is ``start_reward``, and ``obs`` is where it then is (marked first).
+    Episodes must outlast a step: a second end within the same step is not reported.
     """
 
     def __init__(self, env, repeat: int) -> None:
