@@ -1,7 +1,7 @@
 """Dreamer against PPO on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
 
     python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 4] [--jobs 1]
-                                       [--spawn-motion-curriculum on|off] [--out runs/learn_compare]
+                                       [--spawn-motion-curriculum on|off] [--out runs/learn_compare] [--replot]
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes), its curriculum also ramping the
@@ -16,13 +16,19 @@ sequence (half the cost), 100 warm-up updates (the method's 1000 are a quarter o
 world model at lr 1e-3 and the actor and critic at 1e-4 (the method: 4e-5 for all; a faster model
 fits the replay in fewer updates, and a slower actor does not lock onto its early errors), and an
 action std in [0.05, 0.2] (the method: [0.1, 1]; PPO starts at 0.2: wider noise tumbles the
-CubeSats, whose rotation authority dwarfs their translation, and fills the replay with spin).
+CubeSats, whose rotation authority dwarfs their translation, and fills the replay with spin),
+the actor's gradient through the world model (``actor_grad=backprop``, the 2023 method's choice for
+continuous actions) and each action held for 4 control steps (``action_repeat=4``, the method's
+repeat on continuous control: the 15-step imagination then reaches 6 s, far enough to see a burn
+pay off in position; with REINFORCE at every step the actor learns only to stop firing).
 ``--train-ratio`` and ``--set key=value`` change Dreamer's settings. Returns are the mean training-episode return
 (unscaled reward) over the last episodes before the budget ran out; errors are the settled
 capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4 envs, after the 20 s spawn
-transient) of each final policy. Writes ``curves.png`` (return against agent-steps, every seed)
-and each run's folder under ``--out``. ``--jobs N`` runs N seeds side by side, each on cores / N torch
-threads (wall times then count a shared machine). The last line is one JSON object (means over seeds).
+transient) of each final policy. Writes ``curves.png`` (return against agent-steps, every seed,
+with what zero thrust scores at each point's curriculum level: the floor a learner must leave, which
+falls as the curriculum ramps) and each run's folder under ``--out``. ``--replot`` redraws ``curves.png`` from the runs already there. ``--jobs N`` runs N seeds side by side, each on cores / N torch
+threads (wall times then count a shared machine). The last line is one JSON object (means over seeds; ``zero_thrust_return``: zero thrust at the final
+curriculum level, one episode of 8 envs).
 """
 
 from __future__ import annotations
@@ -47,7 +53,8 @@ from avist_ma.envs.factory import build_dataclass, load_config
 from avist_ma.eval import evaluate
 
 
-DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16, "minstd": 0.05, "maxstd": 0.2}
+DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16, "minstd": 0.05, "maxstd": 0.2,
+                  "actor_grad": "backprop", "action_repeat": 4}
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
 
 
@@ -106,8 +113,14 @@ def main() -> None:
                         help="the curriculum also ramps the spawn speed and spin (env.curriculum_spawn_motion)")
     parser.add_argument("--out", default="runs/learn_compare")
     parser.add_argument("--jobs", type=int, default=1, help="seeds run side by side, each on cores / jobs torch threads")
+    parser.add_argument("--replot", action="store_true", help="only redraw curves.png from the runs already under --out")
     args = parser.parse_args()
     out = Path(args.out)
+    if args.replot:
+        results = {algo: [{"history": checkpoint_info(out / f"{algo}_{seed}" / "checkpoint.pt")["history"]} for seed in args.seeds]
+                   for algo in ("ppo", "dreamer")}
+        _plot(results, _zero_thrust_curve(args.spawn_motion_curriculum == "on", args.agent_steps), out / "curves.png")
+        return
 
     jobs = max(1, min(args.jobs, len(args.seeds)))
     runs = [(seed, args.agent_steps, args.train_ratio, args.set, args.spawn_motion_curriculum == "on", str(out), max(1, (os.cpu_count() or 1) // jobs)) for seed in args.seeds]
@@ -129,17 +142,28 @@ def main() -> None:
         pool.close()
         pool.join()
 
-    _plot(results, out / "curves.png")
+    zero = _zero_thrust_curve(args.spawn_motion_curriculum == "on", args.agent_steps)
+    _plot(results, zero, out / "curves.png")
     mean = lambda algo, key: float(np.mean([r[key] if key != "return" else r["history"][-1]["mean_return"] for r in results[algo]]))
     print(json.dumps({
         "agent_steps": args.agent_steps, "seeds": args.seeds, "spawn_motion_curriculum": args.spawn_motion_curriculum,
         "dreamer_return": round(mean("dreamer", "return"), 1), "ppo_return": round(mean("ppo", "return"), 1),
         "dreamer_pos_err_m": round(mean("dreamer", "pos_err_m"), 4), "ppo_pos_err_m": round(mean("ppo", "pos_err_m"), 4),
         "dreamer_wall_s": round(mean("dreamer", "wall_s"), 1), "ppo_wall_s": round(mean("ppo", "wall_s"), 1),
+        "zero_thrust_return": round(zero[1][-1], 1),
     }))
 
 
-def _plot(results: dict, path: Path) -> None:
+def _zero_thrust_curve(spawn_motion: bool, agent_steps: int, points: int = 17) -> tuple[np.ndarray, list[float]]:
+    """What zero thrust scores (one episode, 8 envs) at the curriculum level of agent-steps 0 .. ``agent_steps``."""
+    from track_references import episode_return  # (it imports this module's _task)
+
+    env_cfg, agent = _task("ppo", spawn_motion)
+    xs = np.linspace(0, agent_steps, points)
+    return xs, [episode_return(env_cfg, min(1.0, x / agent["curriculum_steps"]), "zero", 8, 3) for x in xs]
+
+
+def _plot(results: dict, zero_thrust: tuple, path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -151,6 +175,7 @@ def _plot(results: dict, path: Path) -> None:
             h = r["history"]
             ax.plot([x["agent_steps"] for x in h], [x["mean_return"] for x in h], color=color, lw=1.0, alpha=0.8,
                     label=algo if i == 0 else None)
+    ax.plot(*zero_thrust, color="k", ls="--", lw=1.0, label="zero thrust (same curriculum level)")
     ax.set_xlabel("agent-steps"), ax.set_ylabel("mean training-episode return"), ax.set_yscale("symlog", linthresh=100.0)
     ax.legend()
     fig.tight_layout()
