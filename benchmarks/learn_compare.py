@@ -20,15 +20,17 @@ CubeSats, whose rotation authority dwarfs their translation, and fills the repla
 the actor's gradient through the world model (``actor_grad=backprop``, the 2023 method's choice for
 continuous actions) and each action held for 4 control steps (``action_repeat=4``, the method's
 repeat on continuous control: the 15-step imagination then reaches 6 s, far enough to see a burn
-pay off in position; with REINFORCE at every step the actor learns only to stop firing).
-``--train-ratio`` and ``--set key=value`` change Dreamer's settings. Returns are the mean training-episode return
-(unscaled reward) over the last episodes before the budget ran out; errors are the settled
-capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4 envs, after the 20 s spawn
+pay off in position; with either change alone Dreamer ends near the zero-thrust floor).
+``--train-ratio`` and ``--set key=value`` change Dreamer's settings. Returns are the mean
+training-episode return (unscaled reward) over the last episodes before the budget ran out;
+errors are the settled capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4 envs, after the 20 s spawn
 transient) of each final policy. Writes ``curves.png`` (return against agent-steps, every seed,
-with what zero thrust scores at each point's curriculum level: the floor a learner must leave, which
-falls as the curriculum ramps) and each run's folder under ``--out``. ``--replot`` redraws ``curves.png`` from the runs already there. ``--jobs N`` runs N seeds side by side, each on cores / N torch
-threads (wall times then count a shared machine). The last line is one JSON object (means over seeds; ``zero_thrust_return``: zero thrust at the final
-curriculum level, one episode of 8 envs).
+with what zero thrust scores at each point's curriculum level: the floor a learner must leave,
+which falls as the curriculum ramps) and each run's folder under ``--out``; ``--replot`` only
+redraws ``curves.png`` from the runs already there. ``--jobs N`` runs N seeds side by side, each
+on cores / N torch threads (wall times then count a shared machine). The last line is one JSON
+object (means over seeds; ``zero_thrust_return``: zero thrust at the final curriculum level, one
+episode of 8 envs).
 """
 
 from __future__ import annotations
