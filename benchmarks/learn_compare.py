@@ -1,6 +1,6 @@
 """Dreamer against PPO on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
 
-    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 4] [--jobs 1]
+    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 8] [--jobs 1]
                                        [--spawn-motion-curriculum on|off] [--out runs/learn_compare] [--replot]
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
@@ -10,8 +10,8 @@ at 0.2 m/s and 10 deg/s from the start, which sends both learners' agents out of
 term's 2.8 m reach within about 14 s and holds both on the zero-thrust plateau for 1M
 agent-steps). Dreamer (``configs/agent/dreamer.yaml``)
 flies the same task under the same curriculum (PPO's ``curriculum_steps``: without it both settle
-on zero thrust), with settings for a budget of a few thousand updates on 2 cores: train ratio 4
-(the method's 32 would take about 5 hours a seed), imagination from the last 16 steps of each
+on zero thrust), with settings for a budget of a few thousand updates on 2 cores: train ratio 8
+(7.7k updates; the method's 32 would take about 5 hours a seed), imagination from the last 16 steps of each
 sequence (half the cost), 100 warm-up updates (the method's 1000 are a quarter of the run), the
 world model at lr 1e-3 and the actor and critic at 1e-4 (the method: 4e-5 for all; a faster model
 fits the replay in fewer updates, and a slower actor does not lock onto its early errors), and an
@@ -109,7 +109,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agent-steps", type=int, default=1_000_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--train-ratio", type=float, default=4.0, help="Dreamer's train ratio")
+    parser.add_argument("--train-ratio", type=float, default=8.0, help="Dreamer's train ratio")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
     parser.add_argument("--spawn-motion-curriculum", choices=("on", "off"), default="on",
                         help="the curriculum also ramps the spawn speed and spin (env.curriculum_spawn_motion)")
