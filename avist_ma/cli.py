@@ -61,15 +61,12 @@ def split_args(args: list[str], special: dict[str, type]) -> tuple[dict, list[st
 
 def compose(overrides: list[str]) -> tuple[dict, object]:
     """The composed config dict and its validated EnvConfig."""
-    from avist_ma.envs.factory import build_dataclass, load_config
-    from avist_ma.envs.config import EnvConfig
+    from avist_ma.envs.config_io import env_config_from_dict
+    from avist_ma.envs.factory import load_config
 
     try:
         cfg = load_config(overrides)
-        env_dict = dict(cfg.get("env") or {})
-        if isinstance(env_dict.get("morphologies"), list):
-            env_dict["morphologies"] = tuple(m if isinstance(m, str) else dict(m) for m in env_dict["morphologies"])
-        env_cfg = build_dataclass(EnvConfig, env_dict, "env")
+        env_cfg = env_config_from_dict(cfg.get("env") or {})
     except ValueError as exc:
         raise UsageError(str(exc)) from None
     agent = cfg.get("agent") or {}

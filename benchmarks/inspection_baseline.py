@@ -17,15 +17,14 @@ import time
 from pathlib import Path
 
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.factory import build_dataclass, load_config
+from avist_ma.envs.config_io import env_config_from_dict
+from avist_ma.envs.factory import load_config
 from avist_ma.eval import evaluate, make_policy
 
 
 def baseline_config(target: str) -> tuple[EnvConfig, dict]:
     cfg = load_config(["experiment=inspection_baseline", f"target={target}"])
-    env = dict(cfg["env"])
-    env["morphologies"] = tuple(env["morphologies"])
-    return build_dataclass(EnvConfig, env, "env"), cfg["agent"]
+    return env_config_from_dict(cfg["env"]), cfg["agent"]
 
 
 def main() -> None:

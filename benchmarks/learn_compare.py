@@ -51,22 +51,15 @@ import yaml
 
 from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.factory import build_dataclass, load_config
 from avist_ma.eval import evaluate
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import episode_return, track_task  # noqa: E402
 
 
 DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16, "minstd": 0.05, "maxstd": 0.2,
                   "actor_grad": "backprop", "action_repeat": 4}
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
-
-
-def _task(agent: str, spawn_motion: bool = True) -> tuple[EnvConfig, dict]:
-    cfg = load_config(["task=track", f"agent={agent}"])
-    env = dict(cfg["env"])
-    env["morphologies"] = tuple(env["morphologies"])
-    env_cfg = replace(build_dataclass(EnvConfig, env, "env"), curriculum_spawn_motion=spawn_motion)
-    assert env_cfg.resolved_goal == "random_walk"
-    return env_cfg, cfg["agent"]
 
 
 def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> float:
@@ -85,7 +78,7 @@ def _run_seed(run: tuple) -> dict:
     torch.set_num_threads(threads)
     out = Path(out)
     result = {}
-    env_cfg, agent = _task("ppo", spawn_motion)
+    env_cfg, agent = track_task("ppo", spawn_motion)
     rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
     t0 = time.perf_counter()
     ckpt = ppo.train(env_cfg, agent, out / f"ppo_{seed}", seed=seed, iterations=math.ceil(agent_steps / rows_per_iteration), progress=False)
@@ -94,7 +87,7 @@ def _run_seed(run: tuple) -> dict:
                      "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"ppo_{seed}" / "capsule", seed)}
 
     curriculum = agent["curriculum_steps"]  # PPO's
-    env_cfg, agent = _task("dreamer", spawn_motion)
+    env_cfg, agent = track_task("dreamer", spawn_motion)
     agent = {**agent, **DREAMER_BUDGET, "curriculum_steps": curriculum, "train_ratio": train_ratio,
              **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)}}
     t0 = time.perf_counter()
@@ -158,9 +151,7 @@ def main() -> None:
 
 def _zero_thrust_curve(spawn_motion: bool, agent_steps: int, points: int = 17) -> tuple[np.ndarray, list[float]]:
     """What zero thrust scores (one episode, 8 envs) at the curriculum level of agent-steps 0 .. ``agent_steps``."""
-    from track_references import episode_return  # (it imports this module's _task)
-
-    env_cfg, agent = _task("ppo", spawn_motion)
+    env_cfg, agent = track_task("ppo", spawn_motion)
     xs = np.linspace(0, agent_steps, points)
     return xs, [episode_return(env_cfg, min(1.0, x / agent["curriculum_steps"]), "zero", 8, 3) for x in xs]
 

@@ -27,8 +27,8 @@ import time
 from pathlib import Path
 
 from avist_ma.agents.ppo import load_policy, read_checkpoint, train
-from avist_ma.envs.factory import build_dataclass, load_config
-from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.config_io import env_config_from_dict
+from avist_ma.envs.factory import load_config
 from avist_ma.eval import evaluate, make_policy
 from avist_ma.eval.report import plot_training_curve
 
@@ -50,9 +50,7 @@ def main() -> None:
     departures = ["env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", "env.reward.attitude=-4.0",
                   "env.walk_speed_spread=1.0"]
     cfg = load_config(["task=track", "agent=ppo", *departures, *args.set])
-    env_dict = dict(cfg["env"])
-    env_dict["morphologies"] = tuple(env_dict["morphologies"])
-    env_cfg = build_dataclass(EnvConfig, env_dict, "env")
+    env_cfg = env_config_from_dict(cfg["env"])
     assert env_cfg.resolved_goal == "random_walk"
 
     t0 = time.perf_counter()

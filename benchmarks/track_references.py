@@ -15,31 +15,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from learn_compare import _task  # noqa: E402  (the same task as the comparison)
-
-from avist_ma.agents.controller import TrackingController  # noqa: E402
-from avist_ma.envs.core import BatchedEnv  # noqa: E402
-
-
-def episode_return(env_cfg, level: float, policy: str, n_envs: int, seed: int) -> float:
-    """Mean return over envs and agents of one episode from a fresh reset at curriculum ``level``."""
-    env = BatchedEnv(replace(env_cfg, auto_reset=False), n_envs=n_envs, seed=seed)
-    env.set_curriculum(level)
-    obs = env.reset()
-    controller = TrackingController()
-    total = np.zeros((n_envs, env.n_agents))
-    for _ in range(env.max_steps):
-        action = np.full((n_envs, env.n_agents, 8), -1.0) if policy == "zero" else controller.act(env, obs)
-        out = env.step(action)
-        obs, total = out.observation, total + out.reward
-    env.close()
-    return float(total.mean())
+from common import episode_return, track_task  # noqa: E402  (the same task as learn_compare)
 
 
 def main() -> None:
@@ -49,7 +29,7 @@ def main() -> None:
     parser.add_argument("--envs", type=int, default=8)
     parser.add_argument("--seed", type=int, default=3)
     args = parser.parse_args()
-    env_cfg, _ = _task("ppo", args.spawn_motion_curriculum == "on")
+    env_cfg, _ = track_task("ppo", args.spawn_motion_curriculum == "on")
     result = {"spawn_motion_curriculum": args.spawn_motion_curriculum, "levels": args.levels, "zero_thrust": [], "controller": []}
     for level in args.levels:
         for policy, key in (("zero", "zero_thrust"), ("controller", "controller")):

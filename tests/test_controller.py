@@ -7,6 +7,7 @@ from scipy.optimize import linprog
 from avist_ma.agents.controller import ControllerConfig, ThrustAllocator, TrackingController
 from avist_ma.envs import BatchedEnv, EnvConfig
 from avist_ma.sim.disturbances import PushConfig
+from avist_ma.sim.rotations import quat_to_matrix
 from avist_ma.sim.world import World, WorldConfig
 from conftest import MORPHS
 
@@ -44,7 +45,7 @@ def test_allocation_out_of_reach_keeps_the_wrench_direction(m):
 
 def _errors(env):
     d = np.linalg.norm(env.goal_position - env.world.position, axis=-1)
-    rel = np.einsum("nkji,nkjl->nkil", env._rotation, env.goal_rotation)
+    rel = np.einsum("nkji,nkjl->nkil", quat_to_matrix(env.world.quaternion), env.goal_rotation)
     ang = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
     return d, ang
 

@@ -480,7 +480,7 @@ def test_curriculum_ramps_the_env_with_the_agent_steps():
     env.close()
     # one call per env step, before it, with the agent-steps done so far / 40
     np.testing.assert_allclose(seen, np.arange(0, 30, 2) / 40)
-    assert env.core.curriculum == 28 / 40 and env.core.walk.step_range[1][0, 0] < 0.1
+    assert env.core.curriculum == 28 / 40 and env.core.goals.walk.step_range[1][0, 0] < 0.1
     with pytest.raises(ValueError, match="curriculum_steps"):
         DreamerTrainer(GymRows("Pendulum-v1", n_envs=1, seed=0), DreamerConfig(**TINY), curriculum_steps=10)
     with pytest.raises(ValueError, match=r"agent\.curriculum_steps"):

@@ -11,7 +11,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import avist_ma.envs  # noqa: F401 - registers the gymnasium ids
 from avist_ma.envs import BatchedEnv, EnvConfig
-from avist_ma.envs import terms
+from avist_ma.envs import rewards, terms
 from avist_ma.envs.commands import PATTERNS, PathGoals, look_rotation, pattern_polyline
 from avist_ma.envs.pettingzoo_env import AvistParallelEnv
 from avist_ma.sim.rotations import quat_to_matrix
@@ -131,16 +131,16 @@ def test_walk_goals_share_the_agents_field_query():
     import copy
 
     env = BatchedEnv(EnvConfig(task="track", target="gateway", goal="random_walk", n_agents=4), n_envs=4, seed=2)
-    alone = copy.deepcopy(env.walk)
-    drawn, draw = [], env._walk_noise
-    env._walk_noise = lambda: drawn.append(draw()) or drawn[-1]
+    alone = copy.deepcopy(env.goals.walk)
+    drawn, draw = [], env.goals._walk_noise
+    env.goals._walk_noise = lambda rngs: drawn.append(draw(rngs)) or drawn[-1]
     queried = 0
     for _ in range(200):
         env.step(np.full((4, 4, 8), -1.0))
         alone.advance(drawn[-1], env.field, env.standoff + 0.5)
         queried += int(alone._near.sum())
-        np.testing.assert_array_equal(env.walk.position, alone.position)
-        np.testing.assert_array_equal(env.walk.heading, alone.heading)
+        np.testing.assert_array_equal(env.goals.walk.position, alone.position)
+        np.testing.assert_array_equal(env.goals.walk.heading, alone.heading)
     assert queried > 0  # the field was consulted
     env.close()
 
@@ -157,7 +157,7 @@ def test_walk_speed_spread_spreads_episode_speeds():
             v.append(np.linalg.norm(env.goal_velocity, axis=-1))
         speeds[spread] = np.array(v)[50:].mean(axis=(0, 2))  # per env, after the smoothing settles
         if spread:
-            np.testing.assert_allclose(speeds[spread], 0.55 * env._walk_speed[:, 0], rtol=0.15, atol=0.01)
+            np.testing.assert_allclose(speeds[spread], 0.55 * env.goals._walk_speed[:, 0], rtol=0.15, atol=0.01)
         env.close()
     np.testing.assert_allclose(speeds[0.0], 0.55, rtol=0.08)
     assert speeds[1.0].min() < 0.15 and speeds[1.0].max() > 0.4
@@ -187,10 +187,9 @@ def test_tracking_observation_by_hand():
     env.world.reset([0], position=np.array([[[1.0, 2.0, 3.0]]]), quaternion=q[None, None],
                     linear_velocity=np.array([[[1.0, 0, 0]]]), angular_velocity=np.array([[[0, 0, 0.5]]]))
     env.sync()
-    env.goal_position = np.array([[[1.0, 4.0, 3.0]]])
-    env.goal_rotation = np.eye(3)[None, None]
+    env.set_goal(0, 0, [1.0, 4.0, 3.0], np.eye(3))
     env.previous_action = np.full((1, 1, 8), 0.5)
-    obs = env._observe()[0, 0]
+    obs = env.observe()[0, 0]
     np.testing.assert_allclose(obs[:8], 0.5)
     np.testing.assert_allclose(obs[8:11], [0, -1, 0], atol=1e-12)  # world +x seen from a body turned 90 deg left
     np.testing.assert_allclose(obs[11:14], [0, 0, 0.5], atol=1e-12)
@@ -224,15 +223,29 @@ def test_goal_velocity_observation():
     assert BatchedEnv(EnvConfig(task="track", n_agents=1), n_envs=1).observation_size == 23  # off by default: the paper's 23
 
 
+def _weighted(weights, action, u, u_prev, offset, rel, omega=None, **params):
+    """Tracking terms through the registry, as the env computes them."""
+    p = rewards.RewardParams(**params)
+    omega = np.zeros(offset.shape) if omega is None else omega
+    inputs = rewards.RewardInputs(p, action, u, u_prev, offset, rel, omega, np.full(offset.shape[:-1], np.inf), 1.0,
+                                  np.zeros(offset.shape[:-1], bool))
+    return rewards.weighted_terms(weights, p, inputs)
+
+
+REFERENCE = {"action_rate": -16.0, "action_magnitude": -16.0, "position_tracking": -2.0, "position_precision": 16.0,
+             "orientation": 64.0, "calm": 128.0, "attitude": 0.0, "raw_action": -0.1, "angular_rate": 0.0}
+"""The paper's weights, written here independently of configs/task/track.yaml."""
+
+
 def test_reward_terms_by_hand():
-    w = terms.RewardWeights()
+    assert EnvConfig(task="track").resolved_reward == REFERENCE  # the shipped config holds the paper's weights
     d = np.array([[0.05]])
     offset = np.array([[[0.03, 0.04, 0.0]]])
     rel = look_rotation(np.array([[[1.0, 0.1, 0.0]]]), np.array([0, 0, 1.0]))
     u = np.array([[[0.0, 0.5, 1.0, 0, 0, 0, 0, 0]]])
     u_prev = np.zeros((1, 1, 8))
     action = np.array([[[-3.0, 0.5, 1.5, -1, -1, -1, -1, -1]]])
-    out = terms.tracking_rewards(w, action, u, u_prev, offset, rel)
+    out = _weighted(REFERENCE, action, u, u_prev, offset, rel)
     precision = 1 - np.tanh(0.05 / 0.1)
     orient = precision * (1 - np.tanh(np.linalg.norm(rel[0, 0] - np.eye(3)) / 0.25))
     np.testing.assert_allclose(out["position_tracking"], -2 * 0.05**2)
@@ -242,15 +255,16 @@ def test_reward_terms_by_hand():
     np.testing.assert_allclose(out["action_rate"], -16 * (0.25 + 1) / 8)
     np.testing.assert_allclose(out["calm"], 128 * orient * (1 - np.tanh(np.sqrt(1.25) / 0.2)))
     np.testing.assert_allclose(out["raw_action"], -0.1 * (4 + 0.25) / 8)
-    spin = terms.tracking_rewards(terms.RewardWeights(angular_rate=-0.5), action, u, u_prev, offset, rel, np.array([[[0.3, -0.4, 1.2]]]))
+    spin = _weighted({**REFERENCE, "angular_rate": -0.5}, action, u, u_prev, offset, rel, np.array([[[0.3, -0.4, 1.2]]]))
     np.testing.assert_allclose(spin["angular_rate"], -0.5 * (0.09 + 0.16 + 1.44))
-    assert "angular_rate" not in out
     theta = np.arctan2(0.1, 1.0)  # rel turns by atan(0.1) about z
-    np.testing.assert_allclose(terms.tracking_rewards(terms.RewardWeights(attitude=-4.0), action, u, u_prev, offset, rel)["attitude"],
-                               -4.0 * (1 - np.cos(theta)) / 2)
+    np.testing.assert_allclose(_weighted({"attitude": -4.0}, action, u, u_prev, offset, rel)["attitude"], -4.0 * (1 - np.cos(theta)) / 2)
     np.testing.assert_allclose(out["attitude"], 0.0)  # off in the reference
-    far = terms.tracking_rewards(w, action, u, u_prev, np.array([[[10.0, 0, 0]]]), rel)
-    assert far["position_tracking"][0, 0] == -16.0  # clamped
+    far = _weighted(REFERENCE, action, u, u_prev, np.array([[[10.0, 0, 0]]]), rel)
+    assert far["position_tracking"][0, 0] == -16.0  # saturates at d^2 = 8 m^2
+    half = _weighted(REFERENCE, action, u, u_prev, offset, rel, tracking_scale=0.5)
+    for name in REFERENCE:
+        np.testing.assert_allclose(half[name], 0.5 * out[name])  # the scale multiplies every tracking term
     # zero thrust costs nothing in the magnitude penalty, whatever the raw action below zero
     env = BatchedEnv(EnvConfig(task="track", n_agents=2), n_envs=1, seed=0)
     res = env.step(np.array([[[-1.0] * 8, [-0.3] * 8]]))
@@ -280,7 +294,7 @@ def test_collided_agent_leaves_pettingzoo_and_respawns_in_rows():
     pz.core.world.set_agent_state(0, 1, pz.core.target.parts["bus"].centroid, [1.0, 0, 0, 0])
     _, rew, term, _, _ = pz.step({a: np.full(8, -1.0, dtype=np.float32) for a in pz.agents})
     assert term["cubesat_1"] and pz.agents == ["cubesat_0"]
-    assert rew["cubesat_1"] <= pz.core.weights.collision
+    assert rew["cubesat_1"] <= pz.core.reward_weights["collision"]
     _, rew, _, _, infos = pz.step({"cubesat_0": np.full(8, -1.0, dtype=np.float32)})
     assert list(infos) == ["cubesat_0"]  # the agent that left gets no more rewards or infos
     assert np.isclose(sum(infos["cubesat_0"]["reward_terms"].values()), rew["cubesat_0"], rtol=1e-6)
@@ -301,9 +315,9 @@ def test_unseen_patch_area_kept_in_step_with_the_seen_mask():
         if step == 25:
             env.reset([1])
         env.step(rng.uniform(-1, 1, (2, 2, 8)))
-        direct = np.stack([np.bincount(env._face_patch, weights=env._face_weight * ~env.coverage.seen[i], minlength=len(env.patch_centres))
+        direct = np.stack([np.bincount(env.patches.face_patch, weights=env.patches.face_weight * ~env.coverage.seen[i], minlength=len(env.patches.centres))
                            for i in range(2)])
-        np.testing.assert_allclose(env._unseen_area, direct, atol=1e-9)
+        np.testing.assert_allclose(env.patches.unseen_area, direct, atol=1e-9)
     assert env.coverage.seen.any()  # the cameras saw something, so the bookkeeping was exercised
     env.close()
 
@@ -316,7 +330,7 @@ def test_coverage_reward_sums_to_final_coverage():
         total += res.info["reward_terms"]["coverage"]
     final = env.coverage.coverage()
     assert final.min() > 0.0  # something was seen, so the sum is not trivially zero
-    np.testing.assert_allclose(total, (env.weights.coverage * final)[:, None].repeat(3, 1), rtol=1e-9)
+    np.testing.assert_allclose(total, (env.reward_weights["coverage"] * final)[:, None].repeat(3, 1), rtol=1e-9)
     env.close()
 
 
@@ -376,7 +390,7 @@ def test_look_rotation_points_x_forward_with_z_nearest_up():
 
 
 def test_component_means_are_each_terms_mean():
-    from avist_ma.envs.terms import component_means
+    from avist_ma.envs.rewards import component_means
 
     parts = {"a": np.array([[1.0, 2.0], [3.0, 6.0]]), "b": np.array([[-4.0, 0.0], [0.0, 0.0]])}
     assert component_means(parts) == {"a": 3.0, "b": -1.0}
@@ -393,27 +407,27 @@ def test_inspect_observation_teammates_and_unseen_patch_by_hand():
     env.world.reset([0], position=pos[None], quaternion=np.tile(q, (1, 3, 1)), linear_velocity=vel[None], angular_velocity=np.zeros((1, 3, 3)))
     env.sync()
     r = quat_to_matrix(q)
-    mates = env._observe()[0, 0, 27:41].reshape(2, 7)
+    mates = env.observe()[0, 0, 27:41].reshape(2, 7)
     for row, b in zip(mates, (2, 1)):
         np.testing.assert_allclose(row[:3], r.T @ (pos[b] - pos[0]), atol=1e-5)
         np.testing.assert_allclose(row[3:6], r.T @ (vel[b] - vel[0]), atol=1e-6)
         assert row[6] == 1.0
     np.testing.assert_allclose(mates[0, :3], [0, 3, 0], atol=1e-5)  # world -x is body +y after the turn
     env.active[0, 2] = False  # a frozen mate is no longer seen: the nearest flying one moves up, then zeros
-    mates = env._observe()[0, 0, 27:41].reshape(2, 7)
+    mates = env.observe()[0, 0, 27:41].reshape(2, 7)
     np.testing.assert_allclose(mates[0, :3], r.T @ (pos[1] - pos[0]), atol=1e-5)
     assert np.all(mates[1] == 0.0)
     env.active[0, 2] = True
 
     only = 5  # one patch left with unseen area
-    env._unseen_area[:] = 0.0
-    env._unseen_area[0, only] = 0.25 * env._patch_area[only]
-    unseen = env._observe()[0, 0, 42:47]
-    offset = env.patch_centres[only] - pos[0]
+    env.patches.unseen_area[:] = 0.0
+    env.patches.unseen_area[0, only] = 0.25 * env.patches.reachable[only]
+    unseen = env.observe()[0, 0, 42:47]
+    offset = env.patches.centres[only] - pos[0]
     np.testing.assert_allclose(unseen[:3], r.T @ offset / np.linalg.norm(offset), atol=1e-6)
     np.testing.assert_allclose(unseen[3:], [np.linalg.norm(offset), 0.25], rtol=1e-6)
-    env._unseen_area[:] = 0.0  # all seen: nothing to point at
-    assert np.all(env._observe()[0, :, 42:47] == 0.0)
+    env.patches.unseen_area[:] = 0.0  # all seen: nothing to point at
+    assert np.all(env.observe()[0, :, 42:47] == 0.0)
     env.close()
 
 

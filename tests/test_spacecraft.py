@@ -108,7 +108,7 @@ def test_custom_morphology_from_shipped_config():
 
     from omegaconf import OmegaConf
 
-    path = Path(__file__).resolve().parents[1] / "configs" / "spacecraft" / "custom.yaml"
+    path = Path(__file__).resolve().parents[1] / "avist_ma" / "configs" / "spacecraft" / "custom.yaml"
     m = Morphology.from_config(OmegaConf.to_container(OmegaConf.load(path))["env"]["morphologies"][0])
     assert m.name == "custom_8U" and m.size == (0.2, 0.2, 0.2) and m.com_offset == (0.0, 0.0, 0.01)
     np.testing.assert_allclose(m.thruster_positions[0], [0.1, 0.1, 0.09])

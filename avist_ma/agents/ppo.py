@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import contextlib
 import copy
-import dataclasses
 import io
 import os
 import time
@@ -26,6 +25,7 @@ from tensordict import TensorDict
 from avist_ma.agents.threads import one_torch_thread
 from avist_ma.cache import atomic_write
 from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
 
 CHECKPOINT_FORMAT = 1
 
@@ -53,28 +53,6 @@ def train_cfg_from(agent: dict) -> dict:
     }
 
 
-def env_config_dict(config: EnvConfig) -> dict:
-    """A plain mapping that :func:`avist_ma.envs.factory.build_dataclass` turns back into ``config``."""
-
-    def plain(v):
-        if isinstance(v, dict):
-            return {k: plain(x) for k, x in v.items()}
-        if isinstance(v, (list, tuple)):
-            return [plain(x) for x in v]
-        return v
-
-    return plain(dataclasses.asdict(config))
-
-
-def env_config_from_dict(data: dict) -> EnvConfig:
-    from avist_ma.envs.factory import build_dataclass
-
-    data = dict(data)
-    if isinstance(data.get("morphologies"), list):
-        data["morphologies"] = tuple(m if isinstance(m, str) else dict(m) for m in data["morphologies"])
-    return build_dataclass(EnvConfig, data, "env")
-
-
 class AvistRunner(OnPolicyRunner):
     """``OnPolicyRunner`` with atomic checkpoints, exact iteration counts and a wall-clock budget."""
 
@@ -96,7 +74,7 @@ class AvistRunner(OnPolicyRunner):
         state["iter"] = self.current_learning_iteration  # iterations done (see learn)
         state["infos"] = {
             "format": CHECKPOINT_FORMAT,
-            "env": env_config_dict(self.env.cfg),
+            "env": env_config_to_dict(self.env.cfg),
             "train_cfg": self.train_cfg,
             "agent_steps": self.agent_steps,
             "history": self.history,

@@ -6,14 +6,17 @@ fails at build with a message naming the key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+from dataclasses import dataclass, field, fields
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 from avist_ma.assets.spacecraft import get_morphology
 from avist_ma.coverage.tracker import CoverageConfig
 from avist_ma.envs.commands import PATTERNS
-from avist_ma.envs.terms import RewardWeights
+from avist_ma.envs.rewards import RewardParams, check_weights
 from avist_ma.safety.filter import SafetyFilterConfig
 from avist_ma.safety.sdf import SDFConfig
 from avist_ma.sim.world import WorldConfig
@@ -21,11 +24,15 @@ from avist_ma.sim.world import WorldConfig
 TASKS = ("track", "inspect")
 GOALS = ("random_walk", "orbit", "mixed") + PATTERNS
 COLLISION_RULES = ("respawn", "reset_env", "freeze")
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+"""The Hydra configs, shipped inside the package."""
 
-# Inspect rescales the tracking terms so that a perfect tracking step earns about 1
-# (16 + 64 + 128 = 208 per step at the reference weights): over a 600 s episode tracking
-# is worth at most ~6000, full coverage 3000, and one collision costs 10000.
-INSPECT_REWARD = RewardWeights(tracking_scale=1.0 / 208.0)
+
+@functools.lru_cache(maxsize=None)
+def task_defaults(task: str) -> dict:
+    """The ``env`` block of ``configs/task/<task>.yaml``: the task's reward weights and parameters live there only."""
+    with open(CONFIG_DIR / "task" / f"{task}.yaml") as fh:
+        return yaml.safe_load(fh)["env"]
 
 
 @dataclass(frozen=True)
@@ -35,8 +42,8 @@ class EnvConfig:
     task: str = "track"
     """``track``: follow goals; ``inspect``: tracking + safety + team coverage."""
     n_agents: int = 4
-    morphologies: tuple[str, ...] = ("1U", "3U", "6U", "12U")
-    """Morphology set: agent k gets entry k mod len (``morphology_draw="cycle"``) or a random entry per reset."""
+    morphologies: tuple[str | dict, ...] = ("1U", "3U", "6U", "12U")
+    """Morphology set (names, or mappings of Morphology fields for custom craft): agent k gets entry k mod len (``morphology_draw="cycle"``) or a random entry per reset."""
     morphology_draw: str = "cycle"
     target: str | None = None
     """Built-in target name or mesh file; None: free space (track only). Inspect defaults to ``gateway``."""
@@ -85,9 +92,15 @@ class EnvConfig:
     """Clusters of target faces used to point each agent at unseen surface (inspect)."""
     safety_margin: float = 1.0
     """Clearance below which the proximity penalty acts and distances are exact (fcl), m."""
+    action_clip: float = 10.0
+    """Actions are clipped to +- this before anything reads them (costs, observation): a finite but
+    huge action then cannot make a reward or observation overflow. Thrust uses [-1, 1] of it."""
     world: WorldConfig = field(default_factory=WorldConfig)
-    reward: RewardWeights | None = None
-    """None: the reference weights for track, ``INSPECT_REWARD`` for inspect."""
+    reward: dict[str, float] | None = None
+    """Weight of each reward term by name (``avist_ma/envs/rewards.py``), merged onto the task's
+    weights in ``configs/task/<task>.yaml``; see :attr:`resolved_reward`."""
+    reward_params: dict[str, float] | None = None
+    """:class:`~avist_ma.envs.rewards.RewardParams` fields, merged onto the task's likewise."""
     coverage: CoverageConfig = field(default_factory=lambda: CoverageConfig(count_views=False))
     """The envs need only what is new (the reward); evaluation sets ``count_views`` for heatmaps."""
     safety: SafetyFilterConfig = field(default_factory=SafetyFilterConfig)
@@ -142,6 +155,17 @@ class EnvConfig:
             bad("unseen_patches", self.unseen_patches, "an integer >= 1")
         if self.goal == "orbit" and self.resolved_target is None:
             bad("goal", self.goal, "orbit needs a target")
+        if not (np.isfinite(self.action_clip) and self.action_clip >= 1.0):
+            bad("action_clip", self.action_clip, "a number >= 1 (the thrust range)")
+        check_weights(self.resolved_reward, has_coverage=self.task == "inspect", key="reward")
+        allowed = [f.name for f in fields(RewardParams)]
+        unknown = sorted(set(self.reward_params or {}) - set(allowed))
+        if unknown:
+            bad("reward_params", self.reward_params, f"keys among {allowed} (unknown: {unknown})")
+        try:
+            self.resolved_reward_params
+        except ValueError as exc:
+            raise ValueError(f"reward_params.{exc}") from None
 
     # resolved defaults ------------------------------------------------------
     @property
@@ -161,7 +185,10 @@ class EnvConfig:
         return 600.0 if self.task == "inspect" else 60.0
 
     @property
-    def resolved_reward(self) -> RewardWeights:
-        if self.reward is not None:
-            return self.reward
-        return INSPECT_REWARD if self.task == "inspect" else RewardWeights()
+    def resolved_reward(self) -> dict[str, float]:
+        """Term name -> weight: the task's defaults with ``reward`` merged on top."""
+        return {**task_defaults(self.task).get("reward", {}), **(self.reward or {})}
+
+    @property
+    def resolved_reward_params(self) -> RewardParams:
+        return RewardParams(**{**task_defaults(self.task).get("reward_params", {}), **(self.reward_params or {})})

@@ -9,43 +9,12 @@ unknown key or a bad value fails here with a message naming its full path.
 
 from __future__ import annotations
 
-import dataclasses
-import types
-import typing
 from pathlib import Path
-from typing import Any, Mapping
 
-from avist_ma.envs.config import EnvConfig
-
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "configs"
-"""The repository's Hydra configs (an editable install finds them here)."""
+from avist_ma.envs.config import CONFIG_DIR
+from avist_ma.envs.config_io import as_count, env_config_from_dict
 
 ADAPTERS = ("batched", "pettingzoo", "gymnasium", "rsl_rl")
-
-
-def build_dataclass(cls: type, data: Mapping[str, Any], path: str) -> Any:
-    """Instantiate dataclass ``cls`` from a mapping, recursing into dataclass-typed fields."""
-    if not isinstance(data, Mapping):
-        raise ValueError(f"{path}: expected a mapping of {cls.__name__} fields, got {type(data).__name__}")
-    hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ValueError(f"{path}: unknown key(s) {[f'{path}.{k}' for k in unknown]}; allowed: {sorted(names)}")
-    kwargs = {}
-    for key, value in data.items():
-        hint = hints[key]
-        options = typing.get_args(hint) if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union else (hint,)
-        nested = next((t for t in options if dataclasses.is_dataclass(t)), None)
-        if nested is not None and isinstance(value, Mapping):
-            value = build_dataclass(nested, value, f"{path}.{key}")
-        elif isinstance(value, list):
-            value = tuple(value)
-        kwargs[key] = value
-    try:
-        return cls(**kwargs)
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"{path}: {exc}") from exc
 
 
 def load_config(overrides: list[str] = (), config_dir: str | Path | None = None) -> dict:
@@ -72,15 +41,17 @@ def load_config(overrides: list[str] = (), config_dir: str | Path | None = None)
 
 def make(overrides: list[str] = (), adapter: str | None = None, n_envs: int | None = None, seed: int | None = None, config_dir=None, **env_fields):
     """Build an env: ``batched`` (BatchedEnv), ``pettingzoo``, ``gymnasium`` or ``rsl_rl``."""
+    if "task" in env_fields and not any(o.startswith("task=") for o in overrides):
+        overrides = [f"task={env_fields['task']}", *overrides]  # the task's own YAML: its goals, episode length, reward weights
     cfg = load_config(overrides, config_dir)
-    env_dict = {**(cfg.get("env") or {}), **env_fields}
-    if isinstance(env_dict.get("morphologies"), list):
-        env_dict["morphologies"] = tuple(m if isinstance(m, str) else dict(m) for m in env_dict["morphologies"])
-    env_cfg = build_dataclass(EnvConfig, env_dict, "env")
+    env_dict = dict(cfg.get("env") or {})
+    for key, value in env_fields.items():  # keyword sections merge onto the YAML's, as an override would
+        env_dict[key] = {**env_dict[key], **value} if isinstance(value, dict) and isinstance(env_dict.get(key), dict) else value
+    env_cfg = env_config_from_dict(env_dict)
     adapter = adapter or cfg.get("adapter", "batched")
     if adapter not in ADAPTERS:
         raise ValueError(f"adapter={adapter!r} is invalid; allowed: {ADAPTERS}")
-    n_envs = int(n_envs if n_envs is not None else cfg.get("n_envs", 1))
+    n_envs = as_count(n_envs if n_envs is not None else cfg.get("n_envs", 1), "n_envs")
     seed = seed if seed is not None else cfg.get("seed", 0)
     if adapter == "batched":
         from avist_ma.envs.core import BatchedEnv

@@ -11,6 +11,7 @@ from pettingzoo import ParallelEnv
 
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.core import BatchedEnv
+from avist_ma.sim.thrusters import check_array
 
 
 class AvistParallelEnv(ParallelEnv):
@@ -59,11 +60,11 @@ class AvistParallelEnv(ParallelEnv):
         for a, act in actions.items():
             arr = np.asarray(act)
             if arr.shape != (8,) or arr.dtype.kind not in "fiu":
-                self.core.world._check_array(f"action of {a}", arr, (8,))  # raises, naming what is wrong
+                check_array(f"action of {a}", arr, (8,))  # raises, naming what is wrong
             batch[0, self._index[a]] = arr
         if not np.isfinite(batch).all():  # one check for the team; then find the agent to name
             for a, act in actions.items():
-                self.core.world._check_array(f"action of {a}", np.asarray(act), (8,))
+                check_array(f"action of {a}", np.asarray(act), (8,))
         res = self.core.step(batch)
         live = list(self.agents)
         cols = [self._index[a] for a in live]

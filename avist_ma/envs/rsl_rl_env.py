@@ -11,7 +11,7 @@ from tensordict import TensorDict
 
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.core import BatchedEnv
-from avist_ma.envs.terms import component_means
+from avist_ma.envs.rewards import component_means
 
 
 class AvistRslRlEnv(VecEnv):
@@ -30,7 +30,7 @@ class AvistRslRlEnv(VecEnv):
         self.num_actions = 8
         self.max_episode_length = self.core.max_steps
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=device)
-        self._obs = self.core._observe()
+        self._obs = self.core.observe()
 
     def stagger_episodes(self, seed: int = 0) -> None:
         """Spread the envs' resets over an episode (rsl-rl's ``init_at_random_ep_len``, done in the core)."""

@@ -77,7 +77,7 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
     if env.config.auto_reset:
         raise ValueError("rollout needs an env built with auto_reset=False (one episode per env)")
     steps = env.max_steps if steps is None else int(steps)
-    obs = env.reset() if reset else env._observe()
+    obs = env.reset() if reset else env.observe()
     if hasattr(policy, "reset"):
         policy.reset()
     w = env.world
@@ -91,11 +91,11 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
         rec["quaternion"].append(w.quaternion.copy())
         rec["velocity"].append(w.linear_velocity.copy())
         rec["angular_velocity"].append(w.angular_velocity_body.copy())
-        rec["agent_clearance"].append(env._status.agent_distance.copy())
+        rec["agent_clearance"].append(env.status.agent_distance.copy())
         rec["push_count"].append(w.push_count.copy())
         rec["goal_position"].append(env.goal_position.copy())
         rec["goal_rotation"].append(env.goal_rotation.copy())
-        rec["target_clearance"].append(env._status.target_distance.copy())
+        rec["target_clearance"].append(env.status.target_distance.copy())
         if env.coverage is not None:
             rec["coverage"].append(env.coverage.coverage())
             rec["coverage_reachable"].append(env.coverage.coverage_reachable())
@@ -103,7 +103,7 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
     snapshot()
     for step in range(steps):
         if before_step is not None and before_step(env, step):  # it changed the env: observe afresh
-            obs = env._observe()
+            obs = env.observe()
         action = policy_actions(policy, env, obs)
         res = env.step(action)
         obs = res.observation
@@ -116,10 +116,11 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
     extra = {}
     if env.coverage is not None:
         extra["seen_counts"] = env.coverage.view_count.copy()
-    if env.paths is not None:
-        extra["reference_path"] = env.paths.points[:, :, :: max(1, env.paths.points.shape[2] // 512)].copy()
+    paths = env.goals.paths
+    if paths is not None:
+        extra["reference_path"] = paths.points[:, :, :: max(1, paths.points.shape[2] // 512)].copy()
     return Trajectory(
         dt=w.control_dt, max_thrust=np.array([[m.max_thrust for m in team] for team in w.morphologies]), mass=w.mass.copy(),
         fuel_delta_v=w.fuel_delta_v.copy(), morphologies=np.array([m.name for m in w.morphologies[0]]),
-        goal=env.goal_kind, task=env.config.task, target=env.target.name if env.target is not None else "", **out, **extra,
+        goal=env.goals.kind, task=env.config.task, target=env.target.name if env.target is not None else "", **out, **extra,
     )

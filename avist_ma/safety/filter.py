@@ -99,7 +99,7 @@ class SafetyFilter:
         ``target_clearance`` [N, K] (m) and ``target_normal`` [N, K, 3] (unit, away from the
         surface) come from the collision checker and the distance field.
         """
-        u = world.thrust_fraction_from_command(world._check_command(command))
+        u = world.thrust_fraction_from_command(world.check_command(command))
         intervened = np.zeros(u.shape[:2], dtype=bool)
         if not self.config.enabled:
             return command, intervened

@@ -62,10 +62,9 @@ def _setup(env, scenario: Scenario) -> None:
             elif "look_at" in g:
                 from avist_ma.envs.commands import look_rotation
 
-                rotation = look_rotation(np.asarray(g["look_at"], float) - np.asarray(g["position"], float), env._up)
+                rotation = look_rotation(np.asarray(g["look_at"], float) - np.asarray(g["position"], float), env.goals.up)
             env.set_goal(i, g["agent"], g["position"], rotation)
     env.sync()
-    env._goal_error_cache = None
 
 
 def _event_schedule(env, scenario: Scenario):

@@ -78,7 +78,7 @@ class Scenario:
     @property
     def env_config(self):
         """The validated EnvConfig (auto-reset off; pushes switched on, never random, when only explicit pushes are wanted)."""
-        from avist_ma.agents.ppo import env_config_from_dict
+        from avist_ma.envs.config_io import env_config_from_dict
 
         data = {**self.env, "auto_reset": False}
         if "episode_seconds" not in data:

@@ -22,91 +22,23 @@ from __future__ import annotations
 
 import copy
 import os
-from dataclasses import dataclass, field
 from typing import Sequence
 
 import mujoco
-import numba
 import numpy as np
 from mujoco import rollout
 
 from avist_ma.assets.spacecraft import NUM_THRUSTERS, Morphology, get_morphology
-from avist_ma.sim.disturbances import FaultConfig, PushConfig, sample_faults, sample_push_gap, sample_push_wrench
-from avist_ma.sim.mjcf import INTEGRATORS, build_env_model, write_morphology
-from avist_ma.sim.orbit import OrbitConfig, cw_acceleration
+from avist_ma.sim.disturbances import sample_faults, sample_push_gap, sample_push_wrench
+from avist_ma.sim.mjcf import build_env_model, write_morphology
+from avist_ma.sim.orbit import cw_acceleration
 from avist_ma.sim.rotations import rotate, rotate_inverse
+from avist_ma.sim.thrusters import check_array, count_thrust, take_final_states, thrust_controls, thrust_fractions
+from avist_ma.sim.world_config import THRUST_MAPS, WorldConfig, env_seed_sequences, resolve_team
 
-THRUST_MAPS = ("clip", "affine")
-"""``clip``: u = clip(a, 0, 1) (negative commands are off); ``affine``: u = (clip(a, -1, 1) + 1) / 2."""
+__all__ = ["THRUST_MAPS", "World", "WorldConfig", "check_array", "env_seed_sequences"]
 
 _STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
-
-
-@dataclass(frozen=True)
-class WorldConfig:
-    """Physics settings of a :class:`World`. Validated at construction."""
-
-    physics_dt: float = 0.025
-    """Physics substep, s (40 Hz, as the reference task)."""
-    decimation: int = 4
-    """Physics substeps per control step (control at 10 Hz by default)."""
-    integrator: str = "implicitfast"
-    """MuJoCo integrator: one of ``INTEGRATORS`` (see the module doc for the choice)."""
-    n_threads: int = 0
-    """Threads for the rollout; 0 = all cores."""
-    thrust_map: str = "clip"
-    """How a command a in [-1, 1] becomes an applied thrust fraction (see ``THRUST_MAPS``)."""
-    pushes: PushConfig = field(default_factory=PushConfig)
-    faults: FaultConfig = field(default_factory=FaultConfig)
-    orbit: OrbitConfig = field(default_factory=OrbitConfig)
-
-    def __post_init__(self) -> None:
-        if not np.isfinite(self.physics_dt) or self.physics_dt <= 0.0:
-            raise ValueError(f"physics_dt must be a positive time step in s, got {self.physics_dt}")
-        if int(self.decimation) != self.decimation or self.decimation < 1:
-            raise ValueError(f"decimation must be an integer >= 1, got {self.decimation}")
-        if self.integrator not in INTEGRATORS:
-            raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {self.integrator!r}")
-        if int(self.n_threads) != self.n_threads or self.n_threads < 0:
-            raise ValueError(f"n_threads must be an integer >= 0 (0 = all cores), got {self.n_threads}")
-        if self.thrust_map not in THRUST_MAPS:
-            raise ValueError(f"thrust_map must be one of {THRUST_MAPS}, got {self.thrust_map!r}")
-        for key, cls in (("pushes", PushConfig), ("faults", FaultConfig), ("orbit", OrbitConfig)):
-            if not isinstance(getattr(self, key), cls):
-                raise ValueError(f"{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
-
-    @property
-    def circumradius(self) -> np.ndarray:
-        """Radius of each agent's box about its centre of mass, [N, K] m."""
-        return self._radius.copy()
-
-    @property
-    def control_dt(self) -> float:
-        """Control period, s."""
-        return self.physics_dt * self.decimation
-
-
-def env_seed_sequences(seed: int | Sequence[int | np.random.SeedSequence] | None, n_envs: int) -> list[np.random.SeedSequence]:
-    """One SeedSequence per env: ``SeedSequence(seed).spawn(n_envs)`` for an int, or the given list."""
-    if seed is None or isinstance(seed, (int, np.integer)):
-        return np.random.SeedSequence(seed).spawn(n_envs)
-    seeds = [s if isinstance(s, np.random.SeedSequence) else np.random.SeedSequence(s) for s in seed]
-    if len(seeds) != n_envs:
-        raise ValueError(f"got {len(seeds)} per-env seeds for {n_envs} envs")
-    return seeds
-
-
-def _resolve_team(spec, n_envs: int) -> list[list[Morphology]]:
-    """Morphologies [n_envs][n_agents] from one team (shared by all envs) or one team per env."""
-    if isinstance(spec, (str, Morphology)) or not isinstance(spec, Sequence) or len(spec) == 0:
-        raise ValueError("morphologies must be a non-empty list of agents' morphologies (or one such list per env)")
-    per_env = all(isinstance(t, Sequence) and not isinstance(t, str) for t in spec)
-    teams = [list(t) for t in spec] if per_env else [list(spec)] * n_envs
-    if len(teams) != n_envs:
-        raise ValueError(f"got morphologies for {len(teams)} envs, expected {n_envs}")
-    if len({len(t) for t in teams}) != 1:
-        raise ValueError("every env must hold the same number of agents")
-    return [[get_morphology(m) for m in team] for team in teams]
 
 
 class World:
@@ -135,7 +67,7 @@ class World:
             raise ValueError(f"n_envs must be an integer >= 1, got {n_envs}")
         self.n_envs = int(n_envs)
         self.config = config if config is not None else WorldConfig()
-        self.morphologies = _resolve_team(morphologies, self.n_envs)
+        self.morphologies = resolve_team(morphologies, self.n_envs)
         self.n_agents = len(self.morphologies[0])
         cfg = self.config
 
@@ -301,17 +233,17 @@ class World:
         qpos = state[:, self._qpos].reshape(len(ids), self.n_agents, 7)
         qvel = state[:, self._qvel].reshape(len(ids), self.n_agents, 6)
         if position is not None:
-            qpos[..., :3] = self._check_array("position", position, (len(ids), self.n_agents, 3))
+            qpos[..., :3] = check_array("position", position, (len(ids), self.n_agents, 3))
         if quaternion is not None:
-            q = self._check_array("quaternion", quaternion, (len(ids), self.n_agents, 4))
+            q = check_array("quaternion", quaternion, (len(ids), self.n_agents, 4))
             length = np.linalg.norm(q, axis=-1, keepdims=True)
             if np.any(length < 1e-9):
                 raise ValueError("quaternion: zero-norm quaternion")
             qpos[..., 3:] = q / length
         if linear_velocity is not None:
-            qvel[..., :3] = self._check_array("linear_velocity", linear_velocity, (len(ids), self.n_agents, 3))
+            qvel[..., :3] = check_array("linear_velocity", linear_velocity, (len(ids), self.n_agents, 3))
         if angular_velocity is not None:
-            w = self._check_array("angular_velocity", angular_velocity, (len(ids), self.n_agents, 3))
+            w = check_array("angular_velocity", angular_velocity, (len(ids), self.n_agents, 3))
             qvel[..., 3:] = rotate_inverse(qpos[..., 3:], w)
         state[:, self._qpos] = qpos.reshape(len(ids), -1)
         state[:, self._qvel] = qvel.reshape(len(ids), -1)
@@ -349,13 +281,13 @@ class World:
         env, agent = int(env), int(agent)
         if not (0 <= env < self.n_envs and 0 <= agent < self.n_agents):
             raise ValueError(f"no agent {agent} in env {env}")
-        q = self._check_array("quaternion", quaternion, (4,))
+        q = check_array("quaternion", quaternion, (4,))
         q = q / np.linalg.norm(q)
         qpos, qvel = self._qpos_view(), self._qvel_view()
-        qpos[env, agent, :3] = self._check_array("position", position, (3,))
+        qpos[env, agent, :3] = check_array("position", position, (3,))
         qpos[env, agent, 3:] = q
-        qvel[env, agent, :3] = self._check_array("linear_velocity", linear_velocity, (3,))
-        qvel[env, agent, 3:] = rotate_inverse(q, self._check_array("angular_velocity", angular_velocity, (3,)))
+        qvel[env, agent, :3] = check_array("linear_velocity", linear_velocity, (3,))
+        qvel[env, agent, 3:] = rotate_inverse(q, check_array("angular_velocity", angular_velocity, (3,)))
         self._state[env, self._qpos] = qpos[env].reshape(-1)
         self._state[env, self._qvel] = qvel[env].reshape(-1)
 
@@ -392,19 +324,19 @@ class World:
         """Commanded thrust fraction u in [0, 1] from an action in [-1, 1] (before faults)."""
         command = np.asarray(command, dtype=np.float64)
         out = np.empty(command.shape)
-        _thrust_fractions(command.reshape(-1), self.config.thrust_map == "clip", out.reshape(-1))
+        thrust_fractions(command.reshape(-1), self.config.thrust_map == "clip", out.reshape(-1))
         return out
 
     def step(self, command: np.ndarray) -> None:
         """Advance every env by one control step under thrust commands [N, K, 8] in [-1, 1]."""
-        self._advance(self._check_command(command))
+        self.advance(self.check_command(command))
 
-    def _advance(self, a: np.ndarray) -> None:
+    def advance(self, a: np.ndarray) -> None:
         """:meth:`step` on a command already checked (float64 [N, K, 8], finite)."""
         cfg = self.config
         u = np.empty(a.shape)
         ctrl = self._control
-        _thrust_controls(a, cfg.thrust_map == "clip", self.step_count, self.fault_onset_step, self.fault_efficiency, u, ctrl)
+        thrust_controls(a, cfg.thrust_map == "clip", self.step_count, self.fault_onset_step, self.fault_efficiency, u, ctrl)
         push = self._active_push_wrench() if cfg.pushes.enabled else None
         if self._uses_xfrc:
             ctrl[:, :, self._nu :] = self._external_wrench(push).reshape(self.n_envs, 1, -1)
@@ -421,11 +353,11 @@ class World:
         )
         # MuJoCo resets an env's data (time back to 0) when its accelerations blow up: the clock tells
         self.diverged = np.empty(self.n_envs, dtype=bool)
-        _take_final_states(self._state, self._trajectory, cfg.control_dt, 0.5 * cfg.physics_dt, self.diverged)
+        take_final_states(self._state, self._trajectory, cfg.control_dt, 0.5 * cfg.physics_dt, self.diverged)
         self.step_count += 1
 
         self.thrust_fraction = u
-        _count_thrust(u, self._max_thrust, self._directions, self._mass, cfg.control_dt, self.fuel_delta_v, self.net_delta_v,
+        count_thrust(u, self._max_thrust, self._directions, self._mass, cfg.control_dt, self.fuel_delta_v, self.net_delta_v,
                       self.thruster_on_time)
         if push is not None:
             self.disturbance_impulse += push * cfg.control_dt
@@ -484,21 +416,9 @@ class World:
             raise ValueError(f"env_ids must not repeat, got {env_ids}")
         return ids.astype(np.int64)
 
-    @staticmethod
-    def _check_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-        arr = np.asarray(value)
-        if arr.dtype != np.float64 and (arr.dtype == bool or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer))):
-            raise ValueError(f"{name}: expected a real float or integer array, got dtype {arr.dtype}")
-        if arr.shape != shape:
-            raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
-        arr = arr.astype(np.float64, copy=False)
-        if not np.isfinite(arr.sum()) and not np.isfinite(arr).all():  # a finite sum (the usual case) rules out NaN and inf
-            bad = np.argwhere(~np.isfinite(arr))[0]
-            raise ValueError(f"{name}: non-finite value {arr[tuple(bad)]} at index {tuple(int(b) for b in bad)}")
-        return arr
-
-    def _check_command(self, command) -> np.ndarray:
-        return self._check_array("thrust command", command, (self.n_envs, self.n_agents, NUM_THRUSTERS))
+    def check_command(self, command) -> np.ndarray:
+        """``command`` as float64 [N, K, 8], or a clear error (wrong shape or dtype, NaN or inf)."""
+        return check_array("thrust command", command, (self.n_envs, self.n_agents, NUM_THRUSTERS))
 
     def close(self) -> None:
         """Shut down the rollout thread pool."""
@@ -511,62 +431,3 @@ class World:
             self.close()
         except Exception:
             pass
-
-
-@numba.njit(cache=True)
-def _count_thrust(u, max_thrust, directions, mass, dt, fuel_delta_v, net_delta_v, on_time):
-    """Add one control step of thrust to the fuel and net delta-v [N, K] (m/s) and to each
-    thruster's on-time [N, K, 8] (s): thrust u x max_thrust along each thruster's direction."""
-    for i in range(u.shape[0]):
-        for k in range(u.shape[1]):
-            total, f0, f1, f2 = 0.0, 0.0, 0.0, 0.0
-            for t in range(u.shape[2]):
-                thrust = u[i, k, t] * max_thrust[i, k]  # N
-                total += thrust
-                f0 += directions[i, k, t, 0] * thrust
-                f1 += directions[i, k, t, 1] * thrust
-                f2 += directions[i, k, t, 2] * thrust
-                if u[i, k, t] > 0.0:
-                    on_time[i, k, t] += dt
-            fuel_delta_v[i, k] += total * dt / mass[i, k]
-            net_delta_v[i, k] += np.sqrt(f0 * f0 + f1 * f1 + f2 * f2) * dt / mass[i, k]
-
-
-@numba.njit(cache=True)
-def _thrust_fraction(a: float, clip: bool) -> float:
-    """The thrust fraction in [0, 1] of one command in [-1, 1]: max(a, 0) (``clip``) or (a + 1) / 2, clipped."""
-    return min(max(a, 0.0), 1.0) if clip else (min(max(a, -1.0), 1.0) + 1.0) * 0.5
-
-
-@numba.njit(cache=True)
-def _thrust_fractions(command, clip, out):
-    for i in range(command.shape[0]):
-        out[i] = _thrust_fraction(command[i], clip)
-
-
-@numba.njit(cache=True)
-def _thrust_controls(command, clip, step, fault_onset, fault_efficiency, u, ctrl):
-    """Thrust fractions u [N, K, 8] of commands in [-1, 1] (``clip``: max(a, 0); else (a + 1) / 2),
-    derated by each thruster's fault from its onset step, and the same u as the first K x 8
-    controls of every substep of ``ctrl`` [N, decimation, ncontrol]."""
-    n, k, t = command.shape
-    for i in range(n):
-        for j in range(k):
-            for c in range(t):
-                v = _thrust_fraction(command[i, j, c], clip)
-                if step[i] >= fault_onset[i, j, c]:
-                    v = v * fault_efficiency[i, j, c]
-                u[i, j, c] = v
-                for s in range(ctrl.shape[1]):
-                    ctrl[i, s, j * t + c] = v
-
-
-@numba.njit(cache=True)
-def _take_final_states(state, trajectory, control_dt, tolerance, diverged):
-    """Each env's state after the rollout's last substep, and whether its clock missed the step (a reset by MuJoCo)."""
-    last = trajectory.shape[1] - 1
-    for i in range(state.shape[0]):
-        expected = state[i, 0] + control_dt
-        for c in range(state.shape[1]):
-            state[i, c] = trajectory[i, last, c]
-        diverged[i] = abs(state[i, 0] - expected) > tolerance

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from avist_ma.envs.terms import component_means
+from avist_ma.envs.rewards import component_means
 
 
 @dataclass
@@ -53,7 +53,7 @@ class AvistRows:
         self.reward_scale = float(reward_scale)
 
     def reset(self) -> np.ndarray:
-        return self.core._observe().reshape(self.rows, -1)
+        return self.core.observe().reshape(self.rows, -1)
 
     def set_curriculum(self, scale: float) -> None:
         """The task's difficulty in [0, 1]: :meth:`~avist_ma.envs.core.BatchedEnv.set_curriculum`."""

@@ -213,14 +213,14 @@ def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: s
           agent_steps: int | None = None, wall_seconds: float | None = None, progress: bool = True, on_log=None) -> Path:
     """Train (or resume) Dreamer on the batched core, rows = envs x agents; returns ``run_dir / "checkpoint.pt"``."""
     from avist_ma.agents.dreamer.rows import AvistRows
-    from avist_ma.agents.ppo import env_config_dict
+    from avist_ma.envs.config_io import env_config_to_dict
 
     cfg, settings = split_agent_config(agent)
     done = int(read_checkpoint(resume)["agent_steps"]) if resume is not None else 0
     # a resumed run starts fresh episodes, seeded apart from the ones already flown
     env = AvistRows(env_config, n_envs=int(settings["n_envs"]), seed=seed + done, reward_scale=float(settings["reward_scale"]))
     trainer = DreamerTrainer(env, cfg, seed=seed, run_dir=run_dir, save_replay=bool(settings["save_replay"]),
-                             env_config=env_config_dict(env_config), trainer_config=settings,
+                             env_config=env_config_to_dict(env_config), trainer_config=settings,
                              curriculum_steps=int(settings["curriculum_steps"]))
     if resume is not None:
         trainer.load(resume)
@@ -265,7 +265,7 @@ class DreamerPolicy:
 
 
 def load_policy(path: str | Path) -> DreamerPolicy:
-    from avist_ma.agents.ppo import env_config_from_dict
+    from avist_ma.envs.config_io import env_config_from_dict
 
     state = read_checkpoint(path)
     agent = DreamerAgent(DreamerConfig.from_dict(state["config"]), state["obs_size"], state["act_size"], seed=int(state["seed"]))

@@ -1,0 +1,255 @@
+"""Reward terms: one small function each, registered by name; their weights live in ``configs/task/*.yaml``.
+
+A task's reward is the weighted sum of the terms its config names (``env.reward``: term name ->
+weight). Adding a term is one function here, decorated with :func:`reward_term`, and one line
+``name: weight`` under ``env.reward`` in the task's YAML file. Terms are computed in the order
+they are defined here, whatever the config's order, so the sum is the same bit for bit.
+
+The nine tracking terms of the paper share one compiled pass over the batch
+(``_tracking_kernel``): a numpy expression per term would cost a few microseconds of call
+overhead each, dozens of times a step. Each named term reads its row of that pass.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields
+from typing import Callable
+
+import numba
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RewardParams:
+    """Shape parameters of the tracking terms (not weights: those are ``env.reward``)."""
+
+    tracking_scale: float = 1.0
+    """Multiplies every tracking term's weight (inspect sets 1/208: a perfect tracking step earns about 1)."""
+    position_saturation: float = 8.0
+    """d^2 counts up to this, m^2 (with the reference weight -2 the position term bottoms out at -16)."""
+    precision_scale: float = 0.1
+    """P = 1 - tanh(d / precision_scale), m."""
+    orientation_scale: float = 0.25
+    """Orientation term: 1 - tanh(|R_rel - I|_F / orientation_scale)."""
+    calm_scale: float = 0.2
+    """Calm term: 1 - tanh(|u - u_prev| / calm_scale)."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{f.name}={value!r} is invalid; expected a positive number")
+
+
+@dataclass
+class RewardInputs:
+    """What the reward terms read at one control step; arrays [N, K, ...]."""
+
+    params: RewardParams
+    action: np.ndarray
+    """Raw policy action [N, K, 8] (already clipped to the env's ``action_clip``)."""
+    thrust: np.ndarray
+    """Applied thrust fraction u in [0, 1], [N, K, 8]."""
+    previous_thrust: np.ndarray
+    goal_offset: np.ndarray
+    """Goal position in the body frame [N, K, 3], m."""
+    goal_attitude: np.ndarray
+    """Goal attitude in the body frame R^T R_goal [N, K, 3, 3]."""
+    angular_velocity: np.ndarray
+    """Body rates [N, K, 3], rad/s."""
+    clearance: np.ndarray
+    """Distance to the nearest obstacle (target or teammate) [N, K], m."""
+    safety_margin: float
+    collided: np.ndarray
+    """Agents that collided this step [N, K] bool."""
+    new_area_fraction: np.ndarray | None = None
+    """Newly seen area / total area this step, per env [N] (inspect only)."""
+    _tracking: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def tracking(self) -> np.ndarray:
+        """The nine unweighted tracking values [9, N, K], in ``TRACKING_TERMS`` order (one compiled pass)."""
+        if self._tracking is None:
+            p, shape = self.params, self.goal_offset.shape[:-1]
+            self._tracking = np.zeros((len(TRACKING_TERMS),) + shape)
+            _tracking_kernel(p.position_saturation, p.precision_scale, p.orientation_scale, p.calm_scale,
+                             _rows(self.action, 8), _rows(self.thrust, 8), _rows(self.previous_thrust, 8), _rows(self.goal_offset, 3),
+                             self.goal_attitude.reshape(-1, 3, 3), _rows(self.angular_velocity, 3),
+                             self._tracking.reshape(len(TRACKING_TERMS), -1))
+        return self._tracking
+
+
+@dataclass(frozen=True)
+class RewardTerm:
+    name: str
+    fn: Callable[[RewardInputs], np.ndarray]
+    """Unweighted value [N, K] of the term."""
+    tracking: bool
+    """A tracking term: its weight is multiplied by ``RewardParams.tracking_scale``."""
+    needs_coverage: bool
+    """Reads the coverage update (inspect only)."""
+
+
+REWARD_TERMS: dict[str, RewardTerm] = {}
+"""Every reward term by name, in the order they are summed."""
+
+
+def reward_term(tracking: bool = False, needs_coverage: bool = False):
+    """Register a function of :class:`RewardInputs` as the reward term named after it."""
+
+    def register(fn):
+        REWARD_TERMS[fn.__name__] = RewardTerm(fn.__name__, fn, tracking, needs_coverage)
+        return fn
+
+    return register
+
+
+TRACKING_TERMS = ("action_rate", "action_magnitude", "position_tracking", "position_precision", "orientation", "calm",
+                  "attitude", "raw_action", "angular_rate")
+"""The tracking terms, in the order of the compiled pass's rows."""
+
+
+@reward_term(tracking=True)
+def action_rate(x: RewardInputs) -> np.ndarray:
+    """Mean over thrusters of (u_t - u_{t-1})^2, u the applied thrust fraction."""
+    return x.tracking[0]
+
+
+@reward_term(tracking=True)
+def action_magnitude(x: RewardInputs) -> np.ndarray:
+    """Mean over thrusters of u^2 (fuel)."""
+    return x.tracking[1]
+
+
+@reward_term(tracking=True)
+def position_tracking(x: RewardInputs) -> np.ndarray:
+    """d^2, saturating at ``position_saturation`` (m^2), d the distance to the goal."""
+    return x.tracking[2]
+
+
+@reward_term(tracking=True)
+def position_precision(x: RewardInputs) -> np.ndarray:
+    """P = 1 - tanh(d / precision_scale)."""
+    return x.tracking[3]
+
+
+@reward_term(tracking=True)
+def orientation(x: RewardInputs) -> np.ndarray:
+    """P (1 - tanh(|R_rel - I|_F / orientation_scale)): counts only once close to the goal position."""
+    return x.tracking[4]
+
+
+@reward_term(tracking=True)
+def calm(x: RewardInputs) -> np.ndarray:
+    """The orientation term x (1 - tanh(|u - u_prev| / calm_scale)): holding still at the goal."""
+    return x.tracking[5]
+
+
+@reward_term(tracking=True)
+def attitude(x: RewardInputs) -> np.ndarray:
+    """|R_rel - I|_F^2 / 8 = (1 - cos theta) / 2, at any distance. Not a reference term (weight 0 there):
+    the orientation term counts only within ~0.1 m of the goal, this one always."""
+    return x.tracking[6]
+
+
+@reward_term(tracking=True)
+def raw_action(x: RewardInputs) -> np.ndarray:
+    """Mean over thrusters of the raw action's excess beyond [-1, 1], squared (keeps unbounded policies bounded)."""
+    return x.tracking[7]
+
+
+@reward_term(tracking=True)
+def angular_rate(x: RewardInputs) -> np.ndarray:
+    """|omega|^2, (rad/s)^2. Not a reference term (weight 0 there): a learner that cannot yet earn the
+    orientation reward may tumble to point its thrusters; a small weight rules that out."""
+    return x.tracking[8]
+
+
+@reward_term(needs_coverage=True)
+def coverage(x: RewardInputs) -> np.ndarray:
+    """Newly seen area / total area this step: the team's reward, given to every agent."""
+    return np.broadcast_to(x.new_area_fraction[:, None], x.collided.shape).copy()
+
+
+@reward_term()
+def proximity(x: RewardInputs) -> np.ndarray:
+    """((margin - clearance) / margin)^2 while inside the safety margin (0 outside; 1 at contact)."""
+    return proximity_penalty(x.clearance, x.safety_margin)
+
+
+@reward_term()
+def collision(x: RewardInputs) -> np.ndarray:
+    """1 on the step an agent collides."""
+    return x.collided
+
+
+def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
+    if margin <= 0:
+        return np.zeros_like(clearance)
+    return np.minimum(np.maximum((margin - clearance) / margin, 0.0), 1.0) ** 2
+
+
+def check_weights(weights: dict, has_coverage: bool, key: str = "env.reward") -> None:
+    """Every name a known term that this task can compute, every weight a finite number."""
+    for name, w in weights.items():
+        term = REWARD_TERMS.get(name)
+        if term is None:
+            raise ValueError(f"{key}.{name} is not a reward term; known terms: {list(REWARD_TERMS)} "
+                             "(a new one is a function in avist_ma/envs/rewards.py)")
+        if term.needs_coverage and not has_coverage:
+            raise ValueError(f"{key}.{name} needs the coverage of task=inspect")
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not np.isfinite(w):
+            raise ValueError(f"{key}.{name}={w!r} is invalid; expected a finite number")
+
+
+def weighted_terms(weights: dict[str, float], params: RewardParams, inputs: RewardInputs) -> dict[str, np.ndarray]:
+    """Each configured term times its weight, [N, K] each, in definition order."""
+    out = {}
+    for name, term in REWARD_TERMS.items():
+        if name in weights:
+            w = params.tracking_scale * weights[name] if term.tracking else weights[name]
+            out[name] = w * term.fn(inputs)
+    return out
+
+
+def component_means(components: dict[str, np.ndarray]) -> dict[str, float]:
+    """Mean of each reward component over all agents, for the logs (one reduction for all of them)."""
+    means = np.stack(list(components.values())).reshape(len(components), -1).mean(axis=1).tolist()
+    return dict(zip(components, means))
+
+
+# ----------------------------------------------------------------------------- the compiled pass
+def _rows(x: np.ndarray, width: int) -> np.ndarray:
+    return np.asarray(x).reshape(-1, width)
+
+
+@numba.njit(cache=True)
+def _tracking_kernel(saturation, precision_scale, orientation_scale, calm_scale, action, u, u_prev, offset, rel, omega, out):
+    """The unweighted tracking values of agents [M] into ``out`` [9, M], in ``TRACKING_TERMS`` order."""
+    thrusters = u.shape[1]
+    for m in range(action.shape[0]):
+        change, magnitude, excess = 0.0, 0.0, 0.0
+        for i in range(thrusters):
+            d = u[m, i] - u_prev[m, i]
+            change += d * d
+            magnitude += u[m, i] * u[m, i]
+            e = max(abs(action[m, i]) - 1.0, 0.0)
+            excess += e * e
+        d = np.sqrt(offset[m, 0] * offset[m, 0] + offset[m, 1] * offset[m, 1] + offset[m, 2] * offset[m, 2])
+        precision = 1.0 - np.tanh(d / precision_scale)
+        err = 0.0
+        for i in range(3):
+            for j in range(3):
+                e = rel[m, i, j] - (1.0 if i == j else 0.0)
+                err += e * e
+        err = np.sqrt(err)  # |R_rel - I|_F in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)
+        orient = precision * (1.0 - np.tanh(err / orientation_scale))
+        out[0, m] = change / thrusters
+        out[1, m] = magnitude / thrusters
+        out[2, m] = min(d * d, saturation)
+        out[3, m] = precision
+        out[4, m] = orient
+        out[5, m] = orient * (1.0 - np.tanh(np.sqrt(change) / calm_scale))
+        out[6, m] = err * err / 8.0
+        out[7, m] = excess / thrusters
+        out[8, m] = omega[m, 0] * omega[m, 0] + omega[m, 1] * omega[m, 1] + omega[m, 2] * omega[m, 2]

@@ -1,0 +1,43 @@
+"""What several benchmarks share: configs composed as the CLI does, and reference returns."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from avist_ma.agents.controller import TrackingController
+from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.config_io import env_config_from_dict
+from avist_ma.envs.core import BatchedEnv
+from avist_ma.envs.factory import load_config
+
+
+def composed(overrides: list[str]) -> tuple[EnvConfig, dict]:
+    """The validated EnvConfig and the agent block of the Hydra config with these overrides."""
+    cfg = load_config(overrides)
+    return env_config_from_dict(cfg["env"]), cfg["agent"]
+
+
+def track_task(agent: str, spawn_motion: bool = True) -> tuple[EnvConfig, dict]:
+    """learn_compare's task: the paper's random-walk tracking, with the spawn-motion curriculum on or off."""
+    env_cfg, agent_cfg = composed(["task=track", f"agent={agent}"])
+    env_cfg = replace(env_cfg, curriculum_spawn_motion=spawn_motion)
+    assert env_cfg.resolved_goal == "random_walk"
+    return env_cfg, agent_cfg
+
+
+def episode_return(env_cfg: EnvConfig, level: float, policy: str, n_envs: int, seed: int) -> float:
+    """Mean return over envs and agents of one episode from a fresh reset at curriculum ``level``
+    under zero thrust (``policy="zero"``) or the classical controller."""
+    env = BatchedEnv(replace(env_cfg, auto_reset=False), n_envs=n_envs, seed=seed)
+    env.set_curriculum(level)
+    obs = env.reset()
+    controller = TrackingController()
+    total = np.zeros((n_envs, env.n_agents))
+    for _ in range(env.max_steps):
+        action = np.full((n_envs, env.n_agents, 8), -1.0) if policy == "zero" else controller.act(env, obs)
+        out = env.step(action)
+        obs, total = out.observation, total + out.reward
+    env.close()
+    return float(total.mean())
