@@ -212,3 +212,44 @@ def test_cli_eval_of_a_checkpoint_rebuilds_its_task(tmp_path):
     m = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert (m["goal"], m["morphologies"], m["steps"]) == ("circle", ["1U", "12U"], 20)  # the checkpoint's task, the override's length
     assert _cli("eval", f"checkpoint={tmp_path / 'nope.pt'}").returncode == 2
+
+
+def test_nan_from_the_env_stops_training_with_a_clear_error(tmp_path):
+    """rsl-rl's own NaN check runs in our loop: a poisoned observation stops training, names the
+    observation group, and leaves no final checkpoint behind."""
+    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+
+    env = AvistRslRlEnv(TRACK, n_envs=2, seed=0, reward_scale=0.01)
+    real, calls = env.step, []
+
+    def poisoned(actions):
+        obs, rewards, dones, extras = real(actions)
+        calls.append(1)
+        if len(calls) == 5:
+            obs["policy"][0, 3] = float("nan")
+        return obs, rewards, dones, extras
+
+    env.step = poisoned
+    runner = ppo.AvistRunner(env, ppo.train_cfg_from(TINY), log_dir=str(tmp_path), progress=False)
+    with pytest.raises(ValueError, match="observation group 'policy'.*NaN"):
+        runner.learn(3)
+    assert len(calls) == 5 and not (tmp_path / "checkpoint.pt").exists()
+    env.close()
+
+
+def test_a_huge_finite_action_keeps_rewards_and_observations_finite():
+    """Actions are clipped to env.action_clip before any cost reads them: 1e300 cannot overflow a reward."""
+    from avist_ma.envs import BatchedEnv
+
+    for cfg in (TRACK, EnvConfig(task="inspect", target="venus_express", n_agents=2, goal="circle")):
+        env = BatchedEnv(cfg, n_envs=2, seed=0)
+        huge = np.full((2, cfg.n_agents, 8), 1e300)
+        huge[0, 0] = -1e300
+        res = env.step(huge)
+        assert np.isfinite(res.reward).all() and np.isfinite(res.observation).all()
+        assert all(np.isfinite(v).all() for v in res.info["reward_terms"].values())
+        np.testing.assert_allclose(res.observation[..., :8], np.clip(huge, -10.0, 10.0))  # the clipped action, observed
+        # the excess beyond [-1, 1] of a clipped action: (10 - 1)^2 per thruster, by hand
+        scale = env.reward_params.tracking_scale
+        np.testing.assert_allclose(res.info["reward_terms"]["raw_action"], scale * env.reward_weights["raw_action"] * 81.0)
+        env.close()

@@ -4,7 +4,9 @@
 written atomically (temp file, then rename) and carry the env config, so a checkpoint alone
 rebuilds its policy; the stored iteration count is the number of iterations done, so a
 resumed run continues the count; and the learning loop can stop on a wall-clock budget and
-reports progress on one line instead of rsl-rl's console block. TensorBoard logs (losses,
+reports progress on one line instead of rsl-rl's console block. The loop is rsl-rl's own, kept
+line for line where it matters: its NaN/inf check on every env step, its abort of the log on
+any error, its multi-GPU parameter broadcast. TensorBoard logs (losses,
 reward components, collisions, coverage) are rsl-rl's.
 """
 
@@ -20,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import torch
 from rsl_rl.runners import OnPolicyRunner
+from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
 from avist_ma.agents.threads import one_torch_thread
@@ -98,6 +101,8 @@ class AvistRunner(OnPolicyRunner):
         """
         obs = self.env.get_observations().to(self.device)
         self.alg.train_mode()
+        if self.is_distributed:  # rsl-rl's multi-GPU path: every rank starts from the same parameters
+            self.alg.broadcast_parameters()
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl announces its git-diff snapshot
             self.logger.init_logging_writer()
         start_it = self.current_learning_iteration
@@ -109,40 +114,52 @@ class AvistRunner(OnPolicyRunner):
         running = torch.zeros(self.env.num_envs)
         self._returns: list[float] = []
         self._goal_distance: list[float] = []
-        for it in range(start_it, total_it):
-            self._apply_curriculum()
-            start = time.time()
-            with one_torch_thread(), torch.inference_mode():  # idle OpenMP workers would slow the physics (agents/threads.py)
-                for _ in range(self.cfg["num_steps_per_env"]):
-                    actions = self.alg.act(obs)
-                    obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
-                    obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
-                    self.alg.process_env_step(obs, rewards, dones, extras)
-                    self.logger.process_env_step(rewards, dones, extras, None)
-                    running += rewards.cpu() / scale
-                    ended = dones.cpu() > 0
-                    self._returns.extend(running[ended].tolist())
-                    running[ended] = 0.0
-                    self._goal_distance.append(extras["log"].get("/goal_distance", float("nan")))
-                collect_time = time.time() - start
+        try:
+            for it in range(start_it, total_it):
+                self._apply_curriculum()
                 start = time.time()
-                self.alg.compute_returns(obs)
-            loss_dict = self.alg.update()
-            learn_time = time.time() - start
-            self.agent_steps += rows
-            self.current_learning_iteration = it + 1
-            row = self._history_row(it, time.perf_counter() - t_start, rows / (collect_time + learn_time))
-            with contextlib.redirect_stdout(io.StringIO()):  # keep rsl-rl's TensorBoard scalars, not its console block
-                self.logger.log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time,
-                                loss_dict=loss_dict, learning_rate=self.alg.learning_rate, action_std=self.alg.get_policy().output_std,
-                                rnd_weight=None)
+                with one_torch_thread(), torch.inference_mode():  # idle OpenMP workers would slow the physics (agents/threads.py)
+                    for _ in range(self.cfg["num_steps_per_env"]):
+                        actions = self.alg.act(obs)
+                        obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
+                        if self.cfg.get("check_for_nan", True):  # rsl-rl's own check: a NaN or inf stops training, named
+                            check_nan(obs, rewards, dones)
+                        obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                        self.alg.process_env_step(obs, rewards, dones, extras)
+                        self.logger.process_env_step(rewards, dones, extras, None)
+                        running += rewards.cpu() / scale
+                        ended = dones.cpu() > 0
+                        self._returns.extend(running[ended].tolist())
+                        running[ended] = 0.0
+                        self._goal_distance.append(extras["log"].get("/goal_distance", float("nan")))
+                    collect_time = time.time() - start
+                    start = time.time()
+                    self.alg.compute_returns(obs)
+                loss_dict = self.alg.update()
+                bad = [k for k, v in loss_dict.items() if not np.isfinite(v)]
+                if bad:
+                    raise FloatingPointError(f"PPO update {it + 1}: non-finite loss {bad} ({loss_dict}); "
+                                             "lower agent.algorithm.learning_rate or check the rewards' scale")
+                learn_time = time.time() - start
+                self.agent_steps += rows
+                self.current_learning_iteration = it + 1
+                row = self._history_row(it, time.perf_counter() - t_start, rows / (collect_time + learn_time))
+                with contextlib.redirect_stdout(io.StringIO()):  # keep rsl-rl's TensorBoard scalars, not its console block
+                    self.logger.log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time,
+                                    loss_dict=loss_dict, learning_rate=self.alg.learning_rate, action_std=self.alg.get_policy().output_std,
+                                    rnd_weight=None)
+                if bar is not None:
+                    bar.update(1 if wall_seconds is None else min(time.perf_counter() - t_start, wall_seconds) - bar.n)
+                    bar.set_postfix(ret=f"{row['mean_return']:.1f}", cov=f"{row['coverage']:.3f}", sps=f"{row['steps_per_s']:.0f}")
+                if self.logger.writer is not None and (it + 1) % self.cfg["save_interval"] == 0:
+                    self.save(os.path.join(self.logger.log_dir, f"model_{it + 1}.pt"))
+                if wall_seconds is not None and time.perf_counter() - t_start >= wall_seconds:
+                    break
+        except BaseException:  # as rsl-rl's loop: close the run as aborted (KeyboardInterrupt, a NaN, ...), then re-raise
             if bar is not None:
-                bar.update(1 if wall_seconds is None else min(time.perf_counter() - t_start, wall_seconds) - bar.n)
-                bar.set_postfix(ret=f"{row['mean_return']:.1f}", cov=f"{row['coverage']:.3f}", sps=f"{row['steps_per_s']:.0f}")
-            if self.logger.writer is not None and (it + 1) % self.cfg["save_interval"] == 0:
-                self.save(os.path.join(self.logger.log_dir, f"model_{it + 1}.pt"))
-            if wall_seconds is not None and time.perf_counter() - t_start >= wall_seconds:
-                break
+                bar.close()
+            self.logger.abort_logging_writer()
+            raise
         if bar is not None:
             bar.close()
         if self.logger.writer is not None:
