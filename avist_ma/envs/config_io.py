@@ -157,7 +157,7 @@ def _with_path(message: str, path: str, names: list[str]) -> str:
     section = path.rsplit(".", 1)[-1]
     if message.startswith(section + "."):
         message = message[len(section) + 1:]
-    first = message.split("=", 1)[0].split(" ", 1)[0].split("[", 1)[0]
+    first = message.split("=", 1)[0].split(" ", 1)[0].split("[", 1)[0].split(".", 1)[0]
     return f"{path}.{message}" if first in names else f"{path}: {message}"
 
 
