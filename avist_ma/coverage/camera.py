@@ -60,12 +60,6 @@ class CameraConfig:
     def cos_max_incidence(self) -> float:
         return float(np.cos(np.deg2rad(self.max_incidence_deg)))
 
-    @property
-    def half_diagonal_fov(self) -> float:
-        """Half-angle of the cone that circumscribes the field of view, rad."""
-        th, tv = np.tan(np.deg2rad(self.hfov_deg) / 2), np.tan(np.deg2rad(self.vfov_deg) / 2)
-        return float(np.arctan(np.hypot(th, tv)))
-
     def world_pose(self, position: np.ndarray, quaternion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Camera positions [..., 3] and camera-to-world rotations [..., 3, 3] from agent poses."""
         body = quat_to_matrix(quaternion)

@@ -99,13 +99,11 @@ class AvistParallelEnv(ParallelEnv):
             self._renderer.camera.distance = 1.5 * max(5.0, float(np.ptp(world.position[0], axis=0).max()))
         overview = self._renderer.render(world.position[0], world.quaternion[0])
         cam_pos, cam_rot = self.core.config.coverage.camera.world_pose(world.position[0], world.quaternion[0])
+        cam = self.core.config.coverage.camera
         k = len(self.possible_agents)
         tile_w = 640 // max(k, 1)
-        tiles = []
-        for j in range(k):
-            view = self._renderer.render_view(cam_pos[j], cam_rot[j][:, 0])
-            step = max(1, 640 // tile_w)
-            tiles.append(view[::step, ::step][: 480 // step, :tile_w])
+        height = max(1, int(tile_w * np.tan(np.deg2rad(cam.vfov_deg) / 2) / np.tan(np.deg2rad(cam.hfov_deg) / 2)))
+        tiles = [self._renderer.camera_view(cam_pos[j], cam_rot[j], cam.hfov_deg, cam.vfov_deg, height=height)[:, :tile_w] for j in range(k)]
         strip = np.concatenate(tiles, axis=1)
         strip = np.pad(strip, ((0, 0), (0, 640 - strip.shape[1]), (0, 0)))
         return np.concatenate([overview, strip], axis=0)

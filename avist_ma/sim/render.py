@@ -25,7 +25,8 @@ AGENT_RGBA = (0.95, 0.55, 0.1, 1.0)
 def build_render_model(
     target: Target, morphologies: Sequence[Morphology] = (), extent: float | None = None, marker_radius: float = 0.0
 ) -> mujoco.MjModel:
-    """A static model: the target's parts as mesh geoms, one mocap box per agent, lights.
+    """A static model: the target's parts as mesh geoms, one mocap box per agent, lights, and a
+    mocap camera (``view``) that :meth:`SceneRenderer.camera_view` places at an agent's camera.
 
     ``extent`` (m) sets the scene size that MuJoCo scales its clipping planes by; by default the
     target's bounding radius, at least 30 m so agents flying around it stay in view.
@@ -57,6 +58,11 @@ def build_render_model(
     light.pos = [0.0, 0.0, 3.0 * target.bounding_radius]
     light.dir = [0.3, 0.2, -1.0]
     light.diffuse = [0.7, 0.7, 0.7]
+    view = world.add_body()  # the inspection camera: a mocap body holding a MuJoCo camera (last mocap index)
+    view.name = "view_camera"
+    view.mocap = True
+    camera = view.add_camera()
+    camera.name = "view"
     for k, m in enumerate(morphologies):
         body = world.add_body()
         body.name = f"agent{k}"
@@ -95,31 +101,61 @@ class SceneRenderer:
         self.data = mujoco.MjData(self.model)
         self._renderer = mujoco.Renderer(self.model, height=height, width=width)
         self.camera = overview_camera(np.zeros(3), target.bounding_radius)
+        self._view_renderers: dict[tuple[int, int], mujoco.Renderer] = {}
 
     def render(self, positions: np.ndarray | None = None, quaternions: np.ndarray | None = None) -> np.ndarray:
         """RGB image [H, W, 3] uint8 with agents at ``positions`` [K, 3] and ``quaternions`` [K, 4]."""
-        if positions is not None:
-            self.data.mocap_pos[:] = positions
-        if quaternions is not None:
-            self.data.mocap_quat[:] = quaternions
+        self._place_agents(positions, quaternions)
         mujoco.mj_forward(self.model, self.data)
         self._renderer.update_scene(self.data, camera=self.camera)
         return self._renderer.render().copy()
 
-    def render_view(self, position: np.ndarray, forward: np.ndarray) -> np.ndarray:
-        """RGB image from a camera at ``position`` looking along ``forward`` (world z up)."""
-        f = np.asarray(forward, dtype=float) / np.linalg.norm(forward)
-        view = mujoco.MjvCamera()
-        view.type = mujoco.mjtCamera.mjCAMERA_FREE
-        view.lookat[:] = np.asarray(position) + f  # a free camera sits at lookat - distance * forward
-        view.distance = 1.0
-        view.azimuth = float(np.degrees(np.arctan2(f[1], f[0])))
-        view.elevation = float(np.degrees(np.arcsin(np.clip(f[2], -1.0, 1.0))))
-        self._renderer.update_scene(self.data, camera=view)
-        return self._renderer.render().copy()
+    def _place_agents(self, positions, quaternions) -> None:
+        k = self.model.nmocap - 1  # mocap 0 is the view camera
+        if positions is not None:
+            self.data.mocap_pos[1:] = np.asarray(positions).reshape(k, 3)
+        if quaternions is not None:
+            self.data.mocap_quat[1:] = np.asarray(quaternions).reshape(k, 4)
+
+    def camera_view(self, position: np.ndarray, rotation: np.ndarray, hfov_deg: float, vfov_deg: float, height: int = 120,
+                    segmentation: bool = False, positions=None, quaternions=None) -> np.ndarray:
+        """What an inspection camera sees: its exact pose (``position`` [3] m, camera-to-world ``rotation``
+        [3, 3], +x the boresight, as ``CameraConfig.world_pose`` gives it, roll included) and field of
+        view (``vfov_deg`` as MuJoCo's fovy, the image's aspect set so that the horizontal angle is
+        ``hfov_deg``). RGB [H, W, 3] uint8, or with ``segmentation`` the geom id of each pixel [H, W]
+        (-1: nothing). Agents move to ``positions``/``quaternions`` first when given."""
+        width = max(1, int(round(height * np.tan(np.deg2rad(hfov_deg) / 2) / np.tan(np.deg2rad(vfov_deg) / 2))))
+        key = (width, height)
+        if key not in self._view_renderers:
+            self._view_renderers[key] = mujoco.Renderer(self.model, height=height, width=width)
+        renderer = self._view_renderers[key]
+        self.model.cam_fovy[0] = vfov_deg
+        self._place_agents(positions, quaternions)
+        # MuJoCo's camera looks along its -z with +y up; ours along +x with +z up (+y left)
+        frame = np.asarray(rotation, dtype=float) @ _MUJOCO_CAMERA_AXES
+        quat = np.zeros(4)
+        mujoco.mju_mat2Quat(quat, frame.ravel())
+        self.data.mocap_pos[0], self.data.mocap_quat[0] = position, quat
+        mujoco.mj_forward(self.model, self.data)
+        renderer.update_scene(self.data, camera="view")
+        if not segmentation:
+            return renderer.render().copy()
+        renderer.enable_segmentation_rendering()
+        try:
+            seg = renderer.render().copy()
+        finally:
+            renderer.disable_segmentation_rendering()
+        return np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
 
     def close(self) -> None:
         self._renderer.close()
+        for r in self._view_renderers.values():
+            r.close()
+        self._view_renderers.clear()
+
+
+_MUJOCO_CAMERA_AXES = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+"""Columns: MuJoCo's camera x (right), y (up), z (back) in our camera frame (+x boresight, +y left, +z up)."""
 
 
 def overview_camera(centre: np.ndarray, radius: float) -> mujoco.MjvCamera:
