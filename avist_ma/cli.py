@@ -29,6 +29,7 @@ from avist_ma.sim.world import World
 
 AGENTS = ("ppo", "dreamer", "controller")
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
+"""The source checkout's benchmarks (they are scripts beside the package, not part of a wheel)."""
 
 
 class UsageError(ValueError):
@@ -186,7 +187,9 @@ def _evaluate(spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: b
 
 
 def cmd_bench(args: list[str]) -> int:
-    names = sorted(p.stem for p in BENCH_DIR.glob("*.py")) if BENCH_DIR.is_dir() else []
+    names = sorted(p.stem for p in BENCH_DIR.glob("*.py") if p.stem != "common") if BENCH_DIR.is_dir() else []
+    if not names:
+        raise UsageError(f"no benchmarks at {BENCH_DIR}: they are scripts in the source checkout (install it with pip install -e .)")
     if not args or args[0] in ("-h", "--help"):
         print(f"usage: avist-ma bench NAME [ARGS...]; NAME one of {names}")
         return 0 if args else 2

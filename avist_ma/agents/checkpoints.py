@@ -4,18 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
-
-
-def load_file(path: str | Path):
-    """What ``torch.save`` wrote at ``path``; a clear error when there is nothing or it is unreadable."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
-    try:
-        return torch.load(path, weights_only=False, map_location="cpu")
-    except Exception as exc:
-        raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
+from avist_ma.agents.checkpoint_file import load_file
 
 
 def checkpoint_info(path: str | Path) -> dict:

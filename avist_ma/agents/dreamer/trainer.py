@@ -190,7 +190,7 @@ class DreamerTrainer:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    from avist_ma.agents.checkpoints import load_file
+    from avist_ma.agents.checkpoint_file import load_file
 
     path = Path(path)
     state = load_file(path)

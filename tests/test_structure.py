@@ -1,0 +1,71 @@
+"""The package's shape: modules stay small, no module reaches into another's private names, no import circles."""
+
+import ast
+import importlib
+import pkgutil
+import sys
+from pathlib import Path
+
+import avist_ma
+
+ROOT = Path(avist_ma.__file__).parent
+MODULES = sorted(ROOT.rglob("*.py"))
+
+
+def test_no_module_is_over_about_400_lines():
+    long = {str(p.relative_to(ROOT)): n for p in MODULES if (n := len(p.read_text().splitlines())) > 440}
+    assert not long, long
+
+
+def test_no_private_name_crosses_a_module():
+    """``obj._name`` is allowed on ``self``/``cls`` only (and on modules' own numba kernels, which are called, not reached into)."""
+    crossings = []
+    for path in MODULES:
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+                base = node.value
+                if isinstance(base, ast.Name) and base.id in ("self", "cls"):
+                    continue
+                crossings.append(f"{path.relative_to(ROOT)}:{node.lineno} .{node.attr}")
+    allowed = {".__dict__"}
+    assert [c for c in crossings if not any(c.endswith(a) for a in allowed)] == []
+
+
+def test_no_import_circles():
+    """No module depends on itself through others, counting imports inside functions too; and every module imports."""
+    graph: dict[str, set[str]] = {}
+    for path in MODULES:
+        name = "avist_ma." + ".".join(path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
+        deps = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("avist_ma"):
+                deps.add(node.module)
+            elif isinstance(node, ast.Import):
+                deps |= {a.name for a in node.names if a.name.startswith("avist_ma")}
+        graph[name] = deps
+
+    def resolve(dep):  # ``from avist_ma.envs import terms`` depends on the module or the package
+        return dep if dep in graph else None
+
+    state: dict[str, int] = {}
+    cycle: list[str] = []
+
+    def visit(node, stack):
+        state[node] = 1
+        for dep in map(resolve, graph.get(node, ())):
+            if dep is None or dep == node or node.startswith(dep + "."):  # a package's own __init__ re-exports
+                continue
+            if state.get(dep) == 1:
+                cycle.extend(stack[stack.index(dep):] + [dep])
+                return
+            if dep not in state:
+                visit(dep, stack + [dep])
+        state[node] = 2
+
+    for name in graph:
+        if name not in state and not cycle:
+            visit(name, [name])
+    assert not cycle, " -> ".join(cycle)
+    for info in pkgutil.walk_packages(avist_ma.__path__, "avist_ma."):
+        importlib.import_module(info.name)
+    assert "avist_ma.envs.core" in sys.modules
