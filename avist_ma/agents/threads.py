@@ -1,10 +1,9 @@
 """Act on one torch thread while the env steps (PPO's collection loop).
 
 A forward pass on two threads leaves torch's idle OpenMP workers spinning for a while after
-it, on the cores the physics rollout that follows needs: at 64 envs x 4 agents on 2 cores the
-env step took 30 % longer (measured with PPO: 40 iterations of ``track``, env.step 4.5-4.8 s
--> 3.1-3.4 s). Learning updates, with the env idle, keep every thread. Dreamer's acting (a
-recurrent model, heavier per row) measured no faster on one thread, so it keeps both.
+it, on the cores the physics rollout that follows needs, and on a small CPU the env step
+slows by about a third. Learning updates, with the env idle, keep every thread. Dreamer's
+acting (a recurrent model, heavier per row) is no faster on one thread, so it keeps both.
 """
 
 from __future__ import annotations

@@ -49,8 +49,8 @@ def _morton(points: np.ndarray, bits: int = 10) -> np.ndarray:
 class RayCaster:
     """First-hit distances against a triangle mesh (embree), optionally split over threads.
 
-    One thread by default: measured here, 50k rays took 6.9 ms on one thread and 10.7 ms
-    split over two (embreex holds the GIL for part of each call)."""
+    One thread by default: splitting a batch over two threads is slower, since embreex holds
+    the GIL for part of each call."""
 
     def __init__(self, mesh: trimesh.Trimesh, n_threads: int = 1) -> None:
         self._scene = rtcore_scene.EmbreeScene()
@@ -191,8 +191,8 @@ class Visibility:
         facing = np.arccos(np.clip(cos_facing, -1.0, 1.0)) - spread - self.patch_cone[patch_idx] <= np.deg2rad(cam.max_incidence_deg)
         cam_idx, patch_idx = cam_idx[facing], patch_idx[facing]
 
-        # stage 2: the faces of the surviving patches, tested exactly. (Splitting it over two
-        # threads was measured here: no faster, the arrays are memory-bound.)
+        # stage 2: the faces of the surviving patches, tested exactly (one thread: the arrays
+        # are memory-bound, two are no faster)
         return self._faces_seen(cam_pos.astype(np.float32), cam_rot.astype(np.float32), cam_idx, patch_idx)
 
     def _faces_seen(self, pos32, rot32, cam_idx, patch_idx):

@@ -94,3 +94,55 @@ def sample_faults(rng: np.random.Generator, cfg: FaultConfig, n_agents: int, con
     onset = np.round(rng.uniform(*cfg.onset, size=shape) / control_dt).astype(np.int64)
     efficiency = np.where(failed, np.where(stuck, 0.0, partial), 1.0)
     return efficiency, onset
+
+
+NEVER = np.iinfo(np.int64).max
+"""A step count no episode reaches: no push scheduled."""
+
+
+class PushSchedule:
+    """Each agent's pushes, [N, K]: when the current or next one starts and ends (control steps
+    since reset) and the world-frame wrench [force 3, torque 3] it holds meanwhile."""
+
+    def __init__(self, n_envs: int, n_agents: int, config: PushConfig, control_dt: float) -> None:
+        self.config, self.control_dt = config, control_dt
+        self.start = np.full((n_envs, n_agents), NEVER)
+        self.end = np.full((n_envs, n_agents), NEVER)
+        self.wrench = np.zeros((n_envs, n_agents, 6))
+        self.count = np.zeros((n_envs, n_agents), dtype=np.int64)
+        """Pushes started since reset."""
+        self.steps = max(1, int(round(config.duration / control_dt)))
+        """Control steps a random push lasts."""
+
+    def reset_env(self, i: int, rng: np.random.Generator) -> None:
+        """No push in env ``i``; the first random one (if enabled) drawn from its generator."""
+        self.wrench[i] = 0.0
+        self.count[i] = 0
+        for k in range(self.start.shape[1]):
+            self.start[i, k] = sample_push_gap(rng, self.config, self.control_dt) if self.config.enabled else NEVER
+            self.end[i, k] = NEVER
+
+    def push_now(self, env: int, agent: int, wrench: np.ndarray, step: int, steps: int | None = None) -> None:
+        """Hold ``wrench`` on one agent from control step ``step`` for ``steps`` (default: a random push's length)."""
+        self.wrench[env, agent] = wrench
+        self.start[env, agent] = step
+        self.end[env, agent] = step + (self.steps if steps is None else steps)
+        self.count[env, agent] += 1
+
+    def active_wrench(self, step_count: np.ndarray) -> np.ndarray:
+        """Push wrench held during the current control step, [N, K, 6] (zero where no push)."""
+        step = step_count[:, None]
+        active = (step >= self.start) & (step < self.end)
+        return np.where(active[..., None], self.wrench, 0.0)
+
+    def advance(self, step_count: np.ndarray, rngs: list[np.random.Generator]) -> None:
+        """Start due pushes and schedule the next one after each push ends (rare events only)."""
+        step = step_count[:, None]
+        for i, k in np.argwhere(step >= self.start):
+            if self.end[i, k] == NEVER:  # a push starts at this step
+                self.wrench[i, k] = sample_push_wrench(rngs[i], self.config)
+                self.end[i, k] = self.start[i, k] + self.steps
+                self.count[i, k] += 1
+            elif step[i, 0] >= self.end[i, k]:  # it ended: schedule the next
+                self.start[i, k] = self.end[i, k] + sample_push_gap(rngs[i], self.config, self.control_dt)
+                self.end[i, k] = NEVER

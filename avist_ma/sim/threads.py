@@ -3,8 +3,8 @@
 A matrix product big enough for OpenBLAS to thread (the coverage culling's cameras x patches
 products are) wakes its worker threads, which then busy-wait for more work and take a core
 from the rollout that follows. Single-threaded, those products cost tens of microseconds
-more, and the next physics step runs at full speed (measured at 64 envs x 4 agents on 2 cores:
-the inspect step's rollout 2.2 -> 1.3 ms, the step 62k -> 78-81k agent-steps/s).
+more, and the next physics step runs at full speed (on 2 cores the inspect step's rollout
+takes about 40 % less time).
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ drift on torque-free tumbling (the gyroscopic term is explicit): at 40 Hz a 6U t
 0.37 rad/s loses about 1% of its angular momentum over 100 s, and the error halves when the
 step halves (tests/test_world.py). That error torque is under 1% of any morphology's
 control authority, so it does not matter while thrusters fly the craft. Semi-implicit
-``euler`` is 10-25% faster but diverged in our tests once random thrust spun a 3U/6U up to
+``euler`` is 10-25% faster but diverged in tests once random thrust spun a 3U/6U up to
 a few rad/s; ``implicitfast`` stays bounded (it can only lose energy). ``rk4`` conserves
 momentum to 1e-9 but costs 3x per step: use it for passive-tumbling fidelity.
 
@@ -29,7 +29,7 @@ import numpy as np
 from mujoco import rollout
 
 from avist_ma.assets.spacecraft import NUM_THRUSTERS, Morphology, get_morphology
-from avist_ma.sim.disturbances import sample_faults, sample_push_gap, sample_push_wrench
+from avist_ma.sim.disturbances import PushSchedule, sample_faults
 from avist_ma.sim.mjcf import build_env_model, write_morphology
 from avist_ma.sim.orbit import cw_acceleration
 from avist_ma.sim.rotations import rotate, rotate_inverse
@@ -123,16 +123,12 @@ class World:
         """Thrust each thruster delivers once its fault is active (1 = healthy)."""
         self.fault_onset_step = np.zeros((n, k, NUM_THRUSTERS), dtype=np.int64)
         """Control step (since reset) from which ``fault_efficiency`` applies."""
-        self.push_count = np.zeros((n, k), dtype=np.int64)
-        """Pushes started since reset."""
         self.disturbance_impulse = np.zeros((n, k, 6))
         """World-frame push impulse received since reset: [force * time (N s), torque * time (N m s)]."""
         self.diverged = np.zeros(n, dtype=bool)
         """Envs whose physics blew up in the last step (MuJoCo reset them); reset them yourself."""
-        self._push_start = np.full((n, k), np.iinfo(np.int64).max)
-        self._push_end = np.full((n, k), np.iinfo(np.int64).max)
-        self._push_wrench = np.zeros((n, k, 6))
-        self._push_steps = max(1, int(round(cfg.pushes.duration / cfg.control_dt)))
+        self.pushes = PushSchedule(n, k, cfg.pushes, cfg.control_dt)
+        """Random and explicit pushes: when each starts and ends, and its wrench."""
         self._refresh_morphology_arrays(range(n))
         self.reset(np.arange(n))
 
@@ -177,6 +173,11 @@ class World:
     def linear_velocity_body(self) -> np.ndarray:
         """Centre-of-mass velocity in the body frame, [N, K, 3], m/s."""
         return rotate_inverse(self._qpos_view()[..., 3:], self._qvel_view()[..., :3])
+
+    @property
+    def push_count(self) -> np.ndarray:
+        """Pushes started since reset, [N, K]."""
+        return self.pushes.count
 
     @property
     def mass(self) -> np.ndarray:
@@ -250,19 +251,13 @@ class World:
         self._state[ids] = state
 
         self.step_count[ids] = 0
-        bookkeeping = (self.thrust_fraction, self.fuel_delta_v, self.net_delta_v, self.thruster_on_time,
-                       self.push_count, self.disturbance_impulse)
-        for arr in bookkeeping:
+        for arr in (self.thrust_fraction, self.fuel_delta_v, self.net_delta_v, self.thruster_on_time, self.disturbance_impulse):
             arr[ids] = 0
-        self._push_wrench[ids] = 0.0
-        never = np.iinfo(np.int64).max
         cfg = self.config
         for i in ids:  # resets are rare events: a loop over the reset envs, not per step
             rng = self._rngs[i]
             self.fault_efficiency[i], self.fault_onset_step[i] = sample_faults(rng, cfg.faults, self.n_agents, cfg.control_dt)
-            for k in range(self.n_agents):
-                self._push_start[i, k] = sample_push_gap(rng, cfg.pushes, cfg.control_dt) if cfg.pushes.enabled else never
-                self._push_end[i, k] = never
+            self.pushes.reset_env(i, rng)
 
     def reseed(self, seed: int | Sequence[int | np.random.SeedSequence] | None) -> None:
         """New per-env random streams (as at construction); takes effect from the next reset."""
@@ -313,11 +308,8 @@ class World:
         wrench = np.r_[np.asarray(force, dtype=float).reshape(3), np.asarray(torque, dtype=float).reshape(3)]
         if not np.isfinite(wrench).all():
             raise ValueError(f"push force and torque must be finite, got {wrench}")
-        steps = self._push_steps if duration is None else max(1, int(round(float(duration) / self.config.control_dt)))
-        self._push_wrench[env, agent] = wrench
-        self._push_start[env, agent] = self.step_count[env]
-        self._push_end[env, agent] = self.step_count[env] + steps
-        self.push_count[env, agent] += 1
+        steps = None if duration is None else max(1, int(round(float(duration) / self.config.control_dt)))
+        self.pushes.push_now(env, agent, wrench, int(self.step_count[env]), steps)
 
     # ----------------------------------------------------------------- step
     def thrust_fraction_from_command(self, command: np.ndarray) -> np.ndarray:
@@ -337,7 +329,7 @@ class World:
         u = np.empty(a.shape)
         ctrl = self._control
         thrust_controls(a, cfg.thrust_map == "clip", self.step_count, self.fault_onset_step, self.fault_efficiency, u, ctrl)
-        push = self._active_push_wrench() if cfg.pushes.enabled else None
+        push = self.pushes.active_wrench(self.step_count) if cfg.pushes.enabled else None
         if self._uses_xfrc:
             ctrl[:, :, self._nu :] = self._external_wrench(push).reshape(self.n_envs, 1, -1)
         self._rollout.rollout(
@@ -361,7 +353,7 @@ class World:
                       self.thruster_on_time)
         if push is not None:
             self.disturbance_impulse += push * cfg.control_dt
-            self._advance_pushes()
+            self.pushes.advance(self.step_count, self._rngs)
 
     def _external_wrench(self, push: np.ndarray | None) -> np.ndarray:
         """World-frame xfrc_applied for this control step, [N, nbody, 6] (body 0 = world, zero)."""
@@ -375,24 +367,6 @@ class World:
             mid = pos + vel * (0.5 * self.config.control_dt)
             wrench[:, 1:, :3] += self._mass[..., None] * cw_acceleration(mid, vel, self.config.orbit.mean_motion)
         return wrench
-
-    def _active_push_wrench(self) -> np.ndarray:
-        """Push wrench held during the current control step, [N, K, 6] (zero where no push)."""
-        step = self.step_count[:, None]
-        active = (step >= self._push_start) & (step < self._push_end)
-        return np.where(active[..., None], self._push_wrench, 0.0)
-
-    def _advance_pushes(self) -> None:
-        """Start due pushes and schedule the next one after each push ends (rare events only)."""
-        cfg, step = self.config.pushes, self.step_count[:, None]
-        for i, k in np.argwhere(step >= self._push_start):
-            if self._push_end[i, k] == np.iinfo(np.int64).max:  # a push starts at this step
-                self._push_wrench[i, k] = sample_push_wrench(self._rngs[i], cfg)
-                self._push_end[i, k] = self._push_start[i, k] + self._push_steps
-                self.push_count[i, k] += 1
-            elif step[i, 0] >= self._push_end[i, k]:  # it ended: schedule the next
-                self._push_start[i, k] = self._push_end[i, k] + sample_push_gap(self._rngs[i], cfg, self.config.control_dt)
-                self._push_end[i, k] = np.iinfo(np.int64).max
 
     # ----------------------------------------------------------------- helpers
     def _refresh_morphology_arrays(self, ids) -> None:

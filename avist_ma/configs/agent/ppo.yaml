@@ -1,12 +1,12 @@
 # PPO (rsl-rl-lib) shared by every agent: rows = envs x agents. The baseline every learned
 # comparison runs against (benchmarks/learn_track.py); change it only with a note.
-# From the reference hyperparameters (lr 1e-4, clip 0.1, 16 epochs, gamma 0.997, lambda
-# 0.9, [384, 384]) tuned for a 2-core CPU: fewer epochs and smaller networks, rewards scaled
-# so returns suit the value function, a fixed learning rate (rsl-rl's adaptive schedule drove it
-# to its 1e-5 floor within 20 iterations here) and a small initial action noise (with noise
-# 0.5 random thrust swamps the 0.14 m/s^2 authority; at 0.2 station keeping is learned in ~1M steps).
-# Curriculum (added with a note, issue 6): without it PPO settles on zero thrust on random-walk goals, which
-# outrun its reach before it learns anything; started on still goals and aligned spawns it keeps up as they speed up.
+# From the reference hyperparameters (lr 1e-4, clip 0.1, 16 epochs, gamma 0.997, lambda 0.9,
+# [384, 384]), sized for a 2-core CPU: fewer epochs and smaller networks; rewards scaled so
+# returns suit the value function; a fixed learning rate (rsl-rl's adaptive schedule drives it
+# to its floor on this task); a small initial action noise (large noise swamps a CubeSat's
+# ~0.14 m/s^2 thrust authority). The curriculum starts on still goals and aligned spawns: on
+# full-speed random-walk goals from the start, the goals outrun a policy that has not yet
+# learned to fire, and it settles on zero thrust.
 name: ppo
 n_envs: 64                 # envs of the rsl-rl adapter (x n_agents rows)
 iterations: 1000           # learning iterations (train stops at whichever of these comes first)
