@@ -227,7 +227,7 @@ def _weighted(weights, action, u, u_prev, offset, rel, omega=None, **params):
     """Tracking terms through the registry, as the env computes them."""
     p = rewards.RewardParams(**params)
     omega = np.zeros(offset.shape) if omega is None else omega
-    inputs = rewards.RewardInputs(p, action, u, u_prev, offset, rel, omega, np.full(offset.shape[:-1], np.inf), 1.0,
+    inputs = rewards.RewardInputs(p, action, u, u_prev, offset, rel, omega, np.full(offset.shape[:-1], np.inf), np.full(offset.shape[:-1], np.inf), 1.0,
                                   np.zeros(offset.shape[:-1], bool))
     return rewards.weighted_terms(weights, p, inputs)
 

@@ -72,6 +72,7 @@ class BatchedEnv:
         self.reward_weights = config.resolved_reward
         """Weight of each reward term by name (the task's config with overrides merged)."""
         self.reward_params = config.resolved_reward_params
+        self._reward = rewards.WeightedReward(self.reward_weights, self.reward_params)
         self.max_steps = int(round(config.resolved_episode_seconds / self.world.control_dt))
         self.episode_limit = np.full(n, self.max_steps)
         """Per env: the step count at which the current episode truncates (``max_steps`` after a reset)."""
@@ -241,7 +242,7 @@ class BatchedEnv:
             self.status = self.clearance.check(self.world, self._rotation)[0]
         self.goals.refresh(self.world.step_count)
         newly = self.monitor.update(self.status, self.world.step_count) & self.active
-        components = rewards.weighted_terms(self.reward_weights, self.reward_params, self._reward_inputs(action, newly))
+        components = self._reward(self._reward_inputs(action, newly))
         reward = sum(components.values())
         if not all_active:  # frozen agents earn nothing
             reward = reward * self.active
@@ -287,7 +288,7 @@ class BatchedEnv:
                 new_area = upd.new_area_fraction
                 self.patches.update(upd)
         return rewards.RewardInputs(self.reward_params, action, self.world.thrust_fraction, self.previous_thrust, offset, rel,
-                                    self.world.angular_velocity_body, np.minimum(self.status.target_distance, self.status.agent_distance),
+                                    self.world.angular_velocity_body, self.status.target_distance, self.status.agent_distance,
                                     self.config.safety_margin, collided, new_area)
 
     def _goal_error(self) -> tuple[np.ndarray, np.ndarray]:

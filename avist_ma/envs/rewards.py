@@ -57,8 +57,10 @@ class RewardInputs:
     """Goal attitude in the body frame R^T R_goal [N, K, 3, 3]."""
     angular_velocity: np.ndarray
     """Body rates [N, K, 3], rad/s."""
-    clearance: np.ndarray
-    """Distance to the nearest obstacle (target or teammate) [N, K], m."""
+    target_distance: np.ndarray
+    """Clearance to the target [N, K], m."""
+    agent_distance: np.ndarray
+    """Clearance to the nearest teammate [N, K], m."""
     safety_margin: float
     collided: np.ndarray
     """Agents that collided this step [N, K] bool."""
@@ -67,16 +69,25 @@ class RewardInputs:
     _tracking: np.ndarray | None = field(default=None, repr=False)
 
     @property
+    def clearance(self) -> np.ndarray:
+        """Distance to the nearest obstacle (target or teammate) [N, K], m."""
+        return np.minimum(self.target_distance, self.agent_distance)
+
+    @property
     def tracking(self) -> np.ndarray:
         """The nine unweighted tracking values [9, N, K], in ``TRACKING_TERMS`` order (one compiled pass)."""
         if self._tracking is None:
-            p, shape = self.params, self.goal_offset.shape[:-1]
-            self._tracking = np.zeros((len(TRACKING_TERMS),) + shape)
-            _tracking_kernel(p.position_saturation, p.precision_scale, p.orientation_scale, p.calm_scale,
-                             _rows(self.action, 8), _rows(self.thrust, 8), _rows(self.previous_thrust, 8), _rows(self.goal_offset, 3),
-                             self.goal_attitude.reshape(-1, 3, 3), _rows(self.angular_velocity, 3),
-                             self._tracking.reshape(len(TRACKING_TERMS), -1))
+            self._tracking = self.weighted_tracking(_UNIT_WEIGHTS)
         return self._tracking
+
+    def weighted_tracking(self, weights: np.ndarray) -> np.ndarray:
+        """The tracking values times ``weights`` [9] (row by row), [9, N, K], in one compiled pass."""
+        p, shape = self.params, self.goal_offset.shape[:-1]
+        out = np.zeros((len(TRACKING_TERMS),) + shape)
+        _tracking_kernel(p.position_saturation, p.precision_scale, p.orientation_scale, p.calm_scale, weights,
+                         _rows(self.action, 8), _rows(self.thrust, 8), _rows(self.previous_thrust, 8), _rows(self.goal_offset, 3),
+                         self.goal_attitude.reshape(-1, 3, 3), _rows(self.angular_velocity, 3), out.reshape(len(TRACKING_TERMS), -1))
+        return out
 
 
 @dataclass(frozen=True)
@@ -107,6 +118,7 @@ def reward_term(tracking: bool = False, needs_coverage: bool = False):
 TRACKING_TERMS = ("action_rate", "action_magnitude", "position_tracking", "position_precision", "orientation", "calm",
                   "attitude", "raw_action", "angular_rate")
 """The tracking terms, in the order of the compiled pass's rows."""
+_UNIT_WEIGHTS = np.ones(len(TRACKING_TERMS))
 
 
 @reward_term(tracking=True)
@@ -183,6 +195,9 @@ def collision(x: RewardInputs) -> np.ndarray:
     return x.collided
 
 
+_TRACKING_FNS = {name: REWARD_TERMS[name].fn for name in TRACKING_TERMS}  # the compiled pass stands in for these
+
+
 def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
     if margin <= 0:
         return np.zeros_like(clearance)
@@ -202,14 +217,31 @@ def check_weights(weights: dict, has_coverage: bool, key: str = "env.reward") ->
             raise ValueError(f"{key}.{name}={w!r} is invalid; expected a finite number")
 
 
+class WeightedReward:
+    """The configured terms times their weights, [N, K] each, in definition order. The tracking
+    terms come weighted out of their compiled pass (the same products, one call instead of nine);
+    the plan is made once per env, so a step pays only for the terms themselves."""
+
+    def __init__(self, weights: dict[str, float], params: RewardParams) -> None:
+        rows = {name: i for i, name in enumerate(TRACKING_TERMS)}
+        self.tracking_weights = np.array([params.tracking_scale * weights.get(name, 0.0) for name in TRACKING_TERMS])
+        self.uses_tracking = any(name in weights and REWARD_TERMS[name].fn is _TRACKING_FNS[name] for name in TRACKING_TERMS)
+        self.plan = []
+        for name, term in REWARD_TERMS.items():
+            if name in weights:
+                if name in rows and term.fn is _TRACKING_FNS[name]:
+                    self.plan.append((name, rows[name], None, 0.0))
+                else:
+                    self.plan.append((name, None, term.fn, params.tracking_scale * weights[name] if term.tracking else weights[name]))
+
+    def __call__(self, inputs: RewardInputs) -> dict[str, np.ndarray]:
+        table = inputs.weighted_tracking(self.tracking_weights) if self.uses_tracking else None
+        return {name: table[row] if row is not None else w * fn(inputs) for name, row, fn, w in self.plan}
+
+
 def weighted_terms(weights: dict[str, float], params: RewardParams, inputs: RewardInputs) -> dict[str, np.ndarray]:
-    """Each configured term times its weight, [N, K] each, in definition order."""
-    out = {}
-    for name, term in REWARD_TERMS.items():
-        if name in weights:
-            w = params.tracking_scale * weights[name] if term.tracking else weights[name]
-            out[name] = w * term.fn(inputs)
-    return out
+    """Each configured term times its weight (see :class:`WeightedReward`)."""
+    return WeightedReward(weights, params)(inputs)
 
 
 def component_means(components: dict[str, np.ndarray]) -> dict[str, float]:
@@ -224,8 +256,8 @@ def _rows(x: np.ndarray, width: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _tracking_kernel(saturation, precision_scale, orientation_scale, calm_scale, action, u, u_prev, offset, rel, omega, out):
-    """The unweighted tracking values of agents [M] into ``out`` [9, M], in ``TRACKING_TERMS`` order."""
+def _tracking_kernel(saturation, precision_scale, orientation_scale, calm_scale, w, action, u, u_prev, offset, rel, omega, out):
+    """The tracking values of agents [M] times ``w`` [9] into ``out`` [9, M], in ``TRACKING_TERMS`` order."""
     thrusters = u.shape[1]
     for m in range(action.shape[0]):
         change, magnitude, excess = 0.0, 0.0, 0.0
@@ -244,12 +276,12 @@ def _tracking_kernel(saturation, precision_scale, orientation_scale, calm_scale,
                 err += e * e
         err = np.sqrt(err)  # |R_rel - I|_F in [0, 2 sqrt 2]; its square is 4 (1 - cos theta)
         orient = precision * (1.0 - np.tanh(err / orientation_scale))
-        out[0, m] = change / thrusters
-        out[1, m] = magnitude / thrusters
-        out[2, m] = min(d * d, saturation)
-        out[3, m] = precision
-        out[4, m] = orient
-        out[5, m] = orient * (1.0 - np.tanh(np.sqrt(change) / calm_scale))
-        out[6, m] = err * err / 8.0
-        out[7, m] = excess / thrusters
-        out[8, m] = omega[m, 0] * omega[m, 0] + omega[m, 1] * omega[m, 1] + omega[m, 2] * omega[m, 2]
+        out[0, m] = w[0] * (change / thrusters)
+        out[1, m] = w[1] * (magnitude / thrusters)
+        out[2, m] = w[2] * (min(d * d, saturation))
+        out[3, m] = w[3] * (precision)
+        out[4, m] = w[4] * (orient)
+        out[5, m] = w[5] * (orient * (1.0 - np.tanh(np.sqrt(change) / calm_scale)))
+        out[6, m] = w[6] * (err * err / 8.0)
+        out[7, m] = w[7] * (excess / thrusters)
+        out[8, m] = w[8] * (omega[m, 0] * omega[m, 0] + omega[m, 1] * omega[m, 1] + omega[m, 2] * omega[m, 2])
