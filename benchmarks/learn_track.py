@@ -1,7 +1,10 @@
 """PPO on ``track`` with random velocity goals (the generalist regime) for a fixed wall-clock budget,
 then evaluated on the capsule trajectory (L = 10 m, r = 2 m, 0.25 m/s) beside the classical controller.
 
-    python benchmarks/learn_track.py [--minutes 25] [--out runs/learn_track] [--seed 0]
+    python benchmarks/learn_track.py [--minutes 25] [--out runs/learn_track] [--seed 0] [--export FILE]
+
+With ``--export`` the trained actor is also written as a TorchScript pilot (the inspector's
+``env.inspector.pilot``); the pilot shipped in ``avist_ma/pilots/`` came from this script.
 
 The PPO config is ``configs/agent/ppo.yaml`` as it is (the baseline of later comparisons, with
 its goal-speed and spawn-attitude curriculum); the env departs from the reference task in three
@@ -26,7 +29,7 @@ import json
 import time
 from pathlib import Path
 
-from avist_ma.agents.ppo import load_policy, read_checkpoint, train
+from avist_ma.agents.ppo import export_policy, load_policy, read_checkpoint, train
 from avist_ma.envs.config_io import env_config_from_dict
 from avist_ma.envs.factory import load_config
 from avist_ma.eval import evaluate, make_policy
@@ -39,6 +42,8 @@ def main() -> None:
     parser.add_argument("--out", default="runs/learn_track")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-envs", type=int, default=4)
+    parser.add_argument("--export", default=None, metavar="FILE",
+                        help="also write the trained actor as a TorchScript pilot here (avist_ma/pilots/track_ppo.pt ships one)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="a config override, e.g. env.observe_goal_velocity=true (repeatable; state it with the figures)")
     args = parser.parse_args()
@@ -68,6 +73,13 @@ def main() -> None:
         print(f"{name:>10}: position error settled {m['position_error_settled_mean_m']['mean']:.3f} m (whole episode "
               f"{m['position_error_mean_m']['mean']:.3f}), orientation error settled {m['orientation_error_settled_mean_deg']['mean']:.1f} deg "
               f"(whole {m['orientation_error_mean_deg']['mean']:.1f}), delta-v {m['delta_v_m_s']['mean']:.2f} m/s")
+    if args.export:
+        import shutil
+        import tempfile
+
+        with tempfile.TemporaryDirectory() as tmp:
+            shutil.move(str(export_policy(ckpt, tmp, "jit")), args.export)
+        print(f"pilot written to {args.export}")
     print(f"trained {history[-1]['iteration']} iterations, {history[-1]['agent_steps']:,} agent-steps in {wall:.0f} s; curve {out / 'training_curve.png'}")
     print(json.dumps({
         "algo": "ppo", "agent_steps": history[-1]["agent_steps"], "wall_s": round(wall, 1),

@@ -55,32 +55,39 @@ class UnseenPatches:
         """Unseen share of each patch's reachable area [N, P]."""
         return self.unseen_area / self._area
 
-    def nearest_open(self, position: np.ndarray, rotation: np.ndarray) -> np.ndarray:
-        """For each agent the nearest patch with unseen reachable area: its direction in the body frame,
-        distance (m) and unseen fraction, [N, K, 5] (zeros when every patch is seen)."""
-        out = np.zeros(np.shape(position)[:2] + (5,))
-        _nearest_open_patch(position, rotation, self.centres, self.unseen_fraction, out)
-        return out
+    def nearest_open(self, position: np.ndarray, rotation: np.ndarray | None = None, count: int = 1) -> np.ndarray:
+        """For each agent the ``count`` nearest patches with unseen reachable area, nearest first: each
+        one's direction (in the frame of ``rotation`` [N, K, 3, 3], body to world; world if None),
+        distance (m) and unseen fraction, [N, K, 5 * count] (zeros past the open patches)."""
+        n, k = np.shape(position)[:2]
+        out = np.zeros((n, k, count, 5))
+        rotation = np.broadcast_to(np.eye(3), (n, k, 3, 3)) if rotation is None else rotation
+        _nearest_open_patches(position, rotation, self.centres, self.unseen_fraction, out)
+        return out.reshape(n, k, 5 * count)
 
 
 @numba.njit(cache=True)
-def _nearest_open_patch(pos, rotation, centres, unseen_fraction, out):
-    """:meth:`UnseenPatches.nearest_open` into ``out`` [N, K, 5] (zeros); a patch is open above 1e-9 unseen."""
+def _nearest_open_patches(pos, rotation, centres, unseen_fraction, out):
+    """:meth:`UnseenPatches.nearest_open` into ``out`` [N, K, M, 5] (zeros); a patch is open above 1e-9 unseen."""
+    taken = np.zeros(centres.shape[0], dtype=np.bool_)
     for i in range(pos.shape[0]):
         for a in range(pos.shape[1]):
-            best, best_d2 = -1, np.inf
-            for p in range(centres.shape[0]):
-                if unseen_fraction[i, p] > 1e-9:
-                    d0, d1, d2 = centres[p, 0] - pos[i, a, 0], centres[p, 1] - pos[i, a, 1], centres[p, 2] - pos[i, a, 2]
-                    dist2 = d0 * d0 + d1 * d1 + d2 * d2
-                    if dist2 < best_d2:
-                        best, best_d2 = p, dist2
-            if best < 0:
-                continue
-            d0, d1, d2 = centres[best, 0] - pos[i, a, 0], centres[best, 1] - pos[i, a, 1], centres[best, 2] - pos[i, a, 2]
-            dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
-            size = max(dist, 1e-9)
-            u0, u1, u2 = d0 / size, d1 / size, d2 / size
-            for c in range(3):
-                out[i, a, c] = rotation[i, a, 0, c] * u0 + rotation[i, a, 1, c] * u1 + rotation[i, a, 2, c] * u2
-            out[i, a, 3], out[i, a, 4] = dist, unseen_fraction[i, best]
+            taken[:] = False
+            for slot in range(out.shape[2]):
+                best, best_d2 = -1, np.inf
+                for p in range(centres.shape[0]):
+                    if unseen_fraction[i, p] > 1e-9 and not taken[p]:
+                        d0, d1, d2 = centres[p, 0] - pos[i, a, 0], centres[p, 1] - pos[i, a, 1], centres[p, 2] - pos[i, a, 2]
+                        dist2 = d0 * d0 + d1 * d1 + d2 * d2
+                        if dist2 < best_d2:
+                            best, best_d2 = p, dist2
+                if best < 0:
+                    break
+                taken[best] = True
+                d0, d1, d2 = centres[best, 0] - pos[i, a, 0], centres[best, 1] - pos[i, a, 1], centres[best, 2] - pos[i, a, 2]
+                dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                size = max(dist, 1e-9)
+                u0, u1, u2 = d0 / size, d1 / size, d2 / size
+                for c in range(3):
+                    out[i, a, slot, c] = rotation[i, a, 0, c] * u0 + rotation[i, a, 1, c] * u1 + rotation[i, a, 2, c] * u2
+                out[i, a, slot, 3], out[i, a, slot, 4] = dist, unseen_fraction[i, best]

@@ -22,7 +22,7 @@ from avist_ma.safety.sdf import SDFConfig
 from avist_ma.sim.world import WorldConfig
 
 TASKS = ("track", "inspect")
-GOALS = ("random_walk", "orbit", "mixed") + PATTERNS
+GOALS = ("random_walk", "orbit", "mixed", "learned") + PATTERNS
 COLLISION_RULES = ("respawn", "reset_env", "freeze")
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 """The Hydra configs, shipped inside the package."""
@@ -33,6 +33,38 @@ def task_defaults(task: str) -> dict:
     """The ``env`` block of ``configs/task/<task>.yaml``: the task's reward weights and parameters live there only."""
     with open(CONFIG_DIR / "task" / f"{task}.yaml") as fh:
         return yaml.safe_load(fh)["env"]
+
+
+@dataclass(frozen=True)
+class InspectorConfig:
+    """The decision level of ``goal=learned`` (:mod:`avist_ma.envs.inspector`): every ``decision_seconds``
+    each agent picks a bounded move and a pilot flies it."""
+
+    decision_seconds: float = 1.0
+    """Time between decisions, s (a whole number of control steps)."""
+    max_move: float = 0.5
+    """Largest goal move per decision, m (the goal ramps there at most ``max_move / decision_seconds`` m/s)."""
+    clearance: float = 1.0
+    """Goals stay at least the target's standoff + this from its surface, m."""
+    pilot: str = "controller"
+    """Who flies the goals: ``controller`` (the classical one), ``default`` (the PPO pilot shipped in
+    the package) or a PPO checkpoint path."""
+    patches: int = 4
+    """Nearest patches with unseen reachable area in each observation."""
+    reward: dict[str, float] | None = None
+    """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s ``env.inspector.reward``."""
+
+    def __post_init__(self) -> None:
+        for key in ("decision_seconds", "max_move"):
+            value = getattr(self, key)
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{key}={value!r} is invalid; expected a positive number")
+        if not (np.isfinite(self.clearance) and self.clearance >= 0):
+            raise ValueError(f"clearance={self.clearance!r} is invalid; expected a number >= 0")
+        if int(self.patches) != self.patches or self.patches < 1:
+            raise ValueError(f"patches={self.patches!r} is invalid; expected an integer >= 1")
+        if self.pilot not in ("controller", "default") and not str(self.pilot).endswith(".pt"):
+            raise ValueError(f"pilot={self.pilot!r} is invalid; expected controller, default or a PPO checkpoint (.pt)")
 
 
 @dataclass(frozen=True)
@@ -105,6 +137,8 @@ class EnvConfig:
     """The envs need only what is new (the reward); evaluation sets ``count_views`` for heatmaps."""
     safety: SafetyFilterConfig = field(default_factory=SafetyFilterConfig)
     sdf: SDFConfig = field(default_factory=SDFConfig)
+    inspector: InspectorConfig = field(default_factory=InspectorConfig)
+    """The decision level of ``goal=learned``."""
 
     def __post_init__(self) -> None:
         def bad(key, value, allowed):
@@ -155,6 +189,8 @@ class EnvConfig:
             bad("unseen_patches", self.unseen_patches, "an integer >= 1")
         if self.goal == "orbit" and self.resolved_target is None:
             bad("goal", self.goal, "orbit needs a target")
+        if self.goal == "learned" and self.task != "inspect":
+            bad("goal", self.goal, "learned (the inspector's goals) needs task=inspect")
         if not (np.isfinite(self.action_clip) and self.action_clip >= 1.0):
             bad("action_clip", self.action_clip, "a number >= 1 (the thrust range)")
         check_weights(self.resolved_reward, has_coverage=self.task == "inspect", key="reward")

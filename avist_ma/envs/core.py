@@ -79,6 +79,8 @@ class BatchedEnv:
         self.inspect = config.task == "inspect"
         self.layout = terms.observation_layout(config)
         """Named parts of one agent's observation, in order: [(name, size)]."""
+        self.action_size = NUM_THRUSTERS
+        """One thrust command per thruster, in [-1, 1]."""
 
         target_name = config.resolved_target
         self.target = get_target(target_name) if target_name is not None else None
@@ -197,6 +199,14 @@ class BatchedEnv:
             raise ValueError(f"no agent {agent} in env {env}")
         self.goals.hold(env, agent, position, rotation)
         self.goals.refresh(self.world.step_count)
+        self._goal_error_cache = None
+
+    def set_goals(self, position: np.ndarray, rotation: np.ndarray, velocity: np.ndarray) -> None:
+        """Every agent's goal at once (``goal=learned``: the inspector's decision level sets them each step):
+        position [N, K, 3] m, body-to-world attitude [N, K, 3, 3], velocity [N, K, 3] m/s."""
+        if not self.goals.learned:
+            raise ValueError(f"set_goals is for goal=learned (this env's goals are {self.goals.kind!r}); use set_goal to hold one")
+        self.goals.hold_all(position, rotation, velocity)
         self._goal_error_cache = None
 
     def set_curriculum(self, scale: float) -> None:

@@ -54,9 +54,9 @@ def make(overrides: list[str] = (), adapter: str | None = None, n_envs: int | No
     n_envs = as_count(n_envs if n_envs is not None else cfg.get("n_envs", 1), "n_envs")
     seed = seed if seed is not None else cfg.get("seed", 0)
     if adapter == "batched":
-        from avist_ma.envs.core import BatchedEnv
+        from avist_ma.envs.cores import build_core
 
-        return BatchedEnv(env_cfg, n_envs=n_envs, seed=seed)
+        return build_core(env_cfg, n_envs=n_envs, seed=seed)
     if adapter == "pettingzoo":
         from avist_ma.envs.pettingzoo_env import AvistParallelEnv
 

@@ -42,7 +42,9 @@ class GoalPlanner:
         self._walk_speed = np.ones((n, 1))  # per env: this episode's factor on the walk's step range
         if self.walk is not None:
             self._set_walk_step_range()
-        self.paths = PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed) if self.walk is None else None
+        self.learned = self.kind == "learned"
+        """Goals set from outside every step (:meth:`hold_all`: the inspector's decision level)."""
+        self.paths = PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed) if self.walk is None and not self.learned else None
         if self.kind == "orbit":
             self._orbits = self._build_orbits()
             pts = np.stack([p for p, _ in self._orbits])
@@ -60,6 +62,7 @@ class GoalPlanner:
         """Agents whose goal is a fixed pose (:meth:`hold`) until their env resets."""
         self._held_position = np.zeros((n, k, 3))
         self._held_rotation = np.tile(np.eye(3), (n, k, 1, 1))
+        self._held_velocity = np.zeros((n, k, 3))
         self.forget_noise()
 
     # ------------------------------------------------------------------ episodes
@@ -71,7 +74,13 @@ class GoalPlanner:
             self._walk_speed[i] = rng.uniform(1.0 - cfg.walk_speed_spread, 1.0)
             self._set_walk_step_range()
         for _ in range(100):
-            if self.walk is not None:
+            if self.learned:  # start off a random stretch of surface (area-weighted), outside the standoff
+                mesh = self.target.mesh
+                faces = rng.choice(len(mesh.faces), size=k, p=mesh.area_faces / mesh.area_faces.sum())
+                lift = self.standoff + self.config.inspector.clearance + 2.0 * cfg.spawn_offset * np.sqrt(3) + self.largest_radius
+                starts = self.push_outside(mesh.triangles_center[faces] + mesh.face_normals[faces] * lift, extra=cfg.inspector.clearance)
+                self.hold_all(starts, self.look_at_surface(starts), np.zeros((k, 3)), env=i)
+            elif self.walk is not None:
                 starts = rng.uniform(-cfg.spawn_box, cfg.spawn_box, (k, 3))
                 if self.field is not None:
                     starts = self.push_outside(starts)
@@ -98,9 +107,9 @@ class GoalPlanner:
                 return
         raise RuntimeError(f"could not place {k} agents {cfg.min_separation} m apart in 100 tries; lower min_separation")
 
-    def push_outside(self, points: np.ndarray) -> np.ndarray:
-        """Move points closer than standoff + spawn slack to the target out along the field's gradient."""
-        need = self.standoff + 2.0 * self.config.spawn_offset * np.sqrt(3) + self.largest_radius
+    def push_outside(self, points: np.ndarray, extra: float = 0.0) -> np.ndarray:
+        """Move points closer than standoff + spawn slack (+ ``extra``) to the target out along the field's gradient."""
+        need = self.standoff + 2.0 * self.config.spawn_offset * np.sqrt(3) + self.largest_radius + extra
         for _ in range(50):
             d, grad, err = self.field.query(points)
             short = d - err < need
@@ -172,6 +181,9 @@ class GoalPlanner:
     # ------------------------------------------------------------------ per step
     def refresh(self, step_count: np.ndarray) -> None:
         """Goal positions and attitudes at each env's current time (``step_count`` [N] control steps)."""
+        if self.learned:
+            self.position, self.rotation, self.velocity = self._held_position.copy(), self._held_rotation.copy(), self._held_velocity.copy()
+            return
         surface_look = self.inspect and self.config.look_at == "surface"
         if self.walk is not None:
             self.position = self.walk.position.copy()
@@ -236,6 +248,19 @@ class GoalPlanner:
         self.held[env, agent] = True
         self._held_position[env, agent], self._held_rotation[env, agent] = position, rotation
 
+    def hold_all(self, position: np.ndarray, rotation: np.ndarray, velocity: np.ndarray, env: int | None = None) -> None:
+        """Set every agent's goal (of env ``env``, or of all envs): position [.., K, 3] m, attitude
+        [.., K, 3, 3], velocity [.., K, 3] m/s (``goal=learned``: the decision level's goals)."""
+        where = slice(None) if env is None else env
+        self._held_position[where], self._held_rotation[where], self._held_velocity[where] = position, rotation, velocity
+        if self.learned:
+            self.refresh(None)
+
+    def look_at_surface(self, points: np.ndarray) -> np.ndarray:
+        """Goal attitudes [..., 3, 3] that point the camera at the nearest surface from ``points`` [..., 3]."""
+        look = look_rotation(-self.field.query(points.reshape(-1, 3))[1].reshape(points.shape), self.up)
+        return look @ self._camera_mount.T if self._camera_mount is not None else look
+
     def set_curriculum(self, scale: float) -> None:
         """Goal speeds at ``scale`` x the configured ones, spawn attitudes near the goal's below 1
         (see :meth:`avist_ma.envs.core.BatchedEnv.set_curriculum`)."""
@@ -244,7 +269,7 @@ class GoalPlanner:
         self.curriculum = float(scale)
         if self.walk is not None:
             self._set_walk_step_range()
-        else:
+        elif self.paths is not None:
             self.paths.speed = self.config.goal_speed * scale
 
     def _set_walk_step_range(self) -> None:

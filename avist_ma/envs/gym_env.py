@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.core import BatchedEnv
+from avist_ma.envs.cores import build_core
 
 
 class AvistGymEnv(gym.Env):
@@ -19,9 +19,9 @@ class AvistGymEnv(gym.Env):
 
     def __init__(self, config: EnvConfig = EnvConfig(n_agents=1), render_mode: str | None = None, cache_dir=None, **overrides) -> None:
         config = replace(config, n_agents=1, auto_reset=False, **overrides)
-        self.core = BatchedEnv(config, n_envs=1, seed=None, cache_dir=cache_dir)
+        self.core = build_core(config, n_envs=1, seed=None, cache_dir=cache_dir)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.core.observation_size,), dtype=np.float32)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(self.core.action_size,), dtype=np.float32)
         self.render_mode = render_mode
         self._pz = None
 
@@ -33,9 +33,10 @@ class AvistGymEnv(gym.Env):
 
     def step(self, action):
         arr = np.asarray(action)
-        if arr.shape != (8,):
-            raise ValueError(f"action must have shape (8,), got {arr.shape}")
-        res = self.core.step(arr.reshape(1, 1, 8))  # the core checks dtype and finiteness
+        size = self.core.action_size
+        if arr.shape != (size,):
+            raise ValueError(f"action must have shape ({size},), got {arr.shape}")
+        res = self.core.step(arr.reshape(1, 1, size))  # the core checks dtype and finiteness
         info = {"reward_terms": {k: float(v[0, 0]) for k, v in res.info["reward_terms"].items()}}
         return res.observation[0, 0], float(res.reward[0, 0]), bool(res.terminated[0, 0]), bool(res.truncated[0, 0]), info
 

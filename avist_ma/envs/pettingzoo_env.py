@@ -10,19 +10,19 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.core import BatchedEnv
+from avist_ma.envs.cores import build_core
 from avist_ma.sim.thrusters import check_array
 
 
 class AvistParallelEnv(ParallelEnv):
-    """Dict-per-agent view of :class:`BatchedEnv` with ``n_envs=1``, ``collision="freeze"``."""
+    """Dict-per-agent view of the batched core with ``n_envs=1``, ``collision="freeze"``."""
 
     metadata = {"name": "avist_ma_v0", "render_modes": ["rgb_array"], "render_fps": 10, "is_parallelizable": True}
 
     def __init__(self, config: EnvConfig = EnvConfig(), render_mode: str | None = None, seed: int | None = None, cache_dir=None) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.core = BatchedEnv(replace(config, collision="freeze", auto_reset=False), n_envs=1, seed=seed, cache_dir=cache_dir)
+        self.core = build_core(replace(config, collision="freeze", auto_reset=False), n_envs=1, seed=seed, cache_dir=cache_dir)
         self.render_mode = render_mode
         self.possible_agents = [f"cubesat_{k}" for k in range(config.n_agents)]
         self.agents: list[str] = []
@@ -35,7 +35,7 @@ class AvistParallelEnv(ParallelEnv):
 
     @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> spaces.Box:
-        return spaces.Box(-1.0, 1.0, shape=(8,), dtype=np.float32)
+        return spaces.Box(-1.0, 1.0, shape=(self.core.action_size,), dtype=np.float32)
 
     def reset(self, seed: int | None = None, options: dict | None = None):
         if seed is not None:
@@ -56,15 +56,16 @@ class AvistParallelEnv(ParallelEnv):
         gone = set(actions) - set(self.agents)
         if gone:
             raise ValueError(f"actions for agent(s) that are done: {sorted(gone)}")
-        batch = np.zeros((1, len(self.possible_agents), 8))
+        size = self.core.action_size
+        batch = np.zeros((1, len(self.possible_agents), size))
         for a, act in actions.items():
             arr = np.asarray(act)
-            if arr.shape != (8,) or arr.dtype.kind not in "fiu":
-                check_array(f"action of {a}", arr, (8,))  # raises, naming what is wrong
+            if arr.shape != (size,) or arr.dtype.kind not in "fiu":
+                check_array(f"action of {a}", arr, (size,))  # raises, naming what is wrong
             batch[0, self._index[a]] = arr
         if not np.isfinite(batch).all():  # one check for the team; then find the agent to name
             for a, act in actions.items():
-                check_array(f"action of {a}", np.asarray(act), (8,))
+                check_array(f"action of {a}", np.asarray(act), (size,))
         res = self.core.step(batch)
         live = list(self.agents)
         cols = [self._index[a] for a in live]

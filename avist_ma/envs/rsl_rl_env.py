@@ -10,7 +10,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.core import BatchedEnv
+from avist_ma.envs.cores import build_core
 from avist_ma.envs.rewards import component_means
 
 
@@ -23,11 +23,11 @@ class AvistRslRlEnv(VecEnv):
         self.reward_scale = float(reward_scale)  # the learner's view only; logged reward terms stay unscaled
         if config.collision == "freeze":
             config = replace(config, collision="respawn")  # rows are fixed: a frozen row would waste the policy's batch
-        self.core = BatchedEnv(replace(config, auto_reset=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir)
+        self.core = build_core(replace(config, auto_reset=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir)
         self.cfg = config
         self.device = device
         self.num_envs = n_envs * config.n_agents
-        self.num_actions = 8
+        self.num_actions = self.core.action_size
         self.max_episode_length = self.core.max_steps
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long, device=device)
         self._obs = self.core.observe()
@@ -47,7 +47,7 @@ class AvistRslRlEnv(VecEnv):
 
     def step(self, actions: torch.Tensor):
         n, k = self.core.n_envs, self.core.n_agents
-        a = actions.detach().to("cpu", torch.float64).numpy().reshape(n, k, 8)
+        a = actions.detach().to("cpu", torch.float64).numpy().reshape(n, k, self.num_actions)
         res = self.core.step(a)
         self._obs = res.observation
         self.episode_length_buf += 1

@@ -19,7 +19,7 @@ class RandomPolicy:
         self.rng = np.random.default_rng(seed)
 
     def act(self, env, obs):
-        return self.rng.uniform(-1.0, 1.0, (env.n_envs, env.n_agents, 8))
+        return self.rng.uniform(-1.0, 1.0, (env.n_envs, env.n_agents, env.action_size))
 
 
 class ZeroPolicy:

@@ -38,18 +38,18 @@ class RowStep:
 
 class AvistRows:
     def __init__(self, config, n_envs: int = 16, seed: int = 0, reward_scale: float = 1.0) -> None:
-        from avist_ma.envs.core import BatchedEnv
+        from avist_ma.envs.cores import build_core
 
         if not (np.isfinite(reward_scale) and reward_scale > 0):
             raise ValueError(f"reward_scale must be a positive number, got {reward_scale}")
         if config.collision == "freeze":
             config = replace(config, collision="respawn")  # fixed rows: a frozen row would waste the batch
         self.cfg = config
-        self.core = BatchedEnv(replace(config, auto_reset=True), n_envs=n_envs, seed=seed)
+        self.core = build_core(replace(config, auto_reset=True), n_envs=n_envs, seed=seed)
         self.core.stagger_episodes(np.random.default_rng(seed))
         self.n_envs, self.n_agents = n_envs, config.n_agents
         self.rows = n_envs * config.n_agents
-        self.obs_size, self.act_size = self.core.observation_size, 8
+        self.obs_size, self.act_size = self.core.observation_size, self.core.action_size
         self.reward_scale = float(reward_scale)
 
     def reset(self) -> np.ndarray:
@@ -62,7 +62,7 @@ class AvistRows:
 
     def step(self, actions: np.ndarray) -> RowStep:
         n, k = self.n_envs, self.n_agents
-        res = self.core.step(np.asarray(actions, np.float64).reshape(n, k, 8))
+        res = self.core.step(np.asarray(actions, np.float64).reshape(n, k, self.act_size))
         env_ended = res.info["reset_envs"]
         if self.cfg.collision == "reset_env":
             env_ended = env_ended | res.terminated.any(axis=1)

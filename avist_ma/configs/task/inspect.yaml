@@ -21,6 +21,12 @@ env:
     coverage: 3000.0           # x newly seen area / total area (the team's reward, to every agent)
     proximity: -1.0            # x ((margin - clearance) / margin)^2 inside env.safety_margin
     collision: -10000.0        # once, when the agent collides
+  inspector:                   # the decision level of env.goal=learned (avist_ma/envs/inspector.py)
+    reward:                    # per decision, weight x term (DECISION_TERMS there)
+      coverage: 100.0          # x newly seen reachable area / reachable area (the team's, to every agent)
+      delta_v: -0.5            # x delta-v spent, m/s
+      proximity: -1.0          # x ((margin - clearance) / margin)^2 at the decision's closest
+      collision: -100.0        # once, when the agent collides
   reward_params:
     tracking_scale: 0.004807692307692308   # 1/208
     position_saturation: 8.0

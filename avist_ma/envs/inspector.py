@@ -1,0 +1,228 @@
+"""The decision level of inspection (``task=inspect env.goal=learned``): each agent picks its next goal, a pilot flies it.
+
+Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
+``max_move`` m in the target frame; the goal is kept outside the standoff (+ ``clearance``) and
+its attitude points the camera at the nearest surface. Over the decision the goal ramps from
+where it was to where it is going (a steady velocity the pilot can follow) while the pilot,
+the classical controller or a thrust-level PPO policy, flies it at the control rate.
+
+:class:`InspectorEnv` has the batched core's interface (``reset``, ``step`` -> StepResult,
+``observe``, ``state``, arrays [N, K, ...]), so the PettingZoo, gymnasium and rsl-rl adapters serve
+it like any task. Its reward per decision is a weighted sum of the terms in ``DECISION_TERMS``
+(weights under ``env.inspector.reward`` in ``configs/task/inspect.yaml``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from avist_ma.envs import terms
+from avist_ma.envs.config import EnvConfig, task_defaults
+from avist_ma.envs.core import BatchedEnv, StepResult
+from avist_ma.envs.rewards import proximity_penalty
+from avist_ma.sim.thrusters import check_array
+
+PILOT_DIR = Path(__file__).resolve().parents[1] / "pilots"
+"""The pilots shipped inside the package."""
+
+
+@dataclass
+class DecisionOutcome:
+    """What happened over one decision, [N, K] unless noted."""
+
+    new_coverage: np.ndarray
+    """Newly seen reachable area / reachable area, per env [N] (the team's)."""
+    delta_v: np.ndarray
+    """Fuel-equivalent delta-v spent, m/s."""
+    clearance: np.ndarray
+    """Smallest clearance to the target or a teammate, m."""
+    safety_margin: float
+    collided: np.ndarray
+
+
+DECISION_TERMS = {
+    "coverage": lambda o: np.broadcast_to(o.new_coverage[:, None], o.collided.shape).copy(),
+    "delta_v": lambda o: o.delta_v,
+    "proximity": lambda o: proximity_penalty(o.clearance, o.safety_margin),
+    "collision": lambda o: o.collided.astype(float),
+}
+"""Decision-level reward terms by name: the team's new reachable coverage, delta-v, closeness inside the margin, collisions."""
+
+
+class InspectorEnv:
+    """N envs x K agents at the decision level over a :class:`BatchedEnv` flown by a pilot."""
+
+    def __init__(self, config: EnvConfig, n_envs: int = 1, seed: int | None = 0, cache_dir=None, pilot=None) -> None:
+        if config.resolved_goal != "learned":
+            raise ValueError(f"InspectorEnv is the decision level of goal=learned, got goal={config.resolved_goal!r}")
+        icfg = config.inspector
+        self.config = config
+        self.core = BatchedEnv(replace(config, auto_reset=False, observe_goal_velocity=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir)
+        dt = self.core.world.control_dt
+        steps = icfg.decision_seconds / dt
+        if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
+            raise ValueError(f"env.inspector.decision_seconds={icfg.decision_seconds!r} is invalid; expected a whole number "
+                             f"of control steps ({dt:g} s each)")
+        self.decision_steps = int(round(steps))
+        self.pilot = pilot if pilot is not None else make_pilot(icfg.pilot)
+        self.n_envs, self.n_agents = self.core.n_envs, self.core.n_agents
+        self.world, self.target, self.coverage, self.active = self.core.world, self.core.target, self.core.coverage, self.core.active
+        self.max_steps = self.core.max_steps // self.decision_steps
+        """Decisions per episode."""
+        self.episode_limit = np.full(self.n_envs, self.max_steps)
+        self.decision_count = np.zeros(self.n_envs, dtype=np.int64)
+        self.action_size = 3
+        """A goal move in the target frame, in units of ``max_move``."""
+        self.layout = [("position", 3), ("velocity", 3), ("surface_distance", 1), ("surface_direction", 3),
+                       ("teammates", 7 * config.neighbors), ("coverage", 1), ("unseen_patches", 5 * icfg.patches)]
+        """Named parts of one agent's observation (all in the target frame)."""
+        weights = {**task_defaults("inspect").get("inspector", {}).get("reward", {}), **(icfg.reward or {})}
+        unknown = sorted(set(weights) - set(DECISION_TERMS))
+        if unknown:
+            raise ValueError(f"env.inspector.reward: unknown term(s) {unknown}; known: {list(DECISION_TERMS)}")
+        self.reward_weights = weights
+        self.goal = self.core.goal_position.copy()
+        """Each agent's goal at the end of the last decision [N, K, 3], m."""
+
+    @property
+    def observation_size(self) -> int:
+        return sum(size for _, size in self.layout)
+
+    @property
+    def curriculum(self) -> float:
+        return self.core.curriculum
+
+    def set_curriculum(self, scale: float) -> None:
+        """The core's curriculum (spawn attitudes and motion; the goals are the decision level's own)."""
+        self.core.set_curriculum(scale)
+
+    # ------------------------------------------------------------------ episodes
+    def reseed(self, seed) -> None:
+        self.core.reseed(seed)
+
+    def reset(self, env_ids=None) -> np.ndarray:
+        ids = np.arange(self.n_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        self.core.reset(ids)
+        self.goal[ids] = self.core.goal_position[ids]
+        self.decision_count[ids] = 0
+        self.episode_limit[ids] = self.max_steps
+        if hasattr(self.pilot, "reset"):
+            self.pilot.reset()
+        return self.observe()
+
+    def stagger_episodes(self, rng: np.random.Generator) -> None:
+        """Truncate each env's current episode at a random decision (a learner's batch then holds every phase)."""
+        self.episode_limit = np.maximum(self.decision_count + 1, rng.integers(1, self.max_steps + 1, self.n_envs))
+
+    # ------------------------------------------------------------------ step
+    def step(self, action: np.ndarray) -> StepResult:
+        """One decision for every agent: actions [N, K, 3] in [-1, 1] (clipped), then ``decision_steps`` pilot steps."""
+        core, icfg = self.core, self.config.inspector
+        action = np.clip(check_array("action", action, (self.n_envs, self.n_agents, 3)), -1.0, 1.0)
+        move = action * icfg.max_move
+        length = np.linalg.norm(move, axis=-1, keepdims=True)
+        move *= np.minimum(1.0, icfg.max_move / np.maximum(length, 1e-12))  # at most max_move in any direction
+        move *= self.active[..., None]
+        start, end = self.goal, self.project(self.goal + move)
+        look = core.goals.look_at_surface(end)
+        velocity = (end - start) / icfg.decision_seconds
+        coverage_before, fuel_before = core.coverage.coverage_reachable(), self.world.fuel_delta_v.copy()
+        collided = np.zeros((self.n_envs, self.n_agents), dtype=bool)
+        clearance = np.full((self.n_envs, self.n_agents), np.inf)
+        for s in range(1, self.decision_steps + 1):
+            core.set_goals(self.project(start + (end - start) * (s / self.decision_steps)), look, velocity)
+            res = core.step(self.pilot(core, core.observe()))
+            collided |= res.terminated
+            clearance = np.minimum(clearance, np.minimum(core.status.target_distance, core.status.agent_distance))
+        self.goal = end
+        self.decision_count += 1
+        outcome = DecisionOutcome(core.coverage.coverage_reachable() - coverage_before, self.world.fuel_delta_v - fuel_before,
+                                  clearance, self.config.safety_margin, collided)
+        components = {name: w * DECISION_TERMS[name](outcome) for name, w in self.reward_weights.items()}
+        reward = sum(components.values()) * self.active  # frozen agents earn nothing
+        truncated = np.repeat((self.decision_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
+        info = {"reward_terms": components, "collided": collided, "active": self.active.copy(),
+                "goal_distance": np.linalg.norm(self.world.position - end, axis=-1), "coverage": core.coverage.coverage(),
+                "coverage_reachable": core.coverage.coverage_reachable(), "reset_envs": np.zeros(self.n_envs, dtype=bool)}
+        observation = self.observe()
+        if self.config.auto_reset:
+            info["final_observation"] = observation.copy()
+            done = truncated[:, 0] | (~self.active).all(axis=1)
+            if done.any():
+                info["reset_envs"] = done
+                observation = self.reset(np.flatnonzero(done))
+        return StepResult(observation, reward.astype(np.float32), collided, truncated, info)
+
+    def project(self, points: np.ndarray) -> np.ndarray:
+        """``points`` [..., 3] moved out along the distance field's gradient to at least standoff + clearance."""
+        need = self.core.standoff + self.config.inspector.clearance
+        flat = points.reshape(-1, 3).copy()
+        for _ in range(4):  # the field is a distance: one step lands on the level set up to its curvature
+            d, grad, err = self.core.field.query(flat)
+            short = d - err < need
+            if not short.any():
+                break
+            flat[short] += grad[short] * (need - d[short] + err[short] + 1e-3)[:, None]
+        return flat.reshape(points.shape)
+
+    # ------------------------------------------------------------------ observation
+    def observe(self) -> np.ndarray:
+        """Every agent's observation [N, K, D] float32 (target frame), in the order of :attr:`layout`."""
+        core, w = self.core, self.world
+        n, k = self.n_envs, self.n_agents
+        eye = np.broadcast_to(np.eye(3), (n, k, 3, 3))
+        mates = terms.nearest_teammates(w.position, w.linear_velocity, eye, self.active, self.config.neighbors)
+        parts = [w.position, w.linear_velocity, core.clearance.surface_distance[..., None], -core.clearance.surface_normal,
+                 mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
+                 core.patches.nearest_open(w.position, None, self.config.inspector.patches)]
+        obs = np.concatenate(parts, axis=-1, dtype=np.float32)
+        return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
+
+    def state(self, observation: np.ndarray | None = None) -> np.ndarray:
+        """Global state for a centralized critic: every agent's observation and the team coverage, [N, K * D + 1]."""
+        obs = (self.observe() if observation is None else observation).reshape(self.n_envs, -1)
+        return np.concatenate([obs, self.coverage.coverage_reachable()[:, None].astype(np.float32)], axis=1)
+
+    def close(self) -> None:
+        self.core.close()
+
+
+# ----------------------------------------------------------------------------- pilots
+class TorchScriptPilot:
+    """A thrust-level policy exported as TorchScript (``avist_ma.agents.ppo.export_policy``): the first
+    ``obs_size`` values of the core's observation (the track layout with the goal's velocity) in, 8 thrusts out."""
+
+    def __init__(self, path: str | Path, obs_size: int = 26) -> None:
+        import torch
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"env.inspector.pilot: no pilot file at {path}")
+        try:
+            self.module = torch.jit.load(str(path), map_location="cpu")
+        except Exception as exc:
+            raise ValueError(f"env.inspector.pilot: {path} is not a TorchScript pilot (export one with "
+                             f"avist_ma.agents.ppo.export_policy): {exc}") from None
+        self.obs_size = obs_size
+
+    def __call__(self, env, obs: np.ndarray) -> np.ndarray:
+        import torch
+
+        n, k, _ = obs.shape
+        with torch.inference_mode():
+            rows = torch.as_tensor(np.ascontiguousarray(obs[..., : self.obs_size]).reshape(n * k, -1))
+            return self.module(rows).double().numpy().reshape(n, k, -1)
+
+
+def make_pilot(spec: str):
+    """``controller`` (the classical controller), ``default`` (the shipped PPO pilot) or a TorchScript pilot file."""
+    if spec == "controller":
+        from avist_ma.agents.controller import TrackingController  # the classical pilot (it imports nothing of envs)
+
+        return TrackingController()
+    if spec == "default":
+        return TorchScriptPilot(PILOT_DIR / "track_ppo.pt")
+    return TorchScriptPilot(spec)

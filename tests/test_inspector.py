@@ -1,0 +1,157 @@
+"""The decision level of inspection (goal=learned): spaces in every adapter, goals outside the standoff,
+the centralized critic's input, determinism, the classical inspectors, clear errors."""
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+from pettingzoo.test import parallel_api_test
+
+import avist_ma
+from avist_ma.agents.inspectors import GreedyInspector, RandomInspector
+from avist_ma.envs import EnvConfig
+from avist_ma.envs.cores import build_core
+from avist_ma.envs.inspector import InspectorEnv
+from avist_ma.envs.pettingzoo_env import AvistParallelEnv
+from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+
+VENUS = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=3, episode_seconds=6.0)
+
+
+def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
+    env = build_core(VENUS, n_envs=2, seed=0)
+    assert isinstance(env, InspectorEnv) and env.action_size == 3 and env.decision_steps == 10 and env.max_steps == 6
+    obs = env.reset()
+    size = 3 + 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches  # the layout, counted by hand
+    assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
+    np.testing.assert_allclose(obs[..., :3], env.world.position, rtol=1e-6)  # the target frame: positions as they are
+    res = env.step(np.zeros((2, 3, 3)))
+    assert res.reward.shape == (2, 3) and set(res.info["reward_terms"]) == {"coverage", "delta_v", "proximity", "collision"}
+    assert np.all(res.info["coverage_reachable"] > 0)  # the cameras look at the surface from the first decision
+    # the centralized critic's input: every agent's observation and the team coverage
+    state = env.state(res.observation)
+    assert state.shape == (2, 3 * size + 1)
+    np.testing.assert_array_equal(state[:, :-1], res.observation.reshape(2, -1))
+    np.testing.assert_allclose(state[:, -1], res.info["coverage_reachable"], rtol=1e-6)
+    env.close()
+
+
+def test_every_adapter_serves_the_inspector():
+    pz = AvistParallelEnv(VENUS, seed=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        parallel_api_test(pz, num_cycles=8)
+    assert pz.action_space("cubesat_0").shape == (3,) and pz.state().shape == (3 * pz.core.observation_size + 1,)
+    pz.close()
+    rows = AvistRslRlEnv(VENUS, n_envs=2, seed=0)
+    obs = rows.get_observations()
+    assert rows.num_actions == 3 and obs["policy"].shape == (6, rows.core.observation_size)
+    assert obs["critic"].shape == (6, rows.core.observation_size * 4 + 1)  # own observation + the global state
+    import torch
+
+    obs, rew, done, extras = rows.step(torch.zeros(6, 3))
+    assert rew.shape == (6,) and done.shape == (6,)
+    rows.close()
+    gym_env = avist_ma.make(["task=inspect", "target=venus_express", "env.goal=learned", "env.n_agents=1", "env.episode_seconds=3"],
+                            adapter="gymnasium")
+    from gymnasium.utils.env_checker import check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(gym_env, skip_render_check=True)
+    gym_env.close()
+
+
+_ENVS = {}
+
+
+def _inspector(target: str) -> InspectorEnv:
+    """One env per target for the property test (building the coverage model is the slow part)."""
+    if target not in _ENVS:
+        _ENVS[target] = InspectorEnv(EnvConfig(task="inspect", target=target, goal="learned", n_agents=2, episode_seconds=60.0),
+                                     n_envs=2, seed=0)
+    return _ENVS[target]
+
+
+@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**31 - 1), st.sampled_from(["venus_express", "iss"]))
+def test_goals_never_come_inside_the_standoff(seed, target):
+    """Whatever the actions (full moves straight at the target included), every goal the pilot is
+    given stays at least standoff + clearance from the surface."""
+    env = _inspector(target)
+    rng = np.random.default_rng(seed)
+    need = env.core.standoff + env.config.inspector.clearance
+    env.reseed(seed)
+    env.reset()
+    for step in range(4):
+        toward = -env.core.clearance.surface_normal if step % 2 else rng.uniform(-1, 1, (2, 2, 3))
+        env.step(toward)
+        d, _, err = env.core.field.query(env.core.goal_position.reshape(-1, 3))
+        assert np.all(d + err >= need - 1e-6), (d.min(), need)
+        np.testing.assert_array_equal(env.goal, env.core.goal_position)  # the ramp ends on the decision's goal
+
+
+def test_the_decision_level_is_deterministic_under_a_seed():
+    def run(seed):
+        env = InspectorEnv(VENUS, n_envs=2, seed=seed)
+        out = [env.observe()]  # the first episode starts at construction
+        rng = np.random.default_rng(7)
+        for _ in range(4):
+            res = env.step(rng.uniform(-1, 1, (2, 3, 3)))
+            out += [res.observation, res.reward]
+        env.reseed(seed)
+        again = env.reset()
+        env.close()
+        return out, again
+
+    a, a_again = run(3)
+    b, _ = run(3)
+    assert all(np.array_equal(x, y) for x, y in zip(a, b))
+    np.testing.assert_array_equal(a_again, a[0])  # a reseed replays the first episode
+    c, _ = run(4)
+    assert not np.array_equal(a[0], c[0])
+
+
+def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
+    def coverage(policy):
+        env = InspectorEnv(EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=40.0,
+                                     auto_reset=False), n_envs=1, seed=5)
+        obs = env.reset()
+        for _ in range(env.max_steps):
+            res = env.step(policy(env, obs))
+            obs = res.observation
+        env.close()
+        return float(res.info["coverage_reachable"][0])
+
+    greedy, random = coverage(GreedyInspector()), coverage(RandomInspector(0))
+    assert greedy > random + 0.05, (greedy, random)
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("env.inspector.decision_seconds=0.15", "env.inspector.decision_seconds=0.15 is invalid; expected a whole number of control steps"),
+        ("env.inspector.decision_seconds=-1", "env.inspector.decision_seconds=-1.0 is invalid"),
+        ("env.inspector.pilot=/nowhere/pilot.pt", "env.inspector.pilot: no pilot file at /nowhere/pilot.pt"),
+        ("env.inspector.pilot=autopilot", "env.inspector.pilot='autopilot' is invalid"),
+        ("env.inspector.reward.sightseeing=1", "env.inspector.reward: unknown term(s) ['sightseeing']"),
+        ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
+    ],
+)
+def test_bad_inspector_settings_name_the_key(override, message):
+    with pytest.raises((ValueError, FileNotFoundError)) as err:
+        avist_ma.make(["task=inspect", "target=venus_express", "env.goal=learned", override])
+    assert message in str(err.value), str(err.value)
+
+
+def test_bad_decisions_are_refused_with_a_clear_error():
+    env = InspectorEnv(VENUS, n_envs=1, seed=0)
+    with pytest.raises(ValueError, match=r"action: expected shape \(1, 3, 3\)"):
+        env.step(np.zeros((1, 3, 8)))
+    bad = np.zeros((1, 3, 3))
+    bad[0, 1, 2] = np.nan
+    with pytest.raises(ValueError, match=r"action: non-finite value nan at index \(0, 1, 2\)"):
+        env.step(bad)
+    env.close()
