@@ -1,7 +1,7 @@
 """The ``avist-ma`` command. Config values are Hydra overrides (``key=value``, ``group=option``).
 
     avist-ma train [agent=ppo|dreamer] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
-    avist-ma eval  [policy=controller|random|zero | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
+    avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
     avist-ma scenario run FILE... [--record] [--out DIR] [--batch N] [--threads N]
     avist-ma scenario list
@@ -277,7 +277,7 @@ HELP = {
              "Everything else is a Hydra override: agent=ppo|dreamer, task=track|inspect, target=gateway|iss|venus_express|none, "
              "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",
     "eval": "Roll out a policy for one episode and write a report folder (metrics.json, trajectory.npz, plots; heatmap for "
-            "inspect). Own keys: policy=controller|random|zero|module:function, checkpoint=CKPT, pattern=circle|rectangle|"
+            "inspect). Own keys: policy=controller|random|zero|greedy|module:function (greedy: the next-best-view inspector of env.goal=learned), checkpoint=CKPT, pattern=circle|rectangle|"
             "capsule|lemniscate|lissajous|spiral, seconds=S, envs=N, out=DIR, video=true. Other keys are Hydra overrides.",
 }
 

@@ -12,6 +12,7 @@ from pettingzoo.test import parallel_api_test
 import avist_ma
 from avist_ma.agents.inspectors import GreedyInspector, RandomInspector
 from avist_ma.envs import EnvConfig
+from avist_ma.envs.config import InspectorConfig
 from avist_ma.envs.cores import build_core
 from avist_ma.envs.inspector import InspectorEnv
 from avist_ma.envs.pettingzoo_env import AvistParallelEnv
@@ -154,4 +155,36 @@ def test_bad_decisions_are_refused_with_a_clear_error():
     bad[0, 1, 2] = np.nan
     with pytest.raises(ValueError, match=r"action: non-finite value nan at index \(0, 1, 2\)"):
         env.step(bad)
+    env.close()
+
+
+def test_the_shipped_pilot_loads_and_tracks_the_capsule():
+    """The PPO pilot in avist_ma/pilots/ (TorchScript, no network) flies the capsule with the mixed team
+    within the error avist_ma/pilots/README.md states (0.15 m after the 20 s spawn transient)."""
+    from avist_ma.envs import BatchedEnv
+    from avist_ma.envs.inspector import make_pilot
+
+    pilot = make_pilot("default")
+    cfg = EnvConfig(task="track", goal="capsule", goal_speed=0.25, n_agents=4, observe_goal_velocity=True, auto_reset=False,
+                    episode_seconds=40.0)
+    env = BatchedEnv(cfg, n_envs=2, seed=1000)
+    obs, errors = env.observe(), []
+    for step in range(env.max_steps):
+        res = env.step(pilot(env, obs))
+        obs = res.observation
+        if (step + 1) * env.step_seconds > 20.0:
+            errors.append(res.info["goal_distance"])
+    env.close()
+    assert np.mean(errors) < 0.15, np.mean(errors)
+    assert np.max(np.mean(errors, axis=0)) < 0.3  # every agent, not only on average
+
+
+def test_the_shipped_pilot_flies_the_inspector():
+    env = InspectorEnv(EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=20.0,
+                                 inspector=InspectorConfig(pilot="default")), n_envs=1, seed=2)
+    obs = env.observe()
+    for _ in range(env.max_steps):
+        res = env.step(np.zeros((1, 2, 3)))  # hold station at the spawn goals
+        obs = res.observation
+    assert not res.terminated.any() and np.all(res.info["goal_distance"] < 0.5)
     env.close()

@@ -127,6 +127,11 @@ class BatchedEnv:
         return out
 
     @property
+    def step_seconds(self) -> float:
+        """Simulated time per :meth:`step`, s (one control step)."""
+        return self.world.control_dt
+
+    @property
     def goal_position(self) -> np.ndarray:
         return self.goals.position
 

@@ -92,6 +92,17 @@ class InspectorEnv:
         return sum(size for _, size in self.layout)
 
     @property
+    def step_seconds(self) -> float:
+        """Simulated time per :meth:`step` (one decision), s."""
+        return self.config.inspector.decision_seconds
+
+    # what evaluation and scenarios read of the env under the decision level
+    status = property(lambda self: self.core.status, doc="Every agent's clearance after the last control step.")
+    goals = property(lambda self: self.core.goals, doc="The core's goal planner (its goals are this level's).")
+    goal_position = property(lambda self: self.core.goal_position)
+    goal_rotation = property(lambda self: self.core.goal_rotation)
+
+    @property
     def curriculum(self) -> float:
         return self.core.curriculum
 

@@ -139,10 +139,10 @@ def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int
     """Build the env (auto-reset off, view counting on for the heatmap), roll ``policy`` out for one episode, write the report."""
     from dataclasses import replace
 
-    from avist_ma.envs.core import BatchedEnv
+    from avist_ma.envs.cores import build_core
 
     cfg = replace(env_config, auto_reset=False, coverage=replace(env_config.coverage, count_views=True))
-    env = BatchedEnv(cfg, n_envs=n_envs, seed=seed)
+    env = build_core(cfg, n_envs=n_envs, seed=seed)
     try:
         traj = rollout(env, policy, reset=False)  # the env's first episode, as a scenario with the same seed flies it
         return write_report(env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds)

@@ -120,7 +120,7 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
     if paths is not None:
         extra["reference_path"] = paths.points[:, :, :: max(1, paths.points.shape[2] // 512)].copy()
     return Trajectory(
-        dt=w.control_dt, max_thrust=np.array([[m.max_thrust for m in team] for team in w.morphologies]), mass=w.mass.copy(),
+        dt=env.step_seconds, max_thrust=np.array([[m.max_thrust for m in team] for team in w.morphologies]), mass=w.mass.copy(),
         fuel_delta_v=w.fuel_delta_v.copy(), morphologies=np.array([m.name for m in w.morphologies[0]]),
         goal=env.goals.kind, task=env.config.task, target=env.target.name if env.target is not None else "", **out, **extra,
     )
