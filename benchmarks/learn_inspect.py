@@ -1,0 +1,146 @@
+"""The learned inspector against the classical ones: PPO on the decision level, evaluated on three targets.
+
+    python benchmarks/learn_inspect.py [--minutes 30] [--seeds 0 1 2] [--jobs 3] [--episodes 10] [--out runs/learn_inspect]
+
+Trains ``experiment=inspector`` (PPO from rsl-rl-lib: one actor shared by every agent, a
+centralized critic on ``state()``; the classical controller as pilot) on the Gateway with the
+mixed 1U/3U/6U/12U team for ``--minutes`` of wall clock per seed (``--jobs`` seeds at once, one
+torch thread each), then flies ``--episodes`` episodes of 600 s per seed on the Gateway, the ISS
+and Venus Express (the last two never seen in training) beside the scripted orbits
+(``experiment=inspection_baseline``), the greedy next-best-view inspector and random goal moves
+(one set of episodes each: they do not train). Prints a table of reachable coverage at 600 s
+(median over seeds x episodes), collisions and delta-v per agent; writes the coverage-over-time
+plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import composed  # noqa: E402
+
+from avist_ma.agents.checkpoints import load_checkpoint_policy  # noqa: E402
+from avist_ma.envs.cores import build_core  # noqa: E402
+from avist_ma.eval.policies import make_policy  # noqa: E402
+
+TARGETS = ("gateway", "iss", "venus_express")
+
+
+def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
+    """``episodes`` episodes as one batch: reachable coverage over time [T, E] (one sample per second),
+    collisions, delta-v per agent (m/s) and the smallest clearance (m)."""
+    env = build_core(replace(env_cfg, auto_reset=False), n_envs=episodes, seed=seed)
+    obs = env.observe()
+    if hasattr(policy, "reset"):
+        policy.reset()
+    every = max(1, int(round(1.0 / env.step_seconds)))
+    curve, collisions, clearance = [env.coverage.coverage_reachable().copy()], 0, np.inf
+    for step in range(env.max_steps):
+        act = policy.act(env, obs) if hasattr(policy, "act") else policy(env, obs)
+        res = env.step(np.asarray(act, dtype=np.float64))
+        obs = res.observation
+        collisions += int(res.terminated.sum())
+        clearance = min(clearance, float(np.minimum(env.status.target_distance, env.status.agent_distance).min()))
+        if (step + 1) % every == 0:
+            curve.append(res.info["coverage_reachable"].copy())
+    out = {"curve": np.array(curve), "collisions": collisions, "delta_v": float(env.world.fuel_delta_v.mean()), "clearance": clearance}
+    env.close()
+    return out
+
+
+def train_seeds(seeds, minutes: float, jobs: int, out: Path) -> dict[int, Path]:
+    """One ``avist-ma train experiment=inspector`` process per seed, ``jobs`` at a time."""
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    pending, running, done = list(seeds), {}, {}
+    while pending or running:
+        while pending and len(running) < jobs:
+            seed = pending.pop(0)
+            run_dir = out / f"ppo_seed{seed}"
+            cmd = [sys.executable, "-m", "avist_ma.cli", "train", "experiment=inspector", f"seed={seed}", f"wall_seconds={minutes * 60}",
+                   "eval=false", f"run_dir={run_dir}"]
+            log = open(out / f"train_seed{seed}.log", "w")
+            running[seed] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), run_dir, log)
+        for seed, (proc, run_dir, log) in list(running.items()):
+            if proc.poll() is not None:
+                log.close()
+                if proc.returncode != 0:
+                    raise RuntimeError(f"training seed {seed} failed; see {out / f'train_seed{seed}.log'}")
+                done[seed] = run_dir / "checkpoint.pt"
+                del running[seed]
+        time.sleep(2.0)
+    return done
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--minutes", type=float, default=30.0, help="training budget per seed, wall-clock minutes")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--jobs", type=int, default=3, help="seeds trained at once")
+    parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per seed and target")
+    parser.add_argument("--out", default="runs/learn_inspect")
+    parser.add_argument("--plot", default="docs/images/learn_inspect_coverage.png")
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+
+    t0 = time.perf_counter()
+    checkpoints = train_seeds(args.seeds, args.minutes, args.jobs, out)
+    train_wall = time.perf_counter() - t0
+    results: dict[str, dict[str, list]] = {}
+    for target in TARGETS:
+        inspector_cfg, _ = composed(["experiment=inspector", f"target={target}"])
+        orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}"])
+        runs = {"learned": [fly(inspector_cfg, load_checkpoint_policy(checkpoints[s]), args.episodes, 1000 + s) for s in args.seeds],
+                "orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
+                "greedy": [fly(inspector_cfg, make_policy("greedy"), args.episodes, 1000)],
+                "random": [fly(inspector_cfg, make_policy("random"), args.episodes, 1000)]}
+        results[target] = runs
+        for name, rs in runs.items():
+            final = np.concatenate([r["curve"][-1] for r in rs])
+            print(f"{target:>13} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min {final.min():.3f}), "
+                  f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} m/s per agent, "
+                  f"min clearance {min(r['clearance'] for r in rs):.2f} m", flush=True)
+    _plot(results, Path(args.plot))
+    summary = {"minutes": args.minutes, "seeds": args.seeds, "episodes": args.episodes, "train_wall_s": round(train_wall, 1)}
+    for target, runs in results.items():
+        for name, rs in runs.items():
+            summary[f"{target}_{name}_coverage"] = round(float(np.median(np.concatenate([r["curve"][-1] for r in rs]))), 4)
+            summary[f"{target}_{name}_collisions"] = sum(r["collisions"] for r in rs)
+            summary[f"{target}_{name}_delta_v"] = round(float(np.mean([r["delta_v"] for r in rs])), 2)
+    print(json.dumps(summary))
+
+
+def _plot(results: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(results), figsize=(4.2 * len(results), 3.6), sharey=True)
+    for ax, (target, runs) in zip(np.atleast_1d(axes), results.items()):
+        for name, rs in runs.items():
+            curves = np.concatenate([r["curve"] for r in rs], axis=1)  # [T, episodes]
+            t = np.arange(len(curves))
+            ax.plot(t, curves.mean(axis=1), lw=1.5, label=name)
+            ax.fill_between(t, curves.min(axis=1), curves.max(axis=1), alpha=0.15)
+        ax.set_title(target), ax.set_xlabel("time (s)")
+    np.atleast_1d(axes)[0].set_ylabel("reachable coverage")
+    np.atleast_1d(axes)[0].legend(loc="lower right")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()
