@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -11,6 +12,17 @@ from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict
 from avist_ma.envs.core import BatchedEnv
 from avist_ma.envs.factory import load_config
+
+
+def save_figure(fig, path: Path) -> Path:
+    """Write a matplotlib figure (its folder made if need be) and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def composed(overrides: list[str]) -> tuple[EnvConfig, dict]:

@@ -54,7 +54,7 @@ from avist_ma.envs.config import EnvConfig
 from avist_ma.eval import evaluate
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import episode_return, track_task  # noqa: E402
+from common import episode_return, save_figure, track_task  # noqa: E402
 
 
 DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16, "minstd": 0.05, "maxstd": 0.2,
@@ -171,10 +171,7 @@ def _plot(results: dict, zero_thrust: tuple, path: Path) -> None:
     ax.plot(*zero_thrust, color="k", ls="--", lw=1.0, label="zero thrust (same curriculum level)")
     ax.set_xlabel("agent-steps"), ax.set_ylabel("mean training-episode return"), ax.set_yscale("symlog", linthresh=100.0)
     ax.legend()
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 if __name__ == "__main__":

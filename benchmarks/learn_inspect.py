@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import composed  # noqa: E402
+from common import composed, save_figure  # noqa: E402
 
 from avist_ma.agents.checkpoints import load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.cores import build_core  # noqa: E402
@@ -136,10 +136,7 @@ def _plot(results: dict, path: Path) -> None:
         ax.set_title(target), ax.set_xlabel("time (s)")
     np.atleast_1d(axes)[0].set_ylabel("reachable coverage")
     np.atleast_1d(axes)[0].legend(loc="lower right")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 if __name__ == "__main__":
