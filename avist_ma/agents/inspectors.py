@@ -44,7 +44,7 @@ class GreedyInspector:
                            p=mesh.areas / mesh.areas.sum())
         points = env.project(mesh.centroids[faces] + mesh.normals[faces] * (core.standoff + env.config.inspector.clearance + self.lift))
         look = core.goals.look_at_surface(points)
-        cam_pos, cam_rot = env.config.coverage.camera.world_pose(points, _quaternions(look))
+        cam_pos, cam_rot = env.config.coverage.camera.pose(points, look)
         cam_idx, face_idx = tracker.visibility.visible(cam_pos, cam_rot)
         self.viewpoints = points
         """Viewpoint positions [V, 3], m (outside the standoff)."""
@@ -90,11 +90,3 @@ class GreedyInspector:
         return action / np.maximum(length, 1.0)  # a full step toward the target, or the rest of the way
 
     __call__ = act
-
-
-def _quaternions(rotation: np.ndarray) -> np.ndarray:
-    """(w, x, y, z) quaternions [..., 4] of rotation matrices [..., 3, 3]."""
-    from scipy.spatial.transform import Rotation
-
-    xyzw = Rotation.from_matrix(rotation.reshape(-1, 3, 3)).as_quat()
-    return xyzw[:, [3, 0, 1, 2]].reshape(rotation.shape[:-2] + (4,))

@@ -62,6 +62,9 @@ class CameraConfig:
 
     def world_pose(self, position: np.ndarray, quaternion: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Camera positions [..., 3] and camera-to-world rotations [..., 3, 3] from agent poses."""
-        body = quat_to_matrix(quaternion)
+        return self.pose(position, quat_to_matrix(quaternion))
+
+    def pose(self, position: np.ndarray, body_rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`world_pose` from body-to-world rotation matrices [..., 3, 3]."""
         mount = quat_to_matrix(np.asarray(self.mount_quaternion, dtype=float))
-        return position + body @ np.asarray(self.mount_position, dtype=float), body @ mount
+        return position + body_rotation @ np.asarray(self.mount_position, dtype=float), body_rotation @ mount

@@ -110,13 +110,7 @@ class GoalPlanner:
     def push_outside(self, points: np.ndarray, extra: float = 0.0) -> np.ndarray:
         """Move points closer than standoff + spawn slack (+ ``extra``) to the target out along the field's gradient."""
         need = self.standoff + 2.0 * self.config.spawn_offset * np.sqrt(3) + self.largest_radius + extra
-        for _ in range(50):
-            d, grad, err = self.field.query(points)
-            short = d - err < need
-            if not short.any():
-                return points
-            points = np.where(short[:, None], points + grad * (need - d + err + 0.1)[:, None], points)
-        return points
+        return self.field.push_out(points, need, slack=0.1)
 
     def _episode_paths(self, rng):
         k, cfg = self.n_agents, self.config
@@ -237,11 +231,7 @@ class GoalPlanner:
         looking at the nearest target surface, or identity in free space) until its env resets."""
         position = np.asarray(position, dtype=float).reshape(3)
         if rotation is None:
-            rotation = np.eye(3)
-            if self.field is not None:
-                rotation = look_rotation(-self.field.query(position[None])[1][0], self.up)
-                if self._camera_mount is not None:
-                    rotation = rotation @ self._camera_mount.T
+            rotation = self.look_at_surface(position[None])[0] if self.field is not None else np.eye(3)
         rotation = np.asarray(rotation, dtype=float).reshape(3, 3)
         if not np.allclose(rotation.T @ rotation, np.eye(3), atol=1e-6) or np.linalg.det(rotation) < 0:
             raise ValueError("goal rotation must be a proper rotation matrix")

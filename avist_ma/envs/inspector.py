@@ -144,7 +144,8 @@ class InspectorEnv:
         collided = np.zeros((self.n_envs, self.n_agents), dtype=bool)
         clearance = np.full((self.n_envs, self.n_agents), np.inf)
         for s in range(1, self.decision_steps + 1):
-            core.set_goals(self.project(start + (end - start) * (s / self.decision_steps)), look, velocity)
+            ramp = end if s == self.decision_steps else self.project(start + (end - start) * (s / self.decision_steps))
+            core.set_goals(ramp, look, velocity)
             res = core.step(self.pilot(core, core.observe()))
             collided |= res.terminated
             clearance = np.minimum(clearance, np.minimum(core.status.target_distance, core.status.agent_distance))
@@ -169,15 +170,7 @@ class InspectorEnv:
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """``points`` [..., 3] moved out along the distance field's gradient to at least standoff + clearance."""
-        need = self.core.standoff + self.config.inspector.clearance
-        flat = points.reshape(-1, 3).copy()
-        for _ in range(4):  # the field is a distance: one step lands on the level set up to its curvature
-            d, grad, err = self.core.field.query(flat)
-            short = d - err < need
-            if not short.any():
-                break
-            flat[short] += grad[short] * (need - d[short] + err[short] + 1e-3)[:, None]
-        return flat.reshape(points.shape)
+        return self.core.field.push_out(points, self.core.standoff + self.config.inspector.clearance, slack=1e-3)
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:

@@ -99,17 +99,19 @@ class RewardTerm:
     """A tracking term: its weight is multiplied by ``RewardParams.tracking_scale``."""
     needs_coverage: bool
     """Reads the coverage update (inspect only)."""
+    row: int | None = None
+    """Its row of the compiled tracking pass, which then computes it weighted (the nine tracking terms)."""
 
 
 REWARD_TERMS: dict[str, RewardTerm] = {}
 """Every reward term by name, in the order they are summed."""
 
 
-def reward_term(tracking: bool = False, needs_coverage: bool = False):
+def reward_term(tracking: bool = False, needs_coverage: bool = False, row: int | None = None):
     """Register a function of :class:`RewardInputs` as the reward term named after it."""
 
     def register(fn):
-        REWARD_TERMS[fn.__name__] = RewardTerm(fn.__name__, fn, tracking, needs_coverage)
+        REWARD_TERMS[fn.__name__] = RewardTerm(fn.__name__, fn, tracking, needs_coverage, row)
         return fn
 
     return register
@@ -121,56 +123,56 @@ TRACKING_TERMS = ("action_rate", "action_magnitude", "position_tracking", "posit
 _UNIT_WEIGHTS = np.ones(len(TRACKING_TERMS))
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=0)
 def action_rate(x: RewardInputs) -> np.ndarray:
     """Mean over thrusters of (u_t - u_{t-1})^2, u the applied thrust fraction."""
     return x.tracking[0]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=1)
 def action_magnitude(x: RewardInputs) -> np.ndarray:
     """Mean over thrusters of u^2 (fuel)."""
     return x.tracking[1]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=2)
 def position_tracking(x: RewardInputs) -> np.ndarray:
     """d^2, saturating at ``position_saturation`` (m^2), d the distance to the goal."""
     return x.tracking[2]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=3)
 def position_precision(x: RewardInputs) -> np.ndarray:
     """P = 1 - tanh(d / precision_scale)."""
     return x.tracking[3]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=4)
 def orientation(x: RewardInputs) -> np.ndarray:
     """P (1 - tanh(|R_rel - I|_F / orientation_scale)): counts only once close to the goal position."""
     return x.tracking[4]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=5)
 def calm(x: RewardInputs) -> np.ndarray:
     """The orientation term x (1 - tanh(|u - u_prev| / calm_scale)): holding still at the goal."""
     return x.tracking[5]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=6)
 def attitude(x: RewardInputs) -> np.ndarray:
     """|R_rel - I|_F^2 / 8 = (1 - cos theta) / 2, at any distance. Not a reference term (weight 0 there):
     the orientation term counts only within ~0.1 m of the goal, this one always."""
     return x.tracking[6]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=7)
 def raw_action(x: RewardInputs) -> np.ndarray:
     """Mean over thrusters of the raw action's excess beyond [-1, 1], squared (keeps unbounded policies bounded)."""
     return x.tracking[7]
 
 
-@reward_term(tracking=True)
+@reward_term(tracking=True, row=8)
 def angular_rate(x: RewardInputs) -> np.ndarray:
     """|omega|^2, (rad/s)^2. Not a reference term (weight 0 there): a learner that cannot yet earn the
     orientation reward may tumble to point its thrusters; a small weight rules that out."""
@@ -193,9 +195,6 @@ def proximity(x: RewardInputs) -> np.ndarray:
 def collision(x: RewardInputs) -> np.ndarray:
     """1 on the step an agent collides."""
     return x.collided
-
-
-_TRACKING_FNS = {name: REWARD_TERMS[name].fn for name in TRACKING_TERMS}  # the compiled pass stands in for these
 
 
 def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
@@ -223,16 +222,15 @@ class WeightedReward:
     the plan is made once per env, so a step pays only for the terms themselves."""
 
     def __init__(self, weights: dict[str, float], params: RewardParams) -> None:
-        rows = {name: i for i, name in enumerate(TRACKING_TERMS)}
-        self.tracking_weights = np.array([params.tracking_scale * weights.get(name, 0.0) for name in TRACKING_TERMS])
-        self.uses_tracking = any(name in weights and REWARD_TERMS[name].fn is _TRACKING_FNS[name] for name in TRACKING_TERMS)
+        self.tracking_weights = np.zeros(len(TRACKING_TERMS))
         self.plan = []
         for name, term in REWARD_TERMS.items():
             if name in weights:
-                if name in rows and term.fn is _TRACKING_FNS[name]:
-                    self.plan.append((name, rows[name], None, 0.0))
-                else:
-                    self.plan.append((name, None, term.fn, params.tracking_scale * weights[name] if term.tracking else weights[name]))
+                w = params.tracking_scale * weights[name] if term.tracking else weights[name]
+                if term.row is not None:
+                    self.tracking_weights[term.row] = w
+                self.plan.append((name, term.row, term.fn, w))
+        self.uses_tracking = any(row is not None for _, row, _, _ in self.plan)
 
     def __call__(self, inputs: RewardInputs) -> dict[str, np.ndarray]:
         table = inputs.weighted_tracking(self.tracking_weights) if self.uses_tracking else None

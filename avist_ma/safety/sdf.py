@@ -207,6 +207,20 @@ class SignedDistanceField:
         """Signed distance only, [...] m."""
         return self.query(points)[0]
 
+    def push_out(self, points: np.ndarray, clearance: float, slack: float = 0.0, iterations: int = 50) -> np.ndarray:
+        """``points`` [..., 3] whose distance (less its error bound) is under ``clearance``, moved out
+        along the gradient to ``clearance + slack``; the others as they are. A few rounds: one step
+        lands on the level set up to its curvature."""
+        points = np.asarray(points, dtype=np.float64)
+        flat = points.reshape(-1, 3)
+        for _ in range(iterations):
+            d, grad, err = self.query(flat)
+            short = d - err < clearance
+            if not short.any():
+                break
+            flat = np.where(short[:, None], flat + grad * (clearance - d + err + slack)[:, None], flat)
+        return flat.reshape(points.shape)
+
 
 @numba.njit(cache=True)
 def _query(p, values, tile_index, real, ints, dist, grad, err):
