@@ -182,6 +182,10 @@ def _evaluate(spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: b
             f"orientation error {m['orientation_error_mean_deg']['mean']:.1f} deg, collisions {m['collisions']['total']}")
     if "coverage" in m:
         line += f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area ({m['coverage']['total_final']:.3f} of all)"
+    if "farthest_from_target_m" in m:
+        line += f", farthest {m['farthest_from_target_m']:.1f} m from the target's box"
+    if m.get("baseline", {}).get("coverage"):
+        line += f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions {m['baseline']['collisions']}"
     print(line + f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})", flush=True)
     return 0
 

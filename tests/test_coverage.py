@@ -8,7 +8,7 @@ from trimesh.ray.ray_triangle import RayMeshIntersector  # pure numpy, independe
 
 from avist_ma.assets.targets import Target, coverage_mesh, lunar_gateway
 from avist_ma.coverage.camera import CameraConfig
-from avist_ma.coverage.export import count_colors, export_ply, heatmap_png
+from avist_ma.coverage.export import UNSEEN_RGB, count_colors, export_ply, heatmap_png, view_bins
 from avist_ma.coverage.tracker import CoverageConfig, CoverageTracker
 from avist_ma.coverage.visibility import RayCaster, Visibility, reachable_faces
 
@@ -260,7 +260,7 @@ def test_deterministic_and_exports(gateway, tmp_path):
     back = trimesh.load(ply, process=False)
     assert len(back.faces) == len(a.mesh.faces)
     np.testing.assert_array_equal(back.visual.face_colors[:, :3], count_colors(a.view_count[0]))
-    assert (count_colors(a.view_count[0])[a.view_count[0] == 0] == [90, 90, 90]).all()
+    assert (count_colors(a.view_count[0])[a.view_count[0] == 0] == UNSEEN_RGB).all()
     with pytest.raises(ValueError, match="one value per face"):
         export_ply(a.mesh, a.view_count[0][:-1], tmp_path / "bad.ply")
     png = render_or_skip(lambda: heatmap_png(a.mesh, a.view_count[0], tmp_path / "heat.png", width=160, height=120))

@@ -25,7 +25,7 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     env = build_core(VENUS, n_envs=2, seed=0)
     assert isinstance(env, InspectorEnv) and env.action_size == 3 and env.decision_steps == 10 and env.max_steps == 6
     obs = env.reset()
-    size = 3 + 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches  # the layout, counted by hand
+    size = 3 + 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints  # the layout, by hand
     assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
     np.testing.assert_allclose(obs[..., :3], env.world.position, rtol=1e-6)  # the target frame: positions as they are
     res = env.step(np.zeros((2, 3, 3)))
@@ -113,6 +113,50 @@ def test_the_decision_level_is_deterministic_under_a_seed():
     np.testing.assert_array_equal(a_again, a[0])  # a reseed replays the first episode
     c, _ = run(4)
     assert not np.array_equal(a[0], c[0])
+
+
+def test_viewpoint_gains_match_a_dense_count_and_the_best_come_first():
+    env = build_core(VENUS, n_envs=2, seed=0)
+    vp, tracker = env.viewpoints, env.coverage
+    rng = np.random.default_rng(1)
+    seen = rng.random(tracker.seen.shape) < 0.5
+    # dense: which reachable faces each viewpoint's camera sees, counted independently of the CSR loop
+    cam_pos, cam_rot = env.config.coverage.camera.pose(vp.points, env.core.goals.look_at_surface(vp.points))
+    cams, faces = tracker.visibility.visible(cam_pos, cam_rot)
+    sees = np.zeros((len(vp), seen.shape[1]))
+    sees[cams, faces] = 1.0
+    dense = (~seen * tracker.mesh.areas * tracker.reachable) @ sees.T
+    gain = vp.gain(seen)
+    np.testing.assert_allclose(gain, dense, rtol=1e-12, atol=1e-12)
+    assert (gain > 0).any() and (gain < vp.gain(np.zeros_like(seen))).any()  # seen faces are taken off
+    origin = rng.normal(0.0, 5.0, (2, 3, 3))
+    best = vp.best(origin, gain, 3).reshape(2, 3, 3, 5)
+    for i in range(2):
+        for a in range(3):
+            distance = np.linalg.norm(vp.points - origin[i, a], axis=1)
+            order = np.argsort(-(gain[i] / tracker.reachable_area) / (distance + 1.0), kind="stable")[:3]
+            np.testing.assert_allclose(best[i, a, :, 3], distance[order])
+            np.testing.assert_allclose(best[i, a, :, :3] * best[i, a, :, 3:4], vp.points[order] - origin[i, a])
+            np.testing.assert_allclose(best[i, a, :, 4], gain[i, order] / tracker.reachable_area)
+    env.close()
+
+
+def test_the_viewpoint_frame_points_its_x_axis_at_the_best_viewpoint():
+    env = build_core(VENUS, n_envs=2, seed=3)
+    obs = env.reset()
+    sl = env.observation_slices["viewpoints"]
+    toward = obs[..., sl][..., :3].astype(float)
+    frame = env.action_frame
+    np.testing.assert_allclose(np.einsum("nkji,nkjl->nkil", frame, frame), np.broadcast_to(np.eye(3), frame.shape), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.det(frame), 1.0, atol=1e-9)
+    np.testing.assert_allclose(frame[..., :, 0], toward, atol=1e-6)  # float32 observation
+    before = env.goal.copy()
+    env.step(np.broadcast_to([1.0, 0.0, 0.0], (2, 3, 3)))
+    moved = env.goal - before
+    along = np.einsum("nkd,nkd->nk", moved, frame[..., :, 0])
+    free = np.isclose(np.linalg.norm(moved, axis=-1), env.config.inspector.max_move)  # not pushed out by the standoff
+    assert free.any() and np.allclose(along[free], env.config.inspector.max_move)
+    env.close()
 
 
 def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():

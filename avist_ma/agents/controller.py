@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from itertools import combinations
 
+import numba
 import numpy as np
 from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
@@ -87,24 +88,44 @@ _LOWER_PAIRS = np.array(list(combinations(range(NUM_THRUSTERS), 2)))
 def _min_fuel_vertex(f0, null, p, rows, upper: bool):
     """Vertices of {z : lo <= f0 + N z <= hi} from pairs of active constraints, the cheapest feasible one.
 
-    f0 [M, 8], null [M, 8, 2], p [M]; returns thrusts [M, 8] and which rows had a feasible vertex.
+    f0 [M, 8], null [M, 8, 2], p [M]; returns thrusts [M, 8] (zeros where none) and which rows had a feasible vertex.
     """
-    lines = np.concatenate([null, null], axis=1) if upper else null  # constraint i: N_i z = bound_i - f0_i
-    rhs = np.concatenate([-f0, p[:, None] - f0], axis=1) if upper else -f0
-    a, b = lines[:, rows[:, 0]], lines[:, rows[:, 1]]  # [M, C, 2]
-    ra, rb = rhs[:, rows[:, 0]], rhs[:, rows[:, 1]]
-    det = a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-    ok = np.abs(det) > 1e-12
-    safe = np.where(ok, det, 1.0)
-    z = np.stack([(ra * b[..., 1] - rb * a[..., 1]) / safe, (a[..., 0] * rb - b[..., 0] * ra) / safe], axis=-1)
-    f = f0[:, None] + np.einsum("mtj,mcj->mct", null, z)  # [M, C, 8]
-    tol = 1e-9 * p[:, None, None]
-    feasible = ok & (f >= -tol).all(-1)
-    if upper:
-        feasible &= (f <= p[:, None, None] + tol).all(-1)
-    cost = np.where(feasible, f.sum(-1), np.inf)
-    best = cost.argmin(axis=1)
-    return f[np.arange(len(f)), best], feasible.any(axis=1)
+    f = np.zeros_like(f0)
+    found = np.zeros(len(f0), dtype=bool)
+    _min_fuel_vertex_kernel(np.ascontiguousarray(f0), np.ascontiguousarray(null), np.ascontiguousarray(p, dtype=np.float64), rows, upper, f, found)
+    return f, found
+
+
+@numba.njit(cache=True)
+def _min_fuel_vertex_kernel(f0, null, p, rows, upper, out, found):
+    """Constraint i < T is thrust_i >= 0 (N_i z = -f0_i), i >= T is thrust_(i-T) <= P; each pair in ``rows``
+    of active constraints gives one vertex z; the feasible one of least total thrust goes to ``out``."""
+    n_thr = f0.shape[1]
+    f = np.empty(n_thr)
+    for m in range(f0.shape[0]):
+        best = np.inf
+        tol = 1e-9 * p[m]
+        for c in range(rows.shape[0]):
+            i, j = rows[c, 0], rows[c, 1]
+            a0, a1, b0, b1 = null[m, i % n_thr, 0], null[m, i % n_thr, 1], null[m, j % n_thr, 0], null[m, j % n_thr, 1]
+            ra = -f0[m, i] if i < n_thr else p[m] - f0[m, i - n_thr]
+            rb = -f0[m, j] if j < n_thr else p[m] - f0[m, j - n_thr]
+            det = a0 * b1 - a1 * b0
+            if abs(det) <= 1e-12:
+                continue
+            z0, z1 = (ra * b1 - rb * a1) / det, (a0 * rb - b0 * ra) / det
+            cost, feasible = 0.0, True
+            for t in range(n_thr):
+                v = f0[m, t] + null[m, t, 0] * z0 + null[m, t, 1] * z1
+                if v < -tol or (upper and v > p[m] + tol):
+                    feasible = False
+                    break
+                f[t] = v
+                cost += v
+            if feasible and cost < best:
+                best = cost
+                out[m, :] = f
+        found[m] = best < np.inf
 
 
 def allocate(wrench: np.ndarray, pinv: np.ndarray, null: np.ndarray, p: np.ndarray) -> np.ndarray:

@@ -24,7 +24,7 @@ class RandomInspector:
 
 
 class GreedyInspector:
-    """Next-best-view: viewpoints off the surface, each with the faces its camera would see from there.
+    """Next-best-view over the env's candidate viewpoints (:class:`~avist_ma.coverage.viewpoints.Viewpoints`).
 
     Every decision each agent keeps its viewpoint while it still offers at least ``keep`` of the
     unseen area it offered when chosen (and is not reached); otherwise it takes the free viewpoint
@@ -32,26 +32,11 @@ class GreedyInspector:
     near viewpoints do not win on distance alone).
     """
 
-    def __init__(self, n_viewpoints: int = 256, lift: float = 2.0, keep: float = 0.3, seed: int = 0) -> None:
-        self.n_viewpoints, self.lift, self.keep, self.seed = n_viewpoints, lift, keep, seed
+    def __init__(self, keep: float = 0.3) -> None:
+        self.keep = keep
         self._env_id = None
 
     def _prepare(self, env) -> None:
-        core, tracker = env.core, env.coverage
-        mesh = tracker.mesh
-        rng = np.random.default_rng(self.seed)
-        faces = rng.choice(len(mesh.areas), size=self.n_viewpoints, replace=len(mesh.areas) < self.n_viewpoints,
-                           p=mesh.areas / mesh.areas.sum())
-        points = env.project(mesh.centroids[faces] + mesh.normals[faces] * (core.standoff + env.config.inspector.clearance + self.lift))
-        look = core.goals.look_at_surface(points)
-        cam_pos, cam_rot = env.config.coverage.camera.pose(points, look)
-        cam_idx, face_idx = tracker.visibility.visible(cam_pos, cam_rot)
-        self.viewpoints = points
-        """Viewpoint positions [V, 3], m (outside the standoff)."""
-        self.sees = np.zeros((len(points), len(mesh.areas)))
-        self.sees[cam_idx, face_idx] = 1.0
-        """Faces each viewpoint's camera sees [V, F] (0/1)."""
-        self.weight = mesh.areas * tracker.reachable
         self.target = np.full((env.n_envs, env.n_agents), -1)
         self.offered = np.zeros((env.n_envs, env.n_agents))
         self._env_id = id(env)
@@ -63,8 +48,8 @@ class GreedyInspector:
     def act(self, env, obs) -> np.ndarray:
         if self._env_id != id(env):
             self._prepare(env)
-        unseen = (~env.coverage.seen) * self.weight  # [N, F] unseen reachable area
-        gain = unseen @ self.sees.T  # [N, V] m^2 each viewpoint would add
+        points = env.viewpoints.points
+        gain = env.viewpoints.gain(env.coverage.seen)  # [N, V] m^2 each viewpoint would add
         max_move = env.config.inspector.max_move
         goal = env.goal
         action = np.zeros((env.n_envs, env.n_agents, 3))
@@ -74,9 +59,9 @@ class GreedyInspector:
             taken = set()
             for j in range(env.n_agents):
                 t = self.target[i, j]
-                reached = t >= 0 and np.linalg.norm(self.viewpoints[t] - goal[i, j]) < 0.25 * max_move
+                reached = t >= 0 and np.linalg.norm(points[t] - goal[i, j]) < 0.25 * max_move
                 if t < 0 or reached or gain[i, t] < self.keep * self.offered[i, j] or t in taken or gain[i, t] <= 0:
-                    distance = np.linalg.norm(self.viewpoints - goal[i, j], axis=1)
+                    distance = np.linalg.norm(points - goal[i, j], axis=1)
                     score = gain[i] / (distance + 1.0)
                     score[list(taken)] = -np.inf
                     t = int(np.argmax(score))
@@ -85,7 +70,7 @@ class GreedyInspector:
                         continue
                     self.target[i, j], self.offered[i, j] = t, gain[i, t]
                 taken.add(t)
-                action[i, j] = (self.viewpoints[t] - goal[i, j]) / max_move
+                action[i, j] = (points[t] - goal[i, j]) / max_move
         length = np.linalg.norm(action, axis=-1, keepdims=True)
         return action / np.maximum(length, 1.0)  # a full step toward the target, or the rest of the way
 

@@ -51,6 +51,15 @@ class InspectorConfig:
     the package) or a PPO checkpoint path."""
     patches: int = 4
     """Nearest patches with unseen reachable area in each observation."""
+    viewpoints: int = 4
+    """Best candidate viewpoints (most unseen area per metre) in each observation."""
+    action_frame: str = "viewpoint"
+    """Frame of the goal move: ``viewpoint`` (x toward the best viewpoint in the observation, z as near the
+    outward surface normal as allowed) or ``target`` (the target's axes)."""
+    candidate_viewpoints: int = 256
+    """Candidate viewpoints, drawn area-weighted over the surface (seeded) and lifted off it."""
+    viewpoint_lift: float = 2.0
+    """How far the candidates lie beyond standoff + clearance along their face's normal, m."""
     reward: dict[str, float] | None = None
     """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s ``env.inspector.reward``."""
 
@@ -61,8 +70,14 @@ class InspectorConfig:
                 raise ValueError(f"{key}={value!r} is invalid; expected a positive number")
         if not (np.isfinite(self.clearance) and self.clearance >= 0):
             raise ValueError(f"clearance={self.clearance!r} is invalid; expected a number >= 0")
-        if int(self.patches) != self.patches or self.patches < 1:
-            raise ValueError(f"patches={self.patches!r} is invalid; expected an integer >= 1")
+        for key in ("patches", "viewpoints", "candidate_viewpoints"):
+            value = getattr(self, key)
+            if int(value) != value or value < 1:
+                raise ValueError(f"{key}={value!r} is invalid; expected an integer >= 1")
+        if self.action_frame not in ("viewpoint", "target"):
+            raise ValueError(f"action_frame={self.action_frame!r} is invalid; expected viewpoint or target")
+        if not (np.isfinite(self.viewpoint_lift) and self.viewpoint_lift >= 0):
+            raise ValueError(f"viewpoint_lift={self.viewpoint_lift!r} is invalid; expected a number >= 0")
         if self.pilot not in ("controller", "default") and not str(self.pilot).endswith(".pt"):
             raise ValueError(f"pilot={self.pilot!r} is invalid; expected controller, default or a PPO checkpoint (.pt)")
 

@@ -120,11 +120,7 @@ class BatchedEnv:
     @property
     def observation_slices(self) -> dict[str, slice]:
         """Where each named part lies in an observation vector."""
-        out, start = {}, 0
-        for name, size in self.layout:
-            out[name] = slice(start, start + size)
-            start += size
-        return out
+        return terms.layout_slices(self.layout)
 
     @property
     def step_seconds(self) -> float:

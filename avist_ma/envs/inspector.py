@@ -1,10 +1,17 @@
 """The decision level of inspection (``task=inspect env.goal=learned``): each agent picks its next goal, a pilot flies it.
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
-``max_move`` m in the target frame; the goal is kept outside the standoff (+ ``clearance``) and
-its attitude points the camera at the nearest surface. Over the decision the goal ramps from
+``max_move`` m, in its viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
+viewpoint it observes, z as near the outward surface normal as allowed; the frame depends on
+nothing the target's orientation changes, so a policy carries over to other targets) or in the
+target's axes (``action_frame=target``). The goal is kept outside the standoff (+ ``clearance``)
+and its attitude points the camera at the nearest surface. Over the decision the goal ramps from
 where it was to where it is going (a steady velocity the pilot can follow) while the pilot,
 the classical controller or a thrust-level PPO policy, flies it at the control rate.
+
+What an agent observes of the unseen surface: the nearest patches with unseen reachable area
+(:class:`~avist_ma.coverage.patches.UnseenPatches`) and the candidate viewpoints that would see
+the most unseen area per metre from its goal (:class:`~avist_ma.coverage.viewpoints.Viewpoints`).
 
 :class:`InspectorEnv` has the batched core's interface (``reset``, ``step`` -> StepResult,
 ``observe``, ``state``, arrays [N, K, ...]), so the PettingZoo, gymnasium and rsl-rl adapters serve
@@ -19,7 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
+from avist_ma.coverage.viewpoints import Viewpoints
 from avist_ma.envs import terms
+from avist_ma.envs.commands import look_rotation
 from avist_ma.envs.config import EnvConfig, task_defaults
 from avist_ma.envs.core import BatchedEnv, StepResult
 from avist_ma.envs.rewards import proximity_penalty
@@ -77,7 +86,8 @@ class InspectorEnv:
         self.action_size = 3
         """A goal move in the target frame, in units of ``max_move``."""
         self.layout = [("position", 3), ("velocity", 3), ("surface_distance", 1), ("surface_direction", 3),
-                       ("teammates", 7 * config.neighbors), ("coverage", 1), ("unseen_patches", 5 * icfg.patches)]
+                       ("teammates", 7 * config.neighbors), ("coverage", 1), ("unseen_patches", 5 * icfg.patches),
+                       ("viewpoints", 5 * icfg.viewpoints)]
         """Named parts of one agent's observation (all in the target frame)."""
         weights = {**task_defaults("inspect").get("inspector", {}).get("reward", {}), **(icfg.reward or {})}
         unknown = sorted(set(weights) - set(DECISION_TERMS))
@@ -86,10 +96,26 @@ class InspectorEnv:
         self.reward_weights = weights
         self.goal = self.core.goal_position.copy()
         """Each agent's goal at the end of the last decision [N, K, 3], m."""
+        self.viewpoints = self._candidate_viewpoints()
+
+    def _candidate_viewpoints(self) -> Viewpoints:
+        """``candidate_viewpoints`` points off faces drawn area-weighted (seed 0), each with its camera looking at the nearest surface."""
+        icfg, mesh = self.config.inspector, self.coverage.mesh
+        faces = np.random.default_rng(0).choice(len(mesh.areas), size=icfg.candidate_viewpoints, p=mesh.areas / mesh.areas.sum(),
+                                                replace=len(mesh.areas) < icfg.candidate_viewpoints)
+        lift = self.core.standoff + icfg.clearance + icfg.viewpoint_lift
+        points = self.project(mesh.centroids[faces] + mesh.normals[faces] * lift)
+        cam_pos, cam_rot = self.config.coverage.camera.pose(points, self.core.goals.look_at_surface(points))
+        return Viewpoints(self.coverage, points, cam_pos, cam_rot)
 
     @property
     def observation_size(self) -> int:
         return sum(size for _, size in self.layout)
+
+    @property
+    def observation_slices(self) -> dict[str, slice]:
+        """Where each named part lies in an observation vector."""
+        return terms.layout_slices(self.layout)
 
     @property
     def step_seconds(self) -> float:
@@ -133,13 +159,16 @@ class InspectorEnv:
         """One decision for every agent: actions [N, K, 3] in [-1, 1] (clipped), then ``decision_steps`` pilot steps."""
         core, icfg = self.core, self.config.inspector
         action = np.clip(check_array("action", action, (self.n_envs, self.n_agents, 3)), -1.0, 1.0)
+        T = icfg.decision_seconds
         move = action * icfg.max_move
+        if icfg.action_frame == "viewpoint":
+            move = np.einsum("nkij,nkj->nki", self.action_frame, move)
         length = np.linalg.norm(move, axis=-1, keepdims=True)
         move *= np.minimum(1.0, icfg.max_move / np.maximum(length, 1e-12))  # at most max_move in any direction
         move *= self.active[..., None]
         start, end = self.goal, self.project(self.goal + move)
         look = core.goals.look_at_surface(end)
-        velocity = (end - start) / icfg.decision_seconds
+        velocity = (end - start) / T
         coverage_before, fuel_before = core.coverage.coverage_reachable(), self.world.fuel_delta_v.copy()
         collided = np.zeros((self.n_envs, self.n_agents), dtype=bool)
         clearance = np.full((self.n_envs, self.n_agents), np.inf)
@@ -179,9 +208,15 @@ class InspectorEnv:
         n, k = self.n_envs, self.n_agents
         eye = np.broadcast_to(np.eye(3), (n, k, 3, 3))
         mates = terms.nearest_teammates(w.position, w.linear_velocity, eye, self.active, self.config.neighbors)
+        best = self.viewpoints.best(self.goal, self.viewpoints.gain(self.coverage.seen), self.config.inspector.viewpoints)
+        toward = best[..., :3]
+        # the next move's frame: x toward the best viewpoint (outward when none is left), z near the outward normal
+        toward = np.where((np.abs(toward).sum(-1) > 0)[..., None], toward, core.clearance.surface_normal)
+        self.action_frame = look_rotation(toward, core.clearance.surface_normal)
+        """Each agent's frame of its next goal move [N, K, 3, 3] (columns: its axes in the target frame)."""
         parts = [w.position, w.linear_velocity, core.clearance.surface_distance[..., None], -core.clearance.surface_normal,
                  mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
-                 core.patches.nearest_open(w.position, None, self.config.inspector.patches)]
+                 core.patches.nearest_open(w.position, None, self.config.inspector.patches), best]
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 

@@ -123,3 +123,12 @@ def _nearest_teammates(pos, vel, rotation, active, mates):
                     mates[i, a, slot, 3 + c] = ((vel[i, b, 0] - vel[i, a, 0]) * rotation[i, a, 0, c] + (vel[i, b, 1] - vel[i, a, 1]) * rotation[i, a, 1, c]
                                                 + (vel[i, b, 2] - vel[i, a, 2]) * rotation[i, a, 2, c])
                 mates[i, a, slot, 6] = 1.0
+
+
+def layout_slices(layout: list[tuple[str, int]]) -> dict[str, slice]:
+    """Where each named part of ``layout`` lies in an observation vector."""
+    out, start = {}, 0
+    for name, size in layout:
+        out[name] = slice(start, start + size)
+        start += size
+    return out

@@ -48,7 +48,7 @@ def make_policy(spec: str, seed: int = 0, controller: dict | None = None):
     if spec == "greedy":  # the next-best-view inspector (task=inspect env.goal=learned)
         from avist_ma.agents.inspectors import GreedyInspector
 
-        return GreedyInspector(seed=seed)
+        return GreedyInspector()
     if spec == "zero":
         return ZeroPolicy()
     if spec.endswith(".pt") or Path(spec).is_file():

@@ -3,7 +3,8 @@
     path_<goal>.png       3D paths of env 0's agents against their goal trajectories
     errors.png            position and orientation error over time, per agent (env 0)
     coverage.png          team coverage over time (inspect)
-    heatmap.png           the target coloured by how often each face was seen (inspect)
+    heatmap.png           the target lit from three sides, coloured by views per face, unseen faces red (inspect)
+    team_paths.png        the team's flown paths around the target, from above, the side and the front (inspect)
     coverage.ply          the same per-face counts on the coverage mesh (inspect)
     video.mp4             the MuJoCo scene of env 0 (with ``video=True``)
 """
@@ -57,6 +58,32 @@ def plot_paths(traj: Trajectory, path: Path, env: int = 0) -> Path:
     return path
 
 
+def plot_team_paths(traj: Trajectory, mesh, path: Path, env: int = 0) -> Path:
+    """The team's flown paths around the target (env 0), seen from above, the side and the front: the target's
+    faces projected in grey, each agent's path in its colour from a dot (start) to a cross (end)."""
+    from matplotlib.collections import PolyCollection
+
+    plt = _pyplot()
+    tri = mesh.vertices[mesh.faces]  # [F, 3, 3]
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.6))
+    for ax, (a, b, name) in zip(axes, ((0, 1, "from above (x, y)"), (0, 2, "from the side (x, z)"), (1, 2, "from the front (y, z)"))):
+        ax.add_collection(PolyCollection(tri[:, :, [a, b]], facecolors="0.8", edgecolors="none"))
+        for j, morph in enumerate(traj.morphologies):
+            p = traj.position[:, env, j]
+            line, = ax.plot(p[:, a], p[:, b], lw=0.9, label=f"agent {j} ({morph})")
+            ax.plot(p[0, a], p[0, b], "o", ms=4, color=line.get_color())
+            ax.plot(p[-1, a], p[-1, b], "x", ms=6, color=line.get_color())
+        ax.set_aspect("equal"), ax.autoscale_view()
+        ax.set_title(name, fontsize=9), ax.tick_params(labelsize=7)
+        ax.set_xlabel("xyz"[a] + " (m)", fontsize=8), ax.set_ylabel("xyz"[b] + " (m)", fontsize=8)
+    axes[0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"{traj.target}: the team's flown paths ({traj.goal} goals, {traj.time[-1, env]:.0f} s)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def plot_errors(traj: Trajectory, path: Path, env: int = 0) -> Path:
     plt = _pyplot()
     fig, axes = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True)
@@ -73,10 +100,15 @@ def plot_errors(traj: Trajectory, path: Path, env: int = 0) -> Path:
     return path
 
 
-def plot_coverage(traj: Trajectory, path: Path) -> Path:
+def plot_coverage(traj: Trajectory, path: Path, baseline: Trajectory | None = None) -> Path:
+    """Team coverage over time per env; with ``baseline`` (the scripted orbits, same seed) its curves in grey."""
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4))
     t = traj.time[:, 0]
+    if baseline is not None:
+        for i in range(baseline.coverage.shape[1]):
+            ax.plot(baseline.time[:, 0], baseline.coverage_reachable[:, i], lw=1.2, color="0.55", ls="--",
+                    label=f"scripted orbits ({baseline.goal}), reachable area" if i == 0 else None)
     for i in range(traj.coverage.shape[1]):
         ax.plot(t, traj.coverage_reachable[:, i], lw=1.2, label=f"env {i}, reachable area" if i < 4 else None)
         ax.plot(t, traj.coverage[:, i], lw=0.8, ls=":", color=ax.lines[-1].get_color())
@@ -113,20 +145,29 @@ def write_video(env, traj: Trajectory, path: Path, fps: int = 20, width: int = 6
     return path
 
 
-def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False, extra: dict | None = None, settle_seconds: float = 20.0) -> dict:
-    """Write the report folder (see the module doc); returns the metrics."""
+def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False, extra: dict | None = None, settle_seconds: float = 20.0,
+                 baseline: Trajectory | None = None) -> dict:
+    """Write the report folder (see the module doc); returns the metrics. ``baseline``: the scripted orbits'
+    episode (same seed), drawn beside the coverage curve and summed up under ``metrics["baseline"]``."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     metrics = compute_metrics(traj, settle_seconds=settle_seconds)
+    if env.target is not None:
+        metrics["farthest_from_target_m"] = farthest_from_box(traj.position, env.target.mesh.bounds)
+    if baseline is not None:
+        reference = compute_metrics(baseline, settle_seconds=settle_seconds)
+        metrics["baseline"] = {"goal": baseline.goal, "coverage": reference.get("coverage"), "collisions": reference["collisions"]["total"],
+                               "delta_v_m_s": reference["delta_v_m_s"]["mean"]}
     metrics.update(extra or {})
     traj.save(out / "trajectory.npz")
     files = [plot_paths(traj, out / f"path_{traj.goal}.png"), plot_errors(traj, out / "errors.png")]
     if traj.coverage.size:
         from avist_ma.coverage.export import export_ply, heatmap_png
 
-        files.append(plot_coverage(traj, out / "coverage.png"))
+        files.append(plot_coverage(traj, out / "coverage.png", baseline))
         files.append(export_ply(env.coverage.mesh, traj.seen_counts[0], out / "coverage.ply"))
         files.append(heatmap_png(env.coverage.mesh, traj.seen_counts[0], out / "heatmap.png"))
+        files.append(plot_team_paths(traj, env.coverage.mesh, out / "team_paths.png"))
     if video:
         files.append(write_video(env, traj, out / "video.mp4"))
     metrics["files"] = sorted(["metrics.json", "trajectory.npz"] + [Path(f).name for f in files])
@@ -135,19 +176,38 @@ def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False
 
 
 def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int = 0, video: bool = False, extra: dict | None = None,
-             settle_seconds: float = 20.0) -> dict:
-    """Build the env (auto-reset off, view counting on for the heatmap), roll ``policy`` out for one episode, write the report."""
+             settle_seconds: float = 20.0, compare_orbits: bool | None = None) -> dict:
+    """Build the env (auto-reset off, view counting on for the heatmap), roll ``policy`` out for one episode, write the report.
+
+    ``compare_orbits`` (default: for the decision level, ``env.goal=learned``) also flies the scripted orbits
+    with the classical controller on the same seed and draws them beside the coverage curve.
+    """
     from dataclasses import replace
 
     from avist_ma.envs.cores import build_core
 
     cfg = replace(env_config, auto_reset=False, coverage=replace(env_config.coverage, count_views=True))
+    baseline = None
+    if compare_orbits if compare_orbits is not None else cfg.resolved_goal == "learned":
+        from avist_ma.agents.controller import TrackingController
+
+        orbit_env = build_core(replace(cfg, goal="orbit", coverage=replace(cfg.coverage, count_views=False)), n_envs=n_envs, seed=seed)
+        try:
+            baseline = rollout(orbit_env, TrackingController(), reset=False)
+        finally:
+            orbit_env.close()
     env = build_core(cfg, n_envs=n_envs, seed=seed)
     try:
         traj = rollout(env, policy, reset=False)  # the env's first episode, as a scenario with the same seed flies it
-        return write_report(env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds)
+        return write_report(env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds, baseline=baseline)
     finally:
         env.close()
+
+
+def farthest_from_box(position: np.ndarray, bounds: np.ndarray) -> float:
+    """Largest distance of any ``position`` [..., 3] from the axis-aligned box ``bounds`` [[min], [max]] (0 inside), m."""
+    outside = np.maximum(bounds[0] - position, 0.0) + np.maximum(position - bounds[1], 0.0)
+    return float(np.linalg.norm(outside, axis=-1).max())
 
 
 def plot_training_curve(history: list[dict], path: str | Path) -> Path:

@@ -86,6 +86,19 @@ class SafetyFilter:
 
     def __init__(self, config: SafetyFilterConfig = SafetyFilterConfig()) -> None:
         self.config = config
+        self._key = None
+
+    def _tables(self, teams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per agent of the team layout: brake basis [N, K, 6, 8], counted brake acceleration [N, K],
+        force rows [N, K, 3, 8] (N per unit thrust fraction) and bounding radius [N, K]; rebuilt when the layout changes."""
+        key = tuple(id(m) for team in teams for m in team)
+        if key != self._key:
+            self._cached = (np.array([[brake_basis(m)[0] for m in team] for team in teams]),
+                            self.config.braking_fraction * np.array([[brake_basis(m)[1] for m in team] for team in teams]),
+                            np.array([[m.wrench_matrix[:3] * m.max_thrust for m in team] for team in teams]),
+                            np.array([[m.circumradius for m in team] for team in teams]))
+            self._key = key
+        return self._cached
 
     def apply(
         self,
@@ -107,7 +120,7 @@ class SafetyFilter:
         u, hit = self._enforce(world, u, quat, target_clearance, target_normal, vel)
         intervened |= hit
         if world.n_agents > 1:
-            radius = np.array([[m.circumradius for m in team] for team in world.morphologies])
+            radius = self._tables(world.morphologies)[3]
             offset = pos[:, :, None] - pos[:, None]
             dist = np.linalg.norm(offset, axis=-1)
             gap = dist - radius[:, :, None] - radius[:, None]
@@ -127,10 +140,7 @@ class SafetyFilter:
     def _enforce(self, world, u, quat, clearance, normal, rel_vel):
         """Blend ``u`` toward braking along ``normal`` wherever the one-step check fails."""
         cfg, dt = self.config, world.control_dt
-        teams = world.morphologies
-        basis = np.array([[brake_basis(m)[0] for m in team] for team in teams])  # [N, K, 6, 8]
-        a_b = cfg.braking_fraction * np.array([[brake_basis(m)[1] for m in team] for team in teams])
-        force_rows = np.array([[m.wrench_matrix[:3] * m.max_thrust for m in team] for team in teams])  # [N, K, 3, 8]
+        basis, a_b, force_rows, _ = self._tables(world.morphologies)
         mass = world.mass
         normal_body = rotate_inverse(quat, normal)
         pos_part, neg_part = np.maximum(normal_body, 0.0), np.maximum(-normal_body, 0.0)

@@ -1,13 +1,28 @@
 # @package _global_
-# The README's main job: a 4-CubeSat mixed team learns to inspect the Lunar Gateway for a few
-# minutes on a 2-core CPU (PPO), then one 600 s episode is evaluated into a report.
+# The README's main job: a 4-CubeSat mixed team (1U/3U/6U/12U) learns where to fly and look
+# around the Lunar Gateway: PPO on the decision level (env.goal=learned, one goal move per
+# agent per second) over the thrust-level PPO pilot shipped in the package, for 4 minutes
+# on a 2-core CPU; then one 600 s episode is evaluated into a report beside the scripted
+# orbits (coverage.png, heatmap.png, team_paths.png). The full-budget recipe with seeds and
+# baselines is benchmarks/learn_inspect.py.
 defaults:
   - override /task: inspect
   - override /target: gateway
   - override /spacecraft: mixed
   - override /agent: ppo
+env:
+  goal: learned
+  inspector:
+    pilot: default           # avist_ma/pilots/track_ppo.pt (pilot=controller: the classical controller)
+  safety:
+    enabled: true            # the braking filter under the pilot
 agent:
   n_envs: 16
-  wall_seconds: 180
-  reward_scale: 0.1
-  curriculum_steps: 0      # inspect from the first step: a 3-minute run has no time for the track curriculum
+  num_steps_per_env: 32      # decisions per env per iteration
+  wall_seconds: 240
+  reward_scale: 1.0          # decision rewards are O(1) already
+  curriculum_steps: 0        # the decision level has no curriculum
+  save_interval: 20
+  actor:
+    distribution_cfg:
+      init_std: 0.5          # goal moves, not thrusts
