@@ -1,6 +1,6 @@
 """The ``avist-ma`` command. Config values are Hydra overrides (``key=value``, ``group=option``).
 
-    avist-ma train [agent=ppo|dreamer] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
+    avist-ma train [agent=ppo|dreamer (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
     avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
     avist-ma scenario run FILE... [--record] [--out DIR] [--batch N] [--threads N]
@@ -23,11 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
+from avist_ma.agents.learners import LEARNERS
 from avist_ma.assets.spacecraft import MORPHOLOGIES
 from avist_ma.sim.disturbances import FaultConfig, PushConfig
 from avist_ma.sim.world import World
 
-AGENTS = ("ppo", "dreamer", "controller")
+AGENTS = (*LEARNERS, "controller")
 BENCH_DIR = Path(__file__).resolve().parents[1] / "benchmarks"
 """The source checkout's benchmarks (they are scripts beside the package, not part of a wheel)."""
 
@@ -78,48 +79,38 @@ def compose(overrides: list[str]) -> tuple[dict, object]:
 
 # ----------------------------------------------------------------------------- commands
 def cmd_train(args: list[str]) -> int:
-    own, overrides = split_args(args, {"run_dir": str, "resume": str, "eval": bool, "iterations": int, "agent_steps": int,
-                                       "wall_seconds": float, "eval_envs": int})
+    budgets = {learner.budget for learner in LEARNERS.values()}
+    own, overrides = split_args(args, {"run_dir": str, "resume": str, "eval": bool, "wall_seconds": float, "eval_envs": int,
+                                       **{key: int for key in budgets}})
     cfg, env_cfg = compose(overrides)
     agent = cfg["agent"]
-    if agent["name"] not in ("ppo", "dreamer"):
-        raise UsageError(f"agent={agent['name']} does not train; use `avist-ma eval policy={agent['name']}`")
-    if agent["name"] == "ppo" and "agent_steps" in own:
-        raise UsageError("agent_steps= is for agent=dreamer; PPO counts iterations=")
-    if agent["name"] == "dreamer" and "iterations" in own:
-        raise UsageError("iterations= is for agent=ppo; Dreamer counts agent_steps=")
+    if agent["name"] not in LEARNERS:
+        raise UsageError(f"agent={agent['name']} does not train (learners: {sorted(LEARNERS)}); use `avist-ma eval policy={agent['name']}`")
+    learner = LEARNERS[agent["name"]]
+    for key in sorted(budgets - {learner.budget}):
+        if key in own:
+            users = sorted(name for name, other in LEARNERS.items() if other.budget == key)
+            raise UsageError(f"{key}= is for agent={'|'.join(users)}; {learner.name} counts {learner.budget}=")
+    api = learner.api()
     from avist_ma.agents.checkpoints import checkpoint_info
 
     try:
-        if agent["name"] == "ppo":
-            from avist_ma.agents.ppo import train_cfg_from
-
-            train_cfg_from(agent)
-        else:
-            from avist_ma.agents.dreamer.trainer import split_agent_config
-
-            split_agent_config(agent)
+        api.check_agent_config(agent)
         if own.get("resume"):
             found = checkpoint_info(own["resume"])["algo"]
-            if found != agent["name"]:
-                raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={agent['name']}")
+            if found != learner.name:
+                raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
     except (ValueError, FileNotFoundError) as exc:
+        if isinstance(exc, UsageError):
+            raise
         raise UsageError(str(exc)) from None
-    run_dir = Path(own.get("run_dir") or f"runs/{agent['name']}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}")
-    print(f"avist-ma train: {agent['name']} on {env_cfg.task} ({env_cfg.resolved_target or 'free space'}), "
+    run_dir = Path(own.get("run_dir") or f"runs/{learner.name}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}")
+    print(f"avist-ma train: {learner.name} on {env_cfg.task} ({env_cfg.resolved_target or 'free space'}), "
           f"{env_cfg.n_agents} agents x {agent['n_envs']} envs -> {run_dir}", flush=True)
     t0 = time.perf_counter()
     seed = int(cfg.get("seed", 0))
-    if agent["name"] == "ppo":
-        from avist_ma.agents.ppo import train
-
-        checkpoint = train(env_cfg, agent, run_dir, seed=seed, resume=own.get("resume"), iterations=own.get("iterations"),
-                           wall_seconds=own.get("wall_seconds"))
-    else:
-        from avist_ma.agents.dreamer.trainer import train
-
-        checkpoint = train(env_cfg, agent, run_dir, seed=seed, resume=own.get("resume"), agent_steps=own.get("agent_steps"),
-                           wall_seconds=own.get("wall_seconds"))
+    checkpoint = api.train(env_cfg, agent, run_dir, seed=seed, resume=own.get("resume"), wall_seconds=own.get("wall_seconds"),
+                           **{learner.budget: own.get(learner.budget)})
     from avist_ma.eval.report import plot_training_curve
 
     history = checkpoint_info(checkpoint)["history"]

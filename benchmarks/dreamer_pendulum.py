@@ -23,7 +23,7 @@ import torch
 import yaml
 
 from avist_ma.agents.dreamer.config import DreamerConfig
-from avist_ma.agents.dreamer.rows import GymRows
+from avist_ma.envs.rows import GymRows
 from avist_ma.agents.dreamer.trainer import DreamerTrainer
 
 

@@ -1,6 +1,7 @@
 """The learned inspector against the classical ones: PPO on the decision level, evaluated on three targets.
 
     python benchmarks/learn_inspect.py [--minutes 30] [--seeds 0 1 2] [--jobs 3] [--episodes 10] [--out runs/learn_inspect]
+                                       [--learners ppo dreamer] [--no-baselines]
 
 Trains ``experiment=inspector`` (PPO from rsl-rl-lib: one actor shared by every agent, a
 centralized critic on ``state()``; the classical controller as pilot) on the Gateway with the
@@ -8,7 +9,8 @@ mixed 1U/3U/6U/12U team for ``--minutes`` of wall clock per seed (``--jobs`` see
 torch thread each), then flies ``--episodes`` episodes of 600 s per seed on the Gateway, the ISS
 and Venus Express (the last two never seen in training) beside the scripted orbits
 (``experiment=inspection_baseline``), the greedy next-best-view inspector and random goal moves
-(one set of episodes each: they do not train). Prints a table of reachable coverage at 600 s
+(one set of episodes each: they do not train). ``--learners dreamer`` trains DreamerV3 instead
+(``experiment=inspector_dreamer``, the same decision level and rows). Prints a table of reachable coverage at 600 s
 (median over seeds x episodes), collisions and delta-v per agent; writes the coverage-over-time
 plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
 """
@@ -29,11 +31,12 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import composed, save_figure  # noqa: E402
 
-from avist_ma.agents.checkpoints import load_checkpoint_policy  # noqa: E402
+from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.cores import build_core  # noqa: E402
 from avist_ma.eval.policies import make_policy  # noqa: E402
 
 TARGETS = ("gateway", "iss", "venus_express")
+EXPERIMENTS = {"ppo": "experiment=inspector", "dreamer": "experiment=inspector_dreamer"}
 
 
 def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
@@ -58,25 +61,30 @@ def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
     return out
 
 
-def train_seeds(seeds, minutes: float, jobs: int, out: Path) -> dict[int, Path]:
-    """One ``avist-ma train experiment=inspector`` process per seed, ``jobs`` at a time."""
+def train_seeds(learners, seeds, minutes: float, jobs: int, out: Path, reuse: bool = False) -> dict[tuple[str, int], Path]:
+    """One ``avist-ma train experiment=...`` process per learner and seed, ``jobs`` at a time (``reuse``: keep
+    the runs that already finished, with their ``checkpoint.pt``, and train only the others)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    pending, running, done = list(seeds), {}, {}
+    pending, running, done = [(name, seed) for name in learners for seed in seeds], {}, {}
+    if reuse:
+        done = {key: out / f"{key[0]}_seed{key[1]}" / "checkpoint.pt" for key in pending if (out / f"{key[0]}_seed{key[1]}" / "checkpoint.pt").is_file()}
+        pending = [key for key in pending if key not in done]
+        print(f"reusing {sorted(done)}; training {pending}", flush=True)
     while pending or running:
         while pending and len(running) < jobs:
-            seed = pending.pop(0)
-            run_dir = out / f"ppo_seed{seed}"
-            cmd = [sys.executable, "-m", "avist_ma.cli", "train", "experiment=inspector", f"seed={seed}", f"wall_seconds={minutes * 60}",
+            name, seed = key = pending.pop(0)
+            run_dir = out / f"{name}_seed{seed}"
+            cmd = [sys.executable, "-m", "avist_ma.cli", "train", EXPERIMENTS[name], f"seed={seed}", f"wall_seconds={minutes * 60}",
                    "eval=false", f"run_dir={run_dir}"]
-            log = open(out / f"train_seed{seed}.log", "w")
-            running[seed] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), run_dir, log)
-        for seed, (proc, run_dir, log) in list(running.items()):
+            log = open(out / f"train_{name}_seed{seed}.log", "w")
+            running[key] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), run_dir, log)
+        for key, (proc, run_dir, log) in list(running.items()):
             if proc.poll() is not None:
                 log.close()
                 if proc.returncode != 0:
-                    raise RuntimeError(f"training seed {seed} failed; see {out / f'train_seed{seed}.log'}")
-                done[seed] = run_dir / "checkpoint.pt"
-                del running[seed]
+                    raise RuntimeError(f"training {key[0]} seed {key[1]} failed; see {log.name}")
+                done[key] = run_dir / "checkpoint.pt"
+                del running[key]
         time.sleep(2.0)
     return done
 
@@ -89,21 +97,26 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per seed and target")
     parser.add_argument("--out", default="runs/learn_inspect")
     parser.add_argument("--plot", default="docs/images/learn_inspect_coverage.png")
+    parser.add_argument("--learners", nargs="+", default=["ppo"], choices=sorted(EXPERIMENTS))
+    parser.add_argument("--no-baselines", action="store_true", help="evaluate the learned inspectors only")
+    parser.add_argument("--reuse", action="store_true", help="keep finished runs under --out (an interrupted benchmark)")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    checkpoints = train_seeds(args.seeds, args.minutes, args.jobs, out)
+    checkpoints = train_seeds(args.learners, args.seeds, args.minutes, args.jobs, out, args.reuse)
     train_wall = time.perf_counter() - t0
     results: dict[str, dict[str, list]] = {}
     for target in TARGETS:
         inspector_cfg, _ = composed(["experiment=inspector", f"target={target}"])
-        orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}"])
-        runs = {"learned": [fly(inspector_cfg, load_checkpoint_policy(checkpoints[s]), args.episodes, 1000 + s) for s in args.seeds],
-                "orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
-                "greedy": [fly(inspector_cfg, make_policy("greedy"), args.episodes, 1000)],
-                "random": [fly(inspector_cfg, make_policy("random"), args.episodes, 1000)]}
+        runs = {name: [fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s) for s in args.seeds]
+                for name in args.learners}
+        if not args.no_baselines:
+            orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}"])
+            runs.update({"orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
+                         "greedy": [fly(inspector_cfg, make_policy("greedy"), args.episodes, 1000)],
+                         "random": [fly(inspector_cfg, make_policy("random"), args.episodes, 1000)]})
         results[target] = runs
         for name, rs in runs.items():
             final = np.concatenate([r["curve"][-1] for r in rs])
@@ -111,7 +124,9 @@ def main() -> None:
                   f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} m/s per agent, "
                   f"min clearance {min(r['clearance'] for r in rs):.2f} m", flush=True)
     _plot(results, Path(args.plot))
-    summary = {"minutes": args.minutes, "seeds": args.seeds, "episodes": args.episodes, "train_wall_s": round(train_wall, 1)}
+    summary = {"minutes": args.minutes, "seeds": args.seeds, "episodes": args.episodes, "train_wall_s": round(train_wall, 1),
+               "agent_steps": {f"{name}_seed{s}": checkpoint_info(checkpoints[name, s])["history"][-1]["agent_steps"]
+                               for name in args.learners for s in args.seeds}}
     for target, runs in results.items():
         for name, rs in runs.items():
             summary[f"{target}_{name}_coverage"] = round(float(np.median(np.concatenate([r["curve"][-1] for r in rs]))), 4)

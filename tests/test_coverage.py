@@ -267,6 +267,17 @@ def test_deterministic_and_exports(gateway, tmp_path):
     assert png.stat().st_size > 0
 
 
+def test_heatmap_bins_hold_their_counts():
+    counts = np.array([0, 1, 2, 3, 5, 9, 40, 100, 0, 7])
+    key, edges = view_bins(counts, bins=8)
+    assert edges[0] == 1 and edges[-1] > counts.max() and (np.diff(edges) > 0).all()  # integer edges from 1 past the top
+    assert (key[counts == 0] == 0).all() and (key[counts > 0] >= 1).all()
+    seen = counts > 0
+    assert (edges[key[seen] - 1] <= counts[seen]).all() and (counts[seen] < edges[key[seen]]).all()
+    key1, edges1 = view_bins(np.array([0, 1, 1]), bins=8)  # one count: one bin [1, 2)
+    assert list(edges1) == [1, 2] and list(key1) == [0, 1, 1]
+
+
 def test_invalid_camera_and_coverage_config():
     with pytest.raises(ValueError, match="hfov_deg"):
         CameraConfig(hfov_deg=0)

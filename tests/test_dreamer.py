@@ -14,7 +14,7 @@ from avist_ma.agents.dreamer import DreamerAgent, DreamerConfig, Replay
 from avist_ma.agents.dreamer.behavior import PercentileNormalizer, lambda_return
 from avist_ma.agents.dreamer.networks import TwoHot, categorical_kl, symexp, symlog, unimix_logits
 from avist_ma.agents.dreamer.optim import LaProp
-from avist_ma.agents.dreamer.rows import GymRows, RepeatedRows, RowStep
+from avist_ma.envs.rows import GymRows, RepeatedRows, RowStep
 from avist_ma.agents.dreamer.trainer import DreamerPolicy, DreamerTrainer, read_checkpoint, split_agent_config
 
 @pytest.fixture(autouse=True)
@@ -431,7 +431,7 @@ def test_policy_with_action_repeat_decides_every_kth_call():
 
 # ----------------------------------------------------------------------------- on the avist_ma tasks
 def test_avist_rows_end_the_stream_of_a_collided_agent_with_its_last_frame():
-    from avist_ma.agents.dreamer.rows import AvistRows
+    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
 
     rows = AvistRows(EnvConfig(task="inspect", target="venus_express", n_agents=2), n_envs=2, seed=0)
@@ -449,7 +449,7 @@ def test_avist_rows_end_the_stream_of_a_collided_agent_with_its_last_frame():
 
 
 def test_trainer_streams_mark_episode_ends(tmp_path):
-    from avist_ma.agents.dreamer.rows import AvistRows
+    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
 
     env = AvistRows(EnvConfig(task="track", n_agents=2, episode_seconds=1.0), n_envs=1, seed=0)  # 10-step episodes
@@ -468,8 +468,23 @@ def test_trainer_streams_mark_episode_ends(tmp_path):
     np.testing.assert_array_equal(trainer.replay.data["action"][0, ends], 0.0)
 
 
+def test_dreamer_trains_and_acts_on_the_decision_level():
+    from avist_ma.envs.rows import AvistRows
+    from avist_ma.envs.config import EnvConfig
+
+    cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=4.0)
+    env = AvistRows(cfg, n_envs=1, seed=0)
+    assert (env.obs_size, env.act_size) == (env.core.observation_size, 3)  # goal moves, not thrusts
+    trainer = DreamerTrainer(env, DreamerConfig(**TINY, train_ratio=4.0, warmup=4), seed=0)
+    trainer.train(24)
+    assert trainer.agent.updates > 0 and trainer.replay.data["action"].shape[-1] == 3
+    covered = trainer.replay.data["obs"][0, : trainer.replay.count[0], env.core.observation_slices["coverage"]]
+    assert covered.max() > 0  # the team's coverage reaches the rows it learns from
+    env.close()
+
+
 def test_curriculum_ramps_the_env_with_the_agent_steps():
-    from avist_ma.agents.dreamer.rows import AvistRows
+    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
 
     env = AvistRows(EnvConfig(task="track", n_agents=2), n_envs=1, seed=0)  # 2 rows

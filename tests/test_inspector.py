@@ -182,6 +182,8 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.pilot=/nowhere/pilot.pt", "env.inspector.pilot: no pilot file at /nowhere/pilot.pt"),
         ("env.inspector.pilot=autopilot", "env.inspector.pilot='autopilot' is invalid"),
         ("env.inspector.reward.sightseeing=1", "env.inspector.reward: unknown term(s) ['sightseeing']"),
+        ("env.inspector.action_frame=body", "env.inspector.action_frame='body' is invalid; expected viewpoint or target"),
+        ("env.inspector.viewpoints=0", "env.inspector.viewpoints=0 is invalid; expected an integer >= 1"),
         ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
     ],
 )

@@ -3,12 +3,14 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 import torch
 
 from avist_ma.agents import ppo
+from avist_ma.assets.targets import get_target
 from avist_ma.envs import EnvConfig
 from avist_ma.eval import Trajectory, evaluate, make_policy
 from avist_ma.eval.metrics import compute_metrics
@@ -163,11 +165,15 @@ def _recompute(traj: Trajectory) -> dict:
 def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp_path):
     cfg = EnvConfig(task="inspect", target="venus_express", n_agents=2, morphologies=("3U", "6U"), episode_seconds=20.0)
     metrics = evaluate(cfg, make_policy("controller"), tmp_path, n_envs=1, video=True)
-    promised = {"metrics.json", "trajectory.npz", "path_orbit.png", "errors.png", "coverage.png", "heatmap.png", "coverage.ply", "video.mp4"}
+    promised = {"metrics.json", "trajectory.npz", "path_orbit.png", "errors.png", "coverage.png", "heatmap.png", "coverage.ply",
+                "team_paths.png", "video.mp4"}
     assert promised <= {p.name for p in tmp_path.iterdir()} and set(metrics["files"]) == promised
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     traj = Trajectory.load(tmp_path / "trajectory.npz")
-    assert compute_metrics(traj) == {k: v for k, v in on_disk.items() if k not in ("files", "policy")}
+    assert compute_metrics(traj) == {k: v for k, v in on_disk.items() if k not in ("files", "policy", "farthest_from_target_m")}
+    lo, hi = get_target("venus_express").mesh.bounds
+    gap = np.maximum(lo - traj.position, 0.0) + np.maximum(traj.position - hi, 0.0)  # per axis, outside the box
+    assert on_disk["farthest_from_target_m"] == pytest.approx(np.sqrt((gap**2).sum(-1)).max(), rel=1e-9)
     ref = _recompute(traj)
     np.testing.assert_allclose(on_disk["position_error_mean_m"]["per_agent"], ref["pos_mean"], rtol=1e-9)
     np.testing.assert_allclose(on_disk["position_error_max_m"]["per_agent"], ref["pos_max"], rtol=1e-9)
@@ -179,6 +185,32 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
     cov = on_disk["coverage"]
     assert 0 < cov["total_final"] <= cov["reachable_final"] <= 1 and np.all(np.diff(traj.coverage_reachable[:, 0]) >= 0)
     assert on_disk["min_target_distance_m"]["min"] > 0
+
+
+def test_a_decision_level_report_flies_the_scripted_orbits_beside_it(tmp_path):
+    cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, morphologies=("3U", "6U"), episode_seconds=8.0)
+    metrics = evaluate(cfg, make_policy("greedy"), tmp_path / "greedy", n_envs=1, seed=4)
+    orbits = evaluate(replace(cfg, goal="orbit"), make_policy("controller"), tmp_path / "orbits", n_envs=1, seed=4)
+    assert metrics["baseline"]["goal"] == "orbit"
+    assert metrics["baseline"]["coverage"] == orbits["coverage"]  # the same seeded episode, flown on its own
+    assert {"coverage.png", "heatmap.png", "team_paths.png"} <= set(metrics["files"])
+
+
+def test_the_learner_registry_finds_each_learner_and_names_the_known_ones():
+    from avist_ma.agents.learners import LEARNERS, get_learner
+
+    assert set(LEARNERS) >= {"ppo", "dreamer"}
+    for name, learner in LEARNERS.items():
+        api = get_learner(name).api()
+        for fn in ("check_agent_config", "train", "wrote", "checkpoint_summary", "load_policy"):
+            assert callable(getattr(api, fn)), f"{name} lacks {fn}"
+        assert not api.wrote({"something": "else"})
+    with pytest.raises(ValueError, match=r"no learner called 'td4'; known: \['dreamer', 'ppo'"):
+        get_learner("td4")
+    res = _cli("train", "agent=controller")
+    assert res.returncode == 2 and "does not train" in res.stderr and "'ppo'" in res.stderr
+    res = _cli("train", "agent=ppo", "agent_steps=10")
+    assert res.returncode == 2 and "agent_steps= is for agent=dreamer; ppo counts iterations=" in res.stderr
 
 
 def _cli(*args):

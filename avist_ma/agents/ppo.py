@@ -214,13 +214,27 @@ class PPOPolicy:
     __call__ = act
 
 
+def check_agent_config(agent: dict) -> None:
+    """A ValueError naming the bad ``agent.<key>`` (the learner registry's check)."""
+    train_cfg_from(agent)
+
+
+def wrote(state) -> bool:
+    """Whether a loaded checkpoint file is a PPO one of this package."""
+    infos = state.get("infos") if isinstance(state, dict) else None
+    return isinstance(infos, dict) and infos.get("format") == CHECKPOINT_FORMAT and "actor_state_dict" in state
+
+
+def checkpoint_summary(state: dict) -> dict:
+    return {"env": state["infos"]["env"], "history": state["infos"]["history"]}
+
+
 def read_checkpoint(path: str | Path) -> dict:
     from avist_ma.agents.checkpoint_file import load_file
 
     path = Path(path)
     state = load_file(path)
-    infos = state.get("infos") or {}
-    if not isinstance(infos, dict) or infos.get("format") != CHECKPOINT_FORMAT or "actor_state_dict" not in state:
+    if not wrote(state):
         raise ValueError(f"{path} is not an avist_ma checkpoint (written by `avist-ma train agent=ppo` or `agent=dreamer`)")
     return state
 

@@ -209,10 +209,12 @@ class InspectorEnv:
         eye = np.broadcast_to(np.eye(3), (n, k, 3, 3))
         mates = terms.nearest_teammates(w.position, w.linear_velocity, eye, self.active, self.config.neighbors)
         best = self.viewpoints.best(self.goal, self.viewpoints.gain(self.coverage.seen), self.config.inspector.viewpoints)
-        toward = best[..., :3]
         # the next move's frame: x toward the best viewpoint (outward when none is left), z near the outward normal
-        toward = np.where((np.abs(toward).sum(-1) > 0)[..., None], toward, core.clearance.surface_normal)
-        self.action_frame = look_rotation(toward, core.clearance.surface_normal)
+        # (the target's z where the field gives no normal, as for a frozen agent)
+        normal = core.clearance.surface_normal
+        up = np.where((np.abs(normal).sum(-1) > 0)[..., None], normal, np.array([0.0, 0.0, 1.0]))
+        toward = np.where((np.abs(best[..., :3]).sum(-1) > 0)[..., None], best[..., :3], up)
+        self.action_frame = look_rotation(toward, up)
         """Each agent's frame of its next goal move [N, K, 3, 3] (columns: its axes in the target frame)."""
         parts = [w.position, w.linear_velocity, core.clearance.surface_distance[..., None], -core.clearance.surface_normal,
                  mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),

@@ -21,7 +21,7 @@ import torch
 from avist_ma.agents.dreamer.agent import DreamerAgent
 from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.replay import Replay
-from avist_ma.agents.dreamer.rows import RepeatedRows
+from avist_ma.envs.rows import RepeatedRows
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
@@ -189,12 +189,26 @@ class DreamerTrainer:
             self.writer.close()
 
 
+def check_agent_config(agent: dict) -> None:
+    """A ValueError naming the bad ``agent.<key>`` (the learner registry's check)."""
+    split_agent_config(agent)
+
+
+def wrote(state) -> bool:
+    """Whether a loaded checkpoint file is a Dreamer one of this package."""
+    return isinstance(state, dict) and state.get("algo") == "dreamer" and state.get("format") == CHECKPOINT_FORMAT
+
+
+def checkpoint_summary(state: dict) -> dict:
+    return {"env": state["env"], "history": state["history"]}
+
+
 def read_checkpoint(path: str | Path) -> dict:
     from avist_ma.agents.checkpoint_file import load_file
 
     path = Path(path)
     state = load_file(path)
-    if not isinstance(state, dict) or state.get("algo") != "dreamer" or state.get("format") != CHECKPOINT_FORMAT:
+    if not wrote(state):
         raise ValueError(f"{path} is not an avist_ma Dreamer checkpoint (written by `avist-ma train agent=dreamer`)")
     return state
 
@@ -212,7 +226,7 @@ def _progress(steps: int, wall_seconds: float | None):
 def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: str | Path | None = None,
           agent_steps: int | None = None, wall_seconds: float | None = None, progress: bool = True, on_log=None) -> Path:
     """Train (or resume) Dreamer on the batched core, rows = envs x agents; returns ``run_dir / "checkpoint.pt"``."""
-    from avist_ma.agents.dreamer.rows import AvistRows
+    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config_io import env_config_to_dict
 
     cfg, settings = split_agent_config(agent)

@@ -1,4 +1,4 @@
-"""Row environments for the Dreamer trainer: a fixed batch of rows, each one agent's stream, auto-reset.
+"""Fixed-row environments for the off-policy learners (Dreamer): a fixed batch of rows, each one agent's stream, auto-reset.
 
 ``step(actions [R, A] in [-1, 1])`` returns a :class:`RowStep`: ``obs`` (the next observation, the
 first of a new episode where a row ended), ``final_obs`` (what the row saw before any reset: the

@@ -1,0 +1,46 @@
+"""The learners ``avist-ma train`` knows, by name: where each one lives and how it counts its budget.
+
+A learner is a module with
+
+    check_agent_config(agent: dict) -> None        a ValueError naming the bad ``agent.<key>``
+    train(env_config, agent, run_dir, seed=, resume=, wall_seconds=, <budget>=) -> Path of checkpoint.pt
+    wrote(state) -> bool                           whether a loaded checkpoint file is this learner's
+    checkpoint_summary(state) -> {"env": env config dict, "history": [...]}
+    load_policy(path) -> a policy with act(env, obs)
+
+and one entry in :data:`LEARNERS` (plus ``configs/agent/<name>.yaml``): the CLI, checkpoint
+reading and evaluation look learners up here, never by name in their own code.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from types import ModuleType
+
+
+@dataclass(frozen=True)
+class Learner:
+    name: str
+    module: str
+    """Import path of the module with the functions of the module doc."""
+    budget: str
+    """The ``avist-ma train`` key that counts its budget (``iterations``, ``agent_steps``)."""
+
+    def api(self) -> ModuleType:
+        return importlib.import_module(self.module)
+
+
+LEARNERS = {learner.name: learner for learner in (
+    Learner("ppo", "avist_ma.agents.ppo", "iterations"),
+    Learner("dreamer", "avist_ma.agents.dreamer.trainer", "agent_steps"),
+)}
+"""Every learner by name."""
+
+
+def get_learner(name: str) -> Learner:
+    """The learner called ``name``; a ValueError listing the known ones otherwise."""
+    try:
+        return LEARNERS[name]
+    except KeyError:
+        raise ValueError(f"no learner called {name!r}; known: {sorted(LEARNERS)}") from None

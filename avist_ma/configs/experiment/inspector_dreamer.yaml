@@ -1,0 +1,15 @@
+# @package _global_
+# The learned inspector with DreamerV3 instead of PPO: the same decision level, rows, team and
+# target as experiment=inspector (one world model and actor-critic shared by every agent).
+#   avist-ma train experiment=inspector_dreamer [wall_seconds=900]
+defaults:
+  - override /task: inspect
+  - override /target: gateway
+  - override /spacecraft: mixed
+  - override /agent: dreamer
+env:
+  goal: learned
+  safety:
+    enabled: true
+agent:
+  n_envs: 16
