@@ -389,6 +389,19 @@ def test_look_rotation_points_x_forward_with_z_nearest_up():
     assert np.allclose(r[..., 2], z / np.linalg.norm(z, axis=1, keepdims=True))
 
 
+def test_look_rotation_is_a_rotation_in_every_degenerate_case():
+    axes = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0, -1.0, 0], [0, 0, 0]])
+    forward = np.repeat(axes, len(axes), axis=0)  # every pair of axis / zero as forward and up
+    up = np.tile(axes, (len(axes), 1))
+    r = look_rotation(forward, up)
+    assert np.allclose(r.swapaxes(-1, -2) @ r, np.eye(3), atol=1e-12) and np.allclose(np.linalg.det(r), 1.0)
+    moving = np.abs(forward).sum(1) > 0
+    np.testing.assert_allclose(r[moving, :, 0], forward[moving])  # x along any nonzero forward
+    np.testing.assert_allclose(r[~moving, :, 0], np.broadcast_to([1.0, 0, 0], (int((~moving).sum()), 3)))  # world x otherwise
+    same = (forward == [0, 1.0, 0]).all(1) & (up == [0, 1.0, 0]).all(1)  # along y with up along y: z takes up's place
+    np.testing.assert_allclose(r[same, :, 2], [[0, 0, 1.0]])
+
+
 def test_component_means_are_each_terms_mean():
     from avist_ma.envs.rewards import component_means
 

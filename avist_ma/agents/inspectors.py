@@ -2,7 +2,7 @@
 
 :class:`GreedyInspector` is next-best-view planning: each agent flies to the reachable viewpoint
 that would see the most unseen area per metre of travel, teammates' targets excluded.
-:class:`RandomInspector` moves each goal in a uniformly random direction. Both act on an
+:class:`RandomInspector` moves each goal in a uniformly random direction (uniform in any frame). Both act on an
 :class:`~avist_ma.envs.inspector.InspectorEnv`: ``act(env, obs) -> [N, K, 3]`` goal moves in units of ``max_move``.
 """
 
@@ -72,6 +72,9 @@ class GreedyInspector:
                 taken.add(t)
                 action[i, j] = (points[t] - goal[i, j]) / max_move
         length = np.linalg.norm(action, axis=-1, keepdims=True)
-        return action / np.maximum(length, 1.0)  # a full step toward the target, or the rest of the way
+        action = action / np.maximum(length, 1.0)  # a full step toward the target, or the rest of the way
+        if env.config.inspector.action_frame == "viewpoint":  # the env reads moves in each agent's frame
+            action = np.einsum("nkji,nkj->nki", env.action_frame, action)
+        return action
 
     __call__ = act

@@ -82,7 +82,8 @@ def pattern_polyline(pattern: str, params: dict | None = None, n_points: int = 1
 
 def look_rotation(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
     """Rotations [..., 3, 3] with body x along ``forward`` and body z as close to ``up`` as allowed
-    (looking straight along ``up``, the roll is fixed with world y instead)."""
+    (looking straight along ``up``, the roll is fixed with world y instead, or world z when looking along y;
+    a zero ``forward`` looks along world x)."""
     forward = np.asarray(forward, dtype=np.float64)
     up = np.asarray(up, dtype=np.float64)
     if up.shape != forward.shape:
@@ -96,13 +97,19 @@ def look_rotation(forward: np.ndarray, up: np.ndarray) -> np.ndarray:
 def _look_rotation(forward, up, out):
     for m in range(forward.shape[0]):
         f0, f1, f2 = forward[m, 0], forward[m, 1], forward[m, 2]
-        length = max(np.sqrt(f0 * f0 + f1 * f1 + f2 * f2), 1e-12)
-        x0, x1, x2 = f0 / length, f1 / length, f2 / length
+        length = np.sqrt(f0 * f0 + f1 * f1 + f2 * f2)
+        if length > 1e-12:
+            x0, x1, x2 = f0 / length, f1 / length, f2 / length
+        else:  # no direction (a zero normal where the distance field has no gradient): world x
+            x0, x1, x2 = 1.0, 0.0, 0.0
         u0, u1, u2 = up[m, 0], up[m, 1], up[m, 2]
         along = x0 * u0 + x1 * u1 + x2 * u2
-        if abs(along) > 0.999:
+        if abs(along) > 0.999 or u0 * u0 + u1 * u1 + u2 * u2 < 1e-24:
             u0, u1, u2 = 0.0, 1.0, 0.0
             along = x1
+            if abs(along) > 0.999:  # looking along world y as well: world z
+                u0, u1, u2 = 0.0, 0.0, 1.0
+                along = x2
         z0, z1, z2 = u0 - along * x0, u1 - along * x1, u2 - along * x2
         length = np.sqrt(z0 * z0 + z1 * z1 + z2 * z2)
         z0, z1, z2 = z0 / length, z1 / length, z2 / length
