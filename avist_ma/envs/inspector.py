@@ -2,7 +2,8 @@
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
 ``max_move`` m, in its viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
-viewpoint it observes, z as near the outward surface normal as allowed; the frame depends on
+viewpoint it observes, or toward the nearest surface once no candidate has anything left to see;
+z as near the outward surface normal as allowed; the frame depends on
 nothing the target's orientation changes, so a policy carries over to other targets) or in the
 target's axes (``action_frame=target``). The goal is kept outside the standoff (+ ``clearance``)
 and its attitude points the camera at the nearest surface. Over the decision the goal ramps from
@@ -209,11 +210,12 @@ class InspectorEnv:
         eye = np.broadcast_to(np.eye(3), (n, k, 3, 3))
         mates = terms.nearest_teammates(w.position, w.linear_velocity, eye, self.active, self.config.neighbors)
         best = self.viewpoints.best(self.goal, self.viewpoints.gain(self.coverage.seen), self.config.inspector.viewpoints)
-        # the next move's frame: x toward the best viewpoint (outward when none is left), z near the outward normal
-        # (the target's z where the field gives no normal, as for a frozen agent)
+        # the next move's frame: x toward the best viewpoint, z near the outward normal (the target's z where the
+        # field gives no normal, as for a frozen agent); with nothing left to see, x toward the nearest surface,
+        # so that "keep going" holds the craft at the standoff instead of flying it away
         normal = core.clearance.surface_normal
         up = np.where((np.abs(normal).sum(-1) > 0)[..., None], normal, np.array([0.0, 0.0, 1.0]))
-        toward = np.where((np.abs(best[..., :3]).sum(-1) > 0)[..., None], best[..., :3], up)
+        toward = np.where((np.abs(best[..., :3]).sum(-1) > 0)[..., None], best[..., :3], -up)
         self.action_frame = look_rotation(toward, up)
         """Each agent's frame of its next goal move [N, K, 3, 3] (columns: its axes in the target frame)."""
         parts = [w.position, w.linear_velocity, core.clearance.surface_distance[..., None], -core.clearance.surface_normal,
