@@ -96,14 +96,11 @@ def cmd_train(args: list[str]) -> int:
 
     try:
         api.check_agent_config(agent)
-        if own.get("resume"):
-            found = checkpoint_info(own["resume"])["algo"]
-            if found != learner.name:
-                raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
+        found = checkpoint_info(own["resume"])["algo"] if own.get("resume") else learner.name
     except (ValueError, FileNotFoundError) as exc:
-        if isinstance(exc, UsageError):
-            raise
         raise UsageError(str(exc)) from None
+    if found != learner.name:
+        raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
     run_dir = Path(own.get("run_dir") or f"runs/{learner.name}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}")
     print(f"avist-ma train: {learner.name} on {env_cfg.task} ({env_cfg.resolved_target or 'free space'}), "
           f"{env_cfg.n_agents} agents x {agent['n_envs']} envs -> {run_dir}", flush=True)

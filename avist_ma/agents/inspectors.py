@@ -49,7 +49,7 @@ class GreedyInspector:
         if self._env_id != id(env):
             self._prepare(env)
         points = env.viewpoints.points
-        gain = env.viewpoints.gain(env.coverage.seen)  # [N, V] m^2 each viewpoint would add
+        gain = env.viewpoint_gain  # [N, V] m^2 each viewpoint would add, computed with the observation
         max_move = env.config.inspector.max_move
         goal = env.goal
         action = np.zeros((env.n_envs, env.n_agents, 3))

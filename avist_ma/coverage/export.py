@@ -44,7 +44,7 @@ def export_ply(mesh: CoverageMesh, counts: np.ndarray, path: str | Path) -> Path
 
 
 HEATMAP_VIEWS = ((135.0, -30.0), (315.0, -30.0), (45.0, 40.0))
-"""(azimuth, elevation) in degrees of the heatmap's views: front, back and from above."""
+"""(azimuth, elevation) in degrees of the heatmap's views (MuJoCo's sign: negative looks down): two from above, one from below."""
 
 
 def view_bins(counts: np.ndarray, bins: int = 8) -> tuple[np.ndarray, np.ndarray]:

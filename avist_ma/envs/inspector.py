@@ -85,7 +85,7 @@ class InspectorEnv:
         self.episode_limit = np.full(self.n_envs, self.max_steps)
         self.decision_count = np.zeros(self.n_envs, dtype=np.int64)
         self.action_size = 3
-        """A goal move in the target frame, in units of ``max_move``."""
+        """A goal move in the action frame (:attr:`action_frame` or the target's axes), in units of ``max_move``."""
         self.layout = [("position", 3), ("velocity", 3), ("surface_distance", 1), ("surface_direction", 3),
                        ("teammates", 7 * config.neighbors), ("coverage", 1), ("unseen_patches", 5 * icfg.patches),
                        ("viewpoints", 5 * icfg.viewpoints)]
@@ -160,7 +160,6 @@ class InspectorEnv:
         """One decision for every agent: actions [N, K, 3] in [-1, 1] (clipped), then ``decision_steps`` pilot steps."""
         core, icfg = self.core, self.config.inspector
         action = np.clip(check_array("action", action, (self.n_envs, self.n_agents, 3)), -1.0, 1.0)
-        T = icfg.decision_seconds
         move = action * icfg.max_move
         if icfg.action_frame == "viewpoint":
             move = np.einsum("nkij,nkj->nki", self.action_frame, move)
@@ -169,7 +168,7 @@ class InspectorEnv:
         move *= self.active[..., None]
         start, end = self.goal, self.project(self.goal + move)
         look = core.goals.look_at_surface(end)
-        velocity = (end - start) / T
+        velocity = (end - start) / icfg.decision_seconds
         coverage_before, fuel_before = core.coverage.coverage_reachable(), self.world.fuel_delta_v.copy()
         collided = np.zeros((self.n_envs, self.n_agents), dtype=bool)
         clearance = np.full((self.n_envs, self.n_agents), np.inf)
@@ -209,7 +208,9 @@ class InspectorEnv:
         n, k = self.n_envs, self.n_agents
         eye = np.broadcast_to(np.eye(3), (n, k, 3, 3))
         mates = terms.nearest_teammates(w.position, w.linear_velocity, eye, self.active, self.config.neighbors)
-        best = self.viewpoints.best(self.goal, self.viewpoints.gain(self.coverage.seen), self.config.inspector.viewpoints)
+        self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
+        """Unseen reachable area each candidate viewpoint offers [N, V], m^2 (as of this observation)."""
+        best = self.viewpoints.best(self.goal, self.viewpoint_gain, self.config.inspector.viewpoints)
         # the next move's frame: x toward the best viewpoint, z near the outward normal (the target's z where the
         # field gives no normal, as for a frozen agent); with nothing left to see, x toward the nearest surface,
         # so that "keep going" holds the craft at the standoff instead of flying it away
