@@ -1,6 +1,6 @@
 """The ``avist-ma`` command. Config values are Hydra overrides (``key=value``, ``group=option``).
 
-    avist-ma train [agent=ppo|dreamer (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
+    avist-ma train [agent=ppo|dreamer|td3 (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
     avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
     avist-ma scenario run FILE... [--record] [--out DIR] [--batch N] [--threads N]
@@ -266,7 +266,7 @@ HELP = {
     "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: run_dir=DIR, "
              "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), iterations=N (PPO), agent_steps=N "
              "(Dreamer), wall_seconds=S, eval=true|false, eval_envs=N. "
-             "Everything else is a Hydra override: agent=ppo|dreamer, task=track|inspect, target=gateway|iss|venus_express|none, "
+             "Everything else is a Hydra override: agent=ppo|dreamer|td3, task=track|inspect, target=gateway|iss|venus_express|none, "
              "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",
     "eval": "Roll out a policy for one episode and write a report folder (metrics.json, trajectory.npz, plots; heatmap for "
             "inspect). Own keys: policy=controller|random|zero|greedy|module:function (greedy: the next-best-view inspector of env.goal=learned), checkpoint=CKPT, pattern=circle|rectangle|"

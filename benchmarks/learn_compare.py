@@ -1,7 +1,11 @@
-"""Dreamer against PPO on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
+"""Dreamer, PPO and TD3 on ``track`` with random velocity goals, at a fixed budget of agent-steps, over seeds.
 
-    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--train-ratio 8] [--jobs 1]
-                                       [--spawn-motion-curriculum on|off] [--out runs/learn_compare] [--replot]
+    python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3]
+                                       [--train-ratio 8] [--jobs 1] [--reuse] [--spawn-motion-curriculum on|off]
+                                       [--out runs/learn_compare] [--replot]
+
+TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same curriculum.
+``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training it again.
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes), its curriculum also ramping the
@@ -67,86 +71,109 @@ def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> floa
     return float(m["position_error_settled_mean_m"]["mean"])
 
 
-def _run_seed(run: tuple) -> dict:
-    """PPO, then Dreamer, on one seed: {"ppo": ..., "dreamer": ...} with wall time, history and capsule error."""
-    seed, agent_steps, train_ratio, overrides, spawn_motion, out, threads = run
+LEARNERS = ("ppo", "dreamer", "td3")
+
+
+def _agent_config(algo: str, spawn_motion: bool, train_ratio: float, overrides: list[str]) -> tuple[EnvConfig, dict]:
+    """The task and the agent block of ``algo`` as this benchmark runs it (every learner under PPO's curriculum)."""
+    curriculum = track_task("ppo", spawn_motion)[1]["curriculum_steps"]
+    env_cfg, agent = track_task(algo, spawn_motion)
+    if algo == "dreamer":
+        agent = {**agent, **DREAMER_BUDGET, "train_ratio": train_ratio, **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)}}
+    return env_cfg, {**agent, "curriculum_steps": curriculum}
+
+
+def _run(run: tuple) -> dict:
+    """One learner on one seed: wall time, history and capsule error of its final policy."""
+    algo, seed, agent_steps, train_ratio, overrides, spawn_motion, out, threads, reuse = run
     import torch
 
-    from avist_ma.agents import ppo
-    from avist_ma.agents.dreamer import trainer as dreamer
+    from avist_ma.agents.learners import get_learner
 
     torch.set_num_threads(threads)
-    out = Path(out)
-    result = {}
-    env_cfg, agent = track_task("ppo", spawn_motion)
-    rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+    run_dir = Path(out) / f"{algo}_{seed}"
+    ckpt = run_dir / "checkpoint.pt"
+    env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides)
+    if reuse and ckpt.is_file() and checkpoint_info(ckpt)["history"][-1]["agent_steps"] >= agent_steps:
+        history = checkpoint_info(ckpt)["history"]
+        return {"algo": algo, "seed": seed, "wall_s": history[-1]["wall_s"], "history": history, "reused": True,
+                "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed)}
     t0 = time.perf_counter()
-    ckpt = ppo.train(env_cfg, agent, out / f"ppo_{seed}", seed=seed, iterations=math.ceil(agent_steps / rows_per_iteration), progress=False)
+    if algo == "ppo":  # PPO counts iterations: enough for the agent-step budget
+        rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+        budget = {"iterations": math.ceil(agent_steps / rows_per_iteration)}
+    else:
+        budget = {"agent_steps": agent_steps}
+    ckpt = get_learner(algo).api().train(env_cfg, agent, run_dir, seed=seed, progress=False, **budget)
     wall = time.perf_counter() - t0
-    result["ppo"] = {"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
-                     "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"ppo_{seed}" / "capsule", seed)}
-
-    curriculum = agent["curriculum_steps"]  # PPO's
-    env_cfg, agent = track_task("dreamer", spawn_motion)
-    agent = {**agent, **DREAMER_BUDGET, "curriculum_steps": curriculum, "train_ratio": train_ratio,
-             **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)}}
-    t0 = time.perf_counter()
-    ckpt = dreamer.train(env_cfg, agent, out / f"dreamer_{seed}", seed=seed, agent_steps=agent_steps, progress=False)
-    wall = time.perf_counter() - t0
-    result["dreamer"] = {"seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"],
-                         "pos_err_m": _capsule_error(ckpt, env_cfg, out / f"dreamer_{seed}" / "capsule", seed)}
-    return result
+    return {"algo": algo, "seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"], "reused": False,
+            "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--agent-steps", type=int, default=1_000_000)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--learners", nargs="+", choices=LEARNERS, default=list(LEARNERS))
     parser.add_argument("--train-ratio", type=float, default=8.0, help="Dreamer's train ratio")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
     parser.add_argument("--spawn-motion-curriculum", choices=("on", "off"), default="on",
                         help="the curriculum also ramps the spawn speed and spin (env.curriculum_spawn_motion)")
     parser.add_argument("--out", default="runs/learn_compare")
-    parser.add_argument("--jobs", type=int, default=1, help="seeds run side by side, each on cores / jobs torch threads")
+    parser.add_argument("--jobs", type=int, default=1, help="runs side by side, each on cores / jobs torch threads")
+    parser.add_argument("--reuse", action="store_true", help="a run whose checkpoint already holds the budget is evaluated, not retrained")
     parser.add_argument("--replot", action="store_true", help="only redraw curves.png from the runs already under --out")
     args = parser.parse_args()
-    out = Path(args.out)
-    if args.replot:
-        results = {algo: [{"history": checkpoint_info(out / f"{algo}_{seed}" / "checkpoint.pt")["history"]} for seed in args.seeds]
-                   for algo in ("ppo", "dreamer")}
-        _plot(results, _zero_thrust_curve(args.spawn_motion_curriculum == "on", args.agent_steps), out / "curves.png")
-        return
+    results = compare(args.learners, args.seeds, args.agent_steps, out=Path(args.out), jobs=args.jobs, reuse=args.reuse,
+                      train_ratio=args.train_ratio, overrides=args.set, spawn_motion=args.spawn_motion_curriculum == "on",
+                      replot=args.replot)
+    if results is not None:
+        print(json.dumps(summary(results, args)))
 
-    jobs = max(1, min(args.jobs, len(args.seeds)))
-    runs = [(seed, args.agent_steps, args.train_ratio, args.set, args.spawn_motion_curriculum == "on", str(out), max(1, (os.cpu_count() or 1) // jobs)) for seed in args.seeds]
+
+def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: bool = False, train_ratio: float = 8.0,
+            overrides=(), spawn_motion: bool = True, replot: bool = False) -> dict | None:
+    """Train (or reuse) every learner on every seed; {algo: [result per seed]} and ``out/curves.png``."""
+    zero = _zero_thrust_curve(spawn_motion, agent_steps)
+    if replot:
+        results = {algo: [{"history": checkpoint_info(out / f"{algo}_{seed}" / "checkpoint.pt")["history"]} for seed in seeds]
+                   for algo in learners}
+        _plot(results, zero, out / "curves.png")
+        return None
+    jobs = max(1, min(jobs, len(seeds) * len(learners)))
+    runs = [(algo, seed, agent_steps, train_ratio, list(overrides), spawn_motion, str(out), max(1, (os.cpu_count() or 1) // jobs), reuse)
+            for algo in learners for seed in seeds]
     if jobs == 1:
-        done = map(_run_seed, runs)
-    else:  # seeds side by side, each on its share of the cores
+        done = map(_run, runs)
+    else:  # runs side by side, each on its share of the cores
         pool = multiprocessing.get_context("spawn").Pool(jobs)
         # SIGTERM (kill) exits through atexit, which terminates the pool: no orphaned workers left training
         signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
-        done = pool.imap(_run_seed, runs)
-    results = {"ppo": [], "dreamer": []}
-    for seed, pair in zip(args.seeds, done):
-        for algo in ("ppo", "dreamer"):
-            r = pair[algo]
-            results[algo].append(r)
-            print(f"seed {seed} {algo:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s, "
-                  f"final return {r['history'][-1]['mean_return']:.1f}, capsule position error {r['pos_err_m']:.3f} m", flush=True)
+        done = pool.imap(_run, runs)
+    results = {algo: [] for algo in learners}
+    for r in done:
+        results[r["algo"]].append(r)
+        print(f"seed {r['seed']} {r['algo']:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s"
+              f"{' (reused)' if r['reused'] else ''}, final return {r['history'][-1]['mean_return']:.1f}, "
+              f"capsule position error {r['pos_err_m']:.3f} m", flush=True)
     if jobs > 1:
         pool.close()
         pool.join()
-
-    zero = _zero_thrust_curve(args.spawn_motion_curriculum == "on", args.agent_steps)
     _plot(results, zero, out / "curves.png")
-    mean = lambda algo, key: float(np.mean([r[key] if key != "return" else r["history"][-1]["mean_return"] for r in results[algo]]))
-    print(json.dumps({
-        "agent_steps": args.agent_steps, "seeds": args.seeds, "spawn_motion_curriculum": args.spawn_motion_curriculum,
-        "dreamer_return": round(mean("dreamer", "return"), 1), "ppo_return": round(mean("ppo", "return"), 1),
-        "dreamer_pos_err_m": round(mean("dreamer", "pos_err_m"), 4), "ppo_pos_err_m": round(mean("ppo", "pos_err_m"), 4),
-        "dreamer_wall_s": round(mean("dreamer", "wall_s"), 1), "ppo_wall_s": round(mean("ppo", "wall_s"), 1),
-        "zero_thrust_return": round(zero[1][-1], 1),
-    }))
+    results["zero_thrust_return"] = zero[1][-1]
+    return results
+
+
+def summary(results: dict, args) -> dict:
+    """The benchmark's last line: means over seeds per learner."""
+    line = {"agent_steps": args.agent_steps, "seeds": args.seeds, "spawn_motion_curriculum": args.spawn_motion_curriculum}
+    for algo in args.learners:
+        runs = results[algo]
+        line[f"{algo}_return"] = round(float(np.mean([r["history"][-1]["mean_return"] for r in runs])), 1)
+        line[f"{algo}_pos_err_m"] = round(float(np.mean([r["pos_err_m"] for r in runs])), 4)
+        line[f"{algo}_wall_s"] = round(float(np.mean([r["wall_s"] for r in runs])), 1)
+    line["zero_thrust_return"] = round(results["zero_thrust_return"], 1)
+    return line
 
 
 def _zero_thrust_curve(spawn_motion: bool, agent_steps: int, points: int = 17) -> tuple[np.ndarray, list[float]]:
@@ -163,8 +190,8 @@ def _plot(results: dict, zero_thrust: tuple, path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(7, 4))
-    for algo, color in (("ppo", "tab:blue"), ("dreamer", "tab:red")):
-        for i, r in enumerate(results[algo]):
+    for algo, color in (("ppo", "tab:blue"), ("dreamer", "tab:red"), ("td3", "tab:green")):
+        for i, r in enumerate(results.get(algo, [])):
             h = r["history"]
             ax.plot([x["agent_steps"] for x in h], [x["mean_return"] for x in h], color=color, lw=1.0, alpha=0.8,
                     label=algo if i == 0 else None)

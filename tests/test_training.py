@@ -199,18 +199,18 @@ def test_a_decision_level_report_flies_the_scripted_orbits_beside_it(tmp_path):
 def test_the_learner_registry_finds_each_learner_and_names_the_known_ones():
     from avist_ma.agents.learners import LEARNERS, get_learner
 
-    assert set(LEARNERS) >= {"ppo", "dreamer"}
+    assert set(LEARNERS) >= {"ppo", "dreamer", "td3"}
     for name, learner in LEARNERS.items():
         api = get_learner(name).api()
         for fn in ("check_agent_config", "train", "wrote", "checkpoint_summary", "load_policy"):
             assert callable(getattr(api, fn)), f"{name} lacks {fn}"
         assert not api.wrote({"something": "else"})
-    with pytest.raises(ValueError, match=r"no learner called 'td4'; known: \['dreamer', 'ppo'"):
+    with pytest.raises(ValueError, match=r"no learner called 'td4'; known: \['dreamer', 'ppo', 'td3'\]"):
         get_learner("td4")
     res = _cli("train", "agent=controller")
     assert res.returncode == 2 and "does not train" in res.stderr and "'ppo'" in res.stderr
     res = _cli("train", "agent=ppo", "agent_steps=10")
-    assert res.returncode == 2 and "agent_steps= is for agent=dreamer; ppo counts iterations=" in res.stderr
+    assert res.returncode == 2 and "agent_steps= is for agent=dreamer|td3; ppo counts iterations=" in res.stderr
 
 
 def _cli(*args):

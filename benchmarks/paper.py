@@ -1,0 +1,514 @@
+"""The RL-AVIST paper's experiments on a CPU, one part at a time, each writing its section of ``docs/results.md``.
+
+    python benchmarks/paper.py a [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3] [--jobs 3] [--reuse]
+    python benchmarks/paper.py b        # six patterns: each learner's best generalist and the controller
+    python benchmarks/paper.py c [--agent-steps 200000]   # specialist: the best generalist fine-tuned on the capsule
+    python benchmarks/paper.py d [--agent-steps 1000000] [--seeds 0 1 2] [--learner ppo]   # 3U alone against the mixed set
+    python benchmarks/paper.py e        # robustness: pushes and thruster faults on
+    python benchmarks/paper.py f        # the specialist around the Gateway, the ISS and Venus Express, and its camera
+
+- a. Generalist: ``learn_compare.py``'s comparison (random-walk goals, the mixed 1U/3U/6U/12U team,
+  every learner under PPO's curriculum) at the same agent-step budget: curves mean +- std across
+  seeds, final return, capsule error. Runs live in ``runs/learn_compare`` (``--reuse`` evaluates
+  finished ones instead of training them again).
+- b. Patterns: the best seed of each learner from a (lowest capsule error) and the classical
+  controller on the six patterns at 0.25 m/s (4 envs x the team, 60 s, errors after the 20 s
+  spawn transient): position and orientation error, jerk, action smoothness, delta-v; 3D paths.
+- c. Specialist: the best generalist of all resumed by its own learner on ``env.goal=capsule``
+  for ``--agent-steps`` more (curriculum at its end level), against the generalist on the six patterns.
+- d. Morphologies: ``--learner`` trained on a team of 3U alone against the same learner on the
+  mixed set (a's runs), each flown on the capsule by every trained morphology and by two it never
+  saw: ``configs/spacecraft/unseen.yaml`` (a 2U and an asymmetric 8 kg box with its centre of mass off-centre).
+- e. Robustness: the part-b policies (and the specialist) on the capsule with random pushes
+  (``env.world.pushes``) and with thruster faults (``env.world.faults``), against nominal.
+- f. Around the assets: the specialist on ``env.goal=orbit`` around the Gateway, the ISS and
+  Venus Express: a render of the team with its flown paths and frames of one craft's camera.
+
+Every part writes ``runs/paper/<part>/result.json`` and replaces its own section of
+``docs/results.md`` (between ``<!-- paper.py <part> -->`` markers), figures in ``docs/images/paper_<part>_*.png``.
+The last line is the part's result as one JSON object.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+import learn_compare  # noqa: E402
+from common import save_figure  # noqa: E402
+
+from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy  # noqa: E402
+from avist_ma.envs.commands import PATTERNS  # noqa: E402
+from avist_ma.envs.config import EnvConfig  # noqa: E402
+from avist_ma.envs.config_io import env_config_from_dict  # noqa: E402
+from avist_ma.eval import evaluate, make_policy  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+RESULTS = ROOT / "docs" / "results.md"
+IMAGES = ROOT / "docs" / "images"
+RUNS = Path("runs/paper")
+COMPARE = Path("runs/learn_compare")
+HEADING = "## The paper's experiments (`benchmarks/paper.py`)"
+ORDER = ("capsule", "circle", "rectangle", "lemniscate", "lissajous", "spiral")
+assert set(ORDER) == set(PATTERNS)
+NAMES = {"ppo": "PPO", "dreamer": "DreamerV3", "td3": "TD3", "controller": "controller", "specialist": "specialist"}
+
+
+# ----------------------------------------------------------------------------- shared
+def measure(env_cfg: EnvConfig, policy, out: Path, seed: int = 1000, n_envs: int = 4) -> dict:
+    """One seeded evaluation episode: the errors after the spawn transient, smoothness, delta-v."""
+    m = evaluate(env_cfg, policy, out, n_envs=n_envs, seed=seed)
+    return {"pos_err_m": m["position_error_settled_mean_m"]["mean"], "ori_err_deg": m["orientation_error_settled_mean_deg"]["mean"],
+            "jerk_m_s3": m["jerk_mean_m_s3"]["mean"], "smoothness": m["action_smoothness"]["mean"],
+            "delta_v_m_s": m["delta_v_m_s"]["mean"], "collisions": m["collisions"]["total"], "return": m["return"]["mean"]}
+
+
+def pattern_config(base: EnvConfig, pattern: str, **changes) -> EnvConfig:
+    return replace(base, goal=pattern, goal_speed=0.25, **changes)
+
+
+def load(spec: str | Path):
+    return make_policy("controller") if str(spec) == "controller" else load_checkpoint_policy(spec)
+
+
+def write_section(part: str, text: str) -> None:
+    """Replace part's section of docs/results.md (or add it under the heading, in part order)."""
+    begin, end = f"<!-- paper.py {part} -->", f"<!-- /paper.py {part} -->"
+    block = f"{begin}\n{text.strip()}\n{end}"
+    doc = RESULTS.read_text() if RESULTS.exists() else "# Results\n"
+    if begin in doc:
+        doc = re.sub(re.escape(begin) + r".*?" + re.escape(end), lambda _: block, doc, flags=re.S)
+    else:
+        if HEADING not in doc:
+            doc = doc.rstrip() + f"\n\n{HEADING}\n\nEach part below is generated by its command; figures and numbers come from that run.\n"
+        later = [m.start() for p in "abcdef" if p > part for m in [re.search(re.escape(f"<!-- paper.py {p} -->"), doc)] if m]
+        at = min(later) if later else len(doc)
+        doc = doc[:at].rstrip() + "\n\n" + block + "\n\n" + doc[at:].lstrip()
+    RESULTS.write_text(doc.rstrip() + "\n")
+
+
+def save_result(part: str, result: dict) -> None:
+    (RUNS / part).mkdir(parents=True, exist_ok=True)
+    (RUNS / part / "result.json").write_text(json.dumps(result, indent=1))
+    print(json.dumps(result))
+
+
+def read_result(part: str) -> dict:
+    path = RUNS / part / "result.json"
+    if not path.is_file():
+        raise SystemExit(f"{path} is missing: run `python benchmarks/paper.py {part}` first")
+    return json.loads(path.read_text())
+
+
+def table(header: list[str], rows: list[list]) -> str:
+    fmt = lambda v: f"{v:.3g}" if isinstance(v, float) and abs(v) < 100 else (f"{v:.0f}" if isinstance(v, float) else str(v))
+    return "\n".join(["| " + " | ".join(header) + " |", "|" + "---|" * len(header)] + ["| " + " | ".join(fmt(v) for v in r) + " |" for r in rows])
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+# ----------------------------------------------------------------------------- a. generalist
+def part_a(args) -> dict:
+    t0 = time.perf_counter()
+    results = learn_compare.compare(args.learners, args.seeds, args.agent_steps, out=COMPARE, jobs=args.jobs, reuse=args.reuse)
+    zero = results.pop("zero_thrust_return")
+    per = {}
+    for algo, runs in results.items():
+        runs = sorted(runs, key=lambda r: r["seed"])
+        per[algo] = {"seeds": [r["seed"] for r in runs], "return": [r["history"][-1]["mean_return"] for r in runs],
+                     "pos_err_m": [r["pos_err_m"] for r in runs], "wall_s": [r["wall_s"] for r in runs],
+                     "checkpoints": [str(COMPARE / f"{algo}_{r['seed']}" / "checkpoint.pt") for r in runs]}
+    _plot_mean_std(results, IMAGES / "paper_a_curves.png")
+    result = {"agent_steps": args.agent_steps, "seeds": args.seeds, "learners": per, "zero_thrust_return": zero,
+              "wall_s": round(time.perf_counter() - t0)}
+    rows = [[NAMES[a], f"{np.mean(p['return']):.0f} +- {np.std(p['return']):.0f}", f"{np.mean(p['pos_err_m']):.2f}",
+             ", ".join(f"{e:.2f}" for e in p["pos_err_m"]), sum(e <= 0.5 for e in p["pos_err_m"]), f"{np.mean(p['wall_s']):.0f}"]
+            for a, p in per.items()]
+    order = sorted(per, key=lambda a: -np.mean(per[a]["return"]))
+    write_section("a", f"""### a. Generalist: {", ".join(NAMES[a] for a in per)} on random-walk goals
+
+`python benchmarks/paper.py a --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))} --jobs {args.jobs}`
+({args.agent_steps:,} agent-steps per run, the mixed 1U/3U/6U/12U team, every learner under PPO's 8M-step curriculum,
+so the runs end at 1/8 of the task's goal speeds; {result['wall_s']} s for this part, runs side by side on 2 cores).
+Zero thrust scores {zero:.0f} at the final curriculum level. Capsule error: settled mean position error of the final policy on
+the capsule (L = 10 m, r = 2 m, 0.25 m/s, 4 envs).
+
+{table(["learner", "final return (mean +- std over seeds)", "capsule error (m, mean)", "per seed", "seeds <= 0.5 m", "wall per run (s)"], rows)}
+
+Ordering by final return: {" > ".join(NAMES[a] for a in order)} (the paper: DreamerV3 > TD3 > PPO).
+
+![return against agent-steps, mean +- std over seeds](images/paper_a_curves.png)
+""")
+    save_result("a", result)
+    return result
+
+
+def _plot_mean_std(results: dict, path: Path) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for algo, color in (("ppo", "tab:blue"), ("dreamer", "tab:red"), ("td3", "tab:green")):
+        runs = results.get(algo)
+        if not runs:
+            continue
+        grid = np.linspace(0, min(r["history"][-1]["agent_steps"] for r in runs), 60)
+        curves = np.array([np.interp(grid, [h["agent_steps"] for h in r["history"]], [h["mean_return"] for h in r["history"]]) for r in runs])
+        mean, std = curves.mean(axis=0), curves.std(axis=0)
+        ax.plot(grid, mean, color=color, label=f"{NAMES[algo]} ({len(runs)} seeds)")
+        ax.fill_between(grid, mean - std, mean + std, color=color, alpha=0.2)
+    ax.set_xlabel("agent-steps"), ax.set_ylabel("mean training-episode return"), ax.set_yscale("symlog", linthresh=100.0)
+    ax.legend()
+    save_figure(fig, path)
+
+
+def best_generalists() -> dict:
+    """{learner: checkpoint of its seed with the lowest capsule error} from part a."""
+    per = read_result("a")["learners"]
+    return {a: p["checkpoints"][int(np.argmin(p["pos_err_m"]))] for a, p in per.items()}
+
+
+# ----------------------------------------------------------------------------- b. patterns
+def fly_patterns(policies: dict, out: Path) -> dict:
+    """{name: {pattern: metrics}} for each policy spec on the six patterns (its checkpoint's env, or the track task)."""
+    base = learn_compare.track_task("ppo")[0]
+    table_ = {}
+    for name, spec in policies.items():
+        cfg = base if spec == "controller" else env_config_from_dict(checkpoint_info(spec)["env"])
+        policy = load(spec)
+        table_[name] = {p: measure(pattern_config(cfg, p), policy, out / name / p) for p in ORDER}
+        print(f"{name}: " + ", ".join(f"{p} {table_[name][p]['pos_err_m']:.2f} m" for p in ORDER), flush=True)
+    return table_
+
+
+def _metric_rows(measured: dict) -> list[list]:
+    rows = []
+    for name, per in measured.items():
+        m = {k: float(np.mean([per[p][k] for p in ORDER])) for k in per[ORDER[0]]}
+        rows.append([NAMES.get(name, name), *[per[p]["pos_err_m"] for p in ORDER], m["pos_err_m"], m["ori_err_deg"], m["jerk_m_s3"],
+                     m["smoothness"], m["delta_v_m_s"]])
+    return rows
+
+
+PATTERN_HEADER = ["policy", *ORDER, "mean position error (m)", "orientation error (deg)", "jerk (m/s^3)", "action smoothness", "delta-v (m/s)"]
+
+
+def _plot_paths(out: Path, names: list[str], path: Path) -> None:
+    from avist_ma.eval.rollout import Trajectory
+
+    plt = _pyplot()
+    fig = plt.figure(figsize=(13, 8))
+    colors = dict(zip(names, ("tab:blue", "tab:red", "tab:green", "tab:purple", "k")))
+    for i, p in enumerate(ORDER):
+        ax = fig.add_subplot(2, 3, i + 1, projection="3d")
+        for j, name in enumerate(names):
+            traj = Trajectory.load(out / name / p / "trajectory.npz")
+            if j == 0 and traj.reference_path.size:
+                ref = traj.reference_path[0, 0]
+                ax.plot(*ref.T, color="0.6", ls="--", lw=1.0, label="goal path")
+            x = traj.position[:, 0, 0]
+            ax.plot(*x.T, color=colors[name], lw=1.0, label=NAMES.get(name, name))
+        ax.set_title(p)
+        if i == 0:
+            ax.legend(fontsize=7)
+    save_figure(fig, path)
+
+
+def part_b(args) -> dict:
+    t0 = time.perf_counter()
+    policies = {**best_generalists(), "controller": "controller"}
+    measured = fly_patterns(policies, RUNS / "b")
+    _plot_paths(RUNS / "b", list(policies), IMAGES / "paper_b_paths.png")
+    result = {"policies": policies, "patterns": measured, "wall_s": round(time.perf_counter() - t0)}
+    write_section("b", f"""### b. Six patterns
+
+`python benchmarks/paper.py b` ({result['wall_s']} s): each learner's best generalist from part a (lowest capsule error) and
+the classical controller on each pattern at 0.25 m/s (4 envs x the mixed team, 60 s, one seed; errors after the 20 s spawn
+transient). Columns per pattern: settled position error (m); the rest are means over the six.
+
+{table(PATTERN_HEADER, _metric_rows(measured))}
+
+![agent 0 of env 0 on each pattern](images/paper_b_paths.png)
+""")
+    save_result("b", result)
+    return result
+
+
+# ----------------------------------------------------------------------------- c. specialist
+def part_c(args) -> dict:
+    from avist_ma.agents.learners import get_learner
+
+    t0 = time.perf_counter()
+    per = read_result("a")["learners"]
+    algo = min(per, key=lambda a: min(per[a]["pos_err_m"]))
+    generalist = best_generalists()[algo]
+    info = checkpoint_info(generalist)
+    env_cfg = replace(env_config_from_dict(info["env"]), goal="capsule", goal_speed=0.25)
+    agent = learn_compare._agent_config(algo, True, 8.0, [])[1]
+    done = info["history"][-1]["agent_steps"]
+    agent["curriculum_steps"] = 0  # the capsule at its own speed; spawn spread and speeds at the task's full level
+    if algo == "ppo":
+        rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+        budget = {"iterations": max(1, args.agent_steps // rows)}
+    else:
+        budget = {"agent_steps": args.agent_steps}
+    specialist = get_learner(algo).api().train(env_cfg, agent, RUNS / "c" / f"{algo}_capsule", seed=0, resume=generalist,
+                                               progress=False, **budget)
+    trained = checkpoint_info(specialist)["history"][-1]["agent_steps"] - done
+    measured = fly_patterns({f"generalist ({NAMES[algo]})": generalist, "specialist": str(specialist)}, RUNS / "c")
+    result = {"learner": algo, "generalist": generalist, "specialist": str(specialist), "agent_steps": trained,
+              "patterns": measured, "wall_s": round(time.perf_counter() - t0)}
+    write_section("c", f"""### c. Specialist: the best generalist fine-tuned on the capsule
+
+`python benchmarks/paper.py c --agent-steps {args.agent_steps}` ({result['wall_s']} s): the best generalist of part a
+({NAMES[algo]}, `{generalist}`) resumed by its learner on `env.goal=capsule` for {trained:,} more agent-steps, the curriculum off
+(goals and spawns at the task's full level), then both on the six patterns as in part b.
+
+{table(PATTERN_HEADER, _metric_rows(measured))}
+""")
+    save_result("c", result)
+    return result
+
+
+# ----------------------------------------------------------------------------- d. morphologies
+UNSEEN = ROOT / "avist_ma" / "configs" / "spacecraft" / "unseen.yaml"
+
+
+def _unseen_morphologies() -> list:
+    import yaml
+
+    return list(yaml.safe_load(UNSEEN.read_text())["env"]["morphologies"])
+
+
+def _capsule_by_morphology(ckpt: str, morphologies: list, out: Path) -> dict:
+    """Capsule error of each morphology flying alone in a team of 4 of its kind."""
+    base = env_config_from_dict(checkpoint_info(ckpt)["env"])
+    policy = load(ckpt)
+    errors = {}
+    for m in morphologies:
+        name = m if isinstance(m, str) else m["name"]
+        cfg = pattern_config(base, "capsule", morphologies=(m,), n_agents=4)
+        errors[name] = measure(cfg, policy, out / name)["pos_err_m"]
+    return errors
+
+
+def part_d(args) -> dict:
+    from avist_ma.agents.learners import get_learner
+
+    t0 = time.perf_counter()
+    algo = args.learner
+    trained = ["1U", "3U", "6U", "12U"]
+    unseen = _unseen_morphologies()
+    everyone = trained + unseen
+    mixed = [str(COMPARE / f"{algo}_{s}" / "checkpoint.pt") for s in args.seeds]
+    for path in mixed:
+        if not Path(path).is_file():
+            raise SystemExit(f"{path} is missing: run part a with --learners {algo} first")
+    only_3u = []
+    for seed in args.seeds:
+        env_cfg, agent = learn_compare._agent_config(algo, True, 8.0, [])
+        env_cfg = replace(env_cfg, morphologies=("3U",))
+        run_dir = RUNS / "d" / f"{algo}_3u_{seed}"
+        ckpt = run_dir / "checkpoint.pt"
+        if not (args.reuse and ckpt.is_file()):
+            if algo == "ppo":
+                rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+                budget = {"iterations": -(-args.agent_steps // rows)}
+            else:
+                budget = {"agent_steps": args.agent_steps}
+            get_learner(algo).api().train(env_cfg, agent, run_dir, seed=seed, progress=False, **budget)
+        only_3u.append(str(ckpt))
+    errors = {"mixed": [_capsule_by_morphology(c, everyone, RUNS / "d" / f"mixed_{i}") for i, c in enumerate(mixed)],
+              "3U alone": [_capsule_by_morphology(c, everyone, RUNS / "d" / f"3u_{i}") for i, c in enumerate(only_3u)]}
+    names = [m if isinstance(m, str) else m["name"] for m in everyone]
+    mean = {k: {n: float(np.mean([e[n] for e in v])) for n in names} for k, v in errors.items()}
+    seen_mean = float(np.mean([mean["mixed"][n] for n in trained]))
+    unseen_names = names[len(trained):]
+    ratio = {n: mean["mixed"][n] / seen_mean for n in unseen_names}
+    result = {"learner": algo, "agent_steps": args.agent_steps, "seeds": args.seeds, "errors": errors, "mean": mean,
+              "mixed_trained_mean_m": seen_mean, "unseen_over_trained": ratio, "wall_s": round(time.perf_counter() - t0)}
+    rows = [[k, *[mean[k][n] for n in names]] for k in mean]
+    write_section("d", f"""### d. Morphologies: trained on the 3U alone against the mixed set
+
+`python benchmarks/paper.py d --learner {algo} --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))}`
+({result['wall_s']} s): {NAMES[algo]} on random-walk goals for {args.agent_steps:,} agent-steps with a team of four 3U against a's
+runs on the mixed 1U/3U/6U/12U team, each flown on the capsule by teams of four of each morphology: the four trained ones and
+two never seen (`configs/spacecraft/unseen.yaml`: {", ".join(unseen_names)}). Settled capsule position error (m), mean over
+{len(args.seeds)} seeds.
+
+{table(["trained on", *names], rows)}
+
+The mixed-trained policy on the unseen craft, over its mean on the trained ones ({seen_mean:.2f} m):
+{", ".join(f"{n} {r:.2f}x" for n, r in ratio.items())} (goal: within 2x).
+""")
+    save_result("d", result)
+    return result
+
+
+# ----------------------------------------------------------------------------- e. robustness
+CONDITIONS = {
+    "nominal": {},
+    "pushes": {"pushes": {"enabled": True}},
+    "faults": {"faults": {"probability": 0.125, "onset": [0.0, 30.0]}},
+}
+"""Pushes: the world's defaults (up to 2 N and 0.087 N m held 0.1 s, every 5-20 s); faults: each thruster
+fails with probability 1/8 (half stuck off, half at 20-80 % thrust) at a time drawn in the first 30 s."""
+
+
+def _with_condition(cfg: EnvConfig, condition: dict) -> EnvConfig:
+    from avist_ma.sim.disturbances import FaultConfig, PushConfig
+
+    world = cfg.world
+    if "pushes" in condition:
+        world = replace(world, pushes=PushConfig(**condition["pushes"]))
+    if "faults" in condition:
+        world = replace(world, faults=FaultConfig(**condition["faults"]))
+    return replace(cfg, world=world)
+
+
+def part_e(args) -> dict:
+    t0 = time.perf_counter()
+    policies = {**best_generalists(), "controller": "controller"}
+    c = RUNS / "c" / "result.json"
+    if c.is_file():
+        policies["specialist"] = json.loads(c.read_text())["specialist"]
+    base = learn_compare.track_task("ppo")[0]
+    measured = {}
+    for name, spec in policies.items():
+        cfg = base if spec == "controller" else env_config_from_dict(checkpoint_info(spec)["env"])
+        policy = load(spec)
+        measured[name] = {k: measure(_with_condition(pattern_config(cfg, "capsule"), cond), policy, RUNS / "e" / name / k)
+                          for k, cond in CONDITIONS.items()}
+        print(f"{name}: " + ", ".join(f"{k} {v['pos_err_m']:.2f} m" for k, v in measured[name].items()), flush=True)
+    result = {"policies": policies, "conditions": CONDITIONS, "capsule": measured, "wall_s": round(time.perf_counter() - t0)}
+    rows = [[NAMES.get(n, n), *[m[k]["pos_err_m"] for k in CONDITIONS], *[m[k]["ori_err_deg"] for k in CONDITIONS]] for n, m in measured.items()]
+    write_section("e", f"""### e. Robustness: pushes and thruster faults
+
+`python benchmarks/paper.py e` ({result['wall_s']} s): part b's policies{" and part c's specialist" if "specialist" in policies else ""}
+on the capsule (4 envs x the mixed team, 60 s, one seed) nominal, with random pushes (the world's defaults: up to 2 N per
+axis and 0.087 N m held 0.1 s, every 5-20 s) and with thruster faults (each thruster fails with probability 1/8 at a time
+in the first 30 s: half stuck off, half at 20-80 % thrust). Settled position error (m) and orientation error (deg).
+
+{table(["policy", *[f"{k} (m)" for k in CONDITIONS], *[f"{k} (deg)" for k in CONDITIONS]], rows)}
+""")
+    save_result("e", result)
+    return result
+
+
+# ----------------------------------------------------------------------------- f. around the assets
+ASSETS = ("gateway", "iss", "venus_express")
+
+
+def part_f(args) -> dict:
+    from avist_ma.eval.rollout import Trajectory
+
+    t0 = time.perf_counter()
+    c = RUNS / "c" / "result.json"
+    spec = json.loads(c.read_text())["specialist"] if c.is_file() else best_generalists()[min(read_result("a")["learners"], key=lambda a: min(read_result("a")["learners"][a]["pos_err_m"]))]
+    base = env_config_from_dict(checkpoint_info(spec)["env"])
+    policy = load(spec)
+    measured, images = {}, []
+    for asset in ASSETS:
+        cfg = replace(base, target=asset, goal="orbit", episode_seconds=args.seconds)
+        out = RUNS / "f" / asset
+        m = evaluate(cfg, policy, out, n_envs=1, seed=1000)
+        measured[asset] = {"pos_err_m": m["position_error_settled_mean_m"]["mean"], "collisions": m["collisions"]["total"],
+                           "min_target_distance_m": m["min_target_distance_m"]["min"]}
+        images.append(_render_asset(cfg, Trajectory.load(out / "trajectory.npz"), IMAGES / f"paper_f_{asset}.png"))
+        print(f"{asset}: {measured[asset]}", flush=True)
+    result = {"policy": spec, "seconds": args.seconds, "assets": measured, "wall_s": round(time.perf_counter() - t0)}
+    rows = [[a, m["pos_err_m"], m["collisions"], m["min_target_distance_m"]] for a, m in measured.items()]
+    pictures = "\n\n".join(f"![{a}: the team and craft 0's camera](images/paper_f_{a}.png)\n\n![{a}: the flown paths](images/paper_f_{a}_paths.png)"
+                             for a in ASSETS)
+    write_section("f", f"""### f. Around the assets
+
+`python benchmarks/paper.py f --seconds {args.seconds:g}` ({result['wall_s']} s): `{spec}` (thrust level, no decision level)
+flying the scripted inspection orbits (`env.goal=orbit`) around each asset, one env, the mixed team, {args.seconds:g} s.
+Per asset: the scene at the end above four frames of craft 0's inspection camera, and the team's flown paths.
+
+{table(["asset", "settled position error (m)", "collisions", "closest approach (m)"], rows)}
+
+{pictures}
+""")
+    save_result("f", result)
+    return result
+
+
+def _render_asset(cfg: EnvConfig, traj, path: Path) -> Path:
+    """The scene at the end (overview camera) above 4 frames of craft 0's inspection camera; the team's flown
+    paths over the target's projected faces beside it (``<path stem>_paths.png``)."""
+    from avist_ma.assets.spacecraft import get_morphology
+    from avist_ma.assets.targets import get_target
+    from avist_ma.eval.report import plot_team_paths
+    from avist_ma.sim.render import SceneRenderer
+
+    plt = _pyplot()
+    target = get_target(cfg.resolved_target)
+    plot_team_paths(traj, target.mesh, path.with_name(path.stem + "_paths.png"))
+    morphs = [get_morphology(cfg.morphologies[k % len(cfg.morphologies)]) for k in range(cfg.n_agents)]
+    renderer = SceneRenderer(target, morphs, width=800, height=450)
+    camera = cfg.coverage.camera
+    try:
+        overview = renderer.render(traj.position[-1, 0], traj.quaternion[-1, 0])
+        steps = np.linspace(0, len(traj.position) - 1, 4).astype(int)
+        frames = []
+        for t in steps:
+            pos, rot = camera.world_pose(traj.position[t, 0, 0], traj.quaternion[t, 0, 0])
+            frames.append(renderer.camera_view(pos, rot, camera.hfov_deg, camera.vfov_deg, height=180,
+                                               positions=traj.position[t, 0], quaternions=traj.quaternion[t, 0]))
+    finally:
+        renderer.close()
+    fig = plt.figure(figsize=(12, 6.5))
+    grid = fig.add_gridspec(2, 4, height_ratios=[2.2, 1])
+    ax = fig.add_subplot(grid[0, :])
+    ax.imshow(overview)
+    ax.set_title(f"{cfg.resolved_target}: the team at {float(traj.time[-1, 0]):.0f} s"), ax.axis("off")
+    for i, (t, frame) in enumerate(zip(steps, frames)):
+        a = fig.add_subplot(grid[1, i])
+        a.imshow(frame), a.axis("off"), a.set_title(f"craft 0 camera, {float(traj.time[t, 0]):.0f} s", fontsize=8)
+    return save_figure(fig, path)
+
+
+# ----------------------------------------------------------------------------- entry
+PARTS = {"a": part_a, "b": part_b, "c": part_c, "d": part_d, "e": part_e, "f": part_f}
+
+
+def main() -> None:
+    global RUNS, COMPARE, RESULTS, IMAGES
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("part", choices=sorted(PARTS))
+    parser.add_argument("--agent-steps", type=int, default=None, help="a, d: 1,000,000 per run; c: 200,000 of fine-tuning")
+    parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
+    parser.add_argument("--learners", nargs="+", choices=learn_compare.LEARNERS, default=list(learn_compare.LEARNERS), help="a")
+    parser.add_argument("--learner", choices=learn_compare.LEARNERS, default="ppo", help="d")
+    parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="a: runs side by side")
+    parser.add_argument("--reuse", action="store_true", help="a, d: evaluate finished runs instead of training them again")
+    parser.add_argument("--seconds", type=float, default=120.0, help="f: episode length")
+    parser.add_argument("--runs", type=Path, default=RUNS, help="where the parts keep their runs and result.json")
+    parser.add_argument("--compare", type=Path, default=COMPARE, help="a's training runs (learn_compare's)")
+    parser.add_argument("--results", type=Path, default=RESULTS, help="the markdown file the parts write into")
+    parser.add_argument("--images", type=Path, default=IMAGES, help="where the figures go (linked relative to --results)")
+    args = parser.parse_args()
+    RUNS, COMPARE, RESULTS, IMAGES = args.runs, args.compare, args.results, args.images
+    if args.agent_steps is None:
+        args.agent_steps = 200_000 if args.part == "c" else 1_000_000
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    PARTS[args.part](args)
+
+
+if __name__ == "__main__":
+    main()
