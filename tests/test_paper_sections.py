@@ -1,0 +1,42 @@
+"""benchmarks/paper.py writes each part into its own section of a results file, in part order, leaving the rest alone."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+@pytest.fixture
+def paper(tmp_path, monkeypatch):
+    monkeypatch.syspath_prepend(str(BENCHMARKS))
+    spec = importlib.util.spec_from_file_location("paper_under_test", BENCHMARKS / "paper.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    monkeypatch.setattr(module, "RESULTS", tmp_path / "results.md")
+    yield module
+    sys.modules.pop("paper_under_test", None)
+
+
+def test_sections_replace_themselves_and_keep_part_order(paper):
+    paper.RESULTS.write_text("# Results\n\nhand-written text\n")
+    paper.write_section("c", "C one")
+    paper.write_section("a", "A one")
+    paper.write_section("f", "F one")
+    paper.write_section("c", "C two")  # a rerun replaces its own section only
+    doc = paper.RESULTS.read_text()
+    assert doc.startswith("# Results\n\nhand-written text\n") and doc.count(paper.HEADING) == 1
+    assert "C one" not in doc and doc.count("<!-- paper.py c -->") == 1
+    assert doc.index("A one") < doc.index("C two") < doc.index("F one")
+    paper.write_section("b", "B one")
+    doc = paper.RESULTS.read_text()
+    assert doc.index("A one") < doc.index("B one") < doc.index("C two")
+
+
+def test_table_formats_rows(paper):
+    text = paper.table(["a", "b"], [["x", 0.12345], ["y", 1234.5]])
+    assert text.splitlines() == ["| a | b |", "|---|---|", "| x | 0.123 |", "| y | 1234 |"]
