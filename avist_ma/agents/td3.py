@@ -280,7 +280,8 @@ class TD3Trainer:
         ret = float(np.mean(self._returns[-window:])) if self._returns else (self.history[-1]["mean_return"] if self.history else float("nan"))
         self._returns = self._returns[-window:]
         env_means = {k: float(np.mean([d[k] for d in logs if k in d])) for k in {k for d in logs for k in d}}
-        learner = {k: float(np.mean(v)) for k, v in self.agent.tracking_data.items() if v}
+        reduce = lambda k: np.max if k.endswith("(max)") else np.min if k.endswith("(min)") else np.mean  # as skrl's own writer
+        learner = {k: float(reduce(k)(v)) for k, v in self.agent.tracking_data.items() if v}
         self.agent.tracking_data.clear()
         row = {"updates": self.updates, "agent_steps": self.agent_steps, "wall_s": round(wall, 3), "mean_return": ret,
                "coverage": env_means.get("coverage", float("nan")), "goal_distance": env_means.get("goal_distance", float("nan"))}

@@ -3,7 +3,7 @@
 # implementation's settings (REFERENCE.md): batch 512, buffer 5M, gamma 0.997, lr 3e-4, learning
 # starts 50k, exploration noise 0.1, tau 0.005, [384, 384], 150M steps. Sized here for a 2-core CPU
 # and 1M agent-steps: a 1M buffer, [256, 256], gamma 0.99 and PPO's reward scale and curriculum
-# (on full-speed random-walk goals from the start every learner settles on zero thrust).
+# (on full-speed random-walk goals from the start PPO and Dreamer settle on zero thrust; TD3 untried there).
 name: td3
 n_envs: 16                 # envs of the batched core (x n_agents rows, one replay stream each)
 agent_steps: 1000000       # agent-steps to collect (train stops at whichever of these comes first)
