@@ -426,12 +426,13 @@ def part_f(args) -> dict:
         cfg = replace(base, target=asset, goal="orbit", episode_seconds=args.seconds)
         out = RUNS / "f" / asset
         m = evaluate(cfg, policy, out, n_envs=1, seed=1000)
-        measured[asset] = {"pos_err_m": m["position_error_settled_mean_m"]["mean"], "collisions": m["collisions"]["total"],
+        measured[asset] = {"pos_err_m": m["position_error_settled_mean_m"]["mean"], "ori_err_deg": m["orientation_error_settled_mean_deg"]["mean"],
+                           "collisions": m["collisions"]["total"],
                            "min_target_distance_m": m["min_target_distance_m"]["min"]}
         images.append(_render_asset(cfg, Trajectory.load(out / "trajectory.npz"), IMAGES / f"paper_f_{asset}.png"))
         print(f"{asset}: {measured[asset]}", flush=True)
     result = {"policy": spec, "seconds": args.seconds, "assets": measured, "wall_s": round(time.perf_counter() - t0)}
-    rows = [[a, m["pos_err_m"], m["collisions"], m["min_target_distance_m"]] for a, m in measured.items()]
+    rows = [[a, m["pos_err_m"], m["ori_err_deg"], m["collisions"], m["min_target_distance_m"]] for a, m in measured.items()]
     pictures = "\n\n".join(f"![{a}: the team and craft 0's camera](images/paper_f_{a}.png)\n\n![{a}: the flown paths](images/paper_f_{a}_paths.png)"
                              for a in ASSETS)
     write_section("f", f"""### f. Around the assets
@@ -440,7 +441,7 @@ def part_f(args) -> dict:
 flying the scripted inspection orbits (`env.goal=orbit`) around each asset, one env, the mixed team, {args.seconds:g} s.
 Per asset: the scene at the end above four frames of craft 0's inspection camera, and the team's flown paths.
 
-{table(["asset", "settled position error (m)", "collisions", "closest approach (m)"], rows)}
+{table(["asset", "settled position error (m)", "orientation error (deg)", "collisions", "closest approach (m; exact within the 2 m safety margin, a lower bound beyond)"], rows)}
 
 {pictures}
 """)
