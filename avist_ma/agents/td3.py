@@ -20,14 +20,13 @@ checkpoints. Around the library:
 
 from __future__ import annotations
 
-import contextlib
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-from torch import nn
 
+from avist_ma.agents.td3_agent import ACTIVATIONS, Actor, OwnRandom, build_agent
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
@@ -42,7 +41,6 @@ DEFAULTS = {
 }
 """Every ``agent.<key>`` of ``configs/agent/td3.yaml`` with its default."""
 
-ACTIVATIONS = {"relu": nn.ReLU, "elu": nn.ELU, "tanh": nn.Tanh, "silu": nn.SiLU}
 _POSITIVE_INTS = ("n_envs", "agent_steps", "save_every", "log_every", "replay_capacity", "updates_per_step", "batch_size", "policy_delay")
 _NONNEGATIVE_INTS = ("curriculum_steps", "random_steps", "learning_starts")
 
@@ -84,109 +82,6 @@ def check_agent_config(agent: dict) -> None:
     settings_from(agent)
 
 
-# ----------------------------------------------------------------------------- networks
-def _mlp(inputs: int, dims: list[int], outputs: int, activation: str) -> nn.Sequential:
-    layers, width = [], inputs
-    for dim in dims:
-        layers += [nn.Linear(width, dim), ACTIVATIONS[activation]()]
-        width = dim
-    return nn.Sequential(*layers, nn.Linear(width, outputs))
-
-
-def _models(obs_space, act_space, s: dict) -> dict:
-    from skrl.models.torch import DeterministicMixin, Model
-
-    class Actor(DeterministicMixin, Model):
-        """Observation -> action in [-1, 1] (tanh)."""
-
-        def __init__(self):
-            Model.__init__(self, observation_space=obs_space, action_space=act_space, device="cpu")
-            DeterministicMixin.__init__(self)
-            self.net = _mlp(self.num_observations, s["hidden_dims"], self.num_actions, s["activation"])
-
-        def compute(self, inputs, role=""):
-            return torch.tanh(self.net(inputs["observations"])), {}
-
-    class Critic(DeterministicMixin, Model):
-        """(observation, action) -> Q."""
-
-        def __init__(self):
-            Model.__init__(self, observation_space=obs_space, action_space=act_space, device="cpu")
-            DeterministicMixin.__init__(self)
-            self.net = _mlp(self.num_observations + self.num_actions, s["hidden_dims"], 1, s["activation"])
-
-        def compute(self, inputs, role=""):
-            return self.net(torch.cat([inputs["observations"], inputs["taken_actions"]], dim=-1)), {}
-
-    return {"policy": Actor(), "target_policy": Actor(), "critic_1": Critic(), "critic_2": Critic(),
-            "target_critic_1": Critic(), "target_critic_2": Critic()}
-
-
-def build_agent(obs_size: int, act_size: int, rows: int, s: dict, with_memory: bool = True):
-    """skrl's TD3 with this module's networks and a RandomMemory of ``replay_capacity`` transitions over ``rows`` streams."""
-    import gymnasium
-    from skrl.agents.torch.td3 import TD3
-    from skrl.memories.torch import RandomMemory
-    from skrl.resources.noises.torch import GaussianNoise
-    from skrl.resources.preprocessors.torch import RunningStandardScaler
-
-    obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
-    act_space = gymnasium.spaces.Box(-1.0, 1.0, (act_size,), np.float32)
-    memory = RandomMemory(memory_size=max(1, s["replay_capacity"] // rows), num_envs=rows, device="cpu", replacement=True) if with_memory else None
-    cfg = {
-        "gradient_steps": 1, "batch_size": s["batch_size"], "discount_factor": float(s["discount"]), "polyak": float(s["polyak"]),
-        "learning_rate": (float(s["actor_lr"]), float(s["critic_lr"])), "policy_delay": s["policy_delay"],
-        "random_timesteps": 0, "learning_starts": 0, "grad_norm_clip": float(s["grad_norm_clip"]),
-        "exploration_noise": GaussianNoise if s["exploration_std"] > 0 else None,
-        "exploration_noise_kwargs": {"mean": 0.0, "std": float(s["exploration_std"]), "device": "cpu"},
-        "smooth_regularization_noise": GaussianNoise if s["smoothing_std"] > 0 else None,
-        "smooth_regularization_noise_kwargs": {"mean": 0.0, "std": float(s["smoothing_std"]), "device": "cpu"},
-        "smooth_regularization_clip": float(s["smoothing_clip"]),
-        "observation_preprocessor": RunningStandardScaler if s["obs_normalization"] else None,
-        "observation_preprocessor_kwargs": {"size": obs_space, "device": "cpu"},
-        "experiment": {"write_interval": 0, "checkpoint_interval": 0},  # logs and checkpoints are this module's
-    }
-    with _quiet_skrl():
-        agent = TD3(models=_models(obs_space, act_space, s), memory=memory, observation_space=obs_space,
-                    action_space=act_space, device="cpu", cfg=cfg)
-        agent.init()
-    return agent
-
-
-@contextlib.contextmanager
-def _quiet_skrl():
-    """skrl warns that no state space is given (the critics see observations alone, by design)."""
-    import logging
-
-    log = logging.getLogger("skrl")
-    level = log.level
-    log.setLevel(logging.ERROR)
-    try:
-        yield
-    finally:
-        log.setLevel(level)
-
-
-class OwnRandom:
-    """A torch CPU generator state of one learner, swapped into torch's default generator around each use."""
-
-    def __init__(self, seed: int) -> None:
-        saved = torch.get_rng_state()
-        torch.manual_seed(seed)
-        self.state = torch.get_rng_state()
-        torch.set_rng_state(saved)
-
-    @contextlib.contextmanager
-    def active(self):
-        saved = torch.get_rng_state()
-        torch.set_rng_state(self.state)
-        try:
-            yield
-        finally:
-            self.state = torch.get_rng_state()
-            torch.set_rng_state(saved)
-
-
 # ----------------------------------------------------------------------------- the loop
 class TD3Trainer:
     def __init__(self, env, settings: dict, seed: int = 0, run_dir: str | Path | None = None, env_config: dict | None = None) -> None:
@@ -214,7 +109,7 @@ class TD3Trainer:
             if explore:
                 action, _ = self.agent.act(torch.as_tensor(obs, dtype=torch.float32), None, timestep=self.env_steps, timesteps=0)
             else:
-                inputs = {"observations": self.agent._observation_preprocessor(torch.as_tensor(obs, dtype=torch.float32))}
+                inputs = {"observations": self.agent.scale_observations(torch.as_tensor(obs, dtype=torch.float32))}
                 action, _ = self.agent.policy.act(inputs, role="policy")
         return action.numpy()
 
@@ -309,7 +204,7 @@ class TD3Trainer:
             "format": CHECKPOINT_FORMAT, "algo": "td3", "settings": self.s, "seed": self.seed,
             "obs_size": self.env.obs_size, "act_size": self.env.act_size, "rows": self.env.rows,
             "modules": {name: module.state_dict() for name, module in self.agent.checkpoint_modules.items()},
-            "update_counter": self.agent._update_counter, "random": self.random.state,
+            "update_counter": self.agent.update_counter, "random": self.random.state,
             "agent_steps": self.agent_steps, "env_steps": self.env_steps, "updates": self.updates,
             "history": self.history, "env": self.env_config,
             "replay": {"tensors": {k: v.clone() for k, v in memory.tensors.items()}, "memory_index": memory.memory_index,
@@ -326,7 +221,7 @@ class TD3Trainer:
             raise ValueError(f"{path}: checkpoint is for obs {state['obs_size']}, actions {state['act_size']}, {state['rows']} rows; "
                              f"this env has {self.env.obs_size}, {self.env.act_size}, {self.env.rows}")
         _load_modules(self.agent, state["modules"])
-        self.agent._update_counter = int(state["update_counter"])
+        self.agent.update_counter = state["update_counter"]
         self.random.state = state["random"]
         if state["replay"] is not None:
             memory, saved = self.agent.memory, state["replay"]
@@ -397,19 +292,6 @@ def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: s
         trainer.close()
         env.close()
     return Path(run_dir) / "checkpoint.pt"
-
-
-class Actor(nn.Module):
-    """The trained actor alone: observation scaler (if any), MLP, tanh. What eval runs and export writes."""
-
-    def __init__(self, agent) -> None:
-        super().__init__()
-        scaler = agent._observation_preprocessor
-        self.scaler = scaler if isinstance(scaler, nn.Module) else nn.Identity()
-        self.net = agent.policy.net
-
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        return torch.tanh(self.net(self.scaler(obs)))
 
 
 class TD3Policy:
