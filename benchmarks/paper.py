@@ -124,32 +124,57 @@ def _pyplot():
 
 
 # ----------------------------------------------------------------------------- a. generalist
+def capsule_at_level(ckpt: str, level: float, seed: int) -> float:
+    """Settled capsule error of a checkpoint's policy with the env's difficulty at ``level`` (spawn attitude spread and
+    motion; the capsule's own speed stays 0.25 m/s): the second episode of a seeded 4-env batch."""
+    from avist_ma.envs.cores import build_core
+    from avist_ma.eval.metrics import compute_metrics
+    from avist_ma.eval.rollout import rollout
+
+    cfg = pattern_config(env_config_from_dict(checkpoint_info(ckpt)["env"]), "capsule", auto_reset=False)
+    env = build_core(cfg, n_envs=4, seed=1000 + seed)
+    try:
+        env.set_curriculum(level)
+        return compute_metrics(rollout(env, load(ckpt)))["position_error_settled_mean_m"]["mean"]
+    finally:
+        env.close()
+
+
 def part_a(args) -> dict:
     t0 = time.perf_counter()
     results = learn_compare.compare(args.learners, args.seeds, args.agent_steps, out=COMPARE, jobs=args.jobs, reuse=args.reuse)
     zero = results.pop("zero_thrust_return")
+    reused = sum(r["reused"] for runs in results.values() for r in runs)
+    curriculum = learn_compare._agent_config("ppo", True, 8.0, [])[1]["curriculum_steps"]
+    level = min(1.0, args.agent_steps / curriculum)
     per = {}
     for algo, runs in results.items():
         runs = sorted(runs, key=lambda r: r["seed"])
+        checkpoints = [str(COMPARE / f"{algo}_{r['seed']}" / "checkpoint.pt") for r in runs]
         per[algo] = {"seeds": [r["seed"] for r in runs], "return": [r["history"][-1]["mean_return"] for r in runs],
-                     "pos_err_m": [r["pos_err_m"] for r in runs], "wall_s": [r["wall_s"] for r in runs],
-                     "checkpoints": [str(COMPARE / f"{algo}_{r['seed']}" / "checkpoint.pt") for r in runs]}
+                     "pos_err_m": [r["pos_err_m"] for r in runs], "wall_s": [r["wall_s"] for r in runs], "checkpoints": checkpoints,
+                     "pos_err_trained_level_m": [capsule_at_level(c, level, r["seed"]) for c, r in zip(checkpoints, runs)]}
     _plot_mean_std(results, IMAGES / "paper_a_curves.png")
     result = {"agent_steps": args.agent_steps, "seeds": args.seeds, "learners": per, "zero_thrust_return": zero,
               "wall_s": round(time.perf_counter() - t0)}
+    result["trained_level"] = level
     rows = [[NAMES[a], f"{np.mean(p['return']):.0f} +- {np.std(p['return']):.0f}", f"{np.mean(p['pos_err_m']):.2f}",
-             ", ".join(f"{e:.2f}" for e in p["pos_err_m"]), sum(e <= 0.5 for e in p["pos_err_m"]), f"{np.mean(p['wall_s']):.0f}"]
-            for a, p in per.items()]
+             ", ".join(f"{e:.2f}" for e in p["pos_err_m"]), sum(e <= 0.5 for e in p["pos_err_m"]),
+             ", ".join(f"{e:.2f}" for e in p["pos_err_trained_level_m"]), sum(e <= 0.5 for e in p["pos_err_trained_level_m"]),
+             f"{np.mean(p['wall_s']):.0f}"] for a, p in per.items()]
     order = sorted(per, key=lambda a: -np.mean(per[a]["return"]))
     write_section("a", f"""### a. Generalist: {", ".join(NAMES[a] for a in per)} on random-walk goals
 
-`python benchmarks/paper.py a --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))} --jobs {args.jobs}`
+`python benchmarks/paper.py a --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))} --learners {' '.join(args.learners)} --jobs {args.jobs}{' --reuse' if args.reuse else ''}`
 ({args.agent_steps:,} agent-steps per run, the mixed 1U/3U/6U/12U team, every learner under PPO's 8M-step curriculum,
-so the runs end at 1/8 of the task's goal speeds; {result['wall_s']} s for this part, runs side by side on 2 cores).
+so the runs end at 1/8 of the task's goal speeds; this invocation {result['wall_s']} s, {reused} of the runs reused from
+earlier invocations, whose wall times the table gives).
 Zero thrust scores {zero:.0f} at the final curriculum level. Capsule error: settled mean position error of the final policy on
-the capsule (L = 10 m, r = 2 m, 0.25 m/s, 4 envs).
+the capsule (L = 10 m, r = 2 m, 0.25 m/s, 4 envs) at the task's full level (spawn attitudes uniformly random), and with the
+spawns at the level the runs ended at ({level:.3f}: within {180 * level:.1f} deg of the goal attitude, spawn motion scaled alike).
 
-{table(["learner", "final return (mean +- std over seeds)", "capsule error (m, mean)", "per seed", "seeds <= 0.5 m", "wall per run (s)"], rows)}
+{table(["learner", "final return (mean +- std over seeds)", "capsule error (m, mean)", "per seed", "seeds <= 0.5 m",
+        f"per seed, spawns at level {level:.3f}", "seeds <= 0.5 m there", "wall per run (s)"], rows)}
 
 Ordering by final return: {" > ".join(NAMES[a] for a in order)} (the paper: DreamerV3 > TD3 > PPO).
 
