@@ -13,6 +13,17 @@ from avist_ma.sim.world import World, WorldConfig
 
 
 @pytest.fixture
+def one_torch_thread():
+    """Tiny models run fastest on one thread (and a parallel job does not thrash them)."""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+@pytest.fixture
 def make_world():
     """Build worlds and close their thread pools after the test."""
     worlds = []

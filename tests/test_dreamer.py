@@ -17,13 +17,7 @@ from avist_ma.agents.dreamer.optim import LaProp
 from avist_ma.envs.rows import GymRows, RepeatedRows, RowStep
 from avist_ma.agents.dreamer.trainer import DreamerPolicy, DreamerTrainer, read_checkpoint, split_agent_config
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    """Tiny models run fastest on one thread (and a parallel job does not thrash them)."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 TINY = dict(deter=32, hidden=16, classes=4, units=16, stoch=4, blocks=4, batch_size=4, batch_length=8, bins=31)

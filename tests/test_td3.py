@@ -13,12 +13,7 @@ TINY = {"hidden_dims": [32, 32], "batch_size": 32, "learning_starts": 64, "updat
         "log_every": 64, "save_every": 10_000}
 
 
-@pytest.fixture(autouse=True)
-def one_thread():
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _trainer(seed=0, run_dir=None, **over):

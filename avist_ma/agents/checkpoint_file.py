@@ -16,3 +16,13 @@ def load_file(path: str | Path):
         return torch.load(path, weights_only=False, map_location="cpu")
     except Exception as exc:
         raise ValueError(f"{path} is not a readable checkpoint: {exc}") from exc
+
+
+def load_learner_file(path: str | Path, wrote, learner: str, label: str = ""):
+    """:func:`load_file`, then a clear error unless ``wrote(state)``: the file is this learner's."""
+    path = Path(path)
+    state = load_file(path)
+    if not wrote(state):
+        kind = f"{label} " if label else ""
+        raise ValueError(f"{path} is not an avist_ma {kind}checkpoint (written by `avist-ma train agent={learner}`)")
+    return state

@@ -26,6 +26,7 @@ from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
 from avist_ma.agents.threads import one_torch_thread
+from avist_ma.agents.progress import progress_bar
 from avist_ma.cache import atomic_write
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
@@ -108,7 +109,7 @@ class AvistRunner(OnPolicyRunner):
         start_it = self.current_learning_iteration
         total_it = start_it + num_learning_iterations
         t_start = time.perf_counter()
-        bar = _progress_bar(num_learning_iterations, wall_seconds) if self.progress else None
+        bar = progress_bar("ppo", num_learning_iterations, "it", wall_seconds) if self.progress else None
         rows = self.cfg["num_steps_per_env"] * self.env.num_envs
         scale = getattr(self.env, "reward_scale", 1.0)
         running = torch.zeros(self.env.num_envs)
@@ -184,16 +185,6 @@ class AvistRunner(OnPolicyRunner):
         return row
 
 
-def _progress_bar(iterations: int, wall_seconds: float | None):
-    """Progress in iterations, or in seconds of the wall-clock budget when there is one."""
-    from tqdm import tqdm
-
-    if wall_seconds is None:
-        return tqdm(total=iterations, desc="ppo", unit="it", dynamic_ncols=True, mininterval=1.0)
-    return tqdm(total=float(wall_seconds), desc="ppo", unit="s", dynamic_ncols=True, mininterval=1.0,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s{postfix}")
-
-
 # ----------------------------------------------------------------------------- inference
 class PPOPolicy:
     """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: deterministic actions [N, K, 8]."""
@@ -230,13 +221,9 @@ def checkpoint_summary(state: dict) -> dict:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    from avist_ma.agents.checkpoint_file import load_file
+    from avist_ma.agents.checkpoint_file import load_learner_file
 
-    path = Path(path)
-    state = load_file(path)
-    if not wrote(state):
-        raise ValueError(f"{path} is not an avist_ma checkpoint (written by `avist-ma train agent=ppo` or `agent=dreamer`)")
-    return state
+    return load_learner_file(path, wrote, "ppo")
 
 
 def runner_for_checkpoint(path: str | Path, n_envs: int = 1, log_dir: str | None = None, env_config: EnvConfig | None = None) -> AvistRunner:

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from avist_ma.agents.td3_agent import ACTIVATIONS, Actor, OwnRandom, build_agent
+from avist_ma.agents.progress import progress_bar
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
@@ -130,7 +131,7 @@ class TD3Trainer:
         goal, t0 = self.agent_steps + int(agent_steps), time.perf_counter()
         next_save = (self.agent_steps // s["save_every"] + 1) * s["save_every"]
         next_log = (self.agent_steps // s["log_every"] + 1) * s["log_every"]
-        bar = _progress(goal - self.agent_steps, wall_seconds) if progress else None
+        bar = progress_bar("td3", goal - self.agent_steps, "step", wall_seconds) if progress else None
         logs: list[dict] = []
         while self.agent_steps < goal and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
             if s["curriculum_steps"] > 0:  # from the agent-steps done, so a resumed run picks up where it was
@@ -243,15 +244,6 @@ def _load_modules(agent, modules: dict) -> None:
         agent.checkpoint_modules[name].load_state_dict(data)
 
 
-def _progress(steps: int, wall_seconds: float | None):
-    from tqdm import tqdm
-
-    if wall_seconds is None:
-        return tqdm(total=steps, desc="td3", unit="step", unit_scale=True, dynamic_ncols=True, mininterval=1.0)
-    return tqdm(total=float(wall_seconds), desc="td3", unit="s", dynamic_ncols=True, mininterval=1.0,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s{postfix}")
-
-
 # ----------------------------------------------------------------------------- the registry's functions
 def wrote(state) -> bool:
     """Whether a loaded checkpoint file is a TD3 one of this package."""
@@ -263,13 +255,9 @@ def checkpoint_summary(state: dict) -> dict:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    from avist_ma.agents.checkpoint_file import load_file
+    from avist_ma.agents.checkpoint_file import load_learner_file
 
-    path = Path(path)
-    state = load_file(path)
-    if not wrote(state):
-        raise ValueError(f"{path} is not an avist_ma TD3 checkpoint (written by `avist-ma train agent=td3`)")
-    return state
+    return load_learner_file(path, wrote, "td3", "TD3")
 
 
 def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: str | Path | None = None,

@@ -22,6 +22,7 @@ from avist_ma.agents.dreamer.agent import DreamerAgent
 from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.replay import Replay
 from avist_ma.envs.rows import RepeatedRows
+from avist_ma.agents.progress import progress_bar
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
@@ -88,7 +89,7 @@ class DreamerTrainer:
         goal = self.agent_steps + int(agent_steps)
         t0 = time.perf_counter()
         next_save = (self.agent_steps // save_every + 1) * save_every if save_every else None
-        bar = _progress(goal - self.agent_steps, wall_seconds) if progress else None
+        bar = progress_bar("dreamer", goal - self.agent_steps, "step", wall_seconds) if progress else None
         logs: list[dict] = []
         while self.agent_steps < goal and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
             if self.curriculum_steps > 0:  # from the agent-steps done, so a resumed run picks up where it was
@@ -204,22 +205,9 @@ def checkpoint_summary(state: dict) -> dict:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    from avist_ma.agents.checkpoint_file import load_file
+    from avist_ma.agents.checkpoint_file import load_learner_file
 
-    path = Path(path)
-    state = load_file(path)
-    if not wrote(state):
-        raise ValueError(f"{path} is not an avist_ma Dreamer checkpoint (written by `avist-ma train agent=dreamer`)")
-    return state
-
-
-def _progress(steps: int, wall_seconds: float | None):
-    from tqdm import tqdm
-
-    if wall_seconds is None:
-        return tqdm(total=steps, desc="dreamer", unit="step", unit_scale=True, dynamic_ncols=True, mininterval=1.0)
-    return tqdm(total=float(wall_seconds), desc="dreamer", unit="s", dynamic_ncols=True, mininterval=1.0,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s{postfix}")
+    return load_learner_file(path, wrote, "dreamer", "Dreamer")
 
 
 # ----------------------------------------------------------------------------- avist_ma tasks
