@@ -2,9 +2,11 @@
 the centralized critic's input, determinism, the classical inspectors, clear errors."""
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
+import trimesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from pettingzoo.test import parallel_api_test
@@ -25,18 +27,38 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     env = build_core(VENUS, n_envs=2, seed=0)
     assert isinstance(env, InspectorEnv) and env.action_size == 3 and env.decision_steps == 10 and env.max_steps == 6
     obs = env.reset()
-    size = 3 + 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints  # the layout, by hand
+    size = 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints  # the layout, by hand
     assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
-    np.testing.assert_allclose(obs[..., :3], env.world.position, rtol=1e-6)  # the target frame: positions as they are
     res = env.step(np.zeros((2, 3, 3)))
     assert res.reward.shape == (2, 3) and set(res.info["reward_terms"]) == {"coverage", "delta_v", "proximity", "collision"}
     assert np.all(res.info["coverage_reachable"] > 0)  # the cameras look at the surface from the first decision
-    # the centralized critic's input: every agent's observation and the team coverage
+    # observations relative to each agent: vectors in its action frame (its velocity; the best viewpoint straight
+    # ahead), the surface distance beyond the standoff
+    frame, sl = env.action_frame, env.observation_slices
+    np.testing.assert_allclose(res.observation[..., sl["velocity"]], np.einsum("nkji,nkj->nki", frame, env.world.linear_velocity), atol=1e-6)
+    np.testing.assert_allclose(res.observation[..., sl["surface_distance"]][..., 0], env.core.clearance.surface_distance - env.core.standoff, atol=1e-5)
+    seen_share = res.observation[..., sl["viewpoints"]].reshape(2, 3, -1, 5)[..., 4]  # each viewpoint's unseen share of its own view
+    assert seen_share.max() > 0 and seen_share.max() <= 1.0 + 1e-6
+    mates = res.observation[..., sl["teammates"]].reshape(2, 3, -1, 7)[..., :3]  # teammates: never beyond teammate_range
+    gap = np.linalg.norm(env.world.position[:, :, None] - env.world.position[:, None], axis=-1)
+    nearest = np.sort(gap + np.diag(np.full(3, np.inf)), axis=-1)[..., :2]  # two teammates each (rows past them zero)
+    np.testing.assert_allclose(np.linalg.norm(mates[..., :2, :], axis=-1), np.minimum(nearest, env.config.inspector.teammate_range), rtol=1e-5)
+    assert (nearest > env.config.inspector.teammate_range).any() and (nearest < env.config.inspector.teammate_range).any()
+    ahead = res.observation[..., sl["viewpoints"]][..., :3]
+    np.testing.assert_allclose(ahead[np.abs(ahead).sum(-1) > 0], np.broadcast_to([1.0, 0.0, 0.0], ahead[np.abs(ahead).sum(-1) > 0].shape), atol=1e-6)
+    # the centralized critic's input: every agent's observation, their positions and the team coverage
     state = env.state(res.observation)
-    assert state.shape == (2, 3 * size + 1)
-    np.testing.assert_array_equal(state[:, :-1], res.observation.reshape(2, -1))
+    assert state.shape == (2, 3 * size + 3 * 3 + 1)
+    np.testing.assert_array_equal(state[:, : 3 * size], res.observation.reshape(2, -1))
+    np.testing.assert_allclose(state[:, 3 * size : -1], env.world.position.reshape(2, -1), rtol=1e-6)
     np.testing.assert_allclose(state[:, -1], res.info["coverage_reachable"], rtol=1e-6)
     env.close()
+    # in the target frame: positions as they are, and the state without a second copy of them
+    target_frame = InspectorEnv(replace(VENUS, inspector=InspectorConfig(observation="absolute")), n_envs=2, seed=0)
+    obs = target_frame.reset()
+    assert obs.shape == (2, 3, size + 3) and target_frame.state(obs).shape == (2, 3 * (size + 3) + 1)
+    np.testing.assert_allclose(obs[..., :3], target_frame.world.position, rtol=1e-6)
+    target_frame.close()
 
 
 def test_every_adapter_serves_the_inspector():
@@ -44,12 +66,12 @@ def test_every_adapter_serves_the_inspector():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         parallel_api_test(pz, num_cycles=8)
-    assert pz.action_space("cubesat_0").shape == (3,) and pz.state().shape == (3 * pz.core.observation_size + 1,)
+    assert pz.action_space("cubesat_0").shape == (3,) and pz.state().shape == (3 * (pz.core.observation_size + 3) + 1,)
     pz.close()
     rows = AvistRslRlEnv(VENUS, n_envs=2, seed=0)
     obs = rows.get_observations()
     assert rows.num_actions == 3 and obs["policy"].shape == (6, rows.core.observation_size)
-    assert obs["critic"].shape == (6, rows.core.observation_size * 4 + 1)  # own observation + the global state
+    assert obs["critic"].shape == (6, rows.core.observation_size * 4 + 3 * 3 + 1)  # own observation + the global state
     import torch
 
     obs, rew, done, extras = rows.step(torch.zeros(6, 3))
@@ -116,7 +138,7 @@ def test_the_decision_level_is_deterministic_under_a_seed():
 
 
 def test_viewpoint_gains_match_a_dense_count_and_the_best_come_first():
-    env = build_core(VENUS, n_envs=2, seed=0)
+    env = build_core(replace(VENUS, inspector=InspectorConfig(routes=False)), n_envs=2, seed=0)  # straight lines
     vp, tracker = env.viewpoints, env.coverage
     rng = np.random.default_rng(1)
     seen = rng.random(tracker.seen.shape) < 0.5
@@ -141,15 +163,48 @@ def test_viewpoint_gains_match_a_dense_count_and_the_best_come_first():
     env.close()
 
 
+def test_routes_go_around_a_plate_that_blocks_the_straight_line(tmp_path):
+    plate = tmp_path / "plate.stl"
+    trimesh.creation.box(extents=(8.0, 8.0, 0.4)).export(plate)  # standoff 1 m (the loader's least)
+    env = InspectorEnv(EnvConfig(task="inspect", target=str(plate), goal="learned", n_agents=1, episode_seconds=2.0), n_envs=1, seed=0)
+    vp, field, clearance = env.viewpoints, env.core.field, env.viewpoints.clearance
+    assert clearance == env.core.standoff == 1.0
+    origin = np.array([[[0.0, 0.0, -3.0]]])  # under the plate's centre
+    above = np.flatnonzero(vp.points[:, 2] > 1.0)
+    t = above[np.argmin(np.linalg.norm(vp.points[above, :2], axis=1))]  # the viewpoint above the centre
+    assert not field.segments_clear(origin[0, 0], vp.points[t], clearance)  # the straight line goes through the plate
+    lengths, anchor = vp.routes_from(origin)
+    # any flight from under the plate to above it crosses the plane z = 0 outside the plate (|x| or |y| >= 4 m)
+    edge = np.linspace(-4.0, 4.0, 801)
+    crossings = np.concatenate([np.stack([np.full_like(edge, c), edge, np.zeros_like(edge)], -1) for c in (-4.0, 4.0)]
+                               + [np.stack([edge, np.full_like(edge, c), np.zeros_like(edge)], -1) for c in (-4.0, 4.0)])
+    bound = (np.linalg.norm(crossings - origin[0, 0], axis=1) + np.linalg.norm(crossings - vp.points[t], axis=1)).min()
+    straight = np.linalg.norm(vp.points[t] - origin[0, 0])
+    assert np.isfinite(lengths[0, 0, t]) and lengths[0, 0, t] >= bound - 1e-6 > straight
+    assert field.segments_clear(origin[0, 0], vp.points[anchor[0, 0]], clearance)  # it joins the graph in sight
+    waypoint = vp.waypoints(origin, anchor, np.array([[t]]))[0, 0]
+    assert field.segments_clear(origin[0, 0], waypoint, clearance) and not np.allclose(waypoint, vp.points[t])
+    # the route itself: every hop clear, its length the sum of the hops
+    route, node = [t], t
+    while node != anchor[0, 0]:
+        node = vp.predecessor[anchor[0, 0], node]
+        route.append(node)
+    hops = vp.points[route]
+    assert field.segments_clear(hops[:-1], hops[1:], clearance).all()
+    np.testing.assert_allclose(vp.route_length[anchor[0, 0], t], np.linalg.norm(np.diff(hops, axis=0), axis=1).sum(), rtol=1e-9)
+    # in sight, a viewpoint's route length is at least the straight line
+    assert (lengths[0, 0] >= np.linalg.norm(vp.points - origin[0, 0], axis=1) - 1e-9).all()
+    env.close()
+
+
 def test_the_viewpoint_frame_points_its_x_axis_at_the_best_viewpoint():
     env = build_core(VENUS, n_envs=2, seed=3)
-    obs = env.reset()
-    sl = env.observation_slices["viewpoints"]
-    toward = obs[..., sl][..., :3].astype(float)
+    env.reset()
+    toward = env.viewpoints.best(env.goal, env.viewpoint_gain, 1)[..., :3]  # the best viewpoint's direction, target frame
     frame = env.action_frame
     np.testing.assert_allclose(np.einsum("nkji,nkjl->nkil", frame, frame), np.broadcast_to(np.eye(3), frame.shape), atol=1e-9)
     np.testing.assert_allclose(np.linalg.det(frame), 1.0, atol=1e-9)
-    np.testing.assert_allclose(frame[..., :, 0], toward, atol=1e-6)  # float32 observation
+    np.testing.assert_allclose(frame[..., :, 0], toward, atol=1e-12)
     before = env.goal.copy()
     env.step(np.broadcast_to([1.0, 0.0, 0.0], (2, 3, 3)))
     moved = env.goal - before
@@ -184,6 +239,9 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.reward.sightseeing=1", "env.inspector.reward: unknown term(s) ['sightseeing']"),
         ("env.inspector.action_frame=body", "env.inspector.action_frame='body' is invalid; expected viewpoint or target"),
         ("env.inspector.viewpoints=0", "env.inspector.viewpoints=0 is invalid; expected an integer >= 1"),
+        ("env.inspector.observation=egocentric", "env.inspector.observation='egocentric' is invalid; expected relative or absolute"),
+        ("env.inspector.teammate_range=0", "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)"),
+        ("env.inspector.routes=3", "env.inspector.routes=3 is invalid; expected true or false"),
         ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
     ],
 )

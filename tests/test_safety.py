@@ -1,11 +1,11 @@
-"""Distance field, exact collision checks and the safety filter, around the Lunar Gateway."""
+"""Distance field, exact collision checks and the safety filter, around the Lunar Gateway (and a box, where an exact answer is needed)."""
 
 import numpy as np
 import pytest
 import trimesh
 
 from avist_ma.assets.spacecraft import MORPHOLOGIES
-from avist_ma.assets.targets import lunar_gateway
+from avist_ma.assets.targets import Target, lunar_gateway
 from avist_ma.safety.collision import CollisionChecker, box_corners
 from avist_ma.safety.filter import SafetyFilter, SafetyFilterConfig, brake_basis
 from avist_ma.safety.sdf import SDFConfig, SignedDistanceField
@@ -274,3 +274,23 @@ def test_safety_filter_in_free_space_keeps_teammates_apart_only():
         assert np.isfinite(res.observation).all()
     assert not env.safety_intervened.any()  # teammates spawn at least 2 m apart and drift slowly
     env.close()
+
+
+def test_segments_clear_agrees_with_the_exact_distance_to_a_box(tmp_path):
+    half = np.array([2.0, 1.0, 0.5])
+    box = Target("box", {"box": trimesh.creation.box(extents=2 * half)}, standoff=1.0)
+    field = SignedDistanceField.for_target(box, SDFConfig(), cache_dir=tmp_path)
+    rng = np.random.default_rng(3)
+    start, end = rng.uniform(-6, 6, (400, 3)), rng.uniform(-6, 6, (400, 3))
+    s = np.linspace(0.0, 1.0, 4001)[None, :, None]
+    dense = start[:, None] + (end - start)[:, None] * s  # 1.5 mm steps at most
+    outside = np.linalg.norm(np.maximum(np.abs(dense) - half, 0.0), axis=-1)  # exact box distance (0 inside)
+    closest = outside.min(axis=1)
+    clear = field.segments_clear(start, end, clearance=1.0)
+    far, near = closest > 1.0 + 0.2, closest < 1.0 - 0.2  # resolution / 2 plus the field's error, with room
+    assert far.sum() > 50 and near.sum() > 50
+    assert clear[far].all() and not clear[near].any()
+    point = np.array([[0.0, 0.0, 3.0], [0.0, 0.0, 1.0]])  # a zero-length segment: the point's own clearance (2.5 and 0.5 m)
+    assert field.segments_clear(point, point, 1.0).tolist() == [True, False]
+    with pytest.raises(ValueError, match="resolution=0 is invalid"):
+        field.segments_clear(start, end, 1.0, resolution=0)

@@ -137,6 +137,15 @@ def test_checkpoint_errors_name_the_problem(tmp_path):
         ppo.train_cfg_from({**TINY, "bogus": 1})
 
 
+def test_a_checkpoint_for_another_observation_layout_is_refused_by_name(tmp_path):
+    ckpt = ppo.train(TRACK, {**TINY, "iterations": 1}, tmp_path / "run", seed=0, progress=False)
+    state = torch.load(ckpt, weights_only=False)
+    state["infos"]["env"]["observe_goal_velocity"] = not state["infos"]["env"].get("observe_goal_velocity", False)  # 3 values more or less
+    torch.save(state, tmp_path / "other_layout.pt")
+    with pytest.raises(ValueError, match=r"other_layout.pt: its actor takes \d+ observation values, the env it was trained on gives \d+ now"):
+        ppo.load_policy(tmp_path / "other_layout.pt")
+
+
 def test_exported_policy_matches_the_checkpoint_policy(tmp_path):
     ckpt = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
     policy = ppo.load_policy(ckpt)

@@ -28,8 +28,10 @@ class GreedyInspector:
 
     Every decision each agent keeps its viewpoint while it still offers at least ``keep`` of the
     unseen area it offered when chosen (and is not reached); otherwise it takes the free viewpoint
-    (no teammate's) with the most unseen reachable area per metre from its goal (+ 1 m, so that
-    near viewpoints do not win on distance alone).
+    (no teammate's) with the most unseen reachable area per metre of flight from its goal (+ 1 m, so
+    that near viewpoints do not win on distance alone). It flies toward the next waypoint of the
+    route there (:meth:`~avist_ma.coverage.viewpoints.Viewpoints.waypoints`: the viewpoint itself
+    where the straight line is clear or the env has ``routes`` off).
     """
 
     def __init__(self, keep: float = 0.3) -> None:
@@ -52,7 +54,7 @@ class GreedyInspector:
         gain = env.viewpoint_gain  # [N, V] m^2 each viewpoint would add, computed with the observation
         max_move = env.config.inspector.max_move
         goal = env.goal
-        action = np.zeros((env.n_envs, env.n_agents, 3))
+        flight, anchor = env.viewpoints.routes_from(goal)  # [N, K, V] m along routes that keep the standoff
         for i in range(env.n_envs):
             if env.decision_count[i] == 0:
                 self.target[i] = -1
@@ -61,8 +63,7 @@ class GreedyInspector:
                 t = self.target[i, j]
                 reached = t >= 0 and np.linalg.norm(points[t] - goal[i, j]) < 0.25 * max_move
                 if t < 0 or reached or gain[i, t] < self.keep * self.offered[i, j] or t in taken or gain[i, t] <= 0:
-                    distance = np.linalg.norm(points - goal[i, j], axis=1)
-                    score = gain[i] / (distance + 1.0)
+                    score = np.where(np.isfinite(flight[i, j]), gain[i] / (flight[i, j] + 1.0), -np.inf)
                     score[list(taken)] = -np.inf
                     t = int(np.argmax(score))
                     if not np.isfinite(score[t]) or gain[i, t] <= 0:
@@ -70,7 +71,9 @@ class GreedyInspector:
                         continue
                     self.target[i, j], self.offered[i, j] = t, gain[i, t]
                 taken.add(t)
-                action[i, j] = (points[t] - goal[i, j]) / max_move
+        heading = self.target >= 0
+        waypoint = env.viewpoints.waypoints(goal, anchor, np.maximum(self.target, 0))
+        action = np.where(heading[..., None], (waypoint - goal) / max_move, 0.0)
         length = np.linalg.norm(action, axis=-1, keepdims=True)
         action = action / np.maximum(length, 1.0)  # a full step toward the target, or the rest of the way
         if env.config.inspector.action_frame == "viewpoint":  # the env reads moves in each agent's frame

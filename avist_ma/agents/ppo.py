@@ -233,6 +233,12 @@ def runner_for_checkpoint(path: str | Path, n_envs: int = 1, log_dir: str | None
     state = read_checkpoint(path)
     cfg = env_config or env_config_from_dict(state["infos"]["env"])
     env = AvistRslRlEnv(cfg, n_envs=n_envs, seed=0)
+    trained = next((t.shape[1] for t in state.get("actor_state_dict", {}).values() if getattr(t, "ndim", 0) == 2), None)
+    size = env.get_observations()["policy"].shape[1]
+    if trained is not None and trained != size:
+        env.close()
+        raise ValueError(f"{path}: its actor takes {trained} observation values, the env it was trained on gives {size} "
+                         f"now (the task's observation layout changed since; train it again)")
     runner = AvistRunner(env, state["infos"]["train_cfg"], log_dir=log_dir, progress=False)
     runner.load(str(path))
     return runner

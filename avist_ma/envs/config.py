@@ -60,6 +60,19 @@ class InspectorConfig:
     """Candidate viewpoints, drawn area-weighted over the surface (seeded) and lifted off it."""
     viewpoint_lift: float = 2.0
     """How far the candidates lie beyond standoff + clearance along their face's normal, m."""
+    observation: str = "relative"
+    """What an agent's observation is relative to: ``relative`` (vectors in its own action frame, no
+    position relative to the target's origin, the surface distance beyond the standoff, each viewpoint's
+    unseen share of its own view: nothing depends on the target's origin, axes or size, so a policy can
+    carry over to other targets) or ``absolute`` (the target's axes, the position, distances as they are,
+    each viewpoint's unseen area as a share of the target's reachable area)."""
+    teammate_range: float = 10.0
+    """With ``observation=relative``, teammates farther than this are seen at this distance (their
+    direction kept), m: how far the team spreads depends on the target's size, and a policy should not
+    read a larger target's spread as something it never saw."""
+    routes: bool = True
+    """Viewpoint directions and distances along flight routes that keep the standoff (routes between
+    viewpoints in sight of each other); False: straight lines, through the target where it is in the way."""
     reward: dict[str, float] | None = None
     """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s ``env.inspector.reward``."""
 
@@ -76,8 +89,14 @@ class InspectorConfig:
                 raise ValueError(f"{key}={value!r} is invalid; expected an integer >= 1")
         if self.action_frame not in ("viewpoint", "target"):
             raise ValueError(f"action_frame={self.action_frame!r} is invalid; expected viewpoint or target")
+        if not (np.isfinite(self.teammate_range) and self.teammate_range > 0):
+            raise ValueError(f"teammate_range={self.teammate_range!r} is invalid; expected a positive length (m)")
         if not (np.isfinite(self.viewpoint_lift) and self.viewpoint_lift >= 0):
             raise ValueError(f"viewpoint_lift={self.viewpoint_lift!r} is invalid; expected a number >= 0")
+        if self.observation not in ("relative", "absolute"):
+            raise ValueError(f"observation={self.observation!r} is invalid; expected relative or absolute")
+        if not isinstance(self.routes, bool):
+            raise ValueError(f"routes={self.routes!r} is invalid; expected true or false")
         if self.pilot not in ("controller", "default") and not str(self.pilot).endswith(".pt"):
             raise ValueError(f"pilot={self.pilot!r} is invalid; expected controller, default or a PPO checkpoint (.pt)")
 

@@ -12,7 +12,10 @@ the classical controller or a thrust-level PPO policy, flies it at the control r
 
 What an agent observes of the unseen surface: the nearest patches with unseen reachable area
 (:class:`~avist_ma.coverage.patches.UnseenPatches`) and the candidate viewpoints that would see
-the most unseen area per metre from its goal (:class:`~avist_ma.coverage.viewpoints.Viewpoints`).
+the most unseen area per metre of flight from its goal, along routes that keep the standoff
+(:class:`~avist_ma.coverage.viewpoints.Viewpoints`). With ``observation=relative`` (the default)
+everything it sees is relative to itself (its action frame, distances beyond the standoff, shares
+of each viewpoint's own view), so nothing depends on the target's origin, axes or size.
 
 :class:`InspectorEnv` has the batched core's interface (``reset``, ``step`` -> StepResult,
 ``observe``, ``state``, arrays [N, K, ...]), so the PettingZoo, gymnasium and rsl-rl adapters serve
@@ -86,10 +89,12 @@ class InspectorEnv:
         self.decision_count = np.zeros(self.n_envs, dtype=np.int64)
         self.action_size = 3
         """A goal move in the action frame (:attr:`action_frame` or the target's axes), in units of ``max_move``."""
-        self.layout = [("position", 3), ("velocity", 3), ("surface_distance", 1), ("surface_direction", 3),
-                       ("teammates", 7 * config.neighbors), ("coverage", 1), ("unseen_patches", 5 * icfg.patches),
-                       ("viewpoints", 5 * icfg.viewpoints)]
-        """Named parts of one agent's observation (all in the target frame)."""
+        self.relative = icfg.observation == "relative"
+        """Observations relative to each agent (``env.inspector.observation``)."""
+        self.layout = [("position", 3)] * (not self.relative) + [
+            ("velocity", 3), ("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
+            ("coverage", 1), ("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)]
+        """Named parts of one agent's observation (``env.inspector.observation`` says in which frame and units)."""
         weights = {**task_defaults("inspect").get("inspector", {}).get("reward", {}), **(icfg.reward or {})}
         unknown = sorted(set(weights) - set(DECISION_TERMS))
         if unknown:
@@ -107,7 +112,7 @@ class InspectorEnv:
         lift = self.core.standoff + icfg.clearance + icfg.viewpoint_lift
         points = self.project(mesh.centroids[faces] + mesh.normals[faces] * lift)
         cam_pos, cam_rot = self.config.coverage.camera.pose(points, self.core.goals.look_at_surface(points))
-        return Viewpoints(self.coverage, points, cam_pos, cam_rot)
+        return Viewpoints(self.coverage, points, cam_pos, cam_rot, field=self.core.field if icfg.routes else None, clearance=self.core.standoff)
 
     @property
     def observation_size(self) -> int:
@@ -203,14 +208,12 @@ class InspectorEnv:
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:
-        """Every agent's observation [N, K, D] float32 (target frame), in the order of :attr:`layout`."""
+        """Every agent's observation [N, K, D] float32 (``env.inspector.observation``), in the order of :attr:`layout`."""
         core, w = self.core, self.world
         n, k = self.n_envs, self.n_agents
-        eye = np.broadcast_to(np.eye(3), (n, k, 3, 3))
-        mates = terms.nearest_teammates(w.position, w.linear_velocity, eye, self.active, self.config.neighbors)
         self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
         """Unseen reachable area each candidate viewpoint offers [N, V], m^2 (as of this observation)."""
-        best = self.viewpoints.best(self.goal, self.viewpoint_gain, self.config.inspector.viewpoints)
+        best = self.viewpoints.best(self.goal, self.viewpoint_gain, self.config.inspector.viewpoints, own_share=self.relative)
         # the next move's frame: x toward the best viewpoint, z near the outward normal (the target's z where the
         # field gives no normal, as for a frozen agent); with nothing left to see, x toward the nearest surface,
         # so that "keep going" holds the craft at the standoff instead of flying it away
@@ -219,16 +222,31 @@ class InspectorEnv:
         toward = np.where((np.abs(best[..., :3]).sum(-1) > 0)[..., None], best[..., :3], -up)
         self.action_frame = look_rotation(toward, up)
         """Each agent's frame of its next goal move [N, K, 3, 3] (columns: its axes in the target frame)."""
-        parts = [w.position, w.linear_velocity, core.clearance.surface_distance[..., None], -core.clearance.surface_normal,
-                 mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
-                 core.patches.nearest_open(w.position, None, self.config.inspector.patches), best]
+        if self.relative:  # vectors in the agent's own action frame, the surface distance beyond the standoff
+            frame = self.action_frame
+            best = best.reshape(n, k, -1, 5).copy()
+            best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
+            parts = [np.einsum("nkji,nkj->nki", frame, w.linear_velocity), core.clearance.surface_distance[..., None] - core.standoff,
+                     np.einsum("nkji,nkj->nki", frame, -core.clearance.surface_normal)]
+        else:
+            frame = np.broadcast_to(np.eye(3), (n, k, 3, 3))
+            parts = [w.position, w.linear_velocity, core.clearance.surface_distance[..., None], -core.clearance.surface_normal]
+        mates = terms.nearest_teammates(w.position, w.linear_velocity, frame, self.active, self.config.neighbors)
+        if self.relative:  # far teammates at teammate_range, in their direction
+            gap = np.linalg.norm(mates[..., :3], axis=-1, keepdims=True)
+            mates[..., :3] *= np.minimum(1.0, self.config.inspector.teammate_range / np.maximum(gap, 1e-12))
+        parts += [mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
+                  core.patches.nearest_open(w.position, frame, self.config.inspector.patches), best.reshape(n, k, -1)]
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 
     def state(self, observation: np.ndarray | None = None) -> np.ndarray:
-        """Global state for a centralized critic: every agent's observation and the team coverage, [N, K * D + 1]."""
+        """Global state for a centralized critic: every agent's observation, every agent's position in the
+        target frame (where ``observation=relative`` leaves it out of the observations) and the team
+        coverage, [N, K * D + 1] or [N, K * (D + 3) + 1]."""
         obs = (self.observe() if observation is None else observation).reshape(self.n_envs, -1)
-        return np.concatenate([obs, self.coverage.coverage_reachable()[:, None].astype(np.float32)], axis=1)
+        parts = [obs] + [self.world.position.reshape(self.n_envs, -1)] * self.relative
+        return np.concatenate(parts + [self.coverage.coverage_reachable()[:, None]], axis=1, dtype=np.float32)
 
     def close(self) -> None:
         self.core.close()

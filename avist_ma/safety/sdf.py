@@ -221,6 +221,41 @@ class SignedDistanceField:
             flat = np.where(short[:, None], flat + grad * (clearance - d + err + slack)[:, None], flat)
         return flat.reshape(points.shape)
 
+    def segments_clear(self, start: np.ndarray, end: np.ndarray, clearance: float, resolution: float = 0.25) -> np.ndarray:
+        """Whether each straight segment ``start`` -> ``end`` [..., 3] keeps at least ``clearance`` from the
+        target, [...] bool. Sphere tracing: the field is 1-Lipschitz, so from a point at distance d the next
+        max(d - clearance, ``resolution``) m are clear; a dip below ``clearance`` shorter than ``resolution``
+        can be missed by at most ``resolution / 2`` m."""
+        if not resolution > 0:
+            raise ValueError(f"resolution={resolution!r} is invalid; expected a positive length (m)")
+        a, b = np.broadcast_arrays(np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64))
+        shape = a.shape[:-1]
+        out = np.empty(int(np.prod(shape)), dtype=np.bool_)
+        _segments_clear(np.ascontiguousarray(a.reshape(-1, 3)), np.ascontiguousarray(b.reshape(-1, 3)), float(clearance), float(resolution),
+                        self._values, self._tile_index_flat, self._grid_real, self._grid_int, out)
+        return out.reshape(shape)
+
+
+@numba.njit(cache=True)
+def _segments_clear(a, b, clearance, resolution, values, tile_index, real, ints, out):
+    """:meth:`SignedDistanceField.segments_clear` into ``out`` [M]."""
+    p, dist, grad, err = np.empty((1, 3)), np.empty(1), np.empty((1, 3)), np.empty(1)
+    for m in range(a.shape[0]):
+        d0, d1, d2 = b[m, 0] - a[m, 0], b[m, 1] - a[m, 1], b[m, 2] - a[m, 2]
+        length = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        clear, t = True, 0.0
+        while True:
+            s = min(t, length) / max(length, 1e-12)
+            p[0, 0], p[0, 1], p[0, 2] = a[m, 0] + d0 * s, a[m, 1] + d1 * s, a[m, 2] + d2 * s
+            _query(p, values, tile_index, real, ints, dist, grad, err)
+            if dist[0] < clearance:
+                clear = False
+                break
+            if t >= length:
+                break
+            t += max(dist[0] - clearance, resolution)
+        out[m] = clear
+
 
 @numba.njit(cache=True)
 def _query(p, values, tile_index, real, ints, dist, grad, err):
