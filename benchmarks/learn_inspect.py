@@ -11,7 +11,7 @@ and Venus Express (the last two never seen in training) beside the scripted orbi
 (``experiment=inspection_baseline``), the greedy next-best-view inspector and random goal moves
 (one set of episodes each: they do not train). ``--learners dreamer`` trains DreamerV3 instead
 (``experiment=inspector_dreamer``, the same decision level and rows). Prints a table of reachable coverage at 600 s
-(median over seeds x episodes), collisions and delta-v per agent; writes the coverage-over-time
+(median over seeds x episodes, and per seed), collisions and delta-v per agent; writes the coverage-over-time
 plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
 """
 
@@ -120,7 +120,9 @@ def main() -> None:
         results[target] = runs
         for name, rs in runs.items():
             final = np.concatenate([r["curve"][-1] for r in rs])
-            print(f"{target:>13} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min {final.min():.3f}), "
+            seed_medians = ", ".join(f"{np.median(r['curve'][-1]):.3f}" for r in rs)
+            per_seed = f" (seeds: {seed_medians})" if len(rs) > 1 else ""
+            print(f"{target:>13} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min {final.min():.3f}){per_seed}, "
                   f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} m/s per agent, "
                   f"min clearance {min(r['clearance'] for r in rs):.2f} m", flush=True)
     _plot(results, Path(args.plot))
@@ -130,6 +132,8 @@ def main() -> None:
     for target, runs in results.items():
         for name, rs in runs.items():
             summary[f"{target}_{name}_coverage"] = round(float(np.median(np.concatenate([r["curve"][-1] for r in rs]))), 4)
+            if len(rs) > 1:
+                summary[f"{target}_{name}_coverage_per_seed"] = [round(float(np.median(r["curve"][-1])), 4) for r in rs]
             summary[f"{target}_{name}_collisions"] = sum(r["collisions"] for r in rs)
             summary[f"{target}_{name}_delta_v"] = round(float(np.mean([r["delta_v"] for r in rs])), 2)
     print(json.dumps(summary))

@@ -103,6 +103,7 @@ class InspectorEnv:
         self.goal = self.core.goal_position.copy()
         """Each agent's goal at the end of the last decision [N, K, 3], m."""
         self.viewpoints = self._candidate_viewpoints()
+        self.observe()  # the first decision's action frame: a step may come before any reset
 
     def _candidate_viewpoints(self) -> Viewpoints:
         """``candidate_viewpoints`` points off faces drawn area-weighted (seed 0), each with its camera looking at the nearest surface."""
