@@ -54,7 +54,7 @@ class GreedyInspector:
         gain = env.viewpoint_gain  # [N, V] m^2 each viewpoint would add, computed with the observation
         max_move = env.config.inspector.max_move
         goal = env.goal
-        flight, anchor = env.viewpoints.routes_from(goal)  # [N, K, V] m along routes that keep the standoff
+        flight, anchor = env.viewpoint_routes  # [N, K, V] m along routes that keep the standoff, from the observation
         for i in range(env.n_envs):
             if env.decision_count[i] == 0:
                 self.target[i] = -1

@@ -95,12 +95,14 @@ class Viewpoints:
         return lengths, anchor
 
     def waypoints(self, origin: np.ndarray, anchor: np.ndarray, target: np.ndarray) -> np.ndarray:
-        """Where each origin [N, K, 3] flies next on its route to viewpoint ``target`` [N, K] (from
-        :meth:`routes_from`'s ``anchor``): the farthest of the route's first ``ROUTE_HOPS`` viewpoints
-        it can fly to in a straight line (the target itself once in sight; always it without routes), [N, K, 3] m."""
+        """Where each origin [..., 3] flies next on its route to viewpoint ``target`` [...] (from
+        :meth:`routes_from`'s ``anchor``; origin and anchor broadcast against target): the farthest of the
+        route's first ``ROUTE_HOPS`` viewpoints it can fly to in a straight line (the target itself once
+        in sight; always it without routes), [..., 3] m."""
         target = np.asarray(target, dtype=np.int64)
         if self.field is None:
             return self.points[target]
+        anchor = np.broadcast_to(anchor, target.shape)
         nodes = _route_prefix(self.predecessor, anchor.reshape(-1), target.reshape(-1), ROUTE_HOPS).reshape(target.shape + (ROUTE_HOPS,))
         clear = self.field.segments_clear(np.asarray(origin, dtype=np.float64)[..., None, :], self.points[np.maximum(nodes, 0)], self.clearance)
         clear &= nodes >= 0
@@ -108,26 +110,25 @@ class Viewpoints:
         farthest = ROUTE_HOPS - 1 - clear[..., ::-1].argmax(-1)
         return self.points[np.take_along_axis(nodes, farthest[..., None], -1)[..., 0]]
 
-    def best(self, origin: np.ndarray, gain: np.ndarray, count: int, own_share: bool = False) -> np.ndarray:
+    def best(self, origin: np.ndarray, gain: np.ndarray, count: int, own_share: bool = False,
+             routes: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
         """For each agent the ``count`` viewpoints with the most unseen area per metre of flight from
         ``origin`` [N, K, 3] (gain / (distance + 1 m)), best first: the direction of the next waypoint
         on the route (target frame), the route's length (m) and the share of the reachable area it
         would add (``own_share``: the unseen share of its own view), [N, K, 5 * count] (zeros past the
-        reachable viewpoints with anything left to see)."""
+        reachable viewpoints with anything left to see). ``routes``: :meth:`routes_from` of ``origin``, if at hand."""
         origin = np.asarray(origin, dtype=np.float64)
         n, k = origin.shape[:2]
-        lengths, anchor = self.routes_from(origin)
+        lengths, anchor = self.routes_from(origin) if routes is None else routes
         share = np.broadcast_to((gain / max(self.reachable_area, 1e-12))[:, None, :], lengths.shape)
         score = np.where((share > 1e-9) & np.isfinite(lengths), share / (lengths + 1.0), -1.0)
         top = np.argsort(-score, axis=-1, kind="stable")[..., :count]  # ties: the lower index first
         valid = np.take_along_axis(score, top, -1) >= 0.0
         out = np.zeros((n, k, top.shape[-1], 5))
-        for slot in range(top.shape[-1]):
-            toward = self.waypoints(origin, anchor, top[..., slot]) - origin
-            size = np.maximum(np.linalg.norm(toward, axis=-1, keepdims=True), 1e-9)
-            out[:, :, slot, :3] = toward / size
-            out[:, :, slot, 3] = np.take_along_axis(lengths, top[..., slot, None], -1)[..., 0]
-            out[:, :, slot, 4] = np.take_along_axis(share, top[..., slot, None], -1)[..., 0]
+        toward = self.waypoints(origin[..., None, :], anchor[..., None], top) - origin[..., None, :]
+        out[..., :3] = toward / np.maximum(np.linalg.norm(toward, axis=-1, keepdims=True), 1e-9)
+        out[..., 3] = np.take_along_axis(lengths, top, -1)
+        out[..., 4] = np.take_along_axis(share, top, -1)
         if own_share:
             out[..., 4] *= self.reachable_area / np.maximum(self.view_area[top], 1e-12)
         out[~valid] = 0.0

@@ -214,7 +214,10 @@ class InspectorEnv:
         n, k = self.n_envs, self.n_agents
         self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
         """Unseen reachable area each candidate viewpoint offers [N, V], m^2 (as of this observation)."""
-        best = self.viewpoints.best(self.goal, self.viewpoint_gain, self.config.inspector.viewpoints, own_share=self.relative)
+        self.viewpoint_routes = self.viewpoints.routes_from(self.goal)
+        """Flight distance from each goal to every viewpoint [N, K, V] m and each goal's anchor [N, K] (as of this observation)."""
+        best = self.viewpoints.best(self.goal, self.viewpoint_gain, self.config.inspector.viewpoints, own_share=self.relative,
+                                    routes=self.viewpoint_routes)
         # the next move's frame: x toward the best viewpoint, z near the outward normal (the target's z where the
         # field gives no normal, as for a frozen agent); with nothing left to see, x toward the nearest surface,
         # so that "keep going" holds the craft at the standoff instead of flying it away
