@@ -1,7 +1,7 @@
 """The learned inspector against the classical ones: PPO on the decision level, evaluated on three targets.
 
     python benchmarks/learn_inspect.py [--minutes 30] [--seeds 0 1 2] [--jobs 3] [--episodes 10] [--out runs/learn_inspect]
-                                       [--learners ppo dreamer] [--no-baselines]
+                                       [--learners ppo dreamer] [--no-baselines] [--set KEY=VALUE ...]
 
 Trains ``experiment=inspector`` (PPO from rsl-rl-lib: one actor shared by every agent, a
 centralized critic on ``state()``; the classical controller as pilot) on the Gateway with the
@@ -13,6 +13,7 @@ and Venus Express (the last two never seen in training) beside the scripted orbi
 (``experiment=inspector_dreamer``, the same decision level and rows). Prints a table of reachable coverage at 600 s
 (median over seeds x episodes, and per seed), collisions and delta-v per agent; writes the coverage-over-time
 plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
+``--set`` passes config overrides (``env.inspector.max_accel=0.02``) to every training and evaluation.
 """
 
 from __future__ import annotations
@@ -61,7 +62,7 @@ def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
     return out
 
 
-def train_seeds(learners, seeds, minutes: float, jobs: int, out: Path, reuse: bool = False) -> dict[tuple[str, int], Path]:
+def train_seeds(learners, seeds, minutes: float, jobs: int, out: Path, reuse: bool = False, overrides=()) -> dict[tuple[str, int], Path]:
     """One ``avist-ma train experiment=...`` process per learner and seed, ``jobs`` at a time (``reuse``: keep
     the runs that already finished, with their ``checkpoint.pt``, and train only the others)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
@@ -75,7 +76,7 @@ def train_seeds(learners, seeds, minutes: float, jobs: int, out: Path, reuse: bo
             name, seed = key = pending.pop(0)
             run_dir = out / f"{name}_seed{seed}"
             cmd = [sys.executable, "-m", "avist_ma.cli", "train", EXPERIMENTS[name], f"seed={seed}", f"wall_seconds={minutes * 60}",
-                   "eval=false", f"run_dir={run_dir}"]
+                   "eval=false", f"run_dir={run_dir}", *overrides]
             log = open(out / f"train_{name}_seed{seed}.log", "w")
             running[key] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), run_dir, log)
         for key, (proc, run_dir, log) in list(running.items()):
@@ -100,20 +101,21 @@ def main() -> None:
     parser.add_argument("--learners", nargs="+", default=["ppo"], choices=sorted(EXPERIMENTS))
     parser.add_argument("--no-baselines", action="store_true", help="evaluate the learned inspectors only")
     parser.add_argument("--reuse", action="store_true", help="keep finished runs under --out (an interrupted benchmark)")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", help="config overrides for every run, trained or evaluated")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
 
     t0 = time.perf_counter()
-    checkpoints = train_seeds(args.learners, args.seeds, args.minutes, args.jobs, out, args.reuse)
+    checkpoints = train_seeds(args.learners, args.seeds, args.minutes, args.jobs, out, args.reuse, args.set)
     train_wall = time.perf_counter() - t0
     results: dict[str, dict[str, list]] = {}
     for target in TARGETS:
-        inspector_cfg, _ = composed(["experiment=inspector", f"target={target}"])
+        inspector_cfg, _ = composed(["experiment=inspector", f"target={target}", *args.set])
         runs = {name: [fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s) for s in args.seeds]
                 for name in args.learners}
         if not args.no_baselines:
-            orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}"])
+            orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}", *args.set])
             runs.update({"orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
                          "greedy": [fly(inspector_cfg, make_policy("greedy"), args.episodes, 1000)],
                          "random": [fly(inspector_cfg, make_policy("random"), args.episodes, 1000)]})
@@ -126,7 +128,7 @@ def main() -> None:
                   f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} m/s per agent, "
                   f"min clearance {min(r['clearance'] for r in rs):.2f} m", flush=True)
     _plot(results, Path(args.plot))
-    summary = {"minutes": args.minutes, "seeds": args.seeds, "episodes": args.episodes, "train_wall_s": round(train_wall, 1),
+    summary = {"minutes": args.minutes, "seeds": args.seeds, "overrides": args.set, "episodes": args.episodes, "train_wall_s": round(train_wall, 1),
                "agent_steps": {f"{name}_seed{s}": checkpoint_info(checkpoints[name, s])["history"][-1]["agent_steps"]
                                for name in args.learners for s in args.seeds}}
     for target, runs in results.items():

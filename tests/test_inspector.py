@@ -114,6 +114,9 @@ def test_goals_never_come_inside_the_standoff(seed, target):
         d, _, err = env.core.field.query(env.core.goal_position.reshape(-1, 3))
         assert np.all(d + err >= need - 1e-6), (d.min(), need)
         np.testing.assert_array_equal(env.goal, env.core.goal_position)  # the ramp ends on the decision's goal
+        lo, hi = env.core.target.mesh.bounds
+        rng_ = env.config.inspector.max_range
+        assert np.all(env.goal >= lo - rng_) and np.all(env.goal <= hi + rng_)  # and inside the keep-in zone
 
 
 def test_the_decision_level_is_deterministic_under_a_seed():
@@ -214,6 +217,45 @@ def test_the_viewpoint_frame_points_its_x_axis_at_the_best_viewpoint():
     env.close()
 
 
+def test_the_goal_speeds_up_and_turns_at_max_accel():
+    """With ``max_accel`` a full move asked from rest is reached in max_move / (max_accel T^2) decisions,
+    its speed growing by max_accel * T per decision; asked back, the velocity turns at the same rate;
+    the goal's attitude at each decision's end looks at the nearest surface."""
+    accel = 0.1
+    env = InspectorEnv(replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", max_accel=accel)),
+                       n_envs=1, seed=2)
+    env.reset()
+    t, top = env.config.inspector.decision_seconds, env.config.inspector.max_move / env.config.inspector.decision_seconds
+    outward = env.core.clearance.surface_normal.copy()  # away from the surface: nothing for the standoff to push out
+    speeds, velocities = [], []
+    for step in range(8):
+        before = env.goal.copy()
+        env.step(outward if step < 6 else -outward)
+        velocities.append((env.goal - before) / t)
+        speeds.append(np.einsum("nkd,nkd->nk", velocities[-1], outward))
+        np.testing.assert_allclose(env.core.goal_rotation, env.core.goals.look_at_surface(env.goal), atol=1e-9)
+    expected = np.minimum(accel * t * np.arange(1, 7), top)  # 0.1, 0.2, ... up to max_move / T
+    np.testing.assert_allclose(np.stack(speeds[:6])[..., 0, :], np.repeat(expected[:, None], 3, axis=1), atol=1e-9)
+    np.testing.assert_allclose(np.stack(speeds[6:])[..., 0, :], [[top - accel * t] * 3, [top - 2 * accel * t] * 3], atol=1e-9)
+    change = np.linalg.norm(np.diff(np.stack(velocities), axis=0), axis=-1)
+    assert change.max() <= accel * t + 1e-9
+    env.close()
+
+
+def test_a_goal_flown_away_stops_at_max_range_from_the_targets_box():
+    env = InspectorEnv(replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, action_frame="target", max_range=6.0)),
+                       n_envs=1, seed=1)
+    env.reset()
+    lo, hi = env.core.target.mesh.bounds[0] - 6.0, env.core.target.mesh.bounds[1] + 6.0  # the zone: 6 m around the box
+    away = env.goal / np.linalg.norm(env.goal, axis=-1, keepdims=True)  # straight out from the target's centre
+    for _ in range(30):  # 15 m at 0.5 m per decision, more than the zone's half-widths (7-10 m)
+        env.step(away)
+        assert np.all(env.goal >= lo) and np.all(env.goal <= hi)
+    on_face = np.isclose(env.goal, lo) | np.isclose(env.goal, hi)
+    assert on_face.any(axis=-1).all()  # every goal stopped on the zone's boundary
+    env.close()
+
+
 def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
     def coverage(policy):
         env = InspectorEnv(EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=40.0,
@@ -242,6 +284,10 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.observation=egocentric", "env.inspector.observation='egocentric' is invalid; expected relative or absolute"),
         ("env.inspector.teammate_range=0", "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)"),
         ("env.inspector.routes=3", "env.inspector.routes=3 is invalid; expected true or false"),
+        ("env.inspector.max_range=0", "env.inspector.max_range=0.0 is invalid; expected a positive length (m) or inf"),
+        ("env.inspector.max_range=4", "env.inspector.max_range=4.0 is invalid for target 'venus_express': its viewpoints lie "
+                                      "standoff + clearance + viewpoint_lift = 5 m off the surface"),
+        ("env.inspector.max_accel=0", "env.inspector.max_accel=0.0 is invalid; expected a positive number (m/s^2) or inf"),
         ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
     ],
 )

@@ -5,7 +5,7 @@ import pytest
 from conftest import MORPHS, pure_wrench_command
 
 from avist_ma.sim.orbit import ISS_MEAN_MOTION, OrbitConfig
-from avist_ma.sim.rotations import rotate
+from avist_ma.sim.rotations import rotate, turn_toward
 
 
 def _single_thruster_accels(world, env, agent, m):
@@ -337,3 +337,20 @@ def test_single_threaded_blas_limits_and_restores():
         inside = blas_threads()
     assert inside == [1] * len(before)
     assert blas_threads() == before
+
+
+def test_turn_toward_turns_by_at_most_the_limit_in_the_common_plane():
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(2, 500, 3))
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    b /= np.linalg.norm(b, axis=1, keepdims=True)
+    b[0] = -a[0]  # opposite: any plane through a
+    limit = 0.3
+    out = turn_toward(a, b, limit)
+    np.testing.assert_allclose(np.linalg.norm(out, axis=1), 1.0, atol=1e-12)
+    angle = lambda u, v: np.arccos(np.clip(np.sum(u * v, axis=1), -1, 1))  # noqa: E731
+    whole = angle(a, b)
+    np.testing.assert_allclose(angle(a, out), np.minimum(whole, limit), atol=1e-7)
+    np.testing.assert_allclose(angle(out, b), np.maximum(whole - limit, 0.0), atol=1e-7)  # on the great circle toward b
+    near = whole <= limit
+    assert near.any() and np.array_equal(out[near], b[near])  # within reach: exactly there

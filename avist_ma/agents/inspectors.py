@@ -73,9 +73,14 @@ class GreedyInspector:
                 taken.add(t)
         heading = self.target >= 0
         waypoint = env.viewpoints.waypoints(goal, anchor, np.maximum(self.target, 0))
-        action = np.where(heading[..., None], (waypoint - goal) / max_move, 0.0)
-        length = np.linalg.norm(action, axis=-1, keepdims=True)
-        action = action / np.maximum(length, 1.0)  # a full step toward the target, or the rest of the way
+        offset = np.where(heading[..., None], waypoint - goal, 0.0)
+        distance = np.linalg.norm(offset, axis=-1, keepdims=True)
+        icfg = env.config.inspector
+        # a full step toward the waypoint, or the rest of the way, and no faster than the goal can stop there
+        step = np.minimum(max_move, distance)
+        if np.isfinite(icfg.max_accel):
+            step = np.minimum(step, np.sqrt(2.0 * icfg.max_accel * distance) * icfg.decision_seconds)
+        action = offset / np.maximum(distance, 1e-12) * step / max_move
         if env.config.inspector.action_frame == "viewpoint":  # the env reads moves in each agent's frame
             action = np.einsum("nkji,nkj->nki", env.action_frame, action)
         return action

@@ -44,6 +44,13 @@ class InspectorConfig:
     """Time between decisions, s (a whole number of control steps)."""
     max_move: float = 0.5
     """Largest goal move per decision, m (the goal ramps there at most ``max_move / decision_seconds`` m/s)."""
+    max_accel: float = float("inf")
+    """Largest change of the goal's velocity per second, m/s^2: each decision's velocity moves from the last
+    one toward the asked move by at most ``max_accel * decision_seconds``, so a team's delta-v is bounded
+    by the time it flies (inf: the goal takes each move at once)."""
+    max_range: float = 15.0
+    """Goals stay within this distance of the target's bounding box, m (a keep-in zone beside the standoff's
+    keep-out zone: a team that coasts away is stopped at its edge; inf: no bound)."""
     clearance: float = 1.0
     """Goals stay at least the target's standoff + this from its surface, m."""
     pilot: str = "controller"
@@ -81,6 +88,10 @@ class InspectorConfig:
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{key}={value!r} is invalid; expected a positive number")
+        if not (self.max_accel > 0):  # inf allowed, NaN not
+            raise ValueError(f"max_accel={self.max_accel!r} is invalid; expected a positive number (m/s^2) or inf")
+        if not (self.max_range > 0):
+            raise ValueError(f"max_range={self.max_range!r} is invalid; expected a positive length (m) or inf")
         if not (np.isfinite(self.clearance) and self.clearance >= 0):
             raise ValueError(f"clearance={self.clearance!r} is invalid; expected a number >= 0")
         for key in ("patches", "viewpoints", "candidate_viewpoints"):

@@ -248,7 +248,15 @@ class GoalPlanner:
 
     def look_at_surface(self, points: np.ndarray) -> np.ndarray:
         """Goal attitudes [..., 3, 3] that point the camera at the nearest surface from ``points`` [..., 3]."""
-        look = look_rotation(-self.field.query(points.reshape(-1, 3))[1].reshape(points.shape), self.up)
+        return self.look_along(self.surface_direction(points))
+
+    def surface_direction(self, points: np.ndarray) -> np.ndarray:
+        """Unit vectors [..., 3] from ``points`` [..., 3] toward the nearest surface."""
+        return -self.field.query(points.reshape(-1, 3))[1].reshape(points.shape)
+
+    def look_along(self, forward: np.ndarray) -> np.ndarray:
+        """Goal attitudes [..., 3, 3] that point the camera along the unit vectors ``forward`` [..., 3]."""
+        look = look_rotation(forward, self.up)
         return look @ self._camera_mount.T if self._camera_mount is not None else look
 
     def set_curriculum(self, scale: float) -> None:

@@ -36,6 +36,7 @@ from avist_ma.envs.commands import look_rotation
 from avist_ma.envs.config import EnvConfig, task_defaults
 from avist_ma.envs.core import BatchedEnv, StepResult
 from avist_ma.envs.rewards import proximity_penalty
+from avist_ma.sim.rotations import turn_toward
 from avist_ma.sim.thrusters import check_array
 
 PILOT_DIR = Path(__file__).resolve().parents[1] / "pilots"
@@ -100,8 +101,19 @@ class InspectorEnv:
         if unknown:
             raise ValueError(f"env.inspector.reward: unknown term(s) {unknown}; known: {list(DECISION_TERMS)}")
         self.reward_weights = weights
+        reach = self.core.standoff + icfg.clearance + icfg.viewpoint_lift
+        if not icfg.max_range > reach:
+            raise ValueError(f"env.inspector.max_range={icfg.max_range!r} is invalid for target {self.core.target.name!r}: "
+                             f"its viewpoints lie standoff + clearance + viewpoint_lift = {reach:g} m off the surface")
+        bounds = self.core.target.mesh.bounds
+        self.keep_in = (bounds[0] - icfg.max_range, bounds[1] + icfg.max_range)
+        """The flight zone's box [2, 3] in the target frame, m: goals stay inside it."""
         self.goal = self.core.goal_position.copy()
         """Each agent's goal at the end of the last decision [N, K, 3], m."""
+        self.goal_velocity = np.zeros_like(self.goal)
+        """The goal's velocity over the last decision [N, K, 3], m/s."""
+        self.look = self.core.goals.surface_direction(self.goal)
+        """Where each goal points the camera [N, K, 3] (unit vectors in the target frame)."""
         self.viewpoints = self._candidate_viewpoints()
         self.observe()  # the first decision's action frame: a step may come before any reset
 
@@ -151,6 +163,8 @@ class InspectorEnv:
         ids = np.arange(self.n_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
         self.core.reset(ids)
         self.goal[ids] = self.core.goal_position[ids]
+        self.goal_velocity[ids] = 0.0
+        self.look[ids] = self.core.goals.surface_direction(self.goal[ids])
         self.decision_count[ids] = 0
         self.episode_limit[ids] = self.max_steps
         if hasattr(self.pilot, "reset"):
@@ -172,19 +186,26 @@ class InspectorEnv:
         length = np.linalg.norm(move, axis=-1, keepdims=True)
         move *= np.minimum(1.0, icfg.max_move / np.maximum(length, 1e-12))  # at most max_move in any direction
         move *= self.active[..., None]
+        if np.isfinite(icfg.max_accel):  # the goal's velocity turns toward the asked move at a bounded rate
+            change = move / icfg.decision_seconds - self.goal_velocity
+            limit = icfg.max_accel * icfg.decision_seconds
+            change *= np.minimum(1.0, limit / np.maximum(np.linalg.norm(change, axis=-1, keepdims=True), 1e-12))
+            move = (self.goal_velocity + change) * icfg.decision_seconds * self.active[..., None]
         start, end = self.goal, self.project(self.goal + move)
-        look = core.goals.look_at_surface(end)
+        look_from, self.look = self.look, core.goals.surface_direction(end)
+        turn = np.arccos(np.clip(np.sum(look_from * self.look, axis=-1, keepdims=True), -1.0, 1.0))
         velocity = (end - start) / icfg.decision_seconds
         coverage_before, fuel_before = core.coverage.coverage_reachable(), self.world.fuel_delta_v.copy()
         collided = np.zeros((self.n_envs, self.n_agents), dtype=bool)
         clearance = np.full((self.n_envs, self.n_agents), np.inf)
         for s in range(1, self.decision_steps + 1):
             ramp = end if s == self.decision_steps else self.project(start + (end - start) * (s / self.decision_steps))
+            look = core.goals.look_along(turn_toward(look_from, self.look, turn * (s / self.decision_steps)))
             core.set_goals(ramp, look, velocity)
             res = core.step(self.pilot(core, core.observe()))
             collided |= res.terminated
             clearance = np.minimum(clearance, np.minimum(core.status.target_distance, core.status.agent_distance))
-        self.goal = end
+        self.goal, self.goal_velocity = end, velocity  # the standoff's push-out stops what it takes off the move
         self.decision_count += 1
         outcome = DecisionOutcome(core.coverage.coverage_reachable() - coverage_before, self.world.fuel_delta_v - fuel_before,
                                   clearance, self.config.safety_margin, collided)
@@ -204,8 +225,10 @@ class InspectorEnv:
         return StepResult(observation, reward.astype(np.float32), collided, truncated, info)
 
     def project(self, points: np.ndarray) -> np.ndarray:
-        """``points`` [..., 3] moved out along the distance field's gradient to at least standoff + clearance."""
-        return self.core.field.push_out(points, self.core.standoff + self.config.inspector.clearance, slack=1e-3)
+        """``points`` [..., 3] in the flight zone: within ``max_range`` of the target's bounding box (clamped onto
+        it), then moved out along the distance field's gradient to at least standoff + clearance (which stays
+        inside the zone: ``max_range`` is checked to exceed standoff + clearance at construction)."""
+        return self.core.field.push_out(np.clip(points, *self.keep_in), self.core.standoff + self.config.inspector.clearance, slack=1e-3)
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:

@@ -49,3 +49,17 @@ def quat_from_z_axis(z: np.ndarray) -> np.ndarray:
     antiparallel = w < 1e-12  # z = -e_z: any half turn about a horizontal axis
     q = np.where(antiparallel[..., None], np.array([0.0, 1.0, 0.0, 0.0]), q)
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
+
+
+def turn_toward(current: np.ndarray, desired: np.ndarray, max_angle: float) -> np.ndarray:
+    """Unit vectors [..., 3] turned from ``current`` toward ``desired`` (unit, [..., 3]) by at most ``max_angle`` rad,
+    in their common plane (about any axis across ``current`` where the two are opposite)."""
+    cos = np.clip(np.sum(current * desired, axis=-1, keepdims=True), -1.0, 1.0)
+    across = desired - cos * current
+    norm = np.linalg.norm(across, axis=-1, keepdims=True)
+    other = np.where(np.abs(current[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
+    fallback = np.cross(current, other)  # opposite vectors: any axis across current
+    across = np.where(norm > 1e-9, across / np.maximum(norm, 1e-12), fallback / np.linalg.norm(fallback, axis=-1, keepdims=True))
+    turn = np.minimum(np.arccos(cos), max_angle)
+    turned = np.cos(turn) * current + np.sin(turn) * across
+    return np.where(np.arccos(cos) <= max_angle, desired, turned)
