@@ -59,7 +59,8 @@ def turn_toward(current: np.ndarray, desired: np.ndarray, max_angle: float) -> n
     norm = np.linalg.norm(across, axis=-1, keepdims=True)
     other = np.where(np.abs(current[..., :1]) < 0.9, np.array([1.0, 0.0, 0.0]), np.array([0.0, 1.0, 0.0]))
     fallback = np.cross(current, other)  # opposite vectors: any axis across current
-    across = np.where(norm > 1e-9, across / np.maximum(norm, 1e-12), fallback / np.linalg.norm(fallback, axis=-1, keepdims=True))
+    fallback /= np.maximum(np.linalg.norm(fallback, axis=-1, keepdims=True), 1e-12)
+    across = np.where(norm > 1e-9, across / np.maximum(norm, 1e-12), fallback)
     turn = np.minimum(np.arccos(cos), max_angle)
     turned = np.cos(turn) * current + np.sin(turn) * across
     return np.where(np.arccos(cos) <= max_angle, desired, turned)
