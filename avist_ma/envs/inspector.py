@@ -6,9 +6,12 @@ viewpoint it observes, or toward the nearest surface once no candidate has anyth
 z as near the outward surface normal as allowed; the frame depends on
 nothing the target's orientation changes, so a policy carries over to other targets) or in the
 target's axes (``action_frame=target``). The goal is kept outside the standoff (+ ``clearance``)
-and its attitude points the camera at the nearest surface. Over the decision the goal ramps from
-where it was to where it is going (a steady velocity the pilot can follow) while the pilot,
-the classical controller or a thrust-level PPO policy, flies it at the control rate.
+and within ``max_range`` of the target's bounding box, its velocity changes by at most
+``max_accel`` per second (off by default), and its attitude points the camera at the nearest
+surface. Over the decision the goal ramps from where it was to where it is going and the camera
+turns from its old look direction to the new one (a steady velocity and turn the pilot can
+follow) while the pilot, the classical controller or a thrust-level PPO policy, flies it at the
+control rate.
 
 What an agent observes of the unseen surface: the nearest patches with unseen reachable area
 (:class:`~avist_ma.coverage.patches.UnseenPatches`) and the candidate viewpoints that would see

@@ -51,9 +51,9 @@ def quat_from_z_axis(z: np.ndarray) -> np.ndarray:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def turn_toward(current: np.ndarray, desired: np.ndarray, max_angle: float) -> np.ndarray:
-    """Unit vectors [..., 3] turned from ``current`` toward ``desired`` (unit, [..., 3]) by at most ``max_angle`` rad,
-    in their common plane (about any axis across ``current`` where the two are opposite)."""
+def turn_toward(current: np.ndarray, desired: np.ndarray, max_angle) -> np.ndarray:
+    """Unit vectors [..., 3] turned from ``current`` toward ``desired`` (unit, [..., 3]) by at most ``max_angle`` rad
+    (a number or [..., 1]), in their common plane (about any axis across ``current`` where the two are opposite)."""
     cos = np.clip(np.sum(current * desired, axis=-1, keepdims=True), -1.0, 1.0)
     across = desired - cos * current
     norm = np.linalg.norm(across, axis=-1, keepdims=True)
