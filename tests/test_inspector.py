@@ -115,8 +115,8 @@ def test_goals_never_come_inside_the_standoff(seed, target):
         assert np.all(d + err >= need - 1e-6), (d.min(), need)
         np.testing.assert_array_equal(env.goal, env.core.goal_position)  # the ramp ends on the decision's goal
         lo, hi = env.core.target.mesh.bounds
-        rng_ = env.config.inspector.max_range
-        assert np.all(env.goal >= lo - rng_) and np.all(env.goal <= hi + rng_)  # and inside the keep-in zone
+        zone = env.config.inspector.max_range
+        assert np.all(env.goal >= lo - zone) and np.all(env.goal <= hi + zone)  # and inside the keep-in zone
 
 
 def test_the_decision_level_is_deterministic_under_a_seed():

@@ -52,7 +52,8 @@ class GreedyInspector:
             self._prepare(env)
         points = env.viewpoints.points
         gain = env.viewpoint_gain  # [N, V] m^2 each viewpoint would add, computed with the observation
-        max_move = env.config.inspector.max_move
+        icfg = env.config.inspector
+        max_move = icfg.max_move
         goal = env.goal
         flight, anchor = env.viewpoint_routes  # [N, K, V] m along routes that keep the standoff, from the observation
         for i in range(env.n_envs):
@@ -75,13 +76,12 @@ class GreedyInspector:
         waypoint = env.viewpoints.waypoints(goal, anchor, np.maximum(self.target, 0))
         offset = np.where(heading[..., None], waypoint - goal, 0.0)
         distance = np.linalg.norm(offset, axis=-1, keepdims=True)
-        icfg = env.config.inspector
         # a full step toward the waypoint, or the rest of the way, and no faster than the goal can stop there
         step = np.minimum(max_move, distance)
         if np.isfinite(icfg.max_accel):
             step = np.minimum(step, np.sqrt(2.0 * icfg.max_accel * distance) * icfg.decision_seconds)
         action = offset / np.maximum(distance, 1e-12) * step / max_move
-        if env.config.inspector.action_frame == "viewpoint":  # the env reads moves in each agent's frame
+        if icfg.action_frame == "viewpoint":  # the env reads moves in each agent's frame
             action = np.einsum("nkji,nkj->nki", env.action_frame, action)
         return action
 
