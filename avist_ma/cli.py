@@ -102,7 +102,8 @@ def cmd_train(args: list[str]) -> int:
     if found != learner.name:
         raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
     run_dir = Path(own.get("run_dir") or f"runs/{learner.name}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}")
-    print(f"avist-ma train: {learner.name} on {env_cfg.task} ({env_cfg.resolved_target or 'free space'}), "
+    where = " + ".join(env_cfg.target_mix) or env_cfg.resolved_target or "free space"
+    print(f"avist-ma train: {learner.name} on {env_cfg.task} ({where}), "
           f"{env_cfg.n_agents} agents x {agent['n_envs']} envs -> {run_dir}", flush=True)
     t0 = time.perf_counter()
     seed = int(cfg.get("seed", 0))

@@ -39,7 +39,8 @@ def main() -> None:
     results = {}
     for routes in ((False, True) if args.routes == "both" else (args.routes == "on",)):
         t0 = time.perf_counter()
-        env = build_core(replace(cfg, inspector=replace(cfg.inspector, pilot=args.pilot, routes=routes)), n_envs=args.envs, seed=0)
+        env = build_core(replace(cfg, target_mix=(), inspector=replace(cfg.inspector, pilot=args.pilot, routes=routes)),
+                        n_envs=args.envs, seed=0)  # one target: --target
         build = time.perf_counter() - t0
         rng = np.random.default_rng(0)
         env.step(rng.uniform(-1, 1, (env.n_envs, env.n_agents, 3)))  # compile and warm up

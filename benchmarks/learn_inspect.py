@@ -43,7 +43,7 @@ EXPERIMENTS = {"ppo": "experiment=inspector", "dreamer": "experiment=inspector_d
 def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
     """``episodes`` episodes as one batch: reachable coverage over time [T, E] (one sample per second),
     collisions, delta-v per agent (m/s) and the smallest clearance (m)."""
-    env = build_core(replace(env_cfg, auto_reset=False), n_envs=episodes, seed=seed)
+    env = build_core(replace(env_cfg, auto_reset=False, target_mix=()), n_envs=episodes, seed=seed)  # env.target only
     obs = env.observe()
     if hasattr(policy, "reset"):
         policy.reset()

@@ -166,6 +166,24 @@ def test_viewpoint_gains_match_a_dense_count_and_the_best_come_first():
     env.close()
 
 
+def test_starts_are_clear_of_the_target_even_where_the_push_out_has_no_room(tmp_path):
+    # two 8 x 8 m plates 3.8 m apart: a start lifted off an inner face lands in the gap, where no point
+    # is standoff + clearance + spawn slack (about 3 m) from both plates and the push along the gradient
+    # goes back and forth; such draws must be drawn again
+    plates = tmp_path / "plates.stl"
+    trimesh.util.concatenate([trimesh.creation.box(extents=(8.0, 8.0, 0.2), transform=trimesh.transformations.translation_matrix((0, 0, z)))
+                              for z in (-2.0, 2.0)]).export(plates)
+    env = InspectorEnv(EnvConfig(task="inspect", target=str(plates), goal="learned", n_agents=2, episode_seconds=2.0), n_envs=8, seed=0)
+    need = env.core.standoff + env.config.inspector.clearance
+    for _ in range(3):
+        env.reset()
+        assert (env.core.field.query(env.goal)[0] >= need).all()  # every goal outside the standoff (+ clearance)
+        assert (env.status.target_distance >= env.core.standoff).all()  # and every craft
+        in_gap = (np.abs(env.goal[..., :2]) < 4.0).all(-1) & (np.abs(env.goal[..., 2]) < 2.0)
+        assert not in_gap.any()  # so none between the plates
+    env.close()
+
+
 def test_routes_go_around_a_plate_that_blocks_the_straight_line(tmp_path):
     plate = tmp_path / "plate.stl"
     trimesh.creation.box(extents=(8.0, 8.0, 0.4)).export(plate)  # standoff 1 m (the loader's least)

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from avist_ma.assets.targets import BUILTIN_TARGETS, MeshFileError, coverage_mesh, get_target, load_target, venus_express
+from avist_ma.assets.targets import BUILTIN_TARGETS, MeshFileError, coverage_mesh, get_target, load_target, random_station, venus_express
+from avist_ma.envs.config import EnvConfig
 
 
 @pytest.fixture(scope="module")
@@ -80,6 +81,50 @@ def test_venus_express_dimensions(targets):
     dish = t.parts["high_gain_dish"]
     assert _close(dish.extents[0], 1.3) and _close(dish.extents[1], 1.3)
     assert "main_engine_nozzle" in t.parts
+
+
+def _touch_graph_connected(parts, tol=1e-6) -> bool:
+    """Whether the parts' bounding boxes, touching or overlapping, link every part to every other."""
+    boxes = [p.bounds for p in parts]
+    seen, todo = {0}, [0]
+    while todo:
+        i = todo.pop()
+        for j, b in enumerate(boxes):
+            if j not in seen and np.all(boxes[i][0] <= b[1] + tol) and np.all(b[0] <= boxes[i][1] + tol):
+                seen.add(j)
+                todo.append(j)
+    return len(seen) == len(boxes)
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_procedural_stations_are_closed_connected_and_sized(seed):
+    t = get_target(f"station-{seed}")
+    assert t.name == f"station-{seed}"
+    for name, part in t.parts.items():
+        assert part.is_watertight and part.is_winding_consistent and part.volume > 0, name
+    assert _touch_graph_connected(list(t.parts.values())), "a part floats free of the station"
+    extent = np.ptp(t.bounds, axis=0)
+    np.testing.assert_allclose(t.bounds.sum(axis=0), 0.0, atol=1e-9)  # centred on its bounding box
+    assert 8.0 <= extent.max() <= 140.0 and 2.0 <= t.standoff <= 5.0
+    assert sum(n.startswith(("wing", "solar_array")) for n in t.parts) >= 2  # power: a pair of wings at least
+
+
+def test_procedural_stations_follow_their_seed():
+    assert random_station(4).content_hash == get_target("station-4").content_hash  # the same seed, the same station
+    hashes = {random_station(s).content_hash for s in range(8)}
+    assert len(hashes) == 8
+    sizes = [np.ptp(random_station(s).bounds, axis=0).max() for s in range(12)]
+    assert min(sizes) < 30.0 and max(sizes) > 90.0  # free-flyers and ISS-sized trusses both
+
+
+def test_target_specs_are_checked_by_the_config():
+    EnvConfig(task="inspect", target="station-12", target_mix=("gateway", "station-3"))
+    with pytest.raises(ValueError, match=r"target=.station-x"):
+        EnvConfig(task="inspect", target="station-x")
+    with pytest.raises(ValueError, match=r"target_mix\[1\]=.mir"):
+        EnvConfig(task="inspect", target_mix=("gateway", "mir"))
+    with pytest.raises(ValueError, match="station-<seed>"):
+        get_target("station-")
 
 
 @pytest.mark.parametrize("ext", ["obj", "stl", "ply"])

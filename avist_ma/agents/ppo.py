@@ -17,6 +17,7 @@ import copy
 import io
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -232,6 +233,8 @@ def runner_for_checkpoint(path: str | Path, n_envs: int = 1, log_dir: str | None
 
     state = read_checkpoint(path)
     cfg = env_config or env_config_from_dict(state["infos"]["env"])
+    if len(cfg.target_mix) > n_envs:  # a runner that reads or exports the models needs the spaces, which a mix's targets share
+        cfg = replace(cfg, target_mix=())
     env = AvistRslRlEnv(cfg, n_envs=n_envs, seed=0)
     trained = next((t.shape[1] for t in state.get("actor_state_dict", {}).values() if getattr(t, "ndim", 0) == 2), None)
     size = env.get_observations()["policy"].shape[1]

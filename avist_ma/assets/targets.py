@@ -9,12 +9,16 @@ Parts may touch or overlap; the union is the solid. Built-ins:
 - ``iss``: International Space Station (integrated truss along y, 8 array wings on rotary
   joints, radiators, pressurized module chain along x with side modules);
 - ``venus_express``: box bus, two solar wings along y, high-gain dish on +z, main engine
-  nozzle on -z.
+  nozzle on -z;
+- ``station-<seed>`` (e.g. ``station-7``): a procedural station drawn from the seed
+  (:func:`random_station`), from a 15 m free-flyer to a 130 m truss station: the targets a
+  learned inspector trains on so that it meets the ones above as targets never seen.
 """
 
 from __future__ import annotations
 
 import hashlib
+import re
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -177,6 +181,66 @@ def venus_express() -> Target:
     return _centred("venus_express", parts, standoff=2.0)
 
 
+def random_station(seed: int) -> Target:
+    """A station drawn from ``seed``: a chain of 2-6 pressurized modules along x (3-12 m long, radius
+    1.2-2.4 m) with up to 3 side modules along y or z; then either (probability 0.6) a truss across y
+    above the chain (half-length 10-60 m) carrying 1-2 pairs of solar wings per side (8-35 x 4-12 m,
+    along x) and radiators, or one pair of roll-out arrays on a module (5-22 x 2-6 m, along y).
+    The standoff grows with the size (2 m at 10 m across, 5 m beyond 120 m)."""
+    rng = np.random.default_rng(seed)
+    parts: dict[str, trimesh.Trimesh] = {}
+    modules, x0 = [], 0.0
+    for i in range(int(rng.integers(2, 7))):
+        length, radius = rng.uniform(3.0, 12.0), rng.uniform(1.2, 2.4)
+        parts[f"module_{i}"] = _cylinder(radius, (x0, 0, 0), (x0 + length, 0, 0))
+        modules.append((x0 + length / 2, radius))
+        x0 += length
+    for j in range(int(rng.integers(0, 4))):
+        xc, radius = modules[int(rng.integers(len(modules)))]
+        axis, sign = int(rng.choice([1, 2])), float(rng.choice([-1.0, 1.0]))
+        p0, p1 = np.array([xc, 0.0, 0.0]), np.array([xc, 0.0, 0.0])
+        p0[axis], p1[axis] = sign * 0.5 * radius, sign * (radius + rng.uniform(3.0, 10.0))
+        parts[f"side_module_{j}"] = _cylinder(rng.uniform(0.8, min(radius, 2.0)), p0, p1)
+    thin = 0.05
+    if rng.uniform() < 0.6:  # a truss station
+        xc, radius = modules[int(rng.integers(len(modules)))]
+        half, width = rng.uniform(10.0, 60.0), rng.uniform(1.5, 4.0)
+        z0 = radius + 0.5
+        parts["truss_strut"] = _box((xc - 1.0, -1.0, radius * 0.5), (xc + 1.0, 1.0, z0))
+        parts["truss"] = _box((xc - width / 2, -half, z0), (xc + width / 2, half, z0 + width))
+        zc = z0 + width / 2
+        wing_length, wing_width = rng.uniform(8.0, 35.0), rng.uniform(4.0, 12.0)
+        stations = [0.85] if rng.uniform() < 0.5 else [0.55, 0.9]
+        for side, s in (("port", -1.0), ("starboard", 1.0)):
+            for st in stations:
+                yc = s * (half * st)
+                for end, sign in (("fore", 1.0), ("aft", -1.0)):
+                    root = xc + sign * width / 2
+                    lo, hi = sorted((root, root + sign * wing_length))
+                    parts[f"wing_{side}_{int(100 * st)}_{end}"] = _box((lo, yc - wing_width / 2, zc - thin), (hi, yc + wing_width / 2, zc + thin))
+            if rng.uniform() < 0.5:
+                y0, y1 = sorted((s * half * 0.2, s * half * 0.35))
+                parts[f"radiator_{side}"] = _box((xc + width / 2, y0, zc - thin), (xc + width / 2 + rng.uniform(4.0, 14.0), y1, zc + thin))
+    else:  # arrays on a module, as on a free-flyer
+        xc, radius = modules[int(rng.integers(len(modules)))]
+        length, width = rng.uniform(5.0, 22.0), rng.uniform(2.0, 6.0)
+        for side, s in (("port", -1.0), ("starboard", 1.0)):
+            y0, y1 = sorted((s * (radius + 0.8), s * (radius + 0.8 + length)))
+            parts[f"array_boom_{side}"] = _cylinder(0.1, (xc, s * radius * 0.5, 0), (xc, s * (radius + 0.9), 0), sections=12)
+            parts[f"solar_array_{side}"] = _box((xc - width / 2, y0, -thin), (xc + width / 2, y1, thin))
+    extent = float(np.max(np.ptp(np.concatenate([p.bounds for p in parts.values()]), axis=0)))
+    return _centred(f"station-{seed}", parts, standoff=round(float(np.clip(2.0 + (extent - 10.0) / 37.0, 2.0, 5.0)), 1))
+
+
+STATION = re.compile(r"station-(\d+)")
+"""Spec of a procedural station: ``station-<seed>``."""
+
+
+def is_builtin(spec) -> bool:
+    """Whether ``spec`` names a built-in target (a procedural station included)."""
+    return isinstance(spec, str) and (spec in BUILTIN_TARGETS or STATION.fullmatch(spec) is not None)
+
+
 BUILTIN_TARGETS: dict[str, Callable[[], Target]] = {
     "gateway": lunar_gateway,
     "iss": iss,
@@ -283,9 +347,11 @@ def get_target(spec: str | Path | Target, **load_kwargs) -> Target:
         return spec
     if isinstance(spec, str) and spec in BUILTIN_TARGETS:
         return BUILTIN_TARGETS[spec]()
+    if isinstance(spec, str) and (station := STATION.fullmatch(spec)):
+        return random_station(int(station.group(1)))
     if Path(spec).suffix.lower() in MESH_SUFFIXES:
         return load_target(spec, **load_kwargs)
-    raise ValueError(f"unknown target {spec!r}; built-in: {sorted(BUILTIN_TARGETS)}, or a mesh file {MESH_SUFFIXES}")
+    raise ValueError(f"unknown target {spec!r}; built-in: {sorted(BUILTIN_TARGETS)}, station-<seed>, or a mesh file {MESH_SUFFIXES}")
 
 
 # ----------------------------------------------------------------------------- coverage mesh

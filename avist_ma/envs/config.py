@@ -124,6 +124,9 @@ class EnvConfig:
     morphology_draw: str = "cycle"
     target: str | None = None
     """Built-in target name or mesh file; None: free space (track only). Inspect defaults to ``gateway``."""
+    target_mix: tuple[str, ...] = ()
+    """Targets the envs are split over, in equal shares (for training: one core per target, the same
+    observation and action spaces); empty: every env flies ``target``."""
     episode_seconds: float | None = None
     """None: 60 s for track, 600 s for inspect."""
     goal: str | None = None
@@ -191,13 +194,16 @@ class EnvConfig:
 
         if self.task not in TASKS:
             bad("task", self.task, TASKS)
-        if self.target is not None:
-            from pathlib import Path
+        from pathlib import Path
 
-            from avist_ma.assets.targets import BUILTIN_TARGETS, MESH_SUFFIXES
+        from avist_ma.assets.targets import BUILTIN_TARGETS, MESH_SUFFIXES, is_builtin
 
-            if self.target not in BUILTIN_TARGETS and Path(str(self.target)).suffix.lower() not in MESH_SUFFIXES:
-                bad("target", self.target, f"a built-in target {sorted(BUILTIN_TARGETS)} or a mesh file {MESH_SUFFIXES}")
+        allowed = f"a built-in target {sorted(BUILTIN_TARGETS)}, station-<seed> or a mesh file {MESH_SUFFIXES}"
+        specs = {"target": self.target} if self.target is not None else {}
+        specs.update({f"target_mix[{i}]": spec for i, spec in enumerate(self.target_mix)})
+        for key, spec in specs.items():
+            if not is_builtin(spec) and Path(str(spec)).suffix.lower() not in MESH_SUFFIXES:
+                bad(key, spec, allowed)
         if int(self.n_agents) != self.n_agents or self.n_agents < 1:
             bad("n_agents", self.n_agents, "an integer >= 1")
         if not self.morphologies:

@@ -77,13 +77,17 @@ class GoalPlanner:
             if self.learned:  # start off a random stretch of surface (area-weighted), outside the standoff
                 mesh = self.target.mesh
                 faces = rng.choice(len(mesh.faces), size=k, p=mesh.area_faces / mesh.area_faces.sum())
-                lift = self.standoff + self.config.inspector.clearance + 2.0 * cfg.spawn_offset * np.sqrt(3) + self.largest_radius
+                lift = self._spawn_clearance(cfg.inspector.clearance)
                 starts = self.push_outside(mesh.triangles_center[faces] + mesh.face_normals[faces] * lift, extra=cfg.inspector.clearance)
+                if not self.outside(starts, extra=cfg.inspector.clearance).all():
+                    continue  # lifted into a gap with no room (between parts, in a thin plate's plane): draw again
                 self.hold_all(starts, self.look_at_surface(starts), np.zeros((k, 3)), env=i)
             elif self.walk is not None:
                 starts = rng.uniform(-cfg.spawn_box, cfg.spawn_box, (k, 3))
                 if self.field is not None:
                     starts = self.push_outside(starts)
+                    if not self.outside(starts).all():
+                        continue
                 heading = rng.normal(size=(k, 3))
                 heading /= np.linalg.norm(heading, axis=1, keepdims=True)
                 self.walk.position[i], self.walk.heading[i] = starts, heading
@@ -105,12 +109,21 @@ class GoalPlanner:
             gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1) + np.eye(k) * 1e9
             if gaps.min() >= cfg.min_separation + 2 * cfg.spawn_offset * np.sqrt(3):
                 return
-        raise RuntimeError(f"could not place {k} agents {cfg.min_separation} m apart in 100 tries; lower min_separation")
+        raise RuntimeError(f"could not place {k} agents {cfg.min_separation} m apart and clear of the target in 100 tries; "
+                           f"lower min_separation")
+
+    def _spawn_clearance(self, extra: float) -> float:
+        return self.standoff + 2.0 * self.config.spawn_offset * np.sqrt(3) + self.largest_radius + extra
 
     def push_outside(self, points: np.ndarray, extra: float = 0.0) -> np.ndarray:
         """Move points closer than standoff + spawn slack (+ ``extra``) to the target out along the field's gradient."""
-        need = self.standoff + 2.0 * self.config.spawn_offset * np.sqrt(3) + self.largest_radius + extra
-        return self.field.push_out(points, need, slack=0.1)
+        return self.field.push_out(points, self._spawn_clearance(extra), slack=0.1)
+
+    def outside(self, points: np.ndarray, extra: float = 0.0) -> np.ndarray:
+        """Whether ``points`` [..., 3] are standoff + spawn slack (+ ``extra``) clear of the target, [...] bool (a
+        push along the gradient falls short where the gradient vanishes: midway between parts, in a plate's plane)."""
+        d, _, err = self.field.query(points)
+        return d - err >= self._spawn_clearance(extra)
 
     def _episode_paths(self, rng):
         k, cfg = self.n_agents, self.config

@@ -186,7 +186,8 @@ def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int
 
     from avist_ma.envs.cores import build_core
 
-    cfg = replace(env_config, auto_reset=False, coverage=replace(env_config.coverage, count_views=True))
+    # one target: a training mix (env.target_mix) evaluates on env.target
+    cfg = replace(env_config, auto_reset=False, target_mix=(), coverage=replace(env_config.coverage, count_views=True))
     baseline = None
     if compare_orbits if compare_orbits is not None else cfg.resolved_goal == "learned":
         from avist_ma.agents.controller import TrackingController

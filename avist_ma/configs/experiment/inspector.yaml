@@ -1,7 +1,7 @@
 # @package _global_
 # The learned inspector: PPO (one actor shared by every agent, a centralized critic on state())
 # on the decision level of task=inspect (env.goal=learned), the classical controller as pilot.
-#   avist-ma train experiment=inspector [target=venus_express] [wall_seconds=600]
+#   avist-ma train experiment=inspector [wall_seconds=600] [env.target_mix=[]]
 defaults:
   - override /task: inspect
   - override /target: gateway
@@ -9,6 +9,11 @@ defaults:
   - override /agent: ppo
 env:
   goal: learned
+  # training envs split over the Gateway and three procedural stations (station-<seed>: a 116 m
+  # truss, a 62 m and a 38 m station; avist_ma/assets/targets.py random_station); evaluation flies
+  # env.target. On the Gateway alone PPO learns the Gateway: on the ISS its team flew off once the
+  # near surface was seen. env.target_mix=[] trains on env.target alone.
+  target_mix: [gateway, station-3, station-8, station-5]
   safety:
     enabled: true            # the braking filter under the pilot: goals are outside the standoff, the craft too
 agent:
