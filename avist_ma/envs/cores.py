@@ -13,7 +13,7 @@ def build_core(config: EnvConfig, n_envs: int = 1, seed: int | None = 0, cache_d
     if config.target_mix:
         from avist_ma.envs.target_mix import TargetMix
 
-        return TargetMix(config, n_envs=n_envs, seed=seed, cache_dir=cache_dir)
+        return TargetMix(config, build_core, n_envs=n_envs, seed=seed, cache_dir=cache_dir)
     if config.resolved_goal == "learned":
         from avist_ma.envs.inspector import InspectorEnv
 

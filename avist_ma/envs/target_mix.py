@@ -22,9 +22,8 @@ from avist_ma.sim.world_config import env_seed_sequences
 class TargetMix:
     """``n_envs`` envs split as evenly as possible over ``config.target_mix`` (the first targets get the remainder)."""
 
-    def __init__(self, config: EnvConfig, n_envs: int, seed=0, cache_dir=None) -> None:
-        from avist_ma.envs.cores import build_core
-
+    def __init__(self, config: EnvConfig, build, n_envs: int, seed=0, cache_dir=None) -> None:
+        """``build(config, n_envs=, seed=, cache_dir=)`` builds one target's core (``avist_ma.envs.cores.build_core``)."""
         targets = list(config.target_mix)
         if n_envs < len(targets):
             raise ValueError(f"env.target_mix has {len(targets)} targets but only {n_envs} envs: each target needs at least one env "
@@ -33,7 +32,7 @@ class TargetMix:
         self.offsets = np.concatenate([[0], np.cumsum(shares)])
         """Env ``i`` flies target ``j`` for ``offsets[j] <= i < offsets[j + 1]``."""
         seeds = env_seed_sequences(seed, n_envs)  # the same per-env streams as one core of n_envs
-        self.cores = [build_core(replace(config, target=t, target_mix=()), n_envs=b - a, seed=seeds[a:b], cache_dir=cache_dir)
+        self.cores = [build(replace(config, target=t, target_mix=()), n_envs=b - a, seed=seeds[a:b], cache_dir=cache_dir)
                       for t, a, b in zip(targets, self.offsets[:-1], self.offsets[1:])]
         first = self.cores[0]
         for t, core in zip(targets, self.cores):
