@@ -31,9 +31,10 @@ class TargetMix:
         shares = [n_envs // len(targets) + (j < n_envs % len(targets)) for j in range(len(targets))]
         self.offsets = np.concatenate([[0], np.cumsum(shares)])
         """Env ``i`` flies target ``j`` for ``offsets[j] <= i < offsets[j + 1]``."""
+        self._spans = list(zip(self.offsets[:-1].tolist(), self.offsets[1:].tolist()))
         seeds = env_seed_sequences(seed, n_envs)  # the same per-env streams as one core of n_envs
         self.cores = [build(replace(config, target=t, target_mix=()), n_envs=b - a, seed=seeds[a:b], cache_dir=cache_dir)
-                      for t, a, b in zip(targets, self.offsets[:-1], self.offsets[1:])]
+                      for t, (a, b) in zip(targets, self._spans)]
         first = self.cores[0]
         for t, core in zip(targets, self.cores):
             for key in ("observation_size", "action_size", "max_steps"):
@@ -46,7 +47,7 @@ class TargetMix:
         self.observation_size, self.observation_slices, self.step_seconds = first.observation_size, first.observation_slices, first.step_seconds
 
     def _split(self, array: np.ndarray) -> list[np.ndarray]:
-        return [array[a:b] for a, b in zip(self.offsets[:-1], self.offsets[1:])]
+        return [array[a:b] for a, b in self._spans]
 
     @property
     def active(self) -> np.ndarray:
@@ -62,7 +63,7 @@ class TargetMix:
 
     def reseed(self, seed) -> None:
         seeds = env_seed_sequences(seed, self.n_envs)
-        for core, a, b in zip(self.cores, self.offsets[:-1], self.offsets[1:]):
+        for core, (a, b) in zip(self.cores, self._spans):
             core.reseed(seeds[a:b])
 
     def stagger_episodes(self, rng: np.random.Generator) -> None:
@@ -71,7 +72,7 @@ class TargetMix:
 
     def reset(self, env_ids=None) -> np.ndarray:
         ids = np.arange(self.n_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
-        for core, a, b in zip(self.cores, self.offsets[:-1], self.offsets[1:]):
+        for core, (a, b) in zip(self.cores, self._spans):
             mine = ids[(ids >= a) & (ids < b)] - a
             if len(mine):
                 core.reset(mine)
