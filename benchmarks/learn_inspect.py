@@ -4,8 +4,9 @@
                                        [--learners ppo dreamer] [--no-baselines] [--set KEY=VALUE ...]
 
 Trains ``experiment=inspector`` (PPO from rsl-rl-lib: one actor shared by every agent, a
-centralized critic on ``state()``; the classical controller as pilot) on the Gateway with the
-mixed 1U/3U/6U/12U team for ``--minutes`` of wall clock per seed (``--jobs`` seeds at once, one
+centralized critic on ``state()``; the classical controller as pilot) over its target mix (the
+Gateway and three procedural stations, ``env.target_mix``) with the mixed 1U/3U/6U/12U team for
+``--minutes`` of wall clock per seed (``--jobs`` seeds at once, one
 torch thread each), then flies ``--episodes`` episodes of 600 s per seed on the Gateway, the ISS
 and Venus Express (the last two never seen in training) beside the scripted orbits
 (``experiment=inspection_baseline``), the greedy next-best-view inspector and random goal moves

@@ -294,3 +294,30 @@ def test_segments_clear_agrees_with_the_exact_distance_to_a_box(tmp_path):
     assert field.segments_clear(point, point, 1.0).tolist() == [True, False]
     with pytest.raises(ValueError, match="resolution=0 is invalid"):
         field.segments_clear(start, end, 1.0, resolution=0)
+
+
+def test_safety_filter_brakes_for_a_teammate_closing_fast_behind_a_nearer_one():
+    """Two pairs side by side, 1.5 m apart within each pair, coasting head-on at 0.5 m/s in two lanes.
+    Each craft's nearest teammate is its own pair's (1.1 m gap, not closing) until the oncoming one is
+    nearer still, and by then the oncoming one is inside the 2 m it takes to brake 0.5 m/s at the
+    counted brake acceleration (about 0.063 m/s^2). The barrier must watch the teammate whose slack is
+    least, so every head-on gap stays outside the margin."""
+    margin = 1.0
+    world = World(1, ["12U", "3U", "3U", "12U"], WorldConfig(), seed=0)
+    position = np.array([[[0.0, 0.0, 0.0], [8.0, 0.0, 0.0], [8.0, 1.5, 0.0], [0.0, 1.5, 0.0]]])
+    velocity = np.array([[[0.0, 0.0, 0.0], [-0.5, 0.0, 0.0], [-0.5, 0.0, 0.0], [0.0, 0.0, 0.0]]])
+    world.reset([0], position=position, linear_velocity=velocity)
+    radius = np.array([m.circumradius for m in world.morphologies[0]])
+    a_b = 0.7 * min(brake_basis(m)[1] for m in world.morphologies[0])
+    assert 0.5 ** 2 / (2 * a_b) > 1.5  # the oncoming craft must be watched from beyond the pair's 1.1 m gap
+    safety = SafetyFilter(SafetyFilterConfig(enabled=True, margin=margin))
+    no_target = (np.full((1, 4), np.inf), np.zeros((1, 4, 3)))
+    head_on = [(0, 1), (3, 2)]
+    closest = np.inf
+    for _ in range(600):
+        filtered, _ = safety.apply(world, np.zeros((1, 4, 8)), *no_target)
+        world.step(filtered)
+        p = world.position[0]
+        closest = min(closest, *(np.linalg.norm(p[i] - p[j]) - radius[i] - radius[j] for i, j in head_on))
+    world.close()
+    assert closest >= margin - 0.02, f"head-on sphere gap fell to {closest:.3f} m"

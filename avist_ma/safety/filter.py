@@ -17,7 +17,8 @@ unchanged. ``u_brake`` is a pure force along n (zero torque) at the largest scal
 thrusters allow; a_b is ``braking_fraction`` of its smallest magnitude over all directions.
 
 Obstacles: the target (clearance from the collision checker, direction from the field's
-gradient) and each agent's nearest teammate (bounding-sphere gap), target first.
+gradient) and, of each agent's teammates (bounding-sphere gaps), the one whose barrier has the
+least slack, target first.
 """
 
 from __future__ import annotations
@@ -120,18 +121,22 @@ class SafetyFilter:
         u, hit = self._enforce(world, u, quat, target_clearance, target_normal, vel)
         intervened |= hit
         if world.n_agents > 1:
-            radius = self._tables(world.morphologies)[3]
-            offset = pos[:, :, None] - pos[:, None]
+            _, a_b, _, radius = self._tables(world.morphologies)
+            offset = pos[:, :, None] - pos[:, None]  # [N, K, K, 3]: from teammate j to agent i
             dist = np.linalg.norm(offset, axis=-1)
             gap = dist - radius[:, :, None] - radius[:, None]
+            normal = offset / np.maximum(dist[..., None], 1e-9)
+            rel_vel = vel[:, :, None] - vel[:, None]
+            closing = np.maximum(-np.einsum("nijd,nijd->nij", normal, rel_vel), 0.0)
+            # the teammate whose barrier is nearest to failing, not the nearest one: a farther teammate closing
+            # fast is the threat (checking only the nearest let a craft fly into a second one behind it)
+            slack = gap - self.config.margin - closing ** 2 / (2.0 * a_b[:, :, None])
             k = np.arange(world.n_agents)
-            gap[:, k, k] = np.inf
-            nearest = gap.argmin(axis=2)
-            take = lambda a: np.take_along_axis(a, nearest[:, :, None, None] if a.ndim == 4 else nearest[..., None], axis=2)  # noqa: E731
-            gap_n = take(gap)[..., 0]
-            normal = take(offset)[:, :, 0] / np.maximum(take(dist[..., None])[:, :, 0], 1e-9)
-            rel_vel = vel - np.take_along_axis(vel, np.broadcast_to(nearest[..., None], vel.shape), axis=1)
-            u, hit = self._enforce(world, u, quat, gap_n, normal, rel_vel)
+            slack[:, k, k] = np.inf
+            critical = slack.argmin(axis=2)[:, :, None]
+            take = lambda a: np.take_along_axis(a, critical[..., None], axis=2)[:, :, 0]  # noqa: E731
+            gap_c = np.take_along_axis(gap, critical, axis=2)[..., 0]
+            u, hit = self._enforce(world, u, quat, gap_c, take(normal), take(rel_vel))
             intervened |= hit
         if world.config.thrust_map == "affine":
             return np.where(intervened[..., None], 2.0 * u - 1.0, command), intervened
