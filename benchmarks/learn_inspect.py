@@ -116,7 +116,8 @@ def main() -> None:
         runs = {name: [fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s) for s in args.seeds]
                 for name in args.learners}
         if not args.no_baselines:
-            orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}", *args.set])
+            env_set = [o for o in args.set if not o.lstrip("+~").startswith("agent.")]  # the learner's settings are not the controller's
+            orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}", *env_set])
             runs.update({"orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
                          "greedy": [fly(inspector_cfg, make_policy("greedy"), args.episodes, 1000)],
                          "random": [fly(inspector_cfg, make_policy("random"), args.episodes, 1000)]})

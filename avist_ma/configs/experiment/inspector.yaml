@@ -17,11 +17,15 @@ env:
   safety:
     enabled: true            # the braking filter under the pilot: goals are outside the standoff, the craft too
 agent:
-  n_envs: 16
+  n_envs: 64                 # 16 per target: each target's core has a fixed cost per step, so 64 envs step 2.25x
+                             # the agent-decisions per second of 16 (benchmarks/inspector_throughput.py --mix --envs 16 64)
+                             # and PPO collects 1.9x the decisions in the same wall clock
   num_steps_per_env: 32      # decisions per env per iteration
   reward_scale: 1.0          # decision rewards are O(1) already (coverage 100 x new fraction)
   curriculum_steps: 0        # the decision level has no curriculum
   save_interval: 20
+  algorithm:
+    num_mini_batches: 16     # 8192 rows per iteration in minibatches of 512, as 16 envs had with 4
   actor:
     distribution_cfg:
       init_std: 0.5          # goal moves, not thrusts: explore a good part of the 0.5 m move
