@@ -31,9 +31,17 @@ def composed(overrides: list[str]) -> tuple[EnvConfig, dict]:
     return env_config_from_dict(cfg["env"]), cfg["agent"]
 
 
-def track_task(agent: str, spawn_motion: bool = True) -> tuple[EnvConfig, dict]:
-    """learn_compare's task: the paper's random-walk tracking, with the spawn-motion curriculum on or off."""
-    env_cfg, agent_cfg = composed(["task=track", f"agent={agent}"])
+PILOT_TASK = ("env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", "env.reward.attitude=-4.0",
+              "env.walk_speed_spread=1.0")
+"""The shipped pilot's task: learn_track's four departures from the reference ``track`` task (its doc says why)."""
+
+TASKS = {"reference": (), "pilot": PILOT_TASK}
+"""learn_compare's tasks by name: the reference random-walk tracking, or the pilot's departures from it."""
+
+
+def track_task(agent: str, spawn_motion: bool = True, task: str = "reference") -> tuple[EnvConfig, dict]:
+    """learn_compare's task: random-walk tracking (``TASKS[task]``), with the spawn-motion curriculum on or off."""
+    env_cfg, agent_cfg = composed(["task=track", f"agent={agent}", *TASKS[task]])
     env_cfg = replace(env_cfg, curriculum_spawn_motion=spawn_motion)
     assert env_cfg.resolved_goal == "random_walk"
     return env_cfg, agent_cfg

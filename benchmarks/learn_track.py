@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -34,6 +35,9 @@ from avist_ma.envs.config_io import env_config_from_dict
 from avist_ma.envs.factory import load_config
 from avist_ma.eval import evaluate, make_policy
 from avist_ma.eval.report import plot_training_curve
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import PILOT_TASK  # noqa: E402
 
 
 def main() -> None:
@@ -52,9 +56,7 @@ def main() -> None:
     # small cost on body rates keeps PPO from learning to tumble; an attitude cost at any
     # distance gives the attitude a signal before the agent is within the orientation term's
     # ~0.1 m; and episodes at spread walk speeds show it the slow goals it is evaluated on
-    departures = ["env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", "env.reward.attitude=-4.0",
-                  "env.walk_speed_spread=1.0"]
-    cfg = load_config(["task=track", "agent=ppo", *departures, *args.set])
+    cfg = load_config(["task=track", "agent=ppo", *PILOT_TASK, *args.set])
     env_cfg = env_config_from_dict(cfg["env"])
     assert env_cfg.resolved_goal == "random_walk"
 

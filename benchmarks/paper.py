@@ -142,11 +142,12 @@ def capsule_at_level(ckpt: str, level: float, seed: int) -> float:
 
 def part_a(args) -> dict:
     t0 = time.perf_counter()
-    results = learn_compare.compare(args.learners, args.seeds, args.agent_steps, out=COMPARE, jobs=args.jobs, reuse=args.reuse)
+    results = learn_compare.compare(args.learners, args.seeds, args.agent_steps, out=COMPARE, jobs=args.jobs, reuse=args.reuse,
+                                    curriculum_steps=args.curriculum_steps, task=args.task)
     zero = results.pop("zero_thrust_return")
     reused = sum(r["reused"] for runs in results.values() for r in runs)
-    curriculum = learn_compare._agent_config("ppo", True, 8.0, [])[1]["curriculum_steps"]
-    level = min(1.0, args.agent_steps / curriculum)
+    curriculum = learn_compare._agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"]
+    level = min(1.0, args.agent_steps / curriculum) if curriculum else 1.0
     per = {}
     for algo, runs in results.items():
         runs = sorted(runs, key=lambda r: r["seed"])
@@ -157,7 +158,14 @@ def part_a(args) -> dict:
     _plot_mean_std(results, IMAGES / "paper_a_curves.png")
     result = {"agent_steps": args.agent_steps, "seeds": args.seeds, "learners": per, "zero_thrust_return": zero,
               "wall_s": round(time.perf_counter() - t0)}
-    result["trained_level"] = level
+    result.update(trained_level=level, curriculum_steps=curriculum, task=args.task)
+    options = (f"{' --curriculum-steps ' + str(args.curriculum_steps) if args.curriculum_steps is not None else ''}"
+               f"{' --task ' + args.task if args.task != 'reference' else ''}")
+    task = ("the paper's reward" if args.task == "reference" else
+            "the shipped pilot's task (`--task pilot`: goal velocity observed, costs on body rate and attitude at any distance, "
+            "spread walk speeds; `benchmarks/learn_track.py` says why)")
+    ending = (f"so the runs end at level {level:.3f} of the task's goal speeds and spawn spread" if level < 1.0 else
+              f"so the last {args.agent_steps - curriculum:,} agent-steps of each run fly the task at its full level")
     rows = [[NAMES[a], f"{np.mean(p['return']):.0f} +- {np.std(p['return']):.0f}", f"{np.mean(p['pos_err_m']):.2f}",
              ", ".join(f"{e:.2f}" for e in p["pos_err_m"]), sum(e <= 0.5 for e in p["pos_err_m"]),
              ", ".join(f"{e:.2f}" for e in p["pos_err_trained_level_m"]), sum(e <= 0.5 for e in p["pos_err_trained_level_m"]),
@@ -165,9 +173,9 @@ def part_a(args) -> dict:
     order = sorted(per, key=lambda a: -np.mean(per[a]["return"]))
     write_section("a", f"""### a. Generalist: {", ".join(NAMES[a] for a in per)} on random-walk goals
 
-`python benchmarks/paper.py a --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))} --learners {' '.join(args.learners)} --jobs {args.jobs}{' --reuse' if args.reuse else ''}`
-({args.agent_steps:,} agent-steps per run, the mixed 1U/3U/6U/12U team, every learner under PPO's 8M-step curriculum,
-so the runs end at 1/8 of the task's goal speeds; this invocation {result['wall_s']} s, {reused} of the runs reused from
+`python benchmarks/paper.py a --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))} --learners {' '.join(args.learners)} --jobs {args.jobs}{options}{' --reuse' if args.reuse else ''}`
+({args.agent_steps:,} agent-steps per run, the mixed 1U/3U/6U/12U team on {task}, every learner under a {curriculum:,}-step curriculum,
+{ending}; this invocation {result['wall_s']} s, {reused} of the runs reused from
 earlier invocations, whose wall times the table gives).
 Zero thrust scores {zero:.0f} at the final curriculum level. Capsule error: settled mean position error of the final policy on
 the capsule (L = 10 m, r = 2 m, 0.25 m/s, 4 envs) at the task's full level (spawn attitudes uniformly random), and with the
@@ -345,7 +353,7 @@ def part_d(args) -> dict:
             raise SystemExit(f"{path} is missing: run part a with --learners {algo} first")
     only_3u = []
     for seed in args.seeds:
-        env_cfg, agent = learn_compare._agent_config(algo, True, 8.0, [])
+        env_cfg, agent = learn_compare._agent_config(algo, True, 8.0, [], args.curriculum_steps, args.task)  # as a's runs
         env_cfg = replace(env_cfg, morphologies=("3U",))
         run_dir = RUNS / "d" / f"{algo}_3u_{seed}"
         ckpt = run_dir / "checkpoint.pt"
@@ -523,6 +531,9 @@ def main() -> None:
     parser.add_argument("--learner", choices=learn_compare.LEARNERS, default="ppo", help="d")
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="a: runs side by side")
     parser.add_argument("--reuse", action="store_true", help="a, d: evaluate finished runs instead of training them again")
+    parser.add_argument("--curriculum-steps", type=int, default=None, help="a, d: every learner's curriculum length (default: PPO's)")
+    parser.add_argument("--task", choices=("reference", "pilot"), default="reference",
+                        help="a, d: the paper's track reward, or the shipped pilot's departures from it (learn_compare --task)")
     parser.add_argument("--seconds", type=float, default=120.0, help="f: episode length")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the parts keep their runs and result.json")
     parser.add_argument("--compare", type=Path, default=COMPARE, help="a's training runs (learn_compare's)")
