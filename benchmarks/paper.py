@@ -1,6 +1,7 @@
 """The RL-AVIST paper's experiments on a CPU, one part at a time, each writing its section of ``docs/results.md``.
 
     python benchmarks/paper.py a [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3] [--jobs 3] [--reuse]
+                                 [--curriculum-steps N] [--task reference|pilot]   # as learn_compare's options
     python benchmarks/paper.py b        # six patterns: each learner's best generalist and the controller
     python benchmarks/paper.py c [--agent-steps 200000]   # specialist: the best generalist fine-tuned on the capsule
     python benchmarks/paper.py d [--agent-steps 1000000] [--seeds 0 1 2] [--learner ppo]   # 3U alone against the mixed set
@@ -8,7 +9,8 @@
     python benchmarks/paper.py f        # the specialist around the Gateway, the ISS and Venus Express, and its camera
 
 - a. Generalist: ``learn_compare.py``'s comparison (random-walk goals, the mixed 1U/3U/6U/12U team,
-  every learner under PPO's curriculum) at the same agent-step budget: curves mean +- std across
+  every learner under PPO's curriculum or ``--curriculum-steps``; ``--task pilot``: the shipped pilot's
+  departures from the reference reward) at the same agent-step budget: curves mean +- std across
   seeds, final return, capsule error. Runs live in ``runs/learn_compare`` (``--reuse`` evaluates
   finished ones instead of training them again).
 - b. Patterns: the best seed of each learner from a (lowest capsule error) and the classical
@@ -532,7 +534,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="a: runs side by side")
     parser.add_argument("--reuse", action="store_true", help="a, d: evaluate finished runs instead of training them again")
     parser.add_argument("--curriculum-steps", type=int, default=None, help="a, d: every learner's curriculum length (default: PPO's)")
-    parser.add_argument("--task", choices=("reference", "pilot"), default="reference",
+    parser.add_argument("--task", choices=tuple(learn_compare.TASKS), default="reference",
                         help="a, d: the paper's track reward, or the shipped pilot's departures from it (learn_compare --task)")
     parser.add_argument("--seconds", type=float, default=120.0, help="f: episode length")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the parts keep their runs and result.json")
