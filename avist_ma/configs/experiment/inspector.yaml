@@ -10,11 +10,10 @@ defaults:
 env:
   goal: learned
   # training envs split over the Gateway and three procedural stations (station-<seed>: a 116 m
-  # truss, a 62 m station, and a 99 m truss with eight wings, the ISS's layout; avist_ma/assets/
-  # targets.py random_station); evaluation flies env.target. On the Gateway alone PPO learns the
-  # Gateway: on the ISS its team flew off once the near surface was seen. env.target_mix=[]
-  # trains on env.target alone.
-  target_mix: [gateway, station-3, station-8, station-9]
+  # truss, a 62 m and a 38 m station; avist_ma/assets/targets.py random_station); evaluation flies
+  # env.target. On the Gateway alone PPO learns the Gateway: on the ISS its team flew off once the
+  # near surface was seen. env.target_mix=[] trains on env.target alone.
+  target_mix: [gateway, station-3, station-8, station-5]
   safety:
     enabled: true            # the braking filter under the pilot: goals are outside the standoff, the craft too
 agent:

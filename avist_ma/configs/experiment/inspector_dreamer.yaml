@@ -9,7 +9,7 @@ defaults:
   - override /agent: dreamer
 env:
   goal: learned
-  target_mix: [gateway, station-3, station-8, station-9]   # as experiment=inspector
+  target_mix: [gateway, station-3, station-8, station-5]   # as experiment=inspector
   safety:
     enabled: true
 agent:
