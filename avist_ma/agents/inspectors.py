@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from avist_ma.coverage.assignment import KEEP, ViewpointAssignment
+
 
 class RandomInspector:
     """Uniform goal moves in [-1, 1]^3, seeded."""
@@ -34,44 +36,33 @@ class GreedyInspector:
     where the straight line is clear or the env has ``routes`` off).
     """
 
-    def __init__(self, keep: float = 0.3) -> None:
+    def __init__(self, keep: float = KEEP) -> None:
         self.keep = keep
         self._env_id = None
 
     def _prepare(self, env) -> None:
-        self.target = np.full((env.n_envs, env.n_agents), -1)
-        self.offered = np.zeros((env.n_envs, env.n_agents))
+        reach = 0.25 * env.config.inspector.max_move
+        self.assignment = ViewpointAssignment(env.viewpoints.points, env.n_envs, env.n_agents, reach, self.keep)
         self._env_id = id(env)
 
     def reset(self) -> None:
         if self._env_id is not None:
-            self.target[:] = -1
+            self.assignment.reset()
+
+    @property
+    def target(self) -> np.ndarray:
+        """Each agent's viewpoint [N, K] (-1: none)."""
+        return self.assignment.target
 
     def act(self, env, obs) -> np.ndarray:
         if self._env_id != id(env):
             self._prepare(env)
-        points = env.viewpoints.points
-        gain = env.viewpoint_gain  # [N, V] m^2 each viewpoint would add, computed with the observation
         icfg = env.config.inspector
         max_move = icfg.max_move
         goal = env.goal
         flight, anchor = env.viewpoint_routes  # [N, K, V] m along routes that keep the standoff, from the observation
-        for i in range(env.n_envs):
-            if env.decision_count[i] == 0:
-                self.target[i] = -1
-            taken = set()
-            for j in range(env.n_agents):
-                t = self.target[i, j]
-                reached = t >= 0 and np.linalg.norm(points[t] - goal[i, j]) < 0.25 * max_move
-                if t < 0 or reached or gain[i, t] < self.keep * self.offered[i, j] or t in taken or gain[i, t] <= 0:
-                    score = np.where(np.isfinite(flight[i, j]), gain[i] / (flight[i, j] + 1.0), -np.inf)
-                    score[list(taken)] = -np.inf
-                    t = int(np.argmax(score))
-                    if not np.isfinite(score[t]) or gain[i, t] <= 0:
-                        self.target[i, j] = -1
-                        continue
-                    self.target[i, j], self.offered[i, j] = t, gain[i, t]
-                taken.add(t)
+        self.assignment.reset(np.flatnonzero(env.decision_count == 0))
+        self.assignment.update(goal, env.viewpoint_gain, flight)  # the gain [N, V]: m^2 each viewpoint would add
         heading = self.target >= 0
         waypoint = env.viewpoints.waypoints(goal, anchor, np.maximum(self.target, 0))
         offset = np.where(heading[..., None], waypoint - goal, 0.0)

@@ -111,17 +111,21 @@ class Viewpoints:
         return self.points[np.take_along_axis(nodes, farthest[..., None], -1)[..., 0]]
 
     def best(self, origin: np.ndarray, gain: np.ndarray, count: int, own_share: bool = False,
-             routes: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+             routes: tuple[np.ndarray, np.ndarray] | None = None, first: np.ndarray | None = None) -> np.ndarray:
         """For each agent the ``count`` viewpoints with the most unseen area per metre of flight from
         ``origin`` [N, K, 3] (gain / (distance + 1 m)), best first: the direction of the next waypoint
         on the route (target frame), the route's length (m) and the share of the reachable area it
         would add (``own_share``: the unseen share of its own view), [N, K, 5 * count] (zeros past the
-        reachable viewpoints with anything left to see). ``routes``: :meth:`routes_from` of ``origin``, if at hand."""
+        reachable viewpoints with anything left to see). ``routes``: :meth:`routes_from` of ``origin``, if at hand.
+        ``first`` [N, K]: a viewpoint index per agent (-1: none) put first where it is reachable with anything left to see."""
         origin = np.asarray(origin, dtype=np.float64)
         n, k = origin.shape[:2]
         lengths, anchor = self.routes_from(origin) if routes is None else routes
         share = np.broadcast_to((gain / max(self.reachable_area, 1e-12))[:, None, :], lengths.shape)
         score = np.where((share > 1e-9) & np.isfinite(lengths), share / (lengths + 1.0), -1.0)
+        if first is not None:
+            pinned = np.arange(score.shape[-1]) == np.asarray(first)[..., None]
+            score = np.where(pinned & (score >= 0.0), np.inf, score)
         top = np.argsort(-score, axis=-1, kind="stable")[..., :count]  # ties: the lower index first
         valid = np.take_along_axis(score, top, -1) >= 0.0
         out = np.zeros((n, k, top.shape[-1], 5))

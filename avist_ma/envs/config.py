@@ -63,6 +63,11 @@ class InspectorConfig:
     action_frame: str = "viewpoint"
     """Frame of the goal move: ``viewpoint`` (x toward the best viewpoint in the observation, z as near the
     outward surface normal as allowed) or ``target`` (the target's axes)."""
+    frame_viewpoint: str = "best"
+    """Which viewpoint the ``viewpoint`` action frame's x points at, listed first in the observation: ``best``
+    (the most unseen area per metre this decision) or ``assigned`` (each agent's next-best-view assignment,
+    :class:`~avist_ma.coverage.assignment.ViewpointAssignment`: kept until it is reached or mostly seen,
+    none a teammate's)."""
     candidate_viewpoints: int = 256
     """Candidate viewpoints, drawn area-weighted over the surface (seeded) and lifted off it."""
     viewpoint_lift: float = 2.0
@@ -100,6 +105,8 @@ class InspectorConfig:
                 raise ValueError(f"{key}={value!r} is invalid; expected an integer >= 1")
         if self.action_frame not in ("viewpoint", "target"):
             raise ValueError(f"action_frame={self.action_frame!r} is invalid; expected viewpoint or target")
+        if self.frame_viewpoint not in ("best", "assigned"):
+            raise ValueError(f"frame_viewpoint={self.frame_viewpoint!r} is invalid; expected best or assigned")
         if not (np.isfinite(self.teammate_range) and self.teammate_range > 0):
             raise ValueError(f"teammate_range={self.teammate_range!r} is invalid; expected a positive length (m)")
         if not (np.isfinite(self.viewpoint_lift) and self.viewpoint_lift >= 0):

@@ -2,7 +2,7 @@
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
 ``max_move`` m, in its viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
-viewpoint it observes, or toward the nearest surface once no candidate has anything left to see;
+viewpoint it observes, or its assigned one with ``frame_viewpoint=assigned``, or toward the nearest surface once no candidate has anything left to see;
 z as near the outward surface normal as allowed; the frame depends on
 nothing the target's orientation changes, so a policy carries over to other targets) or in the
 target's axes (``action_frame=target``). The goal is kept outside the standoff (+ ``clearance``)
@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from avist_ma.coverage.assignment import ViewpointAssignment
 from avist_ma.coverage.viewpoints import Viewpoints
 from avist_ma.envs import terms
 from avist_ma.envs.commands import look_rotation
@@ -118,6 +119,9 @@ class InspectorEnv:
         self.look = self.core.goals.surface_direction(self.goal)
         """Where each goal points the camera [N, K, 3] (unit vectors in the target frame)."""
         self.viewpoints = self._candidate_viewpoints()
+        self.assignment = (ViewpointAssignment(self.viewpoints.points, self.n_envs, self.n_agents, 0.25 * icfg.max_move)
+                           if icfg.frame_viewpoint == "assigned" else None)
+        """Each agent's assigned viewpoint with ``frame_viewpoint=assigned`` (None with ``best``)."""
         self.observe()  # the first decision's action frame: a step may come before any reset
 
     def _candidate_viewpoints(self) -> Viewpoints:
@@ -170,6 +174,8 @@ class InspectorEnv:
         self.look[ids] = self.core.goals.surface_direction(self.goal[ids])
         self.decision_count[ids] = 0
         self.episode_limit[ids] = self.max_steps
+        if self.assignment is not None:
+            self.assignment.reset(ids)
         if hasattr(self.pilot, "reset"):
             self.pilot.reset()
         return self.observe()
@@ -242,8 +248,11 @@ class InspectorEnv:
         """Unseen reachable area each candidate viewpoint offers [N, V], m^2 (as of this observation)."""
         self.viewpoint_routes = self.viewpoints.routes_from(self.goal)
         """Flight distance from each goal to every viewpoint [N, K, V] m and each goal's anchor [N, K] (as of this observation)."""
+        first = None
+        if self.assignment is not None:
+            first = self.assignment.update(self.goal, self.viewpoint_gain, self.viewpoint_routes[0], self.active)
         best = self.viewpoints.best(self.goal, self.viewpoint_gain, self.config.inspector.viewpoints, own_share=self.relative,
-                                    routes=self.viewpoint_routes)
+                                    routes=self.viewpoint_routes, first=first)
         # the next move's frame: x toward the best viewpoint, z near the outward normal (the target's z where the
         # field gives no normal, as for a frozen agent); with nothing left to see, x toward the nearest surface,
         # so that "keep going" holds the craft at the standoff instead of flying it away

@@ -1,0 +1,61 @@
+"""Which candidate viewpoint each agent is heading for: next-best-view assignment, teammates' viewpoints excluded.
+
+The greedy inspector flies to its assigned viewpoint; the learned inspector's action frame can point
+at it (``env.inspector.frame_viewpoint=assigned``), so that its "forward" neither jumps each time
+another viewpoint scores best nor leads the whole team to the same one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+KEEP = 0.3
+"""An assigned viewpoint is kept while it still offers at least this share of the unseen area it offered when chosen."""
+
+
+class ViewpointAssignment:
+    """Each agent's assigned viewpoint [N, K] (-1: none left to see) over V candidate ``points`` [V, 3].
+
+    Every :meth:`update` each agent (in index order) keeps its viewpoint while it still offers at least
+    ``keep`` of what it offered when chosen, is not reached (its goal within ``reach`` m) and no teammate
+    before it took it; otherwise it takes the free viewpoint with the most unseen reachable area per metre
+    of flight from its goal (gain / (flight + 1 m), so that near viewpoints do not win on distance alone).
+    """
+
+    def __init__(self, points: np.ndarray, n_envs: int, n_agents: int, reach: float, keep: float = KEEP) -> None:
+        self.points = np.asarray(points, dtype=np.float64)
+        self.reach, self.keep = float(reach), float(keep)
+        self.target = np.full((n_envs, n_agents), -1, dtype=np.int64)
+        """Each agent's viewpoint index, -1 where none is assigned."""
+        self.offered = np.zeros((n_envs, n_agents))
+        """Unseen area (m^2) each assigned viewpoint offered when it was chosen."""
+
+    def reset(self, env_ids=None) -> None:
+        ids = slice(None) if env_ids is None else np.asarray(env_ids, dtype=np.int64).reshape(-1)
+        self.target[ids] = -1
+        self.offered[ids] = 0.0
+
+    def update(self, goal: np.ndarray, gain: np.ndarray, flight: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+        """Assign from goals [N, K, 3], each viewpoint's unseen gain [N, V] (m^2) and flight distances
+        [N, K, V] (m, inf: unreachable); frozen agents (``active`` False) hold none. Returns :attr:`target`."""
+        n, k = self.target.shape
+        rows = np.arange(n)
+        taken = np.zeros(gain.shape, dtype=bool)
+        score_all = np.where(np.isfinite(flight), gain[:, None, :] / (flight + 1.0), -np.inf)
+        for j in range(k):
+            t = self.target[:, j]
+            held = np.maximum(t, 0)
+            t_gain = gain[rows, held]
+            reached = np.linalg.norm(self.points[held] - goal[:, j], axis=-1) < self.reach
+            renew = (t < 0) | reached | (t_gain < self.keep * self.offered[:, j]) | taken[rows, held] | (t_gain <= 0)
+            score = np.where(taken, -np.inf, score_all[:, j])
+            pick = np.argmax(score, axis=-1)
+            ok = np.isfinite(score[rows, pick]) & (gain[rows, pick] > 0)
+            new_t = np.where(ok, pick, -1)
+            self.target[:, j] = np.where(renew, new_t, t)
+            self.offered[:, j] = np.where(renew & ok, gain[rows, pick], self.offered[:, j])
+            if active is not None:
+                self.target[~active[:, j], j] = -1
+            assigned = self.target[:, j] >= 0
+            taken[rows[assigned], self.target[assigned, j]] = True
+        return self.target
