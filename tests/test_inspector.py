@@ -13,6 +13,7 @@ from pettingzoo.test import parallel_api_test
 
 import avist_ma
 from avist_ma.agents.inspectors import GreedyInspector, RandomInspector
+from avist_ma.coverage.assignment import ViewpointAssignment
 from avist_ma.envs import EnvConfig
 from avist_ma.envs.config import InspectorConfig
 from avist_ma.envs.cores import build_core
@@ -235,6 +236,70 @@ def test_the_viewpoint_frame_points_its_x_axis_at_the_best_viewpoint():
     env.close()
 
 
+def test_viewpoint_assignment_keeps_a_viewpoint_until_it_is_seen_or_reached_and_never_shares_one():
+    """Three viewpoints on a line, two agents at the origin, hand-computed scores gain / (flight + 1)."""
+    points = np.array([[2.0, 0, 0], [4.0, 0, 0], [9.0, 0, 0]])
+    assign = ViewpointAssignment(points, n_envs=1, n_agents=2, reach=0.1)
+    goal = np.zeros((1, 2, 3))
+    flight = np.broadcast_to(np.linalg.norm(points, axis=-1), (1, 2, 3)).copy()  # 2, 4, 9 m
+    gain = np.array([[3.0, 10.0, 20.0]])  # scores 1.0, 2.0, 2.0: agent 0 takes 1 (ties: the lower index), agent 1 then 2
+    assert assign.update(goal, gain, flight).tolist() == [[1, 2]]
+    gain = np.array([[3.0, 4.0, 40.0]])  # viewpoint 1 still offers 0.4 of its 10 m^2 (>= 0.3): kept, though 2 now scores 4.0
+    assert assign.update(goal, gain, flight).tolist() == [[1, 2]]
+    gain = np.array([[3.0, 2.0, 40.0]])  # 0.2 of it left: agent 0 takes 2 (score 4.0), so agent 1 gives 2 up for 0 (1.0 > 0.4)
+    assert assign.update(goal, gain, flight).tolist() == [[2, 0]]
+    goal[0, 1] = points[0] + [0.05, 0, 0]  # agent 1 reaches viewpoint 0, which offers 0.95 of its 3 m^2 (kept if not reached)
+    flight[0, 1] = np.abs(points[:, 0] - goal[0, 1, 0])  # 0.05, 1.95, 6.95 m: scores 0.90, 1.02 and 2 (taken)
+    gain = np.array([[0.95, 3.0, 40.0]])
+    assert assign.update(goal, gain, flight).tolist() == [[2, 1]]
+    assert assign.offered.tolist() == [[40.0, 3.0]]
+    assert assign.update(goal, gain, flight, active=np.array([[True, False]])).tolist() == [[2, -1]]  # frozen: none
+    assert assign.update(goal, np.zeros((1, 3)), flight).tolist() == [[-1, -1]]  # nothing left to see anywhere
+    assign.reset([0])
+    assert assign.target.tolist() == [[-1, -1]]
+
+
+def test_the_assigned_frame_points_at_each_agents_own_viewpoint_and_greedy_flies_straight_ahead_in_it():
+    cfg = replace(VENUS, inspector=InspectorConfig(frame_viewpoint="assigned"), episode_seconds=20.0)
+    env = build_core(cfg, n_envs=2, seed=3)
+    obs = env.reset()
+    greedy = GreedyInspector()
+    for _ in range(12):
+        target = env.assignment.target
+        assert (target >= 0).all()
+        assert all(len(set(row)) == len(row) for row in target.tolist())  # no two teammates head for one viewpoint
+        waypoint = env.viewpoints.waypoints(env.goal, env.viewpoint_routes[1], target)
+        gap = np.linalg.norm(waypoint - env.goal, axis=-1, keepdims=True)
+        there = gap[..., 0] < 1e-9  # a goal on its viewpoint waits there until the camera has seen it (the frame: the surface)
+        np.testing.assert_allclose(env.action_frame[~there][:, :, 0], ((waypoint - env.goal) / np.maximum(gap, 1e-12))[~there], atol=1e-9)
+        action = greedy.act(env, obs)  # the same assignment rule: its move is the frame's x alone
+        np.testing.assert_array_equal(greedy.target, target)
+        np.testing.assert_allclose(action[..., 1:], 0.0, atol=1e-9)
+        assert (action[~there][:, 0] > 0).all() and np.all(action[there] == 0.0)
+        obs = env.step(action).observation
+    env.close()
+
+
+def test_a_goal_never_leads_its_craft_by_more_than_max_lead():
+    """A pilot that never thrusts, so the craft coasts while every move asks for 0.5 m more: without the
+    bound goals run metres ahead, with it none leads by more than max_lead (a whisker more where the
+    standoff's push-out lifts it off the surface)."""
+    def leads(max_lead):
+        cfg = replace(VENUS, inspector=InspectorConfig(max_lead=max_lead), episode_seconds=10.0)
+        env = InspectorEnv(cfg, n_envs=2, seed=1, pilot=lambda core, obs: np.zeros((core.n_envs, core.n_agents, 8)))
+        env.reset()
+        out = []
+        for _ in range(6):
+            env.step(np.broadcast_to([1.0, 0.0, 0.0], (2, 3, 3)))
+            out.append(np.linalg.norm(env.goal - env.world.position, axis=-1))
+        env.close()
+        return np.array(out)
+
+    assert leads(np.inf).max() > 2.0
+    bounded = leads(1.2)
+    assert bounded.max() <= 1.2 + 0.05 and np.isclose(bounded.max(), 1.2)
+
+
 def test_the_goal_speeds_up_and_turns_at_max_accel():
     """With ``max_accel`` a full move asked from rest is reached in max_move / (max_accel T^2) decisions,
     its speed growing by max_accel * T per decision; asked back, the velocity turns at the same rate;
@@ -298,10 +363,12 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.pilot=autopilot", "env.inspector.pilot='autopilot' is invalid"),
         ("env.inspector.reward.sightseeing=1", "env.inspector.reward: unknown term(s) ['sightseeing']"),
         ("env.inspector.action_frame=body", "env.inspector.action_frame='body' is invalid; expected viewpoint or target"),
+        ("env.inspector.frame_viewpoint=nearest", "env.inspector.frame_viewpoint='nearest' is invalid; expected best or assigned"),
         ("env.inspector.viewpoints=0", "env.inspector.viewpoints=0 is invalid; expected an integer >= 1"),
         ("env.inspector.observation=egocentric", "env.inspector.observation='egocentric' is invalid; expected relative or absolute"),
         ("env.inspector.teammate_range=0", "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)"),
         ("env.inspector.routes=3", "env.inspector.routes=3 is invalid; expected true or false"),
+        ("env.inspector.max_lead=0", "env.inspector.max_lead=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=0", "env.inspector.max_range=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=4", "env.inspector.max_range=4.0 is invalid for target 'venus_express': its viewpoints lie "
                                       "standoff + clearance + viewpoint_lift = 5 m off the surface"),

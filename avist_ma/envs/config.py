@@ -48,6 +48,10 @@ class InspectorConfig:
     """Largest change of the goal's velocity per second, m/s^2: each decision's velocity moves from the last
     one toward the asked move by at most ``max_accel * decision_seconds``, so a team's delta-v is bounded
     by the time it flies (inf: the goal takes each move at once)."""
+    max_lead: float = float("inf")
+    """Largest distance a goal may lead its craft at a decision's end (where the craft would coast to), m: a
+    craft held back (by the safety filter, or lagging its pilot) is not pulled on by a goal that runs on
+    ahead (inf: no bound)."""
     max_range: float = 15.0
     """Goals stay within this distance of the target's bounding box, m (a keep-in zone beside the standoff's
     keep-out zone: a team that coasts away is stopped at its edge; inf: no bound)."""
@@ -82,6 +86,11 @@ class InspectorConfig:
     """With ``observation=relative``, teammates farther than this are seen at this distance (their
     direction kept), m: how far the team spreads depends on the target's size, and a policy should not
     read a larger target's spread as something it never saw."""
+    distance_cap: float = 15.0
+    """With ``observation=relative``, the distances an agent observes (beyond the standoff to the surface,
+    to unseen patches, along routes to viewpoints) saturate here, m: the ISS's routes run past 40 m where the
+    training targets' rarely do, and a policy that never saw such a distance flew off the surface on
+    reading one (inf: no cap)."""
     routes: bool = True
     """Viewpoint directions and distances along flight routes that keep the standoff (routes between
     viewpoints in sight of each other); False: straight lines, through the target where it is in the way."""
@@ -95,6 +104,8 @@ class InspectorConfig:
                 raise ValueError(f"{key}={value!r} is invalid; expected a positive number")
         if not (self.max_accel > 0):  # inf allowed, NaN not
             raise ValueError(f"max_accel={self.max_accel!r} is invalid; expected a positive number (m/s^2) or inf")
+        if not (self.max_lead > 0):
+            raise ValueError(f"max_lead={self.max_lead!r} is invalid; expected a positive length (m) or inf")
         if not (self.max_range > 0):
             raise ValueError(f"max_range={self.max_range!r} is invalid; expected a positive length (m) or inf")
         if not (np.isfinite(self.clearance) and self.clearance >= 0):
@@ -109,6 +120,8 @@ class InspectorConfig:
             raise ValueError(f"frame_viewpoint={self.frame_viewpoint!r} is invalid; expected best or assigned")
         if not (np.isfinite(self.teammate_range) and self.teammate_range > 0):
             raise ValueError(f"teammate_range={self.teammate_range!r} is invalid; expected a positive length (m)")
+        if not (self.distance_cap > 0):
+            raise ValueError(f"distance_cap={self.distance_cap!r} is invalid; expected a positive length (m) or inf")
         if not (np.isfinite(self.viewpoint_lift) and self.viewpoint_lift >= 0):
             raise ValueError(f"viewpoint_lift={self.viewpoint_lift!r} is invalid; expected a number >= 0")
         if self.observation not in ("relative", "absolute"):

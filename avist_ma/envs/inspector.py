@@ -2,23 +2,24 @@
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
 ``max_move`` m, in its viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
-viewpoint it observes, or its assigned one with ``frame_viewpoint=assigned``, or toward the nearest surface once no candidate has anything left to see;
-z as near the outward surface normal as allowed; the frame depends on
-nothing the target's orientation changes, so a policy carries over to other targets) or in the
-target's axes (``action_frame=target``). The goal is kept outside the standoff (+ ``clearance``)
-and within ``max_range`` of the target's bounding box, its velocity changes by at most
-``max_accel`` per second (off by default), and its attitude points the camera at the nearest
-surface. Over the decision the goal ramps from where it was to where it is going and the camera
-turns from its old look direction to the new one (a steady velocity and turn the pilot can
-follow) while the pilot, the classical controller or a thrust-level PPO policy, flies it at the
-control rate.
+viewpoint it observes, or its assigned one with ``frame_viewpoint=assigned``, or toward the nearest
+surface once no candidate has anything left to see; z as near the outward surface normal as allowed;
+the frame depends on nothing the target's orientation changes, so a policy carries over to other
+targets) or in the target's axes (``action_frame=target``). The goal is kept outside the standoff
+(+ ``clearance``), within ``max_range`` of the target's bounding box and ``max_lead`` of its craft
+(off by default), its velocity changes by at most ``max_accel`` per second (off by default), and its
+attitude points the camera at the nearest surface. Over the decision the goal ramps from where it
+was to where it is going and the camera turns from its old look direction to the new one (a steady
+velocity and turn the pilot can follow) while the pilot, the classical controller or a thrust-level
+PPO policy, flies it at the control rate.
 
 What an agent observes of the unseen surface: the nearest patches with unseen reachable area
 (:class:`~avist_ma.coverage.patches.UnseenPatches`) and the candidate viewpoints that would see
 the most unseen area per metre of flight from its goal, along routes that keep the standoff
 (:class:`~avist_ma.coverage.viewpoints.Viewpoints`). With ``observation=relative`` (the default)
-everything it sees is relative to itself (its action frame, distances beyond the standoff, shares
-of each viewpoint's own view), so nothing depends on the target's origin, axes or size.
+everything it sees is relative to itself (its action frame, distances beyond the standoff and capped
+at ``distance_cap``, shares of each viewpoint's own view), so nothing depends on the target's origin,
+axes or size.
 
 :class:`InspectorEnv` has the batched core's interface (``reset``, ``step`` -> StepResult,
 ``observe``, ``state``, arrays [N, K, ...]), so the PettingZoo, gymnasium and rsl-rl adapters serve
@@ -201,6 +202,11 @@ class InspectorEnv:
             change *= np.minimum(1.0, limit / np.maximum(np.linalg.norm(change, axis=-1, keepdims=True), 1e-12))
             move = (self.goal_velocity + change) * icfg.decision_seconds * self.active[..., None]
         start, end = self.goal, self.project(self.goal + move)
+        if np.isfinite(icfg.max_lead):  # pulled back toward where the craft coasts to by the decision's end, kept clear
+            coast = self.world.position + self.world.linear_velocity * icfg.decision_seconds
+            lead = end - coast
+            lead *= np.minimum(1.0, icfg.max_lead / np.maximum(np.linalg.norm(lead, axis=-1, keepdims=True), 1e-12))
+            end = np.where(self.active[..., None], self.project(coast + lead), end)
         look_from, self.look = self.look, core.goals.surface_direction(end)
         turn = np.arccos(np.clip(np.sum(look_from * self.look, axis=-1, keepdims=True), -1.0, 1.0))
         velocity = (end - start) / icfg.decision_seconds
@@ -261,11 +267,14 @@ class InspectorEnv:
         toward = np.where((np.abs(best[..., :3]).sum(-1) > 0)[..., None], best[..., :3], -up)
         self.action_frame = look_rotation(toward, up)
         """Each agent's frame of its next goal move [N, K, 3, 3] (columns: its axes in the target frame)."""
-        if self.relative:  # vectors in the agent's own action frame, the surface distance beyond the standoff
+        cap = self.config.inspector.distance_cap
+        if self.relative:  # vectors in the agent's own action frame, the surface distance beyond the standoff, distances capped
             frame = self.action_frame
             best = best.reshape(n, k, -1, 5).copy()
             best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
-            parts = [np.einsum("nkji,nkj->nki", frame, w.linear_velocity), core.clearance.surface_distance[..., None] - core.standoff,
+            best[..., 3] = np.minimum(best[..., 3], cap)
+            beyond = np.minimum(core.clearance.surface_distance - core.standoff, cap)
+            parts = [np.einsum("nkji,nkj->nki", frame, w.linear_velocity), beyond[..., None],
                      np.einsum("nkji,nkj->nki", frame, -core.clearance.surface_normal)]
         else:
             frame = np.broadcast_to(np.eye(3), (n, k, 3, 3))
@@ -274,8 +283,11 @@ class InspectorEnv:
         if self.relative:  # far teammates at teammate_range, in their direction
             gap = np.linalg.norm(mates[..., :3], axis=-1, keepdims=True)
             mates[..., :3] *= np.minimum(1.0, self.config.inspector.teammate_range / np.maximum(gap, 1e-12))
+        patches = core.patches.nearest_open(w.position, frame, self.config.inspector.patches)
+        if self.relative:
+            patches[..., 3::5] = np.minimum(patches[..., 3::5], cap)
         parts += [mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
-                  core.patches.nearest_open(w.position, frame, self.config.inspector.patches), best.reshape(n, k, -1)]
+                  patches, best.reshape(n, k, -1)]
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 
