@@ -280,6 +280,24 @@ def test_the_assigned_frame_points_at_each_agents_own_viewpoint_and_greedy_flies
     env.close()
 
 
+def test_observed_distances_saturate_at_distance_cap():
+    """Surface, patch and viewpoint distances as the core computes them, each capped at 2.5 m (the Venus
+    start has some of each beyond it, and surface distances below it), and nothing else touched."""
+    env = InspectorEnv(replace(VENUS, inspector=InspectorConfig(distance_cap=2.5)), n_envs=2, seed=2)
+    obs, sl, cap = env.reset(), env.observation_slices, 2.5
+    beyond = env.core.clearance.surface_distance - env.core.standoff
+    patches = env.core.patches.nearest_open(env.world.position, env.action_frame, env.config.inspector.patches)
+    best = env.viewpoints.best(env.goal, env.viewpoint_gain, env.config.inspector.viewpoints, own_share=True, routes=env.viewpoint_routes)
+    observed = {"surface_distance": obs[..., sl["surface_distance"]][..., 0], "unseen_patches": obs[..., sl["unseen_patches"]][..., 3::5],
+                "viewpoints": obs[..., sl["viewpoints"]][..., 3::5]}
+    for name, true in [("surface_distance", beyond), ("unseen_patches", patches[..., 3::5]), ("viewpoints", best[..., 3::5])]:
+        assert (true > cap).any(), name
+        np.testing.assert_allclose(observed[name], np.minimum(true, cap), rtol=1e-5, err_msg=name)
+    assert (beyond < cap).any()  # distances under the cap pass as they are
+    np.testing.assert_allclose(obs[..., sl["unseen_patches"]][..., 4::5], patches[..., 4::5], rtol=1e-5)  # unseen shares untouched
+    env.close()
+
+
 def test_a_goal_never_leads_its_craft_by_more_than_max_lead():
     """A pilot that never thrusts, so the craft coasts while every move asks for 0.5 m more: without the
     bound goals run metres ahead, with it none leads by more than max_lead (a whisker more where the
@@ -368,6 +386,7 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.observation=egocentric", "env.inspector.observation='egocentric' is invalid; expected relative or absolute"),
         ("env.inspector.teammate_range=0", "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)"),
         ("env.inspector.routes=3", "env.inspector.routes=3 is invalid; expected true or false"),
+        ("env.inspector.distance_cap=-1", "env.inspector.distance_cap=-1.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_lead=0", "env.inspector.max_lead=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=0", "env.inspector.max_range=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=4", "env.inspector.max_range=4.0 is invalid for target 'venus_express': its viewpoints lie "

@@ -86,11 +86,12 @@ class InspectorConfig:
     """With ``observation=relative``, teammates farther than this are seen at this distance (their
     direction kept), m: how far the team spreads depends on the target's size, and a policy should not
     read a larger target's spread as something it never saw."""
-    distance_cap: float = 15.0
+    distance_cap: float = float("inf")
     """With ``observation=relative``, the distances an agent observes (beyond the standoff to the surface,
-    to unseen patches, along routes to viewpoints) saturate here, m: the ISS's routes run past 40 m where the
-    training targets' rarely do, and a policy that never saw such a distance flew off the surface on
-    reading one (inf: no cap)."""
+    to unseen patches, along routes to viewpoints) saturate here, m (inf: no cap). The ISS's routes run past
+    40 m where the training targets' rarely do, and a policy reading such a distance for the first time flew
+    off the surface; a 15 m cap, at evaluation or in training, did not raise the ISS's coverage beyond the
+    seeds' spread (``docs/results.md``)."""
     routes: bool = True
     """Viewpoint directions and distances along flight routes that keep the standoff (routes between
     viewpoints in sight of each other); False: straight lines, through the target where it is in the way."""

@@ -1,0 +1,72 @@
+"""What a trained inspector does by how far its viewpoint is: its mean move and height by route length.
+
+    python benchmarks/inspector_actions.py CHECKPOINT [--target iss] [--episodes 4] [--cap M] [--set KEY=VALUE ...]
+
+Flies ``--episodes`` episodes of 600 s (one batch, seed 1000) and bins every decision of every agent by the
+route length to the viewpoint its action frame points at (the first viewpoint it observes): the mean action
+in its frame (x toward the viewpoint, z near the outward normal), its size, and the mean surface distance
+beyond the standoff. ``--cap`` saturates the route and patch distances the policy reads (not the env's own,
+which ``--set env.inspector.distance_cap=...`` sets), the screen behind ``docs/results.md``'s distance cap.
+Prints a table and the final reachable coverage per episode.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from common import composed  # noqa: E402
+
+from avist_ma.agents.checkpoints import load_checkpoint_policy  # noqa: E402
+from avist_ma.envs.cores import build_core  # noqa: E402
+
+BINS = [(0, 2), (2, 5), (5, 10), (10, 20), (20, 40), (40, np.inf)]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("checkpoint")
+    parser.add_argument("--target", default="iss")
+    parser.add_argument("--episodes", type=int, default=4)
+    parser.add_argument("--cap", type=float, default=np.inf, help="saturate the route and patch distances the policy reads, m")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE")
+    args = parser.parse_args()
+    cfg, _ = composed(["experiment=inspector", f"target={args.target}", *args.set])
+    env = build_core(replace(cfg, auto_reset=False, target_mix=()), n_envs=args.episodes, seed=1000)
+    policy, sl = load_checkpoint_policy(args.checkpoint), env.observation_slices
+    obs = env.observe()
+    actions, routes, shares, heights = [], [], [], []
+    for _ in range(env.max_steps):
+        seen = obs.copy()
+        for part in ("viewpoints", "unseen_patches"):  # distances are every 5th value from the 4th
+            block = seen[..., sl[part]]
+            block[..., 3::5] = np.minimum(block[..., 3::5], args.cap)
+            seen[..., sl[part]] = block
+        action = np.asarray(policy(env, seen), dtype=np.float64)
+        first = obs[..., sl["viewpoints"]][..., :5]
+        actions.append(np.clip(action, -1.0, 1.0))
+        routes.append(first[..., 3])
+        shares.append(first[..., 4])
+        heights.append(obs[..., sl["surface_distance"]][..., 0])
+        obs = env.step(action).observation
+    a, d, valid, h = np.array(actions), np.array(routes), np.array(shares) > 0, np.array(heights)
+    print(f"{args.target}, {args.checkpoint}, cap {args.cap:g} m: reachable coverage at 600 s per episode "
+          f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s per agent")
+    print("| route length (m) | decisions | forward | y | z (normal) | move size | surface distance (m) |")
+    print("|---|---|---|---|---|---|---|")
+    for lo, hi in BINS:
+        m = valid & (d >= lo) & (d < hi)
+        if m.any():
+            mean = a[m].mean(0)
+            print(f"| {lo:g}-{hi:g} | {m.sum()} | {mean[0]:+.2f} | {mean[1]:+.2f} | {mean[2]:+.2f} | "
+                  f"{np.linalg.norm(a[m], axis=-1).mean():.2f} | {h[m].mean():.1f} |")
+    env.close()
+
+
+if __name__ == "__main__":
+    main()
