@@ -43,10 +43,9 @@ def main() -> None:
     actions, routes, shares, heights = [], [], [], []
     for _ in range(env.max_steps):
         seen = obs.copy()
-        for part in ("viewpoints", "unseen_patches"):  # distances are every 5th value from the 4th
+        for part in ("viewpoints", "unseen_patches"):  # distances are every 5th value from the 4th (a view: set in place)
             block = seen[..., sl[part]]
             block[..., 3::5] = np.minimum(block[..., 3::5], args.cap)
-            seen[..., sl[part]] = block
         action = np.asarray(policy(env, seen), dtype=np.float64)
         first = obs[..., sl["viewpoints"]][..., :5]
         actions.append(np.clip(action, -1.0, 1.0))

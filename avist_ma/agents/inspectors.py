@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from avist_ma.coverage.assignment import KEEP, ViewpointAssignment
+from avist_ma.coverage.assignment import KEEP, REACH, ViewpointAssignment
 
 
 class RandomInspector:
@@ -41,7 +41,7 @@ class GreedyInspector:
         self._env_id = None
 
     def _prepare(self, env) -> None:
-        reach = 0.25 * env.config.inspector.max_move
+        reach = REACH * env.config.inspector.max_move
         self.assignment = ViewpointAssignment(env.viewpoints.points, env.n_envs, env.n_agents, reach, self.keep)
         self._env_id = id(env)
 

@@ -11,6 +11,8 @@ import numpy as np
 
 KEEP = 0.3
 """An assigned viewpoint is kept while it still offers at least this share of the unseen area it offered when chosen."""
+REACH = 0.25
+"""A goal within this many goal moves (``max_move``) of its viewpoint has reached it."""
 
 
 class ViewpointAssignment:

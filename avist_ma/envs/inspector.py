@@ -34,7 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
-from avist_ma.coverage.assignment import ViewpointAssignment
+from avist_ma.coverage.assignment import REACH, ViewpointAssignment
 from avist_ma.coverage.viewpoints import Viewpoints
 from avist_ma.envs import terms
 from avist_ma.envs.commands import look_rotation
@@ -120,7 +120,7 @@ class InspectorEnv:
         self.look = self.core.goals.surface_direction(self.goal)
         """Where each goal points the camera [N, K, 3] (unit vectors in the target frame)."""
         self.viewpoints = self._candidate_viewpoints()
-        self.assignment = (ViewpointAssignment(self.viewpoints.points, self.n_envs, self.n_agents, 0.25 * icfg.max_move)
+        self.assignment = (ViewpointAssignment(self.viewpoints.points, self.n_envs, self.n_agents, REACH * icfg.max_move)
                            if icfg.frame_viewpoint == "assigned" else None)
         """Each agent's assigned viewpoint with ``frame_viewpoint=assigned`` (None with ``best``)."""
         self.observe()  # the first decision's action frame: a step may come before any reset
