@@ -3,7 +3,8 @@
 :class:`GreedyInspector` is next-best-view planning: each agent flies to the reachable viewpoint
 that would see the most unseen area per metre of travel, teammates' targets excluded.
 :class:`RandomInspector` moves each goal in a uniformly random direction (uniform in any frame). Both act on an
-:class:`~avist_ma.envs.inspector.InspectorEnv`: ``act(env, obs) -> [N, K, 3]`` goal moves in units of ``max_move``.
+:class:`~avist_ma.envs.inspector.InspectorEnv`: ``act(env, obs) -> [N, K, 3]`` actions in the env's units
+(goal moves in units of ``max_move``, or with ``action=velocity_change`` velocity changes in units of ``max_move / decision_seconds``).
 """
 
 from __future__ import annotations
@@ -72,6 +73,8 @@ class GreedyInspector:
         if np.isfinite(icfg.max_accel):
             step = np.minimum(step, np.sqrt(2.0 * icfg.max_accel * distance) * icfg.decision_seconds)
         action = offset / np.maximum(distance, 1e-12) * step / max_move
+        if icfg.action == "velocity_change":  # the env reads the change from the goal's last velocity
+            action = action - env.goal_velocity * icfg.decision_seconds / max_move
         if icfg.action_frame == "viewpoint":  # the env reads moves in each agent's frame
             action = np.einsum("nkji,nkj->nki", env.action_frame, action)
         return action

@@ -44,6 +44,12 @@ class InspectorConfig:
     """Time between decisions, s (a whole number of control steps)."""
     max_move: float = 0.5
     """Largest goal move per decision, m (the goal ramps there at most ``max_move / decision_seconds`` m/s)."""
+    action: str = "move"
+    """What an action asks: ``move`` (the goal's next move, up to ``max_move``: its velocity over the decision)
+    or ``velocity_change`` (a change of the goal's velocity, up to ``max_move / decision_seconds`` per decision,
+    its speed at most ``max_move / decision_seconds``: the zero action coasts, and the delta-v an action costs
+    grows with the action itself rather than with how it differs from the last one; the goal's velocity is
+    then observed)."""
     max_accel: float = float("inf")
     """Largest change of the goal's velocity per second, m/s^2: each decision's velocity moves from the last
     one toward the asked move by at most ``max_accel * decision_seconds``, so a team's delta-v is bounded
@@ -103,6 +109,8 @@ class InspectorConfig:
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{key}={value!r} is invalid; expected a positive number")
+        if self.action not in ("move", "velocity_change"):
+            raise ValueError(f"action={self.action!r} is invalid; expected move or velocity_change")
         if not (self.max_accel > 0):  # inf allowed, NaN not
             raise ValueError(f"max_accel={self.max_accel!r} is invalid; expected a positive number (m/s^2) or inf")
         if not (self.max_lead > 0):

@@ -1,7 +1,8 @@
 """The decision level of inspection (``task=inspect env.goal=learned``): each agent picks its next goal, a pilot flies it.
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
-``max_move`` m, in its viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
+``max_move`` m (or, with ``action=velocity_change``, changes its goal's velocity by up to
+``max_move / decision_seconds``), in its viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
 viewpoint it observes, or its assigned one with ``frame_viewpoint=assigned``, or toward the nearest
 surface once no candidate has anything left to see; z as near the outward surface normal as allowed;
 the frame depends on nothing the target's orientation changes, so a policy carries over to other
@@ -97,8 +98,10 @@ class InspectorEnv:
         """A goal move in the action frame (:attr:`action_frame` or the target's axes), in units of ``max_move``."""
         self.relative = icfg.observation == "relative"
         """Observations relative to each agent (``env.inspector.observation``)."""
-        self.layout = [("position", 3)] * (not self.relative) + [
-            ("velocity", 3), ("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
+        self.velocity_change = icfg.action == "velocity_change"
+        """Actions change the goal's velocity (``env.inspector.action``), which the observation then holds."""
+        self.layout = [("position", 3)] * (not self.relative) + [("velocity", 3)] + [("goal_velocity", 3)] * self.velocity_change + [
+            ("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
             ("coverage", 1), ("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)]
         """Named parts of one agent's observation (``env.inspector.observation`` says in which frame and units)."""
         weights = {**task_defaults("inspect").get("inspector", {}).get("reward", {}), **(icfg.reward or {})}
@@ -196,6 +199,11 @@ class InspectorEnv:
         length = np.linalg.norm(move, axis=-1, keepdims=True)
         move *= np.minimum(1.0, icfg.max_move / np.maximum(length, 1e-12))  # at most max_move in any direction
         move *= self.active[..., None]
+        if self.velocity_change:  # the action changes the goal's velocity; no action coasts at the last one
+            velocity = self.goal_velocity + move / icfg.decision_seconds
+            top = icfg.max_move / icfg.decision_seconds
+            velocity *= np.minimum(1.0, top / np.maximum(np.linalg.norm(velocity, axis=-1, keepdims=True), 1e-12))
+            move = velocity * icfg.decision_seconds * self.active[..., None]
         if np.isfinite(icfg.max_accel):  # the goal's velocity turns toward the asked move at a bounded rate
             change = move / icfg.decision_seconds - self.goal_velocity
             limit = icfg.max_accel * icfg.decision_seconds
@@ -274,11 +282,13 @@ class InspectorEnv:
             best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
             best[..., 3] = np.minimum(best[..., 3], cap)
             beyond = np.minimum(core.clearance.surface_distance - core.standoff, cap)
-            parts = [np.einsum("nkji,nkj->nki", frame, w.linear_velocity), beyond[..., None],
-                     np.einsum("nkji,nkj->nki", frame, -core.clearance.surface_normal)]
+            parts = [np.einsum("nkji,nkj->nki", frame, w.linear_velocity)]
+            parts += [np.einsum("nkji,nkj->nki", frame, self.goal_velocity)] * self.velocity_change
+            parts += [beyond[..., None], np.einsum("nkji,nkj->nki", frame, -core.clearance.surface_normal)]
         else:
             frame = np.broadcast_to(np.eye(3), (n, k, 3, 3))
-            parts = [w.position, w.linear_velocity, core.clearance.surface_distance[..., None], -core.clearance.surface_normal]
+            parts = [w.position, w.linear_velocity] + [self.goal_velocity] * self.velocity_change
+            parts += [core.clearance.surface_distance[..., None], -core.clearance.surface_normal]
         mates = terms.nearest_teammates(w.position, w.linear_velocity, frame, self.active, self.config.neighbors)
         if self.relative:  # far teammates at teammate_range, in their direction
             gap = np.linalg.norm(mates[..., :3], axis=-1, keepdims=True)
