@@ -343,6 +343,43 @@ def test_the_goal_speeds_up_and_turns_at_max_accel():
     env.close()
 
 
+def test_a_velocity_change_action_coasts_and_tops_out_at_the_move_speed():
+    """With ``action=velocity_change`` an action adds action * max_move / T to the goal's velocity: the zero
+    action then coasts (the goal moves the same each decision), the speed stops at max_move / T, and the
+    observation holds the goal's velocity in the agent's action frame."""
+    cfg = replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change"))
+    env = InspectorEnv(cfg, n_envs=1, seed=2)
+    obs = env.reset()
+    assert obs.shape[-1] == env.observation_size == InspectorEnv(VENUS, n_envs=1, seed=2).observation_size + 3
+    t, top = cfg.inspector.decision_seconds, cfg.inspector.max_move / cfg.inspector.decision_seconds
+    outward = env.core.clearance.surface_normal.copy()  # away from the surface: nothing for the standoff to push out
+    steps = []
+    for action in [0.4 * outward] + [0.0 * outward] * 3 + [outward] * 3:
+        before = env.goal.copy()
+        obs = env.step(action).observation
+        steps.append(np.einsum("nkd,nkd->nk", env.goal - before, outward)[0])
+        goal_velocity = obs[..., env.observation_slices["goal_velocity"]]
+        np.testing.assert_allclose(goal_velocity, np.einsum("nkji,nkj->nki", env.action_frame, env.goal_velocity), atol=1e-6)
+    speed = 0.4 * top  # 0.2 m/s from the first action, kept by the three zero actions, then + 0.5 m/s per decision up to 0.5
+    np.testing.assert_allclose(np.stack(steps), np.repeat([[speed * t]] * 4 + [[top * t]] * 3, 3, axis=1), atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(env.goal_velocity, axis=-1), top, atol=1e-9)
+    env.close()
+
+
+def test_greedy_flies_the_same_first_decision_whatever_the_action_asks():
+    """From rest a velocity change is the move itself, so greedy's first goals are the same in both action modes."""
+    goals = []
+    for action in ("move", "velocity_change"):
+        env = InspectorEnv(replace(VENUS, inspector=replace(VENUS.inspector, action=action)), n_envs=2, seed=3)
+        obs = env.reset()
+        start = env.goal.copy()
+        env.step(GreedyInspector()(env, obs))
+        goals.append(env.goal.copy())
+        env.close()
+    assert np.linalg.norm(goals[0] - start, axis=-1).max() > 0.1  # the first decision did move
+    np.testing.assert_allclose(goals[1], goals[0], atol=1e-9)
+
+
 def test_a_goal_flown_away_stops_at_max_range_from_the_targets_box():
     env = InspectorEnv(replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, action_frame="target", max_range=6.0)),
                        n_envs=1, seed=1)
@@ -387,6 +424,7 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.teammate_range=0", "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)"),
         ("env.inspector.routes=3", "env.inspector.routes=3 is invalid; expected true or false"),
         ("env.inspector.distance_cap=-1", "env.inspector.distance_cap=-1.0 is invalid; expected a positive length (m) or inf"),
+        ("env.inspector.action=thrust", "env.inspector.action='thrust' is invalid; expected move or velocity_change"),
         ("env.inspector.max_lead=0", "env.inspector.max_lead=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=0", "env.inspector.max_range=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=4", "env.inspector.max_range=4.0 is invalid for target 'venus_express': its viewpoints lie "

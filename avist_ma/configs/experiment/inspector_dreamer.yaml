@@ -10,6 +10,9 @@ defaults:
 env:
   goal: learned
   target_mix: [gateway, station-3, station-8, station-5]   # as experiment=inspector
+  inspector:
+    action: velocity_change  # each action changes the goal's velocity (the zero action coasts): over six seeds the
+                             # ISS's median rose from 0.37 (action=move) to 0.42 (docs/results.md)
   safety:
     enabled: true
 agent:
