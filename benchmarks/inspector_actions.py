@@ -1,13 +1,16 @@
 """What a trained inspector does by how far its viewpoint is: its mean move and height by route length.
 
-    python benchmarks/inspector_actions.py CHECKPOINT [--target iss] [--episodes 4] [--cap M] [--set KEY=VALUE ...]
+    python benchmarks/inspector_actions.py CHECKPOINT|greedy|random [--target iss] [--episodes 4] [--cap M] [--set KEY=VALUE ...]
 
 Flies ``--episodes`` episodes of 600 s (one batch, seed 1000) and bins every decision of every agent by the
 route length to the viewpoint its action frame points at (the first viewpoint it observes): the mean action
 in its frame (x toward the viewpoint, z near the outward normal), its size, and the mean surface distance
 beyond the standoff. ``--cap`` saturates the route and patch distances the policy reads (not the env's own,
 which ``--set env.inspector.distance_cap=...`` sets), the screen behind ``docs/results.md``'s distance cap.
-Prints a table and the final reachable coverage per episode.
+Prints a table, the final reachable coverage per episode, and where the fuel goes: delta-v per agent against the
+summed change of its goal's velocity (what the pilot is asked to fly) and the mean norm of the clipped action. The
+actions are what ``experiment=inspector``'s ``env.inspector.action`` says (a goal-velocity change by default;
+``--set env.inspector.action=move`` for a checkpoint trained on goal moves).
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from common import composed  # noqa: E402
 
 from avist_ma.agents.checkpoints import load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.cores import build_core  # noqa: E402
+from avist_ma.eval.policies import make_policy  # noqa: E402
 
 BINS = [(0, 2), (2, 5), (5, 10), (10, 20), (20, 40), (40, np.inf)]
 
@@ -38,8 +42,10 @@ def main() -> None:
     args = parser.parse_args()
     cfg, _ = composed(["experiment=inspector", f"target={args.target}", *args.set])
     env = build_core(replace(cfg, auto_reset=False, target_mix=()), n_envs=args.episodes, seed=1000)
-    policy, sl = load_checkpoint_policy(args.checkpoint), env.observation_slices
+    policy = make_policy(args.checkpoint) if args.checkpoint in ("greedy", "random") else load_checkpoint_policy(args.checkpoint)
+    sl = env.observation_slices
     obs = env.observe()
+    velocity_change, last_velocity = np.zeros((env.n_envs, env.n_agents)), env.goal_velocity.copy()
     actions, routes, shares, heights = [], [], [], []
     for _ in range(env.max_steps):
         seen = obs.copy()
@@ -53,9 +59,12 @@ def main() -> None:
         shares.append(first[..., 4])
         heights.append(obs[..., sl["surface_distance"]][..., 0])
         obs = env.step(action).observation
+        velocity_change += np.linalg.norm(env.goal_velocity - last_velocity, axis=-1)
+        last_velocity = env.goal_velocity.copy()
     a, d, valid, h = np.array(actions), np.array(routes), np.array(shares) > 0, np.array(heights)
     print(f"{args.target}, {args.checkpoint}, cap {args.cap:g} m: reachable coverage at 600 s per episode "
-          f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s per agent")
+          f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s per agent "
+          f"for {velocity_change.mean():.1f} m/s of goal-velocity change, mean action norm {np.linalg.norm(a, axis=-1).mean():.2f}")
     print("| route length (m) | decisions | forward | y | z (normal) | move size | surface distance (m) |")
     print("|---|---|---|---|---|---|---|")
     for lo, hi in BINS:

@@ -14,6 +14,8 @@ env:
   goal: learned
   inspector:
     pilot: default           # avist_ma/pilots/track_ppo.pt (pilot=controller: the classical controller)
+    max_lead: 2.0            # goals at most 2 m ahead of where each craft coasts to: with goals running 5-10 m
+                             # ahead the shipped pilot once spun a 1U out of control (docs/results.md, the main job)
   safety:
     enabled: true            # the braking filter under the pilot
 agent:
