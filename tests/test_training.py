@@ -146,6 +146,12 @@ def test_a_checkpoint_for_another_observation_layout_is_refused_by_name(tmp_path
         ppo.load_policy(tmp_path / "other_layout.pt")
 
 
+def test_a_policy_flown_on_an_env_with_another_observation_size_is_refused_by_name(tmp_path):
+    policy = ppo.load_policy(ppo.train(TRACK, {**TINY, "iterations": 1}, tmp_path / "run", seed=0, progress=False))
+    with pytest.raises(ValueError, match=r"reads observations of size 23, the env gives 26"):
+        policy.act(None, np.zeros((1, 2, 26), dtype=np.float32))
+
+
 def test_exported_policy_matches_the_checkpoint_policy(tmp_path):
     ckpt = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
     policy = ppo.load_policy(ckpt)

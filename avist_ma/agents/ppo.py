@@ -190,8 +190,10 @@ class AvistRunner(OnPolicyRunner):
 class PPOPolicy:
     """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: deterministic actions [N, K, 8]."""
 
-    def __init__(self, actor, env_config: EnvConfig, iteration: int, agent_steps: int) -> None:
+    def __init__(self, actor, env_config: EnvConfig, iteration: int, agent_steps: int, obs_size: int | None = None) -> None:
         self.actor, self.env_config, self.iteration, self.agent_steps = actor, env_config, iteration, agent_steps
+        self.obs_size = obs_size
+        """Observation size the actor was trained on (None: not checked)."""
 
     def reset(self) -> None:
         pass
@@ -199,6 +201,10 @@ class PPOPolicy:
     @torch.inference_mode()
     def act(self, env, obs: np.ndarray) -> np.ndarray:
         n, k, d = obs.shape
+        if self.obs_size is not None and d != self.obs_size:
+            raise ValueError(f"this PPO checkpoint's actor reads observations of size {self.obs_size}, the env gives {d}: "
+                             f"evaluate it on the env settings it was trained with (for an inspector, env.inspector.action, "
+                             f"observation, patches and viewpoints)")
         rows = torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32)
         td = TensorDict({"policy": rows}, batch_size=[n * k])
         return self.actor(td).double().numpy().reshape(n, k, -1)
@@ -251,8 +257,10 @@ def load_policy(path: str | Path) -> PPOPolicy:
     state = read_checkpoint(path)
     runner = runner_for_checkpoint(path)
     actor = runner.get_inference_policy()
+    obs_size = int(runner.env.get_observations()["policy"].shape[-1])
     runner.env.close()
-    return PPOPolicy(actor, env_config_from_dict(state["infos"]["env"]), int(state["iter"]), int(state["infos"].get("agent_steps", 0)))
+    return PPOPolicy(actor, env_config_from_dict(state["infos"]["env"]), int(state["iter"]), int(state["infos"].get("agent_steps", 0)),
+                     obs_size)
 
 
 def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Path:
