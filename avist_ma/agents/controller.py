@@ -31,7 +31,7 @@ from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
 
 from avist_ma.assets.spacecraft import NUM_THRUSTERS, Morphology, max_pure_wrench
-from avist_ma.sim.rotations import quat_to_matrix
+from avist_ma.sim.rotations import clip_norm, quat_to_matrix
 
 
 @dataclass(frozen=True)
@@ -173,11 +173,6 @@ def shaped_rate(error: np.ndarray, gain: float, accel: np.ndarray) -> np.ndarray
     size = np.linalg.norm(error, axis=-1, keepdims=True)
     speed = np.minimum(gain * size, np.sqrt(2.0 * accel[..., None] * size))
     return error / np.maximum(size, 1e-12) * speed
-
-
-def clip_norm(v: np.ndarray, limit: np.ndarray) -> np.ndarray:
-    size = np.linalg.norm(v, axis=-1, keepdims=True)
-    return v * np.minimum(1.0, limit[..., None] / np.maximum(size, 1e-12))
 
 
 class TrackingController:

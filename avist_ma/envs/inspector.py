@@ -42,7 +42,7 @@ from avist_ma.envs.commands import look_rotation
 from avist_ma.envs.config import EnvConfig, task_defaults
 from avist_ma.envs.core import BatchedEnv, StepResult
 from avist_ma.envs.rewards import proximity_penalty
-from avist_ma.sim.rotations import turn_toward
+from avist_ma.sim.rotations import clip_norm, turn_toward
 from avist_ma.sim.thrusters import check_array
 
 PILOT_DIR = Path(__file__).resolve().parents[1] / "pilots"
@@ -196,24 +196,17 @@ class InspectorEnv:
         move = action * icfg.max_move
         if icfg.action_frame == "viewpoint":
             move = np.einsum("nkij,nkj->nki", self.action_frame, move)
-        length = np.linalg.norm(move, axis=-1, keepdims=True)
-        move *= np.minimum(1.0, icfg.max_move / np.maximum(length, 1e-12))  # at most max_move in any direction
-        move *= self.active[..., None]
+        move = clip_norm(move, icfg.max_move) * self.active[..., None]  # at most max_move in any direction
         if self.velocity_change:  # the action changes the goal's velocity; no action coasts at the last one
-            velocity = self.goal_velocity + move / icfg.decision_seconds
-            top = icfg.max_move / icfg.decision_seconds
-            velocity *= np.minimum(1.0, top / np.maximum(np.linalg.norm(velocity, axis=-1, keepdims=True), 1e-12))
+            velocity = clip_norm(self.goal_velocity + move / icfg.decision_seconds, icfg.max_move / icfg.decision_seconds)
             move = velocity * icfg.decision_seconds * self.active[..., None]
         if np.isfinite(icfg.max_accel):  # the goal's velocity turns toward the asked move at a bounded rate
-            change = move / icfg.decision_seconds - self.goal_velocity
-            limit = icfg.max_accel * icfg.decision_seconds
-            change *= np.minimum(1.0, limit / np.maximum(np.linalg.norm(change, axis=-1, keepdims=True), 1e-12))
+            change = clip_norm(move / icfg.decision_seconds - self.goal_velocity, icfg.max_accel * icfg.decision_seconds)
             move = (self.goal_velocity + change) * icfg.decision_seconds * self.active[..., None]
         start, end = self.goal, self.project(self.goal + move)
         if np.isfinite(icfg.max_lead):  # pulled back toward where the craft coasts to by the decision's end, kept clear
             coast = self.world.position + self.world.linear_velocity * icfg.decision_seconds
-            lead = end - coast
-            lead *= np.minimum(1.0, icfg.max_lead / np.maximum(np.linalg.norm(lead, axis=-1, keepdims=True), 1e-12))
+            lead = clip_norm(end - coast, icfg.max_lead)
             end = np.where(self.active[..., None], self.project(coast + lead), end)
         look_from, self.look = self.look, core.goals.surface_direction(end)
         turn = np.arccos(np.clip(np.sum(look_from * self.look, axis=-1, keepdims=True), -1.0, 1.0))

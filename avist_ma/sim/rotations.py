@@ -64,3 +64,9 @@ def turn_toward(current: np.ndarray, desired: np.ndarray, max_angle) -> np.ndarr
     turn = np.minimum(np.arccos(cos), max_angle)
     turned = np.cos(turn) * current + np.sin(turn) * across
     return np.where(np.arccos(cos) <= max_angle, desired, turned)
+
+
+def clip_norm(v: np.ndarray, limit) -> np.ndarray:
+    """Vectors [..., 3] scaled down where longer than ``limit`` (a scalar or [...]), directions kept."""
+    size = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v * np.minimum(1.0, np.asarray(limit)[..., None] / np.maximum(size, 1e-12))
