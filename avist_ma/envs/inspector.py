@@ -61,6 +61,8 @@ class DecisionOutcome:
     """Smallest clearance to the target or a teammate, m."""
     safety_margin: float
     collided: np.ndarray
+    action: np.ndarray
+    """The policy's action before the clip to [-1, 1] (within +- ``env.action_clip``) [N, K, 3]."""
 
 
 DECISION_TERMS = {
@@ -68,8 +70,13 @@ DECISION_TERMS = {
     "delta_v": lambda o: o.delta_v,
     "proximity": lambda o: proximity_penalty(o.clearance, o.safety_margin),
     "collision": lambda o: o.collided.astype(float),
+    "action": lambda o: np.sum(np.clip(o.action, -1.0, 1.0) ** 2, axis=-1),
+    "raw_action": lambda o: np.sum((o.action - np.clip(o.action, -1.0, 1.0)) ** 2, axis=-1),
 }
-"""Decision-level reward terms by name: the team's new reachable coverage, delta-v, closeness inside the margin, collisions."""
+"""Decision-level reward terms by name: the team's new reachable coverage, delta-v, closeness inside the margin,
+collisions, the clipped action's squared size (a goal-velocity change under ``action=velocity_change``: the zero
+action coasts) and the raw action's squared excess beyond [-1, 1] (the clip hides from the other terms whatever a
+policy asks past it, so without this a policy's mean can drift out of the box at no cost)."""
 
 
 class InspectorEnv:
@@ -192,7 +199,9 @@ class InspectorEnv:
     def step(self, action: np.ndarray) -> StepResult:
         """One decision for every agent: actions [N, K, 3] in [-1, 1] (clipped), then ``decision_steps`` pilot steps."""
         core, icfg = self.core, self.config.inspector
-        action = np.clip(check_array("action", action, (self.n_envs, self.n_agents, 3)), -1.0, 1.0)
+        raw = check_array("action", action, (self.n_envs, self.n_agents, 3))
+        raw = np.clip(raw, -self.config.action_clip, self.config.action_clip)  # a huge action costs a bounded raw_action
+        action = np.clip(raw, -1.0, 1.0)
         move = action * icfg.max_move
         if icfg.action_frame == "viewpoint":
             move = np.einsum("nkij,nkj->nki", self.action_frame, move)
@@ -224,7 +233,7 @@ class InspectorEnv:
         self.goal, self.goal_velocity = end, velocity  # the standoff's push-out stops what it takes off the move
         self.decision_count += 1
         outcome = DecisionOutcome(core.coverage.coverage_reachable() - coverage_before, self.world.fuel_delta_v - fuel_before,
-                                  clearance, self.config.safety_margin, collided)
+                                  clearance, self.config.safety_margin, collided, raw)
         components = {name: w * DECISION_TERMS[name](outcome) for name, w in self.reward_weights.items()}
         reward = sum(components.values()) * self.active  # frozen agents earn nothing
         truncated = np.repeat((self.decision_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
