@@ -380,16 +380,16 @@ def test_greedy_flies_the_same_first_decision_whatever_the_action_asks():
     np.testing.assert_allclose(goals[1], goals[0], atol=1e-9)
 
 
-def test_the_action_terms_price_the_clipped_action_and_the_raw_excess_by_hand():
+def test_the_action_terms_price_the_clipped_actions_size_and_the_raw_excess_by_hand():
     weights = {"coverage": 0.0, "delta_v": 0.0, "proximity": 0.0, "collision": 0.0, "action": -2.0, "raw_action": -0.5}
     env = build_core(replace(VENUS, inspector=InspectorConfig(action="velocity_change", reward=weights)), n_envs=2, seed=0)
     env.reset()
     action = np.zeros((2, 3, 3))
-    action[0, 0] = [2.0, 0.5, -3.0]  # clipped to [1, 0.5, -1]: |.|^2 = 2.25; excess [1, 0, -2]: 5
+    action[0, 0] = [2.0, 0.5, -3.0]  # clipped to [1, 0.5, -1]: |.| = 1.5; excess [1, 0, -2]: |.|^2 = 5
     action[1, 2] = [1e6, 0.0, 0.0]   # held at env.action_clip = 10 first: excess 9, squared 81
     res = env.step(action)
     expected_action, expected_raw = np.zeros((2, 3)), np.zeros((2, 3))
-    expected_action[0, 0], expected_raw[0, 0] = 2.25, 5.0
+    expected_action[0, 0], expected_raw[0, 0] = 1.5, 5.0
     expected_action[1, 2], expected_raw[1, 2] = 1.0, 81.0
     np.testing.assert_allclose(res.info["reward_terms"]["action"], -2.0 * expected_action)
     np.testing.assert_allclose(res.info["reward_terms"]["raw_action"], -0.5 * expected_raw)

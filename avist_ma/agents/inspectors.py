@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from avist_ma.coverage.assignment import KEEP, REACH, ViewpointAssignment
+from avist_ma.sim.rotations import clip_norm
 
 
 class RandomInspector:
@@ -74,7 +75,7 @@ class GreedyInspector:
             step = np.minimum(step, np.sqrt(2.0 * icfg.max_accel * distance) * icfg.decision_seconds)
         action = offset / np.maximum(distance, 1e-12) * step / max_move
         if icfg.action == "velocity_change":  # the env reads the change from the goal's last velocity
-            action = action - env.goal_velocity * icfg.decision_seconds / max_move
+            action = clip_norm((action * max_move / icfg.decision_seconds - env.goal_velocity) / env.velocity_step, 1.0)
         if icfg.action_frame == "viewpoint":  # the env reads moves in each agent's frame
             action = np.einsum("nkji,nkj->nki", env.action_frame, action)
         return action

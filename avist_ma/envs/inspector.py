@@ -2,7 +2,8 @@
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
 ``max_move`` m (or, with ``action=velocity_change``, changes its goal's velocity by up to
-``max_move / decision_seconds``), in its viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
+``max_move / decision_seconds``, or ``max_accel * decision_seconds`` where that is less), in its
+viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
 viewpoint it observes, or its assigned one with ``frame_viewpoint=assigned``, or toward the nearest
 surface once no candidate has anything left to see; z as near the outward surface normal as allowed;
 the frame depends on nothing the target's orientation changes, so a policy carries over to other
@@ -70,12 +71,13 @@ DECISION_TERMS = {
     "delta_v": lambda o: o.delta_v,
     "proximity": lambda o: proximity_penalty(o.clearance, o.safety_margin),
     "collision": lambda o: o.collided.astype(float),
-    "action": lambda o: np.sum(np.clip(o.action, -1.0, 1.0) ** 2, axis=-1),
+    "action": lambda o: np.linalg.norm(np.clip(o.action, -1.0, 1.0), axis=-1),
     "raw_action": lambda o: np.sum((o.action - np.clip(o.action, -1.0, 1.0)) ** 2, axis=-1),
 }
 """Decision-level reward terms by name: the team's new reachable coverage, delta-v, closeness inside the margin,
-collisions, the clipped action's squared size (a goal-velocity change under ``action=velocity_change``: the zero
-action coasts) and the raw action's squared excess beyond [-1, 1] (the clip hides from the other terms whatever a
+collisions, the clipped action's size (a goal-velocity change under ``action=velocity_change``, whose fuel grows
+with its size: not squared, which would price many small changes below one large one and a pilot chasing a goal that
+turns a little every decision spends more than one that turns once) and the raw action's squared excess beyond [-1, 1] (the clip hides from the other terms whatever a
 policy asks past it, so without this a policy's mean can drift out of the box at no cost)."""
 
 
@@ -107,6 +109,10 @@ class InspectorEnv:
         """Observations relative to each agent (``env.inspector.observation``)."""
         self.velocity_change = icfg.action == "velocity_change"
         """Actions change the goal's velocity (``env.inspector.action``), which the observation then holds."""
+        self.velocity_step = min(icfg.max_move / icfg.decision_seconds, icfg.max_accel * icfg.decision_seconds)
+        """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move / decision_seconds``,
+        or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the action's whole range
+        then stays usable)."""
         self.layout = [("position", 3)] * (not self.relative) + [("velocity", 3)] + [("goal_velocity", 3)] * self.velocity_change + [
             ("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
             ("coverage", 1), ("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)]
@@ -206,10 +212,11 @@ class InspectorEnv:
         if icfg.action_frame == "viewpoint":
             move = np.einsum("nkij,nkj->nki", self.action_frame, move)
         move = clip_norm(move, icfg.max_move) * self.active[..., None]  # at most max_move in any direction
-        if self.velocity_change:  # the action changes the goal's velocity; no action coasts at the last one
-            velocity = clip_norm(self.goal_velocity + move / icfg.decision_seconds, icfg.max_move / icfg.decision_seconds)
+        if self.velocity_change:  # the action changes the goal's velocity (by up to velocity_step); no action coasts
+            change = move / icfg.max_move * self.velocity_step
+            velocity = clip_norm(self.goal_velocity + change, icfg.max_move / icfg.decision_seconds)
             move = velocity * icfg.decision_seconds * self.active[..., None]
-        if np.isfinite(icfg.max_accel):  # the goal's velocity turns toward the asked move at a bounded rate
+        elif np.isfinite(icfg.max_accel):  # the goal's velocity turns toward the asked move at a bounded rate
             change = clip_norm(move / icfg.decision_seconds - self.goal_velocity, icfg.max_accel * icfg.decision_seconds)
             move = (self.goal_velocity + change) * icfg.decision_seconds * self.active[..., None]
         start, end = self.goal, self.project(self.goal + move)

@@ -27,7 +27,7 @@ env:
       delta_v: -0.5            # x delta-v spent, m/s
       proximity: -1.0          # x ((margin - clearance) / margin)^2 at the decision's closest
       collision: -100.0        # once, when the agent collides
-      action: 0.0              # x |clipped action|^2 (a goal-velocity change with action=velocity_change)
+      action: 0.0              # x |clipped action| (a goal-velocity change with action=velocity_change)
       raw_action: 0.0          # x |raw action - its clip to [-1, 1]|^2
   reward_params:
     tracking_scale: 0.004807692307692308   # 1/208
