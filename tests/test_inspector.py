@@ -31,7 +31,7 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     size = 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints  # the layout, by hand
     assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
     res = env.step(np.zeros((2, 3, 3)))
-    assert res.reward.shape == (2, 3) and set(res.info["reward_terms"]) == {"coverage", "delta_v", "proximity", "collision", "action", "raw_action"}
+    assert res.reward.shape == (2, 3) and set(res.info["reward_terms"]) == {"coverage", "delta_v", "goal_delta_v", "proximity", "collision", "action", "raw_action"}
     assert np.all(res.info["coverage_reachable"] > 0)  # the cameras look at the surface from the first decision
     # observations relative to each agent: vectors in its action frame (its velocity; the best viewpoint straight
     # ahead), the surface distance beyond the standoff
@@ -346,23 +346,28 @@ def test_the_goal_speeds_up_and_turns_at_max_accel():
 def test_a_velocity_change_action_coasts_and_tops_out_at_the_move_speed():
     """With ``action=velocity_change`` an action adds action * max_move / T to the goal's velocity: the zero
     action then coasts (the goal moves the same each decision), the speed stops at max_move / T, and the
-    observation holds the goal's velocity in the agent's action frame."""
-    cfg = replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change"))
+    observation holds the goal's velocity in the agent's action frame; the goal_delta_v term is each change's size."""
+    cfg = replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change",
+                                                                 reward={"goal_delta_v": -2.0}))
     env = InspectorEnv(cfg, n_envs=1, seed=2)
     obs = env.reset()
     assert obs.shape[-1] == env.observation_size == InspectorEnv(VENUS, n_envs=1, seed=2).observation_size + 3
     t, top = cfg.inspector.decision_seconds, cfg.inspector.max_move / cfg.inspector.decision_seconds
     outward = env.core.clearance.surface_normal.copy()  # away from the surface: nothing for the standoff to push out
-    steps = []
+    steps, priced = [], []
     for action in [0.4 * outward] + [0.0 * outward] * 3 + [outward] * 3:
         before = env.goal.copy()
-        obs = env.step(action).observation
+        res = env.step(action)
+        obs = res.observation
         steps.append(np.einsum("nkd,nkd->nk", env.goal - before, outward)[0])
+        priced.append(res.info["reward_terms"]["goal_delta_v"][0])
         goal_velocity = obs[..., env.observation_slices["goal_velocity"]]
         np.testing.assert_allclose(goal_velocity, np.einsum("nkji,nkj->nki", env.action_frame, env.goal_velocity), atol=1e-6)
     speed = 0.4 * top  # 0.2 m/s from the first action, kept by the three zero actions, then + 0.5 m/s per decision up to 0.5
     np.testing.assert_allclose(np.stack(steps), np.repeat([[speed * t]] * 4 + [[top * t]] * 3, 3, axis=1), atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(env.goal_velocity, axis=-1), top, atol=1e-9)
+    changes = [speed, 0.0, 0.0, 0.0, top - speed, 0.0, 0.0]  # m/s: from rest to 0.2, coasting, up to 0.5, at the cap
+    np.testing.assert_allclose(np.stack(priced), -2.0 * np.repeat(np.array(changes)[:, None], 3, axis=1), atol=1e-9)
     env.close()
 
 

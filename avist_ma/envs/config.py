@@ -53,7 +53,8 @@ class InspectorConfig:
     max_accel: float = float("inf")
     """Largest change of the goal's velocity per second, m/s^2: each decision's velocity moves from the last
     one toward the asked move by at most ``max_accel * decision_seconds``, so a team's delta-v is bounded
-    by the time it flies (inf: the goal takes each move at once)."""
+    by the time it flies (inf: the goal takes each move at once). With ``action=velocity_change`` a unit
+    action is then that bound's whole change, where it is less than ``max_move / decision_seconds``."""
     max_lead: float = float("inf")
     """Largest distance a goal may lead its craft at a decision's end (where the craft would coast to), m: a
     craft held back (by the safety filter, or lagging its pilot) is not pulled on by a goal that runs on

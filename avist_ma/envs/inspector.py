@@ -62,6 +62,9 @@ class DecisionOutcome:
     """Smallest clearance to the target or a teammate, m."""
     safety_margin: float
     collided: np.ndarray
+    goal_delta_v: np.ndarray
+    """How much the goal's velocity changed over the decision, m/s (the push-outs at the standoff and the keep-in
+    zone's edge included: what the pilot is asked to fly)."""
     action: np.ndarray
     """The policy's action before the clip to [-1, 1] (within +- ``env.action_clip``) [N, K, 3]."""
 
@@ -69,13 +72,15 @@ class DecisionOutcome:
 DECISION_TERMS = {
     "coverage": lambda o: np.broadcast_to(o.new_coverage[:, None], o.collided.shape).copy(),
     "delta_v": lambda o: o.delta_v,
+    "goal_delta_v": lambda o: o.goal_delta_v,
     "proximity": lambda o: proximity_penalty(o.clearance, o.safety_margin),
     "collision": lambda o: o.collided.astype(float),
     "action": lambda o: np.linalg.norm(np.clip(o.action, -1.0, 1.0), axis=-1),
     "raw_action": lambda o: np.sum((o.action - np.clip(o.action, -1.0, 1.0)) ** 2, axis=-1),
 }
-"""Decision-level reward terms by name: the team's new reachable coverage, delta-v, closeness inside the margin,
-collisions, the clipped action's size (a goal-velocity change under ``action=velocity_change``, whose fuel grows
+"""Decision-level reward terms by name: the team's new reachable coverage, delta-v, the goal's velocity change (the
+delta-v the pilot will spend follows it over the next seconds; this prices it at the decision that asks it), closeness
+inside the margin, collisions, the clipped action's size (a goal-velocity change under ``action=velocity_change``, whose fuel grows
 with its size: not squared, which would price many small changes below one large one and a pilot chasing a goal that
 turns a little every decision spends more than one that turns once) and the raw action's squared excess beyond [-1, 1] (the clip hides from the other terms whatever a
 policy asks past it, so without this a policy's mean can drift out of the box at no cost)."""
@@ -237,10 +242,12 @@ class InspectorEnv:
             res = core.step(self.pilot(core, core.observe()))
             collided |= res.terminated
             clearance = np.minimum(clearance, np.minimum(core.status.target_distance, core.status.agent_distance))
+        goal_delta_v = np.linalg.norm(velocity - self.goal_velocity, axis=-1) * self.active
         self.goal, self.goal_velocity = end, velocity  # the standoff's push-out stops what it takes off the move
         self.decision_count += 1
-        outcome = DecisionOutcome(core.coverage.coverage_reachable() - coverage_before, self.world.fuel_delta_v - fuel_before,
-                                  clearance, self.config.safety_margin, collided, raw)
+        outcome = DecisionOutcome(new_coverage=core.coverage.coverage_reachable() - coverage_before,
+                                  delta_v=self.world.fuel_delta_v - fuel_before, clearance=clearance,
+                                  safety_margin=self.config.safety_margin, collided=collided, goal_delta_v=goal_delta_v, action=raw)
         components = {name: w * DECISION_TERMS[name](outcome) for name, w in self.reward_weights.items()}
         reward = sum(components.values()) * self.active  # frozen agents earn nothing
         truncated = np.repeat((self.decision_count >= self.episode_limit)[:, None], self.n_agents, axis=1)

@@ -25,6 +25,7 @@ env:
     reward:                    # per decision, weight x term (DECISION_TERMS there)
       coverage: 100.0          # x newly seen reachable area / reachable area (the team's, to every agent)
       delta_v: -0.5            # x delta-v spent, m/s
+      goal_delta_v: 0.0        # x change of the goal's velocity, m/s (priced when asked; the pilot spends it later)
       proximity: -1.0          # x ((margin - clearance) / margin)^2 at the decision's closest
       collision: -100.0        # once, when the agent collides
       action: 0.0              # x |clipped action| (a goal-velocity change with action=velocity_change)
