@@ -371,6 +371,26 @@ def test_a_velocity_change_action_coasts_and_tops_out_at_the_move_speed():
     env.close()
 
 
+def test_under_max_accel_a_unit_velocity_change_is_the_bounds_whole_change():
+    """With ``action=velocity_change`` and ``max_accel`` a unit action adds max_accel * T to the goal's velocity (not
+    the 0.5 m/s it would add without the bound), half an action half that, and the zero action coasts."""
+    accel = 0.1
+    cfg = replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change",
+                                                                 max_accel=accel))
+    env = InspectorEnv(cfg, n_envs=1, seed=2)
+    env.reset()
+    t = cfg.inspector.decision_seconds
+    assert env.velocity_step == accel * t
+    outward = env.core.clearance.surface_normal.copy()
+    speeds = []
+    for action in [outward, outward, 0.5 * outward, 0.0 * outward]:
+        before = env.goal.copy()
+        env.step(action)
+        speeds.append(np.einsum("nkd,nkd->nk", env.goal - before, outward)[0] / t)
+    np.testing.assert_allclose(np.stack(speeds), np.repeat([[0.1], [0.2], [0.25], [0.25]], 3, axis=1), atol=1e-9)
+    env.close()
+
+
 def test_greedy_flies_the_same_first_decision_whatever_the_action_asks():
     """From rest a velocity change is the move itself, so greedy's first goals are the same in both action modes."""
     goals = []

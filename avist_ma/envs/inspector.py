@@ -79,11 +79,12 @@ DECISION_TERMS = {
     "raw_action": lambda o: np.sum((o.action - np.clip(o.action, -1.0, 1.0)) ** 2, axis=-1),
 }
 """Decision-level reward terms by name: the team's new reachable coverage, delta-v, the goal's velocity change (the
-delta-v the pilot will spend follows it over the next seconds; this prices it at the decision that asks it), closeness
-inside the margin, collisions, the clipped action's size (a goal-velocity change under ``action=velocity_change``, whose fuel grows
-with its size: not squared, which would price many small changes below one large one and a pilot chasing a goal that
-turns a little every decision spends more than one that turns once) and the raw action's squared excess beyond [-1, 1] (the clip hides from the other terms whatever a
-policy asks past it, so without this a policy's mean can drift out of the box at no cost)."""
+delta-v the pilot will spend follows it over the next seconds; this prices it at the decision that asks it),
+closeness inside the margin, collisions, the clipped action's size (a goal-velocity change under
+``action=velocity_change``, whose fuel grows with its size; not squared, which would price many small changes below
+one large one, where a pilot chasing a goal that turns a little every decision spends more than one that turns once)
+and the raw action's squared excess beyond [-1, 1] (the clip hides from the other terms whatever a policy asks past
+it, so without this a policy's mean can drift out of the box at no cost)."""
 
 
 class InspectorEnv:
@@ -115,9 +116,9 @@ class InspectorEnv:
         self.velocity_change = icfg.action == "velocity_change"
         """Actions change the goal's velocity (``env.inspector.action``), which the observation then holds."""
         self.velocity_step = min(icfg.max_move / icfg.decision_seconds, icfg.max_accel * icfg.decision_seconds)
-        """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move / decision_seconds``,
-        or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the action's whole range
-        then stays usable)."""
+        """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move /
+        decision_seconds``, or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the
+        action's whole range then stays usable)."""
         self.layout = [("position", 3)] * (not self.relative) + [("velocity", 3)] + [("goal_velocity", 3)] * self.velocity_change + [
             ("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
             ("coverage", 1), ("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)]
@@ -247,7 +248,8 @@ class InspectorEnv:
         self.decision_count += 1
         outcome = DecisionOutcome(new_coverage=core.coverage.coverage_reachable() - coverage_before,
                                   delta_v=self.world.fuel_delta_v - fuel_before, clearance=clearance,
-                                  safety_margin=self.config.safety_margin, collided=collided, goal_delta_v=goal_delta_v, action=raw)
+                                  safety_margin=self.config.safety_margin, collided=collided, goal_delta_v=goal_delta_v,
+                                  action=raw)
         components = {name: w * DECISION_TERMS[name](outcome) for name, w in self.reward_weights.items()}
         reward = sum(components.values()) * self.active  # frozen agents earn nothing
         truncated = np.repeat((self.decision_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
