@@ -1,6 +1,6 @@
 """What a trained inspector does by how far its viewpoint is: its mean move and height by route length.
 
-    python benchmarks/inspector_actions.py CHECKPOINT|greedy|random [--target iss] [--episodes 4] [--cap M] [--set KEY=VALUE ...]
+    python benchmarks/inspector_actions.py CHECKPOINT|greedy|random|zero [--target iss] [--episodes 4] [--cap M] [--set KEY=VALUE ...]
 
 Flies ``--episodes`` episodes of 600 s (one batch, seed 1000) and bins every decision of every agent by the
 route length to the viewpoint its action frame points at (the first viewpoint it observes): the mean action
@@ -8,7 +8,9 @@ in its frame (x toward the viewpoint, z near the outward normal), its size, and 
 beyond the standoff. ``--cap`` saturates the route and patch distances the policy reads (not the env's own,
 which ``--set env.inspector.distance_cap=...`` sets), the screen behind ``docs/results.md``'s distance cap.
 Prints a table, the final reachable coverage per episode, and where the fuel goes: delta-v per agent against the
-summed change of its goal's velocity (what the pilot is asked to fly) and the mean norm of the clipped action. The
+summed change of its goal's velocity (what the pilot is asked to fly) and the mean norm of the clipped action, and
+minute by minute the fuel spent, the coverage and the goal's mean speed (``zero``: the zero action, a goal that
+holds still from the start, or coasts under ``action=velocity_change``). The
 actions are what ``experiment=inspector``'s ``env.inspector.action`` says (a goal-velocity change by default;
 ``--set env.inspector.action=move`` for a checkpoint trained on goal moves).
 """
@@ -42,12 +44,18 @@ def main() -> None:
     args = parser.parse_args()
     cfg, _ = composed(["experiment=inspector", f"target={args.target}", *args.set])
     env = build_core(replace(cfg, auto_reset=False, target_mix=()), n_envs=args.episodes, seed=1000)
-    policy = make_policy(args.checkpoint) if args.checkpoint in ("greedy", "random") else load_checkpoint_policy(args.checkpoint)
+    if args.checkpoint == "zero":
+        policy = lambda env, obs: np.zeros((env.n_envs, env.n_agents, 3))  # noqa: E731
+    elif args.checkpoint in ("greedy", "random"):
+        policy = make_policy(args.checkpoint)
+    else:
+        policy = load_checkpoint_policy(args.checkpoint)
+    per_minute = max(1, int(round(60.0 / env.step_seconds)))
     sl = env.observation_slices
     obs = env.observe()
     velocity_change, last_velocity = np.zeros((env.n_envs, env.n_agents)), env.goal_velocity.copy()
-    actions, routes, shares, heights = [], [], [], []
-    for _ in range(env.max_steps):
+    actions, routes, shares, heights, minutes = [], [], [], [], []
+    for step in range(env.max_steps):
         seen = obs.copy()
         for part in ("viewpoints", "unseen_patches"):  # distances are every 5th value from the 4th (a view: set in place)
             block = seen[..., sl[part]]
@@ -61,6 +69,9 @@ def main() -> None:
         obs = env.step(action).observation
         velocity_change += np.linalg.norm(env.goal_velocity - last_velocity, axis=-1)
         last_velocity = env.goal_velocity.copy()
+        if (step + 1) % per_minute == 0:
+            minutes.append(((step + 1) * env.step_seconds, env.world.fuel_delta_v.mean(), env.coverage.coverage_reachable().mean(),
+                            np.linalg.norm(env.goal_velocity, axis=-1).mean()))
     a, d, valid, h = np.array(actions), np.array(routes), np.array(shares) > 0, np.array(heights)
     print(f"{args.target}, {args.checkpoint}, cap {args.cap:g} m: reachable coverage at 600 s per episode "
           f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s per agent "
@@ -73,6 +84,10 @@ def main() -> None:
             mean = a[m].mean(0)
             print(f"| {lo:g}-{hi:g} | {m.sum()} | {mean[0]:+.2f} | {mean[1]:+.2f} | {mean[2]:+.2f} | "
                   f"{np.linalg.norm(a[m], axis=-1).mean():.2f} | {h[m].mean():.1f} |")
+    print("| time (s) | delta-v so far (m/s per agent) | reachable coverage | goal speed (m/s) |")
+    print("|---|---|---|---|")
+    for t, fuel, cov, speed in minutes:
+        print(f"| {t:g} | {fuel:.1f} | {cov:.3f} | {speed:.2f} |")
     env.close()
 
 
