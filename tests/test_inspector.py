@@ -31,7 +31,8 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     size = 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints  # the layout, by hand
     assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
     res = env.step(np.zeros((2, 3, 3)))
-    assert res.reward.shape == (2, 3) and set(res.info["reward_terms"]) == {"coverage", "delta_v", "goal_delta_v", "proximity", "collision", "action", "raw_action"}
+    assert res.reward.shape == (2, 3)
+    assert set(res.info["reward_terms"]) == {"coverage", "delta_v", "goal_delta_v", "proximity", "collision", "action", "raw_action"}
     assert np.all(res.info["coverage_reachable"] > 0)  # the cameras look at the surface from the first decision
     # observations relative to each agent: vectors in its action frame (its velocity; the best viewpoint straight
     # ahead), the surface distance beyond the standoff

@@ -110,7 +110,8 @@ class InspectorEnv:
         self.episode_limit = np.full(self.n_envs, self.max_steps)
         self.decision_count = np.zeros(self.n_envs, dtype=np.int64)
         self.action_size = 3
-        """A goal move (units of ``max_move``) or goal-velocity change (units of ``max_move / decision_seconds``) in the action frame (:attr:`action_frame` or the target's axes)."""
+        """A goal move (units of ``max_move``) or goal-velocity change (units of :attr:`velocity_step`) in the action
+        frame (:attr:`action_frame` or the target's axes)."""
         self.relative = icfg.observation == "relative"
         """Observations relative to each agent (``env.inspector.observation``)."""
         self.velocity_change = icfg.action == "velocity_change"
