@@ -46,6 +46,13 @@ class ControllerConfig:
     """Share of each morphology's pure-force (pure-torque) authority the loops may ask for."""
     feedforward: bool = True
     """Add the goal's velocity, acceleration and angular velocity (finite differences)."""
+    translation_feedforward: bool = True
+    """With ``feedforward``, add the goal's velocity and acceleration (False: its angular velocity alone). Off,
+    the position loop alone pulls the craft along a moving goal, a lag of speed / (bandwidth / 2) behind it, and
+    does not chase the steps of a goal's velocity that are beyond the thrusters' authority (the inspector's
+    decisions ask up to 0.5 m/s in 1 s of a craft that has about 0.13 m/s^2): chasing them, the craft falls
+    behind, then overshoots the goal's speed to catch up and brakes back, half again the goal's own velocity
+    change (``env.inspector.pilot_feedforward``)."""
     feedforward_filter_s: float = 0.5
     """Time constant of the low-pass on the fed-forward acceleration and angular velocity, s:
     goal paths are polylines and look-at attitudes switch between surfaces, so the raw
@@ -204,6 +211,8 @@ class TrackingController:
         accel = cfg.authority_fraction * t["accel"].reshape(n, k)
         alpha = cfg.authority_fraction * t["alpha"].reshape(n, k)
         goal_velocity, goal_accel, goal_omega = self._goal_rates(step_count, dt, goal_position, goal_rotation)
+        if not cfg.translation_feedforward:
+            goal_velocity, goal_accel = np.zeros_like(goal_velocity), np.zeros_like(goal_accel)
         rotation = quat_to_matrix(quaternion)
 
         # position loop: critically damped at the bandwidth (velocity gain 2w, position gain w/2)

@@ -67,6 +67,12 @@ class InspectorConfig:
     pilot: str = "controller"
     """Who flies the goals: ``controller`` (the classical one), ``default`` (the PPO pilot shipped in
     the package) or a PPO checkpoint path."""
+    pilot_feedforward: bool = False
+    """Whether the controller pilot feeds the goal's velocity and acceleration forward (its
+    ``translation_feedforward``). Off, it follows the goal's position with a lag (0.5 m at 0.5 m/s) instead of
+    chasing each decision's step of the goal's velocity: the greedy inspector on the Gateway spends about half
+    the delta-v for the same coverage (``docs/results.md``). The PPO pilots always observe the goal's velocity
+    (they were trained with it)."""
     patches: int = 4
     """Nearest patches with unseen reachable area in each observation."""
     viewpoints: int = 4
@@ -138,6 +144,8 @@ class InspectorConfig:
             raise ValueError(f"observation={self.observation!r} is invalid; expected relative or absolute")
         if not isinstance(self.routes, bool):
             raise ValueError(f"routes={self.routes!r} is invalid; expected true or false")
+        if not isinstance(self.pilot_feedforward, bool):
+            raise ValueError(f"pilot_feedforward={self.pilot_feedforward!r} is invalid; expected true or false")
         if self.pilot not in ("controller", "default") and not str(self.pilot).endswith(".pt"):
             raise ValueError(f"pilot={self.pilot!r} is invalid; expected controller, default or a PPO checkpoint (.pt)")
 

@@ -102,7 +102,7 @@ class InspectorEnv:
             raise ValueError(f"env.inspector.decision_seconds={icfg.decision_seconds!r} is invalid; expected a whole number "
                              f"of control steps ({dt:g} s each)")
         self.decision_steps = int(round(steps))
-        self.pilot = pilot if pilot is not None else make_pilot(icfg.pilot)
+        self.pilot = pilot if pilot is not None else make_pilot(icfg.pilot, feedforward=icfg.pilot_feedforward)
         self.n_envs, self.n_agents = self.core.n_envs, self.core.n_agents
         self.world, self.target, self.coverage, self.active = self.core.world, self.core.target, self.core.coverage, self.core.active
         self.max_steps = self.core.max_steps // self.decision_steps
@@ -359,12 +359,13 @@ class TorchScriptPilot:
             return self.module(rows).double().numpy().reshape(n, k, -1)
 
 
-def make_pilot(spec: str):
-    """``controller`` (the classical controller), ``default`` (the shipped PPO pilot) or a TorchScript pilot file."""
+def make_pilot(spec: str, feedforward: bool = False):
+    """``controller`` (the classical controller; ``feedforward``: of the goal's velocity and acceleration too),
+    ``default`` (the shipped PPO pilot) or a TorchScript pilot file."""
     if spec == "controller":
-        from avist_ma.agents.controller import TrackingController  # the classical pilot (it imports nothing of envs)
+        from avist_ma.agents.controller import ControllerConfig, TrackingController  # the classical pilot (it imports nothing of envs)
 
-        return TrackingController()
+        return TrackingController(ControllerConfig(translation_feedforward=feedforward))
     if spec == "default":
         return TorchScriptPilot(PILOT_DIR / "track_ppo.pt")
     return TorchScriptPilot(spec)
