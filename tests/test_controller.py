@@ -97,6 +97,26 @@ def test_station_keeping_recovers_from_each_default_push_within_5_s():
     world.close()
 
 
+@pytest.mark.parametrize("feedforward", [True, False])
+def test_a_goal_at_constant_velocity_is_tracked_exactly_or_with_the_position_loops_lag(feedforward):
+    """Goal moving at v along x: fed forward, the craft sits on it; without the translation feed-forward the position
+    loop alone carries it, so in steady state (wn / 2) e = v: a lag of 2 v / wn behind the goal, no thrust along x."""
+    n, team, v = 1, ["1U", "3U", "6U", "12U"], 0.05
+    world = World(n, team, WorldConfig(), seed=0)
+    start = np.array([[3.0 * j, 0.0, 0.0] for j in range(4)])[None]
+    world.reset(np.arange(n), position=start, quaternion=np.tile([1.0, 0, 0, 0], (n, 4, 1)))
+    cfg = ControllerConfig(translation_feedforward=feedforward)
+    ctrl, goal_rot, dt = TrackingController(cfg), np.tile(np.eye(3), (n, 4, 1, 1)), world.control_dt
+    for step in range(int(60.0 / dt)):  # many time constants of the 1 s position loop
+        goal, seen_from = start + np.array([v * step * dt, 0.0, 0.0]), world.position.copy()
+        world.step(ctrl.command(world.morphologies, world.step_count, dt, world.position, world.quaternion,
+                                world.linear_velocity, world.angular_velocity_body, goal, goal_rot))
+    expected = 0.0 if feedforward else 2 * v / cfg.position_bandwidth
+    np.testing.assert_allclose((goal - seen_from)[..., 0], expected, atol=1e-6)  # the lag the last command saw
+    np.testing.assert_allclose(world.linear_velocity, np.broadcast_to([v, 0.0, 0.0], (n, 4, 3)), atol=1e-6)
+    world.close()
+
+
 def test_controller_config_is_validated():
     with pytest.raises(ValueError, match="position_bandwidth"):
         ControllerConfig(position_bandwidth=0.0)

@@ -472,6 +472,7 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.max_range=4", "env.inspector.max_range=4.0 is invalid for target 'venus_express': its viewpoints lie "
                                       "standoff + clearance + viewpoint_lift = 5 m off the surface"),
         ("env.inspector.max_accel=0", "env.inspector.max_accel=0.0 is invalid; expected a positive number (m/s^2) or inf"),
+        ("env.inspector.pilot_feedforward=2", "env.inspector.pilot_feedforward=2 is invalid; expected true or false"),
         ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
     ],
 )
@@ -489,6 +490,28 @@ def test_bad_decisions_are_refused_with_a_clear_error():
     bad[0, 1, 2] = np.nan
     with pytest.raises(ValueError, match=r"action: non-finite value nan at index \(0, 1, 2\)"):
         env.step(bad)
+    env.close()
+
+
+@pytest.mark.parametrize("feedforward", [False, True])
+def test_the_controller_pilot_lags_a_coasting_goal_unless_it_feeds_the_goals_velocity_forward(feedforward):
+    """A goal coasting away from Venus Express at 0.1 m/s (one unit velocity change outward, then zero actions): the
+    controller pilot settles on it with ``pilot_feedforward``, and 2 v / bandwidth = 0.1 m behind it without (its
+    position loop alone)."""
+    cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=60.0, auto_reset=False,
+                    inspector=InspectorConfig(action="velocity_change", action_frame="target", max_move=0.1, max_range=float("inf"),
+                                              pilot_feedforward=feedforward))
+    env = InspectorEnv(cfg, n_envs=1, seed=0)
+    assert env.pilot.config.translation_feedforward is feedforward
+    outward = env.goal / np.linalg.norm(env.goal, axis=-1, keepdims=True)  # from the target's centre, at the origin
+    env.step(outward)
+    for _ in range(30):
+        res = env.step(np.zeros((1, 2, 3)))
+    np.testing.assert_allclose(env.goal_velocity, 0.1 * outward, atol=1e-12)  # nothing pushed it: it coasts
+    # the lag the last control step's command saw: the craft has flown one more step since
+    lag = np.sum((env.goal - env.world.position) * outward, axis=-1) + 0.1 * env.world.control_dt
+    np.testing.assert_allclose(lag, 0.0 if feedforward else 2 * 0.1 / env.pilot.config.position_bandwidth, atol=2e-3)
+    assert not res.terminated.any()
     env.close()
 
 

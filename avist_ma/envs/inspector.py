@@ -136,6 +136,10 @@ class InspectorEnv:
         bounds = self.core.target.mesh.bounds
         self.keep_in = (bounds[0] - icfg.max_range, bounds[1] + icfg.max_range)
         """The flight zone's box [2, 3] in the target frame, m: goals stay inside it."""
+        radius = np.array([[m.circumradius for m in team] for team in self.world.morphologies])
+        self.goal_separation = radius[:, :, None] + radius[:, None] + config.safety.margin + icfg.clearance
+        """Least distance between two agents' goals [N, K, K], m: their bounding spheres, the safety filter's margin
+        and ``clearance`` (:meth:`keep_apart`)."""
         self.goal = self.core.goal_position.copy()
         """Each agent's goal at the end of the last decision [N, K, 3], m."""
         self.goal_velocity = np.zeros_like(self.goal)
@@ -231,6 +235,7 @@ class InspectorEnv:
             coast = self.world.position + self.world.linear_velocity * icfg.decision_seconds
             lead = clip_norm(end - coast, icfg.max_lead)
             end = np.where(self.active[..., None], self.project(coast + lead), end)
+        end = self.keep_apart(end)
         look_from, self.look = self.look, core.goals.surface_direction(end)
         turn = np.arccos(np.clip(np.sum(look_from * self.look, axis=-1, keepdims=True), -1.0, 1.0))
         velocity = (end - start) / icfg.decision_seconds
@@ -265,6 +270,26 @@ class InspectorEnv:
                 info["reset_envs"] = done
                 observation = self.reset(np.flatnonzero(done))
         return StepResult(observation, reward.astype(np.float32), collided, truncated, info)
+
+    def keep_apart(self, goals: np.ndarray, iterations: int = 3) -> np.ndarray:
+        """Active agents' goals [N, K, 3] pushed apart to at least :attr:`goal_separation` between each pair (each
+        moves half the shortfall, then back into the flight zone; ``iterations`` rounds). Two crafts sent to goals
+        closer than the safety filter's margin never settle: the filter brakes one, its pilot pulls it back, and
+        the pair spends fuel on that every second (the greedy team on Venus Express spent 60 of its 93 m/s so
+        after its coverage was done)."""
+        k = np.arange(self.n_agents)
+        for _ in range(iterations):
+            offset = goals[:, :, None] - goals[:, None]  # [N, K, K, 3]: from goal j to goal i
+            dist = np.linalg.norm(offset, axis=-1)
+            short = np.maximum(self.goal_separation - dist, 0.0)
+            short[:, k, k] = 0.0
+            if not short.any():
+                break
+            side = np.sign(k[:, None] - k[None, :])[None, :, :, None] * np.array([1.0, 0.0, 0.0])  # goals that coincide
+            away = np.where(dist[..., None] > 1e-9, offset / np.maximum(dist[..., None], 1e-9), side)
+            push = 0.5 * np.einsum("nij,nijd->nid", short, away) * self.active[..., None]
+            goals = np.where(self.active[..., None], self.project(goals + push), goals)
+        return goals
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """``points`` [..., 3] in the flight zone: within ``max_range`` of the target's bounding box (clamped onto
