@@ -515,6 +515,29 @@ def test_the_controller_pilot_lags_a_coasting_goal_unless_it_feeds_the_goals_vel
     env.close()
 
 
+def test_teammates_goals_are_pushed_apart_to_their_separation_each_by_half_the_shortfall():
+    """In free space (10 m beyond Venus Express's box, the flight zone 15 m) two goals 0.5 m apart end exactly their
+    separation apart (bounding spheres + the filter's margin + clearance), about the same midpoint; a third far away
+    stays; in a decision two agents asked to the same goal end apart and outside the standoff."""
+    env = InspectorEnv(VENUS, n_envs=1, seed=0)
+    far = env.target.mesh.bounds[1] + np.array([10.0, 0.0, 0.0])
+    goals = np.array([[far, far + [0.0, 0.5, 0.0], far + [0.0, 0.0, 4.0 + env.goal_separation.max()]]])
+    apart = env.keep_apart(goals.copy())
+    sep = env.goal_separation[0, 0, 1]
+    radii = [m.circumradius for m in env.world.morphologies[0][:2]]
+    assert sep == pytest.approx(sum(radii) + VENUS.safety.margin + VENUS.inspector.clearance)
+    np.testing.assert_allclose(np.linalg.norm(apart[0, 0] - apart[0, 1]), sep, rtol=1e-12)
+    np.testing.assert_allclose(apart[0, :2].mean(axis=0), goals[0, :2].mean(axis=0), atol=1e-12)
+    np.testing.assert_array_equal(apart[0, 2], goals[0, 2])
+
+    env.goal[0, 1] = env.goal[0, 0]  # the next decision starts both goals at one point; the zero action holds them there
+    env.step(np.zeros((1, 3, 3)))
+    gap = np.linalg.norm(env.goal[0, 0] - env.goal[0, 1])
+    assert gap >= 0.9 * env.goal_separation[0, 0, 1], (gap, env.goal_separation[0, 0, 1])
+    assert (env.core.field.distance(env.goal.reshape(-1, 3)) >= env.core.standoff + VENUS.inspector.clearance - 1e-2).all()
+    env.close()
+
+
 def test_the_shipped_pilot_loads_and_tracks_the_capsule():
     """The PPO pilot in avist_ma/pilots/ (TorchScript, no network) flies the capsule with the mixed team
     within the error avist_ma/pilots/README.md states (0.15 m after the 20 s spawn transient)."""
