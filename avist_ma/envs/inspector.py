@@ -10,10 +10,10 @@ the frame depends on nothing the target's orientation changes, so a policy carri
 targets) or in the target's axes (``action_frame=target``). The goal is kept outside the standoff
 (+ ``clearance``), within ``max_range`` of the target's bounding box and ``max_lead`` of its craft
 (off by default) and apart from its teammates' goals (:meth:`InspectorEnv.keep_apart`), its velocity
-changes by at most ``max_accel`` per second (off by default), and its attitude points the camera at the nearest surface. Over the decision the goal ramps from where it
-was to where it is going and the camera turns from its old look direction to the new one (a steady
-velocity and turn the pilot can follow) while the pilot, the classical controller or a thrust-level
-PPO policy, flies it at the control rate.
+changes by at most ``max_accel`` per second (off by default), and its attitude points the camera at the
+nearest surface. Over the decision the goal ramps from where it was to where it is going and the camera
+turns from its old look direction to the new one (a steady velocity and turn the pilot can follow) while
+the pilot, the classical controller or a thrust-level PPO policy, flies it at the control rate.
 
 What an agent observes of the unseen surface: the nearest patches with unseen reachable area
 (:class:`~avist_ma.coverage.patches.UnseenPatches`) and the candidate viewpoints that would see
