@@ -8,7 +8,9 @@ in its frame (x toward the viewpoint, z near the outward normal), its size, and 
 beyond the standoff. ``--cap`` saturates the route and patch distances the policy reads (not the env's own,
 which ``--set env.inspector.distance_cap=...`` sets), the screen behind ``docs/results.md``'s distance cap.
 Prints a table, the final reachable coverage per episode, and where the fuel goes: delta-v per agent against the
-summed change of its goal's velocity (what the pilot is asked to fly) and the mean norm of the clipped action, and
+summed change of its goal's velocity (what the pilot is asked to fly) and the mean norm of the clipped action, the
+net delta-v (the thrusts' vector sum, what the path itself needs) and the share of control steps in which the safety
+filter changed the pilot's command, and
 minute by minute the fuel spent, the coverage and the goal's mean speed (``zero``: the zero action, a goal that
 holds still from the start, or coasts under ``action=velocity_change``). The
 actions are what ``experiment=inspector``'s ``env.inspector.action`` says (a goal-velocity change by default;
@@ -76,6 +78,8 @@ def main() -> None:
     print(f"{args.target}, {args.checkpoint}, cap {args.cap:g} m: reachable coverage at 600 s per episode "
           f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s per agent "
           f"for {velocity_change.mean():.1f} m/s of goal-velocity change, mean action norm {np.linalg.norm(a, axis=-1).mean():.2f}")
+    print(f"net delta-v (the thrusts' vector sum) {env.world.net_delta_v.mean():.1f} m/s per agent; the safety filter changed "
+          f"{env.core.safety_interventions.mean() / (env.max_steps * env.decision_steps):.1%} of the control steps' commands")
     print("| route length (m) | decisions | forward | y | z (normal) | move size | surface distance (m) |")
     print("|---|---|---|---|---|---|---|")
     for lo, hi in BINS:

@@ -321,3 +321,24 @@ def test_safety_filter_brakes_for_a_teammate_closing_fast_behind_a_nearer_one():
         closest = min(closest, *(np.linalg.norm(p[i] - p[j]) - radius[i] - radius[j] for i, j in head_on))
     world.close()
     assert closest >= margin - 0.02, f"head-on sphere gap fell to {closest:.3f} m"
+
+
+def test_the_core_counts_the_control_steps_its_filter_changed_and_forgets_them_at_reset():
+    """Two crafts coasting head-on at 0.5 m/s each, 6 m apart, with the zero command: the filter must brake them
+    (1 m/s closing needs about 8 m at the counted brake acceleration), and the count is the steps it did so."""
+    from avist_ma.envs import BatchedEnv, EnvConfig
+
+    env = BatchedEnv(EnvConfig(task="track", target=None, n_agents=2, auto_reset=False, safety=SafetyFilterConfig(enabled=True)),
+                     n_envs=1, seed=0)
+    position = np.array([[[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]])
+    env.world.reset([0], position=position, linear_velocity=np.array([[[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]]]))
+    env.sync()
+    steps = np.zeros((1, 2), dtype=np.int64)
+    for _ in range(50):
+        env.step(-np.ones((1, 2, 8)))  # every thruster off
+        steps += env.safety_intervened
+    assert steps.min() > 0
+    np.testing.assert_array_equal(env.safety_interventions, steps)
+    env.reset()
+    assert not env.safety_interventions.any()
+    env.close()

@@ -108,6 +108,8 @@ class BatchedEnv:
         self._goal_error_cache = None  # the step's goal errors, shared by rewards and the observation that follows
         self._frozen_pose: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
         self.safety_intervened = np.zeros((n, k), dtype=bool)
+        self.safety_interventions = np.zeros((n, k), dtype=np.int64)
+        """Control steps this episode in which the safety filter changed each agent's command."""
         self.camera_on = np.ones((n, k), dtype=bool)
         """Cameras that count toward coverage (scenarios switch one off); all on after a reset."""
         self.reset()
@@ -166,6 +168,7 @@ class BatchedEnv:
             teams = [[self._morph_set[j] for j in self._rngs[i].integers(0, len(self._morph_set), self.n_agents)] for i in ids]
         self.world.reset(ids, morphologies=teams)
         self.camera_on[ids] = True
+        self.safety_interventions[ids] = 0
         for i in ids:
             self.goals.new_episode(i, self._rngs[i])
         self.goals.refresh(self.world.step_count)
@@ -241,6 +244,7 @@ class BatchedEnv:
         if self.config.safety.enabled:
             normal = self.clearance.target_normal(self.world)
             command, self.safety_intervened = self.safety.apply(self.world, command, self.status.target_distance, normal)
+            self.safety_interventions += self.safety_intervened
         self.world.advance(command)  # checked above
         if not all_active:
             self._freeze_inactive()
