@@ -70,8 +70,8 @@ class InspectorConfig:
     pilot_feedforward: bool = False
     """Whether the controller pilot feeds the goal's velocity and acceleration forward (its
     ``translation_feedforward``). Off, it follows the goal's position with a lag (0.5 m at 0.5 m/s) instead of
-    chasing each decision's step of the goal's velocity: the greedy inspector on the Gateway spends about half
-    the delta-v for the same coverage (``docs/results.md``). The PPO pilots always observe the goal's velocity
+    chasing each decision's step of the goal's velocity: the greedy inspector on the Gateway spent a third less
+    delta-v for the same coverage, 50.6 against 77.2 m/s per agent (``docs/results.md``). The PPO pilots always observe the goal's velocity
     (they were trained with it)."""
     patches: int = 4
     """Nearest patches with unseen reachable area in each observation."""
