@@ -67,12 +67,13 @@ class InspectorConfig:
     pilot: str = "controller"
     """Who flies the goals: ``controller`` (the classical one), ``default`` (the PPO pilot shipped in
     the package) or a PPO checkpoint path."""
-    pilot_feedforward: bool = False
+    pilot_feedforward: bool = True
     """Whether the controller pilot feeds the goal's velocity and acceleration forward (its
-    ``translation_feedforward``). Off, it follows the goal's position with a lag (0.5 m at 0.5 m/s) instead of
-    chasing each decision's step of the goal's velocity: the greedy inspector on the Gateway spent a third less
-    delta-v for the same coverage, 50.6 against 77.2 m/s per agent (``docs/results.md``). The PPO pilots always observe the goal's velocity
-    (they were trained with it)."""
+    ``translation_feedforward``). False: it follows the goal's position with a lag (0.5 m at 0.5 m/s) instead of
+    chasing each decision's step of the goal's velocity, and the greedy inspector on the Gateway spent a third
+    less delta-v for the same coverage (50.6 against 77.2 m/s per agent). Trained with it, PPO inspectors spent a
+    third less as well but saw far less of the ISS (a median of 0.23 over six seeds, against 0.42), so it is
+    off by default (``docs/results.md``). The PPO pilots always observe the goal's velocity."""
     patches: int = 4
     """Nearest patches with unseen reachable area in each observation."""
     viewpoints: int = 4

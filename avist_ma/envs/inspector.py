@@ -384,7 +384,7 @@ class TorchScriptPilot:
             return self.module(rows).double().numpy().reshape(n, k, -1)
 
 
-def make_pilot(spec: str, feedforward: bool = False):
+def make_pilot(spec: str, feedforward: bool = True):
     """``controller`` (the classical controller; ``feedforward``: of the goal's velocity and acceleration too),
     ``default`` (the shipped PPO pilot) or a TorchScript pilot file."""
     if spec == "controller":
