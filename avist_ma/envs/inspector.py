@@ -136,10 +136,6 @@ class InspectorEnv:
         bounds = self.core.target.mesh.bounds
         self.keep_in = (bounds[0] - icfg.max_range, bounds[1] + icfg.max_range)
         """The flight zone's box [2, 3] in the target frame, m: goals stay inside it."""
-        radius = np.array([[m.circumradius for m in team] for team in self.world.morphologies])
-        self.goal_separation = radius[:, :, None] + radius[:, None] + config.safety.margin + icfg.clearance
-        """Least distance between two agents' goals [N, K, K], m: their bounding spheres, the safety filter's margin
-        and ``clearance`` (:meth:`keep_apart`)."""
         self.goal = self.core.goal_position.copy()
         """Each agent's goal at the end of the last decision [N, K, 3], m."""
         self.goal_velocity = np.zeros_like(self.goal)
@@ -170,6 +166,13 @@ class InspectorEnv:
     def observation_slices(self) -> dict[str, slice]:
         """Where each named part lies in an observation vector."""
         return terms.layout_slices(self.layout)
+
+    @property
+    def goal_separation(self) -> np.ndarray:
+        """Least distance between two agents' goals [N, K, K], m: their bounding spheres (this episode's team), the
+        safety filter's margin and ``clearance`` (:meth:`keep_apart`)."""
+        radius = self.world.circumradius
+        return radius[:, :, None] + radius[:, None] + self.config.safety.margin + self.config.inspector.clearance
 
     @property
     def step_seconds(self) -> float:
@@ -277,11 +280,11 @@ class InspectorEnv:
         closer than the safety filter's margin never settle: the filter brakes one, its pilot pulls it back, and
         the pair spends fuel on that every second (the greedy team on Venus Express spent 60 of its 93 m/s so
         after its coverage was done)."""
-        k = np.arange(self.n_agents)
+        k, separation = np.arange(self.n_agents), self.goal_separation
         for _ in range(iterations):
             offset = goals[:, :, None] - goals[:, None]  # [N, K, K, 3]: from goal j to goal i
             dist = np.linalg.norm(offset, axis=-1)
-            short = np.maximum(self.goal_separation - dist, 0.0)
+            short = np.maximum(separation - dist, 0.0)
             short[:, k, k] = 0.0
             if not short.any():
                 break
