@@ -39,10 +39,12 @@ TASKS = {"reference": (), "pilot": PILOT_TASK}
 """learn_compare's tasks by name: the reference random-walk tracking, or the pilot's departures from it."""
 
 
-def track_task(agent: str, spawn_motion: bool = True, task: str = "reference") -> tuple[EnvConfig, dict]:
-    """learn_compare's task: random-walk tracking (``TASKS[task]``), with the spawn-motion curriculum on or off."""
+def track_task(agent: str, spawn_motion: bool = True, task: str = "reference",
+               spawn_attitude: bool = True) -> tuple[EnvConfig, dict]:
+    """learn_compare's task: random-walk tracking (``TASKS[task]``), with the curriculum's spawn-motion and
+    spawn-attitude ramps on or off."""
     env_cfg, agent_cfg = composed(["task=track", f"agent={agent}", *TASKS[task]])
-    env_cfg = replace(env_cfg, curriculum_spawn_motion=spawn_motion)
+    env_cfg = replace(env_cfg, curriculum_spawn_motion=spawn_motion, curriculum_spawn_attitude=spawn_attitude)
     assert env_cfg.resolved_goal == "random_walk"
     return env_cfg, agent_cfg
 

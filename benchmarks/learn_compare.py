@@ -2,7 +2,8 @@
 
     python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3]
                                        [--train-ratio 8] [--jobs 1] [--reuse] [--spawn-motion-curriculum on|off]
-                                       [--curriculum-steps N] [--task reference|pilot] [--out runs/learn_compare] [--replot]
+                                       [--spawn-attitude-curriculum on|off] [--curriculum-steps N] [--task reference|pilot]
+                                       [--out runs/learn_compare] [--replot]
 
 TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same curriculum.
 ``--curriculum-steps N`` puts every learner under an N-step curriculum instead of PPO's (the runs then
@@ -78,11 +79,12 @@ LEARNERS = ("ppo", "dreamer", "td3")
 
 
 def _agent_config(algo: str, spawn_motion: bool, train_ratio: float, overrides: list[str],
-                  curriculum_steps: int | None = None, task: str = "reference") -> tuple[EnvConfig, dict]:
+                  curriculum_steps: int | None = None, task: str = "reference",
+                  spawn_attitude: bool = True) -> tuple[EnvConfig, dict]:
     """The task and the agent block of ``algo`` as this benchmark runs it (every learner under one curriculum:
     PPO's, or ``curriculum_steps`` agent-steps)."""
     curriculum = track_task("ppo", spawn_motion)[1]["curriculum_steps"] if curriculum_steps is None else curriculum_steps
-    env_cfg, agent = track_task(algo, spawn_motion, task)
+    env_cfg, agent = track_task(algo, spawn_motion, task, spawn_attitude)
     if algo == "dreamer":
         agent = {**agent, **DREAMER_BUDGET, "train_ratio": train_ratio, **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)}}
     return env_cfg, {**agent, "curriculum_steps": curriculum}
@@ -90,7 +92,7 @@ def _agent_config(algo: str, spawn_motion: bool, train_ratio: float, overrides: 
 
 def _run(run: tuple) -> dict:
     """One learner on one seed: wall time, history and capsule error of its final policy."""
-    algo, seed, agent_steps, train_ratio, overrides, spawn_motion, curriculum_steps, task, out, threads, reuse = run
+    algo, seed, agent_steps, train_ratio, overrides, spawn_motion, curriculum_steps, task, spawn_attitude, out, threads, reuse = run
     import torch
 
     from avist_ma.agents.learners import get_learner
@@ -98,7 +100,7 @@ def _run(run: tuple) -> dict:
     torch.set_num_threads(threads)
     run_dir = Path(out) / f"{algo}_{seed}"
     ckpt = run_dir / "checkpoint.pt"
-    env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task)
+    env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
     if reuse and ckpt.is_file() and checkpoint_info(ckpt)["history"][-1]["agent_steps"] >= agent_steps:
         history = checkpoint_info(ckpt)["history"]
         return {"algo": algo, "seed": seed, "wall_s": history[-1]["wall_s"], "history": history, "reused": True,
@@ -124,6 +126,8 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
     parser.add_argument("--spawn-motion-curriculum", choices=("on", "off"), default="on",
                         help="the curriculum also ramps the spawn speed and spin (env.curriculum_spawn_motion)")
+    parser.add_argument("--spawn-attitude-curriculum", choices=("on", "off"), default="on",
+                        help="off: spawn attitudes uniformly random from the first episode (env.curriculum_spawn_attitude)")
     parser.add_argument("--curriculum-steps", type=int, default=None,
                         help="agent-steps over which every learner's curriculum ramps to the task's full level (default: PPO's)")
     parser.add_argument("--task", choices=tuple(TASKS), default="reference",
@@ -135,23 +139,24 @@ def main() -> None:
     args = parser.parse_args()
     results = compare(args.learners, args.seeds, args.agent_steps, out=Path(args.out), jobs=args.jobs, reuse=args.reuse,
                       train_ratio=args.train_ratio, overrides=args.set, spawn_motion=args.spawn_motion_curriculum == "on",
-                      curriculum_steps=args.curriculum_steps, task=args.task, replot=args.replot)
+                      curriculum_steps=args.curriculum_steps, task=args.task, replot=args.replot,
+                      spawn_attitude=args.spawn_attitude_curriculum == "on")
     if results is not None:
         print(json.dumps(summary(results, args)))
 
 
 def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: bool = False, train_ratio: float = 8.0,
             overrides=(), spawn_motion: bool = True, curriculum_steps: int | None = None, task: str = "reference",
-            replot: bool = False) -> dict | None:
+            replot: bool = False, spawn_attitude: bool = True) -> dict | None:
     """Train (or reuse) every learner on every seed; {algo: [result per seed]} and ``out/curves.png``."""
-    zero = _zero_thrust_curve(spawn_motion, agent_steps, curriculum_steps, task)
+    zero = _zero_thrust_curve(spawn_motion, agent_steps, curriculum_steps, task, spawn_attitude=spawn_attitude)
     if replot:
         results = {algo: [{"history": checkpoint_info(out / f"{algo}_{seed}" / "checkpoint.pt")["history"]} for seed in seeds]
                    for algo in learners}
         _plot(results, zero, out / "curves.png")
         return None
     jobs = max(1, min(jobs, len(seeds) * len(learners)))
-    runs = [(algo, seed, agent_steps, train_ratio, list(overrides), spawn_motion, curriculum_steps, task, str(out),
+    runs = [(algo, seed, agent_steps, train_ratio, list(overrides), spawn_motion, curriculum_steps, task, spawn_attitude, str(out),
              max(1, (os.cpu_count() or 1) // jobs), reuse)
             for algo in learners for seed in seeds]
     if jobs == 1:
@@ -177,7 +182,8 @@ def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: 
 
 def summary(results: dict, args) -> dict:
     """The benchmark's last line: means over seeds per learner."""
-    line = {"agent_steps": args.agent_steps, "seeds": args.seeds, "spawn_motion_curriculum": args.spawn_motion_curriculum, "task": args.task,
+    line = {"agent_steps": args.agent_steps, "seeds": args.seeds, "spawn_motion_curriculum": args.spawn_motion_curriculum,
+            "spawn_attitude_curriculum": args.spawn_attitude_curriculum, "task": args.task,
             "curriculum_steps": _agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"]}
     for algo in args.learners:
         runs = results[algo]
@@ -189,9 +195,9 @@ def summary(results: dict, args) -> dict:
 
 
 def _zero_thrust_curve(spawn_motion: bool, agent_steps: int, curriculum_steps: int | None = None, task: str = "reference",
-                       points: int = 17) -> tuple[np.ndarray, list[float]]:
+                       points: int = 17, spawn_attitude: bool = True) -> tuple[np.ndarray, list[float]]:
     """What zero thrust scores (one episode, 8 envs) at the curriculum level of agent-steps 0 .. ``agent_steps``."""
-    env_cfg, agent = _agent_config("ppo", spawn_motion, 8.0, [], curriculum_steps, task)
+    env_cfg, agent = _agent_config("ppo", spawn_motion, 8.0, [], curriculum_steps, task, spawn_attitude)
     xs = np.linspace(0, agent_steps, points)
     return xs, [episode_return(env_cfg, min(1.0, x / agent["curriculum_steps"]) if agent["curriculum_steps"] else 1.0, "zero", 8, 3)
                 for x in xs]

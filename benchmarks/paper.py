@@ -1,7 +1,7 @@
 """The RL-AVIST paper's experiments on a CPU, one part at a time, each writing its section of ``docs/results.md``.
 
     python benchmarks/paper.py a [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3] [--jobs 3] [--reuse]
-                                 [--curriculum-steps N] [--task reference|pilot]   # as learn_compare's options
+                                 [--curriculum-steps N] [--task reference|pilot] [--spawn-attitude-curriculum on|off]   # as learn_compare's
     python benchmarks/paper.py b        # six patterns: each learner's best generalist and the controller
     python benchmarks/paper.py c [--agent-steps 200000]   # specialist: the best generalist fine-tuned on the capsule
     python benchmarks/paper.py d [--agent-steps 1000000] [--seeds 0 1 2] [--learner ppo]   # 3U alone against the mixed set
@@ -136,7 +136,7 @@ def capsule_at_level(ckpt: str, level: float, seed: int) -> float:
     cfg = pattern_config(env_config_from_dict(checkpoint_info(ckpt)["env"]), "capsule", auto_reset=False)
     env = build_core(cfg, n_envs=4, seed=1000 + seed)
     try:
-        env.set_curriculum(level)
+        env.set_curriculum(level, goal_speeds=False)
         return compute_metrics(rollout(env, load(ckpt)))["position_error_settled_mean_m"]["mean"]
     finally:
         env.close()
@@ -145,7 +145,7 @@ def capsule_at_level(ckpt: str, level: float, seed: int) -> float:
 def part_a(args) -> dict:
     t0 = time.perf_counter()
     results = learn_compare.compare(args.learners, args.seeds, args.agent_steps, out=COMPARE, jobs=args.jobs, reuse=args.reuse,
-                                    curriculum_steps=args.curriculum_steps, task=args.task)
+                                    curriculum_steps=args.curriculum_steps, task=args.task, spawn_attitude=args.spawn_attitude_curriculum == "on")
     zero = results.pop("zero_thrust_return")
     reused = sum(r["reused"] for runs in results.values() for r in runs)
     curriculum = learn_compare._agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"]
@@ -160,13 +160,17 @@ def part_a(args) -> dict:
     _plot_mean_std(results, IMAGES / "paper_a_curves.png")
     result = {"agent_steps": args.agent_steps, "seeds": args.seeds, "learners": per, "zero_thrust_return": zero,
               "wall_s": round(time.perf_counter() - t0)}
-    result.update(trained_level=level, curriculum_steps=curriculum, task=args.task)
+    result.update(trained_level=level, curriculum_steps=curriculum, task=args.task, spawn_attitude_curriculum=args.spawn_attitude_curriculum)
     options = (f"{' --curriculum-steps ' + str(args.curriculum_steps) if args.curriculum_steps is not None else ''}"
-               f"{' --task ' + args.task if args.task != 'reference' else ''}")
+               f"{' --task ' + args.task if args.task != 'reference' else ''}"
+               f"{' --spawn-attitude-curriculum off' if args.spawn_attitude_curriculum == 'off' else ''}")
+    spawns = (f"within {180 * level:.1f} deg of the goal attitude, spawn motion scaled alike" if args.spawn_attitude_curriculum == "on"
+              else "spawn motion scaled; attitudes uniformly random at every level (`--spawn-attitude-curriculum off`)")
     task = ("the paper's reward" if args.task == "reference" else
             "the shipped pilot's task (`--task pilot`: goal velocity observed, costs on body rate and attitude at any distance, "
             "spread walk speeds; `benchmarks/learn_track.py` says why)")
-    ending = (f"so the runs end at level {level:.3f} of the task's goal speeds and spawn spread" if level < 1.0 else
+    ending = (f"so the runs end at level {level:.3f} of the task's goal speeds (walk steps up to {level:.3f} m/s)"
+              f"{' and spawn spread' if args.spawn_attitude_curriculum == 'on' else ', spawn attitudes uniformly random throughout'}" if level < 1.0 else
               f"so the last {args.agent_steps - curriculum:,} agent-steps of each run fly the task at its full level")
     rows = [[NAMES[a], f"{np.mean(p['return']):.0f} +- {np.std(p['return']):.0f}", f"{np.mean(p['pos_err_m']):.2f}",
              ", ".join(f"{e:.2f}" for e in p["pos_err_m"]), sum(e <= 0.5 for e in p["pos_err_m"]),
@@ -181,7 +185,7 @@ def part_a(args) -> dict:
 earlier invocations, whose wall times the table gives).
 Zero thrust scores {zero:.0f} at the final curriculum level. Capsule error: settled mean position error of the final policy on
 the capsule (L = 10 m, r = 2 m, 0.25 m/s, 4 envs) at the task's full level (spawn attitudes uniformly random), and with the
-spawns at the level the runs ended at ({level:.3f}: within {180 * level:.1f} deg of the goal attitude, spawn motion scaled alike).
+spawns at the level the runs ended at ({level:.3f}: {spawns}; the capsule still at 0.25 m/s).
 
 {table(["learner", "final return (mean +- std over seeds)", "capsule error (m, mean)", "per seed", "seeds <= 0.5 m",
         f"per seed, spawns at level {level:.3f}", "seeds <= 0.5 m there", "wall per run (s)"], rows)}
@@ -355,7 +359,8 @@ def part_d(args) -> dict:
             raise SystemExit(f"{path} is missing: run part a with --learners {algo} first")
     only_3u = []
     for seed in args.seeds:
-        env_cfg, agent = learn_compare._agent_config(algo, True, 8.0, [], args.curriculum_steps, args.task)  # as a's runs
+        env_cfg, agent = learn_compare._agent_config(algo, True, 8.0, [], args.curriculum_steps, args.task,
+                                                     args.spawn_attitude_curriculum == "on")  # as a's runs
         env_cfg = replace(env_cfg, morphologies=("3U",))
         run_dir = RUNS / "d" / f"{algo}_3u_{seed}"
         ckpt = run_dir / "checkpoint.pt"
@@ -534,6 +539,8 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="a: runs side by side")
     parser.add_argument("--reuse", action="store_true", help="a, d: evaluate finished runs instead of training them again")
     parser.add_argument("--curriculum-steps", type=int, default=None, help="a, d: every learner's curriculum length (default: PPO's)")
+    parser.add_argument("--spawn-attitude-curriculum", choices=("on", "off"), default="on",
+                        help="a, d: off: spawn attitudes uniformly random from the first episode (env.curriculum_spawn_attitude)")
     parser.add_argument("--task", choices=tuple(learn_compare.TASKS), default="reference",
                         help="a, d: the paper's track reward, or the shipped pilot's departures from it (learn_compare --task)")
     parser.add_argument("--seconds", type=float, default=120.0, help="f: episode length")

@@ -87,6 +87,42 @@ def test_curriculum_slows_random_walks_and_paths():
         assert angle.max() <= 180 * scale + 1e-4
 
 
+def _spawn_angles_deg(env) -> np.ndarray:
+    from avist_ma.sim.rotations import quat_to_matrix
+
+    rel = np.einsum("nkji,nkjl->nkil", quat_to_matrix(env.world.quaternion), env.goal_rotation)
+    return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+
+
+def test_spawn_attitude_curriculum_off_spawns_uniformly_at_any_difficulty():
+    from avist_ma.envs import BatchedEnv
+
+    cfg = EnvConfig(task="track", n_agents=4, curriculum_spawn_attitude=False)
+    env = BatchedEnv(cfg, n_envs=16, seed=0)
+    env.set_curriculum(0.0)
+    env.reset()
+    # a uniform rotation's angle has density (1 - cos a) / pi: P(a > 90 deg) = 1/2 + 1/pi ~ 0.82 of 64 draws
+    assert (_spawn_angles_deg(env) > 90.0).mean() > 0.6
+    with pytest.raises(ValueError, match="curriculum_spawn_attitude"):
+        EnvConfig(task="track", curriculum_spawn_attitude=1)
+
+
+def test_curriculum_without_goal_speeds_keeps_the_path_speed_and_ramps_the_spawns():
+    from avist_ma.envs import BatchedEnv
+
+    path = BatchedEnv(EnvConfig(task="track", n_agents=2, goal="circle", goal_speed=0.4), n_envs=4, seed=0)
+    path.set_curriculum(0.125, goal_speeds=False)
+    path.reset()
+    assert _spawn_angles_deg(path).max() <= 22.5 + 1e-4
+    before = path.goal_position.copy()
+    path.step(np.full((4, 2, 8), -1.0))
+    np.testing.assert_allclose(np.linalg.norm(path.goal_position - before, axis=-1), 0.4 * path.world.control_dt, rtol=0.02)
+    walk = BatchedEnv(EnvConfig(task="track", n_agents=2), n_envs=2, seed=0)
+    configured = walk.goals.walk.step_range
+    walk.set_curriculum(0.0, goal_speeds=False)
+    assert [np.asarray(a).tolist() for a in walk.goals.walk.step_range] == [np.asarray(a).tolist() for a in configured]
+
+
 def test_curriculum_spawn_motion_scales_spawn_speed_and_spin():
     from avist_ma.envs import BatchedEnv
 

@@ -194,6 +194,10 @@ class EnvConfig:
     curriculum_spawn_motion: bool = False
     """A training curriculum (``BatchedEnv.set_curriculum``) also scales the spawn speed and spin by
     its difficulty, so its easiest episodes start at rest. Off: they start as configured."""
+    curriculum_spawn_attitude: bool = True
+    """A training curriculum below difficulty 1 spawns each craft within difficulty x 180 deg of its
+    goal's attitude. Off: spawn attitudes are uniformly random at every difficulty (only the goal
+    speeds ramp), so a policy meets every starting attitude from its first episode."""
     spawn_box: float = 20.0
     """Free-space goals start inside +- this box, m."""
     min_separation: float = 2.0
@@ -269,6 +273,9 @@ class EnvConfig:
             value = getattr(self, key)
             if not (np.isfinite(value) and value >= 0):
                 bad(key, value, "a number >= 0")
+        for key in ("curriculum_spawn_motion", "curriculum_spawn_attitude"):
+            if not isinstance(getattr(self, key), bool):
+                bad(key, getattr(self, key), "true or false")
         if not (np.isfinite(self.walk_speed_spread) and 0.0 <= self.walk_speed_spread <= 1.0):
             bad("walk_speed_spread", self.walk_speed_spread, "a number in [0, 1]")
         if np.linalg.norm(self.up) < 1e-9:

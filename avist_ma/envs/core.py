@@ -213,14 +213,15 @@ class BatchedEnv:
         self.goals.hold_all(position, rotation, velocity)
         self._goal_error_cache = None
 
-    def set_curriculum(self, scale: float) -> None:
+    def set_curriculum(self, scale: float, goal_speeds: bool = True) -> None:
         """Set the task's difficulty in [0, 1] for a training curriculum: goal speeds (the random
         walk's step range, or the speed along paths) are ``scale`` times the configured ones, and
         below 1 each spawn attitude is the goal's turned by an angle up to ``scale`` x 180 deg
-        about a random axis (at 1: uniformly random, as configured); with ``curriculum_spawn_motion``
-        the spawn speed and spin are ``scale`` times the configured ones too. 0: still goals, spawned
-        aligned (and at rest)."""
-        self.goals.set_curriculum(scale)
+        about a random axis (at 1: uniformly random, as configured; ``curriculum_spawn_attitude=false``:
+        uniformly random at any scale); with ``curriculum_spawn_motion`` the spawn speed and spin are
+        ``scale`` times the configured ones too. 0: still goals, spawned aligned (and at rest).
+        ``goal_speeds=False`` leaves the goal speeds as configured (the spawns alone at ``scale``)."""
+        self.goals.set_curriculum(scale, goal_speeds)
 
     def sync(self, forget_bounds: bool = True) -> None:
         """Recompute derived state after the world was edited directly (poses set by hand)."""

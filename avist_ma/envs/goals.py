@@ -38,6 +38,7 @@ class GoalPlanner:
         self.walk = RandomWalkGoals(n, k) if self.kind == "random_walk" else None
         self._walk_step_range = self.walk.step_range if self.walk is not None else None
         self.curriculum = 1.0
+        self._speed_scale = 1.0  # the goal speeds' share of the curriculum (1 where set_curriculum left them as configured)
         """Difficulty in [0, 1] (1: the task as configured); see :meth:`set_curriculum`."""
         self._walk_speed = np.ones((n, 1))  # per env: this episode's factor on the walk's step range
         if self.walk is not None:
@@ -175,7 +176,7 @@ class GoalPlanner:
             pos.append(self.position[i] + rng.uniform(-cfg.spawn_offset, cfg.spawn_offset, (k, 3)))
             q = rng.normal(size=(k, 4))
             q /= np.linalg.norm(q, axis=1, keepdims=True)
-            if self.curriculum < 1.0:  # near the goal attitude: a turn of up to curriculum x 180 deg
+            if self.curriculum < 1.0 and cfg.curriculum_spawn_attitude:  # near the goal attitude: a turn of up to curriculum x 180 deg
                 axis = q[:, 1:] / np.maximum(np.linalg.norm(q[:, 1:], axis=1, keepdims=True), 1e-12)
                 angle = rng.uniform(0.0, np.pi * self.curriculum, k)
                 xyzw = (Rotation.from_matrix(self.rotation[i]) * Rotation.from_rotvec(axis * angle[:, None])).as_quat()
@@ -272,19 +273,20 @@ class GoalPlanner:
         look = look_rotation(forward, self.up)
         return look @ self._camera_mount.T if self._camera_mount is not None else look
 
-    def set_curriculum(self, scale: float) -> None:
-        """Goal speeds at ``scale`` x the configured ones, spawn attitudes near the goal's below 1
-        (see :meth:`avist_ma.envs.core.BatchedEnv.set_curriculum`)."""
+    def set_curriculum(self, scale: float, goal_speeds: bool = True) -> None:
+        """Goal speeds at ``scale`` x the configured ones (unless ``goal_speeds`` is false), spawn
+        attitudes near the goal's below 1 (see :meth:`avist_ma.envs.core.BatchedEnv.set_curriculum`)."""
         if not (np.isfinite(scale) and 0.0 <= scale <= 1.0):
             raise ValueError(f"curriculum scale must lie in [0, 1], got {scale}")
         self.curriculum = float(scale)
+        self._speed_scale = float(scale) if goal_speeds else 1.0
         if self.walk is not None:
             self._set_walk_step_range()
         elif self.paths is not None:
-            self.paths.speed = self.config.goal_speed * scale
+            self.paths.speed = self.config.goal_speed * self._speed_scale
 
     def _set_walk_step_range(self) -> None:
         """The walk's step range per env, [N, 1] each: the configured one x curriculum x this episode's factor."""
         lo, hi = self._walk_step_range
-        scale = self.curriculum * self._walk_speed
+        scale = self._speed_scale * self._walk_speed
         self.walk.step_range = (lo * scale, hi * scale)
