@@ -35,8 +35,9 @@ PILOT_TASK = ("env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", 
               "env.walk_speed_spread=1.0")
 """The shipped pilot's task: learn_track's four departures from the reference ``track`` task (its doc says why)."""
 
-TASKS = {"reference": (), "pilot": PILOT_TASK}
-"""learn_compare's tasks by name: the reference random-walk tracking, or the pilot's departures from it."""
+TASKS = {"reference": (), "pilot": PILOT_TASK, "velocity": ("env.observe_goal_velocity=true",)}
+"""learn_compare's tasks by name: the reference random-walk tracking, the pilot's departures from it, or the
+reference with the goal's velocity observed (its one departure: the observation's 3 more numbers)."""
 
 
 def track_task(agent: str, spawn_motion: bool = True, task: str = "reference",

@@ -2,14 +2,15 @@
 
     python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3]
                                        [--train-ratio 8] [--jobs 1] [--reuse] [--spawn-motion-curriculum on|off]
-                                       [--spawn-attitude-curriculum on|off] [--curriculum-steps N] [--task reference|pilot]
+                                       [--spawn-attitude-curriculum on|off] [--curriculum-steps N] [--task reference|pilot|velocity]
                                        [--out runs/learn_compare] [--replot]
 
 TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same curriculum.
 ``--curriculum-steps N`` puts every learner under an N-step curriculum instead of PPO's (the runs then
 end at level min(1, budget / N)). ``--task pilot`` flies the shipped pilot's task instead of the reference's
 (``common.PILOT_TASK``: goal velocity observed, costs on body rate and attitude at any distance, spread walk
-speeds; ``benchmarks/learn_track.py`` says why each). ``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training it again.
+speeds; ``benchmarks/learn_track.py`` says why each); ``--task velocity`` the reference with the goal's velocity
+observed, its one departure. ``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training it again.
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes), its curriculum also ramping the

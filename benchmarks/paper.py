@@ -1,7 +1,7 @@
 """The RL-AVIST paper's experiments on a CPU, one part at a time, each writing its section of ``docs/results.md``.
 
     python benchmarks/paper.py a [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3] [--jobs 3] [--reuse]
-                                 [--curriculum-steps N] [--task reference|pilot] [--spawn-attitude-curriculum on|off]   # as learn_compare's
+                                 [--curriculum-steps N] [--task reference|pilot|velocity] [--spawn-attitude-curriculum on|off]   # as learn_compare's
     python benchmarks/paper.py b        # six patterns: each learner's best generalist and the controller
     python benchmarks/paper.py c [--agent-steps 200000]   # specialist: the best generalist fine-tuned on the capsule
     python benchmarks/paper.py d [--agent-steps 1000000] [--seeds 0 1 2] [--learner ppo]   # 3U alone against the mixed set
@@ -167,6 +167,8 @@ def part_a(args) -> dict:
     spawns = (f"within {180 * level:.1f} deg of the goal attitude, spawn motion scaled alike" if args.spawn_attitude_curriculum == "on"
               else "spawn motion scaled; attitudes uniformly random at every level (`--spawn-attitude-curriculum off`)")
     task = ("the paper's reward" if args.task == "reference" else
+            "the paper's reward with the goal's velocity observed (`--task velocity`: 3 more numbers in the observation)"
+            if args.task == "velocity" else
             "the shipped pilot's task (`--task pilot`: goal velocity observed, costs on body rate and attitude at any distance, "
             "spread walk speeds; `benchmarks/learn_track.py` says why)")
     ending = (f"so the runs end at level {level:.3f} of the task's goal speeds (walk steps up to {level:.3f} m/s)"
