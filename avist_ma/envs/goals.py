@@ -38,8 +38,8 @@ class GoalPlanner:
         self.walk = RandomWalkGoals(n, k) if self.kind == "random_walk" else None
         self._walk_step_range = self.walk.step_range if self.walk is not None else None
         self.curriculum = 1.0
-        self._speed_scale = 1.0  # the goal speeds' share of the curriculum (1 where set_curriculum left them as configured)
         """Difficulty in [0, 1] (1: the task as configured); see :meth:`set_curriculum`."""
+        self._speed_scale = 1.0  # the goal speeds' share of the curriculum (1 where set_curriculum left them as configured)
         self._walk_speed = np.ones((n, 1))  # per env: this episode's factor on the walk's step range
         if self.walk is not None:
             self._set_walk_step_range()
