@@ -16,27 +16,15 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from dataclasses import replace
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from paper import load, pattern_config  # noqa: E402
-
-from avist_ma.agents.checkpoints import checkpoint_info  # noqa: E402
-from avist_ma.envs.config_io import env_config_from_dict  # noqa: E402
-from avist_ma.envs.cores import build_core  # noqa: E402
-from avist_ma.eval.metrics import compute_metrics  # noqa: E402
-from avist_ma.eval.rollout import rollout  # noqa: E402
+from paper import capsule_at_level  # noqa: E402
 
 
-def capsule_error(ckpt: str, speed: float, n_envs: int = 4, seed: int = 1000) -> float:
-    """Settled mean position error (m) of the checkpoint's policy on the capsule flown at ``speed`` m/s."""
-    cfg = pattern_config(env_config_from_dict(checkpoint_info(ckpt)["env"]), "capsule", auto_reset=False)
-    env = build_core(replace(cfg, goal_speed=speed), n_envs=n_envs, seed=seed)
-    try:
-        return float(compute_metrics(rollout(env, load(ckpt)))["position_error_settled_mean_m"]["mean"])
-    finally:
-        env.close()
+def capsule_error(ckpt: str, speed: float) -> float:
+    """Settled mean position error (m) of the checkpoint's policy on the capsule flown at ``speed`` m/s, full level."""
+    return float(capsule_at_level(ckpt, 1.0, 0, speed=speed))
 
 
 def main() -> None:

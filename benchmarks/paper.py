@@ -126,15 +126,15 @@ def _pyplot():
 
 
 # ----------------------------------------------------------------------------- a. generalist
-def capsule_at_level(ckpt: str, level: float, seed: int) -> float:
+def capsule_at_level(ckpt: str, level: float, seed: int, speed: float = 0.25) -> float:
     """Settled capsule error of a checkpoint's policy with the env's difficulty at ``level`` (spawn attitude spread and
-    motion; the capsule's own speed stays 0.25 m/s): the second episode of a seeded 4-env batch."""
+    motion; the capsule's own speed stays ``speed`` m/s): a seeded 4-env batch."""
     from avist_ma.envs.cores import build_core
     from avist_ma.eval.metrics import compute_metrics
     from avist_ma.eval.rollout import rollout
 
     cfg = pattern_config(env_config_from_dict(checkpoint_info(ckpt)["env"]), "capsule", auto_reset=False)
-    env = build_core(cfg, n_envs=4, seed=1000 + seed)
+    env = build_core(replace(cfg, goal_speed=speed), n_envs=4, seed=1000 + seed)
     try:
         env.set_curriculum(level, goal_speeds=False)
         return compute_metrics(rollout(env, load(ckpt)))["position_error_settled_mean_m"]["mean"]

@@ -59,6 +59,13 @@ def test_goal_speed_curriculum_ramps_with_agent_steps(tmp_path):
         ppo.train_cfg_from({**TINY, "curriculum_steps": -1})
 
 
+def _spawn_angles_deg(env) -> np.ndarray:
+    from avist_ma.sim.rotations import quat_to_matrix
+
+    rel = np.einsum("nkji,nkjl->nkil", quat_to_matrix(env.world.quaternion), env.goal_rotation)
+    return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+
+
 def test_curriculum_slows_random_walks_and_paths():
     from avist_ma.envs import BatchedEnv
 
@@ -77,21 +84,10 @@ def test_curriculum_slows_random_walks_and_paths():
     with pytest.raises(ValueError, match="curriculum scale"):
         path.set_curriculum(1.5)
     # spawn attitudes: within scale x 180 deg of the goal's
-    from avist_ma.sim.rotations import quat_to_matrix
-
     for scale in (0.0, 0.25):
         walk.set_curriculum(scale)
         walk.reset()
-        rel = np.einsum("nkji,nkjl->nkil", quat_to_matrix(walk.world.quaternion), walk.goal_rotation)
-        angle = np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
-        assert angle.max() <= 180 * scale + 1e-4
-
-
-def _spawn_angles_deg(env) -> np.ndarray:
-    from avist_ma.sim.rotations import quat_to_matrix
-
-    rel = np.einsum("nkji,nkjl->nkil", quat_to_matrix(env.world.quaternion), env.goal_rotation)
-    return np.degrees(np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1) / 2, -1, 1)))
+        assert _spawn_angles_deg(walk).max() <= 180 * scale + 1e-4
 
 
 def test_spawn_attitude_curriculum_off_spawns_uniformly_at_any_difficulty():
