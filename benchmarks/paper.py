@@ -142,6 +142,14 @@ def capsule_at_level(ckpt: str, level: float, seed: int, speed: float = 0.25) ->
         env.close()
 
 
+def _a_options(args) -> str:
+    """The command-line options of parts a and d that differ from the defaults (the task, and where a's runs live), as typed."""
+    return (f"{' --compare ' + str(args.compare) if args.compare != Path('runs/learn_compare') else ''}"
+            f"{' --curriculum-steps ' + str(args.curriculum_steps) if args.curriculum_steps is not None else ''}"
+            f"{' --task ' + args.task if args.task != 'reference' else ''}"
+            f"{' --spawn-attitude-curriculum off' if args.spawn_attitude_curriculum == 'off' else ''}")
+
+
 def part_a(args) -> dict:
     t0 = time.perf_counter()
     results = learn_compare.compare(args.learners, args.seeds, args.agent_steps, out=COMPARE, jobs=args.jobs, reuse=args.reuse,
@@ -161,9 +169,7 @@ def part_a(args) -> dict:
     result = {"agent_steps": args.agent_steps, "seeds": args.seeds, "learners": per, "zero_thrust_return": zero,
               "wall_s": round(time.perf_counter() - t0)}
     result.update(trained_level=level, curriculum_steps=curriculum, task=args.task, spawn_attitude_curriculum=args.spawn_attitude_curriculum)
-    options = (f"{' --curriculum-steps ' + str(args.curriculum_steps) if args.curriculum_steps is not None else ''}"
-               f"{' --task ' + args.task if args.task != 'reference' else ''}"
-               f"{' --spawn-attitude-curriculum off' if args.spawn_attitude_curriculum == 'off' else ''}")
+    options = _a_options(args)
     spawns = (f"within {180 * level:.1f} deg of the goal attitude, spawn motion scaled alike" if args.spawn_attitude_curriculum == "on"
               else "spawn motion scaled; attitudes uniformly random at every level (`--spawn-attitude-curriculum off`)")
     task = ("the paper's reward" if args.task == "reference" else
@@ -386,7 +392,7 @@ def part_d(args) -> dict:
     rows = [[k, *[mean[k][n] for n in names]] for k in mean]
     write_section("d", f"""### d. Morphologies: trained on the 3U alone against the mixed set
 
-`python benchmarks/paper.py d --learner {algo} --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))}`
+`python benchmarks/paper.py d --learner {algo} --agent-steps {args.agent_steps} --seeds {' '.join(map(str, args.seeds))}{_a_options(args)}`
 ({result['wall_s']} s): {NAMES[algo]} on random-walk goals for {args.agent_steps:,} agent-steps with a team of four 3U against a's
 runs on the mixed 1U/3U/6U/12U team, each flown on the capsule by teams of four of each morphology: the four trained ones and
 two never seen (`configs/spacecraft/unseen.yaml`: {", ".join(unseen_names)}). Settled capsule position error (m), mean over
