@@ -307,6 +307,8 @@ def test_resume_makes_the_same_next_update(tmp_path):
     assert b.agent.updates == a.agent.updates - 1 and b.agent_steps == a.agent_steps
     b.update()
     assert torch.equal(_params(a), _params(b))
+    b.train(16)
+    assert b.history[-1]["wall_s"] > read_checkpoint(ckpt)["history"][-1]["wall_s"]  # wall time counts on across resumes
     # a checkpoint without the replay still loads (documented as not exact)
     a.save_replay = False
     light = a.save(tmp_path / "light.pt")

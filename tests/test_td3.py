@@ -65,6 +65,7 @@ def test_resume_makes_the_same_next_action_and_update(tmp_path):
     a2.load(ckpt), b2.load(ckpt)
     a2.train(32), b2.train(32)
     assert torch.equal(_params(a2), _params(b2))
+    assert a2.history[-1]["wall_s"] > td3.read_checkpoint(ckpt)["history"][-1]["wall_s"]  # wall time counts on across resumes
     a.s = {**a.s, "save_replay": False}
     light = a.save(tmp_path / "light.pt")
     assert td3.read_checkpoint(light)["replay"] is None

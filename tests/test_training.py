@@ -46,6 +46,8 @@ def test_train_save_resume_continues_iterations_and_optimizer(tmp_path):
     state2 = ppo.read_checkpoint(second)
     assert state2["iter"] == 3 and [h["iteration"] for h in state2["infos"]["history"]] == [1, 2, 3]
     assert int(state2["optimizer_state_dict"]["state"][0]["step"]) == 3 * 2  # Adam's step count went on
+    walls = [h["wall_s"] for h in state2["infos"]["history"]]
+    assert walls[2] > walls[1]  # the run's wall time counts on across the resume
     assert (tmp_path / "b" / "model_3.pt").is_file()
 
 

@@ -110,6 +110,7 @@ class AvistRunner(OnPolicyRunner):
         start_it = self.current_learning_iteration
         total_it = start_it + num_learning_iterations
         t_start = time.perf_counter()
+        wall0 = self.history[-1]["wall_s"] if self.history else 0.0  # the run's wall time counts on across resumes
         bar = progress_bar("ppo", num_learning_iterations, "it", wall_seconds) if self.progress else None
         rows = self.cfg["num_steps_per_env"] * self.env.num_envs
         scale = getattr(self.env, "reward_scale", 1.0)
@@ -145,7 +146,7 @@ class AvistRunner(OnPolicyRunner):
                 learn_time = time.time() - start
                 self.agent_steps += rows
                 self.current_learning_iteration = it + 1
-                row = self._history_row(it, time.perf_counter() - t_start, rows / (collect_time + learn_time))
+                row = self._history_row(it, wall0 + time.perf_counter() - t_start, rows / (collect_time + learn_time))
                 with contextlib.redirect_stdout(io.StringIO()):  # keep rsl-rl's TensorBoard scalars, not its console block
                     self.logger.log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time,
                                     loss_dict=loss_dict, learning_rate=self.alg.learning_rate, action_std=self.alg.get_policy().output_std,

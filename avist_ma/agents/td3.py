@@ -129,6 +129,7 @@ class TD3Trainer:
         obs = env.reset()
         running = np.zeros(env.rows)
         goal, t0 = self.agent_steps + int(agent_steps), time.perf_counter()
+        wall0 = self.history[-1]["wall_s"] if self.history else 0.0  # the run's wall time counts on across resumes
         next_save = (self.agent_steps // s["save_every"] + 1) * s["save_every"]
         next_log = (self.agent_steps // s["log_every"] + 1) * s["log_every"]
         bar = progress_bar("td3", goal - self.agent_steps, "step", wall_seconds) if progress else None
@@ -158,7 +159,7 @@ class TD3Trainer:
                 if self.history:
                     bar.set_postfix(ret=f"{self.history[-1]['mean_return']:.1f}", upd=self.updates)
             if self.agent_steps >= next_log:
-                self._log(logs, time.perf_counter() - t0, on_log)
+                self._log(logs, wall0 + time.perf_counter() - t0, on_log)
                 logs, next_log = [], next_log + s["log_every"]
             if self.agent_steps >= next_save and self.run_dir is not None:
                 self.save(self.run_dir / "checkpoint.pt")
@@ -167,7 +168,7 @@ class TD3Trainer:
         if bar is not None:
             bar.close()
         if logs or not self.history:
-            self._log(logs, time.perf_counter() - t0, on_log)
+            self._log(logs, wall0 + time.perf_counter() - t0, on_log)
         if self.run_dir is not None:
             self.save(self.run_dir / "checkpoint.pt")
 

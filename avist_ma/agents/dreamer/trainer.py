@@ -88,6 +88,7 @@ class DreamerTrainer:
         state = agent.initial_state(env.rows)
         goal = self.agent_steps + int(agent_steps)
         t0 = time.perf_counter()
+        wall0 = self.history[-1]["wall_s"] if self.history else 0.0  # the run's wall time counts on across resumes
         next_save = (self.agent_steps // save_every + 1) * save_every if save_every else None
         bar = progress_bar("dreamer", goal - self.agent_steps, "step", wall_seconds) if progress else None
         logs: list[dict] = []
@@ -117,7 +118,7 @@ class DreamerTrainer:
                     self._last_metrics = self.update()
                     self.owed -= 1.0
                     if self.agent.updates % log_every == 0:
-                        self._log(logs, time.perf_counter() - t0)
+                        self._log(logs, wall0 + time.perf_counter() - t0)
                         logs = []
             if bar is not None:
                 bar.update(steps_per_call if wall_seconds is None else min(time.perf_counter() - t0, wall_seconds) - bar.n)
@@ -129,7 +130,7 @@ class DreamerTrainer:
                 next_save += save_every
         if bar is not None:
             bar.close()
-        self._log(logs, time.perf_counter() - t0)
+        self._log(logs, wall0 + time.perf_counter() - t0)
         if self.run_dir is not None:
             self.save(self.run_dir / "checkpoint.pt")
 
