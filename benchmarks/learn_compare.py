@@ -10,7 +10,8 @@ TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same
 end at level min(1, budget / N)). ``--task pilot`` flies the shipped pilot's task instead of the reference's
 (``common.PILOT_TASK``: goal velocity observed, costs on body rate and attitude at any distance, spread walk
 speeds; ``benchmarks/learn_track.py`` says why each); ``--task velocity`` the reference with the goal's velocity
-observed, its one departure. ``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training it again.
+observed, its one departure. ``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training it again,
+and resumes one whose checkpoint is short of it (an interrupted run) to the budget.
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes), its curriculum also ramping the
@@ -102,19 +103,22 @@ def _run(run: tuple) -> dict:
     run_dir = Path(out) / f"{algo}_{seed}"
     ckpt = run_dir / "checkpoint.pt"
     env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
-    if reuse and ckpt.is_file() and checkpoint_info(ckpt)["history"][-1]["agent_steps"] >= agent_steps:
+    done = checkpoint_info(ckpt)["history"][-1]["agent_steps"] if reuse and ckpt.is_file() else 0
+    if done >= agent_steps:
         history = checkpoint_info(ckpt)["history"]
-        return {"algo": algo, "seed": seed, "wall_s": history[-1]["wall_s"], "history": history, "reused": True,
+        return {"algo": algo, "seed": seed, "wall_s": history[-1]["wall_s"], "history": history, "reused": True, "resumed_at": None,
                 "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed)}
     t0 = time.perf_counter()
     if algo == "ppo":  # PPO counts iterations: enough for the agent-step budget
         rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
-        budget = {"iterations": math.ceil(agent_steps / rows_per_iteration)}
+        budget = {"iterations": math.ceil((agent_steps - done) / rows_per_iteration)}
     else:
-        budget = {"agent_steps": agent_steps}
-    ckpt = get_learner(algo).api().train(env_cfg, agent, run_dir, seed=seed, progress=False, **budget)
-    wall = time.perf_counter() - t0
-    return {"algo": algo, "seed": seed, "wall_s": wall, "history": checkpoint_info(ckpt)["history"], "reused": False,
+        budget = {"agent_steps": agent_steps - done}
+    # an interrupted run (its checkpoint short of the budget) goes on from its checkpoint, replay and optimizer included
+    ckpt = get_learner(algo).api().train(env_cfg, agent, run_dir, seed=seed, progress=False, resume=ckpt if done else None, **budget)
+    history = checkpoint_info(ckpt)["history"]
+    wall = history[-1]["wall_s"] if done else time.perf_counter() - t0  # a resumed run's history counts its earlier legs
+    return {"algo": algo, "seed": seed, "wall_s": wall, "history": history, "reused": False, "resumed_at": done or None,
             "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed)}
 
 
@@ -135,7 +139,8 @@ def main() -> None:
                         help="reference: the paper's track reward; pilot: with the shipped pilot's departures (common.PILOT_TASK)")
     parser.add_argument("--out", default="runs/learn_compare")
     parser.add_argument("--jobs", type=int, default=1, help="runs side by side, each on cores / jobs torch threads")
-    parser.add_argument("--reuse", action="store_true", help="a run whose checkpoint already holds the budget is evaluated, not retrained")
+    parser.add_argument("--reuse", action="store_true", help="a run whose checkpoint already holds the budget is evaluated, not retrained; "
+                        "one short of it (an interrupted run) is resumed to the budget")
     parser.add_argument("--replot", action="store_true", help="only redraw curves.png from the runs already under --out")
     args = parser.parse_args()
     results = compare(args.learners, args.seeds, args.agent_steps, out=Path(args.out), jobs=args.jobs, reuse=args.reuse,
@@ -171,7 +176,7 @@ def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: 
     for r in done:
         results[r["algo"]].append(r)
         print(f"seed {r['seed']} {r['algo']:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s"
-              f"{' (reused)' if r['reused'] else ''}, final return {r['history'][-1]['mean_return']:.1f}, "
+              f"{' (reused)' if r['reused'] else ''}{_resumed(r)}, final return {r['history'][-1]['mean_return']:.1f}, "
               f"capsule position error {r['pos_err_m']:.3f} m", flush=True)
     if jobs > 1:
         pool.close()
@@ -179,6 +184,10 @@ def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: 
     _plot(results, zero, out / "curves.png")
     results["zero_thrust_return"] = zero[1][-1]
     return results
+
+
+def _resumed(result: dict) -> str:
+    return f" (resumed at {result['resumed_at']:,})" if result.get("resumed_at") else ""
 
 
 def summary(results: dict, args) -> dict:

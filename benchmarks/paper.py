@@ -12,7 +12,7 @@
   every learner under PPO's curriculum or ``--curriculum-steps``; ``--task pilot``: the shipped pilot's
   departures from the reference reward) at the same agent-step budget: curves mean +- std across
   seeds, final return, capsule error. Runs live in ``runs/learn_compare`` (``--reuse`` evaluates
-  finished ones instead of training them again).
+  finished ones instead of training them again, and resumes interrupted ones to the budget).
 - b. Patterns: the best seed of each learner from a (lowest capsule error) and the classical
   controller on the six patterns at 0.25 m/s (4 envs x the team, 60 s, errors after the 20 s
   spawn transient): position and orientation error, jerk, action smoothness, delta-v; 3D paths.
@@ -545,7 +545,7 @@ def main() -> None:
     parser.add_argument("--learners", nargs="+", choices=learn_compare.LEARNERS, default=list(learn_compare.LEARNERS), help="a")
     parser.add_argument("--learner", choices=learn_compare.LEARNERS, default="ppo", help="d")
     parser.add_argument("--jobs", type=int, default=max(1, os.cpu_count() or 1), help="a: runs side by side")
-    parser.add_argument("--reuse", action="store_true", help="a, d: evaluate finished runs instead of training them again")
+    parser.add_argument("--reuse", action="store_true", help="a: evaluate finished runs and resume interrupted ones; d: evaluate finished runs")
     parser.add_argument("--curriculum-steps", type=int, default=None, help="a, d: every learner's curriculum length (default: PPO's)")
     parser.add_argument("--spawn-attitude-curriculum", choices=("on", "off"), default="on",
                         help="a, d: off: spawn attitudes uniformly random from the first episode (env.curriculum_spawn_attitude)")
