@@ -103,7 +103,7 @@ def _run(run: tuple) -> dict:
     run_dir = Path(out) / f"{algo}_{seed}"
     ckpt = run_dir / "checkpoint.pt"
     env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
-    done = checkpoint_info(ckpt)["history"][-1]["agent_steps"] if reuse and ckpt.is_file() else 0
+    done = checkpoint_info(ckpt)["agent_steps"] if reuse and ckpt.is_file() else 0  # the checkpoint's own count, not its last log row's
     if done >= agent_steps:
         history = checkpoint_info(ckpt)["history"]
         return {"algo": algo, "seed": seed, "wall_s": history[-1]["wall_s"], "history": history, "reused": True, "resumed_at": None,

@@ -37,6 +37,7 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     resumed = run(2 * rows, reuse=True)  # the budget raised: the run goes on from its checkpoint
     assert not resumed["reused"] and resumed["resumed_at"] == rows
     assert [h["iteration"] for h in resumed["history"]] == [1, 2] and resumed["history"][-1]["agent_steps"] == 2 * rows
+    assert learn_compare.checkpoint_info(tmp_path / "ppo_0" / "checkpoint.pt")["agent_steps"] == 2 * rows
     assert resumed["wall_s"] == resumed["history"][-1]["wall_s"] > first["history"][-1]["wall_s"]
     finished = run(2 * rows, reuse=True)
     assert finished["reused"] and finished["wall_s"] == resumed["wall_s"]

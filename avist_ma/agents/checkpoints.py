@@ -9,7 +9,7 @@ from avist_ma.agents.learners import LEARNERS
 
 
 def checkpoint_info(path: str | Path) -> dict:
-    """``{"algo": learner name, "env": env config dict, "history": [...]}``; a clear error for anything else."""
+    """``{"algo": learner name, "env": env config dict, "history": [...], "agent_steps": done}``; a clear error for anything else."""
     state = load_file(path)
     for learner in LEARNERS.values():
         api = learner.api()

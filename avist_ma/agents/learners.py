@@ -5,7 +5,7 @@ A learner is a module with
     check_agent_config(agent: dict) -> None        a ValueError naming the bad ``agent.<key>``
     train(env_config, agent, run_dir, seed=, resume=, wall_seconds=, <budget>=) -> Path of checkpoint.pt
     wrote(state) -> bool                           whether a loaded checkpoint file is this learner's
-    checkpoint_summary(state) -> {"env": env config dict, "history": [...]}
+    checkpoint_summary(state) -> {"env": env config dict, "history": [...], "agent_steps": done}
     load_policy(path) -> a policy with act(env, obs)
 
 and one entry in :data:`LEARNERS` (plus ``configs/agent/<name>.yaml``): the CLI, checkpoint

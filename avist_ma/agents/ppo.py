@@ -225,7 +225,7 @@ def wrote(state) -> bool:
 
 
 def checkpoint_summary(state: dict) -> dict:
-    return {"env": state["infos"]["env"], "history": state["infos"]["history"]}
+    return {"env": state["infos"]["env"], "history": state["infos"]["history"], "agent_steps": int(state["infos"]["agent_steps"])}
 
 
 def read_checkpoint(path: str | Path) -> dict:

@@ -202,7 +202,7 @@ def wrote(state) -> bool:
 
 
 def checkpoint_summary(state: dict) -> dict:
-    return {"env": state["env"], "history": state["history"]}
+    return {"env": state["env"], "history": state["history"], "agent_steps": int(state["agent_steps"])}
 
 
 def read_checkpoint(path: str | Path) -> dict:
