@@ -31,7 +31,7 @@ from common import composed  # noqa: E402
 
 from avist_ma.agents.checkpoints import load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.cores import build_core  # noqa: E402
-from avist_ma.eval.policies import make_policy  # noqa: E402
+from avist_ma.eval.policies import make_policy, policy_actions  # noqa: E402
 
 BINS = [(0, 2), (2, 5), (5, 10), (10, 20), (20, 40), (40, np.inf)]
 
@@ -62,7 +62,7 @@ def main() -> None:
         for part in ("viewpoints", "unseen_patches"):  # distances are every 5th value from the 4th (a view: set in place)
             block = seen[..., sl[part]]
             block[..., 3::5] = np.minimum(block[..., 3::5], args.cap)
-        action = np.asarray(policy(env, seen), dtype=np.float64)
+        action = np.asarray(policy_actions(policy, env, seen), dtype=np.float64)
         first = obs[..., sl["viewpoints"]][..., :5]
         actions.append(np.clip(action, -1.0, 1.0))
         routes.append(first[..., 3])
