@@ -14,7 +14,8 @@ and Venus Express (the last two never seen in training) beside the scripted orbi
 (``experiment=inspector_dreamer``, the same decision level and rows). Prints a table of reachable coverage at 600 s
 (median over seeds x episodes, and per seed), collisions and delta-v per agent; writes the coverage-over-time
 plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
-``--set`` passes config overrides (``env.inspector.max_accel=0.02``) to every training and evaluation.
+``--set`` passes config overrides (``env.inspector.max_accel=0.02``) to every training and evaluation (the greedy
+and random baselines fly their own actions: ``env.inspector.residual`` is off for them).
 """
 
 from __future__ import annotations
@@ -118,9 +119,10 @@ def main() -> None:
         if not args.no_baselines:
             env_set = [o for o in args.set if not o.lstrip("+~").startswith("agent.")]  # the learner's settings are not the controller's
             orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}", *env_set])
+            whole = replace(inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none"))  # their own actions alone
             runs.update({"orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
-                         "greedy": [fly(inspector_cfg, make_policy("greedy"), args.episodes, 1000)],
-                         "random": [fly(inspector_cfg, make_policy("random"), args.episodes, 1000)]})
+                         "greedy": [fly(whole, make_policy("greedy"), args.episodes, 1000)],
+                         "random": [fly(whole, make_policy("random"), args.episodes, 1000)]})
         results[target] = runs
         for name, rs in runs.items():
             final = np.concatenate([r["curve"][-1] for r in rs])

@@ -406,6 +406,30 @@ def test_greedy_flies_the_same_first_decision_whatever_the_action_asks():
     np.testing.assert_allclose(goals[1], goals[0], atol=1e-9)
 
 
+def test_a_zero_residual_over_greedy_flies_greedy_bit_for_bit_and_a_residual_is_scaled_and_added():
+    """With ``residual=greedy`` the observation ends with greedy's action, a zero policy flies exactly what greedy flies
+    on the plain env, and a residual r moves the goal as greedy's action + residual_scale x r would on the plain env."""
+    cfg = replace(VENUS, inspector=replace(VENUS.inspector, action="velocity_change", max_accel=0.02))
+    res_cfg = replace(cfg, inspector=replace(cfg.inspector, residual="greedy", residual_scale=0.5))
+    plain, residual, greedy = InspectorEnv(cfg, n_envs=2, seed=3), InspectorEnv(res_cfg, n_envs=2, seed=3), GreedyInspector()
+    obs, res_obs = plain.reset(), residual.reset()
+    assert res_obs.shape[-1] == obs.shape[-1] + 3 and residual.layout[-1] == ("base_action", 3)
+    for _ in range(5):
+        action = greedy(plain, obs)
+        np.testing.assert_array_equal(res_obs[..., -3:], action.astype(np.float32))  # greedy's action, observed
+        obs, res_obs = plain.step(action).observation, residual.step(np.zeros_like(action)).observation
+        np.testing.assert_array_equal(residual.goal, plain.goal)
+        np.testing.assert_array_equal(residual.world.position, plain.world.position)
+    np.testing.assert_array_equal(residual.coverage.seen, plain.coverage.seen)
+    correction = np.random.default_rng(0).uniform(-1, 1, (2, 3, 3))
+    plain.step(np.clip(greedy(plain, obs) + 0.5 * correction, -1, 1))
+    residual.step(correction)
+    np.testing.assert_array_equal(residual.goal, plain.goal)
+    with pytest.raises(ValueError, match="the greedy inspector's actions are whole actions"):
+        greedy(residual, res_obs)
+    plain.close(), residual.close()
+
+
 def test_the_action_terms_price_the_clipped_actions_size_and_the_raw_excess_by_hand():
     weights = {"coverage": 0.0, "delta_v": 0.0, "proximity": 0.0, "collision": 0.0, "action": -2.0, "raw_action": -0.5}
     env = build_core(replace(VENUS, inspector=InspectorConfig(action="velocity_change", reward=weights)), n_envs=2, seed=0)
@@ -473,6 +497,8 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
                                       "standoff + clearance + viewpoint_lift = 5 m off the surface"),
         ("env.inspector.max_accel=0", "env.inspector.max_accel=0.0 is invalid; expected a positive number (m/s^2) or inf"),
         ("env.inspector.pilot_feedforward=2", "env.inspector.pilot_feedforward=2 is invalid; expected true or false"),
+        ("env.inspector.residual=orbits", "env.inspector.residual='orbits' is invalid; expected none or greedy"),
+        ("env.inspector.residual_scale=0", "env.inspector.residual_scale=0.0 is invalid; expected a positive number"),
         ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
     ],
 )

@@ -57,6 +57,13 @@ class GreedyInspector:
         return self.assignment.target
 
     def act(self, env, obs) -> np.ndarray:
+        if getattr(env, "base", None) is not None:
+            raise ValueError(f"the greedy inspector's actions are whole actions; this env adds them to its "
+                             f"env.inspector.residual={env.config.inspector.residual!r} inspector's: fly it with residual=none")
+        return self.plan(env)
+
+    def plan(self, env) -> np.ndarray:
+        """The next action [N, K, 3] from the env's state (its goals, viewpoints and their routes as of its last observation)."""
         if self._env_id != id(env):
             self._prepare(env)
         icfg = env.config.inspector

@@ -109,6 +109,13 @@ class InspectorConfig:
     routes: bool = True
     """Viewpoint directions and distances along flight routes that keep the standoff (routes between
     viewpoints in sight of each other); False: straight lines, through the target where it is in the way."""
+    residual: str = "none"
+    """A classical inspector whose action the policy's is added to (residual learning): ``none`` (the policy's
+    action is the whole action) or ``greedy`` (:class:`~avist_ma.agents.inspectors.GreedyInspector`'s action +
+    ``residual_scale`` x the policy's, clipped to [-1, 1]; the observation then ends with greedy's action, so a
+    zero policy flies greedy). A learner then starts from greedy's coverage and learns what to change of it."""
+    residual_scale: float = 0.5
+    """With ``residual=greedy``, the policy's action is scaled by this before it is added to greedy's."""
     reward: dict[str, float] | None = None
     """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s ``env.inspector.reward``."""
 
@@ -143,6 +150,10 @@ class InspectorConfig:
             raise ValueError(f"viewpoint_lift={self.viewpoint_lift!r} is invalid; expected a number >= 0")
         if self.observation not in ("relative", "absolute"):
             raise ValueError(f"observation={self.observation!r} is invalid; expected relative or absolute")
+        if self.residual not in ("none", "greedy"):
+            raise ValueError(f"residual={self.residual!r} is invalid; expected none or greedy")
+        if not (np.isfinite(self.residual_scale) and self.residual_scale > 0):
+            raise ValueError(f"residual_scale={self.residual_scale!r} is invalid; expected a positive number")
         if not isinstance(self.routes, bool):
             raise ValueError(f"routes={self.routes!r} is invalid; expected true or false")
         if not isinstance(self.pilot_feedforward, bool):

@@ -1,6 +1,7 @@
 """The decision level of inspection (``task=inspect env.goal=learned``): each agent picks its next goal, a pilot flies it.
 
-Every ``decision_seconds`` each agent's action (3 values in [-1, 1]) moves its goal by up to
+Every ``decision_seconds`` each agent's action (3 values in [-1, 1]; with ``residual=greedy``, added to the greedy
+inspector's, :class:`~avist_ma.agents.inspectors.GreedyInspector`) moves its goal by up to
 ``max_move`` m (or, with ``action=velocity_change``, changes its goal's velocity by up to
 ``max_move / decision_seconds``, or ``max_accel * decision_seconds`` where that is less), in its
 viewpoint frame (``action_frame=viewpoint``: x toward the best candidate
@@ -122,8 +123,17 @@ class InspectorEnv:
         action's whole range then stays usable)."""
         self.layout = [("position", 3)] * (not self.relative) + [("velocity", 3)] + [("goal_velocity", 3)] * self.velocity_change + [
             ("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
-            ("coverage", 1), ("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)]
+            ("coverage", 1), ("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)] + [
+            ("base_action", 3)] * (icfg.residual != "none")
         """Named parts of one agent's observation (``env.inspector.observation`` says in which frame and units)."""
+        self.base = None
+        """The classical inspector a residual policy's action is added to (``env.inspector.residual``), or None."""
+        if icfg.residual == "greedy":
+            from avist_ma.agents.inspectors import GreedyInspector  # it imports nothing of envs
+
+            self.base = GreedyInspector()
+        self.base_action = np.zeros((self.n_envs, self.n_agents, 3))
+        """The base inspector's action for the coming decision [N, K, 3] (zeros without one; as of the last observation)."""
         weights = {**task_defaults("inspect").get("inspector", {}).get("reward", {}), **(icfg.reward or {})}
         unknown = sorted(set(weights) - set(DECISION_TERMS))
         if unknown:
@@ -221,6 +231,8 @@ class InspectorEnv:
         core, icfg = self.core, self.config.inspector
         raw = check_array("action", action, (self.n_envs, self.n_agents, 3))
         raw = np.clip(raw, -self.config.action_clip, self.config.action_clip)  # a huge action costs a bounded raw_action
+        if self.base is not None:  # residual learning: the policy's action corrects the base inspector's
+            raw = self.base_action + icfg.residual_scale * raw
         action = np.clip(raw, -1.0, 1.0)
         move = action * icfg.max_move
         if icfg.action_frame == "viewpoint":
@@ -302,7 +314,8 @@ class InspectorEnv:
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:
-        """Every agent's observation [N, K, D] float32 (``env.inspector.observation``), in the order of :attr:`layout`."""
+        """Every agent's observation [N, K, D] float32 (``env.inspector.observation``), in the order of :attr:`layout`
+        (with ``residual``, the base inspector's action for this decision is computed here)."""
         core, w = self.core, self.world
         n, k = self.n_envs, self.n_agents
         self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
@@ -345,6 +358,9 @@ class InspectorEnv:
             patches[..., 3::5] = np.minimum(patches[..., 3::5], cap)
         parts += [mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
                   patches, best.reshape(n, k, -1)]
+        if self.base is not None:  # what the base inspector would do this decision (its assignment update is idempotent)
+            self.base_action = self.base.plan(self)
+            parts.append(self.base_action)
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 
