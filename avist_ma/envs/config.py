@@ -114,8 +114,10 @@ class InspectorConfig:
     action is the whole action) or ``greedy`` (:class:`~avist_ma.agents.inspectors.GreedyInspector`'s action +
     ``residual_scale`` x the policy's, clipped to [-1, 1]; the observation then ends with greedy's action, so a
     zero policy flies greedy). A learner then starts from greedy's coverage and learns what to change of it."""
-    residual_scale: float = 0.5
-    """With ``residual=greedy``, the policy's action is scaled by this before it is added to greedy's."""
+    residual_scale: float = 0.25
+    """With ``residual=greedy``, the policy's action is scaled by this before it is added to greedy's (0.25: of 0.5,
+    0.25, and 0.5 with init_std 0.2, one-seed 12-min screens under ``max_accel=0.005``, it kept the most of greedy's
+    Gateway coverage: 0.962, docs/results.md)."""
     reward: dict[str, float] | None = None
     """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s ``env.inspector.reward``."""
 
