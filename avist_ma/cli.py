@@ -172,7 +172,8 @@ def _evaluate(spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: b
     if "coverage" in m:
         line += f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area ({m['coverage']['total_final']:.3f} of all)"
     if "farthest_from_target_m" in m:
-        line += f", farthest {m['farthest_from_target_m']:.1f} m from the target's box"
+        line += (f", farthest {m['farthest_from_target_m']:.1f} m from the target's box "
+                 f"({m['farthest_beyond_box_along_an_axis_m']:.1f} m beyond a face)")
     if m.get("baseline", {}).get("coverage"):
         line += f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions {m['baseline']['collisions']}"
     print(line + f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})", flush=True)

@@ -460,6 +460,37 @@ def test_a_goal_flown_away_stops_at_max_range_from_the_targets_box():
     env.close()
 
 
+class RunawayPilot:
+    """Full thrust along each craft's body +x whatever its goal (pure force, zero torque): a pilot lost for good."""
+
+    def __call__(self, env, obs):
+        from avist_ma.safety.filter import brake_basis
+
+        push = np.array([[brake_basis(m)[0][0] / brake_basis(m)[0][0].max() for m in team] for team in env.world.morphologies])
+        return 2.0 * push - 1.0 if env.world.config.thrust_map == "affine" else push
+
+
+@pytest.mark.parametrize("keep_in", [False, True])
+def test_the_safety_filter_keeps_a_runaway_craft_inside_the_flight_zone(keep_in):
+    """With every craft thrusting straight out (6-9 cm/s^2: 60-90 m in 40 s) the safety filter's keep-in barrier
+    holds every centre inside the zone, max_range = 6 m around the box; without it (safety.keep_in=false) they leave."""
+    cfg = replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, max_range=6.0),
+                  safety=replace(VENUS.safety, enabled=True, keep_in=keep_in))
+    env = InspectorEnv(cfg, n_envs=2, seed=1, pilot=RunawayPilot())
+    env.reset()
+    assert env.core.keep_in is env.keep_in
+    lo, hi = env.core.target.mesh.bounds[0] - 6.0, env.core.target.mesh.bounds[1] + 6.0
+    beyond = 0.0
+    for _ in range(40):
+        env.step(np.zeros((2, 3, 3)))
+        beyond = max(beyond, float(np.maximum(lo - env.world.position, env.world.position - hi).max()))
+    env.close()
+    if keep_in:
+        assert beyond <= 1e-3  # exact up to the body's turn within a control step (the brake is set at its start)
+    else:
+        assert beyond > 20.0
+
+
 def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
     def coverage(policy):
         env = InspectorEnv(EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=40.0,

@@ -342,3 +342,60 @@ def test_the_core_counts_the_control_steps_its_filter_changed_and_forgets_them_a
     env.reset()
     assert not env.safety_interventions.any()
     env.close()
+
+
+@pytest.mark.parametrize("thrust_out", [False, True])
+def test_safety_filter_keeps_a_craft_inside_its_flight_zone(thrust_out):
+    """A 6U coasting at 0.7 m/s toward the +x wall of a 40 m zone, 3 m in (braking 0.7 m/s takes 3.8 m at the
+    counted brake acceleration), with every thruster off or at full thrust outward: without the zone the filter
+    lets it out, with it its centre never crosses the wall, and a craft that is safe is left alone."""
+    m = MORPHOLOGIES["6U"]
+    a_b = 0.7 * brake_basis(m)[1]
+    assert 0.7 ** 2 / (2 * a_b) > 3.0  # the filter must start braking at once
+    zone = (np.full(3, -20.0), np.full(3, 20.0))
+    u_out = brake_basis(m)[0][0]  # +x pure force
+    command = (u_out / u_out.max())[None, None] if thrust_out else np.zeros((1, 1, 8))
+    safety = SafetyFilter(SafetyFilterConfig(enabled=True))
+    no_target = (np.full((1, 1), np.inf), np.zeros((1, 1, 3)))
+    reach = {}
+    for keep_in in (None, zone):
+        world = World(1, [m], WorldConfig(), seed=0)
+        world.reset([0], position=np.array([[[17.0, 0.0, 0.0]]]), linear_velocity=np.array([[[0.7, 0.0, 0.0]]]))
+        farthest = -np.inf
+        for _ in range(1200):
+            filtered, _ = safety.apply(world, command, *no_target, keep_in=keep_in)
+            world.step(filtered)
+            farthest = max(farthest, world.position[0, 0, 0])
+        reach[keep_in is None] = farthest
+        world.close()
+    assert reach[True] > 25.0  # no zone: it coasts (or thrusts) out
+    assert 17.0 < reach[False] <= 20.0 + 1e-6
+    world = World(1, [m], WorldConfig(), seed=0)  # at the centre, slow: nothing to do
+    world.reset([0], position=np.zeros((1, 1, 3)), linear_velocity=np.full((1, 1, 3), 0.1))
+    out, hit = safety.apply(world, command, *no_target, keep_in=zone)
+    world.close()
+    assert not hit.any()
+    np.testing.assert_array_equal(out, command)
+
+
+@pytest.mark.parametrize("morphology", ["1U", "6U", "12U"])
+def test_safety_filter_keeps_a_craft_out_of_its_flight_zones_corner(morphology):
+    """Coasting at 0.4 m/s on each axis toward the zone's (+, +, +) corner, 2 m from each of its three walls, with
+    full thrust along the same diagonal: one brake has to keep three walls at once, and the centre stays in."""
+    from avist_ma.safety.filter import _combine
+
+    m = MORPHOLOGIES[morphology]
+    diagonal = np.full(3, 1.0 / np.sqrt(3.0))
+    push = _combine(brake_basis(m)[0], diagonal)
+    command = (push / push.max())[None, None]
+    zone = (np.full(3, -20.0), np.full(3, 20.0))
+    safety = SafetyFilter(SafetyFilterConfig(enabled=True))
+    world = World(1, [m], WorldConfig(), seed=0)
+    world.reset([0], position=np.full((1, 1, 3), 18.0), linear_velocity=np.full((1, 1, 3), 0.4))
+    farthest = -np.inf
+    for _ in range(1500):
+        filtered, _ = safety.apply(world, command, np.full((1, 1), np.inf), np.zeros((1, 1, 3)), keep_in=zone)
+        world.step(filtered)
+        farthest = max(farthest, world.position[0, 0].max())
+    world.close()
+    assert 18.0 < farthest <= 20.0 + 1e-6

@@ -219,10 +219,12 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
     assert promised <= {p.name for p in tmp_path.iterdir()} and set(metrics["files"]) == promised
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     traj = Trajectory.load(tmp_path / "trajectory.npz")
-    assert compute_metrics(traj) == {k: v for k, v in on_disk.items() if k not in ("files", "policy", "farthest_from_target_m")}
+    assert compute_metrics(traj) == {k: v for k, v in on_disk.items() if k not in ("files", "policy", "farthest_from_target_m",
+                                                                                   "farthest_beyond_box_along_an_axis_m")}
     lo, hi = get_target("venus_express").mesh.bounds
     gap = np.maximum(lo - traj.position, 0.0) + np.maximum(traj.position - hi, 0.0)  # per axis, outside the box
     assert on_disk["farthest_from_target_m"] == pytest.approx(np.sqrt((gap**2).sum(-1)).max(), rel=1e-9)
+    assert on_disk["farthest_beyond_box_along_an_axis_m"] == pytest.approx(gap.max(), rel=1e-9)
     ref = _recompute(traj)
     np.testing.assert_allclose(on_disk["position_error_mean_m"]["per_agent"], ref["pos_mean"], rtol=1e-9)
     np.testing.assert_allclose(on_disk["position_error_max_m"]["per_agent"], ref["pos_max"], rtol=1e-9)

@@ -90,6 +90,9 @@ class BatchedEnv:
         self.clearance = ClearanceMonitor(self.checker, self.field, n, k, config.safety_margin, query_all=self.inspect)
         self.monitor = CollisionMonitor(n, k)
         self.safety = SafetyFilter(config.safety)
+        self.keep_in = None
+        """The flight zone's (low, high) corners [3] the safety filter keeps every craft's centre in (``safety.keep_in``),
+        or None: set by a level that bounds where its goals go (the inspector's ``max_range``)."""
         self.coverage = CoverageTracker(n, k, self.target, config.coverage, cache_dir) if self.inspect else None
         self.patches = UnseenPatches(self.coverage, config.unseen_patches) if self.inspect else None
         self._coverage_every = config.coverage.interval_steps(self.world.control_dt)
@@ -244,7 +247,7 @@ class BatchedEnv:
         command = action if all_active else np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
         if self.config.safety.enabled:
             normal = self.clearance.target_normal(self.world)
-            command, self.safety_intervened = self.safety.apply(self.world, command, self.status.target_distance, normal)
+            command, self.safety_intervened = self.safety.apply(self.world, command, self.status.target_distance, normal, self.keep_in)
             self.safety_interventions += self.safety_intervened
         self.world.advance(command)  # checked above
         if not all_active:

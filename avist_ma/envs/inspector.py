@@ -145,7 +145,9 @@ class InspectorEnv:
                              f"its viewpoints lie standoff + clearance + viewpoint_lift = {reach:g} m off the surface")
         bounds = self.core.target.mesh.bounds
         self.keep_in = (bounds[0] - icfg.max_range, bounds[1] + icfg.max_range)
-        """The flight zone's box [2, 3] in the target frame, m: goals stay inside it."""
+        """The flight zone's box [2, 3] in the target frame, m: goals stay inside it, and with the safety filter on
+        (``safety.keep_in``) the crafts too, whatever their pilot commands."""
+        self.core.keep_in = self.keep_in
         self.goal = self.core.goal_position.copy()
         """Each agent's goal at the end of the last decision [N, K, 3], m."""
         self.goal_velocity = np.zeros_like(self.goal)

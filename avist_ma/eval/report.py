@@ -154,6 +154,7 @@ def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False
     metrics = compute_metrics(traj, settle_seconds=settle_seconds)
     if env.target is not None:
         metrics["farthest_from_target_m"] = farthest_from_box(traj.position, env.target.mesh.bounds)
+        metrics["farthest_beyond_box_along_an_axis_m"] = farthest_from_box(traj.position, env.target.mesh.bounds, along_an_axis=True)
     if baseline is not None:
         reference = compute_metrics(baseline, settle_seconds=settle_seconds)
         metrics["baseline"] = {"goal": baseline.goal, "coverage": reference.get("coverage"), "collisions": reference["collisions"]["total"],
@@ -205,10 +206,12 @@ def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int
         env.close()
 
 
-def farthest_from_box(position: np.ndarray, bounds: np.ndarray) -> float:
-    """Largest distance of any ``position`` [..., 3] from the axis-aligned box ``bounds`` [[min], [max]] (0 inside), m."""
+def farthest_from_box(position: np.ndarray, bounds: np.ndarray, along_an_axis: bool = False) -> float:
+    """Largest distance of any ``position`` [..., 3] from the axis-aligned box ``bounds`` [[min], [max]] (0 inside), m;
+    ``along_an_axis``: the largest distance beyond one of its faces instead (what the inspector's keep-in zone, the box
+    grown by ``max_range`` on every side, bounds; its corners lie sqrt(3) x ``max_range`` from the box)."""
     outside = np.maximum(bounds[0] - position, 0.0) + np.maximum(position - bounds[1], 0.0)
-    return float(np.linalg.norm(outside, axis=-1).max())
+    return float((outside.max(axis=-1) if along_an_axis else np.linalg.norm(outside, axis=-1)).max())
 
 
 def plot_training_curve(history: list[dict], path: str | Path) -> Path:

@@ -16,9 +16,13 @@ feasible thrusts stays within [0, 1], and a command that already passes is retur
 unchanged. ``u_brake`` is a pure force along n (zero torque) at the largest scale the
 thrusters allow; a_b is ``braking_fraction`` of its smallest magnitude over all directions.
 
-Obstacles: the target (clearance from the collision checker, direction from the field's
+Obstacles: the walls of the flight zone where the task has one (``keep_in``: an axis-aligned box the
+craft's centre stays in, each axis's nearer-to-failing wall with no margin, so that a goal on the zone's
+edge stays reachable; at an edge or a corner one brake along the walls' summed normals keeps them all,
+each wall counting on 1/sqrt(3) of the brake), the target (clearance from the collision checker, direction from the field's
 gradient) and, of each agent's teammates (bounding-sphere gaps), the one whose barrier has the
-least slack, target first.
+least slack, in that order (the last one enforced holds for certain; each holds when they do not
+conflict).
 """
 
 from __future__ import annotations
@@ -42,6 +46,9 @@ class SafetyFilterConfig:
     braking_fraction: float = 0.7
     """Share of the worst-direction brake acceleration the barrier counts on (slack for rotation and curvature)."""
     bisection_steps: int = 16
+    keep_in: bool = True
+    """Also brake short of the flight zone's walls where the env has a zone (the inspector's ``max_range``): a
+    craft whose pilot overshoots or loses its goal stays inside, whatever the pilot commands."""
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.margin) or self.margin < 0:
@@ -107,17 +114,22 @@ class SafetyFilter:
         command: np.ndarray,
         target_clearance: np.ndarray,
         target_normal: np.ndarray,
+        keep_in: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Filtered command [N, K, 8] and whether the filter changed it, [N, K] bool.
 
         ``target_clearance`` [N, K] (m) and ``target_normal`` [N, K, 3] (unit, away from the
-        surface) come from the collision checker and the distance field.
+        surface) come from the collision checker and the distance field; ``keep_in`` is the flight
+        zone's (low, high) corners [3] in the world frame, or None (free space).
         """
         u = world.thrust_fraction_from_command(world.check_command(command))
         intervened = np.zeros(u.shape[:2], dtype=bool)
         if not self.config.enabled:
             return command, intervened
         pos, vel, quat = world.position, world.linear_velocity, world.quaternion
+        if keep_in is not None and self.config.keep_in:
+            u, hit = self._keep_in(world, u, quat, keep_in)
+            intervened |= hit
         u, hit = self._enforce(world, u, quat, target_clearance, target_normal, vel)
         intervened |= hit
         if world.n_agents > 1:
@@ -142,19 +154,74 @@ class SafetyFilter:
             return np.where(intervened[..., None], 2.0 * u - 1.0, command), intervened
         return np.where(intervened[..., None], u, command), intervened
 
-    def _enforce(self, world, u, quat, clearance, normal, rel_vel):
-        """Blend ``u`` toward braking along ``normal`` wherever the one-step check fails."""
+    def _keep_in(self, world, u, quat, keep_in):
+        """Brake short of the zone's walls, every axis at once (a craft near an edge or a corner has two or three walls
+        to keep): per axis the wall nearer to failing (that of the way the craft moves), no margin, and one brake, a pure
+        force along the sum of the inward normals of the axes at risk, blended in until every one of them passes."""
         cfg, dt = self.config, world.control_dt
-        basis, a_b, force_rows, _ = self._tables(world.morphologies)
-        mass = world.mass
+        _, a_b, force_rows, _ = self._tables(world.morphologies)
+        # a pure force along the sum of m <= 3 unit normals gives each of them >= 1/sqrt(m) of what one direction's
+        # brake gives: the walls count on that share, so that one brake keeps up to three of them at once
+        a_wall = (a_b * min(1.0, 1.0 / (cfg.braking_fraction * np.sqrt(3.0))))[..., None]
+        pos, vel = world.position, world.linear_velocity
+        low, high = (np.asarray(c, dtype=float) for c in keep_in)
+        wall_gap = np.stack([pos - low, high - pos])  # [2, N, K, 3]: to the low and the high wall
+        closing = np.maximum(np.stack([-vel, vel]), 0.0)
+        high_wall = np.argmin(wall_gap - closing ** 2 / (2.0 * a_wall), axis=0) == 1  # [N, K, 3]
+        gap, closing = np.where(high_wall, wall_gap[1], wall_gap[0]), np.where(high_wall, closing[1], closing[0])
+        inward = np.where(high_wall, -1.0, 1.0)  # each axis's normal into the zone, [N, K, 3]
+        gain = dt * dt * (world.config.decimation + 1) / (2 * world.config.decimation)  # as in ``_enforce``
+
+        def safe(a_in):  # per axis, under an inward acceleration a_in [N, K, 3]
+            v_next = closing - a_in * dt
+            return gap - closing * dt + a_in * gain >= np.maximum(v_next, 0.0) ** 2 / (2.0 * a_wall)
+
+        # the most any command can push outward over a step (every thruster's force along one line): if even that
+        # passes for every craft, nothing to do (the common case, far from the walls)
+        a_max = (np.linalg.norm(force_rows, axis=2).sum(-1) / world.mass)[..., None]
+        intervened = np.zeros(u.shape[:2], dtype=bool)
+        if safe(-a_max).all():
+            return u, intervened
+        a_cmd = inward * rotate(quat, np.einsum("nkdt,nkt->nkd", force_rows, u)) / world.mass[..., None]
+        # at risk: the axes that fail under the command's outward part (the brake takes the rest away, so an axis
+        # that passes only thanks to an inward push is at risk too)
+        risk = ~safe(np.minimum(a_cmd, 0.0))
+        if not risk.any():
+            return u, intervened
+        normal = inward * risk
+        normal /= np.maximum(np.linalg.norm(normal, axis=-1, keepdims=True), 1e-12)
+        brake, brake_force = self._brake(world, quat, normal)
+        a_brake = np.abs(normal) * (brake_force / world.mass)[..., None]  # inward, per axis
+        passes = lambda a_in: (safe(a_in) | ~risk).all(-1)  # noqa: E731
+        ok = passes(a_cmd)
+        lo, hi = np.zeros(ok.shape), np.ones(ok.shape)
+        for _ in range(cfg.bisection_steps):  # the inward acceleration is linear in the blend, so the check is monotone
+            mid = 0.5 * (lo + hi)
+            good = passes((1 - mid[..., None]) * a_cmd + mid[..., None] * a_brake)
+            hi, lo = np.where(good, mid, hi), np.where(good, lo, mid)
+        lam = np.where(ok, 0.0, hi)
+        return (1 - lam[..., None]) * u + lam[..., None] * brake, lam > 0
+
+    def _brake(self, world, quat, normal):
+        """Thrust fractions [N, K, 8] of a pure force along the unit world-frame ``normal`` [N, K, 3] at the largest
+        scale the thrusters allow, and that force, N (0 where the normal is zero)."""
+        basis, _, _, _ = self._tables(world.morphologies)
         normal_body = rotate_inverse(quat, normal)
         pos_part, neg_part = np.maximum(normal_body, 0.0), np.maximum(-normal_body, 0.0)
         per_newton = np.einsum("nkd,nkdt->nkt", pos_part, basis[:, :, 0::2]) + np.einsum("nkd,nkdt->nkt", neg_part, basis[:, :, 1::2])
+        peak = per_newton.max(axis=-1)
+        some = peak > 0
+        brake_force = np.where(some, 1.0 / np.where(some, peak, 1.0), 0.0)
+        return per_newton * brake_force[..., None], brake_force
+
+    def _enforce(self, world, u, quat, clearance, normal, rel_vel):
+        """Blend ``u`` toward braking along ``normal`` wherever the one-step check fails."""
+        cfg, dt = self.config, world.control_dt
+        _, a_b, force_rows, _ = self._tables(world.morphologies)
+        mass = world.mass
         # no obstacle (zero normal, infinite clearance, as in free space): nothing to enforce
         obstacle = (np.abs(normal).sum(-1) > 1e-12) & np.isfinite(clearance)
-        peak = per_newton.max(axis=-1)
-        brake_force = np.where(obstacle, 1.0 / np.where(obstacle, peak, 1.0), 0.0)  # N along the normal, largest feasible scale
-        brake = per_newton * brake_force[..., None]
+        brake, brake_force = self._brake(world, quat, normal)
         brake_accel = brake_force / mass
         thrust_body = np.einsum("nkdt,nkt->nkd", force_rows, u)
         accel_cmd = np.einsum("nkd,nkd->nk", normal, rotate(quat, thrust_body)) / mass
