@@ -3,7 +3,7 @@
     python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3]
                                        [--train-ratio 8] [--jobs 1] [--reuse] [--spawn-motion-curriculum on|off]
                                        [--spawn-attitude-curriculum on|off] [--curriculum-steps N] [--task reference|pilot|velocity]
-                                       [--out runs/learn_compare] [--replot]
+                                       [--out runs/learn_compare] [--records] [--replot]
 
 TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same curriculum.
 ``--curriculum-steps N`` puts every learner under an N-step curriculum instead of PPO's (the runs then
@@ -11,7 +11,10 @@ end at level min(1, budget / N)). ``--task pilot`` flies the shipped pilot's tas
 (``common.PILOT_TASK``: goal velocity observed, costs on body rate and attitude at any distance, spread walk
 speeds; ``benchmarks/learn_track.py`` says why each); ``--task velocity`` the reference with the goal's velocity
 observed, its one departure. ``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training it again,
-and resumes one whose checkpoint is short of it (an interrupted run) to the budget.
+and resumes one whose checkpoint is short of it (an interrupted run) to the budget. ``--records`` keeps each finished
+run's figures (settings, history, capsule errors) in ``benchmarks/records/<out's name>/<learner>_<seed>.json``, which
+git tracks (run folders it does not): with ``--reuse`` a run whose checkpoint is gone but whose record holds the budget
+under the same settings is taken from its record, so a table of runs trained in different sessions regenerates.
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes), its curriculum also ramping the
@@ -61,6 +64,7 @@ import yaml
 
 from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy
 from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
 from avist_ma.eval import evaluate
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -72,9 +76,42 @@ DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16,
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
 
 
+RECORDS = Path(__file__).resolve().parent / "records"
+"""``--records``' folder (one subfolder per ``--out`` name)."""
+
+
 def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> float:
     m = evaluate(replace(env_cfg, goal="capsule", goal_speed=0.25), load_checkpoint_policy(ckpt), out, n_envs=4, seed=1000 + seed)
     return float(m["position_error_settled_mean_m"]["mean"])
+
+
+def capsule_at_level(ckpt: str | Path, level: float, seed: int, speed: float = 0.25) -> float:
+    """Settled capsule error of a checkpoint's policy with the env's difficulty at ``level`` (spawn attitude spread and
+    motion; the capsule's own speed stays ``speed`` m/s): a seeded 4-env batch."""
+    from avist_ma.envs.cores import build_core
+    from avist_ma.eval.metrics import compute_metrics
+    from avist_ma.eval.rollout import rollout
+
+    cfg = replace(env_config_from_dict(checkpoint_info(ckpt)["env"]), goal="capsule", goal_speed=speed, auto_reset=False)
+    env = build_core(cfg, n_envs=4, seed=1000 + seed)
+    try:
+        env.set_curriculum(level, goal_speeds=False)
+        return float(compute_metrics(rollout(env, load_checkpoint_policy(ckpt)))["position_error_settled_mean_m"]["mean"])
+    finally:
+        env.close()
+
+
+def _settings(algo: str, env_cfg: EnvConfig, agent: dict) -> dict:
+    """What a run's figures depend on, as JSON: a record is reused only where these match."""
+    return json.loads(json.dumps({"algo": algo, "env": env_config_to_dict(env_cfg), "agent": agent}, default=str))
+
+
+def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
+    """The record at ``path`` if it holds ``agent_steps`` under ``settings``, else None."""
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    return record if record["settings"] == settings and record["agent_steps"] >= agent_steps else None
 
 
 LEARNERS = ("ppo", "dreamer", "td3")
@@ -93,8 +130,8 @@ def _agent_config(algo: str, spawn_motion: bool, train_ratio: float, overrides: 
 
 
 def _run(run: tuple) -> dict:
-    """One learner on one seed: wall time, history and capsule error of its final policy."""
-    algo, seed, agent_steps, train_ratio, overrides, spawn_motion, curriculum_steps, task, spawn_attitude, out, threads, reuse = run
+    """One learner on one seed: wall time, history and capsule errors of its final policy."""
+    algo, seed, agent_steps, train_ratio, overrides, spawn_motion, curriculum_steps, task, spawn_attitude, out, threads, reuse, records = run
     import torch
 
     from avist_ma.agents.learners import get_learner
@@ -103,23 +140,40 @@ def _run(run: tuple) -> dict:
     run_dir = Path(out) / f"{algo}_{seed}"
     ckpt = run_dir / "checkpoint.pt"
     env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
+    record_path = Path(records) / f"{algo}_{seed}.json" if records else None
+    settings = _settings(algo, env_cfg, agent)
     done = checkpoint_info(ckpt)["agent_steps"] if reuse and ckpt.is_file() else 0  # the checkpoint's own count, not its last log row's
+    if done < agent_steps and reuse and record_path is not None:
+        record = _read_record(record_path, settings, agent_steps)
+        if record is not None:  # trained before, its checkpoint not kept: its figures as recorded
+            return {**record["result"], "reused": True, "resumed_at": None, "from_record": True}
+    t0 = time.perf_counter()
     if done >= agent_steps:
         history = checkpoint_info(ckpt)["history"]
-        return {"algo": algo, "seed": seed, "wall_s": history[-1]["wall_s"], "history": history, "reused": True, "resumed_at": None,
-                "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed)}
-    t0 = time.perf_counter()
-    if algo == "ppo":  # PPO counts iterations: enough for the agent-step budget
-        rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
-        budget = {"iterations": math.ceil((agent_steps - done) / rows_per_iteration)}
+        wall, reused, resumed_at = history[-1]["wall_s"], True, None
     else:
-        budget = {"agent_steps": agent_steps - done}
-    # an interrupted run (its checkpoint short of the budget) goes on from its checkpoint, replay and optimizer included
-    ckpt = get_learner(algo).api().train(env_cfg, agent, run_dir, seed=seed, progress=False, resume=ckpt if done else None, **budget)
-    history = checkpoint_info(ckpt)["history"]
-    wall = history[-1]["wall_s"] if done else time.perf_counter() - t0  # a resumed run's history counts its earlier legs
-    return {"algo": algo, "seed": seed, "wall_s": wall, "history": history, "reused": False, "resumed_at": done or None,
-            "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed)}
+        if algo == "ppo":  # PPO counts iterations: enough for the agent-step budget
+            rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+            budget = {"iterations": math.ceil((agent_steps - done) / rows_per_iteration)}
+        else:
+            budget = {"agent_steps": agent_steps - done}
+        # an interrupted run (its checkpoint short of the budget) goes on from its checkpoint, replay and optimizer included
+        ckpt = get_learner(algo).api().train(env_cfg, agent, run_dir, seed=seed, progress=False, resume=ckpt if done else None, **budget)
+        history = checkpoint_info(ckpt)["history"]
+        wall = history[-1]["wall_s"] if done else time.perf_counter() - t0  # a resumed run's history counts its earlier legs
+        reused, resumed_at = False, done or None
+    curriculum = agent["curriculum_steps"]
+    level = min(1.0, agent_steps / curriculum) if curriculum else 1.0
+    result = {"algo": algo, "seed": seed, "wall_s": wall, "history": history, "reused": reused, "resumed_at": resumed_at,
+              "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed),
+              "pos_err_trained_level_m": capsule_at_level(ckpt, level, seed)}
+    if record_path is not None:
+        record_path.parent.mkdir(parents=True, exist_ok=True)
+        keep = {k: result[k] for k in ("algo", "seed", "wall_s", "history", "pos_err_m", "pos_err_trained_level_m")}
+        tmp = record_path.with_suffix(".tmp")
+        tmp.write_text(json.dumps({"agent_steps": checkpoint_info(ckpt)["agent_steps"], "settings": settings, "result": keep}, indent=0))
+        os.replace(tmp, record_path)
+    return result
 
 
 def main() -> None:
@@ -141,29 +195,37 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=1, help="runs side by side, each on cores / jobs torch threads")
     parser.add_argument("--reuse", action="store_true", help="a run whose checkpoint already holds the budget is evaluated, not retrained; "
                         "one short of it (an interrupted run) is resumed to the budget")
+    parser.add_argument("--records", action="store_true", help="keep each finished run's figures in benchmarks/records/<out's name>/ "
+                        "(tracked by git), and with --reuse take a run whose checkpoint is gone from its record")
     parser.add_argument("--replot", action="store_true", help="only redraw curves.png from the runs already under --out")
     args = parser.parse_args()
     results = compare(args.learners, args.seeds, args.agent_steps, out=Path(args.out), jobs=args.jobs, reuse=args.reuse,
                       train_ratio=args.train_ratio, overrides=args.set, spawn_motion=args.spawn_motion_curriculum == "on",
                       curriculum_steps=args.curriculum_steps, task=args.task, replot=args.replot,
-                      spawn_attitude=args.spawn_attitude_curriculum == "on")
+                      spawn_attitude=args.spawn_attitude_curriculum == "on", records=RECORDS / Path(args.out).name if args.records else None)
     if results is not None:
         print(json.dumps(summary(results, args)))
 
 
 def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: bool = False, train_ratio: float = 8.0,
             overrides=(), spawn_motion: bool = True, curriculum_steps: int | None = None, task: str = "reference",
-            replot: bool = False, spawn_attitude: bool = True) -> dict | None:
-    """Train (or reuse) every learner on every seed; {algo: [result per seed]} and ``out/curves.png``."""
+            replot: bool = False, spawn_attitude: bool = True, records: Path | None = None) -> dict | None:
+    """Train (or reuse) every learner on every seed; {algo: [result per seed]} and ``out/curves.png`` (``records``: the
+    folder of ``--records``, or None)."""
     zero = _zero_thrust_curve(spawn_motion, agent_steps, curriculum_steps, task, spawn_attitude=spawn_attitude)
     if replot:
-        results = {algo: [{"history": checkpoint_info(out / f"{algo}_{seed}" / "checkpoint.pt")["history"]} for seed in seeds]
-                   for algo in learners}
+        def history(algo, seed):  # from the checkpoint, or the run's record where its folder is gone
+            ckpt = out / f"{algo}_{seed}" / "checkpoint.pt"
+            if ckpt.is_file() or records is None:
+                return checkpoint_info(ckpt)["history"]
+            return json.loads((Path(records) / f"{algo}_{seed}.json").read_text())["result"]["history"]
+
+        results = {algo: [{"history": history(algo, seed)} for seed in seeds] for algo in learners}
         _plot(results, zero, out / "curves.png")
         return None
     jobs = max(1, min(jobs, len(seeds) * len(learners)))
     runs = [(algo, seed, agent_steps, train_ratio, list(overrides), spawn_motion, curriculum_steps, task, spawn_attitude, str(out),
-             max(1, (os.cpu_count() or 1) // jobs), reuse)
+             max(1, (os.cpu_count() or 1) // jobs), reuse, str(records) if records else None)
             for algo in learners for seed in seeds]
     if jobs == 1:
         done = map(_run, runs)
@@ -176,7 +238,7 @@ def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: 
     for r in done:
         results[r["algo"]].append(r)
         print(f"seed {r['seed']} {r['algo']:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s"
-              f"{' (reused)' if r['reused'] else ''}{_resumed(r)}, final return {r['history'][-1]['mean_return']:.1f}, "
+              f"{' (from its record)' if r.get('from_record') else ' (reused)' if r['reused'] else ''}{_resumed(r)}, final return {r['history'][-1]['mean_return']:.1f}, "
               f"capsule position error {r['pos_err_m']:.3f} m", flush=True)
     if jobs > 1:
         pool.close()

@@ -126,22 +126,6 @@ def _pyplot():
 
 
 # ----------------------------------------------------------------------------- a. generalist
-def capsule_at_level(ckpt: str, level: float, seed: int, speed: float = 0.25) -> float:
-    """Settled capsule error of a checkpoint's policy with the env's difficulty at ``level`` (spawn attitude spread and
-    motion; the capsule's own speed stays ``speed`` m/s): a seeded 4-env batch."""
-    from avist_ma.envs.cores import build_core
-    from avist_ma.eval.metrics import compute_metrics
-    from avist_ma.eval.rollout import rollout
-
-    cfg = pattern_config(env_config_from_dict(checkpoint_info(ckpt)["env"]), "capsule", auto_reset=False)
-    env = build_core(replace(cfg, goal_speed=speed), n_envs=4, seed=1000 + seed)
-    try:
-        env.set_curriculum(level, goal_speeds=False)
-        return compute_metrics(rollout(env, load(ckpt)))["position_error_settled_mean_m"]["mean"]
-    finally:
-        env.close()
-
-
 def _a_options(args) -> str:
     """The command-line options of parts a and d that differ from the defaults (the task, and where a's runs live), as typed."""
     return (f"{' --compare ' + str(args.compare) if args.compare != Path('runs/learn_compare') else ''}"
@@ -152,8 +136,10 @@ def _a_options(args) -> str:
 
 def part_a(args) -> dict:
     t0 = time.perf_counter()
+    # every run's figures also go to benchmarks/records/ (tracked): the table regenerates after its checkpoints are gone
     results = learn_compare.compare(args.learners, args.seeds, args.agent_steps, out=COMPARE, jobs=args.jobs, reuse=args.reuse,
-                                    curriculum_steps=args.curriculum_steps, task=args.task, spawn_attitude=args.spawn_attitude_curriculum == "on")
+                                    curriculum_steps=args.curriculum_steps, task=args.task, spawn_attitude=args.spawn_attitude_curriculum == "on",
+                                    records=learn_compare.RECORDS / COMPARE.name)
     zero = results.pop("zero_thrust_return")
     reused = sum(r["reused"] for runs in results.values() for r in runs)
     curriculum = learn_compare._agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"]
@@ -164,7 +150,7 @@ def part_a(args) -> dict:
         checkpoints = [str(COMPARE / f"{algo}_{r['seed']}" / "checkpoint.pt") for r in runs]
         per[algo] = {"seeds": [r["seed"] for r in runs], "return": [r["history"][-1]["mean_return"] for r in runs],
                      "pos_err_m": [r["pos_err_m"] for r in runs], "wall_s": [r["wall_s"] for r in runs], "checkpoints": checkpoints,
-                     "pos_err_trained_level_m": [capsule_at_level(c, level, r["seed"]) for c, r in zip(checkpoints, runs)]}
+                     "pos_err_trained_level_m": [r["pos_err_trained_level_m"] for r in runs]}
     _plot_mean_std(results, IMAGES / "paper_a_curves.png")
     result = {"agent_steps": args.agent_steps, "seeds": args.seeds, "learners": per, "zero_thrust_return": zero,
               "wall_s": round(time.perf_counter() - t0)}

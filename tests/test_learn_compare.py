@@ -1,8 +1,10 @@
-"""benchmarks/learn_compare.py's --reuse: a finished run is evaluated, an interrupted one resumed to the budget."""
+"""benchmarks/learn_compare.py's --reuse: a finished run is evaluated, an interrupted one resumed to the budget, and one
+whose run folder is gone taken from its record where the settings match."""
 
 from __future__ import annotations
 
 import importlib.util
+import json
 import sys
 from pathlib import Path
 
@@ -19,6 +21,7 @@ def learn_compare(monkeypatch):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     monkeypatch.setattr(module, "_capsule_error", lambda *args, **kwargs: 0.0)  # the evaluation is not under test
+    monkeypatch.setattr(module, "capsule_at_level", lambda *args, **kwargs: 0.0)
     threads = torch.get_num_threads()
     yield module
     torch.set_num_threads(threads)  # a run sets its own share of the cores
@@ -30,7 +33,7 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]  # agent-steps of one PPO iteration
 
     def run(agent_steps: int, reuse: bool) -> dict:
-        return learn_compare._run(("ppo", 0, agent_steps, 8.0, [], True, None, "reference", True, str(tmp_path), 1, reuse))
+        return learn_compare._run(("ppo", 0, agent_steps, 8.0, [], True, None, "reference", True, str(tmp_path), 1, reuse, None))
 
     first = run(rows, reuse=False)
     assert not first["reused"] and first["resumed_at"] is None and first["history"][-1]["agent_steps"] == rows
@@ -44,3 +47,27 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     assert [(h["agent_steps"], h["wall_s"]) for h in finished["history"]] == [(h["agent_steps"], h["wall_s"]) for h in resumed["history"]]
     fresh = run(rows, reuse=False)  # without --reuse a run starts over
     assert [h["iteration"] for h in fresh["history"]] == [1]
+
+
+def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_only(learn_compare, tmp_path):
+    import shutil
+
+    env_cfg, agent = learn_compare._agent_config("ppo", True, 8.0, [])
+    rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
+    records = tmp_path / "records"
+
+    def run(agent_steps: int, curriculum_steps=None) -> dict:
+        return learn_compare._run(("ppo", 0, agent_steps, 8.0, [], True, curriculum_steps, "reference", True, str(tmp_path / "runs"), 1,
+                                   True, str(records)))
+
+    trained = run(rows)
+    assert not trained.get("from_record") and (records / "ppo_0.json").is_file()
+    shutil.rmtree(tmp_path / "runs")
+    again = run(rows)  # the checkpoint is gone: the record's figures, nothing trained
+    assert again["from_record"] and again["reused"] and not (tmp_path / "runs").exists()
+    assert json.dumps(again["history"]) == json.dumps(trained["history"]) and again["wall_s"] == trained["wall_s"]  # NaN rows too
+    other = run(rows, curriculum_steps=123_456)  # other settings: the record does not stand for this run
+    assert not other.get("from_record") and (tmp_path / "runs" / "ppo_0" / "checkpoint.pt").is_file()
+    shutil.rmtree(tmp_path / "runs")
+    longer = run(2 * rows, curriculum_steps=123_456)  # a record short of the budget does not either
+    assert not longer.get("from_record") and longer["history"][-1]["agent_steps"] == 2 * rows
