@@ -17,7 +17,7 @@ env:
     max_lead: 2.0            # goals at most 2 m ahead of where each craft coasts to: with goals running 5-10 m
                              # ahead the shipped pilot once spun a 1U out of control (docs/results.md, the main job)
   safety:
-    enabled: true            # the braking filter under the pilot
+    enabled: true            # the braking filter under the pilot (it also keeps every craft inside the goals' zone: keep_in)
 agent:
   n_envs: 16
   num_steps_per_env: 32      # decisions per env per iteration
