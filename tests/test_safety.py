@@ -357,8 +357,8 @@ def test_safety_filter_keeps_a_craft_inside_its_flight_zone(thrust_out):
     command = (u_out / u_out.max())[None, None] if thrust_out else np.zeros((1, 1, 8))
     safety = SafetyFilter(SafetyFilterConfig(enabled=True))
     no_target = (np.full((1, 1), np.inf), np.zeros((1, 1, 3)))
-    reach = {}
-    for keep_in in (None, zone):
+    reach = {}  # farthest x reached, without and with the zone
+    for name, keep_in in (("free", None), ("zone", zone)):
         world = World(1, [m], WorldConfig(), seed=0)
         world.reset([0], position=np.array([[[17.0, 0.0, 0.0]]]), linear_velocity=np.array([[[0.7, 0.0, 0.0]]]))
         farthest = -np.inf
@@ -366,10 +366,10 @@ def test_safety_filter_keeps_a_craft_inside_its_flight_zone(thrust_out):
             filtered, _ = safety.apply(world, command, *no_target, keep_in=keep_in)
             world.step(filtered)
             farthest = max(farthest, world.position[0, 0, 0])
-        reach[keep_in is None] = farthest
+        reach[name] = farthest
         world.close()
-    assert reach[True] > 25.0  # no zone: it coasts (or thrusts) out
-    assert 17.0 < reach[False] <= 20.0 + 1e-6
+    assert reach["free"] > 25.0  # no zone: it coasts (or thrusts) out
+    assert 17.0 < reach["zone"] <= 20.0 + 1e-6
     world = World(1, [m], WorldConfig(), seed=0)  # at the centre, slow: nothing to do
     world.reset([0], position=np.zeros((1, 1, 3)), linear_velocity=np.full((1, 1, 3), 0.1))
     out, hit = safety.apply(world, command, *no_target, keep_in=zone)
@@ -379,7 +379,7 @@ def test_safety_filter_keeps_a_craft_inside_its_flight_zone(thrust_out):
 
 
 @pytest.mark.parametrize("morphology", ["1U", "6U", "12U"])
-def test_safety_filter_keeps_a_craft_out_of_its_flight_zones_corner(morphology):
+def test_safety_filter_keeps_a_craft_thrusting_into_a_corner_of_its_flight_zone_inside(morphology):
     """Coasting at 0.4 m/s on each axis toward the zone's (+, +, +) corner, 2 m from each of its three walls, with
     full thrust along the same diagonal: one brake has to keep three walls at once, and the centre stays in."""
     from avist_ma.safety.filter import _combine
