@@ -260,6 +260,47 @@ def test_viewpoint_assignment_keeps_a_viewpoint_until_it_is_seen_or_reached_and_
     assert assign.target.tolist() == [[-1, -1]]
 
 
+def test_under_a_bounded_acceleration_a_viewpoint_costs_its_turn_as_well_as_its_flight():
+    """A goal flying +x at 0.5 m/s, viewpoints 10 m ahead and 10 m behind, 0.01 m/s^2: by hand, the one ahead
+    costs (10 + 1) / 0.5 = 22 s, the one behind 22 s + |0.5 - (-0.5)| / 0.01 = 122 s; the one behind offers 1.5x
+    the area. Per metre (unbounded) it wins; per second the one ahead does (1 / 22 > 1.5 / 122)."""
+    points = np.array([[10.0, 0, 0], [-10.0, 0, 0]])
+    goal, velocity = np.zeros((1, 1, 3)), np.array([[[0.5, 0, 0]]])
+    flight, gain = np.full((1, 1, 2), 10.0), np.array([[1.0, 1.5]])
+    bounded = ViewpointAssignment(points, n_envs=1, n_agents=1, reach=0.1, speed=0.5, accel=0.01)
+    np.testing.assert_allclose(bounded.cost(goal, flight, velocity), [[[22.0, 122.0]]])
+    assert bounded.update(goal, gain, flight, velocity=velocity).tolist() == [[0]]
+    unbounded = ViewpointAssignment(points, n_envs=1, n_agents=1, reach=0.1, speed=0.5)
+    np.testing.assert_allclose(unbounded.cost(goal, flight, velocity), [[[11.0, 11.0]]])  # flight + 1 m, as before
+    assert unbounded.update(goal, gain, flight, velocity=velocity).tolist() == [[1]]
+    with pytest.raises(ValueError, match="needs the goals' velocities"):
+        bounded.update(goal, gain, flight)
+    with pytest.raises(ValueError, match="needs a positive finite top speed"):
+        ViewpointAssignment(points, n_envs=1, n_agents=1, reach=0.1, accel=0.01)
+
+
+def test_greedy_holds_its_team_once_the_missions_coverage_is_seen_and_cruises_below_top_speed():
+    """``greedy.coverage_goal``: every move of an env whose team has seen that share is zero (goal moves: the goal
+    stops), the others' are not; ``greedy.cruise``: no move is longer than that share of ``max_move``."""
+    plan = {"coverage_goal": 0.2, "cruise": 0.6}
+    cfg = replace(VENUS, episode_seconds=30.0, auto_reset=False,
+                  inspector=replace(VENUS.inspector, greedy=replace(VENUS.inspector.greedy, **plan)))
+    env = InspectorEnv(cfg, n_envs=2, seed=4)
+    obs, greedy, held, flown = env.reset(), GreedyInspector(), 0, 0
+    for _ in range(env.max_steps):
+        done = env.coverage.coverage_reachable() >= plan["coverage_goal"]
+        action = greedy.act(env, obs)
+        norm = np.linalg.norm(action, axis=-1)
+        assert (norm <= plan["cruise"] + 1e-9).all()
+        assert (norm[done] == 0.0).all()
+        held, flown = held + done.sum(), flown + (norm[~done] > 0).any(axis=-1).sum()
+        before = env.goal.copy()
+        obs = env.step(action).observation
+        np.testing.assert_allclose(env.goal[done], before[done], atol=1e-9)  # held goals stay put
+    assert held > 0 and flown > 0, (held, flown)  # both phases were flown
+    env.close()
+
+
 def test_the_assigned_frame_points_at_each_agents_own_viewpoint_and_greedy_flies_straight_ahead_in_it():
     cfg = replace(VENUS, inspector=InspectorConfig(frame_viewpoint="assigned"), episode_seconds=20.0)
     env = build_core(cfg, n_envs=2, seed=3)
@@ -530,6 +571,10 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.pilot_feedforward=2", "env.inspector.pilot_feedforward=2 is invalid; expected true or false"),
         ("env.inspector.residual=orbits", "env.inspector.residual='orbits' is invalid; expected none or greedy"),
         ("env.inspector.residual_scale=0", "env.inspector.residual_scale=0.0 is invalid; expected a positive number"),
+        ("env.inspector.greedy.cruise=0", "env.inspector.greedy.cruise=0.0 is invalid; expected a share of the top speed in (0, 1]"),
+        ("env.inspector.greedy.pass_radius=-1", "env.inspector.greedy.pass_radius=-1.0 is invalid; expected a length >= 0 (m)"),
+        ("env.inspector.greedy.coverage_goal=1.5", "env.inspector.greedy.coverage_goal=1.5 is invalid; expected a share in (0, 1]"),
+        ("env.inspector.greedy.turn_cost=2", "env.inspector.greedy.turn_cost=2 is invalid; expected true or false"),
         ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
     ],
 )

@@ -35,7 +35,9 @@ class GreedyInspector:
     (no teammate's) with the most unseen reachable area per metre of flight from its goal (+ 1 m, so
     that near viewpoints do not win on distance alone). It flies toward the next waypoint of the
     route there (:meth:`~avist_ma.coverage.viewpoints.Viewpoints.waypoints`: the viewpoint itself
-    where the straight line is clear or the env has ``routes`` off).
+    where the straight line is clear or the env has ``routes`` off). ``env.inspector.greedy``
+    (:class:`~avist_ma.envs.config.GreedyConfig`) says how: ranked per metre or per second (turns included),
+    braking at each viewpoint or flying through, at what speed, and until what coverage.
     """
 
     def __init__(self, keep: float = KEEP) -> None:
@@ -43,8 +45,11 @@ class GreedyInspector:
         self._env_id = None
 
     def _prepare(self, env) -> None:
-        reach = REACH * env.config.inspector.max_move
-        self.assignment = ViewpointAssignment(env.viewpoints.points, env.n_envs, env.n_agents, reach, self.keep)
+        icfg = env.config.inspector
+        reach = max(REACH * icfg.max_move, icfg.greedy.pass_radius)
+        accel = icfg.max_accel if icfg.greedy.turn_cost else np.inf
+        self.assignment = ViewpointAssignment(env.viewpoints.points, env.n_envs, env.n_agents, reach, self.keep,
+                                              speed=icfg.max_move / icfg.decision_seconds, accel=accel)
         self._env_id = id(env)
 
     def reset(self) -> None:
@@ -67,18 +72,22 @@ class GreedyInspector:
         if self._env_id != id(env):
             self._prepare(env)
         icfg = env.config.inspector
+        plan = icfg.greedy
         max_move = icfg.max_move
         goal = env.goal
         flight, anchor = env.viewpoint_routes  # [N, K, V] m along routes that keep the standoff, from the observation
         self.assignment.reset(np.flatnonzero(env.decision_count == 0))
-        self.assignment.update(goal, env.viewpoint_gain, flight)  # the gain [N, V]: m^2 each viewpoint would add
+        # the gain [N, V]: m^2 each viewpoint would add (with turn_cost, per second of flight and turn)
+        self.assignment.update(goal, env.viewpoint_gain, flight, velocity=env.goal_velocity)
         heading = self.target >= 0
+        heading &= (env.coverage.coverage_reachable() < plan.coverage_goal)[:, None]  # the mission's coverage seen: hold
         waypoint = env.viewpoints.waypoints(goal, anchor, np.maximum(self.target, 0))
         offset = np.where(heading[..., None], waypoint - goal, 0.0)
         distance = np.linalg.norm(offset, axis=-1, keepdims=True)
-        # a full step toward the waypoint, or the rest of the way, and no faster than the goal can stop there
-        step = np.minimum(max_move, distance)
-        if np.isfinite(icfg.max_accel):
+        # a full step (at cruise speed) toward the waypoint, or the rest of the way; unless it flies through, no
+        # faster than the goal can stop there
+        step = np.minimum(max_move * plan.cruise, distance)
+        if np.isfinite(icfg.max_accel) and plan.pass_radius <= 0:
             step = np.minimum(step, np.sqrt(2.0 * icfg.max_accel * distance) * icfg.decision_seconds)
         action = offset / np.maximum(distance, 1e-12) * step / max_move
         if icfg.action == "velocity_change":  # the env reads the change from the goal's last velocity

@@ -22,11 +22,21 @@ class ViewpointAssignment:
     ``keep`` of what it offered when chosen, is not reached (its goal within ``reach`` m) and no teammate
     before it took it; otherwise it takes the free viewpoint with the most unseen reachable area per metre
     of flight from its goal (gain / (flight + 1 m), so that near viewpoints do not win on distance alone).
+
+    Where the goal's acceleration is bounded (``accel``, m/s^2, with its top ``speed``), a metre of flight no
+    longer says how long a viewpoint takes: turning the goal's velocity ``v`` toward a viewpoint in direction
+    ``u`` (the straight line to it) takes ``|speed u - v| / accel``, 200 s to reverse 0.5 m/s at 0.005 m/s^2,
+    the time of 100 m of flight. The score is then the unseen area per second,
+    gain / (flight / speed + |speed u - v| / accel + 1 m / speed); unbounded it is gain / (flight + 1 m).
     """
 
-    def __init__(self, points: np.ndarray, n_envs: int, n_agents: int, reach: float, keep: float = KEEP) -> None:
+    def __init__(self, points: np.ndarray, n_envs: int, n_agents: int, reach: float, keep: float = KEEP,
+                 speed: float = np.inf, accel: float = np.inf) -> None:
         self.points = np.asarray(points, dtype=np.float64)
         self.reach, self.keep = float(reach), float(keep)
+        self.speed, self.accel = float(speed), float(accel)
+        if np.isfinite(self.accel) and not (np.isfinite(self.speed) and self.speed > 0 and self.accel > 0):
+            raise ValueError(f"a bounded acceleration ({accel!r} m/s^2) needs a positive finite top speed, got {speed!r}")
         self.target = np.full((n_envs, n_agents), -1, dtype=np.int64)
         """Each agent's viewpoint index, -1 where none is assigned."""
         self.offered = np.zeros((n_envs, n_agents))
@@ -37,13 +47,15 @@ class ViewpointAssignment:
         self.target[ids] = -1
         self.offered[ids] = 0.0
 
-    def update(self, goal: np.ndarray, gain: np.ndarray, flight: np.ndarray, active: np.ndarray | None = None) -> np.ndarray:
+    def update(self, goal: np.ndarray, gain: np.ndarray, flight: np.ndarray, active: np.ndarray | None = None,
+               velocity: np.ndarray | None = None) -> np.ndarray:
         """Assign from goals [N, K, 3], each viewpoint's unseen gain [N, V] (m^2) and flight distances
-        [N, K, V] (m, inf: unreachable); frozen agents (``active`` False) hold none. Returns :attr:`target`."""
+        [N, K, V] (m, inf: unreachable); frozen agents (``active`` False) hold none; ``velocity`` [N, K, 3]: the
+        goals' velocities, which a bounded ``accel`` needs. Returns :attr:`target`."""
         n, k = self.target.shape
         rows = np.arange(n)
         taken = np.zeros(gain.shape, dtype=bool)
-        score_all = np.where(np.isfinite(flight), gain[:, None, :] / (flight + 1.0), -np.inf)
+        score_all = np.where(np.isfinite(flight), gain[:, None, :] / self.cost(goal, flight, velocity), -np.inf)
         for j in range(k):
             t = self.target[:, j]
             held = np.maximum(t, 0)
@@ -61,3 +73,15 @@ class ViewpointAssignment:
             assigned = self.target[:, j] >= 0
             taken[rows[assigned], self.target[assigned, j]] = True
         return self.target
+
+    def cost(self, goal: np.ndarray, flight: np.ndarray, velocity: np.ndarray | None = None) -> np.ndarray:
+        """What reaching each viewpoint costs [N, K, V]: flight + 1 m, or where the acceleration is bounded the
+        seconds of flight and of turning the goal's velocity toward it, + 1 m at top speed (the class's docstring)."""
+        if not np.isfinite(self.accel):
+            return flight + 1.0
+        if velocity is None:
+            raise ValueError("a bounded acceleration's assignment needs the goals' velocities (velocity=[N, K, 3])")
+        toward = self.points[None, None] - goal[:, :, None]  # [N, K, V, 3]
+        toward /= np.maximum(np.linalg.norm(toward, axis=-1, keepdims=True), 1e-9)
+        turn = np.linalg.norm(self.speed * toward - velocity[:, :, None], axis=-1) / self.accel
+        return (flight + 1.0) / self.speed + turn

@@ -36,6 +36,39 @@ def task_defaults(task: str) -> dict:
 
 
 @dataclass(frozen=True)
+class GreedyConfig:
+    """How the greedy next-best-view inspector (``policy=greedy``, and the base of ``residual=greedy``) plans
+    (:class:`~avist_ma.agents.inspectors.GreedyInspector`). The defaults are next-best-view as it was
+    first built: the most unseen area per metre of flight, stopping at each viewpoint, flying all episode.
+    The other settings matter where ``max_accel`` bounds the goal: turning 0.5 m/s around at 0.01 m/s^2
+    takes 100 s, and stopping at every viewpoint spends the episode braking."""
+
+    turn_cost: bool = False
+    """Under ``max_accel``, rank viewpoints by unseen area per second: the flight at top speed plus the time
+    to turn the goal's velocity toward each (:class:`~avist_ma.coverage.assignment.ViewpointAssignment`);
+    unbounded it ranks them as per metre."""
+    pass_radius: float = 0.0
+    """A viewpoint counts as reached within this many metres, and the goal does not brake for it: it flies
+    through toward the next (0: brake to a stop at each, reached within a quarter ``max_move``)."""
+    cruise: float = 1.0
+    """The goal's speed toward a viewpoint as a share of the top speed ``max_move / decision_seconds``: a
+    slower goal turns in less time under ``max_accel``."""
+    coverage_goal: float = 1.0
+    """The mission's reachable coverage: once an env's team has seen this share, its goals stop and hold
+    (1: fly all episode)."""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.turn_cost, bool):
+            raise ValueError(f"turn_cost={self.turn_cost!r} is invalid; expected true or false")
+        if not (np.isfinite(self.pass_radius) and self.pass_radius >= 0):
+            raise ValueError(f"pass_radius={self.pass_radius!r} is invalid; expected a length >= 0 (m)")
+        if not (np.isfinite(self.cruise) and 0 < self.cruise <= 1):
+            raise ValueError(f"cruise={self.cruise!r} is invalid; expected a share of the top speed in (0, 1]")
+        if not (np.isfinite(self.coverage_goal) and 0 < self.coverage_goal <= 1):
+            raise ValueError(f"coverage_goal={self.coverage_goal!r} is invalid; expected a share in (0, 1]")
+
+
+@dataclass(frozen=True)
 class InspectorConfig:
     """The decision level of ``goal=learned`` (:mod:`avist_ma.envs.inspector`): every ``decision_seconds``
     each agent picks a bounded move and a pilot flies it."""
@@ -120,6 +153,8 @@ class InspectorConfig:
     Gateway coverage: 0.962, docs/results.md)."""
     reward: dict[str, float] | None = None
     """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s ``env.inspector.reward``."""
+    greedy: GreedyConfig = field(default_factory=GreedyConfig)
+    """How the greedy inspector plans (``policy=greedy``, ``residual=greedy``)."""
 
     def __post_init__(self) -> None:
         for key in ("decision_seconds", "max_move"):
