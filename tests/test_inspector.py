@@ -301,6 +301,22 @@ def test_greedy_holds_its_team_once_the_missions_coverage_is_seen_and_cruises_be
     env.close()
 
 
+def test_experiment_inspector_bounded_is_the_benchmarked_configuration():
+    """``experiment=inspector_bounded`` composes to exactly ``experiment=inspector`` with the ``--set`` list that
+    docs/results.md benchmarks (the planner for the bound and the residual over it), agent block included."""
+    from avist_ma.envs.config_io import env_config_from_dict
+    from avist_ma.envs.factory import load_config
+
+    bounded = load_config(["experiment=inspector_bounded"])
+    listed = load_config(["experiment=inspector", "env.inspector.max_accel=0.01", "env.inspector.pilot_feedforward=false",
+                          "env.inspector.residual=greedy", "env.inspector.residual_scale=0.1", "env.inspector.greedy.turn_cost=true",
+                          "env.inspector.greedy.pass_radius=2", "env.inspector.greedy.cruise=0.7",
+                          "env.inspector.greedy.coverage_goal=0.95"])
+    assert env_config_from_dict(bounded["env"]) == env_config_from_dict(listed["env"])
+    assert bounded["agent"] == listed["agent"]
+    assert env_config_from_dict(bounded["env"]).inspector.greedy.coverage_goal == 0.95
+
+
 def test_the_assigned_frame_points_at_each_agents_own_viewpoint_and_greedy_flies_straight_ahead_in_it():
     cfg = replace(VENUS, inspector=InspectorConfig(frame_viewpoint="assigned"), episode_seconds=20.0)
     env = build_core(cfg, n_envs=2, seed=3)
