@@ -72,7 +72,7 @@ class GreedyInspector:
         if self._env_id != id(env):
             self._prepare(env)
         icfg = env.config.inspector
-        plan = icfg.greedy
+        how = icfg.greedy  # how this planner plans (env.inspector.greedy)
         max_move = icfg.max_move
         goal = env.goal
         flight, anchor = env.viewpoint_routes  # [N, K, V] m along routes that keep the standoff, from the observation
@@ -80,14 +80,14 @@ class GreedyInspector:
         # the gain [N, V]: m^2 each viewpoint would add (with turn_cost, per second of flight and turn)
         self.assignment.update(goal, env.viewpoint_gain, flight, velocity=env.goal_velocity)
         heading = self.target >= 0
-        heading &= (env.coverage.coverage_reachable() < plan.coverage_goal)[:, None]  # the mission's coverage seen: hold
+        heading &= (env.coverage.coverage_reachable() < how.coverage_goal)[:, None]  # the mission's coverage seen: hold
         waypoint = env.viewpoints.waypoints(goal, anchor, np.maximum(self.target, 0))
         offset = np.where(heading[..., None], waypoint - goal, 0.0)
         distance = np.linalg.norm(offset, axis=-1, keepdims=True)
         # a full step (at cruise speed) toward the waypoint, or the rest of the way; unless it flies through, no
         # faster than the goal can stop there
-        step = np.minimum(max_move * plan.cruise, distance)
-        if np.isfinite(icfg.max_accel) and plan.pass_radius <= 0:
+        step = np.minimum(max_move * how.cruise, distance)
+        if np.isfinite(icfg.max_accel) and how.pass_radius <= 0:
             step = np.minimum(step, np.sqrt(2.0 * icfg.max_accel * distance) * icfg.decision_seconds)
         action = offset / np.maximum(distance, 1e-12) * step / max_move
         if icfg.action == "velocity_change":  # the env reads the change from the goal's last velocity
