@@ -1,7 +1,9 @@
-"""What several benchmarks share: configs composed as the CLI does, and reference returns."""
+"""What several benchmarks share: configs composed as the CLI does, reference returns, and run records."""
 
 from __future__ import annotations
 
+import json
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -23,6 +25,27 @@ def save_figure(fig, path: Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+RECORDS = Path(__file__).resolve().parent / "records"
+"""Where ``--records`` keeps finished runs' figures (one subfolder per ``--out`` name), tracked by git: run folders are
+not kept from one session to the next, so a table of seeds trained in different sessions is built from these."""
+
+
+def write_record(path: Path, record: dict) -> None:
+    """``record`` as JSON at ``path``, atomically (a reader never sees half a file)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(record, indent=0))
+    os.replace(tmp, path)
+
+
+def read_record(path: Path, settings: dict) -> dict | None:
+    """The record at ``path`` if it was written under ``settings`` (compared as JSON), else None."""
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    return record if record["settings"] == json.loads(json.dumps(settings, default=str)) else None
 
 
 def composed(overrides: list[str]) -> tuple[EnvConfig, dict]:

@@ -3,7 +3,7 @@
     python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3]
                                        [--train-ratio 8] [--jobs 1] [--reuse] [--spawn-motion-curriculum on|off]
                                        [--spawn-attitude-curriculum on|off] [--curriculum-steps N] [--task reference|pilot|velocity]
-                                       [--out runs/learn_compare] [--records] [--replot]
+                                       [--threads N] [--out runs/learn_compare] [--records] [--replot]
 
 TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same curriculum.
 ``--curriculum-steps N`` puts every learner under an N-step curriculum instead of PPO's (the runs then
@@ -41,7 +41,9 @@ transient) of each final policy. Writes ``curves.png`` (return against agent-ste
 with what zero thrust scores at each point's curriculum level: the floor a learner must leave,
 which falls as the curriculum ramps) and each run's folder under ``--out``; ``--replot`` only
 redraws ``curves.png`` from the runs already there. ``--jobs N`` runs N seeds side by side, each
-on cores / N torch threads (wall times then count a shared machine). The last line is one JSON
+on cores / N torch threads (wall times then count a shared machine; ``--threads`` sets that count: DreamerV3
+collects about 213 agent-steps/s here on one thread or on two, so two runs on one thread each do twice the work of one
+on both; more threads than cores slows every run several times over). The last line is one JSON
 object (means over seeds; ``zero_thrust_return``: zero thrust at the final curriculum level, one
 episode of 8 envs).
 """
@@ -68,16 +70,12 @@ from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
 from avist_ma.eval import evaluate
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import TASKS, episode_return, save_figure, track_task  # noqa: E402
+from common import RECORDS, TASKS, episode_return, read_record, save_figure, track_task, write_record  # noqa: E402
 
 
 DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16, "minstd": 0.05, "maxstd": 0.2,
                   "actor_grad": "backprop", "action_repeat": 4}
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
-
-
-RECORDS = Path(__file__).resolve().parent / "records"
-"""``--records``' folder (one subfolder per ``--out`` name)."""
 
 
 def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> float:
@@ -108,10 +106,8 @@ def _settings(algo: str, env_cfg: EnvConfig, agent: dict) -> dict:
 
 def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
     """The record at ``path`` if it holds ``agent_steps`` under ``settings``, else None."""
-    if not path.is_file():
-        return None
-    record = json.loads(path.read_text())
-    return record if record["settings"] == settings and record["agent_steps"] >= agent_steps else None
+    record = read_record(path, settings)
+    return record if record is not None and record["agent_steps"] >= agent_steps else None
 
 
 LEARNERS = ("ppo", "dreamer", "td3")
@@ -168,11 +164,8 @@ def _run(run: tuple) -> dict:
               "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed),
               "pos_err_trained_level_m": capsule_at_level(ckpt, level, seed)}
     if record_path is not None:
-        record_path.parent.mkdir(parents=True, exist_ok=True)
         keep = {k: result[k] for k in ("algo", "seed", "wall_s", "history", "pos_err_m", "pos_err_trained_level_m")}
-        tmp = record_path.with_suffix(".tmp")
-        tmp.write_text(json.dumps({"agent_steps": checkpoint_info(ckpt)["agent_steps"], "settings": settings, "result": keep}, indent=0))
-        os.replace(tmp, record_path)
+        write_record(record_path, {"agent_steps": checkpoint_info(ckpt)["agent_steps"], "settings": settings, "result": keep})
     return result
 
 
@@ -193,6 +186,7 @@ def main() -> None:
                         help="reference: the paper's track reward; pilot: with the shipped pilot's departures (common.PILOT_TASK)")
     parser.add_argument("--out", default="runs/learn_compare")
     parser.add_argument("--jobs", type=int, default=1, help="runs side by side, each on cores / jobs torch threads")
+    parser.add_argument("--threads", type=int, default=None, help="torch threads per run (default: cores / jobs)")
     parser.add_argument("--reuse", action="store_true", help="a run whose checkpoint already holds the budget is evaluated, not retrained; "
                         "one short of it (an interrupted run) is resumed to the budget")
     parser.add_argument("--records", action="store_true", help="keep each finished run's figures in benchmarks/records/<out's name>/ "
@@ -201,7 +195,7 @@ def main() -> None:
     args = parser.parse_args()
     results = compare(args.learners, args.seeds, args.agent_steps, out=Path(args.out), jobs=args.jobs, reuse=args.reuse,
                       train_ratio=args.train_ratio, overrides=args.set, spawn_motion=args.spawn_motion_curriculum == "on",
-                      curriculum_steps=args.curriculum_steps, task=args.task, replot=args.replot,
+                      curriculum_steps=args.curriculum_steps, task=args.task, replot=args.replot, threads=args.threads,
                       spawn_attitude=args.spawn_attitude_curriculum == "on", records=RECORDS / Path(args.out).name if args.records else None)
     if results is not None:
         print(json.dumps(summary(results, args)))
@@ -209,9 +203,9 @@ def main() -> None:
 
 def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: bool = False, train_ratio: float = 8.0,
             overrides=(), spawn_motion: bool = True, curriculum_steps: int | None = None, task: str = "reference",
-            replot: bool = False, spawn_attitude: bool = True, records: Path | None = None) -> dict | None:
+            replot: bool = False, spawn_attitude: bool = True, records: Path | None = None, threads: int | None = None) -> dict | None:
     """Train (or reuse) every learner on every seed; {algo: [result per seed]} and ``out/curves.png`` (``records``: the
-    folder of ``--records``, or None)."""
+    folder of ``--records``, or None; ``threads``: torch threads per run, default cores / jobs)."""
     zero = _zero_thrust_curve(spawn_motion, agent_steps, curriculum_steps, task, spawn_attitude=spawn_attitude)
     if replot:
         def history(algo, seed):  # from the checkpoint, or the run's record where its folder is gone
@@ -224,8 +218,10 @@ def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: 
         _plot(results, zero, out / "curves.png")
         return None
     jobs = max(1, min(jobs, len(seeds) * len(learners)))
+    if threads is not None and threads < 1:
+        raise ValueError(f"threads must be a positive number of torch threads, got {threads}")
     runs = [(algo, seed, agent_steps, train_ratio, list(overrides), spawn_motion, curriculum_steps, task, spawn_attitude, str(out),
-             max(1, (os.cpu_count() or 1) // jobs), reuse, str(records) if records else None)
+             threads or max(1, (os.cpu_count() or 1) // jobs), reuse, str(records) if records else None)
             for algo in learners for seed in seeds]
     if jobs == 1:
         done = map(_run, runs)

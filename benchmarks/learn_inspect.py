@@ -16,12 +16,22 @@ and Venus Express (the last two never seen in training) beside the scripted orbi
 plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
 ``--set`` passes config overrides (``env.inspector.max_accel=0.02``) to every training and evaluation (the greedy
 and random baselines fly their own actions: ``env.inspector.residual`` is off for them).
+
+``--agent-steps N`` gives every learner N decisions (agent-steps) instead of ``--minutes`` of wall clock: the budget
+to compare learners at (PPO collects about 0.9M in 30 minutes here; DreamerV3 is several times slower per
+decision). ``--reuse`` keeps the runs under ``--out`` that already hold their budget and resumes one short of it (an
+interrupted run, from its ``checkpoint.pt``; a wall-clock run's checkpoint counts as finished). ``--records`` keeps
+each learned run's evaluation (per target: coverage over time of every episode, collisions, delta-v) in
+``benchmarks/records/<out's name>/<learner>_seed<seed>.json``, which git tracks; with ``--reuse`` a run whose folder is
+gone is taken from its record where the settings (learner, budget, ``--set``, episodes) match, so seeds trained in
+different sessions make one table.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -32,7 +42,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
-from common import composed, save_figure  # noqa: E402
+from common import RECORDS, composed, read_record, save_figure, write_record  # noqa: E402
 
 from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.cores import build_core  # noqa: E402
@@ -64,22 +74,41 @@ def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
     return out
 
 
-def train_seeds(learners, seeds, minutes: float, jobs: int, out: Path, reuse: bool = False, overrides=()) -> dict[tuple[str, int], Path]:
-    """One ``avist-ma train experiment=...`` process per learner and seed, ``jobs`` at a time (``reuse``: keep
-    the runs that already finished, with their ``checkpoint.pt``, and train only the others)."""
+def budget(name: str, agent_steps: int, overrides=()) -> str:
+    """The ``avist-ma train`` argument that gives learner ``name`` ``agent_steps`` more decisions (PPO counts iterations)."""
+    if name != "ppo":
+        return f"agent_steps={agent_steps}"
+    env_cfg, agent = composed([EXPERIMENTS[name], *overrides])
+    return f"iterations={math.ceil(agent_steps / (agent['n_envs'] * env_cfg.n_agents * agent['num_steps_per_env']))}"
+
+
+def train_seeds(runs, minutes: float, jobs: int, out: Path, reuse: bool = False, overrides=(),
+                agent_steps: int | None = None) -> dict[tuple[str, int], Path]:
+    """One ``avist-ma train experiment=...`` process per (learner, seed) of ``runs``, ``jobs`` at a time, each for
+    ``minutes`` of wall clock or, given, ``agent_steps`` decisions (``reuse``: keep the runs that already hold their
+    budget, resume the ones short of it, train the others)."""
     env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    pending, running, done = [(name, seed) for name in learners for seed in seeds], {}, {}
+    pending, running, done = [], {}, {}
+    for key in runs:
+        ckpt = out / f"{key[0]}_seed{key[1]}" / "checkpoint.pt"
+        had = checkpoint_info(ckpt)["agent_steps"] if reuse and ckpt.is_file() else None
+        if had is not None and (agent_steps is None or had >= agent_steps):
+            done[key] = ckpt
+        else:
+            pending.append((key, had))
     if reuse:
-        done = {key: out / f"{key[0]}_seed{key[1]}" / "checkpoint.pt" for key in pending if (out / f"{key[0]}_seed{key[1]}" / "checkpoint.pt").is_file()}
-        pending = [key for key in pending if key not in done]
-        print(f"reusing {sorted(done)}; training {pending}", flush=True)
+        print(f"reusing {sorted(done)}; training {[(key, f'from {had:,}') if had else key for key, had in pending]}", flush=True)
     while pending or running:
         while pending and len(running) < jobs:
-            name, seed = key = pending.pop(0)
+            key, had = pending.pop(0)
+            name, seed = key
             run_dir = out / f"{name}_seed{seed}"
-            cmd = [sys.executable, "-m", "avist_ma.cli", "train", EXPERIMENTS[name], f"seed={seed}", f"wall_seconds={minutes * 60}",
+            how = [f"wall_seconds={minutes * 60}"] if agent_steps is None else [budget(name, agent_steps - (had or 0), overrides)]
+            if had:
+                how.append(f"resume={run_dir / 'checkpoint.pt'}")
+            cmd = [sys.executable, "-m", "avist_ma.cli", "train", EXPERIMENTS[name], f"seed={seed}", *how,
                    "eval=false", f"run_dir={run_dir}", *overrides]
-            log = open(out / f"train_{name}_seed{seed}.log", "w")
+            log = open(out / f"train_{name}_seed{seed}.log", "a" if had else "w")
             running[key] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), run_dir, log)
         for key, (proc, run_dir, log) in list(running.items()):
             if proc.poll() is not None:
@@ -92,6 +121,22 @@ def train_seeds(learners, seeds, minutes: float, jobs: int, out: Path, reuse: bo
     return done
 
 
+def record_settings(name: str, args) -> dict:
+    """What a learned run's record depends on: it stands for a run only where these match."""
+    return {"learner": name, "experiment": EXPERIMENTS[name], "overrides": list(args.set), "episodes": args.episodes,
+            "budget": {"agent_steps": args.agent_steps} if args.agent_steps else {"minutes": args.minutes}}
+
+
+def _from_record(record: dict, target: str) -> dict:
+    flown = record["targets"][target]
+    return {**flown, "curve": np.array(flown["curve"])}
+
+
+def _to_record(flown: dict) -> dict:
+    return {"curve": np.round(flown["curve"], 4).tolist(), "collisions": int(flown["collisions"]),
+            "delta_v": round(float(flown["delta_v"]), 4), "clearance": round(float(flown["clearance"]), 4)}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=30.0, help="training budget per seed, wall-clock minutes")
@@ -102,19 +147,36 @@ def main() -> None:
     parser.add_argument("--plot", default="docs/images/learn_inspect_coverage.png")
     parser.add_argument("--learners", nargs="+", default=["ppo"], choices=sorted(EXPERIMENTS))
     parser.add_argument("--no-baselines", action="store_true", help="evaluate the learned inspectors only")
-    parser.add_argument("--reuse", action="store_true", help="keep finished runs under --out (an interrupted benchmark)")
+    parser.add_argument("--agent-steps", type=int, default=None, help="decisions per learner and seed instead of --minutes")
+    parser.add_argument("--reuse", action="store_true", help="keep finished runs under --out, resume interrupted ones (an interrupted benchmark)")
+    parser.add_argument("--records", action="store_true", help="keep each learned run's evaluation in benchmarks/records/<out's name>/ "
+                        "(tracked by git), and with --reuse take a run whose folder is gone from its record")
     parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", help="config overrides for every run, trained or evaluated")
     args = parser.parse_args()
+    if args.agent_steps is not None and args.agent_steps < 1:
+        parser.error(f"--agent-steps must be a positive number of decisions, got {args.agent_steps}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    records = RECORDS / out.name if args.records else None
+    keys = [(name, s) for name in args.learners for s in args.seeds]
+    recorded = {}  # runs whose folder is gone, taken from their records
+    if args.reuse and records is not None:
+        for name, s in keys:
+            if not (out / f"{name}_seed{s}" / "checkpoint.pt").is_file():
+                record = read_record(records / f"{name}_seed{s}.json", record_settings(name, args))
+                if record is not None:
+                    recorded[name, s] = record
+        if recorded:
+            print(f"from their records: {sorted(recorded)}", flush=True)
 
     t0 = time.perf_counter()
-    checkpoints = train_seeds(args.learners, args.seeds, args.minutes, args.jobs, out, args.reuse, args.set)
+    checkpoints = train_seeds([k for k in keys if k not in recorded], args.minutes, args.jobs, out, args.reuse, args.set, args.agent_steps)
     train_wall = time.perf_counter() - t0
     results: dict[str, dict[str, list]] = {}
     for target in TARGETS:
         inspector_cfg, _ = composed(["experiment=inspector", f"target={target}", *args.set])
-        runs = {name: [fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s) for s in args.seeds]
+        runs = {name: [_from_record(recorded[name, s], target) if (name, s) in recorded
+                       else fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s) for s in args.seeds]
                 for name in args.learners}
         if not args.no_baselines:
             env_set = [o for o in args.set if not o.lstrip("+~").startswith("agent.")]  # the learner's settings are not the controller's
@@ -131,10 +193,16 @@ def main() -> None:
             print(f"{target:>13} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min {final.min():.3f}){per_seed}, "
                   f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} m/s per agent, "
                   f"min clearance {min(r['clearance'] for r in rs):.2f} m", flush=True)
+    trained = {key: recorded[key]["agent_steps"] if key in recorded else checkpoint_info(checkpoints[key])["history"][-1]["agent_steps"]
+               for key in keys}
+    if records is not None:
+        for name, s in checkpoints:
+            flown = {target: _to_record(results[target][name][args.seeds.index(s)]) for target in TARGETS}
+            write_record(records / f"{name}_seed{s}.json", {"settings": record_settings(name, args), "agent_steps": trained[name, s],
+                                                            "targets": flown})
     _plot(results, Path(args.plot))
     summary = {"minutes": args.minutes, "seeds": args.seeds, "overrides": args.set, "episodes": args.episodes, "train_wall_s": round(train_wall, 1),
-               "agent_steps": {f"{name}_seed{s}": checkpoint_info(checkpoints[name, s])["history"][-1]["agent_steps"]
-                               for name in args.learners for s in args.seeds}}
+               "budget_agent_steps": args.agent_steps, "agent_steps": {f"{name}_seed{s}": n for (name, s), n in trained.items()}}
     for target, runs in results.items():
         for name, rs in runs.items():
             summary[f"{target}_{name}_coverage"] = round(float(np.median(np.concatenate([r["curve"][-1] for r in rs]))), 4)
