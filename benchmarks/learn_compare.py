@@ -41,9 +41,9 @@ transient) of each final policy. Writes ``curves.png`` (return against agent-ste
 with what zero thrust scores at each point's curriculum level: the floor a learner must leave,
 which falls as the curriculum ramps) and each run's folder under ``--out``; ``--replot`` only
 redraws ``curves.png`` from the runs already there. ``--jobs N`` runs N seeds side by side, each
-on cores / N torch threads (wall times then count a shared machine; ``--threads`` sets that count: DreamerV3
-collects about 213 agent-steps/s here on one thread or on two, so two runs on one thread each do twice the work of one
-on both; more threads than cores slows every run several times over). The last line is one JSON
+on cores / N torch threads (wall times then count a shared machine; ``--threads`` sets that count: one DreamerV3
+run alone on two threads collects about 213 agent-steps/s here, two side by side on one thread each about 160/s each,
+1.5x the work; more threads than cores slows every run several times over). The last line is one JSON
 object (means over seeds; ``zero_thrust_return``: zero thrust at the final curriculum level, one
 episode of 8 envs).
 """

@@ -201,7 +201,7 @@ def main() -> None:
             write_record(records / f"{name}_seed{s}.json", {"settings": record_settings(name, args), "agent_steps": trained[name, s],
                                                             "targets": flown})
     _plot(results, Path(args.plot))
-    summary = {"minutes": args.minutes, "seeds": args.seeds, "overrides": args.set, "episodes": args.episodes, "train_wall_s": round(train_wall, 1),
+    summary = {"minutes": None if args.agent_steps else args.minutes, "seeds": args.seeds, "overrides": args.set, "episodes": args.episodes, "train_wall_s": round(train_wall, 1),
                "budget_agent_steps": args.agent_steps, "agent_steps": {f"{name}_seed{s}": n for (name, s), n in trained.items()}}
     for target, runs in results.items():
         for name, rs in runs.items():

@@ -91,3 +91,12 @@ def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_
     with pytest.raises(SystemExit):  # other settings: the record does not stand for the run, which is trained
         _run_main(learn_inspect, monkeypatch, capsys, tmp_path, "--set", "env.inspector.max_accel=0.01")
     assert asked == [("ppo", 0)]
+
+
+def test_the_dreamer_inspector_flies_the_ppo_inspectors_env_with_settings_its_learner_accepts(learn_inspect):
+    from avist_ma.agents.learners import get_learner
+
+    ppo_env, _ = learn_inspect.composed([learn_inspect.EXPERIMENTS["ppo"]])
+    dreamer_env, dreamer_agent = learn_inspect.composed([learn_inspect.EXPERIMENTS["dreamer"]])
+    assert dreamer_env == ppo_env  # one decision level, team and target mix: the learners compare on one task
+    get_learner("dreamer").api().check_agent_config(dreamer_agent)  # raises on a bad setting

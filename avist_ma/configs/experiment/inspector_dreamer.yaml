@@ -1,7 +1,7 @@
 # @package _global_
 # The learned inspector with DreamerV3 instead of PPO: the same decision level, rows, team and
 # target as experiment=inspector (one world model and actor-critic shared by every agent).
-#   avist-ma train experiment=inspector_dreamer [wall_seconds=900]
+#   avist-ma train experiment=inspector_dreamer [agent_steps=900000] [wall_seconds=900]
 defaults:
   - override /task: inspect
   - override /target: gateway
@@ -17,3 +17,12 @@ env:
     enabled: true
 agent:
   n_envs: 16
+  # Sized for PPO's budget of decisions on 2 cores (benchmarks/learn_compare.py's DreamerV3 settings, without its
+  # thrust-level ones): at the method's train ratio 32, imagining from every replayed step, DreamerV3 made 19.8k
+  # decisions in the 30 minutes PPO made 1.2M in (docs/results.md); with these about 100 a second on one core
+  # (benchmarks/learn_inspect.py --learners dreamer --agent-steps 60000: 60k in 602 s beside another run).
+  train_ratio: 8.0           # replayed steps per agent-step (the method: 32)
+  imag_last: 16              # imagine from the last 16 steps of each replayed sequence (the method: all 64)
+  warmup: 100                # updates before the actor and critic learn (the method: 1000)
+  lr: 1.0e-3                 # the world model (the method: 4e-5): it fits the replay in fewer updates
+  ac_lr: 1.0e-4              # the actor and critic
