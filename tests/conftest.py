@@ -1,5 +1,8 @@
+import importlib.util
 import os
+import sys
 import tempfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,6 +13,26 @@ os.environ["AVIST_MA_CACHE"] = tempfile.mkdtemp(prefix="avist_ma_test_cache_")
 
 from avist_ma.assets.spacecraft import MORPHOLOGIES
 from avist_ma.sim.world import World, WorldConfig
+
+
+@pytest.fixture
+def load_benchmark(monkeypatch):
+    """``load_benchmark("learn_compare")``: benchmarks/learn_compare.py as a fresh module under test (benchmarks/ on
+    the path for its ``common`` import), dropped again after the test."""
+    benchmarks = Path(__file__).resolve().parents[1] / "benchmarks"
+    monkeypatch.syspath_prepend(str(benchmarks))
+    loaded = []
+
+    def load(name: str):
+        spec = importlib.util.spec_from_file_location(f"{name}_under_test", benchmarks / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        loaded.append(spec.name)
+        return module
+
+    yield load
+    for name in loaded:
+        sys.modules.pop(name, None)
 
 
 @pytest.fixture

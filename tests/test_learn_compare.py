@@ -3,29 +3,20 @@ whose run folder is gone taken from its record where the settings match."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import pytest
 import torch
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-
 
 @pytest.fixture
-def learn_compare(monkeypatch):
-    monkeypatch.syspath_prepend(str(BENCHMARKS))
-    spec = importlib.util.spec_from_file_location("learn_compare_under_test", BENCHMARKS / "learn_compare.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+def learn_compare(load_benchmark, monkeypatch):
+    module = load_benchmark("learn_compare")
     monkeypatch.setattr(module, "_capsule_error", lambda *args, **kwargs: 0.0)  # the evaluation is not under test
     monkeypatch.setattr(module, "capsule_at_level", lambda *args, **kwargs: 0.0)
     threads = torch.get_num_threads()
     yield module
     torch.set_num_threads(threads)  # a run sets its own share of the cores
-    sys.modules.pop("learn_compare_under_test", None)
 
 
 def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_compare, tmp_path):

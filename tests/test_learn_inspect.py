@@ -3,7 +3,6 @@ and a run whose folder is gone taken from its record where the settings match.""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import sys
 from pathlib import Path
@@ -11,17 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-
 
 @pytest.fixture
-def learn_inspect(monkeypatch):
-    monkeypatch.syspath_prepend(str(BENCHMARKS))
-    spec = importlib.util.spec_from_file_location("learn_inspect_under_test", BENCHMARKS / "learn_inspect.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    yield module
-    sys.modules.pop("learn_inspect_under_test", None)
+def learn_inspect(load_benchmark):
+    return load_benchmark("learn_inspect")
 
 
 def test_a_decision_budget_is_dreamers_agent_steps_and_ppos_whole_iterations(learn_inspect):
