@@ -40,11 +40,14 @@ def write_record(path: Path, record: dict) -> None:
     os.replace(tmp, path)
 
 
-def read_record(path: Path, settings: dict) -> dict | None:
-    """The record at ``path`` if it was written under ``settings`` (compared as JSON), else None."""
+def read_record(path: Path, settings: dict, normalize=None) -> dict | None:
+    """The record at ``path`` if it was written under ``settings`` (compared as JSON), else None. ``normalize`` (record
+    -> record) brings a record written by an earlier version into the current form before the comparison."""
     if not path.is_file():
         return None
     record = json.loads(path.read_text())
+    if normalize is not None:
+        record = normalize(record)
     return record if record["settings"] == json.loads(json.dumps(settings, default=str)) else None
 
 

@@ -104,9 +104,21 @@ def _settings(algo: str, env_cfg: EnvConfig, agent: dict) -> dict:
     return json.loads(json.dumps({"algo": algo, "env": env_config_to_dict(env_cfg), "agent": agent}, default=str))
 
 
+def _in_current_form(record: dict) -> dict:
+    """``record`` with its env settings rebuilt by this version's EnvConfig: a field added to the env since the record
+    was written takes its default, which by the config's rule is the behaviour from before the field existed, so the
+    record still stands for a run under those defaults (and for no other). A field since removed: the record is left
+    as it was, and no longer matches."""
+    try:
+        env = env_config_to_dict(env_config_from_dict(record["settings"]["env"]))
+    except (ValueError, TypeError):
+        return record
+    return {**record, "settings": {**record["settings"], "env": json.loads(json.dumps(env, default=str))}}
+
+
 def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
     """The record at ``path`` if it holds ``agent_steps`` under ``settings``, else None."""
-    record = read_record(path, settings)
+    record = read_record(path, settings, normalize=_in_current_form)
     return record if record is not None and record["agent_steps"] >= agent_steps else None
 
 

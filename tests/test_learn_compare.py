@@ -62,3 +62,25 @@ def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_
     shutil.rmtree(tmp_path / "runs")
     longer = run(2 * rows, curriculum_steps=123_456)  # a record short of the budget does not either
     assert not longer.get("from_record") and longer["history"][-1]["agent_steps"] == 2 * rows
+
+
+def test_a_record_from_before_an_env_field_existed_stands_for_that_fields_default_only(learn_compare, tmp_path):
+    import copy
+    from dataclasses import replace
+
+    env_cfg, agent = learn_compare._agent_config("ppo", True, 8.0, [])
+    settings = learn_compare._settings("ppo", env_cfg, agent)
+    path = tmp_path / "ppo_0.json"
+
+    def stands(written: dict, asked: dict) -> bool:
+        learn_compare.write_record(path, {"agent_steps": 1000, "settings": written, "result": {}})
+        return learn_compare._read_record(path, asked, 1000) is not None
+
+    older = copy.deepcopy(settings)
+    del older["env"]["inspector"]["greedy"]  # as written before env.inspector.greedy existed
+    assert older != settings and stands(older, settings)
+    cruise = replace(env_cfg, inspector=replace(env_cfg.inspector, greedy=replace(env_cfg.inspector.greedy, cruise=0.5)))
+    assert not stands(older, learn_compare._settings("ppo", cruise, agent))  # the older run flew the default, not 0.5
+    removed = copy.deepcopy(settings)
+    removed["env"]["no_such_field"] = 1  # a field this version no longer has: the record cannot stand for its runs
+    assert not stands(removed, settings)
