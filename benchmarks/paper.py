@@ -215,7 +215,13 @@ def _plot_mean_std(results: dict, path: Path) -> None:
 def best_generalists() -> dict:
     """{learner: checkpoint of its seed with the lowest capsule error} from part a."""
     per = read_result("a")["learners"]
-    return {a: p["checkpoints"][int(np.argmin(p["pos_err_m"]))] for a, p in per.items()}
+    best = {a: p["checkpoints"][int(np.argmin(p["pos_err_m"]))] for a, p in per.items()}
+    gone = [f"{a}: {c}" for a, c in best.items() if not Path(c).is_file()]
+    if gone:  # part a's table can come from records alone; the parts after it fly the policies themselves
+        raise SystemExit(f"part a's best generalists have no checkpoint here ({', '.join(gone)}): their table came from "
+                         f"benchmarks/records/, which keep figures, not policies. Train them again with learn_compare.py "
+                         f"(the command in docs/results.md), then run part a again.")
+    return best
 
 
 # ----------------------------------------------------------------------------- b. patterns

@@ -40,3 +40,18 @@ def test_sections_replace_themselves_and_keep_part_order(paper):
 def test_table_formats_rows(paper):
     text = paper.table(["a", "b"], [["x", 0.12345], ["y", 1234.5]])
     assert text.splitlines() == ["| a | b |", "|---|---|", "| x | 0.123 |", "| y | 1234 |"]
+
+
+def test_best_generalists_pick_the_lowest_capsule_error_and_name_a_missing_checkpoint(paper, tmp_path, monkeypatch):
+    import json
+
+    monkeypatch.setattr(paper, "RUNS", tmp_path / "paper")
+    ckpts = [tmp_path / f"td3_{s}" / "checkpoint.pt" for s in range(3)]
+    (tmp_path / "paper" / "a").mkdir(parents=True)
+    (tmp_path / "paper" / "a" / "result.json").write_text(json.dumps(
+        {"learners": {"td3": {"pos_err_m": [1.38, 0.49, 0.19], "checkpoints": [str(c) for c in ckpts]}}}))
+    with pytest.raises(SystemExit, match="td3_2"):  # part a's table came from records: no policy to fly
+        paper.best_generalists()
+    ckpts[2].parent.mkdir()
+    ckpts[2].write_bytes(b"")
+    assert paper.best_generalists() == {"td3": str(ckpts[2])}
