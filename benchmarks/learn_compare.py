@@ -106,9 +106,9 @@ def _settings(algo: str, env_cfg: EnvConfig, agent: dict) -> dict:
 
 def _in_current_form(record: dict) -> dict:
     """``record`` with its env settings rebuilt by this version's EnvConfig: a field added to the env since the record
-    was written takes its default, which by the config's rule is the behaviour from before the field existed, so the
-    record still stands for a run under those defaults (and for no other). A field since removed: the record is left
-    as it was, and no longer matches."""
+    was written takes its default (a field is added with the earlier behaviour as its default), so the record still
+    stands for a run under that default (and for no other). A field since removed: the record is left as it was, and
+    no longer matches."""
     try:
         env = env_config_to_dict(env_config_from_dict(record["settings"]["env"]))
     except (ValueError, TypeError):
