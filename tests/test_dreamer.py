@@ -547,3 +547,21 @@ def test_presets_build_and_act():
         assert action.shape == (3, 8) and float(action.abs().max()) <= 1.0
         assert state["deter"].shape == (3, agent.cfg.deter) and state["stoch"].shape == (3, 32, agent.cfg.classes)
     assert 0.4e6 < sizes["1m"] < 1.5e6 and 5e6 < sizes["12m"] < 15e6
+
+
+def test_a_signal_stops_training_after_a_step_with_a_checkpoint_that_resumes_exactly(tmp_path):
+    import os
+    import signal
+
+    a = _trainer(run_dir=tmp_path)
+    handler = signal.getsignal(signal.SIGINT)
+    with pytest.raises(KeyboardInterrupt, match="resume from there"):  # without the handler: mid-step, no checkpoint
+        a.train(100_000, log_every=2, on_log=lambda row: os.kill(os.getpid(), signal.SIGINT))
+    assert signal.getsignal(signal.SIGINT) is handler  # the caller's handler is back
+    assert 0 < read_checkpoint(tmp_path / "checkpoint.pt")["agent_steps"] == a.agent_steps < 100_000
+    b = _trainer(run_dir=tmp_path / "b")
+    b.load(tmp_path / "checkpoint.pt")
+    assert b.agent.updates == a.agent.updates and torch.equal(_params(a), _params(b))
+    a.update()
+    b.update()
+    assert torch.equal(_params(a), _params(b))  # the next update is the one the stopped run would have made

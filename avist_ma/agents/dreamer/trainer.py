@@ -7,12 +7,19 @@ the history; the ``model_<agent_steps>.pt`` snapshots beside it leave the replay
 exactly: the next update equals the one the uninterrupted run makes. The envs are not part of
 a checkpoint: a resumed run starts fresh episodes (seeded from the seed and the step count),
 and without the replay it refills the replay from scratch (not exact).
+
+Stopping: SIGINT (Ctrl-C) or SIGTERM during ``train`` with a run folder ends the loop after the current step, writes
+``checkpoint.pt`` and raises ``KeyboardInterrupt``, so a run stopped at any step resumes from where it stopped, not
+from its last ``save_every`` checkpoint.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import signal
+import threading
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -69,15 +76,43 @@ class DreamerTrainer:
         self._returns: list[float] = []
         self._last_metrics: dict = {}
         self._on_log = None
+        self.stop_requested: str | None = None
+        """The signal's name once SIGINT or SIGTERM asked ``train`` to stop (it then checkpoints and raises)."""
 
     # ------------------------------------------------------------------ the loop
+    @contextmanager
+    def _stop_on_signal(self):
+        """SIGINT and SIGTERM set ``stop_requested`` instead of ending the process mid-step (main thread, run folder only)."""
+        if self.run_dir is None or threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def request(signum, frame):
+            self.stop_requested = signal.Signals(signum).name
+
+        previous = {s: signal.signal(s, request) for s in (signal.SIGINT, signal.SIGTERM)}
+        try:
+            yield
+        finally:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
     def train(self, agent_steps: int, wall_seconds: float | None = None, save_every: int | None = None, log_every: int = 50,
               progress: bool = False, on_log=None) -> None:
         """Collect and learn until ``agent_steps`` more agent-steps (or ``wall_seconds``) have passed.
 
-        ``on_log(row)``, if given, is called with each new history row (every ``log_every`` updates).
+        ``on_log(row)``, if given, is called with each new history row (every ``log_every`` updates). SIGINT or
+        SIGTERM (with a run folder) ends it after the current step: ``checkpoint.pt`` is written, then KeyboardInterrupt.
         """
         self._on_log = on_log
+        self.stop_requested = None
+        with self._stop_on_signal():
+            self._train(agent_steps, wall_seconds, save_every, log_every, progress)
+        if self.stop_requested:
+            raise KeyboardInterrupt(f"training stopped by {self.stop_requested} at {self.agent_steps:,} agent-steps; "
+                                    f"{self.run_dir / 'checkpoint.pt'} holds it: resume from there")
+
+    def _train(self, agent_steps: int, wall_seconds: float | None, save_every: int | None, log_every: int, progress: bool) -> None:
         env, cfg, agent = self.env, self.cfg, self.agent
         per_update = cfg.batch_size * cfg.batch_length
         steps_per_call = env.rows * cfg.action_repeat  # agent-steps of one env.step
@@ -92,7 +127,7 @@ class DreamerTrainer:
         next_save = (self.agent_steps // save_every + 1) * save_every if save_every else None
         bar = progress_bar("dreamer", goal - self.agent_steps, "step", wall_seconds) if progress else None
         logs: list[dict] = []
-        while self.agent_steps < goal and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
+        while self.agent_steps < goal and not self.stop_requested and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
             if self.curriculum_steps > 0:  # from the agent-steps done, so a resumed run picks up where it was
                 env.set_curriculum(min(1.0, self.agent_steps / self.curriculum_steps))
             action, state = agent.act(torch.as_tensor(obs), state, torch.as_tensor(first), explore=True)
