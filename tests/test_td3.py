@@ -133,3 +133,21 @@ def test_checkpoint_loads_as_a_policy_and_exports(tmp_path):
 def _ppo_like(tmp_path):
     torch.save({"actor_state_dict": {}}, tmp_path / "other.pt")
     return tmp_path / "other.pt"
+
+
+def test_a_signal_stops_training_after_a_step_with_a_checkpoint_that_resumes_exactly(tmp_path):
+    import os
+    import signal
+
+    a = _trainer(run_dir=tmp_path)
+    handler = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM at 128 agent-steps"):  # without the handler: mid-step, no checkpoint
+        a.train(100_000, on_log=lambda row: row["agent_steps"] >= 128 and os.kill(os.getpid(), signal.SIGTERM))
+    assert signal.getsignal(signal.SIGTERM) is handler  # the caller's handler is back
+    assert td3.read_checkpoint(tmp_path / "checkpoint.pt")["agent_steps"] == a.agent_steps == 128
+    b = _trainer(run_dir=tmp_path / "b")
+    b.load(tmp_path / "checkpoint.pt")
+    assert b.updates == a.updates and torch.equal(_params(a), _params(b))
+    a.update()
+    b.update()
+    assert torch.equal(_params(a), _params(b))  # the next update is the one the stopped run would have made

@@ -14,6 +14,8 @@ checkpoints. Around the library:
   end; ``model_<agent_steps>.pt`` snapshots without the replay) hold skrl's modules and
   optimizers, the replay, the generator state and the counters: a resumed run makes the same next
   action and update as the uninterrupted one. The envs start fresh episodes on resume, as Dreamer's.
+  SIGINT (Ctrl-C) or SIGTERM during ``train`` with a run folder ends the loop after the current step,
+  writes ``checkpoint.pt`` and raises ``KeyboardInterrupt``: a stopped run resumes from where it stopped.
 - ``updates_per_step`` gradient steps follow each env step (one env step is ``rows`` agent-steps),
   the replay-ratio knob of a batched collector.
 """
@@ -28,6 +30,7 @@ import torch
 
 from avist_ma.agents.td3_agent import ACTIVATIONS, Actor, OwnRandom, build_agent
 from avist_ma.agents.progress import progress_bar
+from avist_ma.agents.stop_signal import stop_on_signal, stopped
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
@@ -101,6 +104,8 @@ class TD3Trainer:
         self.env_config = env_config
         self.writer = None
         self._returns: list[float] = []
+        self.stop_requested: str | None = None
+        """The signal's name once SIGINT or SIGTERM asked ``train`` to stop (it then checkpoints and raises)."""
 
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
         """Actions [R, A] for observations [R, D]: uniform during ``random_steps``, then the actor (plus noise if exploring)."""
@@ -124,7 +129,20 @@ class TD3Trainer:
             self.agent.enable_models_training_mode(False)
 
     def train(self, agent_steps: int, wall_seconds: float | None = None, progress: bool = False, on_log=None) -> None:
-        """Collect and learn until ``agent_steps`` more agent-steps (or ``wall_seconds``) have passed."""
+        """Collect and learn until ``agent_steps`` more agent-steps (or ``wall_seconds``) have passed.
+
+        SIGINT or SIGTERM (with a run folder) ends it after the current step: ``checkpoint.pt`` is written, then KeyboardInterrupt.
+        """
+        self.stop_requested = None
+        with stop_on_signal(self._request_stop, enabled=self.run_dir is not None):
+            self._train(agent_steps, wall_seconds, progress, on_log)
+        if self.stop_requested:
+            raise stopped(self.stop_requested, self.agent_steps, self.run_dir / "checkpoint.pt")
+
+    def _request_stop(self, signal_name: str) -> None:
+        self.stop_requested = signal_name
+
+    def _train(self, agent_steps: int, wall_seconds: float | None, progress: bool, on_log) -> None:
         env, s = self.env, self.s
         obs = env.reset()
         running = np.zeros(env.rows)
@@ -134,7 +152,7 @@ class TD3Trainer:
         next_log = (self.agent_steps // s["log_every"] + 1) * s["log_every"]
         bar = progress_bar("td3", goal - self.agent_steps, "step", wall_seconds) if progress else None
         logs: list[dict] = []
-        while self.agent_steps < goal and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
+        while self.agent_steps < goal and not self.stop_requested and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
             if s["curriculum_steps"] > 0:  # from the agent-steps done, so a resumed run picks up where it was
                 env.set_curriculum(min(1.0, self.agent_steps / s["curriculum_steps"]))
             action = self.act(obs)

@@ -16,10 +16,7 @@ from its last ``save_every`` checkpoint.
 from __future__ import annotations
 
 import dataclasses
-import signal
-import threading
 import time
-from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +25,7 @@ import torch
 from avist_ma.agents.dreamer.agent import DreamerAgent
 from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.replay import Replay
+from avist_ma.agents.stop_signal import stop_on_signal, stopped
 from avist_ma.envs.rows import RepeatedRows
 from avist_ma.agents.progress import progress_bar
 from avist_ma.cache import atomic_write
@@ -80,23 +78,6 @@ class DreamerTrainer:
         """The signal's name once SIGINT or SIGTERM asked ``train`` to stop (it then checkpoints and raises)."""
 
     # ------------------------------------------------------------------ the loop
-    @contextmanager
-    def _stop_on_signal(self):
-        """SIGINT and SIGTERM set ``stop_requested`` instead of ending the process mid-step (main thread, run folder only)."""
-        if self.run_dir is None or threading.current_thread() is not threading.main_thread():
-            yield
-            return
-
-        def request(signum, frame):
-            self.stop_requested = signal.Signals(signum).name
-
-        previous = {s: signal.signal(s, request) for s in (signal.SIGINT, signal.SIGTERM)}
-        try:
-            yield
-        finally:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
-
     def train(self, agent_steps: int, wall_seconds: float | None = None, save_every: int | None = None, log_every: int = 50,
               progress: bool = False, on_log=None) -> None:
         """Collect and learn until ``agent_steps`` more agent-steps (or ``wall_seconds``) have passed.
@@ -106,11 +87,13 @@ class DreamerTrainer:
         """
         self._on_log = on_log
         self.stop_requested = None
-        with self._stop_on_signal():
+        with stop_on_signal(self._request_stop, enabled=self.run_dir is not None):
             self._train(agent_steps, wall_seconds, save_every, log_every, progress)
         if self.stop_requested:
-            raise KeyboardInterrupt(f"training stopped by {self.stop_requested} at {self.agent_steps:,} agent-steps; "
-                                    f"{self.run_dir / 'checkpoint.pt'} holds it: resume from there")
+            raise stopped(self.stop_requested, self.agent_steps, self.run_dir / "checkpoint.pt")
+
+    def _request_stop(self, signal_name: str) -> None:
+        self.stop_requested = signal_name
 
     def _train(self, agent_steps: int, wall_seconds: float | None, save_every: int | None, log_every: int, progress: bool) -> None:
         env, cfg, agent = self.env, self.cfg, self.agent
