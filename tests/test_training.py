@@ -320,6 +320,36 @@ def test_nan_from_the_env_stops_training_with_a_clear_error(tmp_path):
     env.close()
 
 
+def test_a_signal_stops_training_after_an_iteration_with_a_checkpoint_that_resumes(tmp_path):
+    import os
+    import signal
+
+    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+
+    env = AvistRslRlEnv(TRACK, n_envs=2, seed=0, reward_scale=0.01)
+    real, calls = env.step, []
+
+    def step(actions):  # SIGTERM in the middle of the second iteration's rollout (8 steps each)
+        calls.append(1)
+        if len(calls) == 11:
+            os.kill(os.getpid(), signal.SIGTERM)
+        return real(actions)
+
+    env.step = step
+    runner = ppo.AvistRunner(env, ppo.train_cfg_from(TINY), log_dir=str(tmp_path), progress=False)
+    handler = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM at 64 agent-steps"):  # without the handler: mid-rollout, no checkpoint
+        runner.learn(100)
+    assert signal.getsignal(signal.SIGTERM) is handler  # the caller's handler is back
+    assert len(calls) == 16  # the iteration it came in finished: rollout and update
+    state = ppo.read_checkpoint(tmp_path / "checkpoint.pt")
+    assert state["iter"] == 2 and state["infos"]["agent_steps"] == 2 * 8 * 4
+    resumed = ppo.runner_for_checkpoint(tmp_path / "checkpoint.pt", n_envs=2)
+    for a, b in zip(runner.alg.get_policy().parameters(), resumed.alg.get_policy().parameters()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)  # the update of the stopped iteration is in the checkpoint
+    env.close(), resumed.env.close()
+
+
 def test_a_huge_finite_action_keeps_rewards_and_observations_finite():
     """Actions are clipped to env.action_clip before any cost reads them: 1e300 cannot overflow a reward."""
     from avist_ma.envs import BatchedEnv

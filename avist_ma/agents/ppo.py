@@ -3,8 +3,8 @@
 :class:`AvistRunner` is rsl-rl's ``OnPolicyRunner`` with three changes: checkpoints are
 written atomically (temp file, then rename) and carry the env config, so a checkpoint alone
 rebuilds its policy; the stored iteration count is the number of iterations done, so a
-resumed run continues the count; and the learning loop can stop on a wall-clock budget and
-reports progress on one line instead of rsl-rl's console block. The loop is rsl-rl's own, kept
+resumed run continues the count; and the learning loop can stop on a wall-clock budget or on
+SIGINT / SIGTERM (after the current iteration, with ``checkpoint.pt`` written) and reports progress on one line instead of rsl-rl's console block. The loop is rsl-rl's own, kept
 line for line where it matters: its NaN/inf check on every env step, its abort of the log on
 any error, its multi-GPU parameter broadcast. TensorBoard logs (losses,
 reward components, collisions, coverage) are rsl-rl's.
@@ -28,6 +28,7 @@ from tensordict import TensorDict
 
 from avist_ma.agents.threads import one_torch_thread
 from avist_ma.agents.progress import progress_bar
+from avist_ma.agents.stop_signal import stop_on_signal, stopped
 from avist_ma.cache import atomic_write
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
@@ -70,6 +71,8 @@ class AvistRunner(OnPolicyRunner):
         self.history: list[dict] = []
         """One row per iteration: iteration, agent_steps, wall_s, mean_return, coverage."""
         self.agent_steps = 0
+        self.stop_requested: str | None = None
+        """The signal's name once SIGINT or SIGTERM asked ``learn`` to stop (it then checkpoints and raises)."""
         self.curriculum_steps = int(curriculum_steps)
         """The task's difficulty (``BatchedEnv.set_curriculum``) ramps from 0 to 1 over this many agent-steps (0: off)."""
 
@@ -99,7 +102,8 @@ class AvistRunner(OnPolicyRunner):
         """rsl-rl's loop (rollout, returns, update, log, save), stopping early once ``wall_seconds`` have passed.
 
         ``current_learning_iteration`` counts iterations done, so after a resume the next
-        iteration is numbered one past the last saved one.
+        iteration is numbered one past the last saved one. SIGINT or SIGTERM (with a log folder) ends it
+        after the current iteration: ``checkpoint.pt`` is written, then KeyboardInterrupt.
         """
         obs = self.env.get_observations().to(self.device)
         self.alg.train_mode()
@@ -117,6 +121,17 @@ class AvistRunner(OnPolicyRunner):
         running = torch.zeros(self.env.num_envs)
         self._returns: list[float] = []
         self._goal_distance: list[float] = []
+        self.stop_requested = None
+        with stop_on_signal(self._request_stop, enabled=self.logger.writer is not None):
+            self._learn(obs, start_it, total_it, t_start, wall0, bar, rows, scale, running, wall_seconds)
+        if self.stop_requested:
+            raise stopped(self.stop_requested, self.agent_steps, os.path.join(self.logger.log_dir, "checkpoint.pt"))
+
+    def _request_stop(self, signal_name: str) -> None:
+        self.stop_requested = signal_name
+
+    def _learn(self, obs, start_it: int, total_it: int, t_start: float, wall0: float, bar, rows: int, scale: float, running,
+               wall_seconds: float | None) -> None:
         try:
             for it in range(start_it, total_it):
                 self._apply_curriculum()
@@ -156,7 +171,7 @@ class AvistRunner(OnPolicyRunner):
                     bar.set_postfix(ret=f"{row['mean_return']:.1f}", cov=f"{row['coverage']:.3f}", sps=f"{row['steps_per_s']:.0f}")
                 if self.logger.writer is not None and (it + 1) % self.cfg["save_interval"] == 0:
                     self.save(os.path.join(self.logger.log_dir, f"model_{it + 1}.pt"))
-                if wall_seconds is not None and time.perf_counter() - t_start >= wall_seconds:
+                if self.stop_requested or (wall_seconds is not None and time.perf_counter() - t_start >= wall_seconds):
                     break
         except BaseException:  # as rsl-rl's loop: close the run as aborted (KeyboardInterrupt, a NaN, ...), then re-raise
             if bar is not None:
