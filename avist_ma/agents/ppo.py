@@ -4,7 +4,8 @@
 written atomically (temp file, then rename) and carry the env config, so a checkpoint alone
 rebuilds its policy; the stored iteration count is the number of iterations done, so a
 resumed run continues the count; and the learning loop can stop on a wall-clock budget or on
-SIGINT / SIGTERM (after the current iteration, with ``checkpoint.pt`` written) and reports progress on one line instead of rsl-rl's console block. The loop is rsl-rl's own, kept
+SIGINT / SIGTERM (after the current iteration, with ``checkpoint.pt`` written) and reports
+progress on one line instead of rsl-rl's console block. The loop is rsl-rl's own, kept
 line for line where it matters: its NaN/inf check on every env step, its abort of the log on
 any error, its multi-GPU parameter broadcast. TensorBoard logs (losses,
 reward components, collisions, coverage) are rsl-rl's.
