@@ -1,7 +1,9 @@
 """The ``avist-ma`` command. Config values are Hydra overrides (``key=value``, ``group=option``).
 
-    avist-ma train [agent=ppo|dreamer|td3 (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR] [resume=CKPT] [eval=false]
-    avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N] [video=true] [overrides]
+    avist-ma train [agent=ppo|dreamer|td3 (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR]
+    [resume=CKPT] [eval=false]
+    avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N]
+    [video=true] [overrides]
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
     avist-ma scenario run FILE... [--record] [--out DIR] [--batch N] [--threads N]
     avist-ma scenario list
@@ -80,12 +82,24 @@ def compose(overrides: list[str]) -> tuple[dict, object]:
 # ----------------------------------------------------------------------------- commands
 def cmd_train(args: list[str]) -> int:
     budgets = {learner.budget for learner in LEARNERS.values()}
-    own, overrides = split_args(args, {"run_dir": str, "resume": str, "eval": bool, "wall_seconds": float, "eval_envs": int,
-                                       **{key: int for key in budgets}})
+    own, overrides = split_args(
+        args,
+        {
+            "run_dir": str,
+            "resume": str,
+            "eval": bool,
+            "wall_seconds": float,
+            "eval_envs": int,
+            **{key: int for key in budgets},
+        },
+    )
     cfg, env_cfg = compose(overrides)
     agent = cfg["agent"]
     if agent["name"] not in LEARNERS:
-        raise UsageError(f"agent={agent['name']} does not train (learners: {sorted(LEARNERS)}); use `avist-ma eval policy={agent['name']}`")
+        raise UsageError(
+            f"agent={agent['name']} does not train (learners: {sorted(LEARNERS)}); use `avist-ma eval "
+            f"policy={agent['name']}`"
+        )
     learner = LEARNERS[agent["name"]]
     for key in sorted(budgets - {learner.budget}):
         if key in own:
@@ -101,29 +115,48 @@ def cmd_train(args: list[str]) -> int:
         raise UsageError(str(exc)) from None
     if found != learner.name:
         raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
-    run_dir = Path(own.get("run_dir") or f"runs/{learner.name}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}")
+    run_dir = Path(
+        own.get("run_dir")
+        or f"runs/{learner.name}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}"
+    )
     where = " + ".join(env_cfg.target_mix) or env_cfg.resolved_target or "free space"
-    print(f"avist-ma train: {learner.name} on {env_cfg.task} ({where}), "
-          f"{env_cfg.n_agents} agents x {agent['n_envs']} envs -> {run_dir}", flush=True)
+    print(
+        f"avist-ma train: {learner.name} on {env_cfg.task} ({where}), "
+        f"{env_cfg.n_agents} agents x {agent['n_envs']} envs -> {run_dir}",
+        flush=True,
+    )
     t0 = time.perf_counter()
     seed = int(cfg.get("seed", 0))
-    checkpoint = api.train(env_cfg, agent, run_dir, seed=seed, resume=own.get("resume"), wall_seconds=own.get("wall_seconds"),
-                           **{learner.budget: own.get(learner.budget)})
+    checkpoint = api.train(
+        env_cfg,
+        agent,
+        run_dir,
+        seed=seed,
+        resume=own.get("resume"),
+        wall_seconds=own.get("wall_seconds"),
+        **{learner.budget: own.get(learner.budget)},
+    )
     from avist_ma.eval.report import plot_training_curve
 
     history = checkpoint_info(checkpoint)["history"]
     plot_training_curve(history, run_dir / "training_curve.png")
     last = history[-1]
     count = f"{last['iteration']} iterations" if "iteration" in last else f"{last['updates']} updates"
-    print(f"trained {count}, {last['agent_steps']:,} agent-steps in {time.perf_counter() - t0:.0f} s; "
-          f"checkpoint {checkpoint}", flush=True)
+    print(
+        f"trained {count}, {last['agent_steps']:,} agent-steps in {time.perf_counter() - t0:.0f} s; "
+        f"checkpoint {checkpoint}",
+        flush=True,
+    )
     if own.get("eval", True):
         return _evaluate(checkpoint, env_cfg, run_dir / "report", n_envs=own.get("eval_envs", 1), seed=seed)
     return 0
 
 
 def cmd_eval(args: list[str]) -> int:
-    own, overrides = split_args(args, {"policy": str, "checkpoint": str, "pattern": str, "out": str, "envs": int, "video": bool, "seconds": float})
+    own, overrides = split_args(
+        args,
+        {"policy": str, "checkpoint": str, "pattern": str, "out": str, "envs": int, "video": bool, "seconds": float},
+    )
     if "checkpoint" in own and "policy" in own:
         raise UsageError("give policy= or checkpoint=, not both")
     spec = own.get("checkpoint") or own.get("policy", "controller")
@@ -140,9 +173,19 @@ def cmd_eval(args: list[str]) -> int:
             raise UsageError(str(exc)) from None
         overrides = [_as_override(k, v) for k, v in _flatten(saved, "env")] + overrides
     cfg, env_cfg = compose(overrides)
-    out = Path(own.get("out") or f"reports/{Path(spec).stem}_{env_cfg.task}_{env_cfg.resolved_goal}_{time.strftime('%Y%m%d_%H%M%S')}")
-    return _evaluate(spec, env_cfg, out, n_envs=own.get("envs", 1), seed=int(cfg.get("seed", 0)), video=own.get("video", False),
-                     controller=cfg["agent"] if cfg["agent"].get("name") == "controller" else None)
+    out = Path(
+        own.get("out")
+        or f"reports/{Path(spec).stem}_{env_cfg.task}_{env_cfg.resolved_goal}_{time.strftime('%Y%m%d_%H%M%S')}"
+    )
+    return _evaluate(
+        spec,
+        env_cfg,
+        out,
+        n_envs=own.get("envs", 1),
+        seed=int(cfg.get("seed", 0)),
+        video=own.get("video", False),
+        controller=cfg["agent"] if cfg["agent"].get("name") == "controller" else None,
+    )
 
 
 def _flatten(d: dict, prefix: str):
@@ -157,7 +200,9 @@ def _as_override(key: str, value) -> str:
     return f"{key}={json.dumps(value)}" if value is not None else f"{key}=null"
 
 
-def _evaluate(spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: bool = False, controller: dict | None = None) -> int:
+def _evaluate(
+    spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: bool = False, controller: dict | None = None
+) -> int:
     from avist_ma.eval import evaluate, make_policy
 
     try:
@@ -166,16 +211,27 @@ def _evaluate(spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: b
         raise UsageError(str(exc)) from None
     t0 = time.perf_counter()
     m = evaluate(env_cfg, policy, out, n_envs=n_envs, seed=seed, video=video, extra={"policy": str(spec)})
-    line = (f"eval {spec} on {m['task']}/{m['goal']} ({m['target'] or 'free space'}), {m['seconds']:.0f} s: "
-            f"position error {m['position_error_mean_m']['mean']:.3f} m (settled {m['position_error_settled_mean_m']['mean']:.3f}), "
-            f"orientation error {m['orientation_error_mean_deg']['mean']:.1f} deg, collisions {m['collisions']['total']}")
+    line = (
+        f"eval {spec} on {m['task']}/{m['goal']} ({m['target'] or 'free space'}), {m['seconds']:.0f} s: "
+        f"position error {m['position_error_mean_m']['mean']:.3f} m (settled "
+        f"{m['position_error_settled_mean_m']['mean']:.3f}), "
+        f"orientation error {m['orientation_error_mean_deg']['mean']:.1f} deg, collisions {m['collisions']['total']}"
+    )
     if "coverage" in m:
-        line += f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area ({m['coverage']['total_final']:.3f} of all)"
+        line += (
+            f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area "
+            f"({m['coverage']['total_final']:.3f} of all)"
+        )
     if "farthest_from_target_m" in m:
-        line += (f", farthest {m['farthest_from_target_m']:.1f} m from the target's box "
-                 f"({m['farthest_beyond_box_along_an_axis_m']:.1f} m beyond a face)")
+        line += (
+            f", farthest {m['farthest_from_target_m']:.1f} m from the target's box "
+            f"({m['farthest_beyond_box_along_an_axis_m']:.1f} m beyond a face)"
+        )
     if m.get("baseline", {}).get("coverage"):
-        line += f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions {m['baseline']['collisions']}"
+        line += (
+            f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions "
+            f"{m['baseline']['collisions']}"
+        )
     print(line + f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})", flush=True)
     return 0
 
@@ -183,7 +239,9 @@ def _evaluate(spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: b
 def cmd_bench(args: list[str]) -> int:
     names = sorted(p.stem for p in BENCH_DIR.glob("*.py") if p.stem != "common") if BENCH_DIR.is_dir() else []
     if not names:
-        raise UsageError(f"no benchmarks at {BENCH_DIR}: they are scripts in the source checkout (install it with pip install -e .)")
+        raise UsageError(
+            f"no benchmarks at {BENCH_DIR}: they are scripts in the source checkout (install it with pip install -e .)"
+        )
     if not args or args[0] in ("-h", "--help"):
         print(f"usage: avist-ma bench NAME [ARGS...]; NAME one of {names}")
         return 0 if args else 2
@@ -213,12 +271,23 @@ def cmd_scenario(args) -> int:
         golden = golden_path(path)
         out = Path(args.out) / path.stem if args.out else None
         try:
-            result = run_scenario(path, batch=args.batch, threads=args.threads, out_dir=out,
-                                  record=golden if args.record else None, golden=golden if golden.is_file() and not args.record else None)
+            result = run_scenario(
+                path,
+                batch=args.batch,
+                threads=args.threads,
+                out_dir=out,
+                record=golden if args.record else None,
+                golden=golden if golden.is_file() and not args.record else None,
+            )
         except (ScenarioError, FileNotFoundError) as exc:
             print(f"avist-ma scenario: error: {exc}", file=sys.stderr)
             return 2
-        print(result.summary() + (f"\n  trace recorded: {golden}" if args.record else "") + (f"\n  report: {out}" if out else ""), flush=True)
+        print(
+            result.summary()
+            + (f"\n  trace recorded: {golden}" if args.record else "")
+            + (f"\n  report: {out}" if out else ""),
+            flush=True,
+        )
         failed += not result.passed
     return 1 if failed else 0
 
@@ -232,13 +301,20 @@ def run_rollout(n_envs: int, team: list[str], seconds: float, seed: int, threads
     """Fly a seeded batch under random thrust with pushes and faults on; return the printed summary."""
     from avist_ma.sim.world import WorldConfig
 
-    cfg = WorldConfig(n_threads=threads, pushes=PushConfig(enabled=True), faults=FaultConfig(probability=0.1, onset=(0.0, seconds)))
+    cfg = WorldConfig(
+        n_threads=threads, pushes=PushConfig(enabled=True), faults=FaultConfig(probability=0.1, onset=(0.0, seconds))
+    )
     world = World(n_envs, team, cfg, seed=seed)
     rng = np.random.default_rng(seed)
     k = len(team)
     start = np.stack([np.array([2.0 * j, 0.0, 0.0]) for j in range(k)])[None] + rng.uniform(-0.2, 0.2, (n_envs, k, 3))
-    world.reset(np.arange(n_envs), position=start, quaternion=_random_unit_quaternions(rng, (n_envs, k)),
-                linear_velocity=rng.uniform(-0.2, 0.2, (n_envs, k, 3)), angular_velocity=np.deg2rad(rng.uniform(-10.0, 10.0, (n_envs, k, 3))))
+    world.reset(
+        np.arange(n_envs),
+        position=start,
+        quaternion=_random_unit_quaternions(rng, (n_envs, k)),
+        linear_velocity=rng.uniform(-0.2, 0.2, (n_envs, k, 3)),
+        angular_velocity=np.deg2rad(rng.uniform(-10.0, 10.0, (n_envs, k, 3))),
+    )
     steps = int(round(seconds / world.control_dt))
     commands = rng.uniform(-1.0, 1.0, size=(steps, n_envs, k, 8))
     t0 = time.perf_counter()
@@ -248,7 +324,8 @@ def run_rollout(n_envs: int, team: list[str], seconds: float, seed: int, threads
     lines = [
         f"avist-ma rollout: {n_envs} envs x {k} agents, {steps} control steps of {world.control_dt:.3f} s "
         f"({world.config.decimation} physics substeps each, {world.config.integrator}), seed {seed}",
-        f"{'env':>3} {'agent':>5} {'morph':>5} {'moved m':>8} {'speed m/s':>9} {'spin deg/s':>10} {'fuel dv':>8} {'net dv':>7} {'pushes':>6} {'faulty':>6}",
+        f"{'env':>3} {'agent':>5} {'morph':>5} {'moved m':>8} {'speed m/s':>9} {'spin deg/s':>10} {'fuel dv':>8} "
+        f"{'net dv':>7} {'pushes':>6} {'faulty':>6}",
     ]
     moved = np.linalg.norm(world.position - start, axis=-1)
     speed = np.linalg.norm(world.linear_velocity, axis=-1)
@@ -256,44 +333,63 @@ def run_rollout(n_envs: int, team: list[str], seconds: float, seed: int, threads
     faulty = (world.fault_efficiency < 1.0).sum(-1)
     for i in range(n_envs):
         for j in range(k):
-            lines.append(f"{i:>3} {j:>5} {world.morphologies[i][j].name:>5} {moved[i, j]:>8.2f} {speed[i, j]:>9.3f} {spin[i, j]:>10.1f} "
-                         f"{world.fuel_delta_v[i, j]:>8.3f} {world.net_delta_v[i, j]:>7.3f} {world.push_count[i, j]:>6d} {faulty[i, j]:>6d}")
+            lines.append(
+                f"{i:>3} {j:>5} {world.morphologies[i][j].name:>5} {moved[i, j]:>8.2f} {speed[i, j]:>9.3f} "
+                f"{spin[i, j]:>10.1f} "
+                f"{world.fuel_delta_v[i, j]:>8.3f} {world.net_delta_v[i, j]:>7.3f} {world.push_count[i, j]:>6d} "
+                f"{faulty[i, j]:>6d}"
+            )
     digest = hashlib.sha256(world.get_state().tobytes()).hexdigest()[:16]
-    lines.append(f"simulated {steps * world.control_dt:.1f} s in {wall:.2f} s wall ({steps * n_envs * k / wall:,.0f} agent-steps/s); final state sha256 {digest}")
+    lines.append(
+        f"simulated {steps * world.control_dt:.1f} s in {wall:.2f} s wall ({steps * n_envs * k / wall:,.0f} "
+        f"agent-steps/s); final state sha256 {digest}"
+    )
     world.close()
     return "\n".join(lines)
 
 
 HELP = {
-    "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: run_dir=DIR, "
-             "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), iterations=N (PPO), agent_steps=N "
-             "(Dreamer), wall_seconds=S, eval=true|false, eval_envs=N. "
-             "Everything else is a Hydra override: agent=ppo|dreamer|td3, task=track|inspect, target=gateway|iss|venus_express|none, "
-             "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",
-    "eval": "Roll out a policy for one episode and write a report folder (metrics.json, trajectory.npz, plots; heatmap for "
-            "inspect). Own keys: policy=controller|random|zero|greedy|module:function (greedy: the next-best-view inspector of env.goal=learned), checkpoint=CKPT, pattern=circle|rectangle|"
-            "capsule|lemniscate|lissajous|spiral, seconds=S, envs=N, out=DIR, video=true. Other keys are Hydra overrides.",
+    "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: "
+    "run_dir=DIR, "
+    "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), iterations=N (PPO), agent_steps=N "
+    "(Dreamer), wall_seconds=S, eval=true|false, eval_envs=N. "
+    "Everything else is a Hydra override: agent=ppo|dreamer|td3, task=track|inspect, "
+    "target=gateway|iss|venus_express|none, "
+    "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",
+    "eval": "Roll out a policy for one episode and write a report folder (metrics.json, trajectory.npz, plots; "
+    "heatmap for "
+    "inspect). Own keys: policy=controller|random|zero|greedy|module:function (greedy: the next-best-view inspector "
+    "of env.goal=learned), checkpoint=CKPT, pattern=circle|rectangle|"
+    "capsule|lemniscate|lissajous|spiral, seconds=S, envs=N, out=DIR, video=true. Other keys are Hydra overrides.",
 }
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    parser = argparse.ArgumentParser(prog="avist-ma", description="avist_ma: multi-agent CubeSat inspection environments.",
-                                     epilog="train and eval take Hydra overrides (key=value); see `avist-ma train --help`.")
+    parser = argparse.ArgumentParser(
+        prog="avist-ma",
+        description="avist_ma: multi-agent CubeSat inspection environments.",
+        epilog="train and eval take Hydra overrides (key=value); see `avist-ma train --help`.",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     for name in ("train", "eval"):
         p = sub.add_parser(name, help=HELP[name].split(". ")[0], description=HELP[name])
         p.add_argument("overrides", nargs="*", help="key=value pairs")
-    sc = sub.add_parser("scenario", help="run scenario files: pass or fail per check, golden traces",
-                        description="Run scenario files (YAML; see avist_ma/scenarios/spec.py). A recorded golden trace beside a "
-                                    "file (FILE.trace.npz) is compared; --record writes it. Exit status 1 when a scenario fails.")
+    sc = sub.add_parser(
+        "scenario",
+        help="run scenario files: pass or fail per check, golden traces",
+        description="Run scenario files (YAML; see avist_ma/scenarios/spec.py). A recorded golden trace beside a "
+        "file (FILE.trace.npz) is compared; --record writes it. Exit status 1 when a scenario fails.",
+    )
     sc.add_argument("action", choices=("run", "list"))
     sc.add_argument("files", nargs="*", help="scenario YAML files")
     sc.add_argument("--record", action="store_true", help="record each file's golden trace beside it")
     sc.add_argument("--out", default=None, help="write each scenario's report folder under this directory")
     sc.add_argument("--batch", type=int, default=1, help="run the scenario as env 0 of a batch of this many envs")
     sc.add_argument("--threads", type=int, default=None, help="physics threads")
-    b = sub.add_parser("bench", help="run a benchmark script from benchmarks/", description="avist-ma bench NAME [ARGS...]")
+    b = sub.add_parser(
+        "bench", help="run a benchmark script from benchmarks/", description="avist-ma bench NAME [ARGS...]"
+    )
     b.add_argument("name", nargs="?")
     b.add_argument("rest", nargs=argparse.REMAINDER)
     r = sub.add_parser("render", help="write an offscreen MuJoCo render of a target to a PNG file (MUJOCO_GL=egl)")
@@ -303,7 +399,13 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--height", type=int, default=720)
     p = sub.add_parser("rollout", help="fly a seeded batch of CubeSat teams under random thrust and print a summary")
     p.add_argument("--envs", type=int, default=4, help="envs in the batch (default 4)")
-    p.add_argument("--team", nargs="+", default=["1U", "3U", "6U", "12U"], choices=sorted(MORPHOLOGIES), help="morphology of each agent")
+    p.add_argument(
+        "--team",
+        nargs="+",
+        default=["1U", "3U", "6U", "12U"],
+        choices=sorted(MORPHOLOGIES),
+        help="morphology of each agent",
+    )
     p.add_argument("--seconds", type=float, default=60.0, help="simulated time (default 60 s)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--threads", type=int, default=0, help="physics threads (0 = all cores)")
@@ -333,7 +435,9 @@ def main(argv: list[str] | None = None) -> int:
         except ValueError as exc:
             parser.error(str(exc))
         path = render_target_png(target, args.out, width=args.width, height=args.height)
-        print(f"{target.name}: {len(target.mesh.faces)} faces, bounding radius {target.bounding_radius:.1f} m -> {path}")
+        print(
+            f"{target.name}: {len(target.mesh.faces)} faces, bounding radius {target.bounding_radius:.1f} m -> {path}"
+        )
     elif args.command == "rollout":
         if args.envs < 1 or args.seconds <= 0:
             parser.error("--envs must be >= 1 and --seconds > 0")

@@ -75,8 +75,10 @@ def main() -> None:
         t0 = time.perf_counter()
         SignedDistanceField.for_target(gateway, SDFConfig(), cache_dir=cache)
         load_s = time.perf_counter() - t0
-    print(f"gateway field: cell {field.config.cell:.3f} m, {len(field.tiles)} fine tiles, built in "
-          f"{field.build_seconds:.1f} s, {field.nbytes / 1e6:.1f} MB, loads from cache in {load_s * 1e3:.0f} ms")
+    print(
+        f"gateway field: cell {field.config.cell:.3f} m, {len(field.tiles)} fine tiles, built in "
+        f"{field.build_seconds:.1f} s, {field.nbytes / 1e6:.1f} MB, loads from cache in {load_s * 1e3:.0f} ms"
+    )
 
     # agents 0.3-5 m off the surface
     base, _ = trimesh.sample.sample_surface(gateway.mesh, args.agents, seed=1)
@@ -97,9 +99,11 @@ def main() -> None:
     result["sdf_queries_per_s"] = round(args.agents / t_sdf)
     result["fcl_queries_per_s"] = round(args.agents / t_fcl)
     result["speedup"] = round(t_fcl / t_sdf, 1)
-    print(f"{args.agents} agents: field {result['sdf_queries_per_s']:,} queries/s, fcl {result['fcl_queries_per_s']:,} "
-          f"queries/s ({result['speedup']}x); CollisionChecker.check {t_check * 1e3:.2f} ms per batch "
-          f"({status.target_exact.sum()} of {args.agents} within the 1 m margin went to fcl)")
+    print(
+        f"{args.agents} agents: field {result['sdf_queries_per_s']:,} queries/s, fcl {result['fcl_queries_per_s']:,} "
+        f"queries/s ({result['speedup']}x); CollisionChecker.check {t_check * 1e3:.2f} ms per batch "
+        f"({status.target_exact.sum()} of {args.agents} within the 1 m margin went to fcl)"
+    )
 
     points = _near_surface_points(gateway, args.points, rng)
     exact = _exact(gateway, points)
@@ -107,12 +111,16 @@ def main() -> None:
     err = np.abs(d - exact)
     outside = exact >= 0.0  # where agents fly; points inside the solid are reported apart
     result["max_abs_error_m"] = round(float(err[outside].max()), 4)
-    print(f"error on {outside.sum():,} points 0-1 m outside the surface (from faces, vertices, edges): max "
-          f"{err[outside].max():.4f} m, p99 {np.quantile(err[outside], 0.99):.4f} m, mean {err[outside].mean():.4f} m; "
-          f"guaranteed bound {field.fine_error_bound:.4f} m")
-    print(f"  and on {(~outside).sum():,} points 0-1 m inside: max {err[~outside].max():.4f} m (the fine band reaches "
-          f"{field.config.band_in} m inside; deeper points read the coarse grid); per-point bound held everywhere: "
-          f"{bool(np.all(err <= bound))}")
+    print(
+        f"error on {outside.sum():,} points 0-1 m outside the surface (from faces, vertices, edges): max "
+        f"{err[outside].max():.4f} m, p99 {np.quantile(err[outside], 0.99):.4f} m, mean {err[outside].mean():.4f} m; "
+        f"guaranteed bound {field.fine_error_bound:.4f} m"
+    )
+    print(
+        f"  and on {(~outside).sum():,} points 0-1 m inside: max {err[~outside].max():.4f} m (the fine band reaches "
+        f"{field.config.band_in} m inside; deeper points read the coarse grid); per-point bound held everywhere: "
+        f"{bool(np.all(err <= bound))}"
+    )
     result["build_s"] = round(field.build_seconds, 1)
     result["sdf_mb"] = round(field.nbytes / 1e6, 1)
 
@@ -125,9 +133,11 @@ def main() -> None:
         iss_points = _near_surface_points(station, 20_000, rng)
         iss_exact = _exact(station, iss_points)
         iss_err = np.abs(iss_field.distance(iss_points) - iss_exact)[iss_exact >= 0]
-        print(f"iss field: cell {iss_field.config.cell:.3f} m, {len(iss_field.tiles)} fine tiles, built in "
-              f"{iss_field.build_seconds:.1f} s, {iss_field.nbytes / 1e6:.1f} MB; max error 0-1 m outside "
-              f"{iss_err.max():.4f} m (bound {iss_field.fine_error_bound:.4f} m)")
+        print(
+            f"iss field: cell {iss_field.config.cell:.3f} m, {len(iss_field.tiles)} fine tiles, built in "
+            f"{iss_field.build_seconds:.1f} s, {iss_field.nbytes / 1e6:.1f} MB; max error 0-1 m outside "
+            f"{iss_err.max():.4f} m (bound {iss_field.fine_error_bound:.4f} m)"
+        )
     print(json.dumps(result))
 
 

@@ -57,8 +57,12 @@ def composed(overrides: list[str]) -> tuple[EnvConfig, dict]:
     return env_config_from_dict(cfg["env"]), cfg["agent"]
 
 
-PILOT_TASK = ("env.observe_goal_velocity=true", "env.reward.angular_rate=-1.0", "env.reward.attitude=-4.0",
-              "env.walk_speed_spread=1.0")
+PILOT_TASK = (
+    "env.observe_goal_velocity=true",
+    "env.reward.angular_rate=-1.0",
+    "env.reward.attitude=-4.0",
+    "env.walk_speed_spread=1.0",
+)
 """The shipped pilot's task: learn_track's four departures from the reference ``track`` task (its doc says why)."""
 
 TASKS = {"reference": (), "pilot": PILOT_TASK, "velocity": ("env.observe_goal_velocity=true",)}
@@ -66,8 +70,9 @@ TASKS = {"reference": (), "pilot": PILOT_TASK, "velocity": ("env.observe_goal_ve
 reference with the goal's velocity observed (its one departure: the observation's 3 more numbers)."""
 
 
-def track_task(agent: str, spawn_motion: bool = True, task: str = "reference",
-               spawn_attitude: bool = True) -> tuple[EnvConfig, dict]:
+def track_task(
+    agent: str, spawn_motion: bool = True, task: str = "reference", spawn_attitude: bool = True
+) -> tuple[EnvConfig, dict]:
     """learn_compare's task: random-walk tracking (``TASKS[task]``), with the curriculum's spawn-motion and
     spawn-attitude ramps on or off."""
     env_cfg, agent_cfg = composed(["task=track", f"agent={agent}", *TASKS[task]])

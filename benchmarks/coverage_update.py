@@ -31,7 +31,12 @@ def look_at_quaternions(position: np.ndarray, target: np.ndarray) -> np.ndarray:
     left /= np.linalg.norm(left, axis=1, keepdims=True)
     up = np.cross(fwd, left)
     rot = np.stack([fwd, left, up], axis=-1)  # columns: body axes in the world
-    return np.array([trimesh.transformations.quaternion_from_matrix(np.pad(r, ((0, 1), (0, 1))) + np.diag([0, 0, 0, 1])) for r in rot])
+    return np.array(
+        [
+            trimesh.transformations.quaternion_from_matrix(np.pad(r, ((0, 1), (0, 1))) + np.diag([0, 0, 0, 1]))
+            for r in rot
+        ]
+    )
 
 
 def cameras_near_surface(target, count: int, rng: np.random.Generator, lo: float = 3.0, hi: float = 5.0):
@@ -81,16 +86,27 @@ def main() -> None:
         cull.append(time.perf_counter() - t0)
     rays = len(cam_idx)
     ms, ms_cull = 1e3 * float(np.median(total)), 1e3 * float(np.median(cull))
-    print(f"{n * k} cameras, {len(tracker.mesh.faces)} faces in {len(vis.patch_faces)} patches: update {ms:.2f} ms "
-          f"(culling {ms_cull:.2f} ms, {rays} rays); coverage after one update {tracker.coverage().mean():.3f} "
-          f"of the area, {tracker.coverage_reachable().mean():.3f} of the reachable area")
+    print(
+        f"{n * k} cameras, {len(tracker.mesh.faces)} faces in {len(vis.patch_faces)} patches: update {ms:.2f} ms "
+        f"(culling {ms_cull:.2f} ms, {rays} rays); coverage after one update {tracker.coverage().mean():.3f} "
+        f"of the area, {tracker.coverage_reachable().mean():.3f} of the reachable area"
+    )
     if args.heatmap:
         from avist_ma.coverage.export import heatmap_png
 
         heatmap_png(tracker.mesh, tracker.view_count.sum(axis=0), args.heatmap)
         print(f"heatmap of all {n} envs' views (seen counts summed over envs): {args.heatmap}")
-    print(json.dumps({"cameras": n * k, "faces": len(tracker.mesh.faces), "ms_per_update": round(ms, 2),
-                      "rays_per_update": rays, "rays_per_s": round(rays / (ms * 1e-3))}))
+    print(
+        json.dumps(
+            {
+                "cameras": n * k,
+                "faces": len(tracker.mesh.faces),
+                "ms_per_update": round(ms, 2),
+                "rays_per_update": rays,
+                "rays_per_s": round(rays / (ms * 1e-3)),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

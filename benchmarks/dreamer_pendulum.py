@@ -1,4 +1,5 @@
-"""DreamerV3 (1m preset) on gymnasium's Pendulum-v1: mean return of the last 10 episodes after a fixed number of env steps.
+"""DreamerV3 (1m preset) on gymnasium's Pendulum-v1: mean return of the last 10 episodes after a fixed number of env
+steps.
 
     python benchmarks/dreamer_pendulum.py [--steps 30000] [--train-ratio 64] [--envs 1] [--seed 0] [--set key=value ...]
 
@@ -23,8 +24,8 @@ import torch
 import yaml
 
 from avist_ma.agents.dreamer.config import DreamerConfig
-from avist_ma.envs.rows import GymRows
 from avist_ma.agents.dreamer.trainer import DreamerTrainer
+from avist_ma.envs.rows import GymRows
 
 
 def main() -> None:
@@ -37,20 +38,46 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="DreamerConfig overrides")
     parser.add_argument("--out", default=None, help="run folder (TensorBoard logs, checkpoint)")
     args = parser.parse_args()
-    overrides = {"lr": 3.0e-4, "warmup": 100, "imag_last": 16, **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in args.set)}}
+    overrides = {
+        "lr": 3.0e-4,
+        "warmup": 100,
+        "imag_last": 16,
+        **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in args.set)},
+    }
     cfg = DreamerConfig(size=args.size, train_ratio=args.train_ratio, **overrides)
     env = GymRows("Pendulum-v1", n_envs=args.envs, seed=args.seed)
     trainer = DreamerTrainer(env, cfg, seed=args.seed, run_dir=args.out)
     t0 = time.perf_counter()
-    trainer.train(args.steps, log_every=25, on_log=lambda row: print(
-        f"  steps {row['agent_steps']:>6}  updates {row['updates']:>5}  return {row['mean_return']:8.1f}  [{row['wall_s']:.0f} s]", flush=True))
+    trainer.train(
+        args.steps,
+        log_every=25,
+        on_log=lambda row: print(
+            f"  steps {row['agent_steps']:>6}  updates {row['updates']:>5}  return {row['mean_return']:8.1f}  "
+            f"[{row['wall_s']:.0f} s]",
+            flush=True,
+        ),
+    )
     wall = time.perf_counter() - t0
     returns = trainer._returns[-10:]
-    print(f"Pendulum-v1, {cfg.size} preset, train ratio {cfg.train_ratio:g}, {env.rows} env(s), torch threads {torch.get_num_threads()}: "
-          f"{trainer.agent.updates} updates in {wall:.0f} s")
-    print(json.dumps({"env": "Pendulum-v1", "env_steps": trainer.agent_steps, "return": round(sum(returns) / len(returns), 1),
-                      "wall_s": round(wall, 1), "updates_per_s": round(trainer.agent.updates / wall, 2), "train_ratio": cfg.train_ratio,
-                      "size": cfg.size, "settings": overrides}))
+    print(
+        f"Pendulum-v1, {cfg.size} preset, train ratio {cfg.train_ratio:g}, {env.rows} env(s), torch threads "
+        f"{torch.get_num_threads()}: "
+        f"{trainer.agent.updates} updates in {wall:.0f} s"
+    )
+    print(
+        json.dumps(
+            {
+                "env": "Pendulum-v1",
+                "env_steps": trainer.agent_steps,
+                "return": round(sum(returns) / len(returns), 1),
+                "wall_s": round(wall, 1),
+                "updates_per_s": round(trainer.agent.updates / wall, 2),
+                "train_ratio": cfg.train_ratio,
+                "size": cfg.size,
+                "settings": overrides,
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

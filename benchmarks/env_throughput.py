@@ -44,8 +44,17 @@ def raw_limit(env: BatchedEnv, steps: int) -> float:
     ctrl = np.random.default_rng(0).uniform(0, 1, (steps, N, 1, models[0].nu)).repeat(dec, axis=2)
     t0 = time.perf_counter()
     for i in range(steps):
-        runner.rollout(models, datas, state, ctrl[i], control_spec=int(mujoco.mjtState.mjSTATE_CTRL), skip_checks=True,
-                       nstep=dec, state=traj, sensordata=sens)
+        runner.rollout(
+            models,
+            datas,
+            state,
+            ctrl[i],
+            control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+            skip_checks=True,
+            nstep=dec,
+            state=traj,
+            sensordata=sens,
+        )
         state = traj[:, -1].copy()
     runner.close()
     return steps * N * K / (time.perf_counter() - t0)
@@ -106,19 +115,29 @@ def main() -> None:
         inspect_rate = max(inspect_rate, batched_rate(inspect, args.steps))
         pz = max(pz, pettingzoo_rate(args.steps * 2))
     limit = max(limit, raw_limit(track, args.steps))  # once more after, so noise cannot flatter the ratios
-    print(f"N={N} K={K} on the gateway: limit {limit:,.0f}, track {track_rate:,.0f} ({track_rate / limit:.2f}), "
-          f"inspect {inspect_rate:,.0f} ({inspect_rate / limit:.2f}) agent-steps/s; PettingZoo inspect {pz:,.0f} env-steps/s")
+    print(
+        f"N={N} K={K} on the gateway: limit {limit:,.0f}, track {track_rate:,.0f} ({track_rate / limit:.2f}), "
+        f"inspect {inspect_rate:,.0f} ({inspect_rate / limit:.2f}) agent-steps/s; PettingZoo inspect {pz:,.0f} "
+        f"env-steps/s"
+    )
     track.close()
     inspect.close()
     rss = peak_rss_of("gateway", 50)
     result = {
-        "limit": round(limit), "track": round(track_rate), "inspect": round(inspect_rate),
-        "track_ratio": round(track_rate / limit, 3), "inspect_ratio": round(inspect_rate / limit, 3),
-        "pettingzoo_env_steps_per_s": round(pz), "peak_rss_mb": round(rss),
+        "limit": round(limit),
+        "track": round(track_rate),
+        "inspect": round(inspect_rate),
+        "track_ratio": round(track_rate / limit, 3),
+        "inspect_ratio": round(inspect_rate / limit, 3),
+        "pettingzoo_env_steps_per_s": round(pz),
+        "peak_rss_mb": round(rss),
     }
     if not args.skip_iss:
         result["peak_rss_mb_iss"] = round(peak_rss_of("iss", 50))
-    print(f"peak RSS: gateway {result['peak_rss_mb']} MB" + (f", iss {result['peak_rss_mb_iss']} MB" if "peak_rss_mb_iss" in result else ""))
+    print(
+        f"peak RSS: gateway {result['peak_rss_mb']} MB"
+        + (f", iss {result['peak_rss_mb_iss']} MB" if "peak_rss_mb_iss" in result else "")
+    )
     print(json.dumps(result))
 
 

@@ -28,11 +28,14 @@ from avist_ma.eval import evaluate
 
 def measure(env_cfg, checkpoint: Path, out: Path, seconds: float) -> dict:
     m = evaluate(replace(env_cfg, episode_seconds=seconds), load_policy(checkpoint), out, n_envs=4, seed=1000)
-    return {"position_error_m": round(m["position_error_settled_mean_m"]["mean"], 4),
-            "worst_agent_position_error_m": round(max(m["position_error_settled_mean_m"]["per_agent"]), 4),
-            "orientation_error_deg": round(m["orientation_error_settled_mean_deg"]["mean"], 2),
-            "delta_v_m_s": round(m["delta_v_m_s"]["mean"], 2), "return": round(m["return"]["mean"], 1),
-            "collisions": m["collisions"]["total"]}
+    return {
+        "position_error_m": round(m["position_error_settled_mean_m"]["mean"], 4),
+        "worst_agent_position_error_m": round(max(m["position_error_settled_mean_m"]["per_agent"]), 4),
+        "orientation_error_deg": round(m["orientation_error_settled_mean_deg"]["mean"], 2),
+        "delta_v_m_s": round(m["delta_v_m_s"]["mean"], 2),
+        "return": round(m["return"]["mean"], 1),
+        "collisions": m["collisions"]["total"],
+    }
 
 
 def main() -> None:
@@ -50,14 +53,31 @@ def main() -> None:
     before = measure(env_cfg, args.checkpoint, args.out / "eval_before", args.seconds)
     print("before:", before, flush=True)
     t0 = time.perf_counter()
-    ckpt = train(env_cfg, agent, args.out / "ppo", seed=args.seed, resume=args.checkpoint, iterations=10**9,
-                 wall_seconds=args.minutes * 60, progress=False)
+    ckpt = train(
+        env_cfg,
+        agent,
+        args.out / "ppo",
+        seed=args.seed,
+        resume=args.checkpoint,
+        iterations=10**9,
+        wall_seconds=args.minutes * 60,
+        progress=False,
+    )
     history = read_checkpoint(ckpt)["infos"]["history"]
     after = measure(env_cfg, ckpt, args.out / "eval_after", args.seconds)
     print("after: ", after, flush=True)
     steps = history[-1]["agent_steps"] - read_checkpoint(args.checkpoint)["infos"]["history"][-1]["agent_steps"]
-    print(json.dumps({"minutes": args.minutes, "agent_steps": steps, "wall_s": round(time.perf_counter() - t0),
-                      **{f"before_{k}": v for k, v in before.items()}, **{f"after_{k}": v for k, v in after.items()}}))
+    print(
+        json.dumps(
+            {
+                "minutes": args.minutes,
+                "agent_steps": steps,
+                "wall_s": round(time.perf_counter() - t0),
+                **{f"before_{k}": v for k, v in before.items()},
+                **{f"after_{k}": v for k, v in after.items()},
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -39,11 +39,19 @@ def main() -> None:
         t0 = time.perf_counter()
         m = evaluate(env_cfg, make_policy("controller", controller=agent), Path(args.out) / target, seed=args.seed)
         c = m["coverage"]
-        print(f"{target:>14}: reachable coverage {c['reachable_final']:.3f} (total {c['total_final']:.3f}), 90% at "
-              f"{c['time_to_90_reachable_s'][0]} s, collisions {m['collisions']['total']}, min clearance "
-              f"{m['min_target_distance_m']['min']:.2f} m, delta-v {m['delta_v_m_s']['mean']:.2f} m/s per agent [{time.perf_counter() - t0:.0f} s]", flush=True)
-        result[target] = {"coverage_reachable": round(c["reachable_final"], 4), "coverage_total": round(c["total_final"], 4),
-                          "collisions": m["collisions"]["total"], "min_clearance_m": round(m["min_target_distance_m"]["min"], 3)}
+        print(
+            f"{target:>14}: reachable coverage {c['reachable_final']:.3f} (total {c['total_final']:.3f}), 90% at "
+            f"{c['time_to_90_reachable_s'][0]} s, collisions {m['collisions']['total']}, min clearance "
+            f"{m['min_target_distance_m']['min']:.2f} m, delta-v {m['delta_v_m_s']['mean']:.2f} m/s per agent "
+            f"[{time.perf_counter() - t0:.0f} s]",
+            flush=True,
+        )
+        result[target] = {
+            "coverage_reachable": round(c["reachable_final"], 4),
+            "coverage_total": round(c["total_final"], 4),
+            "collisions": m["collisions"]["total"],
+            "min_clearance_m": round(m["min_target_distance_m"]["min"], 3),
+        }
     print(json.dumps(result))
 
 

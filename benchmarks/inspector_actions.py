@@ -1,6 +1,7 @@
 """What a trained inspector does by how far its viewpoint is: its mean move and height by route length.
 
-    python benchmarks/inspector_actions.py CHECKPOINT|greedy|random|zero [--target iss] [--episodes 4] [--cap M] [--set KEY=VALUE ...]
+    python benchmarks/inspector_actions.py CHECKPOINT|greedy|random|zero [--target iss] [--episodes 4] [--cap M] [--set
+    KEY=VALUE ...]
 
 Flies ``--episodes`` episodes of 600 s (one batch, seed 1000) and bins every decision of every agent by the
 route length to the viewpoint its action frame points at (the first viewpoint it observes): the mean action
@@ -41,7 +42,9 @@ def main() -> None:
     parser.add_argument("checkpoint")
     parser.add_argument("--target", default="iss")
     parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument("--cap", type=float, default=np.inf, help="saturate the route and patch distances the policy reads, m")
+    parser.add_argument(
+        "--cap", type=float, default=np.inf, help="saturate the route and patch distances the policy reads, m"
+    )
     parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     cfg, _ = composed(["experiment=inspector", f"target={args.target}", *args.set])
@@ -59,7 +62,10 @@ def main() -> None:
     actions, routes, shares, heights, minutes = [], [], [], [], []
     for step in range(env.max_steps):
         seen = obs.copy()
-        for part in ("viewpoints", "unseen_patches"):  # distances are every 5th value from the 4th (a view: set in place)
+        for part in (
+            "viewpoints",
+            "unseen_patches",
+        ):  # distances are every 5th value from the 4th (a view: set in place)
             block = seen[..., sl[part]]
             block[..., 3::5] = np.minimum(block[..., 3::5], args.cap)
         action = np.asarray(policy_actions(policy, env, seen), dtype=np.float64)
@@ -72,22 +78,38 @@ def main() -> None:
         velocity_change += np.linalg.norm(env.goal_velocity - last_velocity, axis=-1)
         last_velocity = env.goal_velocity.copy()
         if (step + 1) % per_minute == 0:
-            minutes.append(((step + 1) * env.step_seconds, env.world.fuel_delta_v.mean(), env.coverage.coverage_reachable().mean(),
-                            np.linalg.norm(env.goal_velocity, axis=-1).mean()))
+            minutes.append(
+                (
+                    (step + 1) * env.step_seconds,
+                    env.world.fuel_delta_v.mean(),
+                    env.coverage.coverage_reachable().mean(),
+                    np.linalg.norm(env.goal_velocity, axis=-1).mean(),
+                )
+            )
     a, d, valid, h = np.array(actions), np.array(routes), np.array(shares) > 0, np.array(heights)
-    print(f"{args.target}, {args.checkpoint}, cap {args.cap:g} m: reachable coverage at 600 s per episode "
-          f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s per agent "
-          f"for {velocity_change.mean():.1f} m/s of goal-velocity change, mean action norm {np.linalg.norm(a, axis=-1).mean():.2f}")
-    print(f"net delta-v (the thrusts' vector sum) {env.world.net_delta_v.mean():.1f} m/s per agent; the safety filter changed "
-          f"{env.core.safety_interventions.mean() / (env.max_steps * env.decision_steps):.1%} of the control steps' commands")
+    print(
+        f"{args.target}, {args.checkpoint}, cap {args.cap:g} m: reachable coverage at 600 s per episode "
+        f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s "
+        f"per agent "
+        f"for {velocity_change.mean():.1f} m/s of goal-velocity change, mean action norm "
+        f"{np.linalg.norm(a, axis=-1).mean():.2f}"
+    )
+    print(
+        f"net delta-v (the thrusts' vector sum) {env.world.net_delta_v.mean():.1f} m/s per agent; the safety filter "
+        f"changed "
+        f"{env.core.safety_interventions.mean() / (env.max_steps * env.decision_steps):.1%} of the control steps' "
+        f"commands"
+    )
     print("| route length (m) | decisions | forward | y | z (normal) | move size | surface distance (m) |")
     print("|---|---|---|---|---|---|---|")
     for lo, hi in BINS:
         m = valid & (d >= lo) & (d < hi)
         if m.any():
             mean = a[m].mean(0)
-            print(f"| {lo:g}-{hi:g} | {m.sum()} | {mean[0]:+.2f} | {mean[1]:+.2f} | {mean[2]:+.2f} | "
-                  f"{np.linalg.norm(a[m], axis=-1).mean():.2f} | {h[m].mean():.1f} |")
+            print(
+                f"| {lo:g}-{hi:g} | {m.sum()} | {mean[0]:+.2f} | {mean[1]:+.2f} | {mean[2]:+.2f} | "
+                f"{np.linalg.norm(a[m], axis=-1).mean():.2f} | {h[m].mean():.1f} |"
+            )
     print("| time (s) | delta-v so far (m/s per agent) | reachable coverage | goal speed (m/s) |")
     print("|---|---|---|---|")
     for t, fuel, cov, speed in minutes:

@@ -1,6 +1,7 @@
 """Speed of the decision level: wall time per decision of ``experiment=inspector`` (random goal moves).
 
-    python benchmarks/inspector_throughput.py [--envs 16 ...] [--decisions 50] [--target gateway] [--mix] [--pilot controller]
+    python benchmarks/inspector_throughput.py [--envs 16 ...] [--decisions 50] [--target gateway] [--mix] [--pilot
+    controller]
                                               [--routes on|off|both] [--keep-in on|off|both]
 
 Each decision is ``decision_seconds / control_dt`` (10) control steps of the pilot, the safety
@@ -38,8 +39,15 @@ def main() -> None:
     parser.add_argument("--target", default="gateway")
     parser.add_argument("--mix", action="store_true", help="the experiment's env.target_mix instead of --target alone")
     parser.add_argument("--pilot", default="controller")
-    parser.add_argument("--routes", choices=("on", "off", "both"), default="on", help="viewpoint flight routes (env.inspector.routes)")
-    parser.add_argument("--keep-in", choices=("on", "off", "both"), default="on", help="the safety filter's flight-zone barrier (env.safety.keep_in)")
+    parser.add_argument(
+        "--routes", choices=("on", "off", "both"), default="on", help="viewpoint flight routes (env.inspector.routes)"
+    )
+    parser.add_argument(
+        "--keep-in",
+        choices=("on", "off", "both"),
+        default="on",
+        help="the safety filter's flight-zone barrier (env.safety.keep_in)",
+    )
     args = parser.parse_args()
     cfg, _ = composed(["experiment=inspector", f"target={args.target}"])
     where = "+".join(cfg.target_mix) if args.mix else args.target
@@ -48,8 +56,16 @@ def main() -> None:
         choices = lambda flag: (False, True) if flag == "both" else (flag == "on",)  # noqa: E731
         for routes, keep_in in itertools.product(choices(args.routes), choices(args.keep_in)):
             t0 = time.perf_counter()
-            env = build_core(replace(cfg, target_mix=cfg.target_mix if args.mix else (), safety=replace(cfg.safety, keep_in=keep_in),
-                                     inspector=replace(cfg.inspector, pilot=args.pilot, routes=routes)), n_envs=n_envs, seed=0)
+            env = build_core(
+                replace(
+                    cfg,
+                    target_mix=cfg.target_mix if args.mix else (),
+                    safety=replace(cfg.safety, keep_in=keep_in),
+                    inspector=replace(cfg.inspector, pilot=args.pilot, routes=routes),
+                ),
+                n_envs=n_envs,
+                seed=0,
+            )
             build = time.perf_counter() - t0
             rng = np.random.default_rng(0)
             env.step(rng.uniform(-1, 1, (env.n_envs, env.n_agents, 3)))  # compile and warm up
@@ -62,9 +78,16 @@ def main() -> None:
             rate = args.decisions * env.n_envs * env.n_agents / wall
             variant = f"{'routes' if routes else 'straight'}{'' if keep_in else '_no_keep_in'}"
             name = f"{n_envs}_envs_{variant}"
-            print(f"{where}, {n_envs} envs x {env.n_agents} agents, pilot {args.pilot}, {variant.replace('_', ' ')}: "
-                  f"{ms:.1f} ms per decision, {rate:.0f} agent-decisions/s; env built in {build:.1f} s", flush=True)
-            results[name] = {"ms_per_decision": round(ms, 2), "agent_decisions_per_s": round(rate), "build_s": round(build, 2)}
+            print(
+                f"{where}, {n_envs} envs x {env.n_agents} agents, pilot {args.pilot}, {variant.replace('_', ' ')}: "
+                f"{ms:.1f} ms per decision, {rate:.0f} agent-decisions/s; env built in {build:.1f} s",
+                flush=True,
+            )
+            results[name] = {
+                "ms_per_decision": round(ms, 2),
+                "agent_decisions_per_s": round(rate),
+                "build_s": round(build, 2),
+            }
     print(json.dumps({"target": where, "envs": args.envs, "pilot": args.pilot, **results}))
 
 

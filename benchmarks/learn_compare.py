@@ -2,7 +2,8 @@
 
     python benchmarks/learn_compare.py [--agent-steps 1000000] [--seeds 0 1 2] [--learners ppo dreamer td3]
                                        [--train-ratio 8] [--jobs 1] [--reuse] [--spawn-motion-curriculum on|off]
-                                       [--spawn-attitude-curriculum on|off] [--curriculum-steps N] [--task reference|pilot|velocity]
+                                       [--spawn-attitude-curriculum on|off] [--curriculum-steps N] [--task
+                                       reference|pilot|velocity]
                                        [--threads N] [--out runs/learn_compare] [--records] [--replot]
 
 TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same curriculum.
@@ -10,7 +11,8 @@ TD3 (skrl's, ``configs/agent/td3.yaml``) runs its config as it is under the same
 end at level min(1, budget / N)). ``--task pilot`` flies the shipped pilot's task instead of the reference's
 (``common.PILOT_TASK``: goal velocity observed, costs on body rate and attitude at any distance, spread walk
 speeds; ``benchmarks/learn_track.py`` says why each); ``--task velocity`` the reference with the goal's velocity
-observed, its one departure. ``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training it again,
+observed, its one departure. ``--reuse`` evaluates a run whose checkpoint already holds the budget instead of training
+it again,
 and resumes one whose checkpoint is short of it (an interrupted run) to the budget. ``--records`` keeps each finished
 run's figures (settings, history, capsule errors) in ``benchmarks/records/<out's name>/<learner>_<seed>.json``, which
 git tracks (run folders it does not): with ``--reuse`` a run whose checkpoint is gone but whose record holds the budget
@@ -72,14 +74,23 @@ from avist_ma.eval import evaluate
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RECORDS, TASKS, episode_return, read_record, save_figure, track_task, write_record  # noqa: E402
 
-
-DREAMER_BUDGET = {"lr": 1.0e-3, "ac_lr": 1.0e-4, "warmup": 100, "imag_last": 16, "minstd": 0.05, "maxstd": 0.2,
-                  "actor_grad": "backprop", "action_repeat": 4}
+DREAMER_BUDGET = {
+    "lr": 1.0e-3,
+    "ac_lr": 1.0e-4,
+    "warmup": 100,
+    "imag_last": 16,
+    "minstd": 0.05,
+    "maxstd": 0.2,
+    "actor_grad": "backprop",
+    "action_repeat": 4,
+}
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
 
 
 def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> float:
-    m = evaluate(replace(env_cfg, goal="capsule", goal_speed=0.25), load_checkpoint_policy(ckpt), out, n_envs=4, seed=1000 + seed)
+    m = evaluate(
+        replace(env_cfg, goal="capsule", goal_speed=0.25), load_checkpoint_policy(ckpt), out, n_envs=4, seed=1000 + seed
+    )
     return float(m["position_error_settled_mean_m"]["mean"])
 
 
@@ -90,11 +101,15 @@ def capsule_at_level(ckpt: str | Path, level: float, seed: int, speed: float = 0
     from avist_ma.eval.metrics import compute_metrics
     from avist_ma.eval.rollout import rollout
 
-    cfg = replace(env_config_from_dict(checkpoint_info(ckpt)["env"]), goal="capsule", goal_speed=speed, auto_reset=False)
+    cfg = replace(
+        env_config_from_dict(checkpoint_info(ckpt)["env"]), goal="capsule", goal_speed=speed, auto_reset=False
+    )
     env = build_core(cfg, n_envs=4, seed=1000 + seed)
     try:
         env.set_curriculum(level, goal_speeds=False)
-        return float(compute_metrics(rollout(env, load_checkpoint_policy(ckpt)))["position_error_settled_mean_m"]["mean"])
+        return float(
+            compute_metrics(rollout(env, load_checkpoint_policy(ckpt)))["position_error_settled_mean_m"]["mean"]
+        )
     finally:
         env.close()
 
@@ -125,21 +140,48 @@ def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
 LEARNERS = ("ppo", "dreamer", "td3")
 
 
-def _agent_config(algo: str, spawn_motion: bool, train_ratio: float, overrides: list[str],
-                  curriculum_steps: int | None = None, task: str = "reference",
-                  spawn_attitude: bool = True) -> tuple[EnvConfig, dict]:
+def _agent_config(
+    algo: str,
+    spawn_motion: bool,
+    train_ratio: float,
+    overrides: list[str],
+    curriculum_steps: int | None = None,
+    task: str = "reference",
+    spawn_attitude: bool = True,
+) -> tuple[EnvConfig, dict]:
     """The task and the agent block of ``algo`` as this benchmark runs it (every learner under one curriculum:
     PPO's, or ``curriculum_steps`` agent-steps)."""
-    curriculum = track_task("ppo", spawn_motion)[1]["curriculum_steps"] if curriculum_steps is None else curriculum_steps
+    curriculum = (
+        track_task("ppo", spawn_motion)[1]["curriculum_steps"] if curriculum_steps is None else curriculum_steps
+    )
     env_cfg, agent = track_task(algo, spawn_motion, task, spawn_attitude)
     if algo == "dreamer":
-        agent = {**agent, **DREAMER_BUDGET, "train_ratio": train_ratio, **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)}}
+        agent = {
+            **agent,
+            **DREAMER_BUDGET,
+            "train_ratio": train_ratio,
+            **{k: yaml.safe_load(v) for k, _, v in (s.partition("=") for s in overrides)},
+        }
     return env_cfg, {**agent, "curriculum_steps": curriculum}
 
 
 def _run(run: tuple) -> dict:
     """One learner on one seed: wall time, history and capsule errors of its final policy."""
-    algo, seed, agent_steps, train_ratio, overrides, spawn_motion, curriculum_steps, task, spawn_attitude, out, threads, reuse, records = run
+    (
+        algo,
+        seed,
+        agent_steps,
+        train_ratio,
+        overrides,
+        spawn_motion,
+        curriculum_steps,
+        task,
+        spawn_attitude,
+        out,
+        threads,
+        reuse,
+        records,
+    ) = run
     import torch
 
     from avist_ma.agents.learners import get_learner
@@ -150,7 +192,9 @@ def _run(run: tuple) -> dict:
     env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
     record_path = Path(records) / f"{algo}_{seed}.json" if records else None
     settings = _settings(algo, env_cfg, agent)
-    done = checkpoint_info(ckpt)["agent_steps"] if reuse and ckpt.is_file() else 0  # the checkpoint's own count, not its last log row's
+    done = (
+        checkpoint_info(ckpt)["agent_steps"] if reuse and ckpt.is_file() else 0
+    )  # the checkpoint's own count, not its last log row's
     if done < agent_steps and reuse and record_path is not None:
         record = _read_record(record_path, settings, agent_steps)
         if record is not None:  # trained before, its checkpoint not kept: its figures as recorded
@@ -165,19 +209,35 @@ def _run(run: tuple) -> dict:
             budget = {"iterations": math.ceil((agent_steps - done) / rows_per_iteration)}
         else:
             budget = {"agent_steps": agent_steps - done}
-        # an interrupted run (its checkpoint short of the budget) goes on from its checkpoint, replay and optimizer included
-        ckpt = get_learner(algo).api().train(env_cfg, agent, run_dir, seed=seed, progress=False, resume=ckpt if done else None, **budget)
+        # an interrupted run (its checkpoint short of the budget) goes on from its checkpoint, replay and optimizer
+        # included
+        ckpt = (
+            get_learner(algo)
+            .api()
+            .train(env_cfg, agent, run_dir, seed=seed, progress=False, resume=ckpt if done else None, **budget)
+        )
         history = checkpoint_info(ckpt)["history"]
-        wall = history[-1]["wall_s"] if done else time.perf_counter() - t0  # a resumed run's history counts its earlier legs
+        wall = (
+            history[-1]["wall_s"] if done else time.perf_counter() - t0
+        )  # a resumed run's history counts its earlier legs
         reused, resumed_at = False, done or None
     curriculum = agent["curriculum_steps"]
     level = min(1.0, agent_steps / curriculum) if curriculum else 1.0
-    result = {"algo": algo, "seed": seed, "wall_s": wall, "history": history, "reused": reused, "resumed_at": resumed_at,
-              "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed),
-              "pos_err_trained_level_m": capsule_at_level(ckpt, level, seed)}
+    result = {
+        "algo": algo,
+        "seed": seed,
+        "wall_s": wall,
+        "history": history,
+        "reused": reused,
+        "resumed_at": resumed_at,
+        "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed),
+        "pos_err_trained_level_m": capsule_at_level(ckpt, level, seed),
+    }
     if record_path is not None:
         keep = {k: result[k] for k in ("algo", "seed", "wall_s", "history", "pos_err_m", "pos_err_trained_level_m")}
-        write_record(record_path, {"agent_steps": checkpoint_info(ckpt)["agent_steps"], "settings": settings, "result": keep})
+        write_record(
+            record_path, {"agent_steps": checkpoint_info(ckpt)["agent_steps"], "settings": settings, "result": keep}
+        )
     return result
 
 
@@ -188,38 +248,92 @@ def main() -> None:
     parser.add_argument("--learners", nargs="+", choices=LEARNERS, default=list(LEARNERS))
     parser.add_argument("--train-ratio", type=float, default=8.0, help="Dreamer's train ratio")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="Dreamer config overrides")
-    parser.add_argument("--spawn-motion-curriculum", choices=("on", "off"), default="on",
-                        help="the curriculum also ramps the spawn speed and spin (env.curriculum_spawn_motion)")
-    parser.add_argument("--spawn-attitude-curriculum", choices=("on", "off"), default="on",
-                        help="off: spawn attitudes uniformly random from the first episode (env.curriculum_spawn_attitude)")
-    parser.add_argument("--curriculum-steps", type=int, default=None,
-                        help="agent-steps over which every learner's curriculum ramps to the task's full level (default: PPO's)")
-    parser.add_argument("--task", choices=tuple(TASKS), default="reference",
-                        help="reference: the paper's track reward; pilot: with the shipped pilot's departures (common.PILOT_TASK)")
+    parser.add_argument(
+        "--spawn-motion-curriculum",
+        choices=("on", "off"),
+        default="on",
+        help="the curriculum also ramps the spawn speed and spin (env.curriculum_spawn_motion)",
+    )
+    parser.add_argument(
+        "--spawn-attitude-curriculum",
+        choices=("on", "off"),
+        default="on",
+        help="off: spawn attitudes uniformly random from the first episode (env.curriculum_spawn_attitude)",
+    )
+    parser.add_argument(
+        "--curriculum-steps",
+        type=int,
+        default=None,
+        help="agent-steps over which every learner's curriculum ramps to the task's full level (default: PPO's)",
+    )
+    parser.add_argument(
+        "--task",
+        choices=tuple(TASKS),
+        default="reference",
+        help="reference: the paper's track reward; pilot: with the shipped pilot's departures (common.PILOT_TASK)",
+    )
     parser.add_argument("--out", default="runs/learn_compare")
     parser.add_argument("--jobs", type=int, default=1, help="runs side by side, each on cores / jobs torch threads")
     parser.add_argument("--threads", type=int, default=None, help="torch threads per run (default: cores / jobs)")
-    parser.add_argument("--reuse", action="store_true", help="a run whose checkpoint already holds the budget is evaluated, not retrained; "
-                        "one short of it (an interrupted run) is resumed to the budget")
-    parser.add_argument("--records", action="store_true", help="keep each finished run's figures in benchmarks/records/<out's name>/ "
-                        "(tracked by git), and with --reuse take a run whose checkpoint is gone from its record")
-    parser.add_argument("--replot", action="store_true", help="only redraw curves.png from the runs already under --out")
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="a run whose checkpoint already holds the budget is evaluated, not retrained; "
+        "one short of it (an interrupted run) is resumed to the budget",
+    )
+    parser.add_argument(
+        "--records",
+        action="store_true",
+        help="keep each finished run's figures in benchmarks/records/<out's name>/ "
+        "(tracked by git), and with --reuse take a run whose checkpoint is gone from its record",
+    )
+    parser.add_argument(
+        "--replot", action="store_true", help="only redraw curves.png from the runs already under --out"
+    )
     args = parser.parse_args()
-    results = compare(args.learners, args.seeds, args.agent_steps, out=Path(args.out), jobs=args.jobs, reuse=args.reuse,
-                      train_ratio=args.train_ratio, overrides=args.set, spawn_motion=args.spawn_motion_curriculum == "on",
-                      curriculum_steps=args.curriculum_steps, task=args.task, replot=args.replot, threads=args.threads,
-                      spawn_attitude=args.spawn_attitude_curriculum == "on", records=RECORDS / Path(args.out).name if args.records else None)
+    results = compare(
+        args.learners,
+        args.seeds,
+        args.agent_steps,
+        out=Path(args.out),
+        jobs=args.jobs,
+        reuse=args.reuse,
+        train_ratio=args.train_ratio,
+        overrides=args.set,
+        spawn_motion=args.spawn_motion_curriculum == "on",
+        curriculum_steps=args.curriculum_steps,
+        task=args.task,
+        replot=args.replot,
+        threads=args.threads,
+        spawn_attitude=args.spawn_attitude_curriculum == "on",
+        records=RECORDS / Path(args.out).name if args.records else None,
+    )
     if results is not None:
         print(json.dumps(summary(results, args)))
 
 
-def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: bool = False, train_ratio: float = 8.0,
-            overrides=(), spawn_motion: bool = True, curriculum_steps: int | None = None, task: str = "reference",
-            replot: bool = False, spawn_attitude: bool = True, records: Path | None = None, threads: int | None = None) -> dict | None:
+def compare(
+    learners,
+    seeds,
+    agent_steps: int,
+    out: Path,
+    jobs: int = 1,
+    reuse: bool = False,
+    train_ratio: float = 8.0,
+    overrides=(),
+    spawn_motion: bool = True,
+    curriculum_steps: int | None = None,
+    task: str = "reference",
+    replot: bool = False,
+    spawn_attitude: bool = True,
+    records: Path | None = None,
+    threads: int | None = None,
+) -> dict | None:
     """Train (or reuse) every learner on every seed; {algo: [result per seed]} and ``out/curves.png`` (``records``: the
     folder of ``--records``, or None; ``threads``: torch threads per run, default cores / jobs)."""
     zero = _zero_thrust_curve(spawn_motion, agent_steps, curriculum_steps, task, spawn_attitude=spawn_attitude)
     if replot:
+
         def history(algo, seed):  # from the checkpoint, or the run's record where its folder is gone
             ckpt = out / f"{algo}_{seed}" / "checkpoint.pt"
             if ckpt.is_file() or records is None:
@@ -232,9 +346,25 @@ def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: 
     jobs = max(1, min(jobs, len(seeds) * len(learners)))
     if threads is not None and threads < 1:
         raise ValueError(f"threads must be a positive number of torch threads, got {threads}")
-    runs = [(algo, seed, agent_steps, train_ratio, list(overrides), spawn_motion, curriculum_steps, task, spawn_attitude, str(out),
-             threads or max(1, (os.cpu_count() or 1) // jobs), reuse, str(records) if records else None)
-            for algo in learners for seed in seeds]
+    runs = [
+        (
+            algo,
+            seed,
+            agent_steps,
+            train_ratio,
+            list(overrides),
+            spawn_motion,
+            curriculum_steps,
+            task,
+            spawn_attitude,
+            str(out),
+            threads or max(1, (os.cpu_count() or 1) // jobs),
+            reuse,
+            str(records) if records else None,
+        )
+        for algo in learners
+        for seed in seeds
+    ]
     if jobs == 1:
         done = map(_run, runs)
     else:  # runs side by side, each on its share of the cores
@@ -245,9 +375,13 @@ def compare(learners, seeds, agent_steps: int, out: Path, jobs: int = 1, reuse: 
     results = {algo: [] for algo in learners}
     for r in done:
         results[r["algo"]].append(r)
-        print(f"seed {r['seed']} {r['algo']:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s"
-              f"{' (from its record)' if r.get('from_record') else ' (reused)' if r['reused'] else ''}{_resumed(r)}, final return {r['history'][-1]['mean_return']:.1f}, "
-              f"capsule position error {r['pos_err_m']:.3f} m", flush=True)
+        print(
+            f"seed {r['seed']} {r['algo']:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s"
+            f"{' (from its record)' if r.get('from_record') else ' (reused)' if r['reused'] else ''}{_resumed(r)}, "
+            f"final return {r['history'][-1]['mean_return']:.1f}, "
+            f"capsule position error {r['pos_err_m']:.3f} m",
+            flush=True,
+        )
     if jobs > 1:
         pool.close()
         pool.join()
@@ -262,9 +396,14 @@ def _resumed(result: dict) -> str:
 
 def summary(results: dict, args) -> dict:
     """The benchmark's last line: means over seeds per learner."""
-    line = {"agent_steps": args.agent_steps, "seeds": args.seeds, "spawn_motion_curriculum": args.spawn_motion_curriculum,
-            "spawn_attitude_curriculum": args.spawn_attitude_curriculum, "task": args.task,
-            "curriculum_steps": _agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"]}
+    line = {
+        "agent_steps": args.agent_steps,
+        "seeds": args.seeds,
+        "spawn_motion_curriculum": args.spawn_motion_curriculum,
+        "spawn_attitude_curriculum": args.spawn_attitude_curriculum,
+        "task": args.task,
+        "curriculum_steps": _agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"],
+    }
     for algo in args.learners:
         runs = results[algo]
         line[f"{algo}_return"] = round(float(np.mean([r["history"][-1]["mean_return"] for r in runs])), 1)
@@ -274,13 +413,23 @@ def summary(results: dict, args) -> dict:
     return line
 
 
-def _zero_thrust_curve(spawn_motion: bool, agent_steps: int, curriculum_steps: int | None = None, task: str = "reference",
-                       points: int = 17, spawn_attitude: bool = True) -> tuple[np.ndarray, list[float]]:
+def _zero_thrust_curve(
+    spawn_motion: bool,
+    agent_steps: int,
+    curriculum_steps: int | None = None,
+    task: str = "reference",
+    points: int = 17,
+    spawn_attitude: bool = True,
+) -> tuple[np.ndarray, list[float]]:
     """What zero thrust scores (one episode, 8 envs) at the curriculum level of agent-steps 0 .. ``agent_steps``."""
     env_cfg, agent = _agent_config("ppo", spawn_motion, 8.0, [], curriculum_steps, task, spawn_attitude)
     xs = np.linspace(0, agent_steps, points)
-    return xs, [episode_return(env_cfg, min(1.0, x / agent["curriculum_steps"]) if agent["curriculum_steps"] else 1.0, "zero", 8, 3)
-                for x in xs]
+    return xs, [
+        episode_return(
+            env_cfg, min(1.0, x / agent["curriculum_steps"]) if agent["curriculum_steps"] else 1.0, "zero", 8, 3
+        )
+        for x in xs
+    ]
 
 
 def _plot(results: dict, zero_thrust: tuple, path: Path) -> None:
@@ -293,10 +442,20 @@ def _plot(results: dict, zero_thrust: tuple, path: Path) -> None:
     for algo, color in (("ppo", "tab:blue"), ("dreamer", "tab:red"), ("td3", "tab:green")):
         for i, r in enumerate(results.get(algo, [])):
             h = r["history"]
-            ax.plot([x["agent_steps"] for x in h], [x["mean_return"] for x in h], color=color, lw=1.0, alpha=0.8,
-                    label=algo if i == 0 else None)
+            ax.plot(
+                [x["agent_steps"] for x in h],
+                [x["mean_return"] for x in h],
+                color=color,
+                lw=1.0,
+                alpha=0.8,
+                label=algo if i == 0 else None,
+            )
     ax.plot(*zero_thrust, color="k", ls="--", lw=1.0, label="zero thrust (same curriculum level)")
-    ax.set_xlabel("agent-steps"), ax.set_ylabel("mean training-episode return"), ax.set_yscale("symlog", linthresh=100.0)
+    (
+        ax.set_xlabel("agent-steps"),
+        ax.set_ylabel("mean training-episode return"),
+        ax.set_yscale("symlog", linthresh=100.0),
+    )
     ax.legend()
     save_figure(fig, path)
 

@@ -1,6 +1,7 @@
 """The learned inspector against the classical ones: PPO on the decision level, evaluated on three targets.
 
-    python benchmarks/learn_inspect.py [--minutes 30] [--seeds 0 1 2] [--jobs 3] [--episodes 10] [--out runs/learn_inspect]
+    python benchmarks/learn_inspect.py [--minutes 30] [--seeds 0 1 2] [--jobs 3] [--episodes 10] [--out
+    runs/learn_inspect]
                                        [--learners ppo dreamer] [--no-baselines] [--set KEY=VALUE ...]
 
 Trains ``experiment=inspector`` (PPO from rsl-rl-lib: one actor shared by every agent, a
@@ -69,21 +70,28 @@ def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
         clearance = min(clearance, float(np.minimum(env.status.target_distance, env.status.agent_distance).min()))
         if (step + 1) % every == 0:
             curve.append(res.info["coverage_reachable"].copy())
-    out = {"curve": np.array(curve), "collisions": collisions, "delta_v": float(env.world.fuel_delta_v.mean()), "clearance": clearance}
+    out = {
+        "curve": np.array(curve),
+        "collisions": collisions,
+        "delta_v": float(env.world.fuel_delta_v.mean()),
+        "clearance": clearance,
+    }
     env.close()
     return out
 
 
 def budget(name: str, agent_steps: int, overrides=()) -> str:
-    """The ``avist-ma train`` argument that gives learner ``name`` ``agent_steps`` more decisions (PPO counts iterations)."""
+    """The ``avist-ma train`` argument that gives learner ``name`` ``agent_steps`` more decisions (PPO counts
+    iterations)."""
     if name != "ppo":
         return f"agent_steps={agent_steps}"
     env_cfg, agent = composed([EXPERIMENTS[name], *overrides])
     return f"iterations={math.ceil(agent_steps / (agent['n_envs'] * env_cfg.n_agents * agent['num_steps_per_env']))}"
 
 
-def train_seeds(runs, minutes: float, jobs: int, out: Path, reuse: bool = False, overrides=(),
-                agent_steps: int | None = None) -> dict[tuple[str, int], Path]:
+def train_seeds(
+    runs, minutes: float, jobs: int, out: Path, reuse: bool = False, overrides=(), agent_steps: int | None = None
+) -> dict[tuple[str, int], Path]:
     """One ``avist-ma train experiment=...`` process per (learner, seed) of ``runs``, ``jobs`` at a time, each for
     ``minutes`` of wall clock or, given, ``agent_steps`` decisions (``reuse``: keep the runs that already hold their
     budget, resume the ones short of it, train the others)."""
@@ -97,17 +105,34 @@ def train_seeds(runs, minutes: float, jobs: int, out: Path, reuse: bool = False,
         else:
             pending.append((key, had))
     if reuse:
-        print(f"reusing {sorted(done)}; training {[(key, f'from {had:,}') if had else key for key, had in pending]}", flush=True)
+        print(
+            f"reusing {sorted(done)}; training {[(key, f'from {had:,}') if had else key for key, had in pending]}",
+            flush=True,
+        )
     while pending or running:
         while pending and len(running) < jobs:
             key, had = pending.pop(0)
             name, seed = key
             run_dir = out / f"{name}_seed{seed}"
-            how = [f"wall_seconds={minutes * 60}"] if agent_steps is None else [budget(name, agent_steps - (had or 0), overrides)]
+            how = (
+                [f"wall_seconds={minutes * 60}"]
+                if agent_steps is None
+                else [budget(name, agent_steps - (had or 0), overrides)]
+            )
             if had:
                 how.append(f"resume={run_dir / 'checkpoint.pt'}")
-            cmd = [sys.executable, "-m", "avist_ma.cli", "train", EXPERIMENTS[name], f"seed={seed}", *how,
-                   "eval=false", f"run_dir={run_dir}", *overrides]
+            cmd = [
+                sys.executable,
+                "-m",
+                "avist_ma.cli",
+                "train",
+                EXPERIMENTS[name],
+                f"seed={seed}",
+                *how,
+                "eval=false",
+                f"run_dir={run_dir}",
+                *overrides,
+            ]
             log = open(out / f"train_{name}_seed{seed}.log", "a" if had else "w")
             running[key] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), run_dir, log)
         for key, (proc, run_dir, log) in list(running.items()):
@@ -123,8 +148,13 @@ def train_seeds(runs, minutes: float, jobs: int, out: Path, reuse: bool = False,
 
 def record_settings(name: str, args) -> dict:
     """What a learned run's record depends on: it stands for a run only where these match."""
-    return {"learner": name, "experiment": EXPERIMENTS[name], "overrides": list(args.set), "episodes": args.episodes,
-            "budget": {"agent_steps": args.agent_steps} if args.agent_steps else {"minutes": args.minutes}}
+    return {
+        "learner": name,
+        "experiment": EXPERIMENTS[name],
+        "overrides": list(args.set),
+        "episodes": args.episodes,
+        "budget": {"agent_steps": args.agent_steps} if args.agent_steps else {"minutes": args.minutes},
+    }
 
 
 def _from_record(record: dict, target: str) -> dict:
@@ -133,8 +163,12 @@ def _from_record(record: dict, target: str) -> dict:
 
 
 def _to_record(flown: dict) -> dict:
-    return {"curve": np.round(flown["curve"], 4).tolist(), "collisions": int(flown["collisions"]),
-            "delta_v": round(float(flown["delta_v"]), 4), "clearance": round(float(flown["clearance"]), 4)}
+    return {
+        "curve": np.round(flown["curve"], 4).tolist(),
+        "collisions": int(flown["collisions"]),
+        "delta_v": round(float(flown["delta_v"]), 4),
+        "clearance": round(float(flown["clearance"]), 4),
+    }
 
 
 def main() -> None:
@@ -147,11 +181,23 @@ def main() -> None:
     parser.add_argument("--plot", default="docs/images/learn_inspect_coverage.png")
     parser.add_argument("--learners", nargs="+", default=["ppo"], choices=sorted(EXPERIMENTS))
     parser.add_argument("--no-baselines", action="store_true", help="evaluate the learned inspectors only")
-    parser.add_argument("--agent-steps", type=int, default=None, help="decisions per learner and seed instead of --minutes")
-    parser.add_argument("--reuse", action="store_true", help="keep finished runs under --out, resume interrupted ones (an interrupted benchmark)")
-    parser.add_argument("--records", action="store_true", help="keep each learned run's evaluation in benchmarks/records/<out's name>/ "
-                        "(tracked by git), and with --reuse take a run whose folder is gone from its record")
-    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", help="config overrides for every run, trained or evaluated")
+    parser.add_argument(
+        "--agent-steps", type=int, default=None, help="decisions per learner and seed instead of --minutes"
+    )
+    parser.add_argument(
+        "--reuse",
+        action="store_true",
+        help="keep finished runs under --out, resume interrupted ones (an interrupted benchmark)",
+    )
+    parser.add_argument(
+        "--records",
+        action="store_true",
+        help="keep each learned run's evaluation in benchmarks/records/<out's name>/ "
+        "(tracked by git), and with --reuse take a run whose folder is gone from its record",
+    )
+    parser.add_argument(
+        "--set", nargs="+", default=[], metavar="KEY=VALUE", help="config overrides for every run, trained or evaluated"
+    )
     args = parser.parse_args()
     if args.agent_steps is not None and args.agent_steps < 1:
         parser.error(f"--agent-steps must be a positive number of decisions, got {args.agent_steps}")
@@ -170,42 +216,78 @@ def main() -> None:
             print(f"from their records: {sorted(recorded)}", flush=True)
 
     t0 = time.perf_counter()
-    checkpoints = train_seeds([k for k in keys if k not in recorded], args.minutes, args.jobs, out, args.reuse, args.set, args.agent_steps)
+    checkpoints = train_seeds(
+        [k for k in keys if k not in recorded], args.minutes, args.jobs, out, args.reuse, args.set, args.agent_steps
+    )
     train_wall = time.perf_counter() - t0
     results: dict[str, dict[str, list]] = {}
     for target in TARGETS:
         inspector_cfg, _ = composed(["experiment=inspector", f"target={target}", *args.set])
-        runs = {name: [_from_record(recorded[name, s], target) if (name, s) in recorded
-                       else fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s) for s in args.seeds]
-                for name in args.learners}
+        runs = {
+            name: [
+                _from_record(recorded[name, s], target)
+                if (name, s) in recorded
+                else fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s)
+                for s in args.seeds
+            ]
+            for name in args.learners
+        }
         if not args.no_baselines:
-            env_set = [o for o in args.set if not o.lstrip("+~").startswith("agent.")]  # the learner's settings are not the controller's
+            env_set = [
+                o for o in args.set if not o.lstrip("+~").startswith("agent.")
+            ]  # the learner's settings are not the controller's
             orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}", *env_set])
-            whole = replace(inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none"))  # their own actions alone
-            runs.update({"orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
-                         "greedy": [fly(whole, make_policy("greedy"), args.episodes, 1000)],
-                         "random": [fly(whole, make_policy("random"), args.episodes, 1000)]})
+            whole = replace(
+                inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none")
+            )  # their own actions alone
+            runs.update(
+                {
+                    "orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
+                    "greedy": [fly(whole, make_policy("greedy"), args.episodes, 1000)],
+                    "random": [fly(whole, make_policy("random"), args.episodes, 1000)],
+                }
+            )
         results[target] = runs
         for name, rs in runs.items():
             final = np.concatenate([r["curve"][-1] for r in rs])
             seed_medians = ", ".join(f"{np.median(r['curve'][-1]):.3f}" for r in rs)
             per_seed = f" (seeds: {seed_medians})" if len(rs) > 1 else ""
-            print(f"{target:>13} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min {final.min():.3f}){per_seed}, "
-                  f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} m/s per agent, "
-                  f"min clearance {min(r['clearance'] for r in rs):.2f} m", flush=True)
-    trained = {key: recorded[key]["agent_steps"] if key in recorded else checkpoint_info(checkpoints[key])["history"][-1]["agent_steps"]
-               for key in keys}
+            print(
+                f"{target:>13} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min "
+                f"{final.min():.3f}){per_seed}, "
+                f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} "
+                f"m/s per agent, "
+                f"min clearance {min(r['clearance'] for r in rs):.2f} m",
+                flush=True,
+            )
+    trained = {
+        key: recorded[key]["agent_steps"]
+        if key in recorded
+        else checkpoint_info(checkpoints[key])["history"][-1]["agent_steps"]
+        for key in keys
+    }
     if records is not None:
         for name, s in checkpoints:
             flown = {target: _to_record(results[target][name][args.seeds.index(s)]) for target in TARGETS}
-            write_record(records / f"{name}_seed{s}.json", {"settings": record_settings(name, args), "agent_steps": trained[name, s],
-                                                            "targets": flown})
+            write_record(
+                records / f"{name}_seed{s}.json",
+                {"settings": record_settings(name, args), "agent_steps": trained[name, s], "targets": flown},
+            )
     _plot(results, Path(args.plot))
-    summary = {"minutes": None if args.agent_steps else args.minutes, "seeds": args.seeds, "overrides": args.set, "episodes": args.episodes, "train_wall_s": round(train_wall, 1),
-               "budget_agent_steps": args.agent_steps, "agent_steps": {f"{name}_seed{s}": n for (name, s), n in trained.items()}}
+    summary = {
+        "minutes": None if args.agent_steps else args.minutes,
+        "seeds": args.seeds,
+        "overrides": args.set,
+        "episodes": args.episodes,
+        "train_wall_s": round(train_wall, 1),
+        "budget_agent_steps": args.agent_steps,
+        "agent_steps": {f"{name}_seed{s}": n for (name, s), n in trained.items()},
+    }
     for target, runs in results.items():
         for name, rs in runs.items():
-            summary[f"{target}_{name}_coverage"] = round(float(np.median(np.concatenate([r["curve"][-1] for r in rs]))), 4)
+            summary[f"{target}_{name}_coverage"] = round(
+                float(np.median(np.concatenate([r["curve"][-1] for r in rs]))), 4
+            )
             if len(rs) > 1:
                 summary[f"{target}_{name}_coverage_per_seed"] = [round(float(np.median(r["curve"][-1])), 4) for r in rs]
             summary[f"{target}_{name}_collisions"] = sum(r["collisions"] for r in rs)

@@ -46,10 +46,19 @@ def main() -> None:
     parser.add_argument("--out", default="runs/learn_track")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--eval-envs", type=int, default=4)
-    parser.add_argument("--export", default=None, metavar="FILE",
-                        help="also write the trained actor as a TorchScript pilot here (avist_ma/pilots/track_ppo.pt ships one)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="a config override, e.g. env.observe_goal_velocity=true (repeatable; state it with the figures)")
+    parser.add_argument(
+        "--export",
+        default=None,
+        metavar="FILE",
+        help="also write the trained actor as a TorchScript pilot here (avist_ma/pilots/track_ppo.pt ships one)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a config override, e.g. env.observe_goal_velocity=true (repeatable; state it with the figures)",
+    )
     args = parser.parse_args()
     out = Path(args.out)
     # a memoryless MLP cannot infer a moving goal's velocity from one frame: it observes it; a
@@ -70,11 +79,16 @@ def main() -> None:
 
     capsule = replace(env_cfg, goal="capsule", goal_speed=0.25)
     ppo = evaluate(capsule, load_policy(ckpt), out / "eval_ppo", n_envs=args.eval_envs, seed=1000 + args.seed)
-    ctrl = evaluate(capsule, make_policy("controller"), out / "eval_controller", n_envs=args.eval_envs, seed=1000 + args.seed)
+    ctrl = evaluate(
+        capsule, make_policy("controller"), out / "eval_controller", n_envs=args.eval_envs, seed=1000 + args.seed
+    )
     for name, m in (("ppo", ppo), ("controller", ctrl)):
-        print(f"{name:>10}: position error settled {m['position_error_settled_mean_m']['mean']:.3f} m (whole episode "
-              f"{m['position_error_mean_m']['mean']:.3f}), orientation error settled {m['orientation_error_settled_mean_deg']['mean']:.1f} deg "
-              f"(whole {m['orientation_error_mean_deg']['mean']:.1f}), delta-v {m['delta_v_m_s']['mean']:.2f} m/s")
+        print(
+            f"{name:>10}: position error settled {m['position_error_settled_mean_m']['mean']:.3f} m (whole episode "
+            f"{m['position_error_mean_m']['mean']:.3f}), orientation error settled "
+            f"{m['orientation_error_settled_mean_deg']['mean']:.1f} deg "
+            f"(whole {m['orientation_error_mean_deg']['mean']:.1f}), delta-v {m['delta_v_m_s']['mean']:.2f} m/s"
+        )
     if args.export:
         import shutil
         import tempfile
@@ -82,13 +96,23 @@ def main() -> None:
         with tempfile.TemporaryDirectory() as tmp:
             shutil.move(str(export_policy(ckpt, tmp, "jit")), args.export)
         print(f"pilot written to {args.export}")
-    print(f"trained {history[-1]['iteration']} iterations, {history[-1]['agent_steps']:,} agent-steps in {wall:.0f} s; curve {out / 'training_curve.png'}")
-    print(json.dumps({
-        "algo": "ppo", "agent_steps": history[-1]["agent_steps"], "wall_s": round(wall, 1),
-        "pos_err_m": round(ppo["position_error_settled_mean_m"]["mean"], 4), "ori_err_deg": round(ppo["orientation_error_settled_mean_deg"]["mean"], 3),
-        "controller_pos_err_m": round(ctrl["position_error_settled_mean_m"]["mean"], 4),
-        "controller_ori_err_deg": round(ctrl["orientation_error_settled_mean_deg"]["mean"], 3),
-    }))
+    print(
+        f"trained {history[-1]['iteration']} iterations, {history[-1]['agent_steps']:,} agent-steps in {wall:.0f} s; "
+        f"curve {out / 'training_curve.png'}"
+    )
+    print(
+        json.dumps(
+            {
+                "algo": "ppo",
+                "agent_steps": history[-1]["agent_steps"],
+                "wall_s": round(wall, 1),
+                "pos_err_m": round(ppo["position_error_settled_mean_m"]["mean"], 4),
+                "ori_err_deg": round(ppo["orientation_error_settled_mean_deg"]["mean"], 3),
+                "controller_pos_err_m": round(ctrl["position_error_settled_mean_m"]["mean"], 4),
+                "controller_ori_err_deg": round(ctrl["orientation_error_settled_mean_deg"]["mean"], 3),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -44,8 +44,17 @@ def bench(n_envs: int, threads: int, steps: int, rounds: int, integrator: str) -
         nonlocal state
         t0 = time.perf_counter()
         for i in range(steps):
-            runner.rollout(models, datas, state, controls[i], control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
-                           skip_checks=True, nstep=dec, state=trajectory, sensordata=sensordata)
+            runner.rollout(
+                models,
+                datas,
+                state,
+                controls[i],
+                control_spec=int(mujoco.mjtState.mjSTATE_CTRL),
+                skip_checks=True,
+                nstep=dec,
+                state=trajectory,
+                sensordata=sensordata,
+            )
             state = trajectory[:, -1].copy()
         return time.perf_counter() - t0
 
@@ -90,8 +99,11 @@ def main() -> None:
         steps = max(20, args.steps * 64 // max(n, 64)) if n > 64 else args.steps
         r = bench(n, args.threads, steps, args.rounds, args.integrator)
         results.append(r)
-        print(f"N={n:4d} K={r['agents']}  world {r['agent_steps_per_s']:>8d}  limit {r['limit_agent_steps_per_s']:>8d}"
-              f"  agent-steps/s  ratio {r['ratio']:.3f}", flush=True)
+        print(
+            f"N={n:4d} K={r['agents']}  world {r['agent_steps_per_s']:>8d}  limit {r['limit_agent_steps_per_s']:>8d}"
+            f"  agent-steps/s  ratio {r['ratio']:.3f}",
+            flush=True,
+        )
     final = next((r for r in results if r["n_envs"] == 64), results[-1])
     print(json.dumps(final))
 

@@ -9,7 +9,9 @@ from avist_ma.envs.pettingzoo_env import AvistParallelEnv
 
 
 def test_groups_compose_into_envs():
-    env = avist_ma.make(["task=inspect", "target=venus_express", "env.n_agents=3", "env.world.pushes.enabled=true"], n_envs=2)
+    env = avist_ma.make(
+        ["task=inspect", "target=venus_express", "env.n_agents=3", "env.world.pushes.enabled=true"], n_envs=2
+    )
     assert isinstance(env, BatchedEnv) and env.n_agents == 3 and env.target.name == "venus_express"
     assert env.max_steps == 6000 and env.world.config.pushes.enabled
     env.close()
@@ -86,7 +88,9 @@ def test_a_reward_override_merges_onto_the_tasks_weights():
 
     merged = EnvConfig(task="inspect", reward={"proximity": -2.0}, reward_params={"calm_scale": 0.3})
     assert merged.resolved_reward["coverage"] == 3000.0 and merged.resolved_reward["proximity"] == -2.0
-    assert merged.resolved_reward_params.tracking_scale == 1.0 / 208.0 and merged.resolved_reward_params.calm_scale == 0.3
+    assert (
+        merged.resolved_reward_params.tracking_scale == 1.0 / 208.0 and merged.resolved_reward_params.calm_scale == 0.3
+    )
     with pytest.raises(ValueError, match="coverage of task=inspect"):
         EnvConfig(task="track", reward={"coverage": 1.0})
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+from conftest import MORPHS
 from scipy.optimize import linprog
 
 from avist_ma.agents.controller import ControllerConfig, ThrustAllocator, TrackingController
@@ -9,7 +10,6 @@ from avist_ma.envs import BatchedEnv, EnvConfig
 from avist_ma.sim.disturbances import PushConfig
 from avist_ma.sim.rotations import quat_to_matrix
 from avist_ma.sim.world import World, WorldConfig
-from conftest import MORPHS
 
 
 def _fuel_lp(m, wrench):
@@ -53,7 +53,11 @@ def _errors(env):
 def test_controller_tracks_the_capsule_for_every_morphology():
     """Capsule L = 10 m, r = 2 m at 0.25 m/s, one lap and a bit; errors averaged after a 20 s spawn transient
     (random initial attitude, velocity and spin, as in the reference reset)."""
-    env = BatchedEnv(EnvConfig(task="track", goal="capsule", goal_speed=0.25, n_agents=4, episode_seconds=140.0, auto_reset=False), n_envs=2, seed=0)
+    env = BatchedEnv(
+        EnvConfig(task="track", goal="capsule", goal_speed=0.25, n_agents=4, episode_seconds=140.0, auto_reset=False),
+        n_envs=2,
+        seed=0,
+    )
     assert [m.name for m in env.world.morphologies[0]] == ["1U", "3U", "6U", "12U"]
     ctrl = TrackingController()
     pos, ori = [], []
@@ -78,8 +82,19 @@ def test_station_keeping_recovers_from_each_default_push_within_5_s():
     err, pushes = [], []
     for _ in range(900):
         pushes.append(world.push_count.copy())
-        world.step(ctrl.command(world.morphologies, world.step_count, world.control_dt, world.position, world.quaternion,
-                                world.linear_velocity, world.angular_velocity_body, goal, goal_rot))
+        world.step(
+            ctrl.command(
+                world.morphologies,
+                world.step_count,
+                world.control_dt,
+                world.position,
+                world.quaternion,
+                world.linear_velocity,
+                world.angular_velocity_body,
+                goal,
+                goal_rot,
+            )
+        )
         err.append(np.linalg.norm(world.position - goal, axis=-1))
     err, pushes = np.array(err), np.array(pushes)
     checked = 0
@@ -109,8 +124,19 @@ def test_a_goal_at_constant_velocity_is_tracked_exactly_or_with_the_position_loo
     ctrl, goal_rot, dt = TrackingController(cfg), np.tile(np.eye(3), (n, 4, 1, 1)), world.control_dt
     for step in range(int(60.0 / dt)):  # many time constants of the 1 s position loop
         goal, seen_from = start + np.array([v * step * dt, 0.0, 0.0]), world.position.copy()
-        world.step(ctrl.command(world.morphologies, world.step_count, dt, world.position, world.quaternion,
-                                world.linear_velocity, world.angular_velocity_body, goal, goal_rot))
+        world.step(
+            ctrl.command(
+                world.morphologies,
+                world.step_count,
+                dt,
+                world.position,
+                world.quaternion,
+                world.linear_velocity,
+                world.angular_velocity_body,
+                goal,
+                goal_rot,
+            )
+        )
     expected = 0.0 if feedforward else 2 * v / cfg.position_bandwidth
     np.testing.assert_allclose((goal - seen_from)[..., 0], expected, atol=1e-6)  # the lag the last command saw
     np.testing.assert_allclose(world.linear_velocity, np.broadcast_to([v, 0.0, 0.0], (n, 4, 3)), atol=1e-6)

@@ -133,7 +133,9 @@ def test_brute_force_grid_of_rays_agrees(gateway):
         if faces.size:
             to_c = mesh.centroids[faces] - p
             dist = np.linalg.norm(to_c, axis=1)
-            loc, ray_i, _ = reference.intersects_location(np.tile(p, (len(faces), 1)), to_c / dist[:, None], multiple_hits=False)
+            loc, ray_i, _ = reference.intersects_location(
+                np.tile(p, (len(faces), 1)), to_c / dist[:, None], multiple_hits=False
+            )
             first = np.full(len(faces), np.inf)
             first[ray_i] = np.linalg.norm(loc - p, axis=1)
             assert np.all(first >= dist - 1e-3)
@@ -146,7 +148,9 @@ def test_brute_force_grid_of_rays_agrees(gateway):
         c = mesh.centroids[grid] - p
         d = np.linalg.norm(c, axis=1)
         local = c @ rot
-        rules = (local[:, 0] > 0) & (np.abs(local[:, 1]) <= local[:, 0] * th) & (np.abs(local[:, 2]) <= local[:, 0] * tv)
+        rules = (
+            (local[:, 0] > 0) & (np.abs(local[:, 1]) <= local[:, 0] * th) & (np.abs(local[:, 2]) <= local[:, 0] * tv)
+        )
         rules &= (d >= camera.range_min) & (d <= camera.range_max)
         rules &= -np.einsum("ij,ij->i", mesh.normals[grid], c) >= camera.cos_max_incidence * d
         missed = [g for g in grid[rules] if g not in code_seen]
@@ -163,7 +167,9 @@ def test_brute_force_grid_of_rays_agrees(gateway):
 
 
 def _tracker(target, n_envs, n_agents, tmp_path, **camera):
-    return CoverageTracker(n_envs, n_agents, target, CoverageConfig(max_edge=0.25, camera=CameraConfig(**camera)), cache_dir=tmp_path)
+    return CoverageTracker(
+        n_envs, n_agents, target, CoverageConfig(max_edge=0.25, camera=CameraConfig(**camera)), cache_dir=tmp_path
+    )
 
 
 def _quat_look(forward):
@@ -177,7 +183,9 @@ def test_team_union_credit_monotone_and_reset(tmp_path):
     sphere = Target("sphere", {"sphere": trimesh.creation.icosphere(subdivisions=4, radius=1.0)}, standoff=0.5)
     tr = _tracker(sphere, 2, 2, tmp_path, **WIDE, max_incidence_deg=90.0)
     pos = np.array([[[3.0, 0, 0], [-3.0, 0, 0]], [[3.0, 0, 0], [3.0, 0.1, 0]]])
-    quat = np.array([[_quat_look([-1, 0, 0]), _quat_look([1, 0, 0])], [_quat_look([-1, 0, 0]), _quat_look([-1, -0.033, 0])]])
+    quat = np.array(
+        [[_quat_look([-1, 0, 0]), _quat_look([1, 0, 0])], [_quat_look([-1, 0, 0]), _quat_look([-1, -0.033, 0])]]
+    )
     out = tr.update(pos, quat, np.zeros(2))
     # env 0: opposite cameras see disjoint caps; the union is the sum
     single = _tracker(sphere, 1, 1, tmp_path, **WIDE, max_incidence_deg=90.0)
@@ -223,7 +231,9 @@ def test_sun_excludes_faces_away_from_it_and_shadowed(tmp_path):
     in_shadow = plate_front & (np.abs(mesh.centroids[:, 1]) < 0.45) & (np.abs(mesh.centroids[:, 2]) < 0.45)
     lit_region = plate_front & ((np.abs(mesh.centroids[:, 1]) > 0.55) | (np.abs(mesh.centroids[:, 2]) > 0.55))
     assert not vis.lit[in_shadow].any() and vis.lit[lit_region].all()
-    assert not np.isin(np.flatnonzero(in_shadow), faces).any() and np.isin(np.flatnonzero(lit_region), faces).mean() > 0.8
+    assert (
+        not np.isin(np.flatnonzero(in_shadow), faces).any() and np.isin(np.flatnonzero(lit_region), faces).mean() > 0.8
+    )
 
 
 def test_reachable_mask(tmp_path):
@@ -237,7 +247,9 @@ def test_reachable_mask(tmp_path):
     mesh = coverage_mesh(joint, 0.3)
     mask = reachable_faces(joint, mesh, camera, cache_dir=tmp_path)
     inner_cap = (mesh.part_of_face == 1) & (mesh.normals[:, 2] < -0.9)
-    outer_top = (mesh.part_of_face == 0) & (mesh.normals[:, 2] > 0.9) & (np.linalg.norm(mesh.centroids[:, :2], axis=1) > 0.4)
+    outer_top = (
+        (mesh.part_of_face == 0) & (mesh.normals[:, 2] > 0.9) & (np.linalg.norm(mesh.centroids[:, :2], axis=1) > 0.4)
+    )
     assert inner_cap.any() and not mask[inner_cap].any()
     assert mask[outer_top].all()
     again = reachable_faces(joint, mesh, camera, cache_dir=tmp_path)  # from the cache
@@ -270,7 +282,9 @@ def test_deterministic_and_exports(gateway, tmp_path):
 def test_heatmap_bins_hold_their_counts():
     counts = np.array([0, 1, 2, 3, 5, 9, 40, 100, 0, 7])
     key, edges = view_bins(counts, bins=8)
-    assert edges[0] == 1 and edges[-1] > counts.max() and (np.diff(edges) > 0).all()  # integer edges from 1 past the top
+    assert (
+        edges[0] == 1 and edges[-1] > counts.max() and (np.diff(edges) > 0).all()
+    )  # integer edges from 1 past the top
     assert (key[counts == 0] == 0).all() and (key[counts > 0] >= 1).all()
     seen = counts > 0
     assert (edges[key[seen] - 1] <= counts[seen]).all() and (counts[seen] < edges[key[seen]]).all()

@@ -14,8 +14,8 @@ from avist_ma.agents.dreamer import DreamerAgent, DreamerConfig, Replay
 from avist_ma.agents.dreamer.behavior import PercentileNormalizer, lambda_return
 from avist_ma.agents.dreamer.networks import TwoHot, categorical_kl, symexp, symlog, unimix_logits
 from avist_ma.agents.dreamer.optim import LaProp
-from avist_ma.envs.rows import GymRows, RepeatedRows, RowStep
 from avist_ma.agents.dreamer.trainer import DreamerPolicy, DreamerTrainer, read_checkpoint, split_agent_config
+from avist_ma.envs.rows import GymRows, RepeatedRows, RowStep
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -63,12 +63,14 @@ def test_twohot_loss_is_the_cross_entropy_to_the_dense_target():
     th = TwoHot(31)
     g = torch.Generator().manual_seed(0)
     logits = torch.randn(6, 5, 31, generator=g, requires_grad=True)
-    target = torch.cat([torch.randn(6, 4, generator=g) * 50, th.bins[[0, 15, 30, 7, 22, 30]][:, None] * 1.5], 1)  # on bins, beyond the ends
+    target = torch.cat(
+        [torch.randn(6, 4, generator=g) * 50, th.bins[[0, 15, 30, 7, 22, 30]][:, None] * 1.5], 1
+    )  # on bins, beyond the ends
     dense = -(th.encode(target) * torch.log_softmax(logits, -1)).sum(-1)
     loss = th.loss(logits, target)
     assert torch.allclose(loss, dense, rtol=1e-6, atol=1e-6)
-    g1, = torch.autograd.grad(loss.sum(), logits)
-    g2, = torch.autograd.grad(dense.sum(), logits)
+    (g1,) = torch.autograd.grad(loss.sum(), logits)
+    (g2,) = torch.autograd.grad(dense.sum(), logits)
     assert torch.allclose(g1, g2, atol=1e-6)
     assert torch.isnan(th.loss(logits[:1, 0], torch.tensor([float("nan")]))).all()  # a NaN target is not hidden
 
@@ -137,7 +139,9 @@ def test_lambda_return_matches_hand_recursion():
     out = lambda_return(zeros, term, rew, boot, g, lam).numpy()[0]
     assert out[1] == pytest.approx(2.0)
     assert out[0] == pytest.approx(1.0 + g * ((1 - lam) * 20.0 + lam * 2.0))
-    lam1 = lambda_return(zeros, zeros, rew, boot, 1.0, 1.0).numpy()[0]  # lambda = gamma = 1: plain reward sums + last value
+    lam1 = lambda_return(zeros, zeros, rew, boot, 1.0, 1.0).numpy()[
+        0
+    ]  # lambda = gamma = 1: plain reward sums + last value
     np.testing.assert_allclose(lam1, [1 + 2 + 3 + 40, 2 + 3 + 40, 3 + 40])
 
 
@@ -158,8 +162,15 @@ def test_replay_windows_and_ring():
     rng = np.random.default_rng(0)
     for t in range(14):
         rows = np.array([0, 1]) if t < 4 else np.array([0])
-        rep.add(rows, obs=np.full((len(rows), 1), t), action=np.zeros((len(rows), 1)), reward=np.full(len(rows), t),
-                is_first=np.full(len(rows), t == 0), is_last=np.zeros(len(rows), bool), is_terminal=np.zeros(len(rows), bool))
+        rep.add(
+            rows,
+            obs=np.full((len(rows), 1), t),
+            action=np.zeros((len(rows), 1)),
+            reward=np.full(len(rows), t),
+            is_first=np.full(len(rows), t == 0),
+            is_last=np.zeros(len(rows), bool),
+            is_terminal=np.zeros(len(rows), bool),
+        )
     assert rep.windows(3).tolist() == [8, 2]  # stream 0 kept its last 10 entries (4..13), stream 1 has 4
     batch = rep.sample(500, 3, rng)
     seq = batch["obs"][..., 0]
@@ -174,8 +185,15 @@ def test_replay_windows_and_ring():
     a, b = rep.sample(50, 3, np.random.default_rng(1)), copy.sample(50, 3, np.random.default_rng(1))
     assert all(np.array_equal(a[k], b[k]) for k in a)
     partial = Replay(streams=3, obs_size=2, act_size=1, capacity=3000)
-    partial.add(np.arange(3), obs=np.ones((3, 2)), action=np.zeros((3, 1)), reward=np.zeros(3), is_first=np.ones(3, bool),
-                is_last=np.zeros(3, bool), is_terminal=np.zeros(3, bool))
+    partial.add(
+        np.arange(3),
+        obs=np.ones((3, 2)),
+        action=np.zeros((3, 1)),
+        reward=np.zeros(3),
+        is_first=np.ones(3, bool),
+        is_last=np.zeros(3, bool),
+        is_terminal=np.zeros(3, bool),
+    )
     assert partial.state_dict()["obs"].shape == (3, 1, 2)  # only what it holds is saved
     with pytest.raises(ValueError, match="does not fit"):
         Replay(streams=2, obs_size=2, act_size=1, capacity=3000).load_state_dict(partial.state_dict())
@@ -186,8 +204,14 @@ def _structured_batch(b=4, t=8, obs=3, act=2, seed=0):
     phase = rng.uniform(0, 2 * np.pi, (b, 1))
     time = np.arange(t)[None] * 0.4 + phase
     o = np.stack([np.sin(time), np.cos(time), np.sin(2 * time)], -1).astype(np.float32)
-    return {"obs": o, "action": rng.uniform(-1, 1, (b, t, act)).astype(np.float32), "reward": o[..., 0].copy(),
-            "is_first": np.eye(1, t, dtype=bool).repeat(b, 0), "is_last": np.zeros((b, t), bool), "is_terminal": np.zeros((b, t), bool)}
+    return {
+        "obs": o,
+        "action": rng.uniform(-1, 1, (b, t, act)).astype(np.float32),
+        "reward": o[..., 0].copy(),
+        "is_first": np.eye(1, t, dtype=bool).repeat(b, 0),
+        "is_last": np.zeros((b, t), bool),
+        "is_terminal": np.zeros((b, t), bool),
+    }
 
 
 def test_world_model_learns_a_fixed_batch():
@@ -243,7 +267,7 @@ def test_policy_loss_trains_the_actor_alone(grad):
     losses, _ = agent.losses({k: torch.as_tensor(v) for k, v in _structured_batch().items()})
     mine, others = list(agent.actor.parameters()), [*agent.wm.parameters(), *agent.critic.net.parameters()]
     grads = torch.autograd.grad(losses["policy"], mine + others, allow_unused=True)
-    actor, rest = grads[:len(mine)], grads[len(mine):]
+    actor, rest = grads[: len(mine)], grads[len(mine) :]
     assert all(g is None for g in rest)
     assert sum(float(g.abs().sum()) for g in actor if g is not None) > 0
     assert all(p.requires_grad for p in others)  # unfrozen again after the imagination
@@ -261,7 +285,11 @@ def test_ac_lr_steps_the_actor_and_critic_at_their_own_rate():
         steps = torch.cat([(p.detach() - b).abs().flatten() for p, b in zip(groups[key], before[key])])
         moved = steps[steps > 0]
         assert len(moved) > 0.5 * len(steps)
-        assert torch.allclose(moved, torch.full_like(moved, rate), rtol=5e-3, atol=0.0), (key, float(moved.min()), float(moved.max()))
+        assert torch.allclose(moved, torch.full_like(moved, rate), rtol=5e-3, atol=0.0), (
+            key,
+            float(moved.min()),
+            float(moved.max()),
+        )
 
 
 def test_acting_resets_rows_on_is_first():
@@ -308,7 +336,9 @@ def test_resume_makes_the_same_next_update(tmp_path):
     b.update()
     assert torch.equal(_params(a), _params(b))
     b.train(16)
-    assert b.history[-1]["wall_s"] > read_checkpoint(ckpt)["history"][-1]["wall_s"]  # wall time counts on across resumes
+    assert (
+        b.history[-1]["wall_s"] > read_checkpoint(ckpt)["history"][-1]["wall_s"]
+    )  # wall time counts on across resumes
     # a checkpoint without the replay still loads (documented as not exact)
     a.save_replay = False
     light = a.save(tmp_path / "light.pt")
@@ -342,10 +372,16 @@ def test_interrupted_checkpoint_write_keeps_the_old_one(tmp_path, monkeypatch):
 
 
 def test_config_errors_name_the_key():
-    for kwargs, key in ((dict(size="3m"), "agent.size"), (dict(deter=30, blocks=8), "agent.deter"), (dict(lam=2.0), "agent.lam"),
-                        (dict(batch_length=1), "agent.batch_length"), (dict(actor_grad="pathwise"), "agent.actor_grad"),
-                        (dict(ac_lr=0.0), "agent.ac_lr"), (dict(action_repeat=0), "agent.action_repeat"),
-                        (dict(loss_scales={"recon": 1.0}), "agent.loss_scales")):
+    for kwargs, key in (
+        (dict(size="3m"), "agent.size"),
+        (dict(deter=30, blocks=8), "agent.deter"),
+        (dict(lam=2.0), "agent.lam"),
+        (dict(batch_length=1), "agent.batch_length"),
+        (dict(actor_grad="pathwise"), "agent.actor_grad"),
+        (dict(ac_lr=0.0), "agent.ac_lr"),
+        (dict(action_repeat=0), "agent.action_repeat"),
+        (dict(loss_scales={"recon": 1.0}), "agent.loss_scales"),
+    ):
         with pytest.raises(ValueError, match=key.replace(".", r"\.")):
             DreamerConfig(**kwargs)
     with pytest.raises(ValueError, match=r"agent\.horizonn"):
@@ -386,7 +422,11 @@ def test_action_repeat_holds_the_action_sums_the_rewards_and_ends_episodes_withi
     env = CountingRows([5, 7])
     rows = RepeatedRows(env, 3)
     first = rows.step(np.array([[0.5], [-0.5]]))  # control steps 1-3 of both
-    assert first.reward.tolist() == [1 + 2 + 3, 1 + 2 + 3] and not first.last.any() and first.obs.tolist() == [[0, 3], [0, 3]]
+    assert (
+        first.reward.tolist() == [1 + 2 + 3, 1 + 2 + 3]
+        and not first.last.any()
+        and first.obs.tolist() == [[0, 3], [0, 3]]
+    )
     assert len(env.actions) == 3 and all(np.array_equal(a, [[0.5], [-0.5]]) for a in env.actions)
     second = rows.step(np.zeros((2, 1)))  # row 0 ends after its 5th step and flies one step of its next episode
     assert second.last.tolist() == [True, False] and second.reward.tolist() == [4 + 5, 4 + 5 + 6]
@@ -405,8 +445,9 @@ def test_trainer_with_action_repeat_counts_control_steps_and_whole_episode_retur
     row0 = [sum(10 * e + t + 1 for t in range(5)) for e in range(120 // 5)]
     row1 = [sum(10 * e + t + 1 for t in range(7)) for e in range(120 // 7)]
     # (the trainer keeps the latest ten; returns grow with the time an episode ends, so they are the largest ten)
-    assert sorted(trainer._returns) == sorted(row0 + row1)[-len(trainer._returns):] and len(trainer._returns) >= 10
-    # updates per agent-step as without repeat: policy steps 8-40 (agent-steps 48-240) owe 6 agent-steps x ratio / (4 x 8) each
+    assert sorted(trainer._returns) == sorted(row0 + row1)[-len(trainer._returns) :] and len(trainer._returns) >= 10
+    # updates per agent-step as without repeat: policy steps 8-40 (agent-steps 48-240) owe 6 agent-steps x ratio / (4 x
+    # 8) each
     assert trainer.agent.updates == (40 - 8 + 1) * 6 // 32
 
 
@@ -427,8 +468,8 @@ def test_policy_with_action_repeat_decides_every_kth_call():
 
 # ----------------------------------------------------------------------------- on the avist_ma tasks
 def test_avist_rows_end_the_stream_of_a_collided_agent_with_its_last_frame():
-    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
+    from avist_ma.envs.rows import AvistRows
 
     rows = AvistRows(EnvConfig(task="inspect", target="venus_express", n_agents=2), n_envs=2, seed=0)
     core = rows.core
@@ -445,8 +486,8 @@ def test_avist_rows_end_the_stream_of_a_collided_agent_with_its_last_frame():
 
 
 def test_trainer_streams_mark_episode_ends(tmp_path):
-    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
+    from avist_ma.envs.rows import AvistRows
 
     env = AvistRows(EnvConfig(task="track", n_agents=2, episode_seconds=1.0), n_envs=1, seed=0)  # 10-step episodes
     trainer = DreamerTrainer(env, DreamerConfig(**TINY, train_ratio=2.0), seed=0)
@@ -465,8 +506,8 @@ def test_trainer_streams_mark_episode_ends(tmp_path):
 
 
 def test_dreamer_trains_and_acts_on_the_decision_level():
-    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
+    from avist_ma.envs.rows import AvistRows
 
     cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=4.0)
     env = AvistRows(cfg, n_envs=1, seed=0)
@@ -480,8 +521,8 @@ def test_dreamer_trains_and_acts_on_the_decision_level():
 
 
 def test_curriculum_ramps_the_env_with_the_agent_steps():
-    from avist_ma.envs.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
+    from avist_ma.envs.rows import AvistRows
 
     env = AvistRows(EnvConfig(task="track", n_agents=2), n_envs=1, seed=0)  # 2 rows
     seen = []
@@ -503,11 +544,30 @@ def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
     import subprocess
     import sys
 
-    tiny = ["agent=dreamer", "task=track", "env.n_agents=2", "env.episode_seconds=3.0", "agent.n_envs=1", "agent.deter=32",
-            "agent.hidden=16", "agent.units=16", "agent.classes=4", "agent.stoch=4", "agent.blocks=4", "agent.batch_size=2",
-            "agent.batch_length=8", "agent.train_ratio=4.0", "agent.warmup=5", "eval_envs=1"]
-    run = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", *tiny, "agent_steps=60", f"run_dir={tmp_path / 'run'}"],
-                         capture_output=True, text=True, timeout=300)
+    tiny = [
+        "agent=dreamer",
+        "task=track",
+        "env.n_agents=2",
+        "env.episode_seconds=3.0",
+        "agent.n_envs=1",
+        "agent.deter=32",
+        "agent.hidden=16",
+        "agent.units=16",
+        "agent.classes=4",
+        "agent.stoch=4",
+        "agent.blocks=4",
+        "agent.batch_size=2",
+        "agent.batch_length=8",
+        "agent.train_ratio=4.0",
+        "agent.warmup=5",
+        "eval_envs=1",
+    ]
+    run = subprocess.run(
+        [sys.executable, "-m", "avist_ma.cli", "train", *tiny, "agent_steps=60", f"run_dir={tmp_path / 'run'}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr
     ckpt = tmp_path / "run" / "checkpoint.pt"
     state = read_checkpoint(ckpt)
@@ -519,21 +579,56 @@ def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
     events = EventAccumulator(str(tmp_path / "run"))
     events.Reload()
     tags = set(events.Tags()["scalars"])
-    assert {"loss/dyn", "loss/rep", "loss/rec", "loss/policy", "loss/value", "train/kl", "train/return_scale",
-            "episode/return", "env/goal_distance"} <= tags, tags
-    again = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", *tiny, "agent_steps=20", f"resume={ckpt}", "eval=false",
-                            f"run_dir={tmp_path / 'more'}"], capture_output=True, text=True, timeout=300)
+    assert {
+        "loss/dyn",
+        "loss/rep",
+        "loss/rec",
+        "loss/policy",
+        "loss/value",
+        "train/kl",
+        "train/return_scale",
+        "episode/return",
+        "env/goal_distance",
+    } <= tags, tags
+    again = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "avist_ma.cli",
+            "train",
+            *tiny,
+            "agent_steps=20",
+            f"resume={ckpt}",
+            "eval=false",
+            f"run_dir={tmp_path / 'more'}",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert again.returncode == 0, again.stderr
     resumed = read_checkpoint(tmp_path / "more" / "checkpoint.pt")
     assert resumed["agent_steps"] == 80 and resumed["agent"]["updates"] > state["agent"]["updates"]
-    bad = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", "agent=dreamer", "agent.train_ratoi=3"],
-                         capture_output=True, text=True, timeout=300)
+    bad = subprocess.run(
+        [sys.executable, "-m", "avist_ma.cli", "train", "agent=dreamer", "agent.train_ratoi=3"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 2 and "agent.train_ratoi" in bad.stderr
-    wrong = subprocess.run([sys.executable, "-m", "avist_ma.cli", "train", "agent=ppo", f"resume={ckpt}"],
-                           capture_output=True, text=True, timeout=300)
+    wrong = subprocess.run(
+        [sys.executable, "-m", "avist_ma.cli", "train", "agent=ppo", f"resume={ckpt}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert wrong.returncode == 2 and "is a dreamer checkpoint" in wrong.stderr
-    ev = subprocess.run([sys.executable, "-m", "avist_ma.cli", "eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'ev'}"],
-                        capture_output=True, text=True, timeout=300)
+    ev = subprocess.run(
+        [sys.executable, "-m", "avist_ma.cli", "eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'ev'}"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert ev.returncode == 0, ev.stderr
     assert json.loads((tmp_path / "ev" / "metrics.json").read_text())["steps"] == 20  # the checkpoint's task, 2 s of it
 

@@ -10,8 +10,7 @@ from conftest import render_or_skip
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import avist_ma.envs  # noqa: F401 - registers the gymnasium ids
-from avist_ma.envs import BatchedEnv, EnvConfig
-from avist_ma.envs import rewards, terms
+from avist_ma.envs import BatchedEnv, EnvConfig, rewards, terms
 from avist_ma.envs.commands import PATTERNS, PathGoals, look_rotation, pattern_polyline
 from avist_ma.envs.pettingzoo_env import AvistParallelEnv
 from avist_ma.sim.rotations import quat_to_matrix
@@ -57,17 +56,37 @@ def test_rsl_rl_runner_learns_two_iterations_with_a_collision(tmp_path):
 
     from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
 
-    env = AvistRslRlEnv(EnvConfig(task="inspect", target="venus_express", n_agents=2, episode_seconds=30.0), n_envs=2, seed=0)
+    env = AvistRslRlEnv(
+        EnvConfig(task="inspect", target="venus_express", n_agents=2, episode_seconds=30.0), n_envs=2, seed=0
+    )
     assert env.num_envs == 4
     centre = env.core.target.parts["bus"].centroid
     env.core.world.set_agent_state(0, 0, centre, [1.0, 0, 0, 0])  # inside the bus: collides at the first step
     cfg = {
-        "num_steps_per_env": 8, "save_interval": 50, "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
-        "algorithm": {"class_name": "PPO", "learning_rate": 1e-3, "num_learning_epochs": 1, "num_mini_batches": 2,
-                      "clip_param": 0.2, "gamma": 0.99, "lam": 0.95, "value_loss_coef": 1.0, "entropy_coef": 0.005,
-                      "max_grad_norm": 1.0, "schedule": "fixed", "desired_kl": 0.01},
-        "actor": {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True,
-                  "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0}},
+        "num_steps_per_env": 8,
+        "save_interval": 50,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "algorithm": {
+            "class_name": "PPO",
+            "learning_rate": 1e-3,
+            "num_learning_epochs": 1,
+            "num_mini_batches": 2,
+            "clip_param": 0.2,
+            "gamma": 0.99,
+            "lam": 0.95,
+            "value_loss_coef": 1.0,
+            "entropy_coef": 0.005,
+            "max_grad_norm": 1.0,
+            "schedule": "fixed",
+            "desired_kl": 0.01,
+        },
+        "actor": {
+            "class_name": "MLPModel",
+            "hidden_dims": [32, 32],
+            "activation": "elu",
+            "obs_normalization": True,
+            "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 1.0},
+        },
         "critic": {"class_name": "MLPModel", "hidden_dims": [32, 32], "activation": "elu", "obs_normalization": True},
     }
     collisions = []
@@ -95,7 +114,9 @@ def test_trajectories_constant_speed_closed_and_sized():
     for pattern in PATTERNS:
         pts, length = pattern_polyline(pattern, n_points=2048)
         seg = np.linalg.norm(np.diff(np.vstack([pts, pts[:1]]), axis=0), axis=1)
-        assert seg.max() / seg.mean() < 1.01 + (0.02 if pattern in ("rectangle", "capsule") else 0)  # corners cut chords
+        assert seg.max() / seg.mean() < 1.01 + (
+            0.02 if pattern in ("rectangle", "capsule") else 0
+        )  # corners cut chords
         np.testing.assert_allclose(seg.sum(), length, rtol=0.01)
         if pattern in sizes:
             np.testing.assert_allclose(np.ptp(pts, axis=0), sizes[pattern], rtol=0.01)
@@ -184,8 +205,13 @@ def test_thousand_spawns_collision_free(target):
 def test_tracking_observation_by_hand():
     env = BatchedEnv(EnvConfig(task="track", n_agents=1), n_envs=1, seed=0)
     q = np.array([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])  # 90 deg about z: body x = world y
-    env.world.reset([0], position=np.array([[[1.0, 2.0, 3.0]]]), quaternion=q[None, None],
-                    linear_velocity=np.array([[[1.0, 0, 0]]]), angular_velocity=np.array([[[0, 0, 0.5]]]))
+    env.world.reset(
+        [0],
+        position=np.array([[[1.0, 2.0, 3.0]]]),
+        quaternion=q[None, None],
+        linear_velocity=np.array([[[1.0, 0, 0]]]),
+        angular_velocity=np.array([[[0, 0, 0.5]]]),
+    )
     env.sync()
     env.set_goal(0, 0, [1.0, 4.0, 3.0], np.eye(3))
     env.previous_action = np.full((1, 1, 8), 0.5)
@@ -203,7 +229,11 @@ def test_goal_velocity_observation():
     """With ``observe_goal_velocity`` the observation ends in the goal's velocity, body frame:
     on a capsule at 0.25 m/s its norm is the speed and it points along the path; on random
     walks it is the goal's last step over the control period."""
-    env = BatchedEnv(EnvConfig(task="track", n_agents=2, goal="capsule", goal_speed=0.25, observe_goal_velocity=True), n_envs=2, seed=1)
+    env = BatchedEnv(
+        EnvConfig(task="track", n_agents=2, goal="capsule", goal_speed=0.25, observe_goal_velocity=True),
+        n_envs=2,
+        seed=1,
+    )
     assert env.observation_size == 26
     dt = env.world.control_dt
     for _ in range(5):
@@ -220,26 +250,47 @@ def test_goal_velocity_observation():
         rotation = quat_to_matrix(walk.world.quaternion)
         world_v = np.einsum("nkij,nkj->nki", rotation, result.observation[..., 23:26])
         np.testing.assert_allclose(world_v, (walk.goal_position - before) / dt, atol=1e-5)
-    assert BatchedEnv(EnvConfig(task="track", n_agents=1), n_envs=1).observation_size == 23  # off by default: the paper's 23
+    assert (
+        BatchedEnv(EnvConfig(task="track", n_agents=1), n_envs=1).observation_size == 23
+    )  # off by default: the paper's 23
 
 
 def _weighted(weights, action, u, u_prev, offset, rel, omega=None, **params):
     """Tracking terms through the registry, as the env computes them."""
     p = rewards.RewardParams(**params)
     omega = np.zeros(offset.shape) if omega is None else omega
-    inputs = rewards.RewardInputs(p, action, u, u_prev, offset, rel, omega, np.full(offset.shape[:-1], np.inf), np.full(offset.shape[:-1], np.inf), 1.0,
-                                  np.zeros(offset.shape[:-1], bool))
+    inputs = rewards.RewardInputs(
+        p,
+        action,
+        u,
+        u_prev,
+        offset,
+        rel,
+        omega,
+        np.full(offset.shape[:-1], np.inf),
+        np.full(offset.shape[:-1], np.inf),
+        1.0,
+        np.zeros(offset.shape[:-1], bool),
+    )
     return rewards.weighted_terms(weights, p, inputs)
 
 
-REFERENCE = {"action_rate": -16.0, "action_magnitude": -16.0, "position_tracking": -2.0, "position_precision": 16.0,
-             "orientation": 64.0, "calm": 128.0, "attitude": 0.0, "raw_action": -0.1, "angular_rate": 0.0}
+REFERENCE = {
+    "action_rate": -16.0,
+    "action_magnitude": -16.0,
+    "position_tracking": -2.0,
+    "position_precision": 16.0,
+    "orientation": 64.0,
+    "calm": 128.0,
+    "attitude": 0.0,
+    "raw_action": -0.1,
+    "angular_rate": 0.0,
+}
 """The paper's weights, written here independently of configs/task/track.yaml."""
 
 
 def test_reward_terms_by_hand():
     assert EnvConfig(task="track").resolved_reward == REFERENCE  # the shipped config holds the paper's weights
-    d = np.array([[0.05]])
     offset = np.array([[[0.03, 0.04, 0.0]]])
     rel = look_rotation(np.array([[[1.0, 0.1, 0.0]]]), np.array([0, 0, 1.0]))
     u = np.array([[[0.0, 0.5, 1.0, 0, 0, 0, 0, 0]]])
@@ -255,10 +306,14 @@ def test_reward_terms_by_hand():
     np.testing.assert_allclose(out["action_rate"], -16 * (0.25 + 1) / 8)
     np.testing.assert_allclose(out["calm"], 128 * orient * (1 - np.tanh(np.sqrt(1.25) / 0.2)))
     np.testing.assert_allclose(out["raw_action"], -0.1 * (4 + 0.25) / 8)
-    spin = _weighted({**REFERENCE, "angular_rate": -0.5}, action, u, u_prev, offset, rel, np.array([[[0.3, -0.4, 1.2]]]))
+    spin = _weighted(
+        {**REFERENCE, "angular_rate": -0.5}, action, u, u_prev, offset, rel, np.array([[[0.3, -0.4, 1.2]]])
+    )
     np.testing.assert_allclose(spin["angular_rate"], -0.5 * (0.09 + 0.16 + 1.44))
     theta = np.arctan2(0.1, 1.0)  # rel turns by atan(0.1) about z
-    np.testing.assert_allclose(_weighted({"attitude": -4.0}, action, u, u_prev, offset, rel)["attitude"], -4.0 * (1 - np.cos(theta)) / 2)
+    np.testing.assert_allclose(
+        _weighted({"attitude": -4.0}, action, u, u_prev, offset, rel)["attitude"], -4.0 * (1 - np.cos(theta)) / 2
+    )
     np.testing.assert_allclose(out["attitude"], 0.0)  # off in the reference
     far = _weighted(REFERENCE, action, u, u_prev, np.array([[[10.0, 0, 0]]]), rel)
     assert far["position_tracking"][0, 0] == -16.0  # saturates at d^2 = 8 m^2
@@ -274,8 +329,9 @@ def test_reward_terms_by_hand():
 
 def test_inspect_goal_attitude_sees_the_target():
     env = BatchedEnv(EnvConfig(task="inspect", n_agents=2), n_envs=1, seed=0)
-    from avist_ma.sim.rotations import quat_to_matrix as q2m  # noqa: F401
     import trimesh
+
+    from avist_ma.sim.rotations import quat_to_matrix as q2m  # noqa: F401
 
     rot = env.goal_rotation[0]
     quats = []
@@ -315,15 +371,25 @@ def test_unseen_patch_area_kept_in_step_with_the_seen_mask():
         if step == 25:
             env.reset([1])
         env.step(rng.uniform(-1, 1, (2, 2, 8)))
-        direct = np.stack([np.bincount(env.patches.face_patch, weights=env.patches.face_weight * ~env.coverage.seen[i], minlength=len(env.patches.centres))
-                           for i in range(2)])
+        direct = np.stack(
+            [
+                np.bincount(
+                    env.patches.face_patch,
+                    weights=env.patches.face_weight * ~env.coverage.seen[i],
+                    minlength=len(env.patches.centres),
+                )
+                for i in range(2)
+            ]
+        )
         np.testing.assert_allclose(env.patches.unseen_area, direct, atol=1e-9)
     assert env.coverage.seen.any()  # the cameras saw something, so the bookkeeping was exercised
     env.close()
 
 
 def test_coverage_reward_sums_to_final_coverage():
-    env = BatchedEnv(EnvConfig(task="inspect", target="venus_express", n_agents=3, episode_seconds=40.0), n_envs=2, seed=0)
+    env = BatchedEnv(
+        EnvConfig(task="inspect", target="venus_express", n_agents=3, episode_seconds=40.0), n_envs=2, seed=0
+    )
     total = np.zeros((2, 3))
     for _ in range(env.max_steps - 1):
         res = env.step(np.full((2, 3, 8), -1.0))
@@ -353,7 +419,13 @@ def test_bad_input_names_the_problem():
     env = BatchedEnv(EnvConfig(n_agents=2), n_envs=2)
     with pytest.raises(ValueError, match="action"):
         env.step(np.zeros((2, 3, 8)))
-    for key, value in (("task", "dance"), ("goal", "zigzag"), ("collision", "bounce"), ("n_agents", 0), ("episode_seconds", -1.0)):
+    for key, value in (
+        ("task", "dance"),
+        ("goal", "zigzag"),
+        ("collision", "bounce"),
+        ("n_agents", 0),
+        ("episode_seconds", -1.0),
+    ):
         with pytest.raises(ValueError, match=key):
             EnvConfig(**{key: value})
 
@@ -397,7 +469,9 @@ def test_look_rotation_is_a_rotation_in_every_degenerate_case():
     assert np.allclose(r.swapaxes(-1, -2) @ r, np.eye(3), atol=1e-12) and np.allclose(np.linalg.det(r), 1.0)
     moving = np.abs(forward).sum(1) > 0
     np.testing.assert_allclose(r[moving, :, 0], forward[moving])  # x along any nonzero forward
-    np.testing.assert_allclose(r[~moving, :, 0], np.broadcast_to([1.0, 0, 0], (int((~moving).sum()), 3)))  # world x otherwise
+    np.testing.assert_allclose(
+        r[~moving, :, 0], np.broadcast_to([1.0, 0, 0], (int((~moving).sum()), 3))
+    )  # world x otherwise
     same = (forward == [0, 1.0, 0]).all(1) & (up == [0, 1.0, 0]).all(1)  # along y with up along y: z takes up's place
     np.testing.assert_allclose(r[same, :, 2], [[0, 0, 1.0]])
 
@@ -417,7 +491,13 @@ def test_inspect_observation_teammates_and_unseen_patch_by_hand():
     q = np.array([np.cos(np.pi / 4), 0, 0, np.sin(np.pi / 4)])  # 90 deg about z: body x = world y
     pos = np.array([[60.0, 0, 0], [60.0, 5, 0], [57.0, 0, 0]])  # mate 2 is 3 m away, mate 1 5 m
     vel = np.array([[0.1, 0, 0], [0.1, 0.2, 0], [0.0, 0, 0.3]])
-    env.world.reset([0], position=pos[None], quaternion=np.tile(q, (1, 3, 1)), linear_velocity=vel[None], angular_velocity=np.zeros((1, 3, 3)))
+    env.world.reset(
+        [0],
+        position=pos[None],
+        quaternion=np.tile(q, (1, 3, 1)),
+        linear_velocity=vel[None],
+        angular_velocity=np.zeros((1, 3, 3)),
+    )
     env.sync()
     r = quat_to_matrix(q)
     mates = env.observe()[0, 0, 27:41].reshape(2, 7)
@@ -449,7 +529,13 @@ def test_quat_to_matrix_matches_scipy_for_any_leading_shape():
 
     q = np.random.default_rng(0).normal(size=(5, 3, 4))
     q /= np.linalg.norm(q, axis=-1, keepdims=True)
-    expected = Rotation.from_quat(q.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix().reshape(5, 3, 3, 3)  # scipy: (x, y, z, w)
+    expected = (
+        Rotation.from_quat(q.reshape(-1, 4)[:, [1, 2, 3, 0]]).as_matrix().reshape(5, 3, 3, 3)
+    )  # scipy: (x, y, z, w)
     np.testing.assert_allclose(quat_to_matrix(q), expected, atol=1e-12)
     np.testing.assert_allclose(quat_to_matrix(q[0, 0].astype(np.float32)), expected[0, 0], atol=1e-6)
-    np.testing.assert_allclose(terms.to_body(expected, np.ones((5, 3, 3))), np.einsum("...ji,...j->...i", expected, np.ones((5, 3, 3))), atol=1e-12)
+    np.testing.assert_allclose(
+        terms.to_body(expected, np.ones((5, 3, 3))),
+        np.einsum("...ji,...j->...i", expected, np.ones((5, 3, 3))),
+        atol=1e-12,
+    )

@@ -28,26 +28,54 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     env = build_core(VENUS, n_envs=2, seed=0)
     assert isinstance(env, InspectorEnv) and env.action_size == 3 and env.decision_steps == 10 and env.max_steps == 6
     obs = env.reset()
-    size = 3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints  # the layout, by hand
+    size = (
+        3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints
+    )  # the layout, by hand
     assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
     res = env.step(np.zeros((2, 3, 3)))
     assert res.reward.shape == (2, 3)
-    assert set(res.info["reward_terms"]) == {"coverage", "delta_v", "goal_delta_v", "proximity", "collision", "action", "raw_action"}
+    assert set(res.info["reward_terms"]) == {
+        "coverage",
+        "delta_v",
+        "goal_delta_v",
+        "proximity",
+        "collision",
+        "action",
+        "raw_action",
+    }
     assert np.all(res.info["coverage_reachable"] > 0)  # the cameras look at the surface from the first decision
     # observations relative to each agent: vectors in its action frame (its velocity; the best viewpoint straight
     # ahead), the surface distance beyond the standoff
     frame, sl = env.action_frame, env.observation_slices
-    np.testing.assert_allclose(res.observation[..., sl["velocity"]], np.einsum("nkji,nkj->nki", frame, env.world.linear_velocity), atol=1e-6)
-    np.testing.assert_allclose(res.observation[..., sl["surface_distance"]][..., 0], env.core.clearance.surface_distance - env.core.standoff, atol=1e-5)
-    seen_share = res.observation[..., sl["viewpoints"]].reshape(2, 3, -1, 5)[..., 4]  # each viewpoint's unseen share of its own view
+    np.testing.assert_allclose(
+        res.observation[..., sl["velocity"]], np.einsum("nkji,nkj->nki", frame, env.world.linear_velocity), atol=1e-6
+    )
+    np.testing.assert_allclose(
+        res.observation[..., sl["surface_distance"]][..., 0],
+        env.core.clearance.surface_distance - env.core.standoff,
+        atol=1e-5,
+    )
+    seen_share = res.observation[..., sl["viewpoints"]].reshape(2, 3, -1, 5)[
+        ..., 4
+    ]  # each viewpoint's unseen share of its own view
     assert seen_share.max() > 0 and seen_share.max() <= 1.0 + 1e-6
-    mates = res.observation[..., sl["teammates"]].reshape(2, 3, -1, 7)[..., :3]  # teammates: never beyond teammate_range
+    mates = res.observation[..., sl["teammates"]].reshape(2, 3, -1, 7)[
+        ..., :3
+    ]  # teammates: never beyond teammate_range
     gap = np.linalg.norm(env.world.position[:, :, None] - env.world.position[:, None], axis=-1)
     nearest = np.sort(gap + np.diag(np.full(3, np.inf)), axis=-1)[..., :2]  # two teammates each (rows past them zero)
-    np.testing.assert_allclose(np.linalg.norm(mates[..., :2, :], axis=-1), np.minimum(nearest, env.config.inspector.teammate_range), rtol=1e-5)
-    assert (nearest > env.config.inspector.teammate_range).any() and (nearest < env.config.inspector.teammate_range).any()
+    np.testing.assert_allclose(
+        np.linalg.norm(mates[..., :2, :], axis=-1), np.minimum(nearest, env.config.inspector.teammate_range), rtol=1e-5
+    )
+    assert (nearest > env.config.inspector.teammate_range).any() and (
+        nearest < env.config.inspector.teammate_range
+    ).any()
     ahead = res.observation[..., sl["viewpoints"]][..., :3]
-    np.testing.assert_allclose(ahead[np.abs(ahead).sum(-1) > 0], np.broadcast_to([1.0, 0.0, 0.0], ahead[np.abs(ahead).sum(-1) > 0].shape), atol=1e-6)
+    np.testing.assert_allclose(
+        ahead[np.abs(ahead).sum(-1) > 0],
+        np.broadcast_to([1.0, 0.0, 0.0], ahead[np.abs(ahead).sum(-1) > 0].shape),
+        atol=1e-6,
+    )
     # the centralized critic's input: every agent's observation, their positions and the team coverage
     state = env.state(res.observation)
     assert state.shape == (2, 3 * size + 3 * 3 + 1)
@@ -79,8 +107,10 @@ def test_every_adapter_serves_the_inspector():
     obs, rew, done, extras = rows.step(torch.zeros(6, 3))
     assert rew.shape == (6,) and done.shape == (6,)
     rows.close()
-    gym_env = avist_ma.make(["task=inspect", "target=venus_express", "env.goal=learned", "env.n_agents=1", "env.episode_seconds=3"],
-                            adapter="gymnasium")
+    gym_env = avist_ma.make(
+        ["task=inspect", "target=venus_express", "env.goal=learned", "env.n_agents=1", "env.episode_seconds=3"],
+        adapter="gymnasium",
+    )
     from gymnasium.utils.env_checker import check_env
 
     with warnings.catch_warnings():
@@ -95,8 +125,9 @@ _ENVS = {}
 def _inspector(target: str) -> InspectorEnv:
     """One env per target for the property test (building the coverage model is the slow part)."""
     if target not in _ENVS:
-        _ENVS[target] = InspectorEnv(EnvConfig(task="inspect", target=target, goal="learned", n_agents=2, episode_seconds=60.0),
-                                     n_envs=2, seed=0)
+        _ENVS[target] = InspectorEnv(
+            EnvConfig(task="inspect", target=target, goal="learned", n_agents=2, episode_seconds=60.0), n_envs=2, seed=0
+        )
     return _ENVS[target]
 
 
@@ -173,9 +204,17 @@ def test_starts_are_clear_of_the_target_even_where_the_push_out_has_no_room(tmp_
     # is standoff + clearance + spawn slack (about 3 m) from both plates and the push along the gradient
     # goes back and forth; such draws must be drawn again
     plates = tmp_path / "plates.stl"
-    trimesh.util.concatenate([trimesh.creation.box(extents=(8.0, 8.0, 0.2), transform=trimesh.transformations.translation_matrix((0, 0, z)))
-                              for z in (-2.0, 2.0)]).export(plates)
-    env = InspectorEnv(EnvConfig(task="inspect", target=str(plates), goal="learned", n_agents=2, episode_seconds=2.0), n_envs=8, seed=0)
+    trimesh.util.concatenate(
+        [
+            trimesh.creation.box(
+                extents=(8.0, 8.0, 0.2), transform=trimesh.transformations.translation_matrix((0, 0, z))
+            )
+            for z in (-2.0, 2.0)
+        ]
+    ).export(plates)
+    env = InspectorEnv(
+        EnvConfig(task="inspect", target=str(plates), goal="learned", n_agents=2, episode_seconds=2.0), n_envs=8, seed=0
+    )
     need = env.core.standoff + env.config.inspector.clearance
     for _ in range(3):
         env.reset()
@@ -189,7 +228,9 @@ def test_starts_are_clear_of_the_target_even_where_the_push_out_has_no_room(tmp_
 def test_routes_go_around_a_plate_that_blocks_the_straight_line(tmp_path):
     plate = tmp_path / "plate.stl"
     trimesh.creation.box(extents=(8.0, 8.0, 0.4)).export(plate)  # standoff 1 m (the loader's least)
-    env = InspectorEnv(EnvConfig(task="inspect", target=str(plate), goal="learned", n_agents=1, episode_seconds=2.0), n_envs=1, seed=0)
+    env = InspectorEnv(
+        EnvConfig(task="inspect", target=str(plate), goal="learned", n_agents=1, episode_seconds=2.0), n_envs=1, seed=0
+    )
     vp, field, clearance = env.viewpoints, env.core.field, env.viewpoints.clearance
     assert clearance == env.core.standoff == 1.0
     origin = np.array([[[0.0, 0.0, -3.0]]])  # under the plate's centre
@@ -199,8 +240,10 @@ def test_routes_go_around_a_plate_that_blocks_the_straight_line(tmp_path):
     lengths, anchor = vp.routes_from(origin)
     # any flight from under the plate to above it crosses the plane z = 0 outside the plate (|x| or |y| >= 4 m)
     edge = np.linspace(-4.0, 4.0, 801)
-    crossings = np.concatenate([np.stack([np.full_like(edge, c), edge, np.zeros_like(edge)], -1) for c in (-4.0, 4.0)]
-                               + [np.stack([edge, np.full_like(edge, c), np.zeros_like(edge)], -1) for c in (-4.0, 4.0)])
+    crossings = np.concatenate(
+        [np.stack([np.full_like(edge, c), edge, np.zeros_like(edge)], -1) for c in (-4.0, 4.0)]
+        + [np.stack([edge, np.full_like(edge, c), np.zeros_like(edge)], -1) for c in (-4.0, 4.0)]
+    )
     bound = (np.linalg.norm(crossings - origin[0, 0], axis=1) + np.linalg.norm(crossings - vp.points[t], axis=1)).min()
     straight = np.linalg.norm(vp.points[t] - origin[0, 0])
     assert np.isfinite(lengths[0, 0, t]) and lengths[0, 0, t] >= bound - 1e-6 > straight
@@ -214,7 +257,9 @@ def test_routes_go_around_a_plate_that_blocks_the_straight_line(tmp_path):
         route.append(node)
     hops = vp.points[route]
     assert field.segments_clear(hops[:-1], hops[1:], clearance).all()
-    np.testing.assert_allclose(vp.route_length[anchor[0, 0], t], np.linalg.norm(np.diff(hops, axis=0), axis=1).sum(), rtol=1e-9)
+    np.testing.assert_allclose(
+        vp.route_length[anchor[0, 0], t], np.linalg.norm(np.diff(hops, axis=0), axis=1).sum(), rtol=1e-9
+    )
     # in sight, a viewpoint's route length is at least the straight line
     assert (lengths[0, 0] >= np.linalg.norm(vp.points - origin[0, 0], axis=1) - 1e-9).all()
     env.close()
@@ -223,9 +268,13 @@ def test_routes_go_around_a_plate_that_blocks_the_straight_line(tmp_path):
 def test_the_viewpoint_frame_points_its_x_axis_at_the_best_viewpoint():
     env = build_core(VENUS, n_envs=2, seed=3)
     env.reset()
-    toward = env.viewpoints.best(env.goal, env.viewpoint_gain, 1)[..., :3]  # the best viewpoint's direction, target frame
+    toward = env.viewpoints.best(env.goal, env.viewpoint_gain, 1)[
+        ..., :3
+    ]  # the best viewpoint's direction, target frame
     frame = env.action_frame
-    np.testing.assert_allclose(np.einsum("nkji,nkjl->nkil", frame, frame), np.broadcast_to(np.eye(3), frame.shape), atol=1e-9)
+    np.testing.assert_allclose(
+        np.einsum("nkji,nkjl->nkil", frame, frame), np.broadcast_to(np.eye(3), frame.shape), atol=1e-9
+    )
     np.testing.assert_allclose(np.linalg.det(frame), 1.0, atol=1e-9)
     np.testing.assert_allclose(frame[..., :, 0], toward, atol=1e-12)
     before = env.goal.copy()
@@ -243,13 +292,23 @@ def test_viewpoint_assignment_keeps_a_viewpoint_until_it_is_seen_or_reached_and_
     assign = ViewpointAssignment(points, n_envs=1, n_agents=2, reach=0.1)
     goal = np.zeros((1, 2, 3))
     flight = np.broadcast_to(np.linalg.norm(points, axis=-1), (1, 2, 3)).copy()  # 2, 4, 9 m
-    gain = np.array([[3.0, 10.0, 20.0]])  # scores 1.0, 2.0, 2.0: agent 0 takes 1 (ties: the lower index), agent 1 then 2
+    gain = np.array(
+        [[3.0, 10.0, 20.0]]
+    )  # scores 1.0, 2.0, 2.0: agent 0 takes 1 (ties: the lower index), agent 1 then 2
     assert assign.update(goal, gain, flight).tolist() == [[1, 2]]
-    gain = np.array([[3.0, 4.0, 40.0]])  # viewpoint 1 still offers 0.4 of its 10 m^2 (>= 0.3): kept, though 2 now scores 4.0
+    gain = np.array(
+        [[3.0, 4.0, 40.0]]
+    )  # viewpoint 1 still offers 0.4 of its 10 m^2 (>= 0.3): kept, though 2 now scores 4.0
     assert assign.update(goal, gain, flight).tolist() == [[1, 2]]
-    gain = np.array([[3.0, 2.0, 40.0]])  # 0.2 of it left: agent 0 takes 2 (score 4.0), so agent 1 gives 2 up for 0 (1.0 > 0.4)
+    gain = np.array(
+        [[3.0, 2.0, 40.0]]
+    )  # 0.2 of it left: agent 0 takes 2 (score 4.0), so agent 1 gives 2 up for 0 (1.0 > 0.4)
     assert assign.update(goal, gain, flight).tolist() == [[2, 0]]
-    goal[0, 1] = points[0] + [0.05, 0, 0]  # agent 1 reaches viewpoint 0, which offers 0.95 of its 3 m^2 (kept if not reached)
+    goal[0, 1] = points[0] + [
+        0.05,
+        0,
+        0,
+    ]  # agent 1 reaches viewpoint 0, which offers 0.95 of its 3 m^2 (kept if not reached)
     flight[0, 1] = np.abs(points[:, 0] - goal[0, 1, 0])  # 0.05, 1.95, 6.95 m: scores 0.90, 1.02 and 2 (taken)
     gain = np.array([[0.95, 3.0, 40.0]])
     assert assign.update(goal, gain, flight).tolist() == [[2, 1]]
@@ -283,8 +342,12 @@ def test_greedy_holds_its_team_once_the_missions_coverage_is_seen_and_cruises_be
     """``greedy.coverage_goal``: every move of an env whose team has seen that share is zero (goal moves: the goal
     stops), the others' are not; ``greedy.cruise``: no move is longer than that share of ``max_move``."""
     plan = {"coverage_goal": 0.2, "cruise": 0.6}
-    cfg = replace(VENUS, episode_seconds=30.0, auto_reset=False,
-                  inspector=replace(VENUS.inspector, greedy=replace(VENUS.inspector.greedy, **plan)))
+    cfg = replace(
+        VENUS,
+        episode_seconds=30.0,
+        auto_reset=False,
+        inspector=replace(VENUS.inspector, greedy=replace(VENUS.inspector.greedy, **plan)),
+    )
     env = InspectorEnv(cfg, n_envs=2, seed=4)
     obs, greedy, held, flown = env.reset(), GreedyInspector(), 0, 0
     for _ in range(env.max_steps):
@@ -308,10 +371,19 @@ def test_experiment_inspector_bounded_is_the_benchmarked_configuration():
     from avist_ma.envs.factory import load_config
 
     bounded = load_config(["experiment=inspector_bounded"])
-    listed = load_config(["experiment=inspector", "env.inspector.max_accel=0.01", "env.inspector.pilot_feedforward=false",
-                          "env.inspector.residual=greedy", "env.inspector.residual_scale=0.1", "env.inspector.greedy.turn_cost=true",
-                          "env.inspector.greedy.pass_radius=2", "env.inspector.greedy.cruise=0.7",
-                          "env.inspector.greedy.coverage_goal=0.95"])
+    listed = load_config(
+        [
+            "experiment=inspector",
+            "env.inspector.max_accel=0.01",
+            "env.inspector.pilot_feedforward=false",
+            "env.inspector.residual=greedy",
+            "env.inspector.residual_scale=0.1",
+            "env.inspector.greedy.turn_cost=true",
+            "env.inspector.greedy.pass_radius=2",
+            "env.inspector.greedy.cruise=0.7",
+            "env.inspector.greedy.coverage_goal=0.95",
+        ]
+    )
     assert env_config_from_dict(bounded["env"]) == env_config_from_dict(listed["env"])
     assert bounded["agent"] == listed["agent"]
     assert env_config_from_dict(bounded["env"]).inspector.greedy.coverage_goal == 0.95
@@ -328,8 +400,12 @@ def test_the_assigned_frame_points_at_each_agents_own_viewpoint_and_greedy_flies
         assert all(len(set(row)) == len(row) for row in target.tolist())  # no two teammates head for one viewpoint
         waypoint = env.viewpoints.waypoints(env.goal, env.viewpoint_routes[1], target)
         gap = np.linalg.norm(waypoint - env.goal, axis=-1, keepdims=True)
-        there = gap[..., 0] < 1e-9  # a goal on its viewpoint waits there until the camera has seen it (the frame: the surface)
-        np.testing.assert_allclose(env.action_frame[~there][:, :, 0], ((waypoint - env.goal) / np.maximum(gap, 1e-12))[~there], atol=1e-9)
+        there = (
+            gap[..., 0] < 1e-9
+        )  # a goal on its viewpoint waits there until the camera has seen it (the frame: the surface)
+        np.testing.assert_allclose(
+            env.action_frame[~there][:, :, 0], ((waypoint - env.goal) / np.maximum(gap, 1e-12))[~there], atol=1e-9
+        )
         action = greedy.act(env, obs)  # the same assignment rule: its move is the frame's x alone
         np.testing.assert_array_equal(greedy.target, target)
         np.testing.assert_allclose(action[..., 1:], 0.0, atol=1e-9)
@@ -345,14 +421,25 @@ def test_observed_distances_saturate_at_distance_cap():
     obs, sl, cap = env.reset(), env.observation_slices, 2.5
     beyond = env.core.clearance.surface_distance - env.core.standoff
     patches = env.core.patches.nearest_open(env.world.position, env.action_frame, env.config.inspector.patches)
-    best = env.viewpoints.best(env.goal, env.viewpoint_gain, env.config.inspector.viewpoints, own_share=True, routes=env.viewpoint_routes)
-    observed = {"surface_distance": obs[..., sl["surface_distance"]][..., 0], "unseen_patches": obs[..., sl["unseen_patches"]][..., 3::5],
-                "viewpoints": obs[..., sl["viewpoints"]][..., 3::5]}
-    for name, true in [("surface_distance", beyond), ("unseen_patches", patches[..., 3::5]), ("viewpoints", best[..., 3::5])]:
+    best = env.viewpoints.best(
+        env.goal, env.viewpoint_gain, env.config.inspector.viewpoints, own_share=True, routes=env.viewpoint_routes
+    )
+    observed = {
+        "surface_distance": obs[..., sl["surface_distance"]][..., 0],
+        "unseen_patches": obs[..., sl["unseen_patches"]][..., 3::5],
+        "viewpoints": obs[..., sl["viewpoints"]][..., 3::5],
+    }
+    for name, true in [
+        ("surface_distance", beyond),
+        ("unseen_patches", patches[..., 3::5]),
+        ("viewpoints", best[..., 3::5]),
+    ]:
         assert (true > cap).any(), name
         np.testing.assert_allclose(observed[name], np.minimum(true, cap), rtol=1e-5, err_msg=name)
     assert (beyond < cap).any()  # distances under the cap pass as they are
-    np.testing.assert_allclose(obs[..., sl["unseen_patches"]][..., 4::5], patches[..., 4::5], rtol=1e-5)  # unseen shares untouched
+    np.testing.assert_allclose(
+        obs[..., sl["unseen_patches"]][..., 4::5], patches[..., 4::5], rtol=1e-5
+    )  # unseen shares untouched
     env.close()
 
 
@@ -360,6 +447,7 @@ def test_a_goal_never_leads_its_craft_by_more_than_max_lead():
     """A pilot that never thrusts, so the craft coasts while every move asks for 0.5 m more: without the
     bound goals run metres ahead, with it none leads by more than max_lead (a whisker more where the
     standoff's push-out lifts it off the surface)."""
+
     def leads(max_lead):
         cfg = replace(VENUS, inspector=InspectorConfig(max_lead=max_lead), episode_seconds=10.0)
         env = InspectorEnv(cfg, n_envs=2, seed=1, pilot=lambda core, obs: np.zeros((core.n_envs, core.n_agents, 8)))
@@ -381,10 +469,18 @@ def test_the_goal_speeds_up_and_turns_at_max_accel():
     its speed growing by max_accel * T per decision; asked back, the velocity turns at the same rate;
     the goal's attitude at each decision's end looks at the nearest surface."""
     accel = 0.1
-    env = InspectorEnv(replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", max_accel=accel)),
-                       n_envs=1, seed=2)
+    env = InspectorEnv(
+        replace(
+            VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", max_accel=accel)
+        ),
+        n_envs=1,
+        seed=2,
+    )
     env.reset()
-    t, top = env.config.inspector.decision_seconds, env.config.inspector.max_move / env.config.inspector.decision_seconds
+    t, top = (
+        env.config.inspector.decision_seconds,
+        env.config.inspector.max_move / env.config.inspector.decision_seconds,
+    )
     outward = env.core.clearance.surface_normal.copy()  # away from the surface: nothing for the standoff to push out
     speeds, velocities = [], []
     for step in range(8):
@@ -395,7 +491,9 @@ def test_the_goal_speeds_up_and_turns_at_max_accel():
         np.testing.assert_allclose(env.core.goal_rotation, env.core.goals.look_at_surface(env.goal), atol=1e-9)
     expected = np.minimum(accel * t * np.arange(1, 7), top)  # 0.1, 0.2, ... up to max_move / T
     np.testing.assert_allclose(np.stack(speeds[:6])[..., 0, :], np.repeat(expected[:, None], 3, axis=1), atol=1e-9)
-    np.testing.assert_allclose(np.stack(speeds[6:])[..., 0, :], [[top - accel * t] * 3, [top - 2 * accel * t] * 3], atol=1e-9)
+    np.testing.assert_allclose(
+        np.stack(speeds[6:])[..., 0, :], [[top - accel * t] * 3, [top - 2 * accel * t] * 3], atol=1e-9
+    )
     change = np.linalg.norm(np.diff(np.stack(velocities), axis=0), axis=-1)
     assert change.max() <= accel * t + 1e-9
     env.close()
@@ -405,8 +503,13 @@ def test_a_velocity_change_action_coasts_and_tops_out_at_the_move_speed():
     """With ``action=velocity_change`` an action adds action * max_move / T to the goal's velocity: the zero
     action then coasts (the goal moves the same each decision), the speed stops at max_move / T, and the
     observation holds the goal's velocity in the agent's action frame; the goal_delta_v term is each change's size."""
-    cfg = replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change",
-                                                                 reward={"goal_delta_v": -2.0}))
+    cfg = replace(
+        VENUS,
+        episode_seconds=20.0,
+        inspector=replace(
+            VENUS.inspector, action_frame="target", action="velocity_change", reward={"goal_delta_v": -2.0}
+        ),
+    )
     env = InspectorEnv(cfg, n_envs=1, seed=2)
     obs = env.reset()
     assert obs.shape[-1] == env.observation_size == InspectorEnv(VENUS, n_envs=1, seed=2).observation_size + 3
@@ -420,8 +523,12 @@ def test_a_velocity_change_action_coasts_and_tops_out_at_the_move_speed():
         steps.append(np.einsum("nkd,nkd->nk", env.goal - before, outward)[0])
         priced.append(res.info["reward_terms"]["goal_delta_v"][0])
         goal_velocity = obs[..., env.observation_slices["goal_velocity"]]
-        np.testing.assert_allclose(goal_velocity, np.einsum("nkji,nkj->nki", env.action_frame, env.goal_velocity), atol=1e-6)
-    speed = 0.4 * top  # 0.2 m/s from the first action, kept by the three zero actions, then + 0.5 m/s per decision up to 0.5
+        np.testing.assert_allclose(
+            goal_velocity, np.einsum("nkji,nkj->nki", env.action_frame, env.goal_velocity), atol=1e-6
+        )
+    speed = (
+        0.4 * top
+    )  # 0.2 m/s from the first action, kept by the three zero actions, then + 0.5 m/s per decision up to 0.5
     np.testing.assert_allclose(np.stack(steps), np.repeat([[speed * t]] * 4 + [[top * t]] * 3, 3, axis=1), atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(env.goal_velocity, axis=-1), top, atol=1e-9)
     changes = [speed, 0.0, 0.0, 0.0, top - speed, 0.0, 0.0]  # m/s: from rest to 0.2, coasting, up to 0.5, at the cap
@@ -433,8 +540,11 @@ def test_under_max_accel_a_unit_velocity_change_is_the_bounds_whole_change():
     """With ``action=velocity_change`` and ``max_accel`` a unit action adds max_accel * T to the goal's velocity (not
     the 0.5 m/s it would add without the bound), half an action half that, and the zero action coasts."""
     accel = 0.1
-    cfg = replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change",
-                                                                 max_accel=accel))
+    cfg = replace(
+        VENUS,
+        episode_seconds=20.0,
+        inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change", max_accel=accel),
+    )
     env = InspectorEnv(cfg, n_envs=1, seed=2)
     env.reset()
     t = cfg.inspector.decision_seconds
@@ -468,7 +578,11 @@ def test_a_zero_residual_over_greedy_flies_greedy_bit_for_bit_and_a_residual_is_
     on the plain env, and a residual r moves the goal as greedy's action + residual_scale x r would on the plain env."""
     cfg = replace(VENUS, inspector=replace(VENUS.inspector, action="velocity_change", max_accel=0.02))
     res_cfg = replace(cfg, inspector=replace(cfg.inspector, residual="greedy", residual_scale=0.5))
-    plain, residual, greedy = InspectorEnv(cfg, n_envs=2, seed=3), InspectorEnv(res_cfg, n_envs=2, seed=3), GreedyInspector()
+    plain, residual, greedy = (
+        InspectorEnv(cfg, n_envs=2, seed=3),
+        InspectorEnv(res_cfg, n_envs=2, seed=3),
+        GreedyInspector(),
+    )
     obs, res_obs = plain.reset(), residual.reset()
     assert res_obs.shape[-1] == obs.shape[-1] + 3 and residual.layout[-1] == ("base_action", 3)
     for _ in range(5):
@@ -489,11 +603,13 @@ def test_a_zero_residual_over_greedy_flies_greedy_bit_for_bit_and_a_residual_is_
 
 def test_the_action_terms_price_the_clipped_actions_size_and_the_raw_excess_by_hand():
     weights = {"coverage": 0.0, "delta_v": 0.0, "proximity": 0.0, "collision": 0.0, "action": -2.0, "raw_action": -0.5}
-    env = build_core(replace(VENUS, inspector=InspectorConfig(action="velocity_change", reward=weights)), n_envs=2, seed=0)
+    env = build_core(
+        replace(VENUS, inspector=InspectorConfig(action="velocity_change", reward=weights)), n_envs=2, seed=0
+    )
     env.reset()
     action = np.zeros((2, 3, 3))
     action[0, 0] = [2.0, 0.5, -3.0]  # clipped to [1, 0.5, -1]: |.| = 1.5; excess [1, 0, -2]: |.|^2 = 5
-    action[1, 2] = [1e6, 0.0, 0.0]   # held at env.action_clip = 10 first: excess 9, squared 81
+    action[1, 2] = [1e6, 0.0, 0.0]  # held at env.action_clip = 10 first: excess 9, squared 81
     res = env.step(action)
     expected_action, expected_raw = np.zeros((2, 3)), np.zeros((2, 3))
     expected_action[0, 0], expected_raw[0, 0] = 1.5, 5.0
@@ -504,8 +620,11 @@ def test_the_action_terms_price_the_clipped_actions_size_and_the_raw_excess_by_h
 
 
 def test_a_goal_flown_away_stops_at_max_range_from_the_targets_box():
-    env = InspectorEnv(replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, action_frame="target", max_range=6.0)),
-                       n_envs=1, seed=1)
+    env = InspectorEnv(
+        replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, action_frame="target", max_range=6.0)),
+        n_envs=1,
+        seed=1,
+    )
     env.reset()
     lo, hi = env.core.target.mesh.bounds[0] - 6.0, env.core.target.mesh.bounds[1] + 6.0  # the zone: 6 m around the box
     away = env.goal / np.linalg.norm(env.goal, axis=-1, keepdims=True)  # straight out from the target's centre
@@ -523,7 +642,9 @@ class RunawayPilot:
     def __call__(self, env, obs):
         from avist_ma.safety.filter import brake_basis
 
-        push = np.array([[brake_basis(m)[0][0] / brake_basis(m)[0][0].max() for m in team] for team in env.world.morphologies])
+        push = np.array(
+            [[brake_basis(m)[0][0] / brake_basis(m)[0][0].max() for m in team] for team in env.world.morphologies]
+        )
         return 2.0 * push - 1.0 if env.world.config.thrust_map == "affine" else push
 
 
@@ -531,8 +652,12 @@ class RunawayPilot:
 def test_the_safety_filter_keeps_a_runaway_craft_inside_the_flight_zone(keep_in):
     """With every craft thrusting straight out (6-9 cm/s^2: 60-90 m in 40 s) the safety filter's keep-in barrier
     holds every centre inside the zone, max_range = 6 m around the box; without it (safety.keep_in=false) they leave."""
-    cfg = replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, max_range=6.0),
-                  safety=replace(VENUS.safety, enabled=True, keep_in=keep_in))
+    cfg = replace(
+        VENUS,
+        episode_seconds=40.0,
+        inspector=replace(VENUS.inspector, max_range=6.0),
+        safety=replace(VENUS.safety, enabled=True, keep_in=keep_in),
+    )
     env = InspectorEnv(cfg, n_envs=2, seed=1, pilot=RunawayPilot())
     env.reset()
     assert env.core.keep_in is env.keep_in
@@ -550,8 +675,18 @@ def test_the_safety_filter_keeps_a_runaway_craft_inside_the_flight_zone(keep_in)
 
 def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
     def coverage(policy):
-        env = InspectorEnv(EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=40.0,
-                                     auto_reset=False), n_envs=1, seed=5)
+        env = InspectorEnv(
+            EnvConfig(
+                task="inspect",
+                target="venus_express",
+                goal="learned",
+                n_agents=2,
+                episode_seconds=40.0,
+                auto_reset=False,
+            ),
+            n_envs=1,
+            seed=5,
+        )
         obs = env.reset()
         for _ in range(env.max_steps):
             res = env.step(policy(env, obs))
@@ -566,30 +701,63 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
 @pytest.mark.parametrize(
     "override, message",
     [
-        ("env.inspector.decision_seconds=0.15", "env.inspector.decision_seconds=0.15 is invalid; expected a whole number of control steps"),
+        (
+            "env.inspector.decision_seconds=0.15",
+            "env.inspector.decision_seconds=0.15 is invalid; expected a whole number of control steps",
+        ),
         ("env.inspector.decision_seconds=-1", "env.inspector.decision_seconds=-1.0 is invalid"),
         ("env.inspector.pilot=/nowhere/pilot.pt", "env.inspector.pilot: no pilot file at /nowhere/pilot.pt"),
         ("env.inspector.pilot=autopilot", "env.inspector.pilot='autopilot' is invalid"),
         ("env.inspector.reward.sightseeing=1", "env.inspector.reward: unknown term(s) ['sightseeing']"),
-        ("env.inspector.action_frame=body", "env.inspector.action_frame='body' is invalid; expected viewpoint or target"),
-        ("env.inspector.frame_viewpoint=nearest", "env.inspector.frame_viewpoint='nearest' is invalid; expected best or assigned"),
+        (
+            "env.inspector.action_frame=body",
+            "env.inspector.action_frame='body' is invalid; expected viewpoint or target",
+        ),
+        (
+            "env.inspector.frame_viewpoint=nearest",
+            "env.inspector.frame_viewpoint='nearest' is invalid; expected best or assigned",
+        ),
         ("env.inspector.viewpoints=0", "env.inspector.viewpoints=0 is invalid; expected an integer >= 1"),
-        ("env.inspector.observation=egocentric", "env.inspector.observation='egocentric' is invalid; expected relative or absolute"),
-        ("env.inspector.teammate_range=0", "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)"),
+        (
+            "env.inspector.observation=egocentric",
+            "env.inspector.observation='egocentric' is invalid; expected relative or absolute",
+        ),
+        (
+            "env.inspector.teammate_range=0",
+            "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)",
+        ),
         ("env.inspector.routes=3", "env.inspector.routes=3 is invalid; expected true or false"),
-        ("env.inspector.distance_cap=-1", "env.inspector.distance_cap=-1.0 is invalid; expected a positive length (m) or inf"),
+        (
+            "env.inspector.distance_cap=-1",
+            "env.inspector.distance_cap=-1.0 is invalid; expected a positive length (m) or inf",
+        ),
         ("env.inspector.action=thrust", "env.inspector.action='thrust' is invalid; expected move or velocity_change"),
         ("env.inspector.max_lead=0", "env.inspector.max_lead=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=0", "env.inspector.max_range=0.0 is invalid; expected a positive length (m) or inf"),
-        ("env.inspector.max_range=4", "env.inspector.max_range=4.0 is invalid for target 'venus_express': its viewpoints lie "
-                                      "standoff + clearance + viewpoint_lift = 5 m off the surface"),
-        ("env.inspector.max_accel=0", "env.inspector.max_accel=0.0 is invalid; expected a positive number (m/s^2) or inf"),
+        (
+            "env.inspector.max_range=4",
+            "env.inspector.max_range=4.0 is invalid for target 'venus_express': its viewpoints lie "
+            "standoff + clearance + viewpoint_lift = 5 m off the surface",
+        ),
+        (
+            "env.inspector.max_accel=0",
+            "env.inspector.max_accel=0.0 is invalid; expected a positive number (m/s^2) or inf",
+        ),
         ("env.inspector.pilot_feedforward=2", "env.inspector.pilot_feedforward=2 is invalid; expected true or false"),
         ("env.inspector.residual=orbits", "env.inspector.residual='orbits' is invalid; expected none or greedy"),
         ("env.inspector.residual_scale=0", "env.inspector.residual_scale=0.0 is invalid; expected a positive number"),
-        ("env.inspector.greedy.cruise=0", "env.inspector.greedy.cruise=0.0 is invalid; expected a share of the top speed in (0, 1]"),
-        ("env.inspector.greedy.pass_radius=-1", "env.inspector.greedy.pass_radius=-1.0 is invalid; expected a length >= 0 (m)"),
-        ("env.inspector.greedy.coverage_goal=1.5", "env.inspector.greedy.coverage_goal=1.5 is invalid; expected a share in (0, 1]"),
+        (
+            "env.inspector.greedy.cruise=0",
+            "env.inspector.greedy.cruise=0.0 is invalid; expected a share of the top speed in (0, 1]",
+        ),
+        (
+            "env.inspector.greedy.pass_radius=-1",
+            "env.inspector.greedy.pass_radius=-1.0 is invalid; expected a length >= 0 (m)",
+        ),
+        (
+            "env.inspector.greedy.coverage_goal=1.5",
+            "env.inspector.greedy.coverage_goal=1.5 is invalid; expected a share in (0, 1]",
+        ),
         ("env.inspector.greedy.turn_cost=2", "env.inspector.greedy.turn_cost=2 is invalid; expected true or false"),
         ("env.task=track", "learned (the inspector's goals) needs task=inspect"),
     ],
@@ -616,9 +784,21 @@ def test_the_controller_pilot_lags_a_coasting_goal_unless_it_feeds_the_goals_vel
     """A goal coasting away from Venus Express at 0.1 m/s (one unit velocity change outward, then zero actions): the
     controller pilot settles on it with ``pilot_feedforward``, and 2 v / bandwidth = 0.1 m behind it without (its
     position loop alone)."""
-    cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=60.0, auto_reset=False,
-                    inspector=InspectorConfig(action="velocity_change", action_frame="target", max_move=0.1, max_range=float("inf"),
-                                              pilot_feedforward=feedforward))
+    cfg = EnvConfig(
+        task="inspect",
+        target="venus_express",
+        goal="learned",
+        n_agents=2,
+        episode_seconds=60.0,
+        auto_reset=False,
+        inspector=InspectorConfig(
+            action="velocity_change",
+            action_frame="target",
+            max_move=0.1,
+            max_range=float("inf"),
+            pilot_feedforward=feedforward,
+        ),
+    )
     env = InspectorEnv(cfg, n_envs=1, seed=0)
     assert env.pilot.config.translation_feedforward is feedforward
     outward = env.goal / np.linalg.norm(env.goal, axis=-1, keepdims=True)  # from the target's centre, at the origin
@@ -648,11 +828,15 @@ def test_teammates_goals_are_pushed_apart_to_their_separation_each_by_half_the_s
     np.testing.assert_allclose(apart[0, :2].mean(axis=0), goals[0, :2].mean(axis=0), atol=1e-12)
     np.testing.assert_array_equal(apart[0, 2], goals[0, 2])
 
-    env.goal[0, 1] = env.goal[0, 0]  # the next decision starts both goals at one point; the zero action holds them there
+    env.goal[0, 1] = env.goal[
+        0, 0
+    ]  # the next decision starts both goals at one point; the zero action holds them there
     env.step(np.zeros((1, 3, 3)))
     gap = np.linalg.norm(env.goal[0, 0] - env.goal[0, 1])
     assert gap >= 0.9 * env.goal_separation[0, 0, 1], (gap, env.goal_separation[0, 0, 1])
-    assert (env.core.field.distance(env.goal.reshape(-1, 3)) >= env.core.standoff + VENUS.inspector.clearance - 1e-2).all()
+    assert (
+        env.core.field.distance(env.goal.reshape(-1, 3)) >= env.core.standoff + VENUS.inspector.clearance - 1e-2
+    ).all()
     env.close()
 
 
@@ -663,8 +847,15 @@ def test_the_shipped_pilot_loads_and_tracks_the_capsule():
     from avist_ma.envs.inspector import make_pilot
 
     pilot = make_pilot("default")
-    cfg = EnvConfig(task="track", goal="capsule", goal_speed=0.25, n_agents=4, observe_goal_velocity=True, auto_reset=False,
-                    episode_seconds=40.0)
+    cfg = EnvConfig(
+        task="track",
+        goal="capsule",
+        goal_speed=0.25,
+        n_agents=4,
+        observe_goal_velocity=True,
+        auto_reset=False,
+        episode_seconds=40.0,
+    )
     env = BatchedEnv(cfg, n_envs=2, seed=1000)
     obs, errors = env.observe(), []
     for step in range(env.max_steps):
@@ -678,11 +869,19 @@ def test_the_shipped_pilot_loads_and_tracks_the_capsule():
 
 
 def test_the_shipped_pilot_flies_the_inspector():
-    env = InspectorEnv(EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=20.0,
-                                 inspector=InspectorConfig(pilot="default")), n_envs=1, seed=2)
-    obs = env.observe()
+    env = InspectorEnv(
+        EnvConfig(
+            task="inspect",
+            target="venus_express",
+            goal="learned",
+            n_agents=2,
+            episode_seconds=20.0,
+            inspector=InspectorConfig(pilot="default"),
+        ),
+        n_envs=1,
+        seed=2,
+    )
     for _ in range(env.max_steps):
         res = env.step(np.zeros((1, 2, 3)))  # hold station at the spawn goals
-        obs = res.observation
     assert not res.terminated.any() and np.all(res.info["goal_distance"] < 0.5)
     env.close()

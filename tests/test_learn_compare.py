@@ -24,7 +24,9 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]  # agent-steps of one PPO iteration
 
     def run(agent_steps: int, reuse: bool) -> dict:
-        return learn_compare._run(("ppo", 0, agent_steps, 8.0, [], True, None, "reference", True, str(tmp_path), 1, reuse, None))
+        return learn_compare._run(
+            ("ppo", 0, agent_steps, 8.0, [], True, None, "reference", True, str(tmp_path), 1, reuse, None)
+        )
 
     first = run(rows, reuse=False)
     assert not first["reused"] and first["resumed_at"] is None and first["history"][-1]["agent_steps"] == rows
@@ -35,7 +37,9 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     assert resumed["wall_s"] == resumed["history"][-1]["wall_s"] > first["history"][-1]["wall_s"]
     finished = run(2 * rows, reuse=True)
     assert finished["reused"] and finished["wall_s"] == resumed["wall_s"]
-    assert [(h["agent_steps"], h["wall_s"]) for h in finished["history"]] == [(h["agent_steps"], h["wall_s"]) for h in resumed["history"]]
+    assert [(h["agent_steps"], h["wall_s"]) for h in finished["history"]] == [
+        (h["agent_steps"], h["wall_s"]) for h in resumed["history"]
+    ]
     fresh = run(rows, reuse=False)  # without --reuse a run starts over
     assert [h["iteration"] for h in fresh["history"]] == [1]
 
@@ -48,15 +52,32 @@ def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_
     records = tmp_path / "records"
 
     def run(agent_steps: int, curriculum_steps=None) -> dict:
-        return learn_compare._run(("ppo", 0, agent_steps, 8.0, [], True, curriculum_steps, "reference", True, str(tmp_path / "runs"), 1,
-                                   True, str(records)))
+        return learn_compare._run(
+            (
+                "ppo",
+                0,
+                agent_steps,
+                8.0,
+                [],
+                True,
+                curriculum_steps,
+                "reference",
+                True,
+                str(tmp_path / "runs"),
+                1,
+                True,
+                str(records),
+            )
+        )
 
     trained = run(rows)
     assert not trained.get("from_record") and (records / "ppo_0.json").is_file()
     shutil.rmtree(tmp_path / "runs")
     again = run(rows)  # the checkpoint is gone: the record's figures, nothing trained
     assert again["from_record"] and again["reused"] and not (tmp_path / "runs").exists()
-    assert json.dumps(again["history"]) == json.dumps(trained["history"]) and again["wall_s"] == trained["wall_s"]  # NaN rows too
+    assert (
+        json.dumps(again["history"]) == json.dumps(trained["history"]) and again["wall_s"] == trained["wall_s"]
+    )  # NaN rows too
     other = run(rows, curriculum_steps=123_456)  # other settings: the record does not stand for this run
     assert not other.get("from_record") and (tmp_path / "runs" / "ppo_0" / "checkpoint.pt").is_file()
     shutil.rmtree(tmp_path / "runs")
@@ -79,7 +100,9 @@ def test_a_record_from_before_an_env_field_existed_stands_for_that_fields_defaul
     older = copy.deepcopy(settings)
     del older["env"]["inspector"]["greedy"]  # as written before env.inspector.greedy existed
     assert older != settings and stands(older, settings)
-    cruise = replace(env_cfg, inspector=replace(env_cfg.inspector, greedy=replace(env_cfg.inspector.greedy, cruise=0.5)))
+    cruise = replace(
+        env_cfg, inspector=replace(env_cfg.inspector, greedy=replace(env_cfg.inspector.greedy, cruise=0.5))
+    )
     assert not stands(older, learn_compare._settings("ppo", cruise, agent))  # the older run flew the default, not 0.5
     removed = copy.deepcopy(settings)
     removed["env"]["no_such_field"] = 1  # a field this version no longer has: the record cannot stand for its runs

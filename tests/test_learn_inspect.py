@@ -45,29 +45,62 @@ def test_reuse_keeps_a_finished_run_resumes_a_short_one_and_trains_a_missing_one
     monkeypatch.setattr(learn_inspect.time, "sleep", lambda s: None)
     runs = [("dreamer", 0), ("dreamer", 1), ("dreamer", 2)]
     got = learn_inspect.train_seeds(runs, 30.0, 3, tmp_path, reuse=True, agent_steps=1000)
-    assert sorted(got) == runs and all(p == tmp_path / f"dreamer_seed{s}" / "checkpoint.pt" for (_, s), p in got.items())
+    assert sorted(got) == runs and all(
+        p == tmp_path / f"dreamer_seed{s}" / "checkpoint.pt" for (_, s), p in got.items()
+    )
     by_seed = {next(a for a in cmd if a.startswith("seed=")): cmd for cmd in commands}
     assert sorted(by_seed) == ["seed=1", "seed=2"]  # seed 0 holds its budget: not trained again
-    assert "agent_steps=700" in by_seed["seed=1"] and f"resume={tmp_path / 'dreamer_seed1' / 'checkpoint.pt'}" in by_seed["seed=1"]
+    assert (
+        "agent_steps=700" in by_seed["seed=1"]
+        and f"resume={tmp_path / 'dreamer_seed1' / 'checkpoint.pt'}" in by_seed["seed=1"]
+    )
     assert "agent_steps=1000" in by_seed["seed=2"] and not any(a.startswith("resume=") for a in by_seed["seed=2"])
     assert not any(a.startswith("wall_seconds=") for cmd in commands for a in cmd)
 
 
 def _run_main(learn_inspect, monkeypatch, capsys, tmp_path, *extra):
-    monkeypatch.setattr(sys, "argv", ["learn_inspect.py", "--learners", "ppo", "--seeds", "0", "--episodes", "2", "--no-baselines",
-                                      "--reuse", "--records", "--out", str(tmp_path / "li"), "--plot", str(tmp_path / "plot.png"), *extra])
+    monkeypatch.setattr(
+        sys,
+        "argv",
+        [
+            "learn_inspect.py",
+            "--learners",
+            "ppo",
+            "--seeds",
+            "0",
+            "--episodes",
+            "2",
+            "--no-baselines",
+            "--reuse",
+            "--records",
+            "--out",
+            str(tmp_path / "li"),
+            "--plot",
+            str(tmp_path / "plot.png"),
+            *extra,
+        ],
+    )
     learn_inspect.main()
     return json.loads(capsys.readouterr().out.strip().splitlines()[-1])
 
 
-def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_only(learn_inspect, monkeypatch, capsys, tmp_path):
+def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_only(
+    learn_inspect, monkeypatch, capsys, tmp_path
+):
     monkeypatch.setattr(learn_inspect, "RECORDS", tmp_path / "records")
     args = learn_inspect.argparse.Namespace(set=[], episodes=2, agent_steps=None, minutes=30.0)
-    curve = np.linspace(0.0, 1.0, 601)[:, None] * np.array([[0.5, 0.9]])  # two episodes ending at 0.5 and 0.9 of the area
+    curve = np.linspace(0.0, 1.0, 601)[:, None] * np.array(
+        [[0.5, 0.9]]
+    )  # two episodes ending at 0.5 and 0.9 of the area
     flown = learn_inspect._to_record({"curve": curve, "collisions": 0, "delta_v": 12.5, "clearance": 2.0})
-    learn_inspect.write_record(tmp_path / "records" / "li" / "ppo_seed0.json",
-                               {"settings": learn_inspect.record_settings("ppo", args), "agent_steps": 123,
-                                "targets": {t: flown for t in learn_inspect.TARGETS}})
+    learn_inspect.write_record(
+        tmp_path / "records" / "li" / "ppo_seed0.json",
+        {
+            "settings": learn_inspect.record_settings("ppo", args),
+            "agent_steps": 123,
+            "targets": {t: flown for t in learn_inspect.TARGETS},
+        },
+    )
 
     def no_training(runs, *a, **k):
         assert not runs, f"trained {runs} although their record stands for them"
@@ -75,11 +108,15 @@ def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_
 
     monkeypatch.setattr(learn_inspect, "train_seeds", no_training)
     line = _run_main(learn_inspect, monkeypatch, capsys, tmp_path)
-    assert line["gateway_ppo_coverage"] == pytest.approx(0.7) and line["iss_ppo_delta_v"] == 12.5  # median of 0.5 and 0.9
+    assert (
+        line["gateway_ppo_coverage"] == pytest.approx(0.7) and line["iss_ppo_delta_v"] == 12.5
+    )  # median of 0.5 and 0.9
     assert line["agent_steps"] == {"ppo_seed0": 123} and (tmp_path / "plot.png").is_file()
 
     asked = []
-    monkeypatch.setattr(learn_inspect, "train_seeds", lambda runs, *a, **k: asked.extend(runs) or (_ for _ in ()).throw(SystemExit))
+    monkeypatch.setattr(
+        learn_inspect, "train_seeds", lambda runs, *a, **k: asked.extend(runs) or (_ for _ in ()).throw(SystemExit)
+    )
     with pytest.raises(SystemExit):  # other settings: the record does not stand for the run, which is trained
         _run_main(learn_inspect, monkeypatch, capsys, tmp_path, "--set", "env.inspector.max_accel=0.01")
     assert asked == [("ppo", 0)]

@@ -1,4 +1,5 @@
-"""benchmarks/paper.py writes each part into its own section of a results file, in part order, leaving the rest alone."""
+"""benchmarks/paper.py writes each part into its own section of a results file, in part order, leaving the rest
+alone."""
 
 from __future__ import annotations
 
@@ -48,8 +49,9 @@ def test_best_generalists_pick_the_lowest_capsule_error_and_name_a_missing_check
     monkeypatch.setattr(paper, "RUNS", tmp_path / "paper")
     ckpts = [tmp_path / f"td3_{s}" / "checkpoint.pt" for s in range(3)]
     (tmp_path / "paper" / "a").mkdir(parents=True)
-    (tmp_path / "paper" / "a" / "result.json").write_text(json.dumps(
-        {"learners": {"td3": {"pos_err_m": [1.38, 0.49, 0.19], "checkpoints": [str(c) for c in ckpts]}}}))
+    (tmp_path / "paper" / "a" / "result.json").write_text(
+        json.dumps({"learners": {"td3": {"pos_err_m": [1.38, 0.49, 0.19], "checkpoints": [str(c) for c in ckpts]}}})
+    )
     with pytest.raises(SystemExit, match="td3_2"):  # part a's table came from records: no policy to fly
         paper.best_generalists()
     ckpts[2].parent.mkdir()

@@ -53,8 +53,15 @@ def test_camera_view_shows_exactly_the_parts_the_coverage_model_sees():
     camera = CameraConfig(hfov_deg=60.0, vfov_deg=45.0)
     # camera-to-world: boresight world +x, camera up = world +y (rolled 90 deg), camera left = world -z
     rotation = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
-    angles = {"centre": (0, 0), "left25": (25, 0), "up18": (0, 18), "corner": (-20, -15),  # inside (h +-30, v +-22.5)
-              "up25": (0, 25), "left35": (35, 0), "down26": (0, -26)}  # outside
+    angles = {
+        "centre": (0, 0),
+        "left25": (25, 0),
+        "up18": (0, 18),
+        "corner": (-20, -15),  # inside (h +-30, v +-22.5)
+        "up25": (0, 25),
+        "left35": (35, 0),
+        "down26": (0, -26),
+    }  # outside
     parts = {}
     for name, (az, el) in angles.items():
         az, el = np.deg2rad(az), np.deg2rad(el)

@@ -1,4 +1,5 @@
-"""Distance field, exact collision checks and the safety filter, around the Lunar Gateway (and a box, where an exact answer is needed)."""
+"""Distance field, exact collision checks and the safety filter, around the Lunar Gateway (and a box, where an exact
+answer is needed)."""
 
 import numpy as np
 import pytest
@@ -81,7 +82,9 @@ def test_field_cache_round_trip(gateway, field, tmp_path):
     assert loaded.build_seconds == 0.0
     np.testing.assert_array_equal(loaded.tiles, built.tiles)
     np.testing.assert_array_equal(loaded.coarse, built.coarse)
-    SignedDistanceField.for_target(gateway, SDFConfig(cell=0.5, band_out=0.5, band_in=0.2, padding=2.0), cache_dir=tmp_path)
+    SignedDistanceField.for_target(
+        gateway, SDFConfig(cell=0.5, band_out=0.5, band_in=0.2, padding=2.0), cache_dir=tmp_path
+    )
     assert len(list((tmp_path / "sdf").glob("*.npz"))) == 2  # keyed by resolution
     files[0].write_bytes(b"damaged")
     assert SignedDistanceField.for_target(gateway, small, cache_dir=tmp_path).build_seconds > 0  # rebuilt
@@ -195,7 +198,11 @@ def test_brake_authority_is_real():
     for m in MORPHOLOGIES.values():
         basis, a_min = brake_basis(m)
         # 1 N pure force along each axis, zero torque, nonnegative
-        np.testing.assert_allclose(m.wrench_matrix @ (basis.T * m.max_thrust), np.vstack([np.kron(np.eye(3), [1, -1]), np.zeros((3, 6))]), atol=1e-9)
+        np.testing.assert_allclose(
+            m.wrench_matrix @ (basis.T * m.max_thrust),
+            np.vstack([np.kron(np.eye(3), [1, -1]), np.zeros((3, 6))]),
+            atol=1e-9,
+        )
         assert np.all(basis >= -1e-12) and a_min > 0
 
 
@@ -267,7 +274,9 @@ def test_safety_filter_in_free_space_keeps_teammates_apart_only():
     """No target: zero normals and infinite clearance must pass commands through, not NaN."""
     from avist_ma.envs import BatchedEnv, EnvConfig
 
-    env = BatchedEnv(EnvConfig(task="track", target=None, n_agents=2, safety=SafetyFilterConfig(enabled=True)), n_envs=2, seed=0)
+    env = BatchedEnv(
+        EnvConfig(task="track", target=None, n_agents=2, safety=SafetyFilterConfig(enabled=True)), n_envs=2, seed=0
+    )
     command = np.random.default_rng(0).uniform(-1, 1, (2, 2, 8))
     for _ in range(5):
         res = env.step(command)
@@ -290,7 +299,9 @@ def test_segments_clear_agrees_with_the_exact_distance_to_a_box(tmp_path):
     far, near = closest > 1.0 + 0.2, closest < 1.0 - 0.2  # resolution / 2 plus the field's error, with room
     assert far.sum() > 50 and near.sum() > 50
     assert clear[far].all() and not clear[near].any()
-    point = np.array([[0.0, 0.0, 3.0], [0.0, 0.0, 1.0]])  # a zero-length segment: the point's own clearance (2.5 and 0.5 m)
+    point = np.array(
+        [[0.0, 0.0, 3.0], [0.0, 0.0, 1.0]]
+    )  # a zero-length segment: the point's own clearance (2.5 and 0.5 m)
     assert field.segments_clear(point, point, 1.0).tolist() == [True, False]
     with pytest.raises(ValueError, match="resolution=0 is invalid"):
         field.segments_clear(start, end, 1.0, resolution=0)
@@ -309,7 +320,7 @@ def test_safety_filter_brakes_for_a_teammate_closing_fast_behind_a_nearer_one():
     world.reset([0], position=position, linear_velocity=velocity)
     radius = np.array([m.circumradius for m in world.morphologies[0]])
     a_b = 0.7 * min(brake_basis(m)[1] for m in world.morphologies[0])
-    assert 0.5 ** 2 / (2 * a_b) > 1.5  # the oncoming craft must be watched from beyond the pair's 1.1 m gap
+    assert 0.5**2 / (2 * a_b) > 1.5  # the oncoming craft must be watched from beyond the pair's 1.1 m gap
     safety = SafetyFilter(SafetyFilterConfig(enabled=True, margin=margin))
     no_target = (np.full((1, 4), np.inf), np.zeros((1, 4, 3)))
     head_on = [(0, 1), (3, 2)]
@@ -328,8 +339,11 @@ def test_the_core_counts_the_control_steps_its_filter_changed_and_forgets_them_a
     (1 m/s closing needs about 8 m at the counted brake acceleration), and the count is the steps it did so."""
     from avist_ma.envs import BatchedEnv, EnvConfig
 
-    env = BatchedEnv(EnvConfig(task="track", target=None, n_agents=2, auto_reset=False, safety=SafetyFilterConfig(enabled=True)),
-                     n_envs=1, seed=0)
+    env = BatchedEnv(
+        EnvConfig(task="track", target=None, n_agents=2, auto_reset=False, safety=SafetyFilterConfig(enabled=True)),
+        n_envs=1,
+        seed=0,
+    )
     position = np.array([[[0.0, 0.0, 0.0], [6.0, 0.0, 0.0]]])
     env.world.reset([0], position=position, linear_velocity=np.array([[[0.5, 0.0, 0.0], [-0.5, 0.0, 0.0]]]))
     env.sync()
@@ -351,7 +365,7 @@ def test_safety_filter_keeps_a_craft_inside_its_flight_zone(thrust_out):
     lets it out, with it its centre never crosses the wall, and a craft that is safe is left alone."""
     m = MORPHOLOGIES["6U"]
     a_b = 0.7 * brake_basis(m)[1]
-    assert 0.7 ** 2 / (2 * a_b) > 3.0  # the filter must start braking at once
+    assert 0.7**2 / (2 * a_b) > 3.0  # the filter must start braking at once
     zone = (np.full(3, -20.0), np.full(3, 20.0))
     u_out = brake_basis(m)[0][0]  # +x pure force
     command = (u_out / u_out.max())[None, None] if thrust_out else np.zeros((1, 1, 8))

@@ -15,17 +15,30 @@ from avist_ma.scenarios.trace import compare_traces
 pytest_plugins = ["pytester"]
 
 SHIPPED = sorted(LIBRARY.glob("scenario_*.yaml"))
-LONG = {"scenario_inspection_baseline_gateway", "scenario_inspection_baseline_iss", "scenario_inspection_baseline_venus_express",
-        "scenario_mixed_team_iss"}
+LONG = {
+    "scenario_inspection_baseline_gateway",
+    "scenario_inspection_baseline_iss",
+    "scenario_inspection_baseline_venus_express",
+    "scenario_mixed_team_iss",
+}
 
 # A short scenario with a custom 3U, a push, a fault and a camera switched off: every kind of event.
 SMALL = {
-    "name": "small", "seed": 3, "duration": 12.0, "policy": "controller",
-    "env": {"task": "inspect", "target": "venus_express", "n_agents": 2,
-            "morphologies": [{"name": "3Ux", "size": [0.1, 0.1, 0.34], "mass": 4.0, "max_thrust": 0.3}, "6U"]},
-    "events": [{"time": 2.0, "type": "push", "agent": 0, "force": [1.0, 0, 0], "torque": [0, 0, 0.01]},
-               {"time": 4.0, "type": "thruster_fault", "agent": 1, "thruster": 5, "efficiency": 0.3},
-               {"time": 1.0, "type": "camera_off", "agent": 1}],
+    "name": "small",
+    "seed": 3,
+    "duration": 12.0,
+    "policy": "controller",
+    "env": {
+        "task": "inspect",
+        "target": "venus_express",
+        "n_agents": 2,
+        "morphologies": [{"name": "3Ux", "size": [0.1, 0.1, 0.34], "mass": 4.0, "max_thrust": 0.3}, "6U"],
+    },
+    "events": [
+        {"time": 2.0, "type": "push", "agent": 0, "force": [1.0, 0, 0], "torque": [0, 0, 0.01]},
+        {"time": 4.0, "type": "thruster_fault", "agent": 1, "thruster": 5, "efficiency": 0.3},
+        {"time": 1.0, "type": "camera_off", "agent": 1},
+    ],
     "checks": [{"type": "no_collision"}, {"type": "min_target_distance", "at_least": 0.5}],
 }
 
@@ -36,7 +49,9 @@ def _small(**changes):
     return parse_scenario(data)
 
 
-@pytest.mark.parametrize("path", [pytest.param(p, marks=[pytest.mark.slow] if p.stem in LONG else [], id=p.stem) for p in SHIPPED])
+@pytest.mark.parametrize(
+    "path", [pytest.param(p, marks=[pytest.mark.slow] if p.stem in LONG else [], id=p.stem) for p in SHIPPED]
+)
 def test_shipped_scenario_passes_twice_with_identical_traces(path):
     first = run_scenario(path)
     assert first.passed, first.summary()
@@ -47,9 +62,15 @@ def test_shipped_scenario_passes_twice_with_identical_traces(path):
 
 def test_library_holds_the_promised_situations():
     names = {p.stem for p in SHIPPED}
-    assert {"scenario_station_keeping_gateway_array", "scenario_thruster_stuck_off", "scenario_crossing_paths_safety_filter",
-            "scenario_inspection_baseline_gateway", "scenario_inspection_baseline_iss", "scenario_inspection_baseline_venus_express",
-            "scenario_mixed_team_iss"} <= names
+    assert {
+        "scenario_station_keeping_gateway_array",
+        "scenario_thruster_stuck_off",
+        "scenario_crossing_paths_safety_filter",
+        "scenario_inspection_baseline_gateway",
+        "scenario_inspection_baseline_iss",
+        "scenario_inspection_baseline_venus_express",
+        "scenario_mixed_team_iss",
+    } <= names
     for p in SHIPPED:
         assert load_scenario(p).description
 
@@ -80,7 +101,9 @@ def test_one_percent_more_thrust_fails_the_golden_check_naming_step_and_agent(tm
     stronger["env"]["morphologies"][0]["max_thrust"] = 0.3 * 1.01
     res = run_scenario(parse_scenario(stronger), golden=golden)
     assert not res.passed
-    assert "diverges from the golden trace at step " in res.golden and "first in agent 0 (3Ux)" in res.golden, res.golden
+    assert "diverges from the golden trace at step " in res.golden and "first in agent 0 (3Ux)" in res.golden, (
+        res.golden
+    )
     step = int(res.golden.split("at step ")[1].split()[0])
     assert 1 <= step < 120  # the first step the controller fires thruster of agent 0
 
@@ -95,11 +118,16 @@ def test_a_check_that_cannot_hold_fails_naming_check_and_value():
 
 @pytest.mark.parametrize(
     "change, key",
-    [({"durration": 5}, "durration"), ({"duration": "long"}, "duration"), ({"env": {"task": "inspect", "target": "moon_base"}}, "moon_base"),
-     ({"events": [{"time": 1, "type": "push", "agent": 0, "forse": [1, 0, 0]}]}, "events[0].forse"),
-     ({"events": [{"time": 1, "type": "explode"}]}, "events[0].type"), ({"checks": [{"type": "coverage"}]}, "checks[0].at_least"),
-     ({"checks": [{"type": "delta_v", "at_most": 1, "agent": 7}]}, "checks[0].agent"),
-     ({"env": {"task": "inspect", "n_agnets": 2}}, "env.n_agnets")],
+    [
+        ({"durration": 5}, "durration"),
+        ({"duration": "long"}, "duration"),
+        ({"env": {"task": "inspect", "target": "moon_base"}}, "moon_base"),
+        ({"events": [{"time": 1, "type": "push", "agent": 0, "forse": [1, 0, 0]}]}, "events[0].forse"),
+        ({"events": [{"time": 1, "type": "explode"}]}, "events[0].type"),
+        ({"checks": [{"type": "coverage"}]}, "checks[0].at_least"),
+        ({"checks": [{"type": "delta_v", "at_most": 1, "agent": 7}]}, "checks[0].agent"),
+        ({"env": {"task": "inspect", "n_agnets": 2}}, "env.n_agnets"),
+    ],
 )
 def test_invalid_scenario_fails_at_load_naming_the_key(change, key, tmp_path):
     data = copy.deepcopy(SMALL)
@@ -116,10 +144,17 @@ def test_pytest_plugin_collects_scenario_files_as_tests(pytester):
     good["duration"] = 5.0
     bad = copy.deepcopy(good)
     bad["checks"] = [{"type": "coverage", "at_least": 1.01}]
-    pytester.makefile(".yaml", scenario_holds=yaml.safe_dump(good), scenario_cannot_hold=yaml.safe_dump(bad), other=yaml.safe_dump(good))
+    pytester.makefile(
+        ".yaml",
+        scenario_holds=yaml.safe_dump(good),
+        scenario_cannot_hold=yaml.safe_dump(bad),
+        other=yaml.safe_dump(good),
+    )
     result = pytester.runpytest_subprocess("-v")  # the plugin loads through its pytest11 entry point
     result.assert_outcomes(passed=1, failed=1)
-    result.stdout.fnmatch_lines(["*scenario_cannot_hold*FAILED*", "*scenario_holds*PASSED*", "*coverage (reachable area)*need >= 1.01*"])
+    result.stdout.fnmatch_lines(
+        ["*scenario_cannot_hold*FAILED*", "*scenario_holds*PASSED*", "*coverage (reachable area)*need >= 1.01*"]
+    )
 
 
 def test_cli_scenario_run_record_and_compare(tmp_path):
@@ -127,7 +162,12 @@ def test_cli_scenario_run_record_and_compare(tmp_path):
     data = copy.deepcopy(SMALL)
     data["duration"] = 5.0
     path.write_text(yaml.safe_dump(data))
-    run = lambda *a: subprocess.run([sys.executable, "-m", "avist_ma.cli", "scenario", "run", str(path), *a], capture_output=True, text=True, timeout=300)  # noqa: E731
+    run = lambda *a: subprocess.run(
+        [sys.executable, "-m", "avist_ma.cli", "scenario", "run", str(path), *a],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )  # noqa: E731
     rec = run("--record")
     assert rec.returncode == 0 and (tmp_path / "scenario_cli.trace.npz").is_file(), rec.stderr
     again = run()

@@ -1,4 +1,4 @@
-"""The package's shape: modules stay small, no module reaches into another's private names, no import circles."""
+"""The package's shape: functions stay short, no module reaches into another's private names, no import circles."""
 
 import ast
 import importlib
@@ -12,13 +12,45 @@ ROOT = Path(avist_ma.__file__).parent
 MODULES = sorted(ROOT.rglob("*.py"))
 
 
-def test_no_module_is_over_about_400_lines():
-    long = {str(p.relative_to(ROOT)): n for p in MODULES if (n := len(p.read_text().splitlines())) > 440}
+MAX_FUNCTION_LINES = 60
+"""Code lines (docstring, comments and blank lines left out) one function may hold."""
+LONG_FUNCTIONS = {
+    # name: why it reads better whole
+    "agents/dreamer/config.py:__post_init__": "one check per field, in field order",
+    "envs/config.py:__post_init__": "one check per field, in field order",
+    "scenarios/spec.py:parse_scenario": "one check per scenario key, in file order",
+    "cli.py:main": "the subcommands' argument tables",
+}
+"""Functions allowed past :data:`MAX_FUNCTION_LINES`, each with its reason."""
+
+
+def code_lines(node: ast.FunctionDef, lines: list[str]) -> int:
+    body = node.body
+    has_doc = body and isinstance(body[0], ast.Expr) and isinstance(getattr(body[0], "value", None), ast.Constant)
+    doc = set(range(body[0].lineno, body[0].end_lineno + 1)) if has_doc else set()
+    return sum(
+        1
+        for i in range(node.lineno, node.end_lineno + 1)
+        if i not in doc and (s := lines[i - 1].strip()) and not s.startswith("#")
+    )
+
+
+def test_no_function_is_over_about_60_lines():
+    long = {}
+    for path in MODULES:
+        source = path.read_text()
+        lines = source.splitlines()
+        for node in ast.walk(ast.parse(source)):
+            if isinstance(node, ast.FunctionDef | ast.AsyncFunctionDef):
+                key = f"{path.relative_to(ROOT)}:{node.name}"
+                if (n := code_lines(node, lines)) > MAX_FUNCTION_LINES and key not in LONG_FUNCTIONS:
+                    long[key] = n
     assert not long, long
 
 
 def test_no_private_name_crosses_a_module():
-    """``obj._name`` is allowed on ``self``/``cls`` only (and on modules' own numba kernels, which are called, not reached into)."""
+    """``obj._name`` is allowed on ``self``/``cls`` only (and on modules' own numba kernels, which are called, not
+    reached into)."""
     crossings = []
     for path in MODULES:
         for node in ast.walk(ast.parse(path.read_text())):
@@ -56,7 +88,7 @@ def test_no_import_circles():
             if dep is None or dep == node or node.startswith(dep + "."):  # a package's own __init__ re-exports
                 continue
             if state.get(dep) == 1:
-                cycle.extend(stack[stack.index(dep):] + [dep])
+                cycle.extend(stack[stack.index(dep) :] + [dep])
                 return
             if dep not in state:
                 visit(dep, stack + [dep])

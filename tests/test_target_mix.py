@@ -13,14 +13,18 @@ from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
 from avist_ma.envs.target_mix import TargetMix
 from avist_ma.sim.world_config import env_seed_sequences
 
-VENUS = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=4.0, auto_reset=True)
+VENUS = EnvConfig(
+    task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=4.0, auto_reset=True
+)
 
 
 def _run(env, actions):
     out = []
     for a in actions:
         r = env.step(a)
-        out.append((r.observation, r.reward, r.terminated, r.truncated, env.state(r.observation), r.info["coverage_reachable"]))
+        out.append(
+            (r.observation, r.reward, r.terminated, r.truncated, env.state(r.observation), r.info["coverage_reachable"])
+        )
     return out
 
 

@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from avist_ma.assets.targets import BUILTIN_TARGETS, MeshFileError, coverage_mesh, get_target, load_target, random_station, venus_express
+from avist_ma.assets.targets import (
+    BUILTIN_TARGETS,
+    MeshFileError,
+    coverage_mesh,
+    get_target,
+    load_target,
+    random_station,
+    venus_express,
+)
 from avist_ma.envs.config import EnvConfig
 
 
@@ -143,7 +151,9 @@ def test_round_trip_through_files(tmp_path, ext):
 def test_glb_scene_merges_parts(tmp_path):
     scene = trimesh.Scene()
     scene.add_geometry(trimesh.creation.box((1, 1, 1)), node_name="a")
-    scene.add_geometry(trimesh.creation.icosphere(2), node_name="b", transform=trimesh.transformations.translation_matrix([3, 0, 0]))
+    scene.add_geometry(
+        trimesh.creation.icosphere(2), node_name="b", transform=trimesh.transformations.translation_matrix([3, 0, 0])
+    )
     path = tmp_path / "two.glb"
     scene.export(path)
     t = load_target(path)

@@ -9,15 +9,24 @@ import torch
 from avist_ma.agents import td3
 from avist_ma.envs.rows import GymRows
 
-TINY = {"hidden_dims": [32, 32], "batch_size": 32, "learning_starts": 64, "updates_per_step": 2, "replay_capacity": 4096,
-        "log_every": 64, "save_every": 10_000}
+TINY = {
+    "hidden_dims": [32, 32],
+    "batch_size": 32,
+    "learning_starts": 64,
+    "updates_per_step": 2,
+    "replay_capacity": 4096,
+    "log_every": 64,
+    "save_every": 10_000,
+}
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def _trainer(seed=0, run_dir=None, **over):
-    return td3.TD3Trainer(GymRows("Pendulum-v1", n_envs=2, seed=seed), td3.settings_from({**TINY, **over}), seed=seed, run_dir=run_dir)
+    return td3.TD3Trainer(
+        GymRows("Pendulum-v1", n_envs=2, seed=seed), td3.settings_from({**TINY, **over}), seed=seed, run_dir=run_dir
+    )
 
 
 def _params(trainer):
@@ -65,7 +74,9 @@ def test_resume_makes_the_same_next_action_and_update(tmp_path):
     a2.load(ckpt), b2.load(ckpt)
     a2.train(32), b2.train(32)
     assert torch.equal(_params(a2), _params(b2))
-    assert a2.history[-1]["wall_s"] > td3.read_checkpoint(ckpt)["history"][-1]["wall_s"]  # wall time counts on across resumes
+    assert (
+        a2.history[-1]["wall_s"] > td3.read_checkpoint(ckpt)["history"][-1]["wall_s"]
+    )  # wall time counts on across resumes
     a.s = {**a.s, "save_replay": False}
     light = a.save(tmp_path / "light.pt")
     assert td3.read_checkpoint(light)["replay"] is None
@@ -99,10 +110,16 @@ def test_the_replay_stores_the_last_frame_of_an_ended_episode_not_the_next_ones_
 
 
 def test_config_errors_name_the_key():
-    for over, key in (({"batch_size": 0}, "agent.batch_size"), ({"discount": 1.5}, "agent.discount"),
-                      ({"hidden_dims": []}, "agent.hidden_dims"), ({"activation": "gelu6"}, "agent.activation"),
-                      ({"actor_lr": float("nan")}, "agent.actor_lr"), ({"updates_per_step": 1.5}, "agent.updates_per_step"),
-                      ({"exploration_std": -0.1}, "agent.exploration_std"), ({"gamma": 0.9}, "agent.gamma")):
+    for over, key in (
+        ({"batch_size": 0}, "agent.batch_size"),
+        ({"discount": 1.5}, "agent.discount"),
+        ({"hidden_dims": []}, "agent.hidden_dims"),
+        ({"activation": "gelu6"}, "agent.activation"),
+        ({"actor_lr": float("nan")}, "agent.actor_lr"),
+        ({"updates_per_step": 1.5}, "agent.updates_per_step"),
+        ({"exploration_std": -0.1}, "agent.exploration_std"),
+        ({"gamma": 0.9}, "agent.gamma"),
+    ):
         with pytest.raises(ValueError, match=key.replace(".", r"\.")):
             td3.settings_from(over)
 
@@ -123,8 +140,9 @@ def test_checkpoint_loads_as_a_policy_and_exports(tmp_path):
     action = policy.act(env, obs)
     assert action.shape == (3, 2, 8) and np.all(np.abs(action) <= 1.0)
     jit = torch.jit.load(str(td3.export_policy(path, tmp_path / "export")))
-    torch.testing.assert_close(jit(torch.as_tensor(obs.reshape(6, -1), dtype=torch.float32)).double(),
-                               torch.as_tensor(action.reshape(6, 8)))
+    torch.testing.assert_close(
+        jit(torch.as_tensor(obs.reshape(6, -1), dtype=torch.float32)).double(), torch.as_tensor(action.reshape(6, 8))
+    )
     env.close()
     with pytest.raises(ValueError, match="not an avist_ma TD3 checkpoint"):
         td3.read_checkpoint(_ppo_like(tmp_path))
@@ -141,7 +159,9 @@ def test_a_signal_stops_training_after_a_step_with_a_checkpoint_that_resumes_exa
 
     a = _trainer(run_dir=tmp_path)
     handler = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(KeyboardInterrupt, match="SIGTERM at 128 agent-steps"):  # without the handler: mid-step, no checkpoint
+    with pytest.raises(
+        KeyboardInterrupt, match="SIGTERM at 128 agent-steps"
+    ):  # without the handler: mid-step, no checkpoint
         a.train(100_000, on_log=lambda row: row["agent_steps"] >= 128 and os.kill(os.getpid(), signal.SIGTERM))
     assert signal.getsignal(signal.SIGTERM) is handler  # the caller's handler is back
     assert td3.read_checkpoint(tmp_path / "checkpoint.pt")["agent_steps"] == a.agent_steps == 128

@@ -16,11 +16,32 @@ from avist_ma.eval import Trajectory, evaluate, make_policy
 from avist_ma.eval.metrics import compute_metrics
 
 TINY = {
-    "name": "ppo", "n_envs": 2, "iterations": 2, "wall_seconds": None, "num_steps_per_env": 8, "save_interval": 1, "reward_scale": 0.01,
-    "algorithm": {"learning_rate": 1e-3, "schedule": "fixed", "desired_kl": 0.01, "num_learning_epochs": 1, "num_mini_batches": 2,
-                  "clip_param": 0.2, "gamma": 0.99, "lam": 0.95, "value_loss_coef": 1.0, "entropy_coef": 0.005, "max_grad_norm": 1.0},
-    "actor": {"hidden_dims": [16, 16], "activation": "elu", "obs_normalization": True,
-              "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 0.5}},
+    "name": "ppo",
+    "n_envs": 2,
+    "iterations": 2,
+    "wall_seconds": None,
+    "num_steps_per_env": 8,
+    "save_interval": 1,
+    "reward_scale": 0.01,
+    "algorithm": {
+        "learning_rate": 1e-3,
+        "schedule": "fixed",
+        "desired_kl": 0.01,
+        "num_learning_epochs": 1,
+        "num_mini_batches": 2,
+        "clip_param": 0.2,
+        "gamma": 0.99,
+        "lam": 0.95,
+        "value_loss_coef": 1.0,
+        "entropy_coef": 0.005,
+        "max_grad_norm": 1.0,
+    },
+    "actor": {
+        "hidden_dims": [16, 16],
+        "activation": "elu",
+        "obs_normalization": True,
+        "distribution_cfg": {"class_name": "GaussianDistribution", "init_std": 0.5},
+    },
     "critic": {"hidden_dims": [16, 16], "activation": "elu", "obs_normalization": True},
 }
 TRACK = EnvConfig(task="track", n_agents=2, morphologies=("1U", "12U"), episode_seconds=5.0)
@@ -37,7 +58,9 @@ def test_train_save_resume_continues_iterations_and_optimizer(tmp_path):
     assert runner.current_learning_iteration == 2
     saved_opt = state["optimizer_state_dict"]["state"]
     loaded_opt = runner.alg.optimizer.state_dict()["state"]
-    assert saved_opt.keys() == loaded_opt.keys() and int(loaded_opt[0]["step"]) == 2 * 2  # 2 iterations x 2 mini-batches
+    assert (
+        saved_opt.keys() == loaded_opt.keys() and int(loaded_opt[0]["step"]) == 2 * 2
+    )  # 2 iterations x 2 mini-batches
     for key in saved_opt:
         torch.testing.assert_close(loaded_opt[key]["exp_avg"], saved_opt[key]["exp_avg"])
     runner.env.close()
@@ -82,7 +105,9 @@ def test_curriculum_slows_random_walks_and_paths():
     path.set_curriculum(0.5)
     before = path.goal_position.copy()
     path.step(np.full((1, 2, 8), -1.0))
-    np.testing.assert_allclose(np.linalg.norm(path.goal_position - before, axis=-1), 0.2 * path.world.control_dt, rtol=0.02)
+    np.testing.assert_allclose(
+        np.linalg.norm(path.goal_position - before, axis=-1), 0.2 * path.world.control_dt, rtol=0.02
+    )
     with pytest.raises(ValueError, match="curriculum scale"):
         path.set_curriculum(1.5)
     # spawn attitudes: within scale x 180 deg of the goal's
@@ -114,7 +139,9 @@ def test_curriculum_without_goal_speeds_keeps_the_path_speed_and_ramps_the_spawn
     assert _spawn_angles_deg(path).max() <= 22.5 + 1e-4
     before = path.goal_position.copy()
     path.step(np.full((4, 2, 8), -1.0))
-    np.testing.assert_allclose(np.linalg.norm(path.goal_position - before, axis=-1), 0.4 * path.world.control_dt, rtol=0.02)
+    np.testing.assert_allclose(
+        np.linalg.norm(path.goal_position - before, axis=-1), 0.4 * path.world.control_dt, rtol=0.02
+    )
     walk = BatchedEnv(EnvConfig(task="track", n_agents=2), n_envs=2, seed=0)
     configured = walk.goals.walk.step_range
     walk.set_curriculum(0.0, goal_speeds=False)
@@ -134,7 +161,9 @@ def test_curriculum_spawn_motion_scales_spawn_speed_and_spin():
         env.set_curriculum(scale)
         env.reset()
         v = np.linalg.norm(env.world.linear_velocity, axis=-1)
-        w = np.degrees(np.linalg.norm(env.world.angular_velocity_body, axis=-1))  # norms: whichever frame the draws are in
+        w = np.degrees(
+            np.linalg.norm(env.world.angular_velocity_body, axis=-1)
+        )  # norms: whichever frame the draws are in
         assert v.max() <= np.sqrt(3) * 0.2 * scale + 1e-12 and w.max() <= np.sqrt(3) * 10.0 * scale + 1e-9
         if scale > 0:  # and the range is used, not just respected: 32 draws of 3 uniform components each
             assert v.max() > 0.8 * 0.2 * scale and w.max() > 0.8 * 10.0 * scale
@@ -174,9 +203,14 @@ def test_checkpoint_errors_name_the_problem(tmp_path):
 def test_a_checkpoint_for_another_observation_layout_is_refused_by_name(tmp_path):
     ckpt = ppo.train(TRACK, {**TINY, "iterations": 1}, tmp_path / "run", seed=0, progress=False)
     state = torch.load(ckpt, weights_only=False)
-    state["infos"]["env"]["observe_goal_velocity"] = not state["infos"]["env"].get("observe_goal_velocity", False)  # 3 values more or less
+    state["infos"]["env"]["observe_goal_velocity"] = not state["infos"]["env"].get(
+        "observe_goal_velocity", False
+    )  # 3 values more or less
     torch.save(state, tmp_path / "other_layout.pt")
-    with pytest.raises(ValueError, match=r"other_layout.pt: its actor takes \d+ observation values, the env it was trained on gives \d+ now"):
+    with pytest.raises(
+        ValueError,
+        match=r"other_layout.pt: its actor takes \d+ observation values, the env it was trained on gives \d+ now",
+    ):
         ppo.load_policy(tmp_path / "other_layout.pt")
 
 
@@ -207,20 +241,38 @@ def _recompute(traj: Trajectory) -> dict:
     ori = np.degrees(np.arccos(np.clip((trace - 1) / 2, -1, 1)))
     thrust = traj.thrust_fraction * traj.max_thrust[None, :, :, None]
     dv = thrust.sum(axis=(0, 3)) * traj.dt / traj.mass
-    return {"pos_mean": pos.mean(axis=(0, 1)), "pos_max": pos.max(axis=(0, 1)), "pos_final": pos[-1].mean(0),
-            "ori_mean": ori.mean(axis=(0, 1)), "dv": dv.mean(0), "collisions": traj.collided.sum()}
+    return {
+        "pos_mean": pos.mean(axis=(0, 1)),
+        "pos_max": pos.max(axis=(0, 1)),
+        "pos_final": pos[-1].mean(0),
+        "ori_mean": ori.mean(axis=(0, 1)),
+        "dv": dv.mean(0),
+        "collisions": traj.collided.sum(),
+    }
 
 
 def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp_path):
     cfg = EnvConfig(task="inspect", target="venus_express", n_agents=2, morphologies=("3U", "6U"), episode_seconds=20.0)
     metrics = evaluate(cfg, make_policy("controller"), tmp_path, n_envs=1, video=True)
-    promised = {"metrics.json", "trajectory.npz", "path_orbit.png", "errors.png", "coverage.png", "heatmap.png", "coverage.ply",
-                "team_paths.png", "video.mp4"}
+    promised = {
+        "metrics.json",
+        "trajectory.npz",
+        "path_orbit.png",
+        "errors.png",
+        "coverage.png",
+        "heatmap.png",
+        "coverage.ply",
+        "team_paths.png",
+        "video.mp4",
+    }
     assert promised <= {p.name for p in tmp_path.iterdir()} and set(metrics["files"]) == promised
     on_disk = json.loads((tmp_path / "metrics.json").read_text())
     traj = Trajectory.load(tmp_path / "trajectory.npz")
-    assert compute_metrics(traj) == {k: v for k, v in on_disk.items() if k not in ("files", "policy", "farthest_from_target_m",
-                                                                                   "farthest_beyond_box_along_an_axis_m")}
+    assert compute_metrics(traj) == {
+        k: v
+        for k, v in on_disk.items()
+        if k not in ("files", "policy", "farthest_from_target_m", "farthest_beyond_box_along_an_axis_m")
+    }
     lo, hi = get_target("venus_express").mesh.bounds
     gap = np.maximum(lo - traj.position, 0.0) + np.maximum(traj.position - hi, 0.0)  # per axis, outside the box
     assert on_disk["farthest_from_target_m"] == pytest.approx(np.sqrt((gap**2).sum(-1)).max(), rel=1e-9)
@@ -229,9 +281,13 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
     np.testing.assert_allclose(on_disk["position_error_mean_m"]["per_agent"], ref["pos_mean"], rtol=1e-9)
     np.testing.assert_allclose(on_disk["position_error_max_m"]["per_agent"], ref["pos_max"], rtol=1e-9)
     np.testing.assert_allclose(on_disk["position_error_final_m"]["per_agent"], ref["pos_final"], rtol=1e-9)
-    np.testing.assert_allclose(on_disk["orientation_error_mean_deg"]["per_agent"], ref["ori_mean"], rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(
+        on_disk["orientation_error_mean_deg"]["per_agent"], ref["ori_mean"], rtol=1e-6, atol=1e-6
+    )
     np.testing.assert_allclose(on_disk["delta_v_m_s"]["per_agent"], ref["dv"], rtol=1e-9)
-    np.testing.assert_allclose(on_disk["delta_v_m_s"]["per_agent"], traj.fuel_delta_v.mean(0), rtol=1e-9)  # the world's own bookkeeping
+    np.testing.assert_allclose(
+        on_disk["delta_v_m_s"]["per_agent"], traj.fuel_delta_v.mean(0), rtol=1e-9
+    )  # the world's own bookkeeping
     assert on_disk["collisions"]["total"] == ref["collisions"] == 0
     cov = on_disk["coverage"]
     assert 0 < cov["total_final"] <= cov["reachable_final"] <= 1 and np.all(np.diff(traj.coverage_reachable[:, 0]) >= 0)
@@ -239,7 +295,14 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
 
 
 def test_a_decision_level_report_flies_the_scripted_orbits_beside_it(tmp_path):
-    cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, morphologies=("3U", "6U"), episode_seconds=8.0)
+    cfg = EnvConfig(
+        task="inspect",
+        target="venus_express",
+        goal="learned",
+        n_agents=2,
+        morphologies=("3U", "6U"),
+        episode_seconds=8.0,
+    )
     metrics = evaluate(cfg, make_policy("greedy"), tmp_path / "greedy", n_envs=1, seed=4)
     orbits = evaluate(replace(cfg, goal="orbit"), make_policy("controller"), tmp_path / "orbits", n_envs=1, seed=4)
     assert metrics["baseline"]["goal"] == "orbit"
@@ -251,7 +314,7 @@ def test_the_learner_registry_finds_each_learner_and_names_the_known_ones():
     from avist_ma.agents.learners import LEARNERS, get_learner
 
     assert set(LEARNERS) >= {"ppo", "dreamer", "td3"}
-    for name, learner in LEARNERS.items():
+    for name in LEARNERS:
         api = get_learner(name).api()
         for fn in ("check_agent_config", "train", "wrote", "checkpoint_summary", "load_policy"):
             assert callable(getattr(api, fn)), f"{name} lacks {fn}"
@@ -270,8 +333,13 @@ def _cli(*args):
 
 @pytest.mark.parametrize(
     "args, key",
-    [(["train", "env.n_agnets=3"], "env.n_agnets"), (["eval", "env.goal=zigzag"], "goal"), (["train", "agent.foo=1"], "agent.foo"),
-     (["train", "target=nowhere"], "target"), (["eval", "envs=two"], "envs")],
+    [
+        (["train", "env.n_agnets=3"], "env.n_agnets"),
+        (["eval", "env.goal=zigzag"], "goal"),
+        (["train", "agent.foo=1"], "agent.foo"),
+        (["train", "target=nowhere"], "target"),
+        (["eval", "envs=two"], "envs"),
+    ],
 )
 def test_cli_bad_override_fails_naming_the_key(args, key):
     res = _cli(*args)
@@ -288,12 +356,18 @@ def test_cli_help_and_eval(tmp_path):
 
 
 def test_cli_eval_of_a_checkpoint_rebuilds_its_task(tmp_path):
-    cfg = EnvConfig(task="track", goal="circle", n_agents=2, morphologies=("1U", "12U"), episode_seconds=5.0, spawn_box=7.5)
+    cfg = EnvConfig(
+        task="track", goal="circle", n_agents=2, morphologies=("1U", "12U"), episode_seconds=5.0, spawn_box=7.5
+    )
     ckpt = ppo.train(cfg, TINY, tmp_path / "run", iterations=1, progress=False)
     res = _cli("eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'report'}")
     assert res.returncode == 0, res.stderr
     m = json.loads((tmp_path / "report" / "metrics.json").read_text())
-    assert (m["goal"], m["morphologies"], m["steps"]) == ("circle", ["1U", "12U"], 20)  # the checkpoint's task, the override's length
+    assert (m["goal"], m["morphologies"], m["steps"]) == (
+        "circle",
+        ["1U", "12U"],
+        20,
+    )  # the checkpoint's task, the override's length
     assert _cli("eval", f"checkpoint={tmp_path / 'nope.pt'}").returncode == 2
 
 
@@ -338,7 +412,9 @@ def test_a_signal_stops_training_after_an_iteration_with_a_checkpoint_that_resum
     env.step = step
     runner = ppo.AvistRunner(env, ppo.train_cfg_from(TINY), log_dir=str(tmp_path), progress=False)
     handler = signal.getsignal(signal.SIGTERM)
-    with pytest.raises(KeyboardInterrupt, match="SIGTERM at 64 agent-steps"):  # without the handler: mid-rollout, no checkpoint
+    with pytest.raises(
+        KeyboardInterrupt, match="SIGTERM at 64 agent-steps"
+    ):  # without the handler: mid-rollout, no checkpoint
         runner.learn(100)
     assert signal.getsignal(signal.SIGTERM) is handler  # the caller's handler is back
     assert len(calls) == 16  # the iteration it came in finished: rollout and update
@@ -364,5 +440,7 @@ def test_a_huge_finite_action_keeps_rewards_and_observations_finite():
         np.testing.assert_allclose(res.observation[..., :8], np.clip(huge, -10.0, 10.0))  # the clipped action, observed
         # the excess beyond [-1, 1] of a clipped action: (10 - 1)^2 per thruster, by hand
         scale = env.reward_params.tracking_scale
-        np.testing.assert_allclose(res.info["reward_terms"]["raw_action"], scale * env.reward_weights["raw_action"] * 81.0)
+        np.testing.assert_allclose(
+            res.info["reward_terms"]["raw_action"], scale * env.reward_weights["raw_action"] * 81.0
+        )
         env.close()

@@ -148,7 +148,11 @@ def test_clohessy_wiltshire_matches_closed_form(make_world):
     ts = np.linspace(0.0, t, 2001)
     path = np.array([_cw_closed_form(x0, v0, n, s) for s in ts])
     vel = np.gradient(path, ts, axis=0)
-    a_max = np.max(np.linalg.norm(np.c_[3 * n * n * path[:, 0] + 2 * n * vel[:, 1], -2 * n * vel[:, 0], -n * n * path[:, 2]], axis=1))
+    a_max = np.max(
+        np.linalg.norm(
+            np.c_[3 * n * n * path[:, 0] + 2 * n * vel[:, 1], -2 * n * vel[:, 0], -n * n * path[:, 2]], axis=1
+        )
+    )
     tol = n * a_max * world.control_dt * t * t / 2 + a_max * world.config.physics_dt * t / 2
     error = np.linalg.norm(world.position[0, 0] - expected)
     assert error < tol, (error, tol)
@@ -173,14 +177,18 @@ def test_thrust_map_and_faults(make_world):
         cmd = np.full((1, 1, 8), -1.0)
         cmd[0, 0, 3] = 1.0
         world.step(cmd)
-        np.testing.assert_allclose(world.linear_velocity[0, 0] / world.config.physics_dt, efficiency * lin_ref[3], atol=1e-12)
+        np.testing.assert_allclose(
+            world.linear_velocity[0, 0] / world.config.physics_dt, efficiency * lin_ref[3], atol=1e-12
+        )
         assert world.thrust_fraction[0, 0, 3] == efficiency
 
 
 def test_random_faults_after_onset(make_world):
     from avist_ma.sim.disturbances import FaultConfig
 
-    world = make_world(n_envs=4, team=["1U", "6U"], faults=FaultConfig(probability=1.0, stuck_off_probability=1.0, onset=(1.0, 2.0)))
+    world = make_world(
+        n_envs=4, team=["1U", "6U"], faults=FaultConfig(probability=1.0, stuck_off_probability=1.0, onset=(1.0, 2.0))
+    )
     ones = np.ones((4, 2, 8))
     world.step(ones)
     assert np.all(world.thrust_fraction == 1.0)  # before onset (>= 1 s) all thrusters work
@@ -238,7 +246,9 @@ def _rollout_states(world, commands):
 def test_same_seed_bit_identical_and_env_i_of_batch_equals_standalone(make_world):
     from avist_ma.sim.disturbances import FaultConfig, PushConfig
 
-    cfg = dict(pushes=PushConfig(enabled=True, interval=(0.5, 3.0)), faults=FaultConfig(probability=0.3, onset=(0.0, 20.0)))
+    cfg = dict(
+        pushes=PushConfig(enabled=True, interval=(0.5, 3.0)), faults=FaultConfig(probability=0.3, onset=(0.0, 20.0))
+    )
     team = ["1U", "3U", "6U", "12U"]
     rng = np.random.default_rng(123)
     commands = rng.uniform(-1, 1, size=(500, 8, 4, 8)) * 0.3

@@ -1,4 +1,5 @@
-"""Checkpoints of any registered learner (:mod:`avist_ma.agents.learners`): which one wrote it, its env config, its history, its policy."""
+"""Checkpoints of any registered learner (:mod:`avist_ma.agents.learners`): which one wrote it, its env config, its
+history, its policy."""
 
 from __future__ import annotations
 
@@ -9,13 +10,16 @@ from avist_ma.agents.learners import LEARNERS
 
 
 def checkpoint_info(path: str | Path) -> dict:
-    """``{"algo": learner name, "env": env config dict, "history": [...], "agent_steps": done}``; a clear error for anything else."""
+    """``{"algo": learner name, "env": env config dict, "history": [...], "agent_steps": done}``; a clear error for
+    anything else."""
     state = load_file(path)
     for learner in LEARNERS.values():
         api = learner.api()
         if api.wrote(state):
             return {"algo": learner.name, **api.checkpoint_summary(state)}
-    raise ValueError(f"{path} is not an avist_ma checkpoint (written by `avist-ma train agent=NAME`, NAME one of {sorted(LEARNERS)})")
+    raise ValueError(
+        f"{path} is not an avist_ma checkpoint (written by `avist-ma train agent=NAME`, NAME one of {sorted(LEARNERS)})"
+    )
 
 
 def load_checkpoint_policy(path: str | Path):

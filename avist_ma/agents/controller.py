@@ -22,7 +22,7 @@ It acts through the same interface as a learned policy: ``act(env, obs)`` return
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 from itertools import combinations
 
 import numba
@@ -64,13 +64,15 @@ class ControllerConfig:
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"controller.{key} must be a positive frequency in rad/s, got {value}")
         if not (np.isfinite(self.feedforward_filter_s) and self.feedforward_filter_s >= 0):
-            raise ValueError(f"controller.feedforward_filter_s must be a time >= 0 in s, got {self.feedforward_filter_s}")
+            raise ValueError(
+                f"controller.feedforward_filter_s must be a time >= 0 in s, got {self.feedforward_filter_s}"
+            )
         if not 0 < self.authority_fraction <= 1:
             raise ValueError(f"controller.authority_fraction must lie in (0, 1], got {self.authority_fraction}")
 
 
 # ----------------------------------------------------------------------------- allocation
-@lru_cache(maxsize=None)
+@cache
 def _morphology_tables(m: Morphology) -> dict[str, np.ndarray | float]:
     """Per morphology: wrench matrix, pseudo-inverse, null space and authority limits."""
     w = m.wrench_matrix
@@ -99,7 +101,15 @@ def _min_fuel_vertex(f0, null, p, rows, upper: bool):
     """
     f = np.zeros_like(f0)
     found = np.zeros(len(f0), dtype=bool)
-    _min_fuel_vertex_kernel(np.ascontiguousarray(f0), np.ascontiguousarray(null), np.ascontiguousarray(p, dtype=np.float64), rows, upper, f, found)
+    _min_fuel_vertex_kernel(
+        np.ascontiguousarray(f0),
+        np.ascontiguousarray(null),
+        np.ascontiguousarray(p, dtype=np.float64),
+        rows,
+        upper,
+        f,
+        found,
+    )
     return f, found
 
 
@@ -197,13 +207,33 @@ class TrackingController:
         """Actions [N, K, 8] for the env's current state and goals."""
         w = env.world
         return self.command(
-            w.morphologies, w.step_count, w.control_dt, w.position, w.quaternion, w.linear_velocity,
-            w.angular_velocity_body, env.goal_position, env.goal_rotation, w.config.thrust_map,
+            w.morphologies,
+            w.step_count,
+            w.control_dt,
+            w.position,
+            w.quaternion,
+            w.linear_velocity,
+            w.angular_velocity_body,
+            env.goal_position,
+            env.goal_rotation,
+            w.config.thrust_map,
         )
 
     __call__ = act
 
-    def command(self, morphologies, step_count, dt, position, quaternion, velocity, omega_body, goal_position, goal_rotation, thrust_map="clip") -> np.ndarray:
+    def command(
+        self,
+        morphologies,
+        step_count,
+        dt,
+        position,
+        quaternion,
+        velocity,
+        omega_body,
+        goal_position,
+        goal_rotation,
+        thrust_map="clip",
+    ) -> np.ndarray:
         """Actions [N, K, 8] from states and goals given as arrays (the controller's pure core)."""
         cfg = self.config
         t = self.allocator.tables(morphologies)
@@ -238,7 +268,8 @@ class TrackingController:
 
     def _goal_rates(self, step_count, dt, goal_position, goal_rotation):
         """Goal velocity and acceleration (world) and angular velocity (goal frame) by finite differences,
-        acceleration and angular velocity low-passed; zero in envs that just reset (step count did not advance by one)."""
+        acceleration and angular velocity low-passed; zero in envs that just reset (step count did not advance by
+        one)."""
         zero = np.zeros_like(goal_position)
         prev, self._previous = self._previous, None
         if not self.config.feedforward:
@@ -249,13 +280,22 @@ class TrackingController:
             velocity = np.where(cont, (goal_position - prev["position"]) / dt, 0.0)
             raw_accel = np.where(cont & prev["has_velocity"], (velocity - prev["velocity"]) / dt, 0.0)
             step_rot = np.einsum("nkji,nkjl->nkil", prev["rotation"], goal_rotation).reshape(-1, 3, 3)
-            raw_omega = np.where(cont, Rotation.from_matrix(step_rot).as_rotvec().reshape(goal_position.shape) / dt, 0.0)
+            raw_omega = np.where(
+                cont, Rotation.from_matrix(step_rot).as_rotvec().reshape(goal_position.shape) / dt, 0.0
+            )
             keep = self.config.feedforward_filter_s / (self.config.feedforward_filter_s + dt)
             accel = np.where(cont, keep * prev["accel"] + (1 - keep) * raw_accel, 0.0)
             omega = np.where(cont, keep * prev["omega"] + (1 - keep) * raw_omega, 0.0)
             has_velocity = np.broadcast_to(cont, goal_position.shape[:2] + (1,))
         else:
             has_velocity = np.zeros(goal_position.shape[:2] + (1,), dtype=bool)
-        self._previous = {"steps": np.array(step_count, copy=True), "position": goal_position.copy(), "velocity": velocity,
-                          "has_velocity": has_velocity, "rotation": goal_rotation.copy(), "accel": accel, "omega": omega}
+        self._previous = {
+            "steps": np.array(step_count, copy=True),
+            "position": goal_position.copy(),
+            "velocity": velocity,
+            "has_velocity": has_velocity,
+            "rotation": goal_rotation.copy(),
+            "accel": accel,
+            "omega": omega,
+        }
         return velocity, accel, omega

@@ -4,7 +4,8 @@
 that would see the most unseen area per metre of travel, teammates' targets excluded.
 :class:`RandomInspector` moves each goal in a uniformly random direction (uniform in any frame). Both act on an
 :class:`~avist_ma.envs.inspector.InspectorEnv`: ``act(env, obs) -> [N, K, 3]`` actions in the env's units
-(goal moves in units of ``max_move``, or with ``action=velocity_change`` velocity changes in units of ``max_move / decision_seconds``).
+(goal moves in units of ``max_move``, or with ``action=velocity_change`` velocity changes in units of ``max_move /
+decision_seconds``).
 """
 
 from __future__ import annotations
@@ -48,8 +49,15 @@ class GreedyInspector:
         icfg = env.config.inspector
         reach = max(REACH * icfg.max_move, icfg.greedy.pass_radius)
         accel = icfg.max_accel if icfg.greedy.turn_cost else np.inf
-        self.assignment = ViewpointAssignment(env.viewpoints.points, env.n_envs, env.n_agents, reach, self.keep,
-                                              speed=icfg.max_move / icfg.decision_seconds, accel=accel)
+        self.assignment = ViewpointAssignment(
+            env.viewpoints.points,
+            env.n_envs,
+            env.n_agents,
+            reach,
+            self.keep,
+            speed=icfg.max_move / icfg.decision_seconds,
+            accel=accel,
+        )
         self._env_id = id(env)
 
     def reset(self) -> None:
@@ -63,12 +71,15 @@ class GreedyInspector:
 
     def act(self, env, obs) -> np.ndarray:
         if getattr(env, "base", None) is not None:
-            raise ValueError(f"the greedy inspector's actions are whole actions; this env adds them to its "
-                             f"env.inspector.residual={env.config.inspector.residual!r} inspector's: fly it with residual=none")
+            raise ValueError(
+                f"the greedy inspector's actions are whole actions; this env adds them to its "
+                f"env.inspector.residual={env.config.inspector.residual!r} inspector's: fly it with residual=none"
+            )
         return self.plan(env)
 
     def plan(self, env) -> np.ndarray:
-        """The next action [N, K, 3] from the env's state (its goals, viewpoints and their routes as of its last observation)."""
+        """The next action [N, K, 3] from the env's state (its goals, viewpoints and their routes as of its last
+        observation)."""
         if self._env_id != id(env):
             self._prepare(env)
         icfg = env.config.inspector

@@ -31,11 +31,14 @@ class Learner:
         return importlib.import_module(self.module)
 
 
-LEARNERS = {learner.name: learner for learner in (
-    Learner("ppo", "avist_ma.agents.ppo", "iterations"),
-    Learner("dreamer", "avist_ma.agents.dreamer.trainer", "agent_steps"),
-    Learner("td3", "avist_ma.agents.td3", "agent_steps"),
-)}
+LEARNERS = {
+    learner.name: learner
+    for learner in (
+        Learner("ppo", "avist_ma.agents.ppo", "iterations"),
+        Learner("dreamer", "avist_ma.agents.dreamer.trainer", "agent_steps"),
+        Learner("td3", "avist_ma.agents.td3", "agent_steps"),
+    )
+}
 """Every learner by name."""
 
 

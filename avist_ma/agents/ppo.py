@@ -27,9 +27,9 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
-from avist_ma.agents.threads import one_torch_thread
 from avist_ma.agents.progress import progress_bar
 from avist_ma.agents.stop_signal import stop_on_signal, stopped
+from avist_ma.agents.threads import one_torch_thread
 from avist_ma.cache import atomic_write
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
@@ -39,7 +39,20 @@ CHECKPOINT_FORMAT = 1
 
 def train_cfg_from(agent: dict) -> dict:
     """rsl-rl's ``train_cfg`` from the ``agent`` block of the Hydra config (``configs/agent/ppo.yaml``)."""
-    known = {"name", "num_steps_per_env", "save_interval", "algorithm", "actor", "critic", "iterations", "wall_seconds", "n_envs", "logger", "reward_scale", "curriculum_steps"}
+    known = {
+        "name",
+        "num_steps_per_env",
+        "save_interval",
+        "algorithm",
+        "actor",
+        "critic",
+        "iterations",
+        "wall_seconds",
+        "n_envs",
+        "logger",
+        "reward_scale",
+        "curriculum_steps",
+    }
     unknown = sorted(set(agent) - known)
     if unknown:
         raise ValueError(f"agent: unknown key(s) {[f'agent.{k}' for k in unknown]}; allowed: {sorted(known)}")
@@ -63,8 +76,15 @@ def train_cfg_from(agent: dict) -> dict:
 class AvistRunner(OnPolicyRunner):
     """``OnPolicyRunner`` with atomic checkpoints, exact iteration counts and a wall-clock budget."""
 
-    def __init__(self, env, train_cfg: dict, log_dir: str | None = None, device: str = "cpu", progress: bool = True,
-                 curriculum_steps: int = 0) -> None:
+    def __init__(
+        self,
+        env,
+        train_cfg: dict,
+        log_dir: str | None = None,
+        device: str = "cpu",
+        progress: bool = True,
+        curriculum_steps: int = 0,
+    ) -> None:
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints both networks
             super().__init__(env, copy.deepcopy(train_cfg), log_dir=log_dir, device=device)
         self.train_cfg = copy.deepcopy(train_cfg)
@@ -75,7 +95,8 @@ class AvistRunner(OnPolicyRunner):
         self.stop_requested: str | None = None
         """The signal's name once SIGINT or SIGTERM asked ``learn`` to stop (it then checkpoints and raises)."""
         self.curriculum_steps = int(curriculum_steps)
-        """The task's difficulty (``BatchedEnv.set_curriculum``) ramps from 0 to 1 over this many agent-steps (0: off)."""
+        """The task's difficulty (``BatchedEnv.set_curriculum``) ramps from 0 to 1 over this many agent-steps (0:
+        off)."""
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str, infos: dict | None = None) -> None:
@@ -92,14 +113,18 @@ class AvistRunner(OnPolicyRunner):
         atomic_write(Path(path), lambda fh: torch.save(state, fh))
         self.logger.save_model(path, self.current_learning_iteration)
 
-    def load(self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None) -> dict:
+    def load(
+        self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None
+    ) -> dict:
         infos = super().load(path, load_cfg, strict, map_location)
         self.agent_steps = int(infos.get("agent_steps", 0))
         self.history = list(infos.get("history", []))
         return infos
 
     # ------------------------------------------------------------------ learning
-    def learn(self, num_learning_iterations: int, init_at_random_ep_len: bool = False, wall_seconds: float | None = None) -> None:
+    def learn(
+        self, num_learning_iterations: int, init_at_random_ep_len: bool = False, wall_seconds: float | None = None
+    ) -> None:
         """rsl-rl's loop (rollout, returns, update, log, save), stopping early once ``wall_seconds`` have passed.
 
         ``current_learning_iteration`` counts iterations done, so after a resume the next
@@ -131,17 +156,33 @@ class AvistRunner(OnPolicyRunner):
     def _request_stop(self, signal_name: str) -> None:
         self.stop_requested = signal_name
 
-    def _learn(self, obs, start_it: int, total_it: int, t_start: float, wall0: float, bar, rows: int, scale: float, running,
-               wall_seconds: float | None) -> None:
+    def _learn(
+        self,
+        obs,
+        start_it: int,
+        total_it: int,
+        t_start: float,
+        wall0: float,
+        bar,
+        rows: int,
+        scale: float,
+        running,
+        wall_seconds: float | None,
+    ) -> None:
         try:
             for it in range(start_it, total_it):
                 self._apply_curriculum()
                 start = time.time()
-                with one_torch_thread(), torch.inference_mode():  # idle OpenMP workers would slow the physics (agents/threads.py)
+                with (
+                    one_torch_thread(),
+                    torch.inference_mode(),
+                ):  # idle OpenMP workers would slow the physics (agents/threads.py)
                     for _ in range(self.cfg["num_steps_per_env"]):
                         actions = self.alg.act(obs)
                         obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
-                        if self.cfg.get("check_for_nan", True):  # rsl-rl's own check: a NaN or inf stops training, named
+                        if self.cfg.get(
+                            "check_for_nan", True
+                        ):  # rsl-rl's own check: a NaN or inf stops training, named
                             check_nan(obs, rewards, dones)
                         obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
                         self.alg.process_env_step(obs, rewards, dones, extras)
@@ -157,24 +198,40 @@ class AvistRunner(OnPolicyRunner):
                 loss_dict = self.alg.update()
                 bad = [k for k, v in loss_dict.items() if not np.isfinite(v)]
                 if bad:
-                    raise FloatingPointError(f"PPO update {it + 1}: non-finite loss {bad} ({loss_dict}); "
-                                             "lower agent.algorithm.learning_rate or check the rewards' scale")
+                    raise FloatingPointError(
+                        f"PPO update {it + 1}: non-finite loss {bad} ({loss_dict}); "
+                        "lower agent.algorithm.learning_rate or check the rewards' scale"
+                    )
                 learn_time = time.time() - start
                 self.agent_steps += rows
                 self.current_learning_iteration = it + 1
                 row = self._history_row(it, wall0 + time.perf_counter() - t_start, rows / (collect_time + learn_time))
-                with contextlib.redirect_stdout(io.StringIO()):  # keep rsl-rl's TensorBoard scalars, not its console block
-                    self.logger.log(it=it, start_it=start_it, total_it=total_it, collect_time=collect_time, learn_time=learn_time,
-                                    loss_dict=loss_dict, learning_rate=self.alg.learning_rate, action_std=self.alg.get_policy().output_std,
-                                    rnd_weight=None)
+                with contextlib.redirect_stdout(
+                    io.StringIO()
+                ):  # keep rsl-rl's TensorBoard scalars, not its console block
+                    self.logger.log(
+                        it=it,
+                        start_it=start_it,
+                        total_it=total_it,
+                        collect_time=collect_time,
+                        learn_time=learn_time,
+                        loss_dict=loss_dict,
+                        learning_rate=self.alg.learning_rate,
+                        action_std=self.alg.get_policy().output_std,
+                        rnd_weight=None,
+                    )
                 if bar is not None:
                     bar.update(1 if wall_seconds is None else min(time.perf_counter() - t_start, wall_seconds) - bar.n)
-                    bar.set_postfix(ret=f"{row['mean_return']:.1f}", cov=f"{row['coverage']:.3f}", sps=f"{row['steps_per_s']:.0f}")
+                    bar.set_postfix(
+                        ret=f"{row['mean_return']:.1f}", cov=f"{row['coverage']:.3f}", sps=f"{row['steps_per_s']:.0f}"
+                    )
                 if self.logger.writer is not None and (it + 1) % self.cfg["save_interval"] == 0:
                     self.save(os.path.join(self.logger.log_dir, f"model_{it + 1}.pt"))
                 if self.stop_requested or (wall_seconds is not None and time.perf_counter() - t_start >= wall_seconds):
                     break
-        except BaseException:  # as rsl-rl's loop: close the run as aborted (KeyboardInterrupt, a NaN, ...), then re-raise
+        except (
+            BaseException
+        ):  # as rsl-rl's loop: close the run as aborted (KeyboardInterrupt, a NaN, ...), then re-raise
             if bar is not None:
                 bar.close()
             self.logger.abort_logging_writer()
@@ -192,12 +249,23 @@ class AvistRunner(OnPolicyRunner):
 
     def _history_row(self, it: int, wall: float, steps_per_s: float) -> dict:
         """Mean return (unscaled reward) of the episodes that ended in this iteration, and its goal distance."""
-        ret = float(np.mean(self._returns[-200:])) if self._returns else (self.history[-1]["mean_return"] if self.history else float("nan"))
+        ret = (
+            float(np.mean(self._returns[-200:]))
+            if self._returns
+            else (self.history[-1]["mean_return"] if self.history else float("nan"))
+        )
         self._returns = self._returns[-200:]
         cov = [e["/coverage"] for e in self.logger.ep_extras if "/coverage" in e]
-        row = {"iteration": it + 1, "agent_steps": self.agent_steps, "wall_s": round(wall, 3), "mean_return": ret,
-               "goal_distance": float(np.mean(self._goal_distance)), "coverage": float(np.mean(cov)) if cov else float("nan"),
-               "steps_per_s": float(steps_per_s), "curriculum": self.env.core.curriculum}
+        row = {
+            "iteration": it + 1,
+            "agent_steps": self.agent_steps,
+            "wall_s": round(wall, 3),
+            "mean_return": ret,
+            "goal_distance": float(np.mean(self._goal_distance)),
+            "coverage": float(np.mean(cov)) if cov else float("nan"),
+            "steps_per_s": float(steps_per_s),
+            "curriculum": self.env.core.curriculum,
+        }
         self._goal_distance = []
         self.history.append(row)
         return row
@@ -207,7 +275,9 @@ class AvistRunner(OnPolicyRunner):
 class PPOPolicy:
     """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: deterministic actions [N, K, 8]."""
 
-    def __init__(self, actor, env_config: EnvConfig, iteration: int, agent_steps: int, obs_size: int | None = None) -> None:
+    def __init__(
+        self, actor, env_config: EnvConfig, iteration: int, agent_steps: int, obs_size: int | None = None
+    ) -> None:
         self.actor, self.env_config, self.iteration, self.agent_steps = actor, env_config, iteration, agent_steps
         self.obs_size = obs_size
         """Observation size the actor was trained on (None: not checked)."""
@@ -219,9 +289,11 @@ class PPOPolicy:
     def act(self, env, obs: np.ndarray) -> np.ndarray:
         n, k, d = obs.shape
         if self.obs_size is not None and d != self.obs_size:
-            raise ValueError(f"this PPO checkpoint's actor reads observations of size {self.obs_size}, the env gives {d}: "
-                             f"evaluate it on the env settings it was trained with (for an inspector, env.inspector.action, "
-                             f"observation, patches and viewpoints)")
+            raise ValueError(
+                f"this PPO checkpoint's actor reads observations of size {self.obs_size}, the env gives {d}: "
+                f"evaluate it on the env settings it was trained with (for an inspector, env.inspector.action, "
+                f"observation, patches and viewpoints)"
+            )
         rows = torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32)
         td = TensorDict({"policy": rows}, batch_size=[n * k])
         return self.actor(td).double().numpy().reshape(n, k, -1)
@@ -241,7 +313,11 @@ def wrote(state) -> bool:
 
 
 def checkpoint_summary(state: dict) -> dict:
-    return {"env": state["infos"]["env"], "history": state["infos"]["history"], "agent_steps": int(state["infos"]["agent_steps"])}
+    return {
+        "env": state["infos"]["env"],
+        "history": state["infos"]["history"],
+        "agent_steps": int(state["infos"]["agent_steps"]),
+    }
 
 
 def read_checkpoint(path: str | Path) -> dict:
@@ -250,21 +326,27 @@ def read_checkpoint(path: str | Path) -> dict:
     return load_learner_file(path, wrote, "ppo")
 
 
-def runner_for_checkpoint(path: str | Path, n_envs: int = 1, log_dir: str | None = None, env_config: EnvConfig | None = None) -> AvistRunner:
+def runner_for_checkpoint(
+    path: str | Path, n_envs: int = 1, log_dir: str | None = None, env_config: EnvConfig | None = None
+) -> AvistRunner:
     """A runner on a fresh rsl-rl env, with the checkpoint's models and optimizer loaded."""
     from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
 
     state = read_checkpoint(path)
     cfg = env_config or env_config_from_dict(state["infos"]["env"])
-    if len(cfg.target_mix) > n_envs:  # a runner that reads or exports the models needs the spaces, which a mix's targets share
+    if (
+        len(cfg.target_mix) > n_envs
+    ):  # a runner that reads or exports the models needs the spaces, which a mix's targets share
         cfg = replace(cfg, target_mix=())
     env = AvistRslRlEnv(cfg, n_envs=n_envs, seed=0)
     trained = next((t.shape[1] for t in state.get("actor_state_dict", {}).values() if getattr(t, "ndim", 0) == 2), None)
     size = env.get_observations()["policy"].shape[1]
     if trained is not None and trained != size:
         env.close()
-        raise ValueError(f"{path}: its actor takes {trained} observation values, the env it was trained on gives {size} "
-                         f"now (the task's observation layout changed since; train it again)")
+        raise ValueError(
+            f"{path}: its actor takes {trained} observation values, the env it was trained on gives {size} "
+            f"now (the task's observation layout changed since; train it again)"
+        )
     runner = AvistRunner(env, state["infos"]["train_cfg"], log_dir=log_dir, progress=False)
     runner.load(str(path))
     return runner
@@ -276,8 +358,13 @@ def load_policy(path: str | Path) -> PPOPolicy:
     actor = runner.get_inference_policy()
     obs_size = int(runner.env.get_observations()["policy"].shape[-1])
     runner.env.close()
-    return PPOPolicy(actor, env_config_from_dict(state["infos"]["env"]), int(state["iter"]), int(state["infos"].get("agent_steps", 0)),
-                     obs_size)
+    return PPOPolicy(
+        actor,
+        env_config_from_dict(state["infos"]["env"]),
+        int(state["iter"]),
+        int(state["infos"].get("agent_steps", 0)),
+        obs_size,
+    )
 
 
 def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Path:
@@ -297,8 +384,16 @@ def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Pa
 
 
 # ----------------------------------------------------------------------------- training
-def train(env_config: EnvConfig, agent: dict, run_dir: str | Path, seed: int = 0, resume: str | Path | None = None,
-          iterations: int | None = None, wall_seconds: float | None = None, progress: bool = True) -> Path:
+def train(
+    env_config: EnvConfig,
+    agent: dict,
+    run_dir: str | Path,
+    seed: int = 0,
+    resume: str | Path | None = None,
+    iterations: int | None = None,
+    wall_seconds: float | None = None,
+    progress: bool = True,
+) -> Path:
     """Train (or resume) PPO on the rsl-rl adapter; returns the path of the final ``checkpoint.pt`` in ``run_dir``."""
     from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
 
@@ -308,10 +403,14 @@ def train(env_config: EnvConfig, agent: dict, run_dir: str | Path, seed: int = 0
     if iterations < 1:
         raise ValueError(f"agent.iterations must be >= 1, got {iterations}")
     torch.manual_seed(seed)
-    env = AvistRslRlEnv(env_config, n_envs=int(agent.get("n_envs", 64)), seed=seed, reward_scale=float(agent.get("reward_scale", 1.0)))
+    env = AvistRslRlEnv(
+        env_config, n_envs=int(agent.get("n_envs", 64)), seed=seed, reward_scale=float(agent.get("reward_scale", 1.0))
+    )
     env.stagger_episodes(seed)
     run_dir = Path(run_dir)
-    runner = AvistRunner(env, train_cfg, log_dir=str(run_dir), progress=progress, curriculum_steps=int(agent.get("curriculum_steps", 0)))
+    runner = AvistRunner(
+        env, train_cfg, log_dir=str(run_dir), progress=progress, curriculum_steps=int(agent.get("curriculum_steps", 0))
+    )
     if resume is not None:
         read_checkpoint(resume)  # a clear error before rsl-rl's
         runner.load(str(resume))

@@ -9,5 +9,11 @@ def progress_bar(desc: str, total: int, unit: str, wall_seconds: float | None = 
 
     if wall_seconds is None:
         return tqdm(total=total, desc=desc, unit=unit, unit_scale=unit == "step", dynamic_ncols=True, mininterval=1.0)
-    return tqdm(total=float(wall_seconds), desc=desc, unit="s", dynamic_ncols=True, mininterval=1.0,
-                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s{postfix}")
+    return tqdm(
+        total=float(wall_seconds),
+        desc=desc,
+        unit="s",
+        dynamic_ncols=True,
+        mininterval=1.0,
+        bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s{postfix}",
+    )

@@ -10,17 +10,21 @@ from __future__ import annotations
 
 import signal
 import threading
+from collections.abc import Callable
 from contextlib import contextmanager
-from typing import Callable
 
 
 @contextmanager
 def stop_on_signal(request: Callable[[str], None], enabled: bool = True):
-    """Inside, SIGINT and SIGTERM call ``request(signal_name)`` instead of ending the process; the previous handlers return on exit."""
+    """Inside, SIGINT and SIGTERM call ``request(signal_name)`` instead of ending the process; the previous handlers
+    return on exit."""
     if not enabled or threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = {s: signal.signal(s, lambda signum, frame: request(signal.Signals(signum).name)) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {
+        s: signal.signal(s, lambda signum, frame: request(signal.Signals(signum).name))
+        for s in (signal.SIGINT, signal.SIGTERM)
+    }
     try:
         yield
     finally:
@@ -30,4 +34,6 @@ def stop_on_signal(request: Callable[[str], None], enabled: bool = True):
 
 def stopped(signal_name: str, agent_steps: int, checkpoint) -> KeyboardInterrupt:
     """The error a stopped ``train`` raises once its checkpoint is written."""
-    return KeyboardInterrupt(f"training stopped by {signal_name} at {agent_steps:,} agent-steps; {checkpoint} holds it: resume from there")
+    return KeyboardInterrupt(
+        f"training stopped by {signal_name} at {agent_steps:,} agent-steps; {checkpoint} holds it: resume from there"
+    )

@@ -28,24 +28,52 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from avist_ma.agents.td3_agent import ACTIVATIONS, Actor, OwnRandom, build_agent
 from avist_ma.agents.progress import progress_bar
 from avist_ma.agents.stop_signal import stop_on_signal, stopped
+from avist_ma.agents.td3_agent import ACTIVATIONS, Actor, OwnRandom, build_agent
 from avist_ma.cache import atomic_write
 
 CHECKPOINT_FORMAT = 1
 
 DEFAULTS = {
-    "n_envs": 16, "agent_steps": 1_000_000, "wall_seconds": None, "save_every": 100_000, "log_every": 20_000,
-    "reward_scale": 0.01, "curriculum_steps": 0, "save_replay": True,
-    "replay_capacity": 1_000_000, "random_steps": 0, "learning_starts": 10_000, "updates_per_step": 8,
-    "batch_size": 512, "discount": 0.99, "polyak": 0.005, "actor_lr": 3.0e-4, "critic_lr": 3.0e-4, "policy_delay": 2,
-    "exploration_std": 0.1, "smoothing_std": 0.2, "smoothing_clip": 0.5, "grad_norm_clip": 0.0,
-    "hidden_dims": [256, 256], "activation": "relu", "obs_normalization": True,
+    "n_envs": 16,
+    "agent_steps": 1_000_000,
+    "wall_seconds": None,
+    "save_every": 100_000,
+    "log_every": 20_000,
+    "reward_scale": 0.01,
+    "curriculum_steps": 0,
+    "save_replay": True,
+    "replay_capacity": 1_000_000,
+    "random_steps": 0,
+    "learning_starts": 10_000,
+    "updates_per_step": 8,
+    "batch_size": 512,
+    "discount": 0.99,
+    "polyak": 0.005,
+    "actor_lr": 3.0e-4,
+    "critic_lr": 3.0e-4,
+    "policy_delay": 2,
+    "exploration_std": 0.1,
+    "smoothing_std": 0.2,
+    "smoothing_clip": 0.5,
+    "grad_norm_clip": 0.0,
+    "hidden_dims": [256, 256],
+    "activation": "relu",
+    "obs_normalization": True,
 }
 """Every ``agent.<key>`` of ``configs/agent/td3.yaml`` with its default."""
 
-_POSITIVE_INTS = ("n_envs", "agent_steps", "save_every", "log_every", "replay_capacity", "updates_per_step", "batch_size", "policy_delay")
+_POSITIVE_INTS = (
+    "n_envs",
+    "agent_steps",
+    "save_every",
+    "log_every",
+    "replay_capacity",
+    "updates_per_step",
+    "batch_size",
+    "policy_delay",
+)
 _NONNEGATIVE_INTS = ("curriculum_steps", "random_steps", "learning_starts")
 
 
@@ -88,9 +116,14 @@ def check_agent_config(agent: dict) -> None:
 
 # ----------------------------------------------------------------------------- the loop
 class TD3Trainer:
-    def __init__(self, env, settings: dict, seed: int = 0, run_dir: str | Path | None = None, env_config: dict | None = None) -> None:
+    def __init__(
+        self, env, settings: dict, seed: int = 0, run_dir: str | Path | None = None, env_config: dict | None = None
+    ) -> None:
         if settings["curriculum_steps"] > 0 and not hasattr(env, "set_curriculum"):
-            raise ValueError(f"agent.curriculum_steps={settings['curriculum_steps']}: {type(env).__name__} has no curriculum (avist_ma tasks only)")
+            raise ValueError(
+                f"agent.curriculum_steps={settings['curriculum_steps']}: {type(env).__name__} has no curriculum "
+                f"(avist_ma tasks only)"
+            )
         self.env, self.s, self.seed = env, settings, int(seed)
         self.random = OwnRandom(seed)
         with self.random.active():
@@ -108,12 +141,15 @@ class TD3Trainer:
         """The signal's name once SIGINT or SIGTERM asked ``train`` to stop (it then checkpoints and raises)."""
 
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
-        """Actions [R, A] for observations [R, D]: uniform during ``random_steps``, then the actor (plus noise if exploring)."""
+        """Actions [R, A] for observations [R, D]: uniform during ``random_steps``, then the actor (plus noise if
+        exploring)."""
         with self.random.active(), torch.no_grad():
             if explore and self.agent_steps < self.s["random_steps"]:
                 return (torch.rand(self.env.rows, self.env.act_size) * 2.0 - 1.0).numpy()
             if explore:
-                action, _ = self.agent.act(torch.as_tensor(obs, dtype=torch.float32), None, timestep=self.env_steps, timesteps=0)
+                action, _ = self.agent.act(
+                    torch.as_tensor(obs, dtype=torch.float32), None, timestep=self.env_steps, timesteps=0
+                )
             else:
                 inputs = {"observations": self.agent.scale_observations(torch.as_tensor(obs, dtype=torch.float32))}
                 action, _ = self.agent.policy.act(inputs, role="policy")
@@ -131,7 +167,8 @@ class TD3Trainer:
     def train(self, agent_steps: int, wall_seconds: float | None = None, progress: bool = False, on_log=None) -> None:
         """Collect and learn until ``agent_steps`` more agent-steps (or ``wall_seconds``) have passed.
 
-        SIGINT or SIGTERM (with a run folder) ends it after the current step: ``checkpoint.pt`` is written, then KeyboardInterrupt.
+        SIGINT or SIGTERM (with a run folder) ends it after the current step: ``checkpoint.pt`` is written, then
+        KeyboardInterrupt.
         """
         self.stop_requested = None
         with stop_on_signal(self._request_stop, enabled=self.run_dir is not None):
@@ -152,17 +189,29 @@ class TD3Trainer:
         next_log = (self.agent_steps // s["log_every"] + 1) * s["log_every"]
         bar = progress_bar("td3", goal - self.agent_steps, "step", wall_seconds) if progress else None
         logs: list[dict] = []
-        while self.agent_steps < goal and not self.stop_requested and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
+        while (
+            self.agent_steps < goal
+            and not self.stop_requested
+            and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds)
+        ):
             if s["curriculum_steps"] > 0:  # from the agent-steps done, so a resumed run picks up where it was
                 env.set_curriculum(min(1.0, self.agent_steps / s["curriculum_steps"]))
             action = self.act(obs)
             out = env.step(action)
             logs.append(out.log)
             self.agent.record_transition(
-                observations=torch.as_tensor(obs, dtype=torch.float32), states=None, actions=torch.as_tensor(action, dtype=torch.float32),
-                rewards=torch.as_tensor(out.reward).view(-1, 1), next_observations=torch.as_tensor(out.final_obs, dtype=torch.float32),
-                next_states=None, terminated=torch.as_tensor(out.terminal).view(-1, 1),
-                truncated=torch.as_tensor(out.last & ~out.terminal).view(-1, 1), infos={}, timestep=self.env_steps, timesteps=0)
+                observations=torch.as_tensor(obs, dtype=torch.float32),
+                states=None,
+                actions=torch.as_tensor(action, dtype=torch.float32),
+                rewards=torch.as_tensor(out.reward).view(-1, 1),
+                next_observations=torch.as_tensor(out.final_obs, dtype=torch.float32),
+                next_states=None,
+                terminated=torch.as_tensor(out.terminal).view(-1, 1),
+                truncated=torch.as_tensor(out.last & ~out.terminal).view(-1, 1),
+                infos={},
+                timestep=self.env_steps,
+                timesteps=0,
+            )
             running += out.reward / env.reward_scale
             ended = np.flatnonzero(out.last)
             self._returns.extend(running[ended].tolist())
@@ -192,14 +241,26 @@ class TD3Trainer:
 
     def _log(self, logs: list[dict], wall: float, on_log) -> None:
         window = max(10, self.env.rows)
-        ret = float(np.mean(self._returns[-window:])) if self._returns else (self.history[-1]["mean_return"] if self.history else float("nan"))
+        ret = (
+            float(np.mean(self._returns[-window:]))
+            if self._returns
+            else (self.history[-1]["mean_return"] if self.history else float("nan"))
+        )
         self._returns = self._returns[-window:]
         env_means = {k: float(np.mean([d[k] for d in logs if k in d])) for k in {k for d in logs for k in d}}
-        reduce = lambda k: np.max if k.endswith("(max)") else np.min if k.endswith("(min)") else np.mean  # as skrl's own writer
+        reduce = lambda k: (
+            np.max if k.endswith("(max)") else np.min if k.endswith("(min)") else np.mean
+        )  # as skrl's own writer
         learner = {k: float(reduce(k)(v)) for k, v in self.agent.tracking_data.items() if v}
         self.agent.tracking_data.clear()
-        row = {"updates": self.updates, "agent_steps": self.agent_steps, "wall_s": round(wall, 3), "mean_return": ret,
-               "coverage": env_means.get("coverage", float("nan")), "goal_distance": env_means.get("goal_distance", float("nan"))}
+        row = {
+            "updates": self.updates,
+            "agent_steps": self.agent_steps,
+            "wall_s": round(wall, 3),
+            "mean_return": ret,
+            "coverage": env_means.get("coverage", float("nan")),
+            "goal_distance": env_means.get("goal_distance", float("nan")),
+        }
         self.history.append(row)
         if on_log is not None:
             on_log(row)
@@ -208,8 +269,11 @@ class TD3Trainer:
                 from torch.utils.tensorboard import SummaryWriter
 
                 self.writer = SummaryWriter(str(self.run_dir))
-            scalars = {**{k.replace(" / ", "/"): v for k, v in learner.items()}, **{f"env/{k}": v for k, v in env_means.items()},
-                       "episode/return": ret}
+            scalars = {
+                **{k.replace(" / ", "/"): v for k, v in learner.items()},
+                **{f"env/{k}": v for k, v in env_means.items()},
+                "episode/return": ret,
+            }
             for key, value in scalars.items():
                 if np.isfinite(value):
                     self.writer.add_scalar(key, value, self.agent_steps)
@@ -221,14 +285,29 @@ class TD3Trainer:
         replay = self.s["save_replay"] if replay is None else replay
         memory = self.agent.memory
         state = {
-            "format": CHECKPOINT_FORMAT, "algo": "td3", "settings": self.s, "seed": self.seed,
-            "obs_size": self.env.obs_size, "act_size": self.env.act_size, "rows": self.env.rows,
+            "format": CHECKPOINT_FORMAT,
+            "algo": "td3",
+            "settings": self.s,
+            "seed": self.seed,
+            "obs_size": self.env.obs_size,
+            "act_size": self.env.act_size,
+            "rows": self.env.rows,
             "modules": {name: module.state_dict() for name, module in self.agent.checkpoint_modules.items()},
-            "update_counter": self.agent.update_counter, "random": self.random.state,
-            "agent_steps": self.agent_steps, "env_steps": self.env_steps, "updates": self.updates,
-            "history": self.history, "env": self.env_config,
-            "replay": {"tensors": {k: v.clone() for k, v in memory.tensors.items()}, "memory_index": memory.memory_index,
-                       "env_index": memory.env_index, "filled": memory.filled} if replay else None,
+            "update_counter": self.agent.update_counter,
+            "random": self.random.state,
+            "agent_steps": self.agent_steps,
+            "env_steps": self.env_steps,
+            "updates": self.updates,
+            "history": self.history,
+            "env": self.env_config,
+            "replay": {
+                "tensors": {k: v.clone() for k, v in memory.tensors.items()},
+                "memory_index": memory.memory_index,
+                "env_index": memory.env_index,
+                "filled": memory.filled,
+            }
+            if replay
+            else None,
         }
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -237,20 +316,37 @@ class TD3Trainer:
 
     def load(self, path: str | Path) -> None:
         state = read_checkpoint(path)
-        if (state["obs_size"], state["act_size"], state["rows"]) != (self.env.obs_size, self.env.act_size, self.env.rows):
-            raise ValueError(f"{path}: checkpoint is for obs {state['obs_size']}, actions {state['act_size']}, {state['rows']} rows; "
-                             f"this env has {self.env.obs_size}, {self.env.act_size}, {self.env.rows}")
+        if (state["obs_size"], state["act_size"], state["rows"]) != (
+            self.env.obs_size,
+            self.env.act_size,
+            self.env.rows,
+        ):
+            raise ValueError(
+                f"{path}: checkpoint is for obs {state['obs_size']}, actions {state['act_size']}, {state['rows']} "
+                f"rows; "
+                f"this env has {self.env.obs_size}, {self.env.act_size}, {self.env.rows}"
+            )
         _load_modules(self.agent, state["modules"])
         self.agent.update_counter = state["update_counter"]
         self.random.state = state["random"]
         if state["replay"] is not None:
             memory, saved = self.agent.memory, state["replay"]
             if {k: v.shape for k, v in saved["tensors"].items()} != {k: v.shape for k, v in memory.tensors.items()}:
-                raise ValueError(f"{path}: its replay's shape differs from agent.replay_capacity={self.s['replay_capacity']} here")
+                raise ValueError(
+                    f"{path}: its replay's shape differs from agent.replay_capacity={self.s['replay_capacity']} here"
+                )
             for name, tensor in saved["tensors"].items():
                 memory.tensors[name].copy_(tensor)
-            memory.memory_index, memory.env_index, memory.filled = saved["memory_index"], saved["env_index"], saved["filled"]
-        self.agent_steps, self.env_steps, self.updates = int(state["agent_steps"]), int(state["env_steps"]), int(state["updates"])
+            memory.memory_index, memory.env_index, memory.filled = (
+                saved["memory_index"],
+                saved["env_index"],
+                saved["filled"],
+            )
+        self.agent_steps, self.env_steps, self.updates = (
+            int(state["agent_steps"]),
+            int(state["env_steps"]),
+            int(state["updates"]),
+        )
         self.history = list(state["history"])
 
     def close(self) -> None:
@@ -279,8 +375,17 @@ def read_checkpoint(path: str | Path) -> dict:
     return load_learner_file(path, wrote, "td3", "TD3")
 
 
-def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: str | Path | None = None,
-          agent_steps: int | None = None, wall_seconds: float | None = None, progress: bool = True, on_log=None) -> Path:
+def train(
+    env_config,
+    agent: dict,
+    run_dir: str | Path,
+    seed: int = 0,
+    resume: str | Path | None = None,
+    agent_steps: int | None = None,
+    wall_seconds: float | None = None,
+    progress: bool = True,
+    on_log=None,
+) -> Path:
     """Train (or resume) TD3 on the batched core, rows = envs x agents; returns ``run_dir / "checkpoint.pt"``."""
     from avist_ma.envs.config_io import env_config_to_dict
     from avist_ma.envs.rows import AvistRows
@@ -294,7 +399,12 @@ def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, resume: s
         trainer.load(resume)
     steps = int(agent_steps if agent_steps is not None else s["agent_steps"])
     try:
-        trainer.train(steps, wall_seconds=wall_seconds if wall_seconds is not None else s["wall_seconds"], progress=progress, on_log=on_log)
+        trainer.train(
+            steps,
+            wall_seconds=wall_seconds if wall_seconds is not None else s["wall_seconds"],
+            progress=progress,
+            on_log=on_log,
+        )
     finally:
         trainer.close()
         env.close()
@@ -313,7 +423,9 @@ class TD3Policy:
     @torch.inference_mode()
     def act(self, env, obs: np.ndarray) -> np.ndarray:
         n, k, d = obs.shape
-        return self.actor(torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32)).double().numpy().reshape(n, k, -1)
+        return (
+            self.actor(torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32)).double().numpy().reshape(n, k, -1)
+        )
 
     __call__ = act
 
@@ -333,7 +445,8 @@ def load_policy(path: str | Path) -> TD3Policy:
 
 
 def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Path:
-    """Write the checkpoint's actor (with its observation scaler) as TorchScript (``jit``) or ``onnx``: obs [B, D] -> action [B, A]."""
+    """Write the checkpoint's actor (with its observation scaler) as TorchScript (``jit``) or ``onnx``: obs [B, D] ->
+    action [B, A]."""
     if fmt not in ("jit", "onnx"):
         raise ValueError(f"export format must be 'jit' or 'onnx', got {fmt!r}")
     actor, state = _actor_of(path)
@@ -346,6 +459,7 @@ def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Pa
         torch.jit.trace(actor, example).save(str(out))
     else:
         out = out_dir / "policy.onnx"
-        torch.onnx.export(actor, example, str(out), input_names=["obs"], output_names=["actions"], dynamic_axes={"obs": {0: "batch"}})
+        torch.onnx.export(
+            actor, example, str(out), input_names=["obs"], output_names=["actions"], dynamic_axes={"obs": {0: "batch"}}
+        )
     return out
-

@@ -67,23 +67,40 @@ def _models(obs_space, act_space, s: dict) -> dict:
         def compute(self, inputs, role=""):
             return self.net(torch.cat([inputs["observations"], inputs["taken_actions"]], dim=-1)), {}
 
-    return {"policy": Actor(), "target_policy": Actor(), "critic_1": Critic(), "critic_2": Critic(),
-            "target_critic_1": Critic(), "target_critic_2": Critic()}
+    return {
+        "policy": Actor(),
+        "target_policy": Actor(),
+        "critic_1": Critic(),
+        "critic_2": Critic(),
+        "target_critic_1": Critic(),
+        "target_critic_2": Critic(),
+    }
 
 
 def build_agent(obs_size: int, act_size: int, rows: int, s: dict, with_memory: bool = True):
-    """skrl's TD3 with this module's networks and a RandomMemory of ``replay_capacity`` transitions over ``rows`` streams."""
+    """skrl's TD3 with this module's networks and a RandomMemory of ``replay_capacity`` transitions over ``rows``
+    streams."""
     from skrl.memories.torch import RandomMemory
     from skrl.resources.noises.torch import GaussianNoise
     from skrl.resources.preprocessors.torch import RunningStandardScaler
 
     obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
     act_space = gymnasium.spaces.Box(-1.0, 1.0, (act_size,), np.float32)
-    memory = RandomMemory(memory_size=max(1, s["replay_capacity"] // rows), num_envs=rows, device="cpu", replacement=True) if with_memory else None
+    memory = (
+        RandomMemory(memory_size=max(1, s["replay_capacity"] // rows), num_envs=rows, device="cpu", replacement=True)
+        if with_memory
+        else None
+    )
     cfg = {
-        "gradient_steps": 1, "batch_size": s["batch_size"], "discount_factor": float(s["discount"]), "polyak": float(s["polyak"]),
-        "learning_rate": (float(s["actor_lr"]), float(s["critic_lr"])), "policy_delay": s["policy_delay"],
-        "random_timesteps": 0, "learning_starts": 0, "grad_norm_clip": float(s["grad_norm_clip"]),
+        "gradient_steps": 1,
+        "batch_size": s["batch_size"],
+        "discount_factor": float(s["discount"]),
+        "polyak": float(s["polyak"]),
+        "learning_rate": (float(s["actor_lr"]), float(s["critic_lr"])),
+        "policy_delay": s["policy_delay"],
+        "random_timesteps": 0,
+        "learning_starts": 0,
+        "grad_norm_clip": float(s["grad_norm_clip"]),
         "exploration_noise": GaussianNoise if s["exploration_std"] > 0 else None,
         "exploration_noise_kwargs": {"mean": 0.0, "std": float(s["exploration_std"]), "device": "cpu"},
         "smooth_regularization_noise": GaussianNoise if s["smoothing_std"] > 0 else None,
@@ -94,8 +111,14 @@ def build_agent(obs_size: int, act_size: int, rows: int, s: dict, with_memory: b
         "experiment": {"write_interval": 0, "checkpoint_interval": 0},  # logs and checkpoints are this module's
     }
     with _quiet_skrl():
-        agent = RowsTD3(models=_models(obs_space, act_space, s), memory=memory, observation_space=obs_space,
-                    action_space=act_space, device="cpu", cfg=cfg)
+        agent = RowsTD3(
+            models=_models(obs_space, act_space, s),
+            memory=memory,
+            observation_space=obs_space,
+            action_space=act_space,
+            device="cpu",
+            cfg=cfg,
+        )
         agent.init()
     return agent
 

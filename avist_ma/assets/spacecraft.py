@@ -21,9 +21,10 @@ at least 2 P h_min about each axis (tests/test_spacecraft.py checks the bounds).
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 from scipy.optimize import linprog, nnls
@@ -65,13 +66,17 @@ class Morphology:
         object.__setattr__(self, "size", size)
         object.__setattr__(self, "com_offset", com)
         if len(size) != 3 or not all(np.isfinite(size)) or min(size) <= 0.0:
-            raise ValueError(f"morphology {self.name!r}: size must be 3 positive finite edge lengths in m, got {self.size}")
+            raise ValueError(
+                f"morphology {self.name!r}: size must be 3 positive finite edge lengths in m, got {self.size}"
+            )
         for key in ("mass", "max_thrust"):
             value = float(getattr(self, key))
             if not np.isfinite(value) or value <= 0.0:
                 raise ValueError(f"morphology {self.name!r}: {key} must be positive and finite, got {value}")
         if len(com) != 3 or not all(np.isfinite(com)):
-            raise ValueError(f"morphology {self.name!r}: com_offset must be 3 finite values in m, got {self.com_offset}")
+            raise ValueError(
+                f"morphology {self.name!r}: com_offset must be 3 finite values in m, got {self.com_offset}"
+            )
         if np.any(np.abs(com) >= np.asarray(size) / 2):
             raise ValueError(f"morphology {self.name!r}: com_offset {com} lies outside the box of size {size}")
         for key in ("radial", "axial", "tangential"):
@@ -86,7 +91,7 @@ class Morphology:
             )
 
     @classmethod
-    def from_config(cls, cfg: Mapping[str, Any]) -> "Morphology":
+    def from_config(cls, cfg: Mapping[str, Any]) -> Morphology:
         """Build from a mapping (a YAML or Hydra node); unknown keys raise naming the key."""
         allowed = set(cls.__dataclass_fields__)
         unknown = set(cfg) - allowed
@@ -153,7 +158,11 @@ class Morphology:
 
     def to_config(self) -> dict[str, Any]:
         """The mapping :meth:`from_config` accepts."""
-        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items() if k in self.__dataclass_fields__}
+        return {
+            k: (list(v) if isinstance(v, tuple) else v)
+            for k, v in self.__dict__.items()
+            if k in self.__dataclass_fields__
+        }
 
 
 def max_pure_wrench(wrench_matrix: np.ndarray, direction: np.ndarray, max_thrust: float, return_thrusts: bool = False):
@@ -198,7 +207,9 @@ def get_morphology(spec: str | Morphology | Mapping[str, Any]) -> Morphology:
         try:
             return MORPHOLOGIES[spec]
         except KeyError:
-            raise ValueError(f"unknown morphology {spec!r}; built-in: {sorted(MORPHOLOGIES)} (or pass a config mapping)") from None
+            raise ValueError(
+                f"unknown morphology {spec!r}; built-in: {sorted(MORPHOLOGIES)} (or pass a config mapping)"
+            ) from None
     if isinstance(spec, Mapping):
         return Morphology.from_config(spec)
     raise TypeError(f"morphology must be a name, a Morphology or a mapping, got {type(spec).__name__}")

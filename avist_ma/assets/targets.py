@@ -19,10 +19,10 @@ from __future__ import annotations
 
 import hashlib
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 import trimesh
@@ -217,16 +217,22 @@ def random_station(seed: int) -> Target:
                 for end, sign in (("fore", 1.0), ("aft", -1.0)):
                     root = xc + sign * width / 2
                     lo, hi = sorted((root, root + sign * wing_length))
-                    parts[f"wing_{side}_{int(100 * st)}_{end}"] = _box((lo, yc - wing_width / 2, zc - thin), (hi, yc + wing_width / 2, zc + thin))
+                    parts[f"wing_{side}_{int(100 * st)}_{end}"] = _box(
+                        (lo, yc - wing_width / 2, zc - thin), (hi, yc + wing_width / 2, zc + thin)
+                    )
             if rng.uniform() < 0.5:
                 y0, y1 = sorted((s * half * 0.2, s * half * 0.35))
-                parts[f"radiator_{side}"] = _box((xc + width / 2, y0, zc - thin), (xc + width / 2 + rng.uniform(4.0, 14.0), y1, zc + thin))
+                parts[f"radiator_{side}"] = _box(
+                    (xc + width / 2, y0, zc - thin), (xc + width / 2 + rng.uniform(4.0, 14.0), y1, zc + thin)
+                )
     else:  # arrays on a module, as on a free-flyer
         xc, radius = modules[int(rng.integers(len(modules)))]
         length, width = rng.uniform(5.0, 22.0), rng.uniform(2.0, 6.0)
         for side, s in (("port", -1.0), ("starboard", 1.0)):
             y0, y1 = sorted((s * (radius + 0.8), s * (radius + 0.8 + length)))
-            parts[f"array_boom_{side}"] = _cylinder(0.1, (xc, s * radius * 0.5, 0), (xc, s * (radius + 0.9), 0), sections=12)
+            parts[f"array_boom_{side}"] = _cylinder(
+                0.1, (xc, s * radius * 0.5, 0), (xc, s * (radius + 0.9), 0), sections=12
+            )
             parts[f"solar_array_{side}"] = _box((xc - width / 2, y0, -thin), (xc + width / 2, y1, thin))
     extent = float(np.max(np.ptp(np.concatenate([p.bounds for p in parts.values()]), axis=0)))
     return _centred(f"station-{seed}", parts, standoff=round(float(np.clip(2.0 + (extent - 10.0) / 37.0, 2.0, 5.0)), 1))
@@ -338,7 +344,10 @@ def _check_stl_length(path: Path) -> None:
         raise MeshFileError(f"{path}: {size} bytes is too short for a binary STL header (truncated file?)")
     count = int.from_bytes(data[80:84], "little")
     if size < 84 + 50 * count:
-        raise MeshFileError(f"{path}: binary STL header states {count} triangles ({84 + 50 * count} bytes), file has {size} bytes (truncated)")
+        raise MeshFileError(
+            f"{path}: binary STL header states {count} triangles ({84 + 50 * count} bytes), file has {size} bytes "
+            f"(truncated)"
+        )
 
 
 def get_target(spec: str | Path | Target, **load_kwargs) -> Target:
@@ -351,7 +360,9 @@ def get_target(spec: str | Path | Target, **load_kwargs) -> Target:
         return random_station(int(station.group(1)))
     if Path(spec).suffix.lower() in MESH_SUFFIXES:
         return load_target(spec, **load_kwargs)
-    raise ValueError(f"unknown target {spec!r}; built-in: {sorted(BUILTIN_TARGETS)}, station-<seed>, or a mesh file {MESH_SUFFIXES}")
+    raise ValueError(
+        f"unknown target {spec!r}; built-in: {sorted(BUILTIN_TARGETS)}, station-<seed>, or a mesh file {MESH_SUFFIXES}"
+    )
 
 
 # ----------------------------------------------------------------------------- coverage mesh

@@ -30,13 +30,23 @@ class ViewpointAssignment:
     gain / (flight / speed + |speed u - v| / accel + 1 m / speed); unbounded it is gain / (flight + 1 m).
     """
 
-    def __init__(self, points: np.ndarray, n_envs: int, n_agents: int, reach: float, keep: float = KEEP,
-                 speed: float = np.inf, accel: float = np.inf) -> None:
+    def __init__(
+        self,
+        points: np.ndarray,
+        n_envs: int,
+        n_agents: int,
+        reach: float,
+        keep: float = KEEP,
+        speed: float = np.inf,
+        accel: float = np.inf,
+    ) -> None:
         self.points = np.asarray(points, dtype=np.float64)
         self.reach, self.keep = float(reach), float(keep)
         self.speed, self.accel = float(speed), float(accel)
         if np.isfinite(self.accel) and not (np.isfinite(self.speed) and self.speed > 0 and self.accel > 0):
-            raise ValueError(f"a bounded acceleration ({accel!r} m/s^2) needs a positive finite top speed, got {speed!r}")
+            raise ValueError(
+                f"a bounded acceleration ({accel!r} m/s^2) needs a positive finite top speed, got {speed!r}"
+            )
         self.target = np.full((n_envs, n_agents), -1, dtype=np.int64)
         """Each agent's viewpoint index, -1 where none is assigned."""
         self.offered = np.zeros((n_envs, n_agents))
@@ -47,8 +57,14 @@ class ViewpointAssignment:
         self.target[ids] = -1
         self.offered[ids] = 0.0
 
-    def update(self, goal: np.ndarray, gain: np.ndarray, flight: np.ndarray, active: np.ndarray | None = None,
-               velocity: np.ndarray | None = None) -> np.ndarray:
+    def update(
+        self,
+        goal: np.ndarray,
+        gain: np.ndarray,
+        flight: np.ndarray,
+        active: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Assign from goals [N, K, 3], each viewpoint's unseen gain [N, V] (m^2) and flight distances
         [N, K, V] (m, inf: unreachable); frozen agents (``active`` False) hold none; ``velocity`` [N, K, 3]: the
         goals' velocities, which a bounded ``accel`` needs. Returns :attr:`target`."""

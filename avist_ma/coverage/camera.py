@@ -39,15 +39,26 @@ class CameraConfig:
     """With a sun: a face shadowed by another part is not lit (one extra ray per candidate face)."""
 
     def __post_init__(self) -> None:
-        for key, lo, hi in (("hfov_deg", 0, 180), ("vfov_deg", 0, 180), ("max_incidence_deg", 0, 90), ("max_sun_incidence_deg", 0, 90)):
+        for key, lo, hi in (
+            ("hfov_deg", 0, 180),
+            ("vfov_deg", 0, 180),
+            ("max_incidence_deg", 0, 90),
+            ("max_sun_incidence_deg", 0, 90),
+        ):
             value = getattr(self, key)
             if not (np.isfinite(value) and lo < value <= hi) or (key.endswith("fov_deg") and value >= 180):
-                raise ValueError(f"camera.{key} must lie in ({lo}, {hi}{')' if key.endswith('fov_deg') else ']'}, got {value}")
+                raise ValueError(
+                    f"camera.{key} must lie in ({lo}, {hi}{')' if key.endswith('fov_deg') else ']'}, got {value}"
+                )
         if not (np.isfinite(self.range_min) and np.isfinite(self.range_max) and 0 <= self.range_min < self.range_max):
-            raise ValueError(f"camera range band must satisfy 0 <= range_min < range_max, got [{self.range_min}, {self.range_max}]")
+            raise ValueError(
+                f"camera range band must satisfy 0 <= range_min < range_max, got [{self.range_min}, {self.range_max}]"
+            )
         q = np.asarray(self.mount_quaternion, dtype=float)
         if q.shape != (4,) or not np.isfinite(q).all() or abs(np.linalg.norm(q) - 1) > 1e-6:
-            raise ValueError(f"camera.mount_quaternion must be a unit quaternion (w, x, y, z), got {self.mount_quaternion}")
+            raise ValueError(
+                f"camera.mount_quaternion must be a unit quaternion (w, x, y, z), got {self.mount_quaternion}"
+            )
         if np.asarray(self.mount_position, dtype=float).shape != (3,):
             raise ValueError(f"camera.mount_position must be 3 values in m, got {self.mount_position}")
         if self.sun_direction is not None:

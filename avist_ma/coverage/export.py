@@ -44,11 +44,13 @@ def export_ply(mesh: CoverageMesh, counts: np.ndarray, path: str | Path) -> Path
 
 
 HEATMAP_VIEWS = ((135.0, -30.0), (315.0, -30.0), (45.0, 40.0))
-"""(azimuth, elevation) in degrees of the heatmap's views (MuJoCo's sign: negative looks down): two from above, one from below."""
+"""(azimuth, elevation) in degrees of the heatmap's views (MuJoCo's sign: negative looks down): two from above, one from
+below."""
 
 
 def view_bins(counts: np.ndarray, bins: int = 8) -> tuple[np.ndarray, np.ndarray]:
-    """Views-per-face bins for the heatmap: each face's bin [F] (0 = unseen, b >= 1: ``edges[b - 1] <= count < edges[b]``)
+    """Views-per-face bins for the heatmap: each face's bin [F] (0 = unseen, b >= 1: ``edges[b - 1] <= count <
+    edges[b]``)
     and the integer bin edges (log-spaced from 1 to past the largest count)."""
     counts = np.asarray(counts)
     top = int(counts.max()) if counts.size else 0
@@ -57,8 +59,16 @@ def view_bins(counts: np.ndarray, bins: int = 8) -> tuple[np.ndarray, np.ndarray
     return np.minimum(key, len(edges) - 1), edges
 
 
-def heatmap_png(mesh: CoverageMesh, counts: np.ndarray, path: str | Path, width: int = 480, height: int = 400, bins: int = 8,
-                views=HEATMAP_VIEWS, title: str | None = None) -> Path:
+def heatmap_png(
+    mesh: CoverageMesh,
+    counts: np.ndarray,
+    path: str | Path,
+    width: int = 480,
+    height: int = 400,
+    bins: int = 8,
+    views=HEATMAP_VIEWS,
+    title: str | None = None,
+) -> Path:
     """The coverage mesh coloured by views per face from each of ``views`` (offscreen MuJoCo, lit), side by side
     with a colour bar of views per face; unseen faces in :data:`UNSEEN_RGB`. ``width`` x ``height`` per view.
 
@@ -81,11 +91,19 @@ def heatmap_png(mesh: CoverageMesh, counts: np.ndarray, path: str | Path, width:
     for i, (image, (azimuth, elevation)) in enumerate(zip(images, views)):
         ax = fig.add_subplot(grid[0, i])
         ax.imshow(image), ax.set_axis_off()
-        ax.set_title(f"azimuth {azimuth:.0f} deg, {abs(elevation):.0f} deg {'above' if elevation < 0 else 'below'}", fontsize=8)
-    bar = fig.colorbar(plt.cm.ScalarMappable(BoundaryNorm(edges, len(edges) - 1), ListedColormap(colours)),
-                       cax=fig.add_subplot(grid[0, -1]))
+        ax.set_title(
+            f"azimuth {azimuth:.0f} deg, {abs(elevation):.0f} deg {'above' if elevation < 0 else 'below'}", fontsize=8
+        )
+    bar = fig.colorbar(
+        plt.cm.ScalarMappable(BoundaryNorm(edges, len(edges) - 1), ListedColormap(colours)),
+        cax=fig.add_subplot(grid[0, -1]),
+    )
     bar.set_label("views per face", fontsize=8), bar.ax.tick_params(labelsize=7)
-    fig.legend(handles=[Patch(color=UNSEEN_RGB / 255.0, label=f"unseen ({(counts == 0).mean():.0%} of faces)")], loc="lower left", fontsize=8)
+    fig.legend(
+        handles=[Patch(color=UNSEEN_RGB / 255.0, label=f"unseen ({(counts == 0).mean():.0%} of faces)")],
+        loc="lower left",
+        fontsize=8,
+    )
     fig.suptitle(title or f"views per face: {(counts > 0).mean():.0%} of faces seen", fontsize=10)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -94,7 +112,9 @@ def heatmap_png(mesh: CoverageMesh, counts: np.ndarray, path: str | Path, width:
     return path
 
 
-def _render_bins(mesh: CoverageMesh, key: np.ndarray, palette: np.ndarray, views, width: int, height: int) -> list[np.ndarray]:
+def _render_bins(
+    mesh: CoverageMesh, key: np.ndarray, palette: np.ndarray, views, width: int, height: int
+) -> list[np.ndarray]:
     """One lit MuJoCo render [H, W, 3] per (azimuth, elevation) of the faces coloured ``palette[key]``."""
     import mujoco
 

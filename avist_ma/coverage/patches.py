@@ -48,7 +48,9 @@ class UnseenPatches:
         """Take the faces a coverage update saw for the first time off their patches' unseen area."""
         n, p = self.unseen_area.shape
         env, face = np.divmod(update.new_faces, self.n_faces)
-        self.unseen_area -= np.bincount(env * p + self.face_patch[face], weights=self.face_weight[face], minlength=n * p).reshape(n, p)
+        self.unseen_area -= np.bincount(
+            env * p + self.face_patch[face], weights=self.face_weight[face], minlength=n * p
+        ).reshape(n, p)
 
     @property
     def unseen_fraction(self) -> np.ndarray:
@@ -77,17 +79,27 @@ def _nearest_open_patches(pos, rotation, centres, unseen_fraction, out):
                 best, best_d2 = -1, np.inf
                 for p in range(centres.shape[0]):
                     if unseen_fraction[i, p] > 1e-9 and not taken[p]:
-                        d0, d1, d2 = centres[p, 0] - pos[i, a, 0], centres[p, 1] - pos[i, a, 1], centres[p, 2] - pos[i, a, 2]
+                        d0, d1, d2 = (
+                            centres[p, 0] - pos[i, a, 0],
+                            centres[p, 1] - pos[i, a, 1],
+                            centres[p, 2] - pos[i, a, 2],
+                        )
                         dist2 = d0 * d0 + d1 * d1 + d2 * d2
                         if dist2 < best_d2:
                             best, best_d2 = p, dist2
                 if best < 0:
                     break
                 taken[best] = True
-                d0, d1, d2 = centres[best, 0] - pos[i, a, 0], centres[best, 1] - pos[i, a, 1], centres[best, 2] - pos[i, a, 2]
+                d0, d1, d2 = (
+                    centres[best, 0] - pos[i, a, 0],
+                    centres[best, 1] - pos[i, a, 1],
+                    centres[best, 2] - pos[i, a, 2],
+                )
                 dist = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
                 size = max(dist, 1e-9)
                 u0, u1, u2 = d0 / size, d1 / size, d2 / size
                 for c in range(3):
-                    out[i, a, slot, c] = rotation[i, a, 0, c] * u0 + rotation[i, a, 1, c] * u1 + rotation[i, a, 2, c] * u2
+                    out[i, a, slot, c] = (
+                        rotation[i, a, 0, c] * u0 + rotation[i, a, 1, c] * u1 + rotation[i, a, 2, c] * u2
+                    )
                 out[i, a, slot, 3], out[i, a, slot, 4] = dist, unseen_fraction[i, best]

@@ -62,7 +62,14 @@ class CoverageUpdate:
 class CoverageTracker:
     """Seen-face state of N envs x K cameras over one target."""
 
-    def __init__(self, n_envs: int, n_agents: int, target: Target, config: CoverageConfig = CoverageConfig(), cache_dir: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        n_envs: int,
+        n_agents: int,
+        target: Target,
+        config: CoverageConfig = CoverageConfig(),
+        cache_dir: str | Path | None = None,
+    ) -> None:
         self.n_envs, self.n_agents, self.config = n_envs, n_agents, config
         self.mesh = coverage_mesh(target, config.max_edge)
         self.visibility = Visibility(self.mesh, target.mesh, config.camera)
@@ -96,7 +103,9 @@ class CoverageTracker:
         """Seen reachable area / reachable area, [N]."""
         return self._seen_reachable_area / self.reachable_area
 
-    def update(self, position: np.ndarray, quaternion: np.ndarray, time: np.ndarray, active: np.ndarray | None = None) -> CoverageUpdate:
+    def update(
+        self, position: np.ndarray, quaternion: np.ndarray, time: np.ndarray, active: np.ndarray | None = None
+    ) -> CoverageUpdate:
         """Look through every active camera (agents at ``position`` [N, K, 3], ``quaternion``
         [N, K, 4]); ``time`` [N] s stamps milestones; ``active`` [N, K] masks cameras off."""
         n, k = self.n_envs, self.n_agents
@@ -105,9 +114,11 @@ class CoverageTracker:
         cams = None if active is None or np.all(active) else np.flatnonzero(np.asarray(active, dtype=bool).reshape(-1))
         keep = None
         if not self.config.count_views:
+
             def keep(c, f):  # only faces this env has not seen yet need a ray
                 c = c if cams is None else cams[c]
                 return ~self.seen[c // k, f]
+
         if cams is None:
             cam_idx, face_idx = self.visibility.visible(cam_pos, cam_rot, keep)
         else:
@@ -144,13 +155,23 @@ class CoverageTracker:
         self.redundant_views += redundant
 
         reached = self.coverage_reachable()[:, None] >= np.asarray(self.config.milestones)[None] - 1e-12
-        self.milestone_time = np.where(reached & np.isnan(self.milestone_time), np.asarray(time, dtype=float)[:, None], self.milestone_time)
+        self.milestone_time = np.where(
+            reached & np.isnan(self.milestone_time), np.asarray(time, dtype=float)[:, None], self.milestone_time
+        )
         return CoverageUpdate(new_area.sum(axis=1) / self.total_area, new_area, views, np.concatenate(new_flat))
 
     def reset(self, env_ids) -> None:
         """Forget everything seen in the given envs."""
-        state = (self.seen, self.first_seer, self.view_count, self.agent_area, self.redundant_views, self.milestone_time,
-                 self._seen_area, self._seen_reachable_area)
+        state = (
+            self.seen,
+            self.first_seer,
+            self.view_count,
+            self.agent_area,
+            self.redundant_views,
+            self.milestone_time,
+            self._seen_area,
+            self._seen_reachable_area,
+        )
         for arr in state:
             arr[env_ids] = np.nan if arr is self.milestone_time else 0
         self.first_seer[env_ids] = -1

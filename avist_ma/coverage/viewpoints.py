@@ -1,4 +1,5 @@
-"""Candidate inspection viewpoints: points off the surface, the faces each one's camera would see, and what is left to see from each.
+"""Candidate inspection viewpoints: points off the surface, the faces each one's camera would see, and what is left to
+see from each.
 
 Built once per target (the visibility of V cameras, one ray cast); afterwards the unseen reachable
 area each viewpoint offers is a sum over its visible faces (a compiled loop over a CSR list,
@@ -31,8 +32,15 @@ ROUTE_HOPS = 6
 class Viewpoints:
     """V viewpoints [V, 3] m (target frame) with the reachable faces their cameras see."""
 
-    def __init__(self, tracker: CoverageTracker, points: np.ndarray, cam_pos: np.ndarray, cam_rot: np.ndarray,
-                 field: SignedDistanceField | None = None, clearance: float = 0.0) -> None:
+    def __init__(
+        self,
+        tracker: CoverageTracker,
+        points: np.ndarray,
+        cam_pos: np.ndarray,
+        cam_rot: np.ndarray,
+        field: SignedDistanceField | None = None,
+        clearance: float = 0.0,
+    ) -> None:
         cam_idx, face_idx = tracker.visibility.visible(cam_pos, cam_rot)
         weight = tracker.mesh.areas * tracker.reachable
         keep = weight[face_idx] > 0  # an unreachable face is never counted: drop it once here
@@ -49,7 +57,8 @@ class Viewpoints:
         self.view_area = self.gain(np.zeros((1, len(weight)), dtype=bool))[0]
         """Reachable area each viewpoint's camera sees [V], m^2."""
         self.field, self.clearance = field, float(clearance)
-        """With a field: routes between viewpoints keep ``clearance`` from the target (flight distances, not straight lines)."""
+        """With a field: routes between viewpoints keep ``clearance`` from the target (flight distances, not straight
+        lines)."""
         if field is not None:
             self._build_routes()
 
@@ -88,9 +97,13 @@ class Viewpoints:
             return direct, np.full(origin.shape[:-1], -1, dtype=np.int64)
         e = min(ANCHOR_CANDIDATES, len(self.points))
         nearest = np.argpartition(direct, e - 1, axis=-1)[..., :e]
-        nearest = np.take_along_axis(nearest, np.argsort(np.take_along_axis(direct, nearest, -1), axis=-1, kind="stable"), -1)
+        nearest = np.take_along_axis(
+            nearest, np.argsort(np.take_along_axis(direct, nearest, -1), axis=-1, kind="stable"), -1
+        )
         clear = self.field.segments_clear(origin[..., None, :], self.points[nearest], self.clearance)
-        anchor = np.take_along_axis(nearest, clear.argmax(-1)[..., None], -1)[..., 0]  # argmax: the first clear (0 if none)
+        anchor = np.take_along_axis(nearest, clear.argmax(-1)[..., None], -1)[
+            ..., 0
+        ]  # argmax: the first clear (0 if none)
         lengths = np.take_along_axis(direct, anchor[..., None], -1) + self.route_length[anchor]
         return lengths, anchor
 
@@ -103,21 +116,33 @@ class Viewpoints:
         if self.field is None:
             return self.points[target]
         anchor = np.broadcast_to(anchor, target.shape)
-        nodes = _route_prefix(self.predecessor, anchor.reshape(-1), target.reshape(-1), ROUTE_HOPS).reshape(target.shape + (ROUTE_HOPS,))
-        clear = self.field.segments_clear(np.asarray(origin, dtype=np.float64)[..., None, :], self.points[np.maximum(nodes, 0)], self.clearance)
+        nodes = _route_prefix(self.predecessor, anchor.reshape(-1), target.reshape(-1), ROUTE_HOPS).reshape(
+            target.shape + (ROUTE_HOPS,)
+        )
+        clear = self.field.segments_clear(
+            np.asarray(origin, dtype=np.float64)[..., None, :], self.points[np.maximum(nodes, 0)], self.clearance
+        )
         clear &= nodes >= 0
         clear[..., 0] = True  # the anchor: the route's start even where nothing is clear
         farthest = ROUTE_HOPS - 1 - clear[..., ::-1].argmax(-1)
         return self.points[np.take_along_axis(nodes, farthest[..., None], -1)[..., 0]]
 
-    def best(self, origin: np.ndarray, gain: np.ndarray, count: int, own_share: bool = False,
-             routes: tuple[np.ndarray, np.ndarray] | None = None, first: np.ndarray | None = None) -> np.ndarray:
+    def best(
+        self,
+        origin: np.ndarray,
+        gain: np.ndarray,
+        count: int,
+        own_share: bool = False,
+        routes: tuple[np.ndarray, np.ndarray] | None = None,
+        first: np.ndarray | None = None,
+    ) -> np.ndarray:
         """For each agent the ``count`` viewpoints with the most unseen area per metre of flight from
         ``origin`` [N, K, 3] (gain / (distance + 1 m)), best first: the direction of the next waypoint
         on the route (target frame), the route's length (m) and the share of the reachable area it
         would add (``own_share``: the unseen share of its own view), [N, K, 5 * count] (zeros past the
         reachable viewpoints with anything left to see). ``routes``: :meth:`routes_from` of ``origin``, if at hand.
-        ``first`` [N, K]: a viewpoint index per agent (-1: none) put first where it is reachable with anything left to see."""
+        ``first`` [N, K]: a viewpoint index per agent (-1: none) put first where it is reachable with anything left to
+        see."""
         origin = np.asarray(origin, dtype=np.float64)
         n, k = origin.shape[:2]
         lengths, anchor = self.routes_from(origin) if routes is None else routes
@@ -154,7 +179,8 @@ def _gains(seen, indptr, faces, weight, out):
 
 @numba.njit(cache=True)
 def _route_prefix(predecessor, anchor, target, hops):
-    """The first ``hops`` viewpoints of each shortest route ``anchor[m]`` -> ``target[m]``, [M, hops] (-1 past its end)."""
+    """The first ``hops`` viewpoints of each shortest route ``anchor[m]`` -> ``target[m]``, [M, hops] (-1 past its
+    end)."""
     out = np.full((anchor.shape[0], hops), -1, dtype=np.int64)
     for m in range(anchor.shape[0]):
         node = anchor[m]

@@ -166,7 +166,14 @@ class Visibility:
         n_cam = len(cam_pos)
         a, b = np.deg2rad(cam.hfov_deg) / 2, np.deg2rad(cam.vfov_deg) / 2
         # inward normals of the four side planes of the view frustum, camera frame
-        planes = np.array([[np.sin(a), -np.cos(a), 0], [np.sin(a), np.cos(a), 0], [np.sin(b), 0, -np.cos(b)], [np.sin(b), 0, np.cos(b)]])
+        planes = np.array(
+            [
+                [np.sin(a), -np.cos(a), 0],
+                [np.sin(a), np.cos(a), 0],
+                [np.sin(b), 0, -np.cos(b)],
+                [np.sin(b), 0, np.cos(b)],
+            ]
+        )
         planes_world = (cam_rot @ planes.T).transpose(0, 2, 1).reshape(-1, 3)  # [M * 4, 3]
 
         # stage 1: cameras x patches, conservative sphere and normal-cone bounds. Range and
@@ -188,7 +195,9 @@ class Visibility:
         # angle between the view ray (patch -> camera) and the patch axis, less the sphere's spread and the normal cone
         cos_facing = ((p32 @ self._patch_axis32.T)[cam_idx, patch_idx] - self._patch_axis_dot[patch_idx]) / dist
         spread = np.where(dist > rp, np.arcsin(np.clip(rp / dist, 0.0, 1.0)), np.pi)
-        facing = np.arccos(np.clip(cos_facing, -1.0, 1.0)) - spread - self.patch_cone[patch_idx] <= np.deg2rad(cam.max_incidence_deg)
+        facing = np.arccos(np.clip(cos_facing, -1.0, 1.0)) - spread - self.patch_cone[patch_idx] <= np.deg2rad(
+            cam.max_incidence_deg
+        )
         cam_idx, patch_idx = cam_idx[facing], patch_idx[facing]
 
         # stage 2: the faces of the surviving patches, tested exactly (one thread: the arrays
@@ -248,7 +257,9 @@ def reachable_faces(
     from it. The face is reachable when an admissible viewpoint's ray to its centroid is
     clear (such a camera, aimed at the face, has it at the centre of its view).
     """
-    key_src = json.dumps([1, target.content_hash, mesh.max_edge, len(mesh.faces), asdict(camera), target.standoff, directions_per_face])
+    key_src = json.dumps(
+        [1, target.content_hash, mesh.max_edge, len(mesh.faces), asdict(camera), target.standoff, directions_per_face]
+    )
     key = hashlib.sha256(key_src.encode()).hexdigest()[:32]
     path = Path(cache_dir if cache_dir is not None else default_cache_dir()) / "reachable" / f"{target.name}-{key}.npy"
     if path.is_file():
@@ -262,7 +273,9 @@ def reachable_faces(
     near = max(target.standoff, camera.range_min)
     far = camera.range_max
     if near > far:
-        raise ValueError(f"standoff {target.standoff} m lies beyond the camera's range_max {far} m: nothing is reachable")
+        raise ValueError(
+            f"standoff {target.standoff} m lies beyond the camera's range_max {far} m: nothing is reachable"
+        )
     distances = np.array([near, 0.5 * (near + far)]) if far > near else np.array([near])
     tilt = 0.9 * np.deg2rad(camera.max_incidence_deg)
     n = mesh.normals

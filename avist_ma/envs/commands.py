@@ -10,7 +10,6 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-
 PATTERNS = ("circle", "rectangle", "capsule", "lemniscate", "lissajous", "spiral")
 """Fixed trajectory patterns (planar in a local frame, then placed in 3D)."""
 
@@ -133,7 +132,9 @@ class PathGoals:
         self.attribute = np.zeros_like(self.points)
         """A per-point vector [N, K, M, 3] interpolated with the goal (e.g. a precomputed look direction)."""
 
-    def set(self, env_ids, points: np.ndarray, length: np.ndarray, phase: np.ndarray, attribute: np.ndarray | None = None) -> None:
+    def set(
+        self, env_ids, points: np.ndarray, length: np.ndarray, phase: np.ndarray, attribute: np.ndarray | None = None
+    ) -> None:
         self.points[env_ids], self.length[env_ids], self.phase[env_ids] = points, length, phase
         if attribute is not None:
             self.attribute[env_ids] = attribute
@@ -142,9 +143,22 @@ class PathGoals:
         """Goal positions and unit tangents [N, K, 3] at each env's ``time`` [N] s (and the
         interpolated attribute, with ``with_attribute``)."""
         n, k, m = self.points.shape[:3]
-        position, tangent, attribute = np.empty((n, k, 3)), np.empty((n, k, 3)), np.empty((n, k, 3) if with_attribute else (0, 0, 3))
-        _sample_paths(self.points, self.length, self.phase, self.speed, np.ascontiguousarray(np.broadcast_to(np.asarray(time, dtype=np.float64), (n,))),
-                      self.attribute, position, tangent, attribute)
+        position, tangent, attribute = (
+            np.empty((n, k, 3)),
+            np.empty((n, k, 3)),
+            np.empty((n, k, 3) if with_attribute else (0, 0, 3)),
+        )
+        _sample_paths(
+            self.points,
+            self.length,
+            self.phase,
+            self.speed,
+            np.ascontiguousarray(np.broadcast_to(np.asarray(time, dtype=np.float64), (n,))),
+            self.attribute,
+            position,
+            tangent,
+            attribute,
+        )
         return (position, tangent, attribute) if with_attribute else (position, tangent)
 
 
@@ -161,11 +175,17 @@ def _sample_paths(points, length, phase, speed, time, attribute, position, tange
             i0 = int(np.floor(f)) % m
             i1 = (i0 + 1) % m
             w = f - np.floor(f)
-            t0, t1, t2 = points[i, j, i1, 0] - points[i, j, i0, 0], points[i, j, i1, 1] - points[i, j, i0, 1], points[i, j, i1, 2] - points[i, j, i0, 2]
+            t0, t1, t2 = (
+                points[i, j, i1, 0] - points[i, j, i0, 0],
+                points[i, j, i1, 1] - points[i, j, i0, 1],
+                points[i, j, i1, 2] - points[i, j, i0, 2],
+            )
             for c in range(3):
                 position[i, j, c] = points[i, j, i0, c] + (points[i, j, i1, c] - points[i, j, i0, c]) * w
                 if attribute_out.shape[0]:
-                    attribute_out[i, j, c] = attribute[i, j, i0, c] + (attribute[i, j, i1, c] - attribute[i, j, i0, c]) * w
+                    attribute_out[i, j, c] = (
+                        attribute[i, j, i0, c] + (attribute[i, j, i1, c] - attribute[i, j, i0, c]) * w
+                    )
             size = max(np.sqrt(t0 * t0 + t1 * t1 + t2 * t2), 1e-12)
             tangent[i, j, 0], tangent[i, j, 1], tangent[i, j, 2] = t0 / size, t1 / size, t2 / size
 
@@ -200,11 +220,18 @@ class RandomWalkGoals:
     range per env (the env's curriculum and per-episode speed factor).
     """
 
-    def __init__(self, n_envs: int, n_agents: int, step_range=(0.01, 0.1), step_smoothing=0.8, heading_smoothing=0.96, bound=50.0) -> None:
+    def __init__(
+        self, n_envs: int, n_agents: int, step_range=(0.01, 0.1), step_smoothing=0.8, heading_smoothing=0.96, bound=50.0
+    ) -> None:
         self.position = np.zeros((n_envs, n_agents, 3))
         self.heading = np.tile([1.0, 0.0, 0.0], (n_envs, n_agents, 1))
         self.step = np.full((n_envs, n_agents), np.mean(step_range))
-        self.step_range, self.step_smoothing, self.heading_smoothing, self.bound = step_range, step_smoothing, heading_smoothing, bound
+        self.step_range, self.step_smoothing, self.heading_smoothing, self.bound = (
+            step_range,
+            step_smoothing,
+            heading_smoothing,
+            bound,
+        )
         self._bound = np.full((n_envs, n_agents), -np.inf)  # lower bounds of the goals' clearance
         self._bound_at = np.zeros((n_envs, n_agents, 3))
 
@@ -217,7 +244,9 @@ class RandomWalkGoals:
     def step_range(self, value) -> None:
         n = self.step.shape[0]
         self._step_range = value
-        self._lo, self._hi = (np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=np.float64), (n, 1))[:, 0]) for x in value)
+        self._lo, self._hi = (
+            np.ascontiguousarray(np.broadcast_to(np.asarray(x, dtype=np.float64), (n, 1))[:, 0]) for x in value
+        )
 
     def forget(self, env_ids) -> None:
         """Drop the clearance bounds of envs whose goals jumped (a reset)."""
@@ -234,9 +263,23 @@ class RandomWalkGoals:
         can batch that query with others."""
         n, k = self.step.shape
         h, nxt, near = np.empty((n, k, 3)), np.empty((n, k, 3)), np.zeros((n, k), dtype=np.bool_)
-        _walk_propose(np.ascontiguousarray(noise, dtype=np.float64), self.position, self.heading, self.step, self._lo, self._hi,
-                      self.step_smoothing, self.heading_smoothing, self.bound, self._bound, self._bound_at,
-                      -np.inf if standoff is None else standoff + 1.0, h, nxt, near)
+        _walk_propose(
+            np.ascontiguousarray(noise, dtype=np.float64),
+            self.position,
+            self.heading,
+            self.step,
+            self._lo,
+            self._hi,
+            self.step_smoothing,
+            self.heading_smoothing,
+            self.bound,
+            self._bound,
+            self._bound_at,
+            -np.inf if standoff is None else standoff + 1.0,
+            h,
+            nxt,
+            near,
+        )
         if standoff is None:
             self._near = None
             return h, None
@@ -255,7 +298,23 @@ class RandomWalkGoals:
 
 
 @numba.njit(cache=True)
-def _walk_propose(noise, position, heading, step, lo, hi, step_smoothing, heading_smoothing, box, bound, bound_at, near_within, h, nxt, near):
+def _walk_propose(
+    noise,
+    position,
+    heading,
+    step,
+    lo,
+    hi,
+    step_smoothing,
+    heading_smoothing,
+    box,
+    bound,
+    bound_at,
+    near_within,
+    h,
+    nxt,
+    near,
+):
     """The smoothed step (``step`` in place) and heading (into ``h``) of every goal, reflected off the
     box; with a field (``near_within`` finite) the next points and which of them need the field:
     distance is 1-Lipschitz, so a bound taken earlier, less the distance moved since, still bounds it."""

@@ -28,7 +28,7 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 """The Hydra configs, shipped inside the package."""
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def task_defaults(task: str) -> dict:
     """The ``env`` block of ``configs/task/<task>.yaml``: the task's reward weights and parameters live there only."""
     with open(CONFIG_DIR / "task" / f"{task}.yaml") as fh:
@@ -152,7 +152,8 @@ class InspectorConfig:
     0.25, and 0.5 with init_std 0.2, one-seed 12-min screens under ``max_accel=0.005``, it kept the most of greedy's
     Gateway coverage: 0.962, docs/results.md)."""
     reward: dict[str, float] | None = None
-    """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s ``env.inspector.reward``."""
+    """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s
+    ``env.inspector.reward``."""
     greedy: GreedyConfig = field(default_factory=GreedyConfig)
     """How the greedy inspector plans (``policy=greedy``, ``residual=greedy``)."""
 
@@ -207,7 +208,8 @@ class EnvConfig:
     """``track``: follow goals; ``inspect``: tracking + safety + team coverage."""
     n_agents: int = 4
     morphologies: tuple[str | dict, ...] = ("1U", "3U", "6U", "12U")
-    """Morphology set (names, or mappings of Morphology fields for custom craft): agent k gets entry k mod len (``morphology_draw="cycle"``) or a random entry per reset."""
+    """Morphology set (names, or mappings of Morphology fields for custom craft): agent k gets entry k mod len
+    (``morphology_draw="cycle"``) or a random entry per reset."""
     morphology_draw: str = "cycle"
     target: str | None = None
     """Built-in target name or mesh file; None: free space (track only). Inspect defaults to ``gateway``."""
@@ -344,7 +346,7 @@ class EnvConfig:
         if unknown:
             bad("reward_params", self.reward_params, f"keys among {allowed} (unknown: {unknown})")
         try:
-            self.resolved_reward_params
+            self.resolved_reward_params  # noqa: B018 (validates the merged parameters)
         except ValueError as exc:
             raise ValueError(f"reward_params.{exc}") from None
 

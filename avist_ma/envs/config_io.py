@@ -15,6 +15,7 @@ import typing
 from collections.abc import Mapping
 from typing import Any
 
+
 def _options(hint) -> tuple:
     """The alternatives of a union hint (``float | None`` -> (float, NoneType)), or the hint alone."""
     if isinstance(hint, types.UnionType) or typing.get_origin(hint) is typing.Union:
@@ -40,7 +41,9 @@ def _describe(hint) -> str:
         elif typing.get_origin(t) is tuple:
             args = typing.get_args(t)
             inner = _describe(args[0])
-            names.append(f"a list of {inner}" if len(args) == 2 and args[1] is Ellipsis else f"a list of {len(args)} x {inner}")
+            names.append(
+                f"a list of {inner}" if len(args) == 2 and args[1] is Ellipsis else f"a list of {len(args)} x {inner}"
+            )
         elif t is dict:
             names.append("a section")
         elif typing.get_origin(t) is dict:
@@ -94,7 +97,9 @@ def _convert(value, hint, key: str):
 def _convert_one(value, t, key: str):
     if dataclasses.is_dataclass(t):
         if not isinstance(value, Mapping):
-            raise ValueError(f"{key}={value!r} is invalid; expected a section of {t.__name__} fields (key: value lines)")
+            raise ValueError(
+                f"{key}={value!r} is invalid; expected a section of {t.__name__} fields (key: value lines)"
+            )
         return build(t, value, key)
     if t is bool:
         if not isinstance(value, bool):
@@ -156,7 +161,7 @@ def _with_path(message: str, path: str, names: list[str]) -> str:
         return message
     section = path.rsplit(".", 1)[-1]
     if message.startswith(section + "."):
-        message = message[len(section) + 1:]
+        message = message[len(section) + 1 :]
     first = message.split("=", 1)[0].split(" ", 1)[0].split("[", 1)[0].split(".", 1)[0]
     return f"{path}.{message}" if first in names else f"{path}: {message}"
 

@@ -59,7 +59,13 @@ class StepResult:
 class BatchedEnv:
     """Track or inspect, batched; see :class:`EnvConfig`."""
 
-    def __init__(self, config: EnvConfig = EnvConfig(), n_envs: int = 1, seed: int | None = 0, cache_dir: str | Path | None = None) -> None:
+    def __init__(
+        self,
+        config: EnvConfig = EnvConfig(),
+        n_envs: int = 1,
+        seed: int | None = 0,
+        cache_dir: str | Path | None = None,
+    ) -> None:
         if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
             raise ValueError(f"n_envs={n_envs!r} is invalid; expected an integer >= 1")
         self.config = config
@@ -84,19 +90,24 @@ class BatchedEnv:
 
         target_name = config.resolved_target
         self.target = get_target(target_name) if target_name is not None else None
-        self.field = SignedDistanceField.for_target(self.target, config.sdf, cache_dir) if self.target is not None else None
+        self.field = (
+            SignedDistanceField.for_target(self.target, config.sdf, cache_dir) if self.target is not None else None
+        )
         self.standoff = self.target.standoff if self.target is not None else 0.0
         self.checker = CollisionChecker(self.target, self.field, margin=config.safety_margin)
         self.clearance = ClearanceMonitor(self.checker, self.field, n, k, config.safety_margin, query_all=self.inspect)
         self.monitor = CollisionMonitor(n, k)
         self.safety = SafetyFilter(config.safety)
         self.keep_in = None
-        """The flight zone's (low, high) corners [3] the safety filter keeps every craft's centre in (``safety.keep_in``),
+        """The flight zone's (low, high) corners [3] the safety filter keeps every craft's centre in
+        (``safety.keep_in``),
         or None: set by a level that bounds where its goals go (the inspector's ``max_range``)."""
         self.coverage = CoverageTracker(n, k, self.target, config.coverage, cache_dir) if self.inspect else None
         self.patches = UnseenPatches(self.coverage, config.unseen_patches) if self.inspect else None
         self._coverage_every = config.coverage.interval_steps(self.world.control_dt)
-        self.goals = GoalPlanner(config, n, self.target, self.field, max(m.circumradius for m in self._morph_set), self.world.control_dt)
+        self.goals = GoalPlanner(
+            config, n, self.target, self.field, max(m.circumradius for m in self._morph_set), self.world.control_dt
+        )
 
         self.active = np.ones((n, k), dtype=bool)
         """Agents still flying (False: frozen after a collision, ``collision="freeze"``)."""
@@ -151,7 +162,9 @@ class BatchedEnv:
     # ------------------------------------------------------------------ seeding and reset
     def _seed_envs(self, seed) -> None:
         seqs = env_seed_sequences(seed, self.n_envs)
-        children = [s.spawn(2) for s in seqs]  # per env: one child for the physics world (pushes, faults), one for spawns and goals
+        children = [
+            s.spawn(2) for s in seqs
+        ]  # per env: one child for the physics world (pushes, faults), one for spawns and goals
         self._world_rngs = [np.random.default_rng(c[0]) for c in children]
         self._rngs = [np.random.default_rng(c[1]) for c in children]
 
@@ -168,7 +181,10 @@ class BatchedEnv:
             return self.observe()
         teams = None
         if self.config.morphology_draw == "random":
-            teams = [[self._morph_set[j] for j in self._rngs[i].integers(0, len(self._morph_set), self.n_agents)] for i in ids]
+            teams = [
+                [self._morph_set[j] for j in self._rngs[i].integers(0, len(self._morph_set), self.n_agents)]
+                for i in ids
+            ]
         self.world.reset(ids, morphologies=teams)
         self.camera_on[ids] = True
         self.safety_interventions[ids] = 0
@@ -212,7 +228,9 @@ class BatchedEnv:
         """Every agent's goal at once (``goal=learned``: the inspector's decision level sets them each step):
         position [N, K, 3] m, body-to-world attitude [N, K, 3, 3], velocity [N, K, 3] m/s."""
         if not self.goals.learned:
-            raise ValueError(f"set_goals is for goal=learned (this env's goals are {self.goals.kind!r}); use set_goal to hold one")
+            raise ValueError(
+                f"set_goals is for goal=learned (this env's goals are {self.goals.kind!r}); use set_goal to hold one"
+            )
         self.goals.hold_all(position, rotation, velocity)
         self._goal_error_cache = None
 
@@ -237,7 +255,9 @@ class BatchedEnv:
     # ------------------------------------------------------------------ step
     def step(self, action: np.ndarray) -> StepResult:
         """Advance every env by one control step under actions [N, K, 8] in [-1, 1]."""
-        with single_threaded_blas():  # threaded products (coverage culling, patch distances) would slow the physics: sim/threads.py
+        with (
+            single_threaded_blas()
+        ):  # threaded products (coverage culling, patch distances) would slow the physics: sim/threads.py
             return self._step(action)
 
     def _step(self, action: np.ndarray) -> StepResult:
@@ -247,7 +267,9 @@ class BatchedEnv:
         command = action if all_active else np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
         if self.config.safety.enabled:
             normal = self.clearance.target_normal(self.world)
-            command, self.safety_intervened = self.safety.apply(self.world, command, self.status.target_distance, normal, self.keep_in)
+            command, self.safety_intervened = self.safety.apply(
+                self.world, command, self.status.target_distance, normal, self.keep_in
+            )
             self.safety_interventions += self.safety_intervened
         self.world.advance(command)  # checked above
         if not all_active:
@@ -273,13 +295,20 @@ class BatchedEnv:
 
         terminated = newly.copy()
         truncated = np.repeat((self.world.step_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
-        info = {"reward_terms": components, "collided": newly, "active": self.active.copy(), "goal_distance": self.goal_distance}
+        info = {
+            "reward_terms": components,
+            "collided": newly,
+            "active": self.active.copy(),
+            "goal_distance": self.goal_distance,
+        }
         if self.coverage is not None:
             info["coverage"] = self.coverage.coverage()
             info["coverage_reachable"] = self.coverage.coverage_reachable()
 
         # what a collided agent saw before it respawns (or its env resets): the last frame of its stream
-        before = self.observe() if self.config.auto_reset and newly.any() and self.config.collision != "freeze" else None
+        before = (
+            self.observe() if self.config.auto_reset and newly.any() and self.config.collision != "freeze" else None
+        )
         self._handle_collisions(newly)
         done_envs = truncated[:, 0] | (~self.active).all(axis=1)
         observation = self.observe()
@@ -287,7 +316,11 @@ class BatchedEnv:
         if self.config.auto_reset:
             final = observation.copy()
             if before is not None:
-                ended = np.repeat(newly.any(axis=1, keepdims=True), self.n_agents, axis=1) if self.config.collision == "reset_env" else newly
+                ended = (
+                    np.repeat(newly.any(axis=1, keepdims=True), self.n_agents, axis=1)
+                    if self.config.collision == "reset_env"
+                    else newly
+                )
                 final[ended] = before[ended]
             info["final_observation"] = final
             if done_envs.any():
@@ -303,16 +336,35 @@ class BatchedEnv:
             new_area = np.zeros(self.n_envs)
             due = self.world.step_count % self._coverage_every == 0
             if due.any():
-                upd = self.coverage.update(self.world.position, self.world.quaternion, self.world.time, active=self.active & self.camera_on & due[:, None])
+                upd = self.coverage.update(
+                    self.world.position,
+                    self.world.quaternion,
+                    self.world.time,
+                    active=self.active & self.camera_on & due[:, None],
+                )
                 new_area = upd.new_area_fraction
                 self.patches.update(upd)
-        return rewards.RewardInputs(self.reward_params, action, self.world.thrust_fraction, self.previous_thrust, offset, rel,
-                                    self.world.angular_velocity_body, self.status.target_distance, self.status.agent_distance,
-                                    self.config.safety_margin, collided, new_area)
+        return rewards.RewardInputs(
+            self.reward_params,
+            action,
+            self.world.thrust_fraction,
+            self.previous_thrust,
+            offset,
+            rel,
+            self.world.angular_velocity_body,
+            self.status.target_distance,
+            self.status.agent_distance,
+            self.config.safety_margin,
+            collided,
+            new_area,
+        )
 
     def _goal_error(self) -> tuple[np.ndarray, np.ndarray]:
-        """Goal offset [N, K, 3] and goal attitude [N, K, 3, 3] in the body frame (and the distance, m, in ``goal_distance``)."""
-        offset, rel, self.goal_distance = terms.goal_error(self._rotation, self.world.position, self.goals.position, self.goals.rotation)
+        """Goal offset [N, K, 3] and goal attitude [N, K, 3, 3] in the body frame (and the distance, m, in
+        ``goal_distance``)."""
+        offset, rel, self.goal_distance = terms.goal_error(
+            self._rotation, self.world.position, self.goals.position, self.goals.rotation
+        )
         return offset, rel
 
     # ------------------------------------------------------------------ collisions
@@ -355,15 +407,27 @@ class BatchedEnv:
         w, rotation = self.world, self._rotation
         cached, self._goal_error_cache = self._goal_error_cache, None
         offset, rel = cached if cached is not None else self._goal_error()
-        parts = [terms.tracking_observation(self.previous_action, terms.to_body(rotation, w.linear_velocity), w.angular_velocity_body, offset, rel)]
+        parts = [
+            terms.tracking_observation(
+                self.previous_action, terms.to_body(rotation, w.linear_velocity), w.angular_velocity_body, offset, rel
+            )
+        ]
         if self.config.observe_goal_velocity:
             parts.append(terms.to_body(rotation, self.goals.velocity))
         if self.inspect:
             n, k = self.n_envs, self.n_agents
-            surface = np.concatenate([self.clearance.surface_distance[..., None], terms.to_body(rotation, -self.clearance.surface_normal)], axis=-1)
+            surface = np.concatenate(
+                [self.clearance.surface_distance[..., None], terms.to_body(rotation, -self.clearance.surface_normal)],
+                axis=-1,
+            )
             mates = terms.nearest_teammates(w.position, w.linear_velocity, rotation, self.active, self.config.neighbors)
             progress = np.repeat(self.coverage.coverage_reachable()[:, None, None], k, axis=1)
-            parts.append(np.concatenate([surface, mates.reshape(n, k, -1), progress, self.patches.nearest_open(w.position, rotation)], axis=-1))
+            parts.append(
+                np.concatenate(
+                    [surface, mates.reshape(n, k, -1), progress, self.patches.nearest_open(w.position, rotation)],
+                    axis=-1,
+                )
+            )
         obs = np.concatenate(parts, axis=-1, dtype=np.float32) if len(parts) > 1 else parts[0]
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 

@@ -39,14 +39,26 @@ def load_config(overrides: list[str] = (), config_dir: str | Path | None = None)
     return OmegaConf.to_container(cfg, resolve=True)
 
 
-def make(overrides: list[str] = (), adapter: str | None = None, n_envs: int | None = None, seed: int | None = None, config_dir=None, **env_fields):
+def make(
+    overrides: list[str] = (),
+    adapter: str | None = None,
+    n_envs: int | None = None,
+    seed: int | None = None,
+    config_dir=None,
+    **env_fields,
+):
     """Build an env: ``batched`` (BatchedEnv), ``pettingzoo``, ``gymnasium`` or ``rsl_rl``."""
     if "task" in env_fields and not any(o.startswith("task=") for o in overrides):
-        overrides = [f"task={env_fields['task']}", *overrides]  # the task's own YAML: its goals, episode length, reward weights
+        overrides = [
+            f"task={env_fields['task']}",
+            *overrides,
+        ]  # the task's own YAML: its goals, episode length, reward weights
     cfg = load_config(overrides, config_dir)
     env_dict = dict(cfg.get("env") or {})
     for key, value in env_fields.items():  # keyword sections merge onto the YAML's, as an override would
-        env_dict[key] = {**env_dict[key], **value} if isinstance(value, dict) and isinstance(env_dict.get(key), dict) else value
+        env_dict[key] = (
+            {**env_dict[key], **value} if isinstance(value, dict) and isinstance(env_dict.get(key), dict) else value
+        )
     env_cfg = env_config_from_dict(env_dict)
     adapter = adapter or cfg.get("adapter", "batched")
     if adapter not in ADAPTERS:

@@ -11,7 +11,15 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from avist_ma.assets.targets import Target
-from avist_ma.envs.commands import PATTERNS, PathGoals, RandomWalkGoals, look_rotation, pattern_polyline, place_pattern, random_rotation
+from avist_ma.envs.commands import (
+    PATTERNS,
+    PathGoals,
+    RandomWalkGoals,
+    look_rotation,
+    pattern_polyline,
+    place_pattern,
+    random_rotation,
+)
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.orbits import contour_orbit, orbit_normals, smooth_directions
 from avist_ma.safety.sdf import SignedDistanceField
@@ -22,10 +30,18 @@ PATH_POINTS = 2048
 
 
 class GoalPlanner:
-    """Goals of N envs x K agents: position [N, K, 3] m, attitude [N, K, 3, 3] (body to world), velocity [N, K, 3] m/s."""
+    """Goals of N envs x K agents: position [N, K, 3] m, attitude [N, K, 3, 3] (body to world), velocity [N, K, 3]
+    m/s."""
 
-    def __init__(self, config: EnvConfig, n_envs: int, target: Target | None, field: SignedDistanceField | None,
-                 largest_radius: float, control_dt: float) -> None:
+    def __init__(
+        self,
+        config: EnvConfig,
+        n_envs: int,
+        target: Target | None,
+        field: SignedDistanceField | None,
+        largest_radius: float,
+        control_dt: float,
+    ) -> None:
         n, k = n_envs, config.n_agents
         self.config, self.n_envs, self.n_agents = config, n, k
         self.target, self.field = target, field
@@ -39,13 +55,19 @@ class GoalPlanner:
         self._walk_step_range = self.walk.step_range if self.walk is not None else None
         self.curriculum = 1.0
         """Difficulty in [0, 1] (1: the task as configured); see :meth:`set_curriculum`."""
-        self._speed_scale = 1.0  # the goal speeds' share of the curriculum (1 where set_curriculum left them as configured)
+        self._speed_scale = (
+            1.0  # the goal speeds' share of the curriculum (1 where set_curriculum left them as configured)
+        )
         self._walk_speed = np.ones((n, 1))  # per env: this episode's factor on the walk's step range
         if self.walk is not None:
             self._set_walk_step_range()
         self.learned = self.kind == "learned"
         """Goals set from outside every step (:meth:`hold_all`: the inspector's decision level)."""
-        self.paths = PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed) if self.walk is None and not self.learned else None
+        self.paths = (
+            PathGoals(np.zeros((n, k, PATH_POINTS, 3)), np.ones((n, k)), config.goal_speed)
+            if self.walk is None and not self.learned
+            else None
+        )
         if self.kind == "orbit":
             self._orbits = self._build_orbits()
             pts = np.stack([p for p, _ in self._orbits])
@@ -71,7 +93,9 @@ class GoalPlanner:
         """Goal paths (or random-walk starts) of env ``i``, agents' starts apart from each other."""
         cfg, k = self.config, self.n_agents
         self.held[i] = False
-        if self.walk is not None and cfg.walk_speed_spread > 0:  # drawn only with a spread: the reference streams stay as they were
+        if (
+            self.walk is not None and cfg.walk_speed_spread > 0
+        ):  # drawn only with a spread: the reference streams stay as they were
             self._walk_speed[i] = rng.uniform(1.0 - cfg.walk_speed_spread, 1.0)
             self._set_walk_step_range()
         for _ in range(100):
@@ -79,7 +103,9 @@ class GoalPlanner:
                 mesh = self.target.mesh
                 faces = rng.choice(len(mesh.faces), size=k, p=mesh.area_faces / mesh.area_faces.sum())
                 lift = self._spawn_clearance(cfg.inspector.clearance)
-                starts = self.push_outside(mesh.triangles_center[faces] + mesh.face_normals[faces] * lift, extra=cfg.inspector.clearance)
+                starts = self.push_outside(
+                    mesh.triangles_center[faces] + mesh.face_normals[faces] * lift, extra=cfg.inspector.clearance
+                )
                 if not self.outside(starts, extra=cfg.inspector.clearance).all():
                     continue  # lifted into a gap with no room (between parts, in a thin plate's plane): draw again
                 self.hold_all(starts, self.look_at_surface(starts), np.zeros((k, 3)), env=i)
@@ -110,8 +136,10 @@ class GoalPlanner:
             gaps = np.linalg.norm(starts[:, None] - starts[None], axis=-1) + np.eye(k) * 1e9
             if gaps.min() >= cfg.min_separation + 2 * cfg.spawn_offset * np.sqrt(3):
                 return
-        raise RuntimeError(f"could not place {k} agents {cfg.min_separation} m apart and clear of the target in 100 tries; "
-                           f"lower min_separation")
+        raise RuntimeError(
+            f"could not place {k} agents {cfg.min_separation} m apart and clear of the target in 100 tries; "
+            f"lower min_separation"
+        )
 
     def _spawn_clearance(self, extra: float) -> float:
         return self.standoff + 2.0 * self.config.spawn_offset * np.sqrt(3) + self.largest_radius + extra
@@ -169,14 +197,18 @@ class GoalPlanner:
     def spawn_states(self, ids, rngs: list[np.random.Generator]):
         """Spawn position, quaternion, velocity and angular velocity of envs ``ids``, each [len(ids), K, ...]."""
         cfg, k = self.config, self.n_agents
-        motion = self.curriculum if cfg.curriculum_spawn_motion else 1.0  # same draws either way: only their scale changes
+        motion = (
+            self.curriculum if cfg.curriculum_spawn_motion else 1.0
+        )  # same draws either way: only their scale changes
         pos, quat, vel, spin = [], [], [], []
         for i in ids:
             rng = rngs[i]
             pos.append(self.position[i] + rng.uniform(-cfg.spawn_offset, cfg.spawn_offset, (k, 3)))
             q = rng.normal(size=(k, 4))
             q /= np.linalg.norm(q, axis=1, keepdims=True)
-            if self.curriculum < 1.0 and cfg.curriculum_spawn_attitude:  # near the goal attitude: a turn of up to curriculum x 180 deg
+            if (
+                self.curriculum < 1.0 and cfg.curriculum_spawn_attitude
+            ):  # near the goal attitude: a turn of up to curriculum x 180 deg
                 axis = q[:, 1:] / np.maximum(np.linalg.norm(q[:, 1:], axis=1, keepdims=True), 1e-12)
                 angle = rng.uniform(0.0, np.pi * self.curriculum, k)
                 xyzw = (Rotation.from_matrix(self.rotation[i]) * Rotation.from_rotvec(axis * angle[:, None])).as_quat()
@@ -190,7 +222,11 @@ class GoalPlanner:
     def refresh(self, step_count: np.ndarray) -> None:
         """Goal positions and attitudes at each env's current time (``step_count`` [N] control steps)."""
         if self.learned:
-            self.position, self.rotation, self.velocity = self._held_position.copy(), self._held_rotation.copy(), self._held_velocity.copy()
+            self.position, self.rotation, self.velocity = (
+                self._held_position.copy(),
+                self._held_rotation.copy(),
+                self._held_velocity.copy(),
+            )
             return
         surface_look = self.inspect and self.config.look_at == "surface"
         if self.walk is not None:
@@ -219,7 +255,8 @@ class GoalPlanner:
             self.velocity = np.where(self.held[..., None], 0.0, self.velocity)
 
     def propose_walk(self, rngs: list[np.random.Generator]):
-        """The random walk's next heading and goal points [N*K, 3] where the field must be read (see ``commit_walk``)."""
+        """The random walk's next heading and goal points [N*K, 3] where the field must be read (see
+        ``commit_walk``)."""
         return self.walk.propose(self._walk_noise(rngs), self.standoff + 0.5 if self.field is not None else None)
 
     def commit_walk(self, heading, points, field_values) -> None:
@@ -252,11 +289,17 @@ class GoalPlanner:
         self.held[env, agent] = True
         self._held_position[env, agent], self._held_rotation[env, agent] = position, rotation
 
-    def hold_all(self, position: np.ndarray, rotation: np.ndarray, velocity: np.ndarray, env: int | None = None) -> None:
+    def hold_all(
+        self, position: np.ndarray, rotation: np.ndarray, velocity: np.ndarray, env: int | None = None
+    ) -> None:
         """Set every agent's goal (of env ``env``, or of all envs): position [.., K, 3] m, attitude
         [.., K, 3, 3], velocity [.., K, 3] m/s (``goal=learned``: the decision level's goals)."""
         where = slice(None) if env is None else env
-        self._held_position[where], self._held_rotation[where], self._held_velocity[where] = position, rotation, velocity
+        self._held_position[where], self._held_rotation[where], self._held_velocity[where] = (
+            position,
+            rotation,
+            velocity,
+        )
         if self.learned:
             self.refresh(None)
 

@@ -17,7 +17,9 @@ class AvistGymEnv(gym.Env):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
 
-    def __init__(self, config: EnvConfig = EnvConfig(n_agents=1), render_mode: str | None = None, cache_dir=None, **overrides) -> None:
+    def __init__(
+        self, config: EnvConfig = EnvConfig(n_agents=1), render_mode: str | None = None, cache_dir=None, **overrides
+    ) -> None:
         config = replace(config, n_agents=1, auto_reset=False, **overrides)
         self.core = build_core(config, n_envs=1, seed=None, cache_dir=cache_dir)
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.core.observation_size,), dtype=np.float32)
@@ -38,7 +40,13 @@ class AvistGymEnv(gym.Env):
             raise ValueError(f"action must have shape ({size},), got {arr.shape}")
         res = self.core.step(arr.reshape(1, 1, size))  # the core checks dtype and finiteness
         info = {"reward_terms": {k: float(v[0, 0]) for k, v in res.info["reward_terms"].items()}}
-        return res.observation[0, 0], float(res.reward[0, 0]), bool(res.terminated[0, 0]), bool(res.truncated[0, 0]), info
+        return (
+            res.observation[0, 0],
+            float(res.reward[0, 0]),
+            bool(res.terminated[0, 0]),
+            bool(res.truncated[0, 0]),
+            info,
+        )
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -69,4 +77,8 @@ def register_envs() -> None:
     """Register ``avist_ma/Track-v0`` and ``avist_ma/Inspect-v0`` (idempotent)."""
     for env_id, task in (("avist_ma/Track-v0", "track"), ("avist_ma/Inspect-v0", "inspect")):
         if env_id not in gym.registry:
-            gym.register(id=env_id, entry_point="avist_ma.envs.gym_env:AvistGymEnv", kwargs={"config": EnvConfig(task=task, n_agents=1)})
+            gym.register(
+                id=env_id,
+                entry_point="avist_ma.envs.gym_env:AvistGymEnv",
+                kwargs={"config": EnvConfig(task=task, n_agents=1)},
+            )

@@ -1,4 +1,5 @@
-"""The decision level of inspection (``task=inspect env.goal=learned``): each agent picks its next goal, a pilot flies it.
+"""The decision level of inspection (``task=inspect env.goal=learned``): each agent picks its next goal, a pilot flies
+it.
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]; with ``residual=greedy``, added to the greedy
 inspector's, :class:`~avist_ma.agents.inspectors.GreedyInspector`) moves its goal by up to
@@ -96,16 +97,25 @@ class InspectorEnv:
             raise ValueError(f"InspectorEnv is the decision level of goal=learned, got goal={config.resolved_goal!r}")
         icfg = config.inspector
         self.config = config
-        self.core = BatchedEnv(replace(config, auto_reset=False, observe_goal_velocity=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir)
+        self.core = BatchedEnv(
+            replace(config, auto_reset=False, observe_goal_velocity=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir
+        )
         dt = self.core.world.control_dt
         steps = icfg.decision_seconds / dt
         if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-            raise ValueError(f"env.inspector.decision_seconds={icfg.decision_seconds!r} is invalid; expected a whole number "
-                             f"of control steps ({dt:g} s each)")
+            raise ValueError(
+                f"env.inspector.decision_seconds={icfg.decision_seconds!r} is invalid; expected a whole number "
+                f"of control steps ({dt:g} s each)"
+            )
         self.decision_steps = int(round(steps))
         self.pilot = pilot if pilot is not None else make_pilot(icfg.pilot, feedforward=icfg.pilot_feedforward)
         self.n_envs, self.n_agents = self.core.n_envs, self.core.n_agents
-        self.world, self.target, self.coverage, self.active = self.core.world, self.core.target, self.core.coverage, self.core.active
+        self.world, self.target, self.coverage, self.active = (
+            self.core.world,
+            self.core.target,
+            self.core.coverage,
+            self.core.active,
+        )
         self.max_steps = self.core.max_steps // self.decision_steps
         """Decisions per episode."""
         self.episode_limit = np.full(self.n_envs, self.max_steps)
@@ -121,10 +131,20 @@ class InspectorEnv:
         """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move /
         decision_seconds``, or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the
         action's whole range then stays usable)."""
-        self.layout = [("position", 3)] * (not self.relative) + [("velocity", 3)] + [("goal_velocity", 3)] * self.velocity_change + [
-            ("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
-            ("coverage", 1), ("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)] + [
-            ("base_action", 3)] * (icfg.residual != "none")
+        self.layout = (
+            [("position", 3)] * (not self.relative)
+            + [("velocity", 3)]
+            + [("goal_velocity", 3)] * self.velocity_change
+            + [
+                ("surface_distance", 1),
+                ("surface_direction", 3),
+                ("teammates", 7 * config.neighbors),
+                ("coverage", 1),
+                ("unseen_patches", 5 * icfg.patches),
+                ("viewpoints", 5 * icfg.viewpoints),
+            ]
+            + [("base_action", 3)] * (icfg.residual != "none")
+        )
         """Named parts of one agent's observation (``env.inspector.observation`` says in which frame and units)."""
         self.base = None
         """The classical inspector a residual policy's action is added to (``env.inspector.residual``), or None."""
@@ -133,7 +153,8 @@ class InspectorEnv:
 
             self.base = GreedyInspector()
         self.base_action = np.zeros((self.n_envs, self.n_agents, 3))
-        """The base inspector's action for the coming decision [N, K, 3] (zeros without one; as of the last observation)."""
+        """The base inspector's action for the coming decision [N, K, 3] (zeros without one; as of the last
+        observation)."""
         weights = {**task_defaults("inspect").get("inspector", {}).get("reward", {}), **(icfg.reward or {})}
         unknown = sorted(set(weights) - set(DECISION_TERMS))
         if unknown:
@@ -141,8 +162,10 @@ class InspectorEnv:
         self.reward_weights = weights
         reach = self.core.standoff + icfg.clearance + icfg.viewpoint_lift
         if not icfg.max_range > reach:
-            raise ValueError(f"env.inspector.max_range={icfg.max_range!r} is invalid for target {self.core.target.name!r}: "
-                             f"its viewpoints lie standoff + clearance + viewpoint_lift = {reach:g} m off the surface")
+            raise ValueError(
+                f"env.inspector.max_range={icfg.max_range!r} is invalid for target {self.core.target.name!r}: "
+                f"its viewpoints lie standoff + clearance + viewpoint_lift = {reach:g} m off the surface"
+            )
         bounds = self.core.target.mesh.bounds
         self.keep_in = (bounds[0] - icfg.max_range, bounds[1] + icfg.max_range)
         """The flight zone's box [2, 3] in the target frame, m: goals stay inside it, and with the safety filter on
@@ -155,20 +178,35 @@ class InspectorEnv:
         self.look = self.core.goals.surface_direction(self.goal)
         """Where each goal points the camera [N, K, 3] (unit vectors in the target frame)."""
         self.viewpoints = self._candidate_viewpoints()
-        self.assignment = (ViewpointAssignment(self.viewpoints.points, self.n_envs, self.n_agents, REACH * icfg.max_move)
-                           if icfg.frame_viewpoint == "assigned" else None)
+        self.assignment = (
+            ViewpointAssignment(self.viewpoints.points, self.n_envs, self.n_agents, REACH * icfg.max_move)
+            if icfg.frame_viewpoint == "assigned"
+            else None
+        )
         """Each agent's assigned viewpoint with ``frame_viewpoint=assigned`` (None with ``best``)."""
         self.observe()  # the first decision's action frame: a step may come before any reset
 
     def _candidate_viewpoints(self) -> Viewpoints:
-        """``candidate_viewpoints`` points off faces drawn area-weighted (seed 0), each with its camera looking at the nearest surface."""
+        """``candidate_viewpoints`` points off faces drawn area-weighted (seed 0), each with its camera looking at the
+        nearest surface."""
         icfg, mesh = self.config.inspector, self.coverage.mesh
-        faces = np.random.default_rng(0).choice(len(mesh.areas), size=icfg.candidate_viewpoints, p=mesh.areas / mesh.areas.sum(),
-                                                replace=len(mesh.areas) < icfg.candidate_viewpoints)
+        faces = np.random.default_rng(0).choice(
+            len(mesh.areas),
+            size=icfg.candidate_viewpoints,
+            p=mesh.areas / mesh.areas.sum(),
+            replace=len(mesh.areas) < icfg.candidate_viewpoints,
+        )
         lift = self.core.standoff + icfg.clearance + icfg.viewpoint_lift
         points = self.project(mesh.centroids[faces] + mesh.normals[faces] * lift)
         cam_pos, cam_rot = self.config.coverage.camera.pose(points, self.core.goals.look_at_surface(points))
-        return Viewpoints(self.coverage, points, cam_pos, cam_rot, field=self.core.field if icfg.routes else None, clearance=self.core.standoff)
+        return Viewpoints(
+            self.coverage,
+            points,
+            cam_pos,
+            cam_rot,
+            field=self.core.field if icfg.routes else None,
+            clearance=self.core.standoff,
+        )
 
     @property
     def observation_size(self) -> int:
@@ -232,7 +270,9 @@ class InspectorEnv:
         """One decision for every agent: actions [N, K, 3] in [-1, 1] (clipped), then ``decision_steps`` pilot steps."""
         core, icfg = self.core, self.config.inspector
         raw = check_array("action", action, (self.n_envs, self.n_agents, 3))
-        raw = np.clip(raw, -self.config.action_clip, self.config.action_clip)  # a huge action costs a bounded raw_action
+        raw = np.clip(
+            raw, -self.config.action_clip, self.config.action_clip
+        )  # a huge action costs a bounded raw_action
         if self.base is not None:  # residual learning: the policy's action corrects the base inspector's
             raw = self.base_action + icfg.residual_scale * raw
         action = np.clip(raw, -1.0, 1.0)
@@ -245,7 +285,9 @@ class InspectorEnv:
             velocity = clip_norm(self.goal_velocity + change, icfg.max_move / icfg.decision_seconds)
             move = velocity * icfg.decision_seconds * self.active[..., None]
         elif np.isfinite(icfg.max_accel):  # the goal's velocity turns toward the asked move at a bounded rate
-            change = clip_norm(move / icfg.decision_seconds - self.goal_velocity, icfg.max_accel * icfg.decision_seconds)
+            change = clip_norm(
+                move / icfg.decision_seconds - self.goal_velocity, icfg.max_accel * icfg.decision_seconds
+            )
             move = (self.goal_velocity + change) * icfg.decision_seconds * self.active[..., None]
         start, end = self.goal, self.project(self.goal + move)
         if np.isfinite(icfg.max_lead):  # pulled back toward where the craft coasts to by the decision's end, kept clear
@@ -269,16 +311,27 @@ class InspectorEnv:
         goal_delta_v = np.linalg.norm(velocity - self.goal_velocity, axis=-1) * self.active
         self.goal, self.goal_velocity = end, velocity  # the standoff's push-out stops what it takes off the move
         self.decision_count += 1
-        outcome = DecisionOutcome(new_coverage=core.coverage.coverage_reachable() - coverage_before,
-                                  delta_v=self.world.fuel_delta_v - fuel_before, clearance=clearance,
-                                  safety_margin=self.config.safety_margin, collided=collided, goal_delta_v=goal_delta_v,
-                                  action=raw)
+        outcome = DecisionOutcome(
+            new_coverage=core.coverage.coverage_reachable() - coverage_before,
+            delta_v=self.world.fuel_delta_v - fuel_before,
+            clearance=clearance,
+            safety_margin=self.config.safety_margin,
+            collided=collided,
+            goal_delta_v=goal_delta_v,
+            action=raw,
+        )
         components = {name: w * DECISION_TERMS[name](outcome) for name, w in self.reward_weights.items()}
         reward = sum(components.values()) * self.active  # frozen agents earn nothing
         truncated = np.repeat((self.decision_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
-        info = {"reward_terms": components, "collided": collided, "active": self.active.copy(),
-                "goal_distance": np.linalg.norm(self.world.position - end, axis=-1), "coverage": core.coverage.coverage(),
-                "coverage_reachable": core.coverage.coverage_reachable(), "reset_envs": np.zeros(self.n_envs, dtype=bool)}
+        info = {
+            "reward_terms": components,
+            "collided": collided,
+            "active": self.active.copy(),
+            "goal_distance": np.linalg.norm(self.world.position - end, axis=-1),
+            "coverage": core.coverage.coverage(),
+            "coverage_reachable": core.coverage.coverage_reachable(),
+            "reset_envs": np.zeros(self.n_envs, dtype=bool),
+        }
         observation = self.observe()
         if self.config.auto_reset:
             info["final_observation"] = observation.copy()
@@ -312,7 +365,9 @@ class InspectorEnv:
         """``points`` [..., 3] in the flight zone: within ``max_range`` of the target's bounding box (clamped onto
         it), then moved out along the distance field's gradient to at least standoff + clearance (which stays
         inside the zone: ``max_range`` is checked to exceed standoff + clearance at construction)."""
-        return self.core.field.push_out(np.clip(points, *self.keep_in), self.core.standoff + self.config.inspector.clearance, slack=1e-3)
+        return self.core.field.push_out(
+            np.clip(points, *self.keep_in), self.core.standoff + self.config.inspector.clearance, slack=1e-3
+        )
 
     # ------------------------------------------------------------------ observation
     def observe(self) -> np.ndarray:
@@ -323,12 +378,19 @@ class InspectorEnv:
         self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
         """Unseen reachable area each candidate viewpoint offers [N, V], m^2 (as of this observation)."""
         self.viewpoint_routes = self.viewpoints.routes_from(self.goal)
-        """Flight distance from each goal to every viewpoint [N, K, V] m and each goal's anchor [N, K] (as of this observation)."""
+        """Flight distance from each goal to every viewpoint [N, K, V] m and each goal's anchor [N, K] (as of this
+        observation)."""
         first = None
         if self.assignment is not None:
             first = self.assignment.update(self.goal, self.viewpoint_gain, self.viewpoint_routes[0], self.active)
-        best = self.viewpoints.best(self.goal, self.viewpoint_gain, self.config.inspector.viewpoints, own_share=self.relative,
-                                    routes=self.viewpoint_routes, first=first)
+        best = self.viewpoints.best(
+            self.goal,
+            self.viewpoint_gain,
+            self.config.inspector.viewpoints,
+            own_share=self.relative,
+            routes=self.viewpoint_routes,
+            first=first,
+        )
         # the next move's frame: x toward the best viewpoint, z near the outward normal (the target's z where the
         # field gives no normal, as for a frozen agent); with nothing left to see, x toward the nearest surface,
         # so that "keep going" holds the craft at the standoff instead of flying it away
@@ -338,7 +400,9 @@ class InspectorEnv:
         self.action_frame = look_rotation(toward, up)
         """Each agent's frame of its next goal move [N, K, 3, 3] (columns: its axes in the target frame)."""
         cap = self.config.inspector.distance_cap
-        if self.relative:  # vectors in the agent's own action frame, the surface distance beyond the standoff, distances capped
+        if (
+            self.relative
+        ):  # vectors in the agent's own action frame, the surface distance beyond the standoff, distances capped
             frame = self.action_frame
             best = best.reshape(n, k, -1, 5).copy()
             best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
@@ -358,9 +422,15 @@ class InspectorEnv:
         patches = core.patches.nearest_open(w.position, frame, self.config.inspector.patches)
         if self.relative:
             patches[..., 3::5] = np.minimum(patches[..., 3::5], cap)
-        parts += [mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
-                  patches, best.reshape(n, k, -1)]
-        if self.base is not None:  # what the base inspector would do this decision (its assignment update is idempotent)
+        parts += [
+            mates.reshape(n, k, -1),
+            np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
+            patches,
+            best.reshape(n, k, -1),
+        ]
+        if (
+            self.base is not None
+        ):  # what the base inspector would do this decision (its assignment update is idempotent)
             self.base_action = self.base.plan(self)
             parts.append(self.base_action)
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
@@ -392,8 +462,10 @@ class TorchScriptPilot:
         try:
             self.module = torch.jit.load(str(path), map_location="cpu")
         except Exception as exc:
-            raise ValueError(f"env.inspector.pilot: {path} is not a TorchScript pilot (export one with "
-                             f"avist_ma.agents.ppo.export_policy): {exc}") from None
+            raise ValueError(
+                f"env.inspector.pilot: {path} is not a TorchScript pilot (export one with "
+                f"avist_ma.agents.ppo.export_policy): {exc}"
+            ) from None
         self.obs_size = obs_size
 
     def __call__(self, env, obs: np.ndarray) -> np.ndarray:
@@ -409,7 +481,10 @@ def make_pilot(spec: str, feedforward: bool = True):
     """``controller`` (the classical controller; ``feedforward``: of the goal's velocity and acceleration too),
     ``default`` (the shipped PPO pilot) or a TorchScript pilot file."""
     if spec == "controller":
-        from avist_ma.agents.controller import ControllerConfig, TrackingController  # the classical pilot (it imports nothing of envs)
+        from avist_ma.agents.controller import (
+            ControllerConfig,
+            TrackingController,
+        )  # the classical pilot (it imports nothing of envs)
 
         return TrackingController(ControllerConfig(translation_feedforward=feedforward))
     if spec == "default":

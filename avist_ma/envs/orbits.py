@@ -44,8 +44,15 @@ def smooth_outward(radius: np.ndarray, half_width: int = 8) -> np.ndarray:
     return np.maximum(smooth, radius)
 
 
-def contour_orbit(field: SignedDistanceField, centre: np.ndarray, normal: np.ndarray, distance: float, reach: float,
-                  n_angles: int = 720, smoothing: int = 8) -> np.ndarray:
+def contour_orbit(
+    field: SignedDistanceField,
+    centre: np.ndarray,
+    normal: np.ndarray,
+    distance: float,
+    reach: float,
+    n_angles: int = 720,
+    smoothing: int = 8,
+) -> np.ndarray:
     """Closed path [n_angles, 3] in the plane through ``centre`` with ``normal`` (``smoothing``: half-width in rays)."""
     normal = normal / np.linalg.norm(normal)
     e1 = np.cross(normal, [1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.cross(normal, [0.0, 1.0, 0.0])

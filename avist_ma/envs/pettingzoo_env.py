@@ -19,21 +19,25 @@ class AvistParallelEnv(ParallelEnv):
 
     metadata = {"name": "avist_ma_v0", "render_modes": ["rgb_array"], "render_fps": 10, "is_parallelizable": True}
 
-    def __init__(self, config: EnvConfig = EnvConfig(), render_mode: str | None = None, seed: int | None = None, cache_dir=None) -> None:
+    def __init__(
+        self, config: EnvConfig = EnvConfig(), render_mode: str | None = None, seed: int | None = None, cache_dir=None
+    ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.core = build_core(replace(config, collision="freeze", auto_reset=False), n_envs=1, seed=seed, cache_dir=cache_dir)
+        self.core = build_core(
+            replace(config, collision="freeze", auto_reset=False), n_envs=1, seed=seed, cache_dir=cache_dir
+        )
         self.render_mode = render_mode
         self.possible_agents = [f"cubesat_{k}" for k in range(config.n_agents)]
         self.agents: list[str] = []
         self._index = {a: k for k, a in enumerate(self.possible_agents)}
         self._renderer = None
 
-    @functools.lru_cache(maxsize=None)
+    @functools.cache
     def observation_space(self, agent: str) -> spaces.Box:
         return spaces.Box(-np.inf, np.inf, shape=(self.core.observation_size,), dtype=np.float32)
 
-    @functools.lru_cache(maxsize=None)
+    @functools.cache
     def action_space(self, agent: str) -> spaces.Box:
         return spaces.Box(-1.0, 1.0, shape=(self.core.action_size,), dtype=np.float32)
 
@@ -74,7 +78,9 @@ class AvistParallelEnv(ParallelEnv):
         term = dict(zip(live, res.terminated[0, cols].tolist()))
         trunc = dict(zip(live, res.truncated[0, cols].tolist()))
         names = list(res.info["reward_terms"])
-        table = np.stack([v[0] for v in res.info["reward_terms"].values()], axis=1)[cols].tolist()  # [agent][term], one read
+        table = np.stack([v[0] for v in res.info["reward_terms"].values()], axis=1)[
+            cols
+        ].tolist()  # [agent][term], one read
         infos = {a: {"reward_terms": dict(zip(names, row))} for a, row in zip(live, table)}
         self.agents = [a for a in live if not (term[a] or trunc[a])]
         return obs, rew, term, trunc, infos
@@ -104,7 +110,10 @@ class AvistParallelEnv(ParallelEnv):
         k = len(self.possible_agents)
         tile_w = 640 // max(k, 1)
         height = max(1, int(tile_w * np.tan(np.deg2rad(cam.vfov_deg) / 2) / np.tan(np.deg2rad(cam.hfov_deg) / 2)))
-        tiles = [self._renderer.camera_view(cam_pos[j], cam_rot[j], cam.hfov_deg, cam.vfov_deg, height=height)[:, :tile_w] for j in range(k)]
+        tiles = [
+            self._renderer.camera_view(cam_pos[j], cam_rot[j], cam.hfov_deg, cam.vfov_deg, height=height)[:, :tile_w]
+            for j in range(k)
+        ]
         strip = np.concatenate(tiles, axis=1)
         strip = np.pad(strip, ((0, 0), (0, 640 - strip.shape[1]), (0, 0)))
         return np.concatenate([overview, strip], axis=0)

@@ -12,8 +12,8 @@ overhead each, dozens of times a step. Each named term reads its row of that pas
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
-from typing import Callable
 
 import numba
 import numpy as np
@@ -84,9 +84,20 @@ class RewardInputs:
         """The tracking values times ``weights`` [9] (row by row), [9, N, K], in one compiled pass."""
         p, shape = self.params, self.goal_offset.shape[:-1]
         out = np.zeros((len(TRACKING_TERMS),) + shape)
-        _tracking_kernel(p.position_saturation, p.precision_scale, p.orientation_scale, p.calm_scale, weights,
-                         _rows(self.action, 8), _rows(self.thrust, 8), _rows(self.previous_thrust, 8), _rows(self.goal_offset, 3),
-                         self.goal_attitude.reshape(-1, 3, 3), _rows(self.angular_velocity, 3), out.reshape(len(TRACKING_TERMS), -1))
+        _tracking_kernel(
+            p.position_saturation,
+            p.precision_scale,
+            p.orientation_scale,
+            p.calm_scale,
+            weights,
+            _rows(self.action, 8),
+            _rows(self.thrust, 8),
+            _rows(self.previous_thrust, 8),
+            _rows(self.goal_offset, 3),
+            self.goal_attitude.reshape(-1, 3, 3),
+            _rows(self.angular_velocity, 3),
+            out.reshape(len(TRACKING_TERMS), -1),
+        )
         return out
 
 
@@ -117,8 +128,17 @@ def reward_term(tracking: bool = False, needs_coverage: bool = False, row: int |
     return register
 
 
-TRACKING_TERMS = ("action_rate", "action_magnitude", "position_tracking", "position_precision", "orientation", "calm",
-                  "attitude", "raw_action", "angular_rate")
+TRACKING_TERMS = (
+    "action_rate",
+    "action_magnitude",
+    "position_tracking",
+    "position_precision",
+    "orientation",
+    "calm",
+    "attitude",
+    "raw_action",
+    "angular_rate",
+)
 """The tracking terms, in the order of the compiled pass's rows."""
 _UNIT_WEIGHTS = np.ones(len(TRACKING_TERMS))
 
@@ -208,8 +228,10 @@ def check_weights(weights: dict, has_coverage: bool, key: str = "env.reward") ->
     for name, w in weights.items():
         term = REWARD_TERMS.get(name)
         if term is None:
-            raise ValueError(f"{key}.{name} is not a reward term; known terms: {list(REWARD_TERMS)} "
-                             "(a new one is a function in avist_ma/envs/rewards.py)")
+            raise ValueError(
+                f"{key}.{name} is not a reward term; known terms: {list(REWARD_TERMS)} "
+                "(a new one is a function in avist_ma/envs/rewards.py)"
+            )
         if term.needs_coverage and not has_coverage:
             raise ValueError(f"{key}.{name} needs the coverage of task=inspect")
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not np.isfinite(w):
@@ -254,7 +276,9 @@ def _rows(x: np.ndarray, width: int) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _tracking_kernel(saturation, precision_scale, orientation_scale, calm_scale, w, action, u, u_prev, offset, rel, omega, out):
+def _tracking_kernel(
+    saturation, precision_scale, orientation_scale, calm_scale, w, action, u, u_prev, offset, rel, omega, out
+):
     """The tracking values of agents [M] times ``w`` [9] into ``out`` [9, M], in ``TRACKING_TERMS`` order."""
     thrusters = u.shape[1]
     for m in range(action.shape[0]):

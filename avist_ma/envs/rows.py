@@ -1,4 +1,5 @@
-"""Fixed-row environments for the off-policy learners (Dreamer): a fixed batch of rows, each one agent's stream, auto-reset.
+"""Fixed-row environments for the off-policy learners (Dreamer): a fixed batch of rows, each one agent's stream,
+auto-reset.
 
 ``step(actions [R, A] in [-1, 1])`` returns a :class:`RowStep`: ``obs`` (the next observation, the
 first of a new episode where a row ended), ``final_obs`` (what the row saw before any reset: the
@@ -72,9 +73,14 @@ class AvistRows:
         log["goal_distance"] = float(res.info["goal_distance"].mean())
         if "coverage_reachable" in res.info:
             log["coverage"] = float(res.info["coverage_reachable"].mean())
-        return RowStep(obs=res.observation.reshape(self.rows, -1), final_obs=res.info["final_observation"].reshape(self.rows, -1),
-                       reward=(res.reward * self.reward_scale).reshape(-1).astype(np.float32), last=last.reshape(-1),
-                       terminal=res.terminated.reshape(-1), log=log)
+        return RowStep(
+            obs=res.observation.reshape(self.rows, -1),
+            final_obs=res.info["final_observation"].reshape(self.rows, -1),
+            reward=(res.reward * self.reward_scale).reshape(-1).astype(np.float32),
+            last=last.reshape(-1),
+            terminal=res.terminated.reshape(-1),
+            log=log,
+        )
 
     def close(self) -> None:
         self.core.close()
@@ -96,7 +102,9 @@ class GymRows:
         self.reward_scale = 1.0
 
     def reset(self) -> np.ndarray:
-        return np.stack([env.reset(seed=self.seed + i)[0].reshape(-1) for i, env in enumerate(self.envs)]).astype(np.float32)
+        return np.stack([env.reset(seed=self.seed + i)[0].reshape(-1) for i, env in enumerate(self.envs)]).astype(
+            np.float32
+        )
 
     def step(self, actions: np.ndarray) -> RowStep:
         actions = np.asarray(actions, np.float64).reshape(self.rows, self.act_size)
@@ -109,7 +117,9 @@ class GymRows:
             last.append(term or trunc)
             terminal.append(term)
             obs.append(np.asarray(env.reset()[0], np.float32).reshape(-1) if term or trunc else final[-1])
-        return RowStep(np.stack(obs), np.stack(final), np.asarray(reward, np.float32), np.asarray(last), np.asarray(terminal))
+        return RowStep(
+            np.stack(obs), np.stack(final), np.asarray(reward, np.float32), np.asarray(last), np.asarray(terminal)
+        )
 
     def close(self) -> None:
         for env in self.envs:
@@ -130,7 +140,12 @@ class RepeatedRows:
         if not (isinstance(repeat, int) and repeat >= 1):
             raise ValueError(f"action repeat must be an integer >= 1, got {repeat!r}")
         self.env, self.repeat = env, repeat
-        self.rows, self.obs_size, self.act_size, self.reward_scale = env.rows, env.obs_size, env.act_size, env.reward_scale
+        self.rows, self.obs_size, self.act_size, self.reward_scale = (
+            env.rows,
+            env.obs_size,
+            env.act_size,
+            env.reward_scale,
+        )
 
     def __getattr__(self, name):  # set_curriculum, core, ...: the wrapped env's
         if name == "env":  # not yet set (unpickling): no recursion
@@ -151,12 +166,22 @@ class RepeatedRows:
             reward += np.where(last, 0.0, out.reward).astype(np.float32)
             start_reward += np.where(last, out.reward, 0.0).astype(np.float32)
             ended = out.last & ~last
-            final_obs = out.final_obs.copy() if final_obs is None else np.where(ended[:, None], out.final_obs, final_obs)
+            final_obs = (
+                out.final_obs.copy() if final_obs is None else np.where(ended[:, None], out.final_obs, final_obs)
+            )
             terminal |= out.terminal & ended
             last |= out.last
         log = {k: float(np.mean([d[k] for d in logs])) for k in logs[0]}
         final_obs = np.where(last[:, None], final_obs, out.obs)  # a row that went on: what it sees now
-        return RowStep(obs=out.obs, final_obs=final_obs, reward=reward, last=last, terminal=terminal, log=log, start_reward=start_reward)
+        return RowStep(
+            obs=out.obs,
+            final_obs=final_obs,
+            reward=reward,
+            last=last,
+            terminal=terminal,
+            log=log,
+            start_reward=start_reward,
+        )
 
     def close(self) -> None:
         self.env.close()

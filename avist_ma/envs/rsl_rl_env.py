@@ -17,7 +17,15 @@ from avist_ma.envs.rewards import component_means
 class AvistRslRlEnv(VecEnv):
     """Rows are (env, agent) pairs: row = env * n_agents + agent. Collided agents respawn."""
 
-    def __init__(self, config: EnvConfig = EnvConfig(), n_envs: int = 64, seed: int | None = 0, device: str = "cpu", cache_dir=None, reward_scale: float = 1.0) -> None:
+    def __init__(
+        self,
+        config: EnvConfig = EnvConfig(),
+        n_envs: int = 64,
+        seed: int | None = 0,
+        device: str = "cpu",
+        cache_dir=None,
+        reward_scale: float = 1.0,
+    ) -> None:
         if not (np.isfinite(reward_scale) and reward_scale > 0):
             raise ValueError(f"reward_scale must be a positive number, got {reward_scale}")
         self.reward_scale = float(reward_scale)  # the learner's view only; logged reward terms stay unscaled
@@ -40,7 +48,11 @@ class AvistRslRlEnv(VecEnv):
         k = self.core.n_agents
         policy = torch.as_tensor(obs.reshape(self.num_envs, -1), device=self.device)
         state = torch.as_tensor(np.repeat(self.core.state(obs), k, axis=0), device=self.device)
-        return TensorDict({"policy": policy, "critic": torch.cat([policy, state], dim=1)}, batch_size=[self.num_envs], device=self.device)
+        return TensorDict(
+            {"policy": policy, "critic": torch.cat([policy, state], dim=1)},
+            batch_size=[self.num_envs],
+            device=self.device,
+        )
 
     def get_observations(self) -> TensorDict:
         return self._tensors(self._obs)

@@ -23,28 +23,39 @@ class TargetMix:
     """``n_envs`` envs split as evenly as possible over ``config.target_mix`` (the first targets get the remainder)."""
 
     def __init__(self, config: EnvConfig, build, n_envs: int, seed=0, cache_dir=None) -> None:
-        """``build(config, n_envs=, seed=, cache_dir=)`` builds one target's core (``avist_ma.envs.cores.build_core``)."""
+        """``build(config, n_envs=, seed=, cache_dir=)`` builds one target's core
+        (``avist_ma.envs.cores.build_core``)."""
         targets = list(config.target_mix)
         if n_envs < len(targets):
-            raise ValueError(f"env.target_mix has {len(targets)} targets but only {n_envs} envs: each target needs at least one env "
-                             f"(env.target_mix=[] flies env.target alone)")
+            raise ValueError(
+                f"env.target_mix has {len(targets)} targets but only {n_envs} envs: each target needs at least one env "
+                f"(env.target_mix=[] flies env.target alone)"
+            )
         shares = [n_envs // len(targets) + (j < n_envs % len(targets)) for j in range(len(targets))]
         self.offsets = np.concatenate([[0], np.cumsum(shares)])
         """Env ``i`` flies target ``j`` for ``offsets[j] <= i < offsets[j + 1]``."""
         self._spans = list(zip(self.offsets[:-1].tolist(), self.offsets[1:].tolist()))
         seeds = env_seed_sequences(seed, n_envs)  # the same per-env streams as one core of n_envs
-        self.cores = [build(replace(config, target=t, target_mix=()), n_envs=b - a, seed=seeds[a:b], cache_dir=cache_dir)
-                      for t, (a, b) in zip(targets, self._spans)]
+        self.cores = [
+            build(replace(config, target=t, target_mix=()), n_envs=b - a, seed=seeds[a:b], cache_dir=cache_dir)
+            for t, (a, b) in zip(targets, self._spans)
+        ]
         first = self.cores[0]
         for t, core in zip(targets, self.cores):
             for key in ("observation_size", "action_size", "max_steps"):
                 if getattr(core, key) != getattr(first, key):
-                    raise ValueError(f"env.target_mix: target {t!r} has {key}={getattr(core, key)} but {targets[0]!r} has "
-                                     f"{getattr(first, key)}; every target of a mix needs the same spaces and episode length")
+                    raise ValueError(
+                        f"env.target_mix: target {t!r} has {key}={getattr(core, key)} but {targets[0]!r} has "
+                        f"{getattr(first, key)}; every target of a mix needs the same spaces and episode length"
+                    )
         self.config, self.targets = config, targets
         self.n_envs, self.n_agents = n_envs, first.n_agents
         self.action_size, self.max_steps = first.action_size, first.max_steps
-        self.observation_size, self.observation_slices, self.step_seconds = first.observation_size, first.observation_slices, first.step_seconds
+        self.observation_size, self.observation_slices, self.step_seconds = (
+            first.observation_size,
+            first.observation_slices,
+            first.step_seconds,
+        )
 
     def _split(self, array: np.ndarray) -> list[np.ndarray]:
         return [array[a:b] for a, b in self._spans]
@@ -89,10 +100,17 @@ class TargetMix:
         """Each core steps its own envs' rows of ``action`` [N, K, A]; the results are joined along the envs."""
         action = np.asarray(action)
         if action.shape[:1] != (self.n_envs,):
-            raise ValueError(f"action has shape {action.shape}; expected ({self.n_envs}, {self.n_agents}, {self.action_size})")
+            raise ValueError(
+                f"action has shape {action.shape}; expected ({self.n_envs}, {self.n_agents}, {self.action_size})"
+            )
         results = [c.step(a) for c, a in zip(self.cores, self._split(action))]
-        return StepResult(*(np.concatenate([getattr(r, f) for r in results]) for f in ("observation", "reward", "terminated", "truncated")),
-                          info=_join([r.info for r in results]))
+        return StepResult(
+            *(
+                np.concatenate([getattr(r, f) for r in results])
+                for f in ("observation", "reward", "terminated", "truncated")
+            ),
+            info=_join([r.info for r in results]),
+        )
 
     def close(self) -> None:
         for core in self.cores:

@@ -18,12 +18,23 @@ import numpy as np
 def observation_layout(config) -> list[tuple[str, int]]:
     """The named parts of one agent's observation, in order, with their sizes (an
     :class:`~avist_ma.envs.config.EnvConfig` decides which are present)."""
-    parts = [("previous_action", 8), ("linear_velocity", 3), ("angular_velocity", 3), ("goal_offset", 3), ("goal_attitude", 6)]
+    parts = [
+        ("previous_action", 8),
+        ("linear_velocity", 3),
+        ("angular_velocity", 3),
+        ("goal_offset", 3),
+        ("goal_attitude", 6),
+    ]
     if config.observe_goal_velocity:
         parts.append(("goal_velocity", 3))
     if config.task == "inspect":
-        parts += [("surface_distance", 1), ("surface_direction", 3), ("teammates", 7 * config.neighbors),
-                  ("coverage", 1), ("unseen_patch", 5)]
+        parts += [
+            ("surface_distance", 1),
+            ("surface_direction", 3),
+            ("teammates", 7 * config.neighbors),
+            ("coverage", 1),
+            ("unseen_patch", 5),
+        ]
     return parts
 
 
@@ -40,8 +51,15 @@ def goal_error(rotation: np.ndarray, position: np.ndarray, goal_position: np.nda
     its attitude in the body frame R^T R_goal [N, K, 3, 3], and its distance [N, K] m."""
     shape = np.shape(position)[:-1]
     offset, rel, distance = np.empty(shape + (3,)), np.empty(shape + (3, 3)), np.empty(shape)
-    _goal_error(_rows(rotation, (3, 3)), _rows(position, (3,)), _rows(goal_position, (3,)), _rows(goal_rotation, (3, 3)),
-                offset.reshape(-1, 3), rel.reshape(-1, 3, 3), distance.reshape(-1))
+    _goal_error(
+        _rows(rotation, (3, 3)),
+        _rows(position, (3,)),
+        _rows(goal_position, (3,)),
+        _rows(goal_rotation, (3, 3)),
+        offset.reshape(-1, 3),
+        rel.reshape(-1, 3, 3),
+        distance.reshape(-1),
+    )
     return offset, rel, distance
 
 
@@ -53,7 +71,9 @@ def _goal_error(r, p, goal_p, goal_r, offset, rel, distance):
         for i in range(3):
             offset[m, i] = r[m, 0, i] * d0 + r[m, 1, i] * d1 + r[m, 2, i] * d2
             for c in range(3):
-                rel[m, i, c] = r[m, 0, i] * goal_r[m, 0, c] + r[m, 1, i] * goal_r[m, 1, c] + r[m, 2, i] * goal_r[m, 2, c]
+                rel[m, i, c] = (
+                    r[m, 0, i] * goal_r[m, 0, c] + r[m, 1, i] * goal_r[m, 1, c] + r[m, 2, i] * goal_r[m, 2, c]
+                )
 
 
 def _rows(x: np.ndarray, tail: tuple) -> np.ndarray:
@@ -70,12 +90,20 @@ def _transpose_times(r, v, out):
             out[m, i] = r[m, 0, i] * v[m, 0] + r[m, 1, i] * v[m, 1] + r[m, 2, i] * v[m, 2]
 
 
-def tracking_observation(previous_action, linear_velocity_body, angular_velocity_body, goal_offset_body, relative_rot) -> np.ndarray:
+def tracking_observation(
+    previous_action, linear_velocity_body, angular_velocity_body, goal_offset_body, relative_rot
+) -> np.ndarray:
     """The paper's 23 values [a_prev 8, v 3, w 3, dp 3, dR 6], float32 [N, K, 23]."""
     shape = np.shape(goal_offset_body)[:-1]
     out = np.empty(shape + (23,), dtype=np.float32)
-    _tracking_observation(_rows(previous_action, (8,)), _rows(linear_velocity_body, (3,)), _rows(angular_velocity_body, (3,)),
-                          _rows(goal_offset_body, (3,)), _rows(relative_rot, (3, 3)), out.reshape(-1, 23))
+    _tracking_observation(
+        _rows(previous_action, (8,)),
+        _rows(linear_velocity_body, (3,)),
+        _rows(angular_velocity_body, (3,)),
+        _rows(goal_offset_body, (3,)),
+        _rows(relative_rot, (3, 3)),
+        out.reshape(-1, 23),
+    )
     return out
 
 
@@ -118,10 +146,16 @@ def _nearest_teammates(pos, vel, rotation, active, mates):
                 if not np.isfinite(gap[b]):
                     break
                 for c in range(3):
-                    mates[i, a, slot, c] = ((pos[i, b, 0] - pos[i, a, 0]) * rotation[i, a, 0, c] + (pos[i, b, 1] - pos[i, a, 1]) * rotation[i, a, 1, c]
-                                            + (pos[i, b, 2] - pos[i, a, 2]) * rotation[i, a, 2, c])
-                    mates[i, a, slot, 3 + c] = ((vel[i, b, 0] - vel[i, a, 0]) * rotation[i, a, 0, c] + (vel[i, b, 1] - vel[i, a, 1]) * rotation[i, a, 1, c]
-                                                + (vel[i, b, 2] - vel[i, a, 2]) * rotation[i, a, 2, c])
+                    mates[i, a, slot, c] = (
+                        (pos[i, b, 0] - pos[i, a, 0]) * rotation[i, a, 0, c]
+                        + (pos[i, b, 1] - pos[i, a, 1]) * rotation[i, a, 1, c]
+                        + (pos[i, b, 2] - pos[i, a, 2]) * rotation[i, a, 2, c]
+                    )
+                    mates[i, a, slot, 3 + c] = (
+                        (vel[i, b, 0] - vel[i, a, 0]) * rotation[i, a, 0, c]
+                        + (vel[i, b, 1] - vel[i, a, 1]) * rotation[i, a, 1, c]
+                        + (vel[i, b, 2] - vel[i, a, 2]) * rotation[i, a, 2, c]
+                    )
                 mates[i, a, slot, 6] = 1.0
 
 

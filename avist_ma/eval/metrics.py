@@ -84,9 +84,15 @@ def compute_metrics(traj, settle_seconds: float = 20.0) -> dict:
         "return": traj.reward.sum(axis=0),
     }
     out = {
-        "task": traj.task, "goal": traj.goal, "target": traj.target or None,
-        "envs": int(pos.shape[1]), "agents": int(pos.shape[2]), "morphologies": [str(m) for m in traj.morphologies],
-        "steps": int(len(traj.action)), "seconds": float(len(traj.action) * traj.dt), "settle_seconds": float(settle * traj.dt),
+        "task": traj.task,
+        "goal": traj.goal,
+        "target": traj.target or None,
+        "envs": int(pos.shape[1]),
+        "agents": int(pos.shape[2]),
+        "morphologies": [str(m) for m in traj.morphologies],
+        "steps": int(len(traj.action)),
+        "seconds": float(len(traj.action) * traj.dt),
+        "settle_seconds": float(settle * traj.dt),
         **{key: _summary(v) for key, v in per_agent.items()},
     }
     out["collisions"]["total"] = int(traj.collided.sum())

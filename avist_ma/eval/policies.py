@@ -1,4 +1,5 @@
-"""Policies by name: ``controller``, ``random``, ``zero``, ``greedy`` (an inspector), a PPO or Dreamer checkpoint path, or ``module:function``.
+"""Policies by name: ``controller``, ``random``, ``zero``, ``greedy`` (an inspector), a PPO or Dreamer checkpoint path,
+or ``module:function``.
 
 A policy is anything with ``act(env, obs) -> actions [N, K, 8]`` (and optionally ``reset()``);
 a plain function ``f(env, obs)`` works too.
@@ -63,7 +64,9 @@ def make_policy(spec: str, seed: int = 0, controller: dict | None = None):
             raise ValueError(f"policy {spec!r}: cannot import {name} from {module}: {exc}") from exc
         obj = obj() if isinstance(obj, type) else obj
         return obj if hasattr(obj, "act") else FunctionPolicy(obj)
-    raise ValueError(f"unknown policy {spec!r}: use controller, random, zero, greedy, a checkpoint file (.pt) or module:function")
+    raise ValueError(
+        f"unknown policy {spec!r}: use controller, random, zero, greedy, a checkpoint file (.pt) or module:function"
+    )
 
 
 def policy_actions(policy, env, obs) -> np.ndarray:

@@ -1,12 +1,12 @@
 """Report folder of one evaluation: ``metrics.json``, ``trajectory.npz``, PNG plots, optional MP4.
 
-    path_<goal>.png       3D paths of env 0's agents against their goal trajectories
-    errors.png            position and orientation error over time, per agent (env 0)
-    coverage.png          team coverage over time (inspect)
-    heatmap.png           the target lit from three sides, coloured by views per face, unseen faces red (inspect)
-    team_paths.png        the team's flown paths around the target, from above, the side and the front (inspect)
-    coverage.ply          the same per-face counts on the coverage mesh (inspect)
-    video.mp4             the MuJoCo scene of env 0 (with ``video=True``)
+path_<goal>.png       3D paths of env 0's agents against their goal trajectories
+errors.png            position and orientation error over time, per agent (env 0)
+coverage.png          team coverage over time (inspect)
+heatmap.png           the target lit from three sides, coloured by views per face, unseen faces red (inspect)
+team_paths.png        the team's flown paths around the target, from above, the side and the front (inspect)
+coverage.ply          the same per-face counts on the coverage mesh (inspect)
+video.mp4             the MuJoCo scene of env 0 (with ``video=True``)
 """
 
 from __future__ import annotations
@@ -46,7 +46,11 @@ def plot_paths(traj: Trajectory, path: Path, env: int = 0) -> Path:
         ax.scatter(*traj.position[0, env, j], color="tab:blue", s=10)
         pts = np.concatenate([traj.position[:, env, j], traj.goal_position[:, env, j]])
         mid, half = (pts.max(0) + pts.min(0)) / 2, max(np.ptp(pts, axis=0).max() / 2, 0.5)
-        ax.set_xlim(mid[0] - half, mid[0] + half), ax.set_ylim(mid[1] - half, mid[1] + half), ax.set_zlim(mid[2] - half, mid[2] + half)
+        (
+            ax.set_xlim(mid[0] - half, mid[0] + half),
+            ax.set_ylim(mid[1] - half, mid[1] + half),
+            ax.set_zlim(mid[2] - half, mid[2] + half),
+        )
         ax.set_title(f"agent {j} ({name})", fontsize=9)
         ax.tick_params(labelsize=6)
         if j == 0:
@@ -66,11 +70,13 @@ def plot_team_paths(traj: Trajectory, mesh, path: Path, env: int = 0) -> Path:
     plt = _pyplot()
     tri = mesh.vertices[mesh.faces]  # [F, 3, 3]
     fig, axes = plt.subplots(1, 3, figsize=(14, 4.6))
-    for ax, (a, b, name) in zip(axes, ((0, 1, "from above (x, y)"), (0, 2, "from the side (x, z)"), (1, 2, "from the front (y, z)"))):
+    for ax, (a, b, name) in zip(
+        axes, ((0, 1, "from above (x, y)"), (0, 2, "from the side (x, z)"), (1, 2, "from the front (y, z)"))
+    ):
         ax.add_collection(PolyCollection(tri[:, :, [a, b]], facecolors="0.8", edgecolors="none"))
         for j, morph in enumerate(traj.morphologies):
             p = traj.position[:, env, j]
-            line, = ax.plot(p[:, a], p[:, b], lw=0.9, label=f"agent {j} ({morph})")
+            (line,) = ax.plot(p[:, a], p[:, b], lw=0.9, label=f"agent {j} ({morph})")
             ax.plot(p[0, a], p[0, b], "o", ms=4, color=line.get_color())
             ax.plot(p[-1, a], p[-1, b], "x", ms=6, color=line.get_color())
         ax.set_aspect("equal"), ax.autoscale_view()
@@ -107,8 +113,14 @@ def plot_coverage(traj: Trajectory, path: Path, baseline: Trajectory | None = No
     t = traj.time[:, 0]
     if baseline is not None:
         for i in range(baseline.coverage.shape[1]):
-            ax.plot(baseline.time[:, 0], baseline.coverage_reachable[:, i], lw=1.2, color="0.55", ls="--",
-                    label=f"scripted orbits ({baseline.goal}), reachable area" if i == 0 else None)
+            ax.plot(
+                baseline.time[:, 0],
+                baseline.coverage_reachable[:, i],
+                lw=1.2,
+                color="0.55",
+                ls="--",
+                label=f"scripted orbits ({baseline.goal}), reachable area" if i == 0 else None,
+            )
     for i in range(traj.coverage.shape[1]):
         ax.plot(t, traj.coverage_reachable[:, i], lw=1.2, label=f"env {i}, reachable area" if i < 4 else None)
         ax.plot(t, traj.coverage[:, i], lw=0.8, ls=":", color=ax.lines[-1].get_color())
@@ -131,8 +143,13 @@ def write_video(env, traj: Trajectory, path: Path, fps: int = 20, width: int = 6
     from avist_ma.sim.render import SceneRenderer, free_space_target
 
     free = env.target is None
-    renderer = SceneRenderer(free_space_target() if free else env.target, env.world.morphologies[0], width=width, height=height,
-                             marker_radius=0.5 if free else 0.0)
+    renderer = SceneRenderer(
+        free_space_target() if free else env.target,
+        env.world.morphologies[0],
+        width=width,
+        height=height,
+        marker_radius=0.5 if free else 0.0,
+    )
     if free:  # frame the whole flight
         p = traj.position[:, 0].reshape(-1, 3)
         renderer.camera.lookat[:] = p.mean(axis=0)
@@ -145,8 +162,15 @@ def write_video(env, traj: Trajectory, path: Path, fps: int = 20, width: int = 6
     return path
 
 
-def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False, extra: dict | None = None, settle_seconds: float = 20.0,
-                 baseline: Trajectory | None = None) -> dict:
+def write_report(
+    env,
+    traj: Trajectory,
+    out_dir: str | Path,
+    video: bool = False,
+    extra: dict | None = None,
+    settle_seconds: float = 20.0,
+    baseline: Trajectory | None = None,
+) -> dict:
     """Write the report folder (see the module doc); returns the metrics. ``baseline``: the scripted orbits'
     episode (same seed), drawn beside the coverage curve and summed up under ``metrics["baseline"]``."""
     out = Path(out_dir)
@@ -154,11 +178,17 @@ def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False
     metrics = compute_metrics(traj, settle_seconds=settle_seconds)
     if env.target is not None:
         metrics["farthest_from_target_m"] = farthest_from_box(traj.position, env.target.mesh.bounds)
-        metrics["farthest_beyond_box_along_an_axis_m"] = farthest_from_box(traj.position, env.target.mesh.bounds, along_an_axis=True)
+        metrics["farthest_beyond_box_along_an_axis_m"] = farthest_from_box(
+            traj.position, env.target.mesh.bounds, along_an_axis=True
+        )
     if baseline is not None:
         reference = compute_metrics(baseline, settle_seconds=settle_seconds)
-        metrics["baseline"] = {"goal": baseline.goal, "coverage": reference.get("coverage"), "collisions": reference["collisions"]["total"],
-                               "delta_v_m_s": reference["delta_v_m_s"]["mean"]}
+        metrics["baseline"] = {
+            "goal": baseline.goal,
+            "coverage": reference.get("coverage"),
+            "collisions": reference["collisions"]["total"],
+            "delta_v_m_s": reference["delta_v_m_s"]["mean"],
+        }
     metrics.update(extra or {})
     traj.save(out / "trajectory.npz")
     files = [plot_paths(traj, out / f"path_{traj.goal}.png"), plot_errors(traj, out / "errors.png")]
@@ -176,9 +206,19 @@ def write_report(env, traj: Trajectory, out_dir: str | Path, video: bool = False
     return metrics
 
 
-def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int = 0, video: bool = False, extra: dict | None = None,
-             settle_seconds: float = 20.0, compare_orbits: bool | None = None) -> dict:
-    """Build the env (auto-reset off, view counting on for the heatmap), roll ``policy`` out for one episode, write the report.
+def evaluate(
+    env_config,
+    policy,
+    out_dir: str | Path,
+    n_envs: int = 1,
+    seed: int = 0,
+    video: bool = False,
+    extra: dict | None = None,
+    settle_seconds: float = 20.0,
+    compare_orbits: bool | None = None,
+) -> dict:
+    """Build the env (auto-reset off, view counting on for the heatmap), roll ``policy`` out for one episode, write the
+    report.
 
     ``compare_orbits`` (default: for the decision level, ``env.goal=learned``) also flies the scripted orbits
     with the classical controller on the same seed and draws them beside the coverage curve.
@@ -193,7 +233,9 @@ def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int
     if compare_orbits if compare_orbits is not None else cfg.resolved_goal == "learned":
         from avist_ma.agents.controller import TrackingController
 
-        orbit_env = build_core(replace(cfg, goal="orbit", coverage=replace(cfg.coverage, count_views=False)), n_envs=n_envs, seed=seed)
+        orbit_env = build_core(
+            replace(cfg, goal="orbit", coverage=replace(cfg.coverage, count_views=False)), n_envs=n_envs, seed=seed
+        )
         try:
             baseline = rollout(orbit_env, TrackingController(), reset=False)
         finally:
@@ -201,7 +243,9 @@ def evaluate(env_config, policy, out_dir: str | Path, n_envs: int = 1, seed: int
     env = build_core(cfg, n_envs=n_envs, seed=seed)
     try:
         traj = rollout(env, policy, reset=False)  # the env's first episode, as a scenario with the same seed flies it
-        return write_report(env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds, baseline=baseline)
+        return write_report(
+            env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds, baseline=baseline
+        )
     finally:
         env.close()
 
@@ -220,7 +264,11 @@ def plot_training_curve(history: list[dict], path: str | Path) -> Path:
     steps = np.array([h["agent_steps"] for h in history])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
     axes[0].plot(steps, [h["mean_return"] for h in history], lw=1.2)
-    axes[0].set_xlabel("agent-steps"), axes[0].set_ylabel("mean episode return"), axes[0].set_yscale("symlog", linthresh=100.0)
+    (
+        axes[0].set_xlabel("agent-steps"),
+        axes[0].set_ylabel("mean episode return"),
+        axes[0].set_yscale("symlog", linthresh=100.0),
+    )
     axes[1].plot(steps, [h.get("goal_distance", np.nan) for h in history], lw=1.2, color="tab:orange")
     axes[1].set_xlabel("agent-steps"), axes[1].set_ylabel("mean distance to goal (m)"), axes[1].set_yscale("log")
     fig.tight_layout()

@@ -12,7 +12,8 @@ from avist_ma.eval.policies import policy_actions
 
 @dataclass
 class Trajectory:
-    """One episode of N envs x K agents. States [T + 1, N, K, ...] (index 0 = after reset), per-step values [T, N, K, ...]."""
+    """One episode of N envs x K agents. States [T + 1, N, K, ...] (index 0 = after reset), per-step values [T, N, K,
+    ...]."""
 
     dt: float
     time: np.ndarray
@@ -57,7 +58,7 @@ class Trajectory:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "Trajectory":
+    def load(cls, path: str | Path) -> Trajectory:
         with np.load(path) as data:
             values = {f.name: data[f.name] for f in fields(cls)}
         for key in ("dt",):
@@ -81,8 +82,23 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
     if hasattr(policy, "reset"):
         policy.reset()
     w = env.world
-    rec = {key: [] for key in ("time", "position", "quaternion", "velocity", "angular_velocity", "goal_position", "goal_rotation",
-                               "target_clearance", "agent_clearance", "push_count", "coverage", "coverage_reachable")}
+    rec = {
+        key: []
+        for key in (
+            "time",
+            "position",
+            "quaternion",
+            "velocity",
+            "angular_velocity",
+            "goal_position",
+            "goal_rotation",
+            "target_clearance",
+            "agent_clearance",
+            "push_count",
+            "coverage",
+            "coverage_reachable",
+        )
+    }
     per_step = {key: [] for key in ("action", "thrust_fraction", "reward", "collided")}
 
     def snapshot():
@@ -120,7 +136,14 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
     if paths is not None:
         extra["reference_path"] = paths.points[:, :, :: max(1, paths.points.shape[2] // 512)].copy()
     return Trajectory(
-        dt=env.step_seconds, max_thrust=np.array([[m.max_thrust for m in team] for team in w.morphologies]), mass=w.mass.copy(),
-        fuel_delta_v=w.fuel_delta_v.copy(), morphologies=np.array([m.name for m in w.morphologies[0]]),
-        goal=env.goals.kind, task=env.config.task, target=env.target.name if env.target is not None else "", **out, **extra,
+        dt=env.step_seconds,
+        max_thrust=np.array([[m.max_thrust for m in team] for team in w.morphologies]),
+        mass=w.mass.copy(),
+        fuel_delta_v=w.fuel_delta_v.copy(),
+        morphologies=np.array([m.name for m in w.morphologies[0]]),
+        goal=env.goals.kind,
+        task=env.config.task,
+        target=env.target.name if env.target is not None else "",
+        **out,
+        **extra,
     )

@@ -18,11 +18,19 @@ from avist_ma.safety.sdf import SignedDistanceField
 class ClearanceMonitor:
     """Collision status of every agent of a batch, with cached clearance bounds [N, K]."""
 
-    def __init__(self, checker: CollisionChecker, field: SignedDistanceField | None, n_envs: int, n_agents: int,
-                 margin: float, query_all: bool = False) -> None:
+    def __init__(
+        self,
+        checker: CollisionChecker,
+        field: SignedDistanceField | None,
+        n_envs: int,
+        n_agents: int,
+        margin: float,
+        query_all: bool = False,
+    ) -> None:
         self.checker, self.field, self.margin = checker, field, float(margin)
         self.query_all = query_all
-        """Query the field for every agent every step (inspect: the observation needs each agent's surface direction)."""
+        """Query the field for every agent every step (inspect: the observation needs each agent's surface
+        direction)."""
         self._bound = np.full((n_envs, n_agents), -np.inf)  # clearance lower bounds and where they were taken
         self._bound_at = np.zeros((n_envs, n_agents, 3))
         self.surface_distance = np.full((n_envs, n_agents), np.inf)
@@ -61,7 +69,9 @@ class ClearanceMonitor:
                 self.surface_distance, self.surface_normal = d, normal[:m].reshape(pos.shape)
             elif m:
                 fold_in_queries(queried, dq, eq, pos, radius, d, err, self._bound, self._bound_at)
-        status = self.checker.check(pos, world.quaternion, world.morphologies, radius, field_values=(d, err), rotation=rotation)
+        status = self.checker.check(
+            pos, world.quaternion, world.morphologies, radius, field_values=(d, err), rotation=rotation
+        )
         return status, found
 
     def target_normal(self, world) -> np.ndarray:
@@ -78,7 +88,11 @@ def clearance_from_bounds(pos, bound, bound_at, radius, within, d, queried):
     is under ``within``)."""
     for i in range(pos.shape[0]):
         for j in range(pos.shape[1]):
-            g0, g1, g2 = pos[i, j, 0] - bound_at[i, j, 0], pos[i, j, 1] - bound_at[i, j, 1], pos[i, j, 2] - bound_at[i, j, 2]
+            g0, g1, g2 = (
+                pos[i, j, 0] - bound_at[i, j, 0],
+                pos[i, j, 1] - bound_at[i, j, 1],
+                pos[i, j, 2] - bound_at[i, j, 2],
+            )
             b = bound[i, j] - np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
             queried[i, j] = b < within
             d[i, j] = b + radius[i, j]

@@ -33,7 +33,8 @@ class CollisionStatus:
     """Per-agent collision state of a batch, arrays [N, K]."""
 
     target_distance: np.ndarray
-    """Distance from the agent's box to the target, m (exact where ``target_exact``, else a lower bound; 0 in contact)."""
+    """Distance from the agent's box to the target, m (exact where ``target_exact``, else a lower bound; 0 in
+    contact)."""
     target_exact: np.ndarray
     agent_distance: np.ndarray
     """Distance to the nearest other agent's box, m (exact where ``agent_exact``; inf with one agent)."""
@@ -124,9 +125,13 @@ class CollisionChecker:
             no = np.zeros((n, k), dtype=bool)
             target_distance, target_exact, collided_target = np.full((n, k), np.inf), no, no.copy()
         else:
-            target_distance, target_exact, collided_target = self._check_target(position, rotation, radius, morphologies, field_values)
+            target_distance, target_exact, collided_target = self._check_target(
+                position, rotation, radius, morphologies, field_values
+            )
         agent_distance, agent_exact, collided_agent = self._check_agents(position, rotation, radius, morphologies)
-        return CollisionStatus(target_distance, target_exact, agent_distance, agent_exact, collided_target, collided_agent)
+        return CollisionStatus(
+            target_distance, target_exact, agent_distance, agent_exact, collided_target, collided_agent
+        )
 
     def _check_target(self, position, rotation, radius, morphologies, field_values=None):
         n, k = position.shape[:2]
@@ -137,7 +142,9 @@ class CollisionChecker:
         target_distance = np.maximum(field_d - field_err - radius, 0.0)
         target_exact = np.zeros((n, k), dtype=bool)
         collided_target = field_d + field_err < 0.0  # centre of mass surely inside the target
-        for i, j in zip(*(ix.tolist() for ix in np.nonzero(target_distance < self.margin))):  # Python ints: cheaper indexing
+        for i, j in zip(
+            *(ix.tolist() for ix in np.nonzero(target_distance < self.margin))
+        ):  # Python ints: cheaper indexing
             obj = self._box_object(morphologies[i][j], position[i, j], rotation[i, j])
             d, contact = self.exact_distance(obj, self._target_object)
             target_distance[i, j], target_exact[i, j] = d, True
@@ -159,9 +166,18 @@ class CollisionChecker:
         collided_agent = np.zeros((n, k), dtype=bool)
         if k > 1:
             gap = np.empty((n, k, k))
-            if not _sphere_gaps(np.ascontiguousarray(position, dtype=np.float64), np.ascontiguousarray(radius, dtype=np.float64),
-                                self.margin, gap, agent_distance):
-                return agent_distance, agent_exact, collided_agent  # the usual case: every pair is decided by its spheres
+            if not _sphere_gaps(
+                np.ascontiguousarray(position, dtype=np.float64),
+                np.ascontiguousarray(radius, dtype=np.float64),
+                self.margin,
+                gap,
+                agent_distance,
+            ):
+                return (
+                    agent_distance,
+                    agent_exact,
+                    collided_agent,
+                )  # the usual case: every pair is decided by its spheres
             pair_distance = np.maximum(gap, 0.0)
             close = gap < self.margin
             exact = np.zeros_like(pair_distance, dtype=bool)
@@ -191,7 +207,11 @@ def _sphere_gaps(position, radius, margin, gap, nearest) -> bool:
             nearest[i, a] = np.inf
         for a in range(position.shape[1]):
             for b in range(a + 1, position.shape[1]):
-                d0, d1, d2 = position[i, a, 0] - position[i, b, 0], position[i, a, 1] - position[i, b, 1], position[i, a, 2] - position[i, b, 2]
+                d0, d1, d2 = (
+                    position[i, a, 0] - position[i, b, 0],
+                    position[i, a, 1] - position[i, b, 1],
+                    position[i, a, 2] - position[i, b, 2],
+                )
                 centres = np.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
                 gap[i, a, b] = centres - radius[i, a] - radius[i, b]
                 gap[i, b, a] = centres - radius[i, b] - radius[i, a]
@@ -224,9 +244,18 @@ class CollisionMonitor:
     def update(self, status: CollisionStatus, step: np.ndarray) -> np.ndarray:
         """Fold in one step's status (``step`` [N], each env's step count); return agents that collided just now."""
         new = np.empty(self.collided.shape, dtype=bool)
-        _fold_in_status(status.collided_target, status.collided_agent, status.target_distance, status.agent_distance,
-                        np.asarray(step, dtype=np.int64).reshape(-1), self.collided, self.first_collision_step,
-                        self.min_target_distance, self.min_agent_distance, new)
+        _fold_in_status(
+            status.collided_target,
+            status.collided_agent,
+            status.target_distance,
+            status.agent_distance,
+            np.asarray(step, dtype=np.int64).reshape(-1),
+            self.collided,
+            self.first_collision_step,
+            self.min_target_distance,
+            self.min_agent_distance,
+            new,
+        )
         return new
 
     @property
@@ -241,7 +270,9 @@ class CollisionMonitor:
 
 
 @numba.njit(cache=True)
-def _fold_in_status(hit_target, hit_agent, target_distance, agent_distance, step, collided, first_step, min_target, min_agent, new):
+def _fold_in_status(
+    hit_target, hit_agent, target_distance, agent_distance, step, collided, first_step, min_target, min_agent, new
+):
     for i in range(collided.shape[0]):
         for j in range(collided.shape[1]):
             hit = hit_target[i, j] or hit_agent[i, j]

@@ -19,7 +19,8 @@ thrusters allow; a_b is ``braking_fraction`` of its smallest magnitude over all 
 Obstacles: the walls of the flight zone where the task has one (``keep_in``: an axis-aligned box the
 craft's centre stays in, each axis's nearer-to-failing wall with no margin, so that a goal on the zone's
 edge stays reachable; at an edge or a corner one brake along the walls' summed normals keeps them all,
-each wall counting on 1/sqrt(3) of the brake), the target (clearance from the collision checker, direction from the field's
+each wall counting on 1/sqrt(3) of the brake), the target (clearance from the collision checker, direction from the
+field's
 gradient) and, of each agent's teammates (bounding-sphere gaps), the one whose barrier has the
 least slack, in that order (the last one enforced holds for certain; each holds when they do not
 conflict).
@@ -98,13 +99,16 @@ class SafetyFilter:
 
     def _tables(self, teams) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Per agent of the team layout: brake basis [N, K, 6, 8], counted brake acceleration [N, K],
-        force rows [N, K, 3, 8] (N per unit thrust fraction) and bounding radius [N, K]; rebuilt when the layout changes."""
+        force rows [N, K, 3, 8] (N per unit thrust fraction) and bounding radius [N, K]; rebuilt when the layout
+        changes."""
         key = tuple(id(m) for team in teams for m in team)
         if key != self._key:
-            self._cached = (np.array([[brake_basis(m)[0] for m in team] for team in teams]),
-                            self.config.braking_fraction * np.array([[brake_basis(m)[1] for m in team] for team in teams]),
-                            np.array([[m.wrench_matrix[:3] * m.max_thrust for m in team] for team in teams]),
-                            np.array([[m.circumradius for m in team] for team in teams]))
+            self._cached = (
+                np.array([[brake_basis(m)[0] for m in team] for team in teams]),
+                self.config.braking_fraction * np.array([[brake_basis(m)[1] for m in team] for team in teams]),
+                np.array([[m.wrench_matrix[:3] * m.max_thrust for m in team] for team in teams]),
+                np.array([[m.circumradius for m in team] for team in teams]),
+            )
             self._key = key
         return self._cached
 
@@ -142,7 +146,7 @@ class SafetyFilter:
             closing = np.maximum(-np.einsum("nijd,nijd->nij", normal, rel_vel), 0.0)
             # the teammate whose barrier is nearest to failing, not the nearest one: a farther teammate closing
             # fast is the threat (checking only the nearest let a craft fly into a second one behind it)
-            slack = gap - self.config.margin - closing ** 2 / (2.0 * a_b[:, :, None])
+            slack = gap - self.config.margin - closing**2 / (2.0 * a_b[:, :, None])
             k = np.arange(world.n_agents)
             slack[:, k, k] = np.inf
             critical = slack.argmin(axis=2)[:, :, None]
@@ -156,7 +160,8 @@ class SafetyFilter:
 
     def _keep_in(self, world, u, quat, keep_in):
         """Brake short of the zone's walls, every axis at once (a craft near an edge or a corner has two or three walls
-        to keep): per axis the wall nearer to failing (that of the way the craft moves), no margin, and one brake, a pure
+        to keep): per axis the wall nearer to failing (that of the way the craft moves), no margin, and one brake, a
+        pure
         force along the sum of the inward normals of the axes at risk, blended in until every one of them passes."""
         cfg, dt = self.config, world.control_dt
         _, a_b, force_rows, _ = self._tables(world.morphologies)
@@ -167,7 +172,7 @@ class SafetyFilter:
         low, high = (np.asarray(c, dtype=float) for c in keep_in)
         wall_gap = np.stack([pos - low, high - pos])  # [2, N, K, 3]: to the low and the high wall
         closing = np.maximum(np.stack([-vel, vel]), 0.0)
-        high_wall = np.argmin(wall_gap - closing ** 2 / (2.0 * a_wall), axis=0) == 1  # [N, K, 3]
+        high_wall = np.argmin(wall_gap - closing**2 / (2.0 * a_wall), axis=0) == 1  # [N, K, 3]
         gap, closing = np.where(high_wall, wall_gap[1], wall_gap[0]), np.where(high_wall, closing[1], closing[0])
         inward = np.where(high_wall, -1.0, 1.0)  # each axis's normal into the zone, [N, K, 3]
         gain = dt * dt * (world.config.decimation + 1) / (2 * world.config.decimation)  # as in ``_enforce``
@@ -208,7 +213,9 @@ class SafetyFilter:
         basis, _, _, _ = self._tables(world.morphologies)
         normal_body = rotate_inverse(quat, normal)
         pos_part, neg_part = np.maximum(normal_body, 0.0), np.maximum(-normal_body, 0.0)
-        per_newton = np.einsum("nkd,nkdt->nkt", pos_part, basis[:, :, 0::2]) + np.einsum("nkd,nkdt->nkt", neg_part, basis[:, :, 1::2])
+        per_newton = np.einsum("nkd,nkdt->nkt", pos_part, basis[:, :, 0::2]) + np.einsum(
+            "nkd,nkdt->nkt", neg_part, basis[:, :, 1::2]
+        )
         peak = per_newton.max(axis=-1)
         some = peak > 0
         brake_force = np.where(some, 1.0 / np.where(some, peak, 1.0), 0.0)

@@ -65,7 +65,7 @@ class SDFConfig:
         if int(self.tile_cells) != self.tile_cells or self.tile_cells < 1:
             raise ValueError(f"sdf.tile_cells must be an integer >= 1, got {self.tile_cells}")
 
-    def resolved(self, target: Target) -> "SDFConfig":
+    def resolved(self, target: Target) -> SDFConfig:
         """This config with ``cell`` filled in for ``target``."""
         return self if self.cell is not None else replace(self, cell=target.standoff / 30.0)
 
@@ -112,7 +112,9 @@ class SignedDistanceField:
         self.tile_index = tile_index
         self.build_seconds = build_seconds
         t = config.tile_cells
-        self._values = np.concatenate([np.asarray(tiles, dtype=np.float32).reshape(-1), np.asarray(coarse, dtype=np.float32).reshape(-1)])
+        self._values = np.concatenate(
+            [np.asarray(tiles, dtype=np.float32).reshape(-1), np.asarray(coarse, dtype=np.float32).reshape(-1)]
+        )
         # fine tiles then coarse nodes in one flat array (tiles and coarse are views into it: no second copy)
         self.tiles = self._values[: tiles.size].reshape(tiles.shape)
         self.coarse = self._values[tiles.size :].reshape(coarse.shape)
@@ -120,15 +122,22 @@ class SignedDistanceField:
         fine_top = np.array(tile_index.shape) * t - 1e-9  # largest fine-grid coordinate inside the grid
         coarse_error = coarse_cell * np.sqrt(3) / 2 + 1e-4
         # the query kernel's constants, packed (each argument of a compiled call costs ~0.2 us)
-        self._grid_real = np.concatenate([self.origin, fine_top, self.target_bounds[0], self.target_bounds[1],
-                                          [config.cell, coarse_cell, self.fine_error_bound, coarse_error]])
+        self._grid_real = np.concatenate(
+            [
+                self.origin,
+                fine_top,
+                self.target_bounds[0],
+                self.target_bounds[1],
+                [config.cell, coarse_cell, self.fine_error_bound, coarse_error],
+            ]
+        )
         sy, sz = coarse.shape[1], coarse.shape[2]
         self._grid_int = np.array([t, *tile_index.shape, sy * sz, sz, tiles.size], dtype=np.int64)
         self._tile_index_flat = tile_index.reshape(-1)
 
     # ------------------------------------------------------------------ build
     @classmethod
-    def build(cls, target: Target, config: SDFConfig = SDFConfig()) -> "SignedDistanceField":
+    def build(cls, target: Target, config: SDFConfig = SDFConfig()) -> SignedDistanceField:
         """Compute the field from scratch (see the module doc)."""
         t0 = time.perf_counter()
         config = config.resolved(target)
@@ -142,7 +151,9 @@ class SignedDistanceField:
         nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
         coarse = _exact_signed_distance(nodes, v, f).reshape(tuple(n_cells + 1)).astype(np.float32)
 
-        centres = np.stack(np.meshgrid(*[a[:-1] + coarse_cell / 2 for a in axes], indexing="ij"), axis=-1).reshape(-1, 3)
+        centres = np.stack(np.meshgrid(*[a[:-1] + coarse_cell / 2 for a in axes], indexing="ij"), axis=-1).reshape(
+            -1, 3
+        )
         d_centre = _exact_signed_distance(centres, v, f)
         half_diagonal = coarse_cell * np.sqrt(3) / 2
         active = (d_centre <= config.band_out + half_diagonal) & (d_centre >= -(config.band_in + half_diagonal))
@@ -157,11 +168,15 @@ class SignedDistanceField:
         return cls(config, lo, coarse, tile_index, tiles, target.bounds, time.perf_counter() - t0)
 
     @classmethod
-    def for_target(cls, target: Target, config: SDFConfig = SDFConfig(), cache_dir: str | Path | None = None) -> "SignedDistanceField":
+    def for_target(
+        cls, target: Target, config: SDFConfig = SDFConfig(), cache_dir: str | Path | None = None
+    ) -> SignedDistanceField:
         """Load the field from the on-disk cache (keyed by mesh content and config), or build and cache it."""
         cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
         config = config.resolved(target)
-        key = hashlib.sha256(json.dumps([_FORMAT_VERSION, target.content_hash, asdict(config)]).encode()).hexdigest()[:32]
+        key = hashlib.sha256(json.dumps([_FORMAT_VERSION, target.content_hash, asdict(config)]).encode()).hexdigest()[
+            :32
+        ]
         path = cache_dir / "sdf" / f"{target.name}-{key}.npz"
         if path.is_file():
             try:
@@ -172,8 +187,14 @@ class SignedDistanceField:
         field = cls.build(target, config)
         atomic_write(
             path,
-            lambda fh: np.savez(fh, origin=field.origin, coarse=field.coarse, tile_index=field.tile_index,
-                                tiles=field.tiles, target_bounds=field.target_bounds),
+            lambda fh: np.savez(
+                fh,
+                origin=field.origin,
+                coarse=field.coarse,
+                tile_index=field.tile_index,
+                tiles=field.tiles,
+                target_bounds=field.target_bounds,
+            ),
         )
         return field
 
@@ -221,7 +242,9 @@ class SignedDistanceField:
             flat = np.where(short[:, None], flat + grad * (clearance - d + err + slack)[:, None], flat)
         return flat.reshape(points.shape)
 
-    def segments_clear(self, start: np.ndarray, end: np.ndarray, clearance: float, resolution: float = 0.25) -> np.ndarray:
+    def segments_clear(
+        self, start: np.ndarray, end: np.ndarray, clearance: float, resolution: float = 0.25
+    ) -> np.ndarray:
         """Whether each straight segment ``start`` -> ``end`` [..., 3] keeps at least ``clearance`` from the
         target, [...] bool. Sphere tracing: the field is 1-Lipschitz, so from a point at distance d the next
         max(d - clearance, ``resolution``) m are clear; a dip below ``clearance`` shorter than ``resolution``
@@ -231,8 +254,17 @@ class SignedDistanceField:
         a, b = np.broadcast_arrays(np.asarray(start, dtype=np.float64), np.asarray(end, dtype=np.float64))
         shape = a.shape[:-1]
         out = np.empty(int(np.prod(shape)), dtype=np.bool_)
-        _segments_clear(np.ascontiguousarray(a.reshape(-1, 3)), np.ascontiguousarray(b.reshape(-1, 3)), float(clearance), float(resolution),
-                        self._values, self._tile_index_flat, self._grid_real, self._grid_int, out)
+        _segments_clear(
+            np.ascontiguousarray(a.reshape(-1, 3)),
+            np.ascontiguousarray(b.reshape(-1, 3)),
+            float(clearance),
+            float(resolution),
+            self._values,
+            self._tile_index_flat,
+            self._grid_real,
+            self._grid_int,
+            out,
+        )
         return out.reshape(shape)
 
 
@@ -315,4 +347,3 @@ def _query(p, values, tile_index, real, ints, dist, grad, err):
         else:
             gx, gy, gz = 0.0, 0.0, 0.0
         dist[i], grad[i, 0], grad[i, 1], grad[i, 2], err[i] = d, gx, gy, gz, e
-

@@ -43,8 +43,11 @@ class ScenarioItem(pytest.Item):
 
         report = self.config.getoption("--scenario-report")
         golden = golden_path(self.path)
-        result = run_scenario(self.path, golden=golden if golden.is_file() else None,
-                              out_dir=Path(report) / self.path.stem if report else None)
+        result = run_scenario(
+            self.path,
+            golden=golden if golden.is_file() else None,
+            out_dir=Path(report) / self.path.stem if report else None,
+        )
         if not result.passed:
             raise ScenarioFailed(result.summary())
 

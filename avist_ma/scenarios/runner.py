@@ -54,7 +54,9 @@ def _setup(env, scenario: Scenario) -> None:
     for i in range(env.n_envs):
         for s in scenario.initial:
             q = np.asarray(s["quaternion"], dtype=float)
-            env.world.set_agent_state(i, s["agent"], s["position"], q / np.linalg.norm(q), s["velocity"], s["angular_velocity"])
+            env.world.set_agent_state(
+                i, s["agent"], s["position"], q / np.linalg.norm(q), s["velocity"], s["angular_velocity"]
+            )
         for g in scenario.goals:
             rotation = None
             if "rotation" in g:
@@ -62,7 +64,9 @@ def _setup(env, scenario: Scenario) -> None:
             elif "look_at" in g:
                 from avist_ma.envs.commands import look_rotation
 
-                rotation = look_rotation(np.asarray(g["look_at"], float) - np.asarray(g["position"], float), env.goals.up)
+                rotation = look_rotation(
+                    np.asarray(g["look_at"], float) - np.asarray(g["position"], float), env.goals.up
+                )
             env.set_goal(i, g["agent"], g["position"], rotation)
     env.sync()
 
@@ -102,17 +106,29 @@ def _judge(check: dict, traj: Trajectory, scenario: Scenario) -> CheckResult:
         step = min(int(round(check["by"] / dt)), len(traj.coverage) - 1)
         series = traj.coverage_reachable if check["area"] == "reachable" else traj.coverage
         v = float(series[step, 0])
-        return CheckResult(check, v >= check["at_least"], v, f"coverage ({check['area']} area) by {check['by']:g} s: {v:.4f} (need >= {check['at_least']})")
+        return CheckResult(
+            check,
+            v >= check["at_least"],
+            v,
+            f"coverage ({check['area']} area) by {check['by']:g} s: {v:.4f} (need >= {check['at_least']})",
+        )
     err = position_error(traj)[:, 0]
     if kind == "position_error":
         start = min(int(round(check["after"] / dt)), len(err) - 1)
         v = float(err[start:, agents].max())
-        return CheckResult(check, v <= check["at_most"], v, f"position_error after {check['after']:g} s: max {v:.4f} m (need <= {check['at_most']})")
+        return CheckResult(
+            check,
+            v <= check["at_most"],
+            v,
+            f"position_error after {check['after']:g} s: max {v:.4f} m (need <= {check['at_most']})",
+        )
     if kind == "recovers_after_push":
         within = int(round(check["within"] / dt))
         worst, pushes = 0.0, 0
         for j in agents:
-            starts = np.flatnonzero(np.diff(traj.push_count[:, 0, j]) > 0) + 1  # state index after the push's first step
+            starts = (
+                np.flatnonzero(np.diff(traj.push_count[:, 0, j]) > 0) + 1
+            )  # state index after the push's first step
             starts = starts - 1  # the step during which it began
             ends = list(starts[1:]) + [len(err)]
             for s0, nxt in zip(starts, ends):
@@ -121,17 +137,30 @@ def _judge(check: dict, traj: Trajectory, scenario: Scenario) -> CheckResult:
                 pushes += 1
                 worst = max(worst, float(err[s0 + within : nxt, j].max()))
         ok = pushes > 0 and worst <= check["at_most"]
-        return CheckResult(check, ok, worst, f"recovers_after_push: worst error {check['within']:g} s after {pushes} push(es): "
-                           f"{worst:.4f} m (need <= {check['at_most']}{'' if pushes else '; no push to judge'})")
+        return CheckResult(
+            check,
+            ok,
+            worst,
+            f"recovers_after_push: worst error {check['within']:g} s after {pushes} push(es): "
+            f"{worst:.4f} m (need <= {check['at_most']}{'' if pushes else '; no push to judge'})",
+        )
     if kind == "delta_v":
         dv = (traj.thrust_fraction[:, 0] * traj.max_thrust[0][None, :, None]).sum(axis=(0, 2)) * dt / traj.mass[0]
         v = float(dv[agents].max())
-        return CheckResult(check, v <= check["at_most"], v, f"delta_v: max {v:.3f} m/s per agent (need <= {check['at_most']})")
+        return CheckResult(
+            check, v <= check["at_most"], v, f"delta_v: max {v:.3f} m/s per agent (need <= {check['at_most']})"
+        )
     raise AssertionError(kind)
 
 
-def run_scenario(scenario: Scenario | str | Path, batch: int = 1, threads: int | None = None, out_dir: str | Path | None = None,
-                 record: str | Path | None = None, golden: str | Path | None = None) -> ScenarioResult:
+def run_scenario(
+    scenario: Scenario | str | Path,
+    batch: int = 1,
+    threads: int | None = None,
+    out_dir: str | Path | None = None,
+    record: str | Path | None = None,
+    golden: str | Path | None = None,
+) -> ScenarioResult:
     """Run one scenario. ``record`` writes its trace there; ``golden`` compares with a recorded trace."""
     from avist_ma.envs.core import BatchedEnv
     from avist_ma.eval.policies import make_policy
@@ -161,8 +190,15 @@ def run_scenario(scenario: Scenario | str | Path, batch: int = 1, threads: int |
 
             write_report(env, traj, out_dir, extra={"policy": scenario.policy, "scenario": scenario.name})
             trace.save(Path(out_dir) / "trace.npz")
-            report = {"scenario": scenario.name, "passed": result.passed, "golden": result.golden,
-                      "checks": [{"check": r.check, "passed": r.passed, "measured": r.measured, "message": r.message} for r in results]}
+            report = {
+                "scenario": scenario.name,
+                "passed": result.passed,
+                "golden": result.golden,
+                "checks": [
+                    {"check": r.check, "passed": r.passed, "measured": r.measured, "message": r.message}
+                    for r in results
+                ],
+            }
             atomic_write(Path(out_dir) / "scenario.json", lambda fh: fh.write(json.dumps(report, indent=2).encode()))
         return result
     finally:

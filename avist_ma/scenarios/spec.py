@@ -53,7 +53,19 @@ CHECK_KEYS = {
     "recovers_after_push": {"at_most", "within", "agent"},
     "delta_v": {"at_most", "agent"},
 }
-TOP_KEYS = {"name", "description", "env", "seed", "duration", "policy", "controller", "initial", "goals", "events", "checks"}
+TOP_KEYS = {
+    "name",
+    "description",
+    "env",
+    "seed",
+    "duration",
+    "policy",
+    "controller",
+    "initial",
+    "goals",
+    "events",
+    "checks",
+}
 
 
 class ScenarioError(ValueError):
@@ -77,7 +89,8 @@ class Scenario:
 
     @property
     def env_config(self):
-        """The validated EnvConfig (auto-reset off; pushes switched on, never random, when only explicit pushes are wanted)."""
+        """The validated EnvConfig (auto-reset off; pushes switched on, never random, when only explicit pushes are
+        wanted)."""
         from avist_ma.envs.config_io import env_config_from_dict
 
         data = {**self.env, "auto_reset": False}
@@ -166,13 +179,15 @@ def parse_scenario(data: Any, where: str = "scenario", path: Path | None = None)
             _fail(where, f"{w}.{bad[0]}", "unknown key")
         if "position" not in s:
             _fail(where, f"{w}.position", "missing (required)")
-        scenario.initial.append({
-            "agent": _agent(where, f"{w}.agent", s.get("agent", i), k),
-            "position": _vector(where, f"{w}.position", s["position"]),
-            "quaternion": _vector(where, f"{w}.quaternion", s.get("quaternion", [1, 0, 0, 0]), 4),
-            "velocity": _vector(where, f"{w}.velocity", s.get("velocity", [0, 0, 0])),
-            "angular_velocity": _vector(where, f"{w}.angular_velocity", s.get("angular_velocity", [0, 0, 0])),
-        })
+        scenario.initial.append(
+            {
+                "agent": _agent(where, f"{w}.agent", s.get("agent", i), k),
+                "position": _vector(where, f"{w}.position", s["position"]),
+                "quaternion": _vector(where, f"{w}.quaternion", s.get("quaternion", [1, 0, 0, 0]), 4),
+                "velocity": _vector(where, f"{w}.velocity", s.get("velocity", [0, 0, 0])),
+                "angular_velocity": _vector(where, f"{w}.angular_velocity", s.get("angular_velocity", [0, 0, 0])),
+            }
+        )
         if np.linalg.norm(scenario.initial[-1]["quaternion"]) < 1e-9:
             _fail(where, f"{w}.quaternion", "must be nonzero")
     for i, g in enumerate(_mapping_list(where, "goals", data.get("goals"))):
@@ -182,7 +197,10 @@ def parse_scenario(data: Any, where: str = "scenario", path: Path | None = None)
             _fail(where, f"{w}.{bad[0]}", "unknown key")
         if "position" not in g:
             _fail(where, f"{w}.position", "missing (required)")
-        goal = {"agent": _agent(where, f"{w}.agent", g.get("agent", i), k), "position": _vector(where, f"{w}.position", g["position"])}
+        goal = {
+            "agent": _agent(where, f"{w}.agent", g.get("agent", i), k),
+            "position": _vector(where, f"{w}.position", g["position"]),
+        }
         if "look_at" in g:
             goal["look_at"] = _vector(where, f"{w}.look_at", g["look_at"])
         if "rotation" in g:
@@ -199,7 +217,11 @@ def parse_scenario(data: Any, where: str = "scenario", path: Path | None = None)
         bad = sorted(set(e) - EVENT_KEYS[kind])
         if bad:
             _fail(where, f"{w}.{bad[0]}", f"unknown key for a {kind} event; allowed: {sorted(EVENT_KEYS[kind])}")
-        ev = {"type": kind, "time": _number(where, f"{w}.time", e.get("time"), lo=0.0), "agent": _agent(where, f"{w}.agent", e.get("agent", 0), k)}
+        ev = {
+            "type": kind,
+            "time": _number(where, f"{w}.time", e.get("time"), lo=0.0),
+            "agent": _agent(where, f"{w}.agent", e.get("agent", 0), k),
+        }
         if ev["time"] >= scenario.duration:
             _fail(where, f"{w}.time", f"{ev['time']} s is not before the end ({scenario.duration} s)")
         if kind == "push":

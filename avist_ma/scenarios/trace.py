@@ -35,7 +35,7 @@ class Trace:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> "Trace":
+    def load(cls, path: str | Path) -> Trace:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no golden trace at {path} (record one with --record)")
@@ -59,8 +59,13 @@ def trace_of(traj, metrics: dict | None = None, env: int = 0) -> Trace:
     for t in range(t1):
         for j in range(k):
             u = traj.thrust_fraction[t - 1, env, j] if t > 0 else zero
-            hashes[t, j] = _digest(traj.position[t, env, j], traj.quaternion[t, env, j], traj.velocity[t, env, j],
-                                   traj.angular_velocity[t, env, j], u)
+            hashes[t, j] = _digest(
+                traj.position[t, env, j],
+                traj.quaternion[t, env, j],
+                traj.velocity[t, env, j],
+                traj.angular_velocity[t, env, j],
+                u,
+            )
     return Trace(hashes, dict(metrics or {}))
 
 
@@ -76,7 +81,9 @@ def compare_traces(golden: Trace, run: Trace, dt: float, morphologies: list[str]
         name = f" ({morphologies[agent]})" if morphologies else ""
         others = sorted({int(a) for s, a in diff if s == step} - {agent})
         also = f"; at that step also agent(s) {others}" if others else ""
-        return f"diverges from the golden trace at step {step} (t = {step * dt:.1f} s), first in agent {agent}{name}{also}"
+        return (
+            f"diverges from the golden trace at step {step} (t = {step * dt:.1f} s), first in agent {agent}{name}{also}"
+        )
     if len(g) != len(r):
         return f"identical for {n} steps, but the golden trace has {len(g) - 1} steps and this run {len(r) - 1}"
     return ""

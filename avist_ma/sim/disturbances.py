@@ -79,7 +79,9 @@ def sample_push_gap(rng: np.random.Generator, cfg: PushConfig, control_dt: float
     return max(1, int(round(rng.uniform(*cfg.interval) / control_dt)))
 
 
-def sample_faults(rng: np.random.Generator, cfg: FaultConfig, n_agents: int, control_dt: float) -> tuple[np.ndarray, np.ndarray]:
+def sample_faults(
+    rng: np.random.Generator, cfg: FaultConfig, n_agents: int, control_dt: float
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-thruster efficiency after onset and onset step, each shape [n_agents, 8].
 
     Healthy thrusters get efficiency 1. Nothing is drawn when faults are off, so enabling

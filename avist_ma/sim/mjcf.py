@@ -9,7 +9,7 @@ thrust fraction in [0, 1]; the gain is the thruster's max thrust in N.
 
 from __future__ import annotations
 
-from typing import Sequence
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -63,7 +63,9 @@ def build_env_xml(morphologies: Sequence[Morphology], physics_dt: float, integra
     )
 
 
-def build_env_model(morphologies: Sequence[Morphology], physics_dt: float, integrator: str = "implicitfast") -> mujoco.MjModel:
+def build_env_model(
+    morphologies: Sequence[Morphology], physics_dt: float, integrator: str = "implicitfast"
+) -> mujoco.MjModel:
     """Compiled physics model of one env (see :func:`build_env_xml`)."""
     return mujoco.MjModel.from_xml_string(build_env_xml(morphologies, physics_dt, integrator))
 

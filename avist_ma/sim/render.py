@@ -8,8 +8,8 @@ needs an OpenGL backend: set ``MUJOCO_GL=egl`` (Mesa's EGL works on a CPU-only m
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import mujoco
 import numpy as np
@@ -93,7 +93,12 @@ class SceneRenderer:
     """Offscreen frames of a target with agents at given poses."""
 
     def __init__(
-        self, target: Target, morphologies: Sequence[Morphology] = (), width: int = 640, height: int = 480, marker_radius: float = 0.0
+        self,
+        target: Target,
+        morphologies: Sequence[Morphology] = (),
+        width: int = 640,
+        height: int = 480,
+        marker_radius: float = 0.0,
     ) -> None:
         os.environ.setdefault("MUJOCO_GL", "egl")
         self.target = target
@@ -117,8 +122,17 @@ class SceneRenderer:
         if quaternions is not None:
             self.data.mocap_quat[1:] = np.asarray(quaternions).reshape(k, 4)
 
-    def camera_view(self, position: np.ndarray, rotation: np.ndarray, hfov_deg: float, vfov_deg: float, height: int = 120,
-                    segmentation: bool = False, positions=None, quaternions=None) -> np.ndarray:
+    def camera_view(
+        self,
+        position: np.ndarray,
+        rotation: np.ndarray,
+        hfov_deg: float,
+        vfov_deg: float,
+        height: int = 120,
+        segmentation: bool = False,
+        positions=None,
+        quaternions=None,
+    ) -> np.ndarray:
         """What an inspection camera sees: its exact pose (``position`` [3] m, camera-to-world ``rotation``
         [3, 3], +x the boresight, as ``CameraConfig.world_pose`` gives it, roll included) and field of
         view (``vfov_deg`` as MuJoCo's fovy, the image's aspect set so that the horizontal angle is

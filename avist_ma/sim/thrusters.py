@@ -7,9 +7,12 @@ import numpy as np
 
 
 def check_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
-    """``value`` as a float64 array of ``shape``; a clear error naming ``name`` for a wrong dtype, shape or a NaN/inf."""
+    """``value`` as a float64 array of ``shape``; a clear error naming ``name`` for a wrong dtype, shape or a
+    NaN/inf."""
     arr = np.asarray(value)
-    if arr.dtype != np.float64 and (arr.dtype == bool or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer))):
+    if arr.dtype != np.float64 and (
+        arr.dtype == bool or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer))
+    ):
         raise ValueError(f"{name}: expected a real float or integer array, got dtype {arr.dtype}")
     if arr.shape != shape:
         raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
@@ -18,6 +21,7 @@ def check_array(name: str, value, shape: tuple[int, ...]) -> np.ndarray:
         bad = np.argwhere(~np.isfinite(arr))[0]
         raise ValueError(f"{name}: non-finite value {arr[tuple(bad)]} at index {tuple(int(b) for b in bad)}")
     return arr
+
 
 @numba.njit(cache=True)
 def count_thrust(u, max_thrust, directions, mass, dt, fuel_delta_v, net_delta_v, on_time):

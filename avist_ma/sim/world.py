@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import copy
 import os
-from typing import Sequence
+from collections.abc import Sequence
 
 import mujoco
 import numpy as np
@@ -251,12 +251,20 @@ class World:
         self._state[ids] = state
 
         self.step_count[ids] = 0
-        for arr in (self.thrust_fraction, self.fuel_delta_v, self.net_delta_v, self.thruster_on_time, self.disturbance_impulse):
+        for arr in (
+            self.thrust_fraction,
+            self.fuel_delta_v,
+            self.net_delta_v,
+            self.thruster_on_time,
+            self.disturbance_impulse,
+        ):
             arr[ids] = 0
         cfg = self.config
         for i in ids:  # resets are rare events: a loop over the reset envs, not per step
             rng = self._rngs[i]
-            self.fault_efficiency[i], self.fault_onset_step[i] = sample_faults(rng, cfg.faults, self.n_agents, cfg.control_dt)
+            self.fault_efficiency[i], self.fault_onset_step[i] = sample_faults(
+                rng, cfg.faults, self.n_agents, cfg.control_dt
+            )
             self.pushes.reset_env(i, rng)
 
     def reseed(self, seed: int | Sequence[int | np.random.SeedSequence] | None) -> None:
@@ -286,8 +294,11 @@ class World:
         self._state[env, self._qpos] = qpos[env].reshape(-1)
         self._state[env, self._qvel] = qvel[env].reshape(-1)
 
-    def set_thruster_fault(self, env: int, agent: int, thruster: int, efficiency: float, onset_step: int | None = None) -> None:
-        """Make one thruster deliver ``efficiency`` (0 = stuck off) of its thrust from ``onset_step`` on (default: now)."""
+    def set_thruster_fault(
+        self, env: int, agent: int, thruster: int, efficiency: float, onset_step: int | None = None
+    ) -> None:
+        """Make one thruster deliver ``efficiency`` (0 = stuck off) of its thrust from ``onset_step`` on (default:
+        now)."""
         env, agent, thruster = int(env), int(agent), int(thruster)
         if not (0 <= env < self.n_envs and 0 <= agent < self.n_agents and 0 <= thruster < NUM_THRUSTERS):
             raise ValueError(f"no thruster {thruster} of agent {agent} in env {env}")
@@ -301,7 +312,9 @@ class World:
         (default ``pushes.duration``), replacing any push in progress. The next random push,
         if any, is scheduled after it ends as usual."""
         if not self._uses_xfrc:
-            raise ValueError("World.push needs pushes.enabled=true (with a long pushes.interval to have only explicit pushes)")
+            raise ValueError(
+                "World.push needs pushes.enabled=true (with a long pushes.interval to have only explicit pushes)"
+            )
         env, agent = int(env), int(agent)
         if not (0 <= env < self.n_envs and 0 <= agent < self.n_agents):
             raise ValueError(f"no agent {agent} in env {env}")
@@ -328,7 +341,9 @@ class World:
         cfg = self.config
         u = np.empty(a.shape)
         ctrl = self._control
-        thrust_controls(a, cfg.thrust_map == "clip", self.step_count, self.fault_onset_step, self.fault_efficiency, u, ctrl)
+        thrust_controls(
+            a, cfg.thrust_map == "clip", self.step_count, self.fault_onset_step, self.fault_efficiency, u, ctrl
+        )
         push = self.pushes.active_wrench(self.step_count) if cfg.pushes.enabled else None
         if self._uses_xfrc:
             ctrl[:, :, self._nu :] = self._external_wrench(push).reshape(self.n_envs, 1, -1)
@@ -349,8 +364,16 @@ class World:
         self.step_count += 1
 
         self.thrust_fraction = u
-        count_thrust(u, self._max_thrust, self._directions, self._mass, cfg.control_dt, self.fuel_delta_v, self.net_delta_v,
-                      self.thruster_on_time)
+        count_thrust(
+            u,
+            self._max_thrust,
+            self._directions,
+            self._mass,
+            cfg.control_dt,
+            self.fuel_delta_v,
+            self.net_delta_v,
+            self.thruster_on_time,
+        )
         if push is not None:
             self.disturbance_impulse += push * cfg.control_dt
             self.pushes.advance(self.step_count, self._rngs)

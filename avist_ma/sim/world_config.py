@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 
@@ -14,7 +14,6 @@ from avist_ma.sim.orbit import OrbitConfig
 
 THRUST_MAPS = ("clip", "affine")
 """``clip``: u = clip(a, 0, 1) (negative commands are off); ``affine``: u = (clip(a, -1, 1) + 1) / 2."""
-
 
 
 @dataclass(frozen=True)
@@ -56,7 +55,9 @@ class WorldConfig:
         return self.physics_dt * self.decimation
 
 
-def env_seed_sequences(seed: int | Sequence[int | np.random.SeedSequence] | None, n_envs: int) -> list[np.random.SeedSequence]:
+def env_seed_sequences(
+    seed: int | Sequence[int | np.random.SeedSequence] | None, n_envs: int
+) -> list[np.random.SeedSequence]:
     """One SeedSequence per env: ``SeedSequence(seed).spawn(n_envs)`` for an int, or the given list."""
     if seed is None or isinstance(seed, (int, np.integer)):
         return np.random.SeedSequence(seed).spawn(n_envs)

@@ -35,7 +35,9 @@ class DreamerAgent(nn.Module):
             params = [*self.wm.parameters(), *behavior]
         else:
             params = [{"params": list(self.wm.parameters())}, {"params": behavior, "lr": cfg.ac_lr}]
-        self.opt = LaProp(params, lr=cfg.lr, agc=cfg.agc, eps=cfg.eps, beta1=cfg.beta1, beta2=cfg.beta2, warmup=cfg.warmup)
+        self.opt = LaProp(
+            params, lr=cfg.lr, agc=cfg.agc, eps=cfg.eps, beta1=cfg.beta1, beta2=cfg.beta2, warmup=cfg.warmup
+        )
         self.generator = torch.Generator().manual_seed(seed)
         self.updates = 0
 
@@ -44,10 +46,14 @@ class DreamerAgent(nn.Module):
         return {**self.wm.rssm.initial(rows), "action": torch.zeros(rows, self.act_size)}
 
     @torch.no_grad()
-    def act(self, obs: torch.Tensor, state: dict, is_first: torch.Tensor, explore: bool = True) -> tuple[torch.Tensor, dict]:
+    def act(
+        self, obs: torch.Tensor, state: dict, is_first: torch.Tensor, explore: bool = True
+    ) -> tuple[torch.Tensor, dict]:
         """Actions [R, A] in [-1, 1] for observations [R, D]; ``is_first`` [R] bool resets a row's state."""
         token = self.wm.encode(obs)
-        rssm, _ = self.wm.rssm.obs_step({"deter": state["deter"], "stoch": state["stoch"]}, state["action"], token, is_first, self.generator)
+        rssm, _ = self.wm.rssm.obs_step(
+            {"deter": state["deter"], "stoch": state["stoch"]}, state["action"], token, is_first, self.generator
+        )
         dist = self.actor(self.wm.rssm.feat(rssm))
         action = (dist.sample(self.generator) if explore else dist.mean).clamp(-1.0, 1.0)
         return action, {**rssm, "action": action}
@@ -87,10 +93,14 @@ class DreamerAgent(nn.Module):
                 reward = self.wm.reward(feat)
                 cont = self.wm.cont(feat)
                 value = self.critic.twohot.pred(self.critic.net(feat)) if backprop else None
-        ac_losses, ret, ac_metrics = imagination_losses(cfg, self.actor, self.critic, self.retnorm, feat, action, reward, cont, value)
+        ac_losses, ret, ac_metrics = imagination_losses(
+            cfg, self.actor, self.critic, self.retnorm, feat, action, reward, cont, value
+        )
         replayed = self.wm.rssm.feat(states).detach()[:, -k:]
         tail = {key: v[:, -k:] for key, v in batch.items()}
-        repval = replay_value_loss(cfg, self.critic, replayed, tail, ret[:, 0].reshape(b, k)) if k > 1 else torch.zeros(1)
+        repval = (
+            replay_value_loss(cfg, self.critic, replayed, tail, ret[:, 0].reshape(b, k)) if k > 1 else torch.zeros(1)
+        )
         losses = {**{key: v.mean() for key, v in {**wm_losses, **ac_losses}.items()}, "repval": repval.mean()}
         return losses, {**metrics, **ac_metrics}
 
@@ -101,18 +111,28 @@ class DreamerAgent(nn.Module):
         scales = self.cfg.loss_scales
         total = sum(scales[key] * value for key, value in losses.items())
         if not torch.isfinite(total):
-            raise FloatingPointError(f"dreamer: non-finite loss at update {self.updates}: { {k: float(v) for k, v in losses.items()} }")
+            raise FloatingPointError(
+                f"dreamer: non-finite loss at update {self.updates}: { {k: float(v) for k, v in losses.items()} }"
+            )
         self.opt.zero_grad(set_to_none=True)
         total.backward()
         self.opt.step()
         self.critic.update_slow()
         self.updates += 1
-        return {**{f"loss/{k}": float(v.detach()) for k, v in losses.items()}, **metrics, "loss/total": float(total.detach())}
+        return {
+            **{f"loss/{k}": float(v.detach()) for k, v in losses.items()},
+            **metrics,
+            "loss/total": float(total.detach()),
+        }
 
     # ------------------------------------------------------------------ checkpoints
     def checkpoint_state(self) -> dict:
-        return {"modules": self.state_dict(), "opt": self.opt.state_dict(), "generator": self.generator.get_state(),
-                "updates": self.updates}
+        return {
+            "modules": self.state_dict(),
+            "opt": self.opt.state_dict(),
+            "generator": self.generator.get_state(),
+            "updates": self.updates,
+        }
 
     def load_checkpoint_state(self, state: dict) -> None:
         self.load_state_dict(state["modules"])

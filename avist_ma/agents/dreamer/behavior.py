@@ -15,7 +15,9 @@ from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.networks import MLP, BoundedNormal, TwoHot
 
 
-def lambda_return(last: torch.Tensor, term: torch.Tensor, rew: torch.Tensor, boot: torch.Tensor, disc: float, lam: float) -> torch.Tensor:
+def lambda_return(
+    last: torch.Tensor, term: torch.Tensor, rew: torch.Tensor, boot: torch.Tensor, disc: float, lam: float
+) -> torch.Tensor:
     """TD(lambda) returns [B, T - 1] of sequences [B, T].
 
     ``rew[:, t]`` is the reward received on arriving at step t; ``term`` ends the value (no
@@ -94,9 +96,17 @@ class Critic(nn.Module):
         return self.twohot.loss(logits, target, logp) + slowreg * self.twohot.loss(logits, slow, logp)
 
 
-def imagination_losses(cfg: DreamerConfig, actor: Actor, critic: Critic, retnorm: PercentileNormalizer, feat: torch.Tensor,
-                       action: torch.Tensor, reward: torch.Tensor, cont: torch.Tensor,
-                       value: torch.Tensor | None = None) -> tuple[dict, torch.Tensor, dict]:
+def imagination_losses(
+    cfg: DreamerConfig,
+    actor: Actor,
+    critic: Critic,
+    retnorm: PercentileNormalizer,
+    feat: torch.Tensor,
+    action: torch.Tensor,
+    reward: torch.Tensor,
+    cont: torch.Tensor,
+    value: torch.Tensor | None = None,
+) -> tuple[dict, torch.Tensor, dict]:
     """Policy (normalized advantages and an entropy bonus) and value losses [B, H].
 
     ``feat`` [B, H + 1, F] imagined features, ``action`` [B, H + 1, A] the actions sampled there,
@@ -109,7 +119,9 @@ def imagination_losses(cfg: DreamerConfig, actor: Actor, critic: Critic, retnorm
     """
     backprop = cfg.actor_grad == "backprop"
     if backprop != (value is not None):
-        raise ValueError(f"actor_grad={cfg.actor_grad}: the critic's values along the trajectory are given with backprop only")
+        raise ValueError(
+            f"actor_grad={cfg.actor_grad}: the critic's values along the trajectory are given with backprop only"
+        )
     feat, cont = feat.detach(), cont.detach()
     weight = torch.cumprod(cont, 1)
     if backprop:
@@ -133,13 +145,21 @@ def imagination_losses(cfg: DreamerConfig, actor: Actor, critic: Critic, retnorm
         "policy": w * -(objective + cfg.actent * entropy),
         "value": w * critic.loss(feat[:, :-1], ret, cfg.slowreg),
     }
-    metrics = {"return_scale": float(scale), "imag_return": float(ret.mean()), "actor_entropy": float(entropy.detach().mean()),
-               "actor_std": float(policy.std.detach().mean()), "imag_reward": float(reward.detach().mean())}
+    metrics = {
+        "return_scale": float(scale),
+        "imag_return": float(ret.mean()),
+        "actor_entropy": float(entropy.detach().mean()),
+        "actor_std": float(policy.std.detach().mean()),
+        "imag_reward": float(reward.detach().mean()),
+    }
     return losses, ret, metrics
 
 
-def replay_value_loss(cfg: DreamerConfig, critic: Critic, feat: torch.Tensor, batch: dict, boot: torch.Tensor) -> torch.Tensor:
-    """The critic on replayed states [B, T - 1]: lambda-returns of the real rewards, bootstrapped from the imagined returns."""
+def replay_value_loss(
+    cfg: DreamerConfig, critic: Critic, feat: torch.Tensor, batch: dict, boot: torch.Tensor
+) -> torch.Tensor:
+    """The critic on replayed states [B, T - 1]: lambda-returns of the real rewards, bootstrapped from the imagined
+    returns."""
     last, term = batch["is_last"].float(), batch["is_terminal"].float()
     with torch.no_grad():
         ret = lambda_return(last, term, batch["reward"], boot, cfg.gamma, cfg.lam)

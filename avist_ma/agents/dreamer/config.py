@@ -101,13 +101,34 @@ class DreamerConfig:
         for name, value in zip(("deter", "hidden", "classes", "units"), PRESETS[self.size]):
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
-        positive_ints = ("deter", "hidden", "classes", "units", "stoch", "blocks", "bins", "batch_size", "batch_length",
-                         "imag_horizon", "replay_capacity", "action_repeat")
+        positive_ints = (
+            "deter",
+            "hidden",
+            "classes",
+            "units",
+            "stoch",
+            "blocks",
+            "bins",
+            "batch_size",
+            "batch_length",
+            "imag_horizon",
+            "replay_capacity",
+            "action_repeat",
+        )
         for name in positive_ints:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"agent.{name} must be an integer >= 1, got {v!r}")
-        for name in ("enc_layers", "dec_layers", "head_layers", "ac_layers", "imag_layers", "imag_last", "warmup", "train_start"):
+        for name in (
+            "enc_layers",
+            "dec_layers",
+            "head_layers",
+            "ac_layers",
+            "imag_layers",
+            "imag_last",
+            "warmup",
+            "train_start",
+        ):
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 0:
                 raise ValueError(f"agent.{name} must be an integer >= 0, got {v!r}")
@@ -130,9 +151,14 @@ class DreamerConfig:
             if not 0.0 <= getattr(self, name) <= 1.0:
                 raise ValueError(f"agent.{name} must be in [0, 1], got {getattr(self, name)!r}")
         if not 0 < self.minstd <= self.maxstd:
-            raise ValueError(f"agent.minstd and agent.maxstd must satisfy 0 < minstd <= maxstd, got {self.minstd}, {self.maxstd}")
+            raise ValueError(
+                f"agent.minstd and agent.maxstd must satisfy 0 < minstd <= maxstd, got {self.minstd}, {self.maxstd}"
+            )
         if not 0 <= self.retnorm_low < self.retnorm_high <= 100:
-            raise ValueError(f"agent.retnorm_low/high must satisfy 0 <= low < high <= 100, got {self.retnorm_low}, {self.retnorm_high}")
+            raise ValueError(
+                f"agent.retnorm_low/high must satisfy 0 <= low < high <= 100, got {self.retnorm_low}, "
+                f"{self.retnorm_high}"
+            )
         unknown = sorted(set(self.loss_scales) - set(LOSS_SCALES))
         if unknown:
             raise ValueError(f"agent.loss_scales: unknown key(s) {unknown}; allowed: {sorted(LOSS_SCALES)}")
@@ -147,7 +173,7 @@ class DreamerConfig:
         return self.deter + self.stoch * self.classes
 
     @classmethod
-    def from_dict(cls, data: dict) -> "DreamerConfig":
+    def from_dict(cls, data: dict) -> DreamerConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - names)
         if unknown:

@@ -122,7 +122,7 @@ class TwoHot(nn.Module):
         """Expected value of bin weights [..., bins]; summed symmetrically so uniform weights give exactly 0."""
         m = (len(self.bins) - 1) // 2
         b = self.bins
-        outer = (probs[..., :m] * b[:m]).flip(-1) + probs[..., m + 1:] * b[m + 1:]
+        outer = (probs[..., :m] * b[:m]).flip(-1) + probs[..., m + 1 :] * b[m + 1 :]
         return probs[..., m] * b[m] + outer.sum(-1)
 
     def pred(self, logits: torch.Tensor) -> torch.Tensor:

@@ -12,8 +12,17 @@ import torch
 
 
 class LaProp(torch.optim.Optimizer):
-    def __init__(self, params, lr: float = 4e-5, agc: float = 0.3, eps: float = 1e-20, beta1: float = 0.9, beta2: float = 0.999,
-                 warmup: int = 1000, pmin: float = 1e-3) -> None:
+    def __init__(
+        self,
+        params,
+        lr: float = 4e-5,
+        agc: float = 0.3,
+        eps: float = 1e-20,
+        beta1: float = 0.9,
+        beta2: float = 0.999,
+        warmup: int = 1000,
+        pmin: float = 1e-3,
+    ) -> None:
         super().__init__(params, dict(lr=lr, agc=agc, eps=eps, beta1=beta1, beta2=beta2, warmup=warmup, pmin=pmin))
 
     @torch.no_grad()

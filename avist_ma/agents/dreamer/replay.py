@@ -23,9 +23,12 @@ class Replay:
         self.size = max(1, int(capacity) // self.streams)
         s, c = self.streams, self.size
         self.data = {
-            "obs": np.zeros((s, c, obs_size), np.float32), "action": np.zeros((s, c, act_size), np.float32),
-            "reward": np.zeros((s, c), np.float32), "is_first": np.zeros((s, c), bool),
-            "is_last": np.zeros((s, c), bool), "is_terminal": np.zeros((s, c), bool),
+            "obs": np.zeros((s, c, obs_size), np.float32),
+            "action": np.zeros((s, c, act_size), np.float32),
+            "reward": np.zeros((s, c), np.float32),
+            "is_first": np.zeros((s, c), bool),
+            "is_last": np.zeros((s, c), bool),
+            "is_terminal": np.zeros((s, c), bool),
         }
         self.count = np.zeros(s, np.int64)
         """Entries ever written to each stream."""
@@ -80,6 +83,8 @@ class Replay:
         for key in KEYS:
             want = (self.streams, used, *self.data[key].shape[2:])
             if used > self.size or state[key].shape != want:
-                raise ValueError(f"replay {key}: checkpoint shape {state[key].shape} does not fit this replay {self.data[key].shape}")
+                raise ValueError(
+                    f"replay {key}: checkpoint shape {state[key].shape} does not fit this replay {self.data[key].shape}"
+                )
             self.data[key][:, :used] = state[key]
         self.count[...] = state["count"]

@@ -12,7 +12,16 @@ from torch import nn
 from torch.nn import functional as F
 
 from avist_ma.agents.dreamer.config import DreamerConfig
-from avist_ma.agents.dreamer.networks import MLP, BlockLinear, NormAct, TwoHot, categorical_kl, sample_onehot, symlog, unimix_logits
+from avist_ma.agents.dreamer.networks import (
+    MLP,
+    BlockLinear,
+    NormAct,
+    TwoHot,
+    categorical_kl,
+    sample_onehot,
+    symlog,
+    unimix_logits,
+)
 
 
 class RSSM(nn.Module):
@@ -55,7 +64,9 @@ class RSSM(nn.Module):
     def prior_logits(self, deter: torch.Tensor) -> torch.Tensor:
         return self._logits(self.img_net(deter))
 
-    def obs_step(self, state: dict, prev_action: torch.Tensor, token: torch.Tensor, is_first: torch.Tensor, generator=None):
+    def obs_step(
+        self, state: dict, prev_action: torch.Tensor, token: torch.Tensor, is_first: torch.Tensor, generator=None
+    ):
         """Posterior step: returns (new state, posterior log-probs [B, stoch, classes])."""
         keep = (~is_first).float()[:, None]
         deter = self.core(state["deter"] * keep, state["stoch"] * keep[..., None], prev_action * keep)
@@ -66,7 +77,14 @@ class RSSM(nn.Module):
         deter = self.core(state["deter"], state["stoch"], action)
         return {"deter": deter, "stoch": sample_onehot(self.prior_logits(deter), generator)}
 
-    def observe(self, tokens: torch.Tensor, prev_actions: torch.Tensor, is_first: torch.Tensor, state: dict | None = None, generator=None):
+    def observe(
+        self,
+        tokens: torch.Tensor,
+        prev_actions: torch.Tensor,
+        is_first: torch.Tensor,
+        state: dict | None = None,
+        generator=None,
+    ):
         """Posterior states over a sequence: tokens [B, T, E], prev_actions [B, T, A], is_first [B, T].
 
         Returns (states dict of [B, T, ...], posterior log-probs [B, T, stoch, classes]).
@@ -126,6 +144,8 @@ class WorldModel(nn.Module):
         losses["rew"] = self.twohot.loss(self.reward_head(feat), reward)
         cont_target = (1.0 - batch["is_terminal"].float()) * self.cfg.gamma
         losses["con"] = F.binary_cross_entropy_with_logits(self.cont_head(feat)[..., 0], cont_target, reduction="none")
-        metrics = {"kl": float(kl.mean()), "post_entropy": float(-(post.detach().exp() * post.detach()).sum(-1).sum(-1).mean())}
+        metrics = {
+            "kl": float(kl.mean()),
+            "post_entropy": float(-(post.detach().exp() * post.detach()).sum(-1).sum(-1).mean()),
+        }
         return losses, states, metrics
-
