@@ -10,7 +10,7 @@ __version__ = "0.1.0"
 
 
 def make(*args, **kwargs):
-    """Build an env from the Hydra configs or keyword overrides (see :func:`avist_ma.envs.factory.make`)."""
-    from avist_ma.envs.factory import make as _make
+    """Build an env from the Hydra configs or keyword overrides (see :func:`avist_ma.envs.adapters.make`)."""
+    from avist_ma.envs.adapters import make as _make
 
     return _make(*args, **kwargs)

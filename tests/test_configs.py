@@ -5,7 +5,7 @@ import pytest
 
 import avist_ma
 from avist_ma.envs import BatchedEnv
-from avist_ma.envs.pettingzoo_env import AvistParallelEnv
+from avist_ma.envs.adapters.pettingzoo_env import AvistParallelEnv
 
 
 def test_groups_compose_into_envs():

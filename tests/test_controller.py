@@ -5,8 +5,8 @@ import pytest
 from conftest import MORPHS
 from scipy.optimize import linprog
 
-from avist_ma.agents.controller import ControllerConfig, ThrustAllocator, TrackingController
 from avist_ma.envs import BatchedEnv, EnvConfig
+from avist_ma.pilots.controller import ControllerConfig, ThrustAllocator, TrackingController
 from avist_ma.sim.disturbances import PushConfig
 from avist_ma.sim.rotations import quat_to_matrix
 from avist_ma.sim.world import World, WorldConfig

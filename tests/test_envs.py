@@ -10,9 +10,9 @@ from conftest import render_or_skip
 from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import avist_ma.envs  # noqa: F401 - registers the gymnasium ids
-from avist_ma.envs import BatchedEnv, EnvConfig, rewards, terms
-from avist_ma.envs.commands import PATTERNS, PathGoals, look_rotation, pattern_polyline
-from avist_ma.envs.pettingzoo_env import AvistParallelEnv
+from avist_ma.envs import BatchedEnv, EnvConfig, observations, rewards
+from avist_ma.envs.adapters.pettingzoo_env import AvistParallelEnv
+from avist_ma.envs.paths import PATTERNS, PathGoals, look_rotation, pattern_polyline
 from avist_ma.sim.rotations import quat_to_matrix
 
 
@@ -54,7 +54,7 @@ def test_gymnasium_check_env(env_id):
 def test_rsl_rl_runner_learns_two_iterations_with_a_collision(tmp_path):
     from rsl_rl.runners import OnPolicyRunner
 
-    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+    from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     env = AvistRslRlEnv(
         EnvConfig(task="inspect", target="venus_express", n_agents=2, episode_seconds=30.0), n_envs=2, seed=0
@@ -197,7 +197,9 @@ def _spawn_check(target, n=1000):
     env.close()
 
 
-@pytest.mark.parametrize("target", ["gateway", "iss", "venus_express"])
+@pytest.mark.parametrize(
+    "target", ["gateway", pytest.param("iss", marks=pytest.mark.slow), "venus_express"]
+)  # the ISS's field takes most of a minute to build: the default run keeps the other two
 def test_thousand_spawns_collision_free(target):
     _spawn_check(target)
 
@@ -535,7 +537,7 @@ def test_quat_to_matrix_matches_scipy_for_any_leading_shape():
     np.testing.assert_allclose(quat_to_matrix(q), expected, atol=1e-12)
     np.testing.assert_allclose(quat_to_matrix(q[0, 0].astype(np.float32)), expected[0, 0], atol=1e-6)
     np.testing.assert_allclose(
-        terms.to_body(expected, np.ones((5, 3, 3))),
+        observations.to_body(expected, np.ones((5, 3, 3))),
         np.einsum("...ji,...j->...i", expected, np.ones((5, 3, 3))),
         atol=1e-12,
     )

@@ -12,16 +12,22 @@ from hypothesis import strategies as st
 from pettingzoo.test import parallel_api_test
 
 import avist_ma
-from avist_ma.agents.inspectors import GreedyInspector, RandomInspector
 from avist_ma.coverage.assignment import ViewpointAssignment
+from avist_ma.coverage.viewpoints import Viewpoints
 from avist_ma.envs import EnvConfig
+from avist_ma.envs.adapters.pettingzoo_env import AvistParallelEnv
+from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 from avist_ma.envs.config import InspectorConfig
-from avist_ma.envs.cores import build_core
+from avist_ma.envs.factory import build_core
 from avist_ma.envs.inspector import InspectorEnv
-from avist_ma.envs.pettingzoo_env import AvistParallelEnv
-from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+from avist_ma.eval.policies import GreedyPolicy, RandomPolicy
 
 VENUS = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=3, episode_seconds=6.0)
+
+
+def in_frame(env, vectors):
+    """The actions that ask for ``vectors`` [N, K, 3] in the target frame (each agent's action frame)."""
+    return np.einsum("nkji,nkj->nki", env.action_frame, vectors)
 
 
 def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
@@ -34,15 +40,7 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
     res = env.step(np.zeros((2, 3, 3)))
     assert res.reward.shape == (2, 3)
-    assert set(res.info["reward_terms"]) == {
-        "coverage",
-        "delta_v",
-        "goal_delta_v",
-        "proximity",
-        "collision",
-        "action",
-        "raw_action",
-    }
+    assert set(res.info["reward_terms"]) == {"coverage", "delta_v", "proximity", "collision"}
     assert np.all(res.info["coverage_reachable"] > 0)  # the cameras look at the surface from the first decision
     # observations relative to each agent: vectors in its action frame (its velocity; the best viewpoint straight
     # ahead), the surface distance beyond the standoff
@@ -83,12 +81,6 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     np.testing.assert_allclose(state[:, 3 * size : -1], env.world.position.reshape(2, -1), rtol=1e-6)
     np.testing.assert_allclose(state[:, -1], res.info["coverage_reachable"], rtol=1e-6)
     env.close()
-    # in the target frame: positions as they are, and the state without a second copy of them
-    target_frame = InspectorEnv(replace(VENUS, inspector=InspectorConfig(observation="absolute")), n_envs=2, seed=0)
-    obs = target_frame.reset()
-    assert obs.shape == (2, 3, size + 3) and target_frame.state(obs).shape == (2, 3 * (size + 3) + 1)
-    np.testing.assert_allclose(obs[..., :3], target_frame.world.position, rtol=1e-6)
-    target_frame.close()
 
 
 def test_every_adapter_serves_the_inspector():
@@ -174,12 +166,13 @@ def test_the_decision_level_is_deterministic_under_a_seed():
 
 
 def test_viewpoint_gains_match_a_dense_count_and_the_best_come_first():
-    env = build_core(replace(VENUS, inspector=InspectorConfig(routes=False)), n_envs=2, seed=0)  # straight lines
-    vp, tracker = env.viewpoints, env.coverage
+    env = build_core(VENUS, n_envs=2, seed=0)
+    tracker, points = env.coverage, env.viewpoints.points
+    cam_pos, cam_rot = env.config.coverage.camera.pose(points, env.core.goals.look_at_surface(points))
+    vp = Viewpoints(tracker, points, cam_pos, cam_rot)  # no distance field: straight lines
     rng = np.random.default_rng(1)
     seen = rng.random(tracker.seen.shape) < 0.5
     # dense: which reachable faces each viewpoint's camera sees, counted independently of the CSR loop
-    cam_pos, cam_rot = env.config.coverage.camera.pose(vp.points, env.core.goals.look_at_surface(vp.points))
     cams, faces = tracker.visibility.visible(cam_pos, cam_rot)
     sees = np.zeros((len(vp), seen.shape[1]))
     sees[cams, faces] = 1.0
@@ -195,10 +188,11 @@ def test_viewpoint_gains_match_a_dense_count_and_the_best_come_first():
             order = np.argsort(-(gain[i] / tracker.reachable_area) / (distance + 1.0), kind="stable")[:3]
             np.testing.assert_allclose(best[i, a, :, 3], distance[order])
             np.testing.assert_allclose(best[i, a, :, :3] * best[i, a, :, 3:4], vp.points[order] - origin[i, a])
-            np.testing.assert_allclose(best[i, a, :, 4], gain[i, order] / tracker.reachable_area)
+            np.testing.assert_allclose(best[i, a, :, 4], gain[i, order] / vp.view_area[order])  # of its own view
     env.close()
 
 
+@pytest.mark.slow  # a distance field built for a new mesh: most of a minute
 def test_starts_are_clear_of_the_target_even_where_the_push_out_has_no_room(tmp_path):
     # two 8 x 8 m plates 3.8 m apart: a start lifted off an inner face lands in the gap, where no point
     # is standoff + clearance + spawn slack (about 3 m) from both plates and the push along the gradient
@@ -349,7 +343,7 @@ def test_greedy_holds_its_team_once_the_missions_coverage_is_seen_and_cruises_be
         inspector=replace(VENUS.inspector, greedy=replace(VENUS.inspector.greedy, **plan)),
     )
     env = InspectorEnv(cfg, n_envs=2, seed=4)
-    obs, greedy, held, flown = env.reset(), GreedyInspector(), 0, 0
+    obs, greedy, held, flown = env.reset(), GreedyPolicy(), 0, 0
     for _ in range(env.max_steps):
         done = env.coverage.coverage_reachable() >= plan["coverage_goal"]
         action = greedy.act(env, obs)
@@ -389,57 +383,27 @@ def test_experiment_inspector_bounded_is_the_benchmarked_configuration():
     assert env_config_from_dict(bounded["env"]).inspector.greedy.coverage_goal == 0.95
 
 
-def test_the_assigned_frame_points_at_each_agents_own_viewpoint_and_greedy_flies_straight_ahead_in_it():
-    cfg = replace(VENUS, inspector=InspectorConfig(frame_viewpoint="assigned"), episode_seconds=20.0)
-    env = build_core(cfg, n_envs=2, seed=3)
-    obs = env.reset()
-    greedy = GreedyInspector()
-    for _ in range(12):
-        target = env.assignment.target
-        assert (target >= 0).all()
-        assert all(len(set(row)) == len(row) for row in target.tolist())  # no two teammates head for one viewpoint
-        waypoint = env.viewpoints.waypoints(env.goal, env.viewpoint_routes[1], target)
-        gap = np.linalg.norm(waypoint - env.goal, axis=-1, keepdims=True)
-        there = (
-            gap[..., 0] < 1e-9
-        )  # a goal on its viewpoint waits there until the camera has seen it (the frame: the surface)
-        np.testing.assert_allclose(
-            env.action_frame[~there][:, :, 0], ((waypoint - env.goal) / np.maximum(gap, 1e-12))[~there], atol=1e-9
-        )
-        action = greedy.act(env, obs)  # the same assignment rule: its move is the frame's x alone
-        np.testing.assert_array_equal(greedy.target, target)
-        np.testing.assert_allclose(action[..., 1:], 0.0, atol=1e-9)
-        assert (action[~there][:, 0] > 0).all() and np.all(action[there] == 0.0)
-        obs = env.step(action).observation
-    env.close()
-
-
-def test_observed_distances_saturate_at_distance_cap():
-    """Surface, patch and viewpoint distances as the core computes them, each capped at 2.5 m (the Venus
-    start has some of each beyond it, and surface distances below it), and nothing else touched."""
-    env = InspectorEnv(replace(VENUS, inspector=InspectorConfig(distance_cap=2.5)), n_envs=2, seed=2)
-    obs, sl, cap = env.reset(), env.observation_slices, 2.5
+def test_observed_distances_are_the_cores_own():
+    """Surface (beyond the standoff), patch and viewpoint distances as the core computes them, untouched."""
+    env = InspectorEnv(VENUS, n_envs=2, seed=2)
+    obs, sl = env.reset(), env.observation_slices
     beyond = env.core.clearance.surface_distance - env.core.standoff
     patches = env.core.patches.nearest_open(env.world.position, env.action_frame, env.config.inspector.patches)
     best = env.viewpoints.best(
-        env.goal, env.viewpoint_gain, env.config.inspector.viewpoints, own_share=True, routes=env.viewpoint_routes
+        env.goal, env.viewpoint_gain, env.config.inspector.viewpoints, routes=env.viewpoint_routes
     )
     observed = {
         "surface_distance": obs[..., sl["surface_distance"]][..., 0],
-        "unseen_patches": obs[..., sl["unseen_patches"]][..., 3::5],
+        "unseen_patches": obs[..., sl["unseen_patches"]][..., 3:],
         "viewpoints": obs[..., sl["viewpoints"]][..., 3::5],
     }
     for name, true in [
         ("surface_distance", beyond),
-        ("unseen_patches", patches[..., 3::5]),
+        ("unseen_patches", patches[..., 3:]),
         ("viewpoints", best[..., 3::5]),
     ]:
-        assert (true > cap).any(), name
-        np.testing.assert_allclose(observed[name], np.minimum(true, cap), rtol=1e-5, err_msg=name)
-    assert (beyond < cap).any()  # distances under the cap pass as they are
-    np.testing.assert_allclose(
-        obs[..., sl["unseen_patches"]][..., 4::5], patches[..., 4::5], rtol=1e-5
-    )  # unseen shares untouched
+        assert (true > 2.5).any(), name  # the Venus start has distances of every size
+        np.testing.assert_allclose(observed[name], true, rtol=1e-5, err_msg=name)
     env.close()
 
 
@@ -470,9 +434,7 @@ def test_the_goal_speeds_up_and_turns_at_max_accel():
     the goal's attitude at each decision's end looks at the nearest surface."""
     accel = 0.1
     env = InspectorEnv(
-        replace(
-            VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action_frame="target", max_accel=accel)
-        ),
+        replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, max_accel=accel)),
         n_envs=1,
         seed=2,
     )
@@ -485,7 +447,7 @@ def test_the_goal_speeds_up_and_turns_at_max_accel():
     speeds, velocities = [], []
     for step in range(8):
         before = env.goal.copy()
-        env.step(outward if step < 6 else -outward)
+        env.step(in_frame(env, outward if step < 6 else -outward))
         velocities.append((env.goal - before) / t)
         speeds.append(np.einsum("nkd,nkd->nk", velocities[-1], outward))
         np.testing.assert_allclose(env.core.goal_rotation, env.core.goals.look_at_surface(env.goal), atol=1e-9)
@@ -502,26 +464,18 @@ def test_the_goal_speeds_up_and_turns_at_max_accel():
 def test_a_velocity_change_action_coasts_and_tops_out_at_the_move_speed():
     """With ``action=velocity_change`` an action adds action * max_move / T to the goal's velocity: the zero
     action then coasts (the goal moves the same each decision), the speed stops at max_move / T, and the
-    observation holds the goal's velocity in the agent's action frame; the goal_delta_v term is each change's size."""
-    cfg = replace(
-        VENUS,
-        episode_seconds=20.0,
-        inspector=replace(
-            VENUS.inspector, action_frame="target", action="velocity_change", reward={"goal_delta_v": -2.0}
-        ),
-    )
+    observation holds the goal's velocity in the agent's action frame."""
+    cfg = replace(VENUS, episode_seconds=20.0, inspector=replace(VENUS.inspector, action="velocity_change"))
     env = InspectorEnv(cfg, n_envs=1, seed=2)
     obs = env.reset()
     assert obs.shape[-1] == env.observation_size == InspectorEnv(VENUS, n_envs=1, seed=2).observation_size + 3
     t, top = cfg.inspector.decision_seconds, cfg.inspector.max_move / cfg.inspector.decision_seconds
     outward = env.core.clearance.surface_normal.copy()  # away from the surface: nothing for the standoff to push out
-    steps, priced = [], []
+    steps = []
     for action in [0.4 * outward] + [0.0 * outward] * 3 + [outward] * 3:
         before = env.goal.copy()
-        res = env.step(action)
-        obs = res.observation
+        obs = env.step(in_frame(env, action)).observation
         steps.append(np.einsum("nkd,nkd->nk", env.goal - before, outward)[0])
-        priced.append(res.info["reward_terms"]["goal_delta_v"][0])
         goal_velocity = obs[..., env.observation_slices["goal_velocity"]]
         np.testing.assert_allclose(
             goal_velocity, np.einsum("nkji,nkj->nki", env.action_frame, env.goal_velocity), atol=1e-6
@@ -531,8 +485,6 @@ def test_a_velocity_change_action_coasts_and_tops_out_at_the_move_speed():
     )  # 0.2 m/s from the first action, kept by the three zero actions, then + 0.5 m/s per decision up to 0.5
     np.testing.assert_allclose(np.stack(steps), np.repeat([[speed * t]] * 4 + [[top * t]] * 3, 3, axis=1), atol=1e-9)
     np.testing.assert_allclose(np.linalg.norm(env.goal_velocity, axis=-1), top, atol=1e-9)
-    changes = [speed, 0.0, 0.0, 0.0, top - speed, 0.0, 0.0]  # m/s: from rest to 0.2, coasting, up to 0.5, at the cap
-    np.testing.assert_allclose(np.stack(priced), -2.0 * np.repeat(np.array(changes)[:, None], 3, axis=1), atol=1e-9)
     env.close()
 
 
@@ -543,7 +495,7 @@ def test_under_max_accel_a_unit_velocity_change_is_the_bounds_whole_change():
     cfg = replace(
         VENUS,
         episode_seconds=20.0,
-        inspector=replace(VENUS.inspector, action_frame="target", action="velocity_change", max_accel=accel),
+        inspector=replace(VENUS.inspector, action="velocity_change", max_accel=accel),
     )
     env = InspectorEnv(cfg, n_envs=1, seed=2)
     env.reset()
@@ -553,7 +505,7 @@ def test_under_max_accel_a_unit_velocity_change_is_the_bounds_whole_change():
     speeds = []
     for action in [outward, outward, 0.5 * outward, 0.0 * outward]:
         before = env.goal.copy()
-        env.step(action)
+        env.step(in_frame(env, action))
         speeds.append(np.einsum("nkd,nkd->nk", env.goal - before, outward)[0] / t)
     np.testing.assert_allclose(np.stack(speeds), np.repeat([[0.1], [0.2], [0.25], [0.25]], 3, axis=1), atol=1e-9)
     env.close()
@@ -566,7 +518,7 @@ def test_greedy_flies_the_same_first_decision_whatever_the_action_asks():
         env = InspectorEnv(replace(VENUS, inspector=replace(VENUS.inspector, action=action)), n_envs=2, seed=3)
         obs = env.reset()
         start = env.goal.copy()
-        env.step(GreedyInspector()(env, obs))
+        env.step(GreedyPolicy()(env, obs))
         goals.append(env.goal.copy())
         env.close()
     assert np.linalg.norm(goals[0] - start, axis=-1).max() > 0.1  # the first decision did move
@@ -581,7 +533,7 @@ def test_a_zero_residual_over_greedy_flies_greedy_bit_for_bit_and_a_residual_is_
     plain, residual, greedy = (
         InspectorEnv(cfg, n_envs=2, seed=3),
         InspectorEnv(res_cfg, n_envs=2, seed=3),
-        GreedyInspector(),
+        GreedyPolicy(),
     )
     obs, res_obs = plain.reset(), residual.reset()
     assert res_obs.shape[-1] == obs.shape[-1] + 3 and residual.layout[-1] == ("base_action", 3)
@@ -596,32 +548,14 @@ def test_a_zero_residual_over_greedy_flies_greedy_bit_for_bit_and_a_residual_is_
     plain.step(np.clip(greedy(plain, obs) + 0.5 * correction, -1, 1))
     residual.step(correction)
     np.testing.assert_array_equal(residual.goal, plain.goal)
-    with pytest.raises(ValueError, match="the greedy inspector's actions are whole actions"):
+    with pytest.raises(ValueError, match="the greedy planner's actions are whole actions"):
         greedy(residual, res_obs)
     plain.close(), residual.close()
 
 
-def test_the_action_terms_price_the_clipped_actions_size_and_the_raw_excess_by_hand():
-    weights = {"coverage": 0.0, "delta_v": 0.0, "proximity": 0.0, "collision": 0.0, "action": -2.0, "raw_action": -0.5}
-    env = build_core(
-        replace(VENUS, inspector=InspectorConfig(action="velocity_change", reward=weights)), n_envs=2, seed=0
-    )
-    env.reset()
-    action = np.zeros((2, 3, 3))
-    action[0, 0] = [2.0, 0.5, -3.0]  # clipped to [1, 0.5, -1]: |.| = 1.5; excess [1, 0, -2]: |.|^2 = 5
-    action[1, 2] = [1e6, 0.0, 0.0]  # held at env.action_clip = 10 first: excess 9, squared 81
-    res = env.step(action)
-    expected_action, expected_raw = np.zeros((2, 3)), np.zeros((2, 3))
-    expected_action[0, 0], expected_raw[0, 0] = 1.5, 5.0
-    expected_action[1, 2], expected_raw[1, 2] = 1.0, 81.0
-    np.testing.assert_allclose(res.info["reward_terms"]["action"], -2.0 * expected_action)
-    np.testing.assert_allclose(res.info["reward_terms"]["raw_action"], -0.5 * expected_raw)
-    np.testing.assert_allclose(res.reward, -2.0 * expected_action - 0.5 * expected_raw, rtol=1e-6)
-
-
 def test_a_goal_flown_away_stops_at_max_range_from_the_targets_box():
     env = InspectorEnv(
-        replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, action_frame="target", max_range=6.0)),
+        replace(VENUS, episode_seconds=40.0, inspector=replace(VENUS.inspector, max_range=6.0)),
         n_envs=1,
         seed=1,
     )
@@ -629,7 +563,7 @@ def test_a_goal_flown_away_stops_at_max_range_from_the_targets_box():
     lo, hi = env.core.target.mesh.bounds[0] - 6.0, env.core.target.mesh.bounds[1] + 6.0  # the zone: 6 m around the box
     away = env.goal / np.linalg.norm(env.goal, axis=-1, keepdims=True)  # straight out from the target's centre
     for _ in range(30):  # 15 m at 0.5 m per decision, more than the zone's half-widths (7-10 m)
-        env.step(away)
+        env.step(in_frame(env, away))
         assert np.all(env.goal >= lo) and np.all(env.goal <= hi)
     on_face = np.isclose(env.goal, lo) | np.isclose(env.goal, hi)
     assert on_face.any(axis=-1).all()  # every goal stopped on the zone's boundary
@@ -689,12 +623,12 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         )
         obs = env.reset()
         for _ in range(env.max_steps):
-            res = env.step(policy(env, obs))
+            res = env.step(policy.act(env, obs))
             obs = res.observation
         env.close()
         return float(res.info["coverage_reachable"][0])
 
-    greedy, random = coverage(GreedyInspector()), coverage(RandomInspector(0))
+    greedy, random = coverage(GreedyPolicy()), coverage(RandomPolicy(0))
     assert greedy > random + 0.05, (greedy, random)
 
 
@@ -708,29 +642,24 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.decision_seconds=-1", "env.inspector.decision_seconds=-1.0 is invalid"),
         ("env.inspector.pilot=/nowhere/pilot.pt", "env.inspector.pilot: no pilot file at /nowhere/pilot.pt"),
         ("env.inspector.pilot=autopilot", "env.inspector.pilot='autopilot' is invalid"),
-        ("env.inspector.reward.sightseeing=1", "env.inspector.reward: unknown term(s) ['sightseeing']"),
+        ("env.inspector.reward.sightseeing=1", "env.inspector.reward.sightseeing is not a reward term"),
         (
-            "env.inspector.action_frame=body",
-            "env.inspector.action_frame='body' is invalid; expected viewpoint or target",
+            "env.inspector.action_frame=target",
+            "env.inspector.action_frame='target': this setting was removed; only its former default 'viewpoint'",
         ),
         (
-            "env.inspector.frame_viewpoint=nearest",
-            "env.inspector.frame_viewpoint='nearest' is invalid; expected best or assigned",
+            "env.inspector.frame_viewpoint=assigned",
+            "env.inspector.frame_viewpoint='assigned': this setting was removed",
         ),
         ("env.inspector.viewpoints=0", "env.inspector.viewpoints=0 is invalid; expected an integer >= 1"),
-        (
-            "env.inspector.observation=egocentric",
-            "env.inspector.observation='egocentric' is invalid; expected relative or absolute",
-        ),
+        ("env.inspector.observation=absolute", "env.inspector.observation='absolute': this setting was removed"),
         (
             "env.inspector.teammate_range=0",
             "env.inspector.teammate_range=0.0 is invalid; expected a positive length (m)",
         ),
-        ("env.inspector.routes=3", "env.inspector.routes=3 is invalid; expected true or false"),
-        (
-            "env.inspector.distance_cap=-1",
-            "env.inspector.distance_cap=-1.0 is invalid; expected a positive length (m) or inf",
-        ),
+        ("env.inspector.routes=false", "env.inspector.routes=False: this setting was removed"),
+        ("env.inspector.distance_cap=15", "env.inspector.distance_cap=15: this setting was removed"),
+        ("env.inspector.reward.raw_action=-1", "env.inspector.reward.raw_action=-1: this setting was removed"),
         ("env.inspector.action=thrust", "env.inspector.action='thrust' is invalid; expected move or velocity_change"),
         ("env.inspector.max_lead=0", "env.inspector.max_lead=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=0", "env.inspector.max_range=0.0 is invalid; expected a positive length (m) or inf"),
@@ -768,6 +697,17 @@ def test_bad_inspector_settings_name_the_key(override, message):
     assert message in str(err.value), str(err.value)
 
 
+def test_a_removed_setting_at_its_former_default_still_loads():
+    """A record or checkpoint written when ``env.inspector`` had more settings loads where each holds the value
+    whose behaviour remains."""
+    from avist_ma.envs.config_io import env_config_from_dict
+
+    old = {"task": "inspect", "goal": "learned", "inspector": {"action_frame": "viewpoint", "routes": True}}
+    old["inspector"].update({"distance_cap": float("inf"), "reward": {"coverage": 50.0, "goal_delta_v": 0.0}})
+    cfg = env_config_from_dict(old)
+    assert cfg.inspector.reward == {"coverage": 50.0} and cfg.resolved_decision_reward["coverage"] == 50.0
+
+
 def test_bad_decisions_are_refused_with_a_clear_error():
     env = InspectorEnv(VENUS, n_envs=1, seed=0)
     with pytest.raises(ValueError, match=r"action: expected shape \(1, 3, 3\)"):
@@ -793,7 +733,6 @@ def test_the_controller_pilot_lags_a_coasting_goal_unless_it_feeds_the_goals_vel
         auto_reset=False,
         inspector=InspectorConfig(
             action="velocity_change",
-            action_frame="target",
             max_move=0.1,
             max_range=float("inf"),
             pilot_feedforward=feedforward,
@@ -802,7 +741,7 @@ def test_the_controller_pilot_lags_a_coasting_goal_unless_it_feeds_the_goals_vel
     env = InspectorEnv(cfg, n_envs=1, seed=0)
     assert env.pilot.config.translation_feedforward is feedforward
     outward = env.goal / np.linalg.norm(env.goal, axis=-1, keepdims=True)  # from the target's centre, at the origin
-    env.step(outward)
+    env.step(in_frame(env, outward))
     for _ in range(30):
         res = env.step(np.zeros((1, 2, 3)))
     np.testing.assert_allclose(env.goal_velocity, 0.1 * outward, atol=1e-12)  # nothing pushed it: it coasts
@@ -844,7 +783,7 @@ def test_the_shipped_pilot_loads_and_tracks_the_capsule():
     """The PPO pilot in avist_ma/pilots/ (TorchScript, no network) flies the capsule with the mixed team
     within the error avist_ma/pilots/README.md states (0.15 m after the 20 s spawn transient)."""
     from avist_ma.envs import BatchedEnv
-    from avist_ma.envs.inspector import make_pilot
+    from avist_ma.pilots import make_pilot
 
     pilot = make_pilot("default")
     cfg = EnvConfig(
@@ -885,3 +824,15 @@ def test_the_shipped_pilot_flies_the_inspector():
         res = env.step(np.zeros((1, 2, 3)))  # hold station at the spawn goals
     assert not res.terminated.any() and np.all(res.info["goal_distance"] < 0.5)
     env.close()
+
+
+def test_the_safety_filter_is_on_by_default_at_the_decision_level_only():
+    """``env.safety.enabled`` unset: on under ``env.goal=learned`` (a pilot flies goals it can overshoot), off at the
+    thrust level; set, it is what it says."""
+    decision = avist_ma.make(["task=inspect", "target=venus_express", "env.goal=learned"])
+    orbit = avist_ma.make(["task=inspect", "target=venus_express"])
+    off = avist_ma.make(["task=inspect", "target=venus_express", "env.goal=learned", "env.safety.enabled=false"])
+    assert decision.core.safety.config.enabled and not orbit.safety.config.enabled
+    assert not off.core.safety.config.enabled
+    for env in (decision, orbit, off):
+        env.close()

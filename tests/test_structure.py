@@ -76,7 +76,7 @@ def test_no_import_circles():
                 deps |= {a.name for a in node.names if a.name.startswith("avist_ma")}
         graph[name] = deps
 
-    def resolve(dep):  # ``from avist_ma.envs import terms`` depends on the module or the package
+    def resolve(dep):  # ``from avist_ma.envs import observations`` depends on the module or the package
         return dep if dep in graph else None
 
     state: dict[str, int] = {}
@@ -101,3 +101,45 @@ def test_no_import_circles():
     for info in pkgutil.walk_packages(avist_ma.__path__, "avist_ma."):
         importlib.import_module(info.name)
     assert "avist_ma.envs.core" in sys.modules
+
+
+LAYERS = {
+    "cache": 0,
+    "assets": 0,
+    "sim": 1,
+    "safety": 2,
+    "coverage": 3,
+    "pilots": 4,
+    "envs": 5,
+    "agents": 6,
+    "eval": 7,
+    "scenarios": 8,
+    "cli": 9,
+    "__init__": 10,
+}
+"""Each package's layer (DESIGN.md): a package imports only from packages of lower layers, never upward and never in
+a circle (``cache`` and ``assets`` are the ground; the top-level ``avist_ma`` module and the CLI are the top)."""
+
+
+def package_of(path: Path) -> str:
+    parts = path.relative_to(ROOT).parts
+    return parts[0].removesuffix(".py")
+
+
+def test_packages_import_only_from_lower_layers():
+    """Imports inside functions count too: a lazy import still ties two packages together."""
+    assert {package_of(p) for p in MODULES} <= set(LAYERS), "a new package needs its layer in LAYERS"
+    upward = []
+    for path in MODULES:
+        own = package_of(path)
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("avist_ma."):
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [a.name for a in node.names if a.name.startswith("avist_ma.")]
+            for name in names:
+                dep = name.split(".")[1]
+                if dep != own and LAYERS[dep] >= LAYERS[own]:
+                    upward.append(f"{path.relative_to(ROOT)}:{node.lineno} imports {name} ({own} -> {dep})")
+    assert not upward, upward

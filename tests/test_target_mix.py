@@ -7,9 +7,9 @@ import pytest
 import torch
 
 from avist_ma.envs import EnvConfig
-from avist_ma.envs.cores import build_core
+from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
+from avist_ma.envs.factory import build_core
 from avist_ma.envs.inspector import InspectorEnv
-from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
 from avist_ma.envs.target_mix import TargetMix
 from avist_ma.sim.world_config import env_seed_sequences
 

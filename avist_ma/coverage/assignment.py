@@ -1,8 +1,8 @@
 """Which candidate viewpoint each agent is heading for: next-best-view assignment, teammates' viewpoints excluded.
 
-The greedy inspector flies to its assigned viewpoint; the learned inspector's action frame can point
-at it (``env.inspector.frame_viewpoint=assigned``), so that its "forward" neither jumps each time
-another viewpoint scores best nor leads the whole team to the same one.
+The greedy planner (:mod:`avist_ma.coverage.greedy`) flies each agent to its assigned viewpoint; an assignment is
+kept until it is reached or mostly seen, so that an agent's heading neither jumps each time another viewpoint scores
+best nor leads the whole team to the same one.
 """
 
 from __future__ import annotations

@@ -132,25 +132,18 @@ class Viewpoints:
         origin: np.ndarray,
         gain: np.ndarray,
         count: int,
-        own_share: bool = False,
         routes: tuple[np.ndarray, np.ndarray] | None = None,
-        first: np.ndarray | None = None,
     ) -> np.ndarray:
         """For each agent the ``count`` viewpoints with the most unseen area per metre of flight from
         ``origin`` [N, K, 3] (gain / (distance + 1 m)), best first: the direction of the next waypoint
-        on the route (target frame), the route's length (m) and the share of the reachable area it
-        would add (``own_share``: the unseen share of its own view), [N, K, 5 * count] (zeros past the
-        reachable viewpoints with anything left to see). ``routes``: :meth:`routes_from` of ``origin``, if at hand.
-        ``first`` [N, K]: a viewpoint index per agent (-1: none) put first where it is reachable with anything left to
-        see."""
+        on the route (target frame), the route's length (m) and the unseen share of the viewpoint's own view,
+        [N, K, 5 * count] (zeros past the reachable viewpoints with anything left to see). ``routes``:
+        :meth:`routes_from` of ``origin``, if at hand."""
         origin = np.asarray(origin, dtype=np.float64)
         n, k = origin.shape[:2]
         lengths, anchor = self.routes_from(origin) if routes is None else routes
         share = np.broadcast_to((gain / max(self.reachable_area, 1e-12))[:, None, :], lengths.shape)
         score = np.where((share > 1e-9) & np.isfinite(lengths), share / (lengths + 1.0), -1.0)
-        if first is not None:
-            pinned = np.arange(score.shape[-1]) == np.asarray(first)[..., None]
-            score = np.where(pinned & (score >= 0.0), np.inf, score)
         top = np.argsort(-score, axis=-1, kind="stable")[..., :count]  # ties: the lower index first
         valid = np.take_along_axis(score, top, -1) >= 0.0
         out = np.zeros((n, k, top.shape[-1], 5))
@@ -158,8 +151,7 @@ class Viewpoints:
         out[..., :3] = toward / np.maximum(np.linalg.norm(toward, axis=-1, keepdims=True), 1e-9)
         out[..., 3] = np.take_along_axis(lengths, top, -1)
         out[..., 4] = np.take_along_axis(share, top, -1)
-        if own_share:
-            out[..., 4] *= self.reachable_area / np.maximum(self.view_area[top], 1e-12)
+        out[..., 4] *= self.reachable_area / np.maximum(self.view_area[top], 1e-12)
         out[~valid] = 0.0
         if top.shape[-1] < count:
             out = np.concatenate([out, np.zeros((n, k, count - top.shape[-1], 5))], axis=2)

@@ -6,6 +6,7 @@ fails at build with a message naming the key.
 
 from __future__ import annotations
 
+import copy
 import functools
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -14,9 +15,10 @@ import numpy as np
 import yaml
 
 from avist_ma.assets.spacecraft import get_morphology
+from avist_ma.coverage.greedy import GreedyConfig
 from avist_ma.coverage.tracker import CoverageConfig
-from avist_ma.envs.commands import PATTERNS
-from avist_ma.envs.rewards import RewardParams, check_weights
+from avist_ma.envs.paths import PATTERNS
+from avist_ma.envs.rewards import RewardParams, check_weights, merged_weights
 from avist_ma.safety.filter import SafetyFilterConfig
 from avist_ma.safety.sdf import SDFConfig
 from avist_ma.sim.world import WorldConfig
@@ -28,44 +30,42 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 """The Hydra configs, shipped inside the package."""
 
 
+RETIRED = {
+    ("inspector", "action_frame"): "viewpoint",
+    ("inspector", "frame_viewpoint"): "best",
+    ("inspector", "observation"): "relative",
+    ("inspector", "distance_cap"): float("inf"),
+    ("inspector", "routes"): True,
+    ("inspector", "reward", "goal_delta_v"): 0.0,
+    ("inspector", "reward", "action"): 0.0,
+    ("inspector", "reward", "raw_action"): 0.0,
+}
+"""Keys the config no longer has, each with the one value whose behaviour remains: a record or checkpoint written
+with one at that value still loads (it is dropped); at any other value it is refused, naming the key."""
+
+
+def drop_retired(env: dict) -> dict:
+    """``env`` (a config's ``env`` mapping) without the :data:`RETIRED` keys; a ValueError for one set otherwise."""
+    env = copy.deepcopy(dict(env))
+    for path, kept in RETIRED.items():
+        parent = env
+        for key in path[:-1]:
+            parent = parent.get(key) if isinstance(parent, dict) else None
+        if not isinstance(parent, dict) or path[-1] not in parent:
+            continue
+        value = parent.pop(path[-1])
+        if value != kept:
+            raise ValueError(
+                f"env.{'.'.join(path)}={value!r}: this setting was removed; only its former default {kept!r} remains"
+            )
+    return env
+
+
 @functools.cache
 def task_defaults(task: str) -> dict:
     """The ``env`` block of ``configs/task/<task>.yaml``: the task's reward weights and parameters live there only."""
     with open(CONFIG_DIR / "task" / f"{task}.yaml") as fh:
         return yaml.safe_load(fh)["env"]
-
-
-@dataclass(frozen=True)
-class GreedyConfig:
-    """How the greedy next-best-view inspector (``policy=greedy``, and the base of ``residual=greedy``) plans
-    (:class:`~avist_ma.agents.inspectors.GreedyInspector`). The defaults are next-best-view as it was
-    first built: the most unseen area per metre of flight, stopping at each viewpoint, flying all episode.
-    The other settings matter where ``max_accel`` bounds the goal: turning 0.5 m/s around at 0.01 m/s^2
-    takes 100 s, and stopping at every viewpoint spends the episode braking."""
-
-    turn_cost: bool = False
-    """Under ``max_accel``, rank viewpoints by unseen area per second: the flight at top speed plus the time
-    to turn the goal's velocity toward each (:class:`~avist_ma.coverage.assignment.ViewpointAssignment`);
-    unbounded it ranks them as per metre."""
-    pass_radius: float = 0.0
-    """A viewpoint counts as reached within this many metres, and the goal does not brake for it: it flies
-    through toward the next (0: brake to a stop at each, reached within a quarter ``max_move``)."""
-    cruise: float = 1.0
-    """The goal's speed toward a viewpoint as a share of the top speed ``max_move / decision_seconds``: a
-    slower goal turns in less time under ``max_accel``."""
-    coverage_goal: float = 1.0
-    """The mission's reachable coverage: once an env's team has seen this share, its goals stop and hold
-    (1: fly all episode)."""
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.turn_cost, bool):
-            raise ValueError(f"turn_cost={self.turn_cost!r} is invalid; expected true or false")
-        if not (np.isfinite(self.pass_radius) and self.pass_radius >= 0):
-            raise ValueError(f"pass_radius={self.pass_radius!r} is invalid; expected a length >= 0 (m)")
-        if not (np.isfinite(self.cruise) and 0 < self.cruise <= 1):
-            raise ValueError(f"cruise={self.cruise!r} is invalid; expected a share of the top speed in (0, 1]")
-        if not (np.isfinite(self.coverage_goal) and 0 < self.coverage_goal <= 1):
-            raise ValueError(f"coverage_goal={self.coverage_goal!r} is invalid; expected a share in (0, 1]")
 
 
 @dataclass(frozen=True)
@@ -102,55 +102,29 @@ class InspectorConfig:
     the package) or a PPO checkpoint path."""
     pilot_feedforward: bool = True
     """Whether the controller pilot feeds the goal's velocity and acceleration forward (its
-    ``translation_feedforward``). False: it follows the goal's position with a lag (0.5 m at 0.5 m/s) instead of
-    chasing each decision's step of the goal's velocity, and the greedy inspector on the Gateway spent a third
-    less delta-v for the same coverage (50.6 against 77.2 m/s per agent). Trained with it, PPO inspectors spent a
-    third less as well but saw far less of the ISS (a median of 0.23 over six seeds, against 0.42), so it is
-    off by default (``docs/results.md``). The PPO pilots always observe the goal's velocity."""
+    ``translation_feedforward``; on by default). False: it follows the goal's position with a lag (0.5 m at
+    0.5 m/s) instead of chasing each decision's step of the goal's velocity, which spends less fuel
+    (``experiment=inspector_bounded`` turns it off). The PPO pilots always observe the goal's velocity."""
     patches: int = 4
     """Nearest patches with unseen reachable area in each observation."""
     viewpoints: int = 4
     """Best candidate viewpoints (most unseen area per metre) in each observation."""
-    action_frame: str = "viewpoint"
-    """Frame of the goal move: ``viewpoint`` (x toward the best viewpoint in the observation, z as near the
-    outward surface normal as allowed) or ``target`` (the target's axes)."""
-    frame_viewpoint: str = "best"
-    """Which viewpoint the ``viewpoint`` action frame's x points at, listed first in the observation: ``best``
-    (the most unseen area per metre this decision) or ``assigned`` (each agent's next-best-view assignment,
-    :class:`~avist_ma.coverage.assignment.ViewpointAssignment`: kept until it is reached or mostly seen,
-    none a teammate's)."""
     candidate_viewpoints: int = 256
     """Candidate viewpoints, drawn area-weighted over the surface (seeded) and lifted off it."""
     viewpoint_lift: float = 2.0
     """How far the candidates lie beyond standoff + clearance along their face's normal, m."""
-    observation: str = "relative"
-    """What an agent's observation is relative to: ``relative`` (vectors in its own action frame, no
-    position relative to the target's origin, the surface distance beyond the standoff, each viewpoint's
-    unseen share of its own view: nothing depends on the target's origin, axes or size, so a policy can
-    carry over to other targets) or ``absolute`` (the target's axes, the position, distances as they are,
-    each viewpoint's unseen area as a share of the target's reachable area)."""
     teammate_range: float = 10.0
-    """With ``observation=relative``, teammates farther than this are seen at this distance (their
-    direction kept), m: how far the team spreads depends on the target's size, and a policy should not
-    read a larger target's spread as something it never saw."""
-    distance_cap: float = float("inf")
-    """With ``observation=relative``, the distances an agent observes (beyond the standoff to the surface,
-    to unseen patches, along routes to viewpoints) saturate here, m (inf: no cap). The ISS's routes run past
-    40 m where the training targets' rarely do, and a policy reading such a distance for the first time flew
-    off the surface; a 15 m cap, at evaluation or in training, did not raise the ISS's coverage beyond the
-    seeds' spread (``docs/results.md``)."""
-    routes: bool = True
-    """Viewpoint directions and distances along flight routes that keep the standoff (routes between
-    viewpoints in sight of each other); False: straight lines, through the target where it is in the way."""
+    """Teammates farther than this are seen at this distance (their direction kept), m: how far the team spreads
+    depends on the target's size, and a policy should not read a larger target's spread as something it never
+    saw."""
     residual: str = "none"
     """A classical inspector whose action the policy's is added to (residual learning): ``none`` (the policy's
-    action is the whole action) or ``greedy`` (:class:`~avist_ma.agents.inspectors.GreedyInspector`'s action +
+    action is the whole action) or ``greedy`` (:class:`~avist_ma.coverage.greedy.GreedyPlanner`'s action +
     ``residual_scale`` x the policy's, clipped to [-1, 1]; the observation then ends with greedy's action, so a
     zero policy flies greedy). A learner then starts from greedy's coverage and learns what to change of it."""
     residual_scale: float = 0.25
-    """With ``residual=greedy``, the policy's action is scaled by this before it is added to greedy's (0.25: of 0.5,
-    0.25, and 0.5 with init_std 0.2, one-seed 12-min screens under ``max_accel=0.005``, it kept the most of greedy's
-    Gateway coverage: 0.962, docs/results.md)."""
+    """With ``residual=greedy``, the policy's action is scaled by this before it is added to greedy's: the smaller
+    it is, the closer a learner starts and stays to greedy's plan."""
     reward: dict[str, float] | None = None
     """Weights of the decision-level reward terms, merged onto ``configs/task/inspect.yaml``'s
     ``env.inspector.reward``."""
@@ -176,24 +150,14 @@ class InspectorConfig:
             value = getattr(self, key)
             if int(value) != value or value < 1:
                 raise ValueError(f"{key}={value!r} is invalid; expected an integer >= 1")
-        if self.action_frame not in ("viewpoint", "target"):
-            raise ValueError(f"action_frame={self.action_frame!r} is invalid; expected viewpoint or target")
-        if self.frame_viewpoint not in ("best", "assigned"):
-            raise ValueError(f"frame_viewpoint={self.frame_viewpoint!r} is invalid; expected best or assigned")
         if not (np.isfinite(self.teammate_range) and self.teammate_range > 0):
             raise ValueError(f"teammate_range={self.teammate_range!r} is invalid; expected a positive length (m)")
-        if not (self.distance_cap > 0):
-            raise ValueError(f"distance_cap={self.distance_cap!r} is invalid; expected a positive length (m) or inf")
         if not (np.isfinite(self.viewpoint_lift) and self.viewpoint_lift >= 0):
             raise ValueError(f"viewpoint_lift={self.viewpoint_lift!r} is invalid; expected a number >= 0")
-        if self.observation not in ("relative", "absolute"):
-            raise ValueError(f"observation={self.observation!r} is invalid; expected relative or absolute")
         if self.residual not in ("none", "greedy"):
             raise ValueError(f"residual={self.residual!r} is invalid; expected none or greedy")
         if not (np.isfinite(self.residual_scale) and self.residual_scale > 0):
             raise ValueError(f"residual_scale={self.residual_scale!r} is invalid; expected a positive number")
-        if not isinstance(self.routes, bool):
-            raise ValueError(f"routes={self.routes!r} is invalid; expected true or false")
         if not isinstance(self.pilot_feedforward, bool):
             raise ValueError(f"pilot_feedforward={self.pilot_feedforward!r} is invalid; expected true or false")
         if self.pilot not in ("controller", "default") and not str(self.pilot).endswith(".pt"):
@@ -341,6 +305,7 @@ class EnvConfig:
         if not (np.isfinite(self.action_clip) and self.action_clip >= 1.0):
             bad("action_clip", self.action_clip, "a number >= 1 (the thrust range)")
         check_weights(self.resolved_reward, has_coverage=self.task == "inspect", key="reward")
+        check_weights(self.resolved_decision_reward, has_coverage=True, key="inspector.reward", level="decision")
         allowed = [f.name for f in fields(RewardParams)]
         unknown = sorted(set(self.reward_params or {}) - set(allowed))
         if unknown:
@@ -369,8 +334,14 @@ class EnvConfig:
 
     @property
     def resolved_reward(self) -> dict[str, float]:
-        """Term name -> weight: the task's defaults with ``reward`` merged on top."""
-        return {**task_defaults(self.task).get("reward", {}), **(self.reward or {})}
+        """Control-level term name -> weight: the task's defaults with ``reward`` merged on top."""
+        return merged_weights(task_defaults(self.task).get("reward"), self.reward)
+
+    @property
+    def resolved_decision_reward(self) -> dict[str, float]:
+        """Decision-level term name -> weight (``env.goal=learned``): ``configs/task/inspect.yaml``'s
+        ``env.inspector.reward`` with ``inspector.reward`` merged on top."""
+        return merged_weights(task_defaults("inspect").get("inspector", {}).get("reward"), self.inspector.reward)
 
     @property
     def resolved_reward_params(self) -> RewardParams:

@@ -183,9 +183,9 @@ def to_dict(config) -> dict:
 
 def env_config_from_dict(data: Mapping[str, Any]):
     """An :class:`~avist_ma.envs.config.EnvConfig` from the ``env`` block of a config or a checkpoint."""
-    from avist_ma.envs.config import EnvConfig
+    from avist_ma.envs.config import EnvConfig, drop_retired
 
-    return build(EnvConfig, data, "env")
+    return build(EnvConfig, drop_retired(data), "env")
 
 
 def env_config_to_dict(config) -> dict:

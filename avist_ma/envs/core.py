@@ -11,12 +11,12 @@ the PettingZoo, gymnasium and rsl-rl adapters only reshape. A step, top to botto
    with the coverage update when a camera frame is due (:mod:`avist_ma.coverage`);
 5. collided agents are handled per ``EnvConfig.collision`` (respawned near their goal, their
    env reset, or frozen and masked for PettingZoo), ended episodes auto-reset, and the next
-   observation is assembled from the named parts of :func:`avist_ma.envs.terms.observation_layout`.
+   observation is assembled from the named parts of :func:`avist_ma.envs.observations.observation_layout`.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,7 @@ from avist_ma.assets.spacecraft import NUM_THRUSTERS, get_morphology
 from avist_ma.assets.targets import get_target
 from avist_ma.coverage.patches import UnseenPatches
 from avist_ma.coverage.tracker import CoverageTracker
-from avist_ma.envs import rewards, terms
+from avist_ma.envs import observations, rewards
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.goals import GoalPlanner
 from avist_ma.safety.clearance import ClearanceMonitor
@@ -83,11 +83,25 @@ class BatchedEnv:
         self.episode_limit = np.full(n, self.max_steps)
         """Per env: the step count at which the current episode truncates (``max_steps`` after a reset)."""
         self.inspect = config.task == "inspect"
-        self.layout = terms.observation_layout(config)
+        self.layout = observations.observation_layout(config)
         """Named parts of one agent's observation, in order: [(name, size)]."""
         self.action_size = NUM_THRUSTERS
         """One thrust command per thruster, in [-1, 1]."""
 
+        self._build_target_and_safety(cache_dir)
+        self.coverage = CoverageTracker(n, k, self.target, config.coverage, cache_dir) if self.inspect else None
+        self.patches = UnseenPatches(self.coverage, config.unseen_patches) if self.inspect else None
+        self._coverage_every = config.coverage.interval_steps(self.world.control_dt)
+        self.goals = GoalPlanner(
+            config, n, self.target, self.field, max(m.circumradius for m in self._morph_set), self.world.control_dt
+        )
+
+        self._init_agent_state()
+        self.reset()
+
+    def _build_target_and_safety(self, cache_dir) -> None:
+        """The target, its distance field, the collision checks and the safety filter (none without a target)."""
+        config, n, k = self.config, self.n_envs, self.n_agents
         target_name = config.resolved_target
         self.target = get_target(target_name) if target_name is not None else None
         self.field = (
@@ -97,18 +111,18 @@ class BatchedEnv:
         self.checker = CollisionChecker(self.target, self.field, margin=config.safety_margin)
         self.clearance = ClearanceMonitor(self.checker, self.field, n, k, config.safety_margin, query_all=self.inspect)
         self.monitor = CollisionMonitor(n, k)
-        self.safety = SafetyFilter(config.safety)
-        self.keep_in = None
-        """The flight zone's (low, high) corners [3] the safety filter keeps every craft's centre in
-        (``safety.keep_in``),
-        or None: set by a level that bounds where its goals go (the inspector's ``max_range``)."""
-        self.coverage = CoverageTracker(n, k, self.target, config.coverage, cache_dir) if self.inspect else None
-        self.patches = UnseenPatches(self.coverage, config.unseen_patches) if self.inspect else None
-        self._coverage_every = config.coverage.interval_steps(self.world.control_dt)
-        self.goals = GoalPlanner(
-            config, n, self.target, self.field, max(m.circumradius for m in self._morph_set), self.world.control_dt
-        )
+        decision_level = config.resolved_goal == "learned"
+        self.keep_in = flight_zone(self.target, config.inspector.max_range) if decision_level else None
+        """The flight zone's (low, high) corners [3] in the target frame, m, or None: at the decision level
+        (``goal=learned``) the box ``inspector.max_range`` around the target's bounding box, where goals stay and
+        the safety filter (``safety.keep_in``) keeps every craft's centre."""
+        self.safety_enabled = config.safety.enabled if config.safety.enabled is not None else decision_level
+        """Whether the safety filter acts (``safety.enabled``; by default at the decision level only)."""
+        self.safety = SafetyFilter(replace(config.safety, enabled=self.safety_enabled))
 
+    def _init_agent_state(self) -> None:
+        """The per-agent arrays a step reads and writes (each reset fills them)."""
+        n, k = self.n_envs, self.n_agents
         self.active = np.ones((n, k), dtype=bool)
         """Agents still flying (False: frozen after a collision, ``collision="freeze"``)."""
         self.previous_action = np.zeros((n, k, NUM_THRUSTERS))
@@ -126,7 +140,6 @@ class BatchedEnv:
         """Control steps this episode in which the safety filter changed each agent's command."""
         self.camera_on = np.ones((n, k), dtype=bool)
         """Cameras that count toward coverage (scenarios switch one off); all on after a reset."""
-        self.reset()
 
     # ------------------------------------------------------------------ sizes and goals
     @property
@@ -136,7 +149,7 @@ class BatchedEnv:
     @property
     def observation_slices(self) -> dict[str, slice]:
         """Where each named part lies in an observation vector."""
-        return terms.layout_slices(self.layout)
+        return observations.layout_slices(self.layout)
 
     @property
     def step_seconds(self) -> float:
@@ -264,8 +277,23 @@ class BatchedEnv:
         action = check_array("action", action, (self.n_envs, self.n_agents, NUM_THRUSTERS))
         action = np.clip(action, -self.config.action_clip, self.config.action_clip)
         all_active = self.active.all()
+        self._fly(action, all_active)
+        newly = self.monitor.update(self.status, self.world.step_count) & self.active
+        components = self._reward(self._reward_inputs(action, newly))
+        reward = sum(components.values())
+        if not all_active:  # frozen agents earn nothing
+            reward = reward * self.active
+            for key in components:
+                components[key] = components[key] * self.active
+        self.episode_return += reward
+        self.previous_action = action if all_active else np.where(self.active[..., None], action, 0.0)
+        self.previous_thrust = self.world.thrust_fraction.copy()
+        return self._finish(reward, components, newly)
+
+    def _fly(self, action: np.ndarray, all_active: bool) -> None:
+        """One control step of physics under the (safety-filtered) thrust commands, then the clearances and goals."""
         command = action if all_active else np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
-        if self.config.safety.enabled:
+        if self.safety_enabled:
             normal = self.clearance.target_normal(self.world)
             command, self.safety_intervened = self.safety.apply(
                 self.world, command, self.status.target_distance, normal, self.keep_in
@@ -282,17 +310,9 @@ class BatchedEnv:
         else:  # paths: goals follow from each env's time
             self.status = self.clearance.check(self.world, self._rotation)[0]
         self.goals.refresh(self.world.step_count)
-        newly = self.monitor.update(self.status, self.world.step_count) & self.active
-        components = self._reward(self._reward_inputs(action, newly))
-        reward = sum(components.values())
-        if not all_active:  # frozen agents earn nothing
-            reward = reward * self.active
-            for key in components:
-                components[key] = components[key] * self.active
-        self.episode_return += reward
-        self.previous_action = action if all_active else np.where(self.active[..., None], action, 0.0)
-        self.previous_thrust = self.world.thrust_fraction.copy()
 
+    def _finish(self, reward: np.ndarray, components: dict, newly: np.ndarray) -> StepResult:
+        """The step's result: truncation, info, collided agents handled, the next observation (and resets)."""
         terminated = newly.copy()
         truncated = np.repeat((self.world.step_count >= self.episode_limit)[:, None], self.n_agents, axis=1)
         info = {
@@ -362,7 +382,7 @@ class BatchedEnv:
     def _goal_error(self) -> tuple[np.ndarray, np.ndarray]:
         """Goal offset [N, K, 3] and goal attitude [N, K, 3, 3] in the body frame (and the distance, m, in
         ``goal_distance``)."""
-        offset, rel, self.goal_distance = terms.goal_error(
+        offset, rel, self.goal_distance = observations.goal_error(
             self._rotation, self.world.position, self.goals.position, self.goals.rotation
         )
         return offset, rel
@@ -408,19 +428,28 @@ class BatchedEnv:
         cached, self._goal_error_cache = self._goal_error_cache, None
         offset, rel = cached if cached is not None else self._goal_error()
         parts = [
-            terms.tracking_observation(
-                self.previous_action, terms.to_body(rotation, w.linear_velocity), w.angular_velocity_body, offset, rel
+            observations.tracking_observation(
+                self.previous_action,
+                observations.to_body(rotation, w.linear_velocity),
+                w.angular_velocity_body,
+                offset,
+                rel,
             )
         ]
         if self.config.observe_goal_velocity:
-            parts.append(terms.to_body(rotation, self.goals.velocity))
+            parts.append(observations.to_body(rotation, self.goals.velocity))
         if self.inspect:
             n, k = self.n_envs, self.n_agents
             surface = np.concatenate(
-                [self.clearance.surface_distance[..., None], terms.to_body(rotation, -self.clearance.surface_normal)],
+                [
+                    self.clearance.surface_distance[..., None],
+                    observations.to_body(rotation, -self.clearance.surface_normal),
+                ],
                 axis=-1,
             )
-            mates = terms.nearest_teammates(w.position, w.linear_velocity, rotation, self.active, self.config.neighbors)
+            mates = observations.nearest_teammates(
+                w.position, w.linear_velocity, rotation, self.active, self.config.neighbors
+            )
             progress = np.repeat(self.coverage.coverage_reachable()[:, None, None], k, axis=1)
             parts.append(
                 np.concatenate(
@@ -441,3 +470,9 @@ class BatchedEnv:
 
     def close(self) -> None:
         self.world.close()
+
+
+def flight_zone(target, max_range: float) -> tuple[np.ndarray, np.ndarray]:
+    """The box [low, high] (each [3], m) within ``max_range`` of ``target``'s bounding box."""
+    bounds = target.mesh.bounds
+    return (bounds[0] - max_range, bounds[1] + max_range)

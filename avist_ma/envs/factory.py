@@ -1,4 +1,5 @@
-"""Build any env from the Hydra configs in ``configs/`` or from keyword overrides.
+"""Build a batched env from an :class:`~avist_ma.envs.config.EnvConfig` (:func:`build_core`), and compose the Hydra
+configs of ``configs/`` (:func:`load_config`); :func:`avist_ma.envs.adapters.make` puts an adapter over it.
 
     env = avist_ma.make(overrides=["task=inspect", "target=iss", "env.n_agents=6"], adapter="pettingzoo")
     env = avist_ma.make(task="inspect", target="venus_express", n_envs=8)   # EnvConfig fields as keywords
@@ -11,10 +12,23 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from avist_ma.envs.config import CONFIG_DIR
-from avist_ma.envs.config_io import as_count, env_config_from_dict
+from avist_ma.envs.config import CONFIG_DIR, EnvConfig
+from avist_ma.envs.core import BatchedEnv
 
-ADAPTERS = ("batched", "pettingzoo", "gymnasium", "rsl_rl")
+
+def build_core(config: EnvConfig, n_envs: int = 1, seed: int | None = 0, cache_dir=None):
+    """The batched env a config asks for: a :class:`BatchedEnv`, or for ``goal=learned`` an
+    :class:`~avist_ma.envs.inspector.InspectorEnv` (the same interface; actions are goal moves, not thrusts); with
+    ``target_mix`` a :class:`~avist_ma.envs.target_mix.TargetMix` of one such core per target."""
+    if config.target_mix:
+        from avist_ma.envs.target_mix import TargetMix
+
+        return TargetMix(config, build_core, n_envs=n_envs, seed=seed, cache_dir=cache_dir)
+    if config.resolved_goal == "learned":
+        from avist_ma.envs.inspector import InspectorEnv
+
+        return InspectorEnv(config, n_envs=n_envs, seed=seed, cache_dir=cache_dir)
+    return BatchedEnv(config, n_envs=n_envs, seed=seed, cache_dir=cache_dir)
 
 
 def load_config(overrides: list[str] = (), config_dir: str | Path | None = None) -> dict:
@@ -37,46 +51,3 @@ def load_config(overrides: list[str] = (), config_dir: str | Path | None = None)
         except HydraException as exc:  # unknown group option, malformed override, ...
             raise ValueError(f"bad config override in {list(overrides)}: {exc}") from exc
     return OmegaConf.to_container(cfg, resolve=True)
-
-
-def make(
-    overrides: list[str] = (),
-    adapter: str | None = None,
-    n_envs: int | None = None,
-    seed: int | None = None,
-    config_dir=None,
-    **env_fields,
-):
-    """Build an env: ``batched`` (BatchedEnv), ``pettingzoo``, ``gymnasium`` or ``rsl_rl``."""
-    if "task" in env_fields and not any(o.startswith("task=") for o in overrides):
-        overrides = [
-            f"task={env_fields['task']}",
-            *overrides,
-        ]  # the task's own YAML: its goals, episode length, reward weights
-    cfg = load_config(overrides, config_dir)
-    env_dict = dict(cfg.get("env") or {})
-    for key, value in env_fields.items():  # keyword sections merge onto the YAML's, as an override would
-        env_dict[key] = (
-            {**env_dict[key], **value} if isinstance(value, dict) and isinstance(env_dict.get(key), dict) else value
-        )
-    env_cfg = env_config_from_dict(env_dict)
-    adapter = adapter or cfg.get("adapter", "batched")
-    if adapter not in ADAPTERS:
-        raise ValueError(f"adapter={adapter!r} is invalid; allowed: {ADAPTERS}")
-    n_envs = as_count(n_envs if n_envs is not None else cfg.get("n_envs", 1), "n_envs")
-    seed = seed if seed is not None else cfg.get("seed", 0)
-    if adapter == "batched":
-        from avist_ma.envs.cores import build_core
-
-        return build_core(env_cfg, n_envs=n_envs, seed=seed)
-    if adapter == "pettingzoo":
-        from avist_ma.envs.pettingzoo_env import AvistParallelEnv
-
-        return AvistParallelEnv(env_cfg, seed=seed)
-    if adapter == "gymnasium":
-        from avist_ma.envs.gym_env import AvistGymEnv
-
-        return AvistGymEnv(env_cfg)
-    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
-
-    return AvistRslRlEnv(env_cfg, n_envs=n_envs, seed=seed)

@@ -11,7 +11,9 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from avist_ma.assets.targets import Target
-from avist_ma.envs.commands import (
+from avist_ma.envs.config import EnvConfig
+from avist_ma.envs.orbits import contour_orbit, orbit_normals, smooth_directions
+from avist_ma.envs.paths import (
     PATTERNS,
     PathGoals,
     RandomWalkGoals,
@@ -20,8 +22,6 @@ from avist_ma.envs.commands import (
     place_pattern,
     random_rotation,
 )
-from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.orbits import contour_orbit, orbit_normals, smooth_directions
 from avist_ma.safety.sdf import SignedDistanceField
 from avist_ma.sim.rotations import quat_to_matrix
 

@@ -1,9 +1,11 @@
-"""Reward terms: one small function each, registered by name; their weights live in ``configs/task/*.yaml``.
+"""Reward terms of both levels: one small function each, registered by name; their weights live in
+``configs/task/*.yaml``.
 
-A task's reward is the weighted sum of the terms its config names (``env.reward``: term name ->
-weight). Adding a term is one function here, decorated with :func:`reward_term`, and one line
-``name: weight`` under ``env.reward`` in the task's YAML file. Terms are computed in the order
-they are defined here, whatever the config's order, so the sum is the same bit for bit.
+A reward is the weighted sum of the terms its config names: ``env.reward`` at the control level (each control step,
+:class:`RewardInputs`), ``env.inspector.reward`` at the decision level (each decision of ``env.goal=learned``,
+:class:`DecisionInputs`). Adding a term is one function here, decorated with :func:`reward_term`, and one line
+``name: weight`` in the task's YAML file. Terms are computed in the order they are defined here, whatever the
+config's order, so the sum is the same bit for bit.
 
 The nine tracking terms of the paper share one compiled pass over the batch
 (``_tracking_kernel``): a numpy expression per term would cost a few microseconds of call
@@ -101,6 +103,21 @@ class RewardInputs:
         return out
 
 
+@dataclass
+class DecisionInputs:
+    """What the decision-level terms read of one decision; arrays [N, K] unless noted."""
+
+    new_coverage: np.ndarray
+    """Newly seen reachable area / reachable area over the decision, per env [N] (the team's)."""
+    delta_v: np.ndarray
+    """Fuel-equivalent delta-v spent over the decision, m/s."""
+    clearance: np.ndarray
+    """Smallest clearance to the target or a teammate over the decision, m."""
+    safety_margin: float
+    collided: np.ndarray
+    """Agents that collided during the decision, bool."""
+
+
 @dataclass(frozen=True)
 class RewardTerm:
     name: str
@@ -115,14 +132,24 @@ class RewardTerm:
 
 
 REWARD_TERMS: dict[str, RewardTerm] = {}
-"""Every reward term by name, in the order they are summed."""
+"""Every control-level term by name (of :class:`RewardInputs`), in the order they are summed."""
+DECISION_TERMS: dict[str, RewardTerm] = {}
+"""Every decision-level term by name (of :class:`DecisionInputs`), in the order they are summed."""
+LEVELS = {"control": REWARD_TERMS, "decision": DECISION_TERMS}
 
 
-def reward_term(tracking: bool = False, needs_coverage: bool = False, row: int | None = None):
-    """Register a function of :class:`RewardInputs` as the reward term named after it."""
+def reward_term(
+    tracking: bool = False,
+    needs_coverage: bool = False,
+    row: int | None = None,
+    level: str = "control",
+    name: str | None = None,
+):
+    """Register a function as the reward term ``name`` (default: the function's name) of ``level``."""
 
     def register(fn):
-        REWARD_TERMS[fn.__name__] = RewardTerm(fn.__name__, fn, tracking, needs_coverage, row)
+        term = name or fn.__name__
+        LEVELS[level][term] = RewardTerm(term, fn, tracking, needs_coverage, row)
         return fn
 
     return register
@@ -217,19 +244,49 @@ def collision(x: RewardInputs) -> np.ndarray:
     return x.collided
 
 
+@reward_term(level="decision", name="coverage")
+def decision_coverage(x: DecisionInputs) -> np.ndarray:
+    """Newly seen reachable area / reachable area over the decision: the team's reward, given to every agent."""
+    return np.broadcast_to(x.new_coverage[:, None], x.collided.shape).copy()
+
+
+@reward_term(level="decision", name="delta_v")
+def decision_delta_v(x: DecisionInputs) -> np.ndarray:
+    """Delta-v spent over the decision, m/s."""
+    return x.delta_v
+
+
+@reward_term(level="decision", name="proximity")
+def decision_proximity(x: DecisionInputs) -> np.ndarray:
+    """((margin - clearance) / margin)^2 at the decision's closest (0 outside the safety margin)."""
+    return proximity_penalty(x.clearance, x.safety_margin)
+
+
+@reward_term(level="decision", name="collision")
+def decision_collision(x: DecisionInputs) -> np.ndarray:
+    """1 on the decision during which an agent collides."""
+    return x.collided.astype(float)
+
+
 def proximity_penalty(clearance: np.ndarray, margin: float) -> np.ndarray:
     if margin <= 0:
         return np.zeros_like(clearance)
     return np.minimum(np.maximum((margin - clearance) / margin, 0.0), 1.0) ** 2
 
 
-def check_weights(weights: dict, has_coverage: bool, key: str = "env.reward") -> None:
-    """Every name a known term that this task can compute, every weight a finite number."""
+def merged_weights(defaults: dict | None, overrides: dict | None) -> dict[str, float]:
+    """Term name -> weight: a task's YAML weights with a config's overrides merged on top."""
+    return {**(defaults or {}), **(overrides or {})}
+
+
+def check_weights(weights: dict, has_coverage: bool, key: str = "env.reward", level: str = "control") -> None:
+    """Every name a known term of ``level`` that this task can compute, every weight a finite number."""
+    terms = LEVELS[level]
     for name, w in weights.items():
-        term = REWARD_TERMS.get(name)
+        term = terms.get(name)
         if term is None:
             raise ValueError(
-                f"{key}.{name} is not a reward term; known terms: {list(REWARD_TERMS)} "
+                f"{key}.{name} is not a reward term of the {level} level; known terms: {list(terms)} "
                 "(a new one is a function in avist_ma/envs/rewards.py)"
             )
         if term.needs_coverage and not has_coverage:
@@ -243,10 +300,10 @@ class WeightedReward:
     terms come weighted out of their compiled pass (the same products, one call instead of nine);
     the plan is made once per env, so a step pays only for the terms themselves."""
 
-    def __init__(self, weights: dict[str, float], params: RewardParams) -> None:
+    def __init__(self, weights: dict[str, float], params: RewardParams | None, level: str = "control") -> None:
         self.tracking_weights = np.zeros(len(TRACKING_TERMS))
         self.plan = []
-        for name, term in REWARD_TERMS.items():
+        for name, term in LEVELS[level].items():
             if name in weights:
                 w = params.tracking_scale * weights[name] if term.tracking else weights[name]
                 if term.row is not None:
@@ -254,7 +311,7 @@ class WeightedReward:
                 self.plan.append((name, term.row, term.fn, w))
         self.uses_tracking = any(row is not None for _, row, _, _ in self.plan)
 
-    def __call__(self, inputs: RewardInputs) -> dict[str, np.ndarray]:
+    def __call__(self, inputs: RewardInputs | DecisionInputs) -> dict[str, np.ndarray]:
         table = inputs.weighted_tracking(self.tracking_weights) if self.uses_tracking else None
         return {name: table[row] if row is not None else w * fn(inputs) for name, row, fn, w in self.plan}
 

@@ -24,7 +24,7 @@ class TargetMix:
 
     def __init__(self, config: EnvConfig, build, n_envs: int, seed=0, cache_dir=None) -> None:
         """``build(config, n_envs=, seed=, cache_dir=)`` builds one target's core
-        (``avist_ma.envs.cores.build_core``)."""
+        (``avist_ma.envs.factory.build_core``)."""
         targets = list(config.target_mix)
         if n_envs < len(targets):
             raise ValueError(

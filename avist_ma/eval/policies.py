@@ -24,10 +24,31 @@ class RandomPolicy:
 
 
 class ZeroPolicy:
-    """Fires nothing (the zero-thrust action of either thrust map)."""
+    """Fires nothing (the zero-thrust action of either thrust map); at the decision level, the zero action."""
 
     def act(self, env, obs):
+        if env.action_size != 8:
+            return np.zeros((env.n_envs, env.n_agents, env.action_size))
         return np.full((env.n_envs, env.n_agents, 8), -1.0 if env.world.config.thrust_map == "affine" else 0.0)
+
+
+class GreedyPolicy:
+    """The greedy next-best-view planner (:class:`~avist_ma.coverage.greedy.GreedyPlanner`) flying the decision
+    level (``task=inspect env.goal=learned``) alone."""
+
+    def act(self, env, obs):
+        if not hasattr(env, "greedy_action"):
+            raise ValueError(
+                "policy=greedy plans goals at the decision level: fly it with task=inspect env.goal=learned"
+            )
+        if env.residual:
+            raise ValueError(
+                "the greedy planner's actions are whole actions; this env adds them to its own "
+                "(env.inspector.residual=greedy): fly it with residual=none"
+            )
+        return env.greedy_action()
+
+    __call__ = act
 
 
 class FunctionPolicy:
@@ -41,19 +62,17 @@ class FunctionPolicy:
 def make_policy(spec: str, seed: int = 0, controller: dict | None = None):
     """Resolve a policy spec (see the module doc)."""
     if spec == "controller":
-        from avist_ma.agents.controller import ControllerConfig, TrackingController
+        from avist_ma.pilots.controller import ControllerConfig, TrackingController
 
         return TrackingController(ControllerConfig(**{k: v for k, v in (controller or {}).items() if k != "name"}))
     if spec == "random":
         return RandomPolicy(seed)
-    if spec == "greedy":  # the next-best-view inspector (task=inspect env.goal=learned)
-        from avist_ma.agents.inspectors import GreedyInspector
-
-        return GreedyInspector()
+    if spec == "greedy":  # the next-best-view planner (task=inspect env.goal=learned)
+        return GreedyPolicy()
     if spec == "zero":
         return ZeroPolicy()
     if spec.endswith(".pt") or Path(spec).is_file():
-        from avist_ma.agents.checkpoints import load_checkpoint_policy
+        from avist_ma.agents.learners import load_checkpoint_policy
 
         return load_checkpoint_policy(spec)
     if ":" in spec:

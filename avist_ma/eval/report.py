@@ -225,13 +225,13 @@ def evaluate(
     """
     from dataclasses import replace
 
-    from avist_ma.envs.cores import build_core
+    from avist_ma.envs.factory import build_core
 
     # one target: a training mix (env.target_mix) evaluates on env.target
     cfg = replace(env_config, auto_reset=False, target_mix=(), coverage=replace(env_config.coverage, count_views=True))
     baseline = None
     if compare_orbits if compare_orbits is not None else cfg.resolved_goal == "learned":
-        from avist_ma.agents.controller import TrackingController
+        from avist_ma.pilots.controller import TrackingController
 
         orbit_env = build_core(
             replace(cfg, goal="orbit", coverage=replace(cfg.coverage, count_views=False)), n_envs=n_envs, seed=seed

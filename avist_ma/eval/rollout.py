@@ -68,6 +68,44 @@ class Trajectory:
         return cls(**values)
 
 
+SNAPSHOT_KEYS = (
+    "time",
+    "position",
+    "quaternion",
+    "velocity",
+    "angular_velocity",
+    "goal_position",
+    "goal_rotation",
+    "target_clearance",
+    "agent_clearance",
+    "push_count",
+    "coverage",
+    "coverage_reachable",
+)
+"""What a trajectory records of the env at every step (coverage only where the task has it)."""
+
+
+def _snapshot(env) -> dict[str, np.ndarray]:
+    """The env's state as the trajectory records it, copies of [N, K, ...] arrays (coverage [N])."""
+    w = env.world
+    out = {
+        "time": w.step_count * w.control_dt,
+        "position": w.position.copy(),
+        "quaternion": w.quaternion.copy(),
+        "velocity": w.linear_velocity.copy(),
+        "angular_velocity": w.angular_velocity_body.copy(),
+        "agent_clearance": env.status.agent_distance.copy(),
+        "push_count": w.push_count.copy(),
+        "goal_position": env.goal_position.copy(),
+        "goal_rotation": env.goal_rotation.copy(),
+        "target_clearance": env.status.target_distance.copy(),
+    }
+    if env.coverage is not None:
+        out["coverage"] = env.coverage.coverage()
+        out["coverage_reachable"] = env.coverage.coverage_reachable()
+    return out
+
+
 def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool = True) -> Trajectory:
     """Reset ``env`` (auto-reset must be off) and step ``policy`` for ``steps`` (default: one whole episode).
 
@@ -82,39 +120,12 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
     if hasattr(policy, "reset"):
         policy.reset()
     w = env.world
-    rec = {
-        key: []
-        for key in (
-            "time",
-            "position",
-            "quaternion",
-            "velocity",
-            "angular_velocity",
-            "goal_position",
-            "goal_rotation",
-            "target_clearance",
-            "agent_clearance",
-            "push_count",
-            "coverage",
-            "coverage_reachable",
-        )
-    }
+    rec = {key: [] for key in SNAPSHOT_KEYS}
     per_step = {key: [] for key in ("action", "thrust_fraction", "reward", "collided")}
 
     def snapshot():
-        rec["time"].append(w.step_count * w.control_dt)
-        rec["position"].append(w.position.copy())
-        rec["quaternion"].append(w.quaternion.copy())
-        rec["velocity"].append(w.linear_velocity.copy())
-        rec["angular_velocity"].append(w.angular_velocity_body.copy())
-        rec["agent_clearance"].append(env.status.agent_distance.copy())
-        rec["push_count"].append(w.push_count.copy())
-        rec["goal_position"].append(env.goal_position.copy())
-        rec["goal_rotation"].append(env.goal_rotation.copy())
-        rec["target_clearance"].append(env.status.target_distance.copy())
-        if env.coverage is not None:
-            rec["coverage"].append(env.coverage.coverage())
-            rec["coverage_reachable"].append(env.coverage.coverage_reachable())
+        for key, value in _snapshot(env).items():
+            rec[key].append(value)
 
     snapshot()
     for step in range(steps):

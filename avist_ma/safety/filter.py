@@ -40,8 +40,9 @@ from avist_ma.sim.world import World
 
 @dataclass(frozen=True)
 class SafetyFilterConfig:
-    enabled: bool = False
-    """Off by default."""
+    enabled: bool | None = None
+    """Whether the filter acts; None (the default): at the decision level (``env.goal=learned``), where the goals
+    a policy or planner sets are flown by a pilot that can overshoot them, and not at the thrust level."""
     margin: float = 1.0
     """Clearance to keep from the target surface and between agent boxes, m."""
     braking_fraction: float = 0.7

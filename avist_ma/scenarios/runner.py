@@ -62,7 +62,7 @@ def _setup(env, scenario: Scenario) -> None:
             if "rotation" in g:
                 rotation = np.asarray(g["rotation"], dtype=float)
             elif "look_at" in g:
-                from avist_ma.envs.commands import look_rotation
+                from avist_ma.envs.paths import look_rotation
 
                 rotation = look_rotation(
                     np.asarray(g["look_at"], float) - np.asarray(g["position"], float), env.goals.up

@@ -71,38 +71,8 @@ class World:
         self.n_agents = len(self.morphologies[0])
         cfg = self.config
 
-        compiled: dict[tuple[Morphology, ...], mujoco.MjModel] = {}
-        self.models: list[mujoco.MjModel] = []
-        for team in self.morphologies:
-            key = tuple(team)
-            if key not in compiled:
-                compiled[key] = build_env_model(team, cfg.physics_dt, cfg.integrator)
-            self.models.append(copy.copy(compiled[key]))  # own copy: morphology writes stay per env
-        n_threads = min(cfg.n_threads or os.cpu_count() or 1, self.n_envs)  # a thread per env at most
-        self._datas = [mujoco.MjData(self.models[0]) for _ in range(n_threads)]
-        self._rollout = rollout.Rollout(nthread=n_threads)
-
-        m0 = self.models[0]
-        self._nu = m0.nu
-        self._nstate = mujoco.mj_stateSize(m0, _STATE_SPEC)
-        self._qpos = slice(1, 1 + m0.nq)
-        self._qvel = slice(1 + m0.nq, 1 + m0.nq + m0.nv)
-        self._uses_xfrc = cfg.pushes.enabled or cfg.orbit.enabled
-        spec = mujoco.mjtState.mjSTATE_CTRL
-        if self._uses_xfrc:
-            spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
-        self._control_spec = int(spec)
-        ncontrol = mujoco.mj_stateSize(m0, spec)
+        self._build_models()
         n, k = self.n_envs, self.n_agents
-        self._control = np.zeros((n, cfg.decimation, ncontrol))
-        self._trajectory = np.zeros((n, cfg.decimation, self._nstate))
-        self._sensordata = np.zeros((n, cfg.decimation, m0.nsensordata))
-
-        self._state = np.zeros((n, self._nstate))
-        self._initial_state = np.zeros((n, self._nstate))
-        for i, model in enumerate(self.models):
-            data = mujoco.MjData(model)
-            mujoco.mj_getState(model, data, self._initial_state[i], _STATE_SPEC)
         self._rngs = [np.random.default_rng(s) for s in env_seed_sequences(seed, n)]
 
         self._mass = np.zeros((n, k))
@@ -131,6 +101,42 @@ class World:
         """Random and explicit pushes: when each starts and ends, and its wrench."""
         self._refresh_morphology_arrays(range(n))
         self.reset(np.arange(n))
+
+    def _build_models(self) -> None:
+        """One MuJoCo model per env (compiled once per distinct team), the rollout threads and the state buffers."""
+        cfg = self.config
+        compiled: dict[tuple[Morphology, ...], mujoco.MjModel] = {}
+        self.models: list[mujoco.MjModel] = []
+        for team in self.morphologies:
+            key = tuple(team)
+            if key not in compiled:
+                compiled[key] = build_env_model(team, cfg.physics_dt, cfg.integrator)
+            self.models.append(copy.copy(compiled[key]))  # own copy: morphology writes stay per env
+        n_threads = min(cfg.n_threads or os.cpu_count() or 1, self.n_envs)  # a thread per env at most
+        self._datas = [mujoco.MjData(self.models[0]) for _ in range(n_threads)]
+        self._rollout = rollout.Rollout(nthread=n_threads)
+
+        m0 = self.models[0]
+        self._nu = m0.nu
+        self._nstate = mujoco.mj_stateSize(m0, _STATE_SPEC)
+        self._qpos = slice(1, 1 + m0.nq)
+        self._qvel = slice(1 + m0.nq, 1 + m0.nq + m0.nv)
+        self._uses_xfrc = cfg.pushes.enabled or cfg.orbit.enabled
+        spec = mujoco.mjtState.mjSTATE_CTRL
+        if self._uses_xfrc:
+            spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
+        self._control_spec = int(spec)
+        ncontrol = mujoco.mj_stateSize(m0, spec)
+        n = self.n_envs
+        self._control = np.zeros((n, cfg.decimation, ncontrol))
+        self._trajectory = np.zeros((n, cfg.decimation, self._nstate))
+        self._sensordata = np.zeros((n, cfg.decimation, m0.nsensordata))
+
+        self._state = np.zeros((n, self._nstate))
+        self._initial_state = np.zeros((n, self._nstate))
+        for i, model in enumerate(self.models):
+            data = mujoco.MjData(model)
+            mujoco.mj_getState(model, data, self._initial_state[i], _STATE_SPEC)
 
     # ----------------------------------------------------------------- state access
     def _qpos_view(self) -> np.ndarray:

@@ -22,14 +22,11 @@ env:
     proximity: -1.0            # x ((margin - clearance) / margin)^2 inside env.safety_margin
     collision: -10000.0        # once, when the agent collides
   inspector:                   # the decision level of env.goal=learned (avist_ma/envs/inspector.py)
-    reward:                    # per decision, weight x term (DECISION_TERMS there)
+    reward:                    # per decision, weight x term (the decision-level terms of avist_ma/envs/rewards.py)
       coverage: 100.0          # x newly seen reachable area / reachable area (the team's, to every agent)
       delta_v: -0.5            # x delta-v spent, m/s
-      goal_delta_v: 0.0        # x change of the goal's velocity, m/s (priced when asked; the pilot spends it later)
       proximity: -1.0          # x ((margin - clearance) / margin)^2 at the decision's closest
       collision: -100.0        # once, when the agent collides
-      action: 0.0              # x |clipped action| (a goal-velocity change with action=velocity_change)
-      raw_action: 0.0          # x |raw action - its clip to [-1, 1]|^2
   reward_params:
     tracking_scale: 0.004807692307692308   # 1/208
     position_saturation: 8.0

@@ -10,7 +10,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.cores import build_core
+from avist_ma.envs.factory import build_core
 from avist_ma.sim.thrusters import check_array
 
 

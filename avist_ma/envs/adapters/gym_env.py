@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.cores import build_core
+from avist_ma.envs.factory import build_core
 
 
 class AvistGymEnv(gym.Env):
@@ -79,6 +79,6 @@ def register_envs() -> None:
         if env_id not in gym.registry:
             gym.register(
                 id=env_id,
-                entry_point="avist_ma.envs.gym_env:AvistGymEnv",
+                entry_point="avist_ma.envs.adapters.gym_env:AvistGymEnv",
                 kwargs={"config": EnvConfig(task=task, n_agents=1)},
             )

@@ -10,7 +10,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from avist_ma.envs.config import EnvConfig
-from avist_ma.envs.cores import build_core
+from avist_ma.envs.factory import build_core
 from avist_ma.envs.rewards import component_means
 
 

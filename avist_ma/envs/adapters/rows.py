@@ -39,7 +39,7 @@ class RowStep:
 
 class AvistRows:
     def __init__(self, config, n_envs: int = 16, seed: int = 0, reward_scale: float = 1.0) -> None:
-        from avist_ma.envs.cores import build_core
+        from avist_ma.envs.factory import build_core
 
         if not (np.isfinite(reward_scale) and reward_scale > 0):
             raise ValueError(f"reward_scale must be a positive number, got {reward_scale}")

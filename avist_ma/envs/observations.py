@@ -39,6 +39,26 @@ def observation_layout(config) -> list[tuple[str, int]]:
 
 
 # ----------------------------------------------------------------------------- observation
+def decision_layout(config) -> list[tuple[str, int]]:
+    """The named parts of one agent's observation at the decision level (``env.goal=learned``), in order, with their
+    sizes (:mod:`avist_ma.envs.inspector` computes them)."""
+    icfg = config.inspector
+    parts = [("velocity", 3)]
+    if icfg.action == "velocity_change":
+        parts.append(("goal_velocity", 3))
+    parts += [
+        ("surface_distance", 1),
+        ("surface_direction", 3),
+        ("teammates", 7 * config.neighbors),
+        ("coverage", 1),
+        ("unseen_patches", 5 * icfg.patches),
+        ("viewpoints", 5 * icfg.viewpoints),
+    ]
+    if icfg.residual == "greedy":
+        parts.append(("base_action", 3))
+    return parts
+
+
 def to_body(rotation: np.ndarray, v: np.ndarray) -> np.ndarray:
     """World vectors [N, K, 3] in the body frame: R^T v."""
     out = np.empty(np.shape(v))
