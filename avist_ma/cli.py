@@ -93,28 +93,11 @@ def cmd_train(args: list[str]) -> int:
             **{key: int for key in budgets},
         },
     )
-    cfg, env_cfg = compose(overrides)
-    agent = cfg["agent"]
-    if agent["name"] not in LEARNERS:
-        raise UsageError(
-            f"agent={agent['name']} does not train (learners: {sorted(LEARNERS)}); use `avist-ma eval "
-            f"policy={agent['name']}`"
-        )
-    learner = LEARNERS[agent["name"]]
-    for key in sorted(budgets - {learner.budget}):
-        if key in own:
-            users = sorted(name for name, other in LEARNERS.items() if other.budget == key)
-            raise UsageError(f"{key}= is for agent={'|'.join(users)}; {learner.name} counts {learner.budget}=")
-    api = learner.api()
-    from avist_ma.agents.checkpoints import checkpoint_info
+    from avist_ma.agents.learners import checkpoint_info
+    from avist_ma.agents.training import TrainingStopped
 
-    try:
-        api.check_agent_config(agent)
-        found = checkpoint_info(own["resume"])["algo"] if own.get("resume") else learner.name
-    except (ValueError, FileNotFoundError) as exc:
-        raise UsageError(str(exc)) from None
-    if found != learner.name:
-        raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
+    cfg, env_cfg = compose(overrides)
+    learner, agent = _learner_for(cfg["agent"], own, budgets)
     run_dir = Path(
         own.get("run_dir")
         or f"runs/{learner.name}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}"
@@ -127,15 +110,19 @@ def cmd_train(args: list[str]) -> int:
     )
     t0 = time.perf_counter()
     seed = int(cfg.get("seed", 0))
-    checkpoint = api.train(
-        env_cfg,
-        agent,
-        run_dir,
-        seed=seed,
-        resume=own.get("resume"),
-        wall_seconds=own.get("wall_seconds"),
-        **{learner.budget: own.get(learner.budget)},
-    )
+    try:
+        checkpoint = learner.api().train(
+            env_cfg,
+            agent,
+            run_dir,
+            seed=seed,
+            resume=own.get("resume"),
+            wall_seconds=own.get("wall_seconds"),
+            **{learner.budget: own.get(learner.budget)},
+        )
+    except TrainingStopped as stop:  # Ctrl-C or SIGTERM: the checkpoint is written, say where and stop
+        print(f"avist-ma train: {stop}", flush=True)
+        return 130
     from avist_ma.eval.report import plot_training_curve
 
     history = checkpoint_info(checkpoint)["history"]
@@ -152,6 +139,30 @@ def cmd_train(args: list[str]) -> int:
     return 0
 
 
+def _learner_for(agent: dict, own: dict, budgets: set[str]):
+    """The learner ``agent.name`` names, with its agent block checked and the budget and resume keys fitting it."""
+    if agent["name"] not in LEARNERS:
+        raise UsageError(
+            f"agent={agent['name']} does not train (learners: {sorted(LEARNERS)}); use `avist-ma eval "
+            f"policy={agent['name']}`"
+        )
+    learner = LEARNERS[agent["name"]]
+    for key in sorted(budgets - {learner.budget}):
+        if key in own:
+            users = sorted(name for name, other in LEARNERS.items() if other.budget == key)
+            raise UsageError(f"{key}= is for agent={'|'.join(users)}; {learner.name} counts {learner.budget}=")
+    from avist_ma.agents.learners import checkpoint_info
+
+    try:
+        learner.api().check_agent_config(agent)
+        found = checkpoint_info(own["resume"])["algo"] if own.get("resume") else learner.name
+    except (ValueError, FileNotFoundError) as exc:
+        raise UsageError(str(exc)) from None
+    if found != learner.name:
+        raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
+    return learner, agent
+
+
 def cmd_eval(args: list[str]) -> int:
     own, overrides = split_args(
         args,
@@ -165,7 +176,7 @@ def cmd_eval(args: list[str]) -> int:
     if "seconds" in own:
         overrides.append(f"env.episode_seconds={own['seconds']}")
     if "checkpoint" in own:  # the checkpoint's own task, morphologies and rewards, then the overrides
-        from avist_ma.agents.checkpoints import checkpoint_info
+        from avist_ma.agents.learners import checkpoint_info
 
         try:
             saved = checkpoint_info(own["checkpoint"])["env"]

@@ -1,3 +1,4 @@
+import dataclasses
 import importlib.util
 import os
 import sys
@@ -38,12 +39,10 @@ def load_benchmark(monkeypatch):
 @pytest.fixture
 def one_torch_thread():
     """Tiny models run fastest on one thread (and a parallel job does not thrash them)."""
-    import torch
+    from avist_ma.agents.training import one_torch_thread
 
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+    with one_torch_thread():
+        yield
 
 
 @pytest.fixture
@@ -81,3 +80,28 @@ def render_or_skip(render):
         if os.environ.get("AVIST_MA_REQUIRE_RENDER"):
             raise
         pytest.skip(f"offscreen rendering unavailable: {exc}")
+
+
+@dataclasses.dataclass
+class CliResult:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@pytest.fixture
+def cli(capsys):
+    """``avist-ma ARGS`` in this process (``avist_ma.cli.main``): exit code and what it printed. One subprocess test
+    (``test_training.py``) checks the console script itself; the rest need not pay its imports each time."""
+    from avist_ma import cli as cli_module
+
+    def run(*args) -> CliResult:
+        capsys.readouterr()
+        try:
+            code = cli_module.main([str(a) for a in args])
+        except SystemExit as exc:  # argparse's --help and usage errors
+            code = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else 1)
+        out = capsys.readouterr()
+        return CliResult(code, out.out, out.err)
+
+    return run

@@ -15,7 +15,7 @@ from avist_ma.agents.dreamer.behavior import PercentileNormalizer, lambda_return
 from avist_ma.agents.dreamer.networks import TwoHot, categorical_kl, symexp, symlog, unimix_logits
 from avist_ma.agents.dreamer.optim import LaProp
 from avist_ma.agents.dreamer.trainer import DreamerPolicy, DreamerTrainer, read_checkpoint, split_agent_config
-from avist_ma.envs.rows import GymRows, RepeatedRows, RowStep
+from avist_ma.envs.adapters.rows import GymRows, RepeatedRows, RowStep
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -468,8 +468,8 @@ def test_policy_with_action_repeat_decides_every_kth_call():
 
 # ----------------------------------------------------------------------------- on the avist_ma tasks
 def test_avist_rows_end_the_stream_of_a_collided_agent_with_its_last_frame():
+    from avist_ma.envs.adapters.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
-    from avist_ma.envs.rows import AvistRows
 
     rows = AvistRows(EnvConfig(task="inspect", target="venus_express", n_agents=2), n_envs=2, seed=0)
     core = rows.core
@@ -486,8 +486,8 @@ def test_avist_rows_end_the_stream_of_a_collided_agent_with_its_last_frame():
 
 
 def test_trainer_streams_mark_episode_ends(tmp_path):
+    from avist_ma.envs.adapters.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
-    from avist_ma.envs.rows import AvistRows
 
     env = AvistRows(EnvConfig(task="track", n_agents=2, episode_seconds=1.0), n_envs=1, seed=0)  # 10-step episodes
     trainer = DreamerTrainer(env, DreamerConfig(**TINY, train_ratio=2.0), seed=0)
@@ -506,8 +506,8 @@ def test_trainer_streams_mark_episode_ends(tmp_path):
 
 
 def test_dreamer_trains_and_acts_on_the_decision_level():
+    from avist_ma.envs.adapters.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
-    from avist_ma.envs.rows import AvistRows
 
     cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=4.0)
     env = AvistRows(cfg, n_envs=1, seed=0)
@@ -521,8 +521,8 @@ def test_dreamer_trains_and_acts_on_the_decision_level():
 
 
 def test_curriculum_ramps_the_env_with_the_agent_steps():
+    from avist_ma.envs.adapters.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
-    from avist_ma.envs.rows import AvistRows
 
     env = AvistRows(EnvConfig(task="track", n_agents=2), n_envs=1, seed=0)  # 2 rows
     seen = []
@@ -539,10 +539,8 @@ def test_curriculum_ramps_the_env_with_the_agent_steps():
         split_agent_config({"curriculum_steps": -1})
 
 
-def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
+def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path, cli):
     import json
-    import subprocess
-    import sys
 
     tiny = [
         "agent=dreamer",
@@ -562,12 +560,7 @@ def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
         "agent.warmup=5",
         "eval_envs=1",
     ]
-    run = subprocess.run(
-        [sys.executable, "-m", "avist_ma.cli", "train", *tiny, "agent_steps=60", f"run_dir={tmp_path / 'run'}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    run = cli("train", *tiny, "agent_steps=60", f"run_dir={tmp_path / 'run'}")
     assert run.returncode == 0, run.stderr
     ckpt = tmp_path / "run" / "checkpoint.pt"
     state = read_checkpoint(ckpt)
@@ -590,45 +583,15 @@ def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path):
         "episode/return",
         "env/goal_distance",
     } <= tags, tags
-    again = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "avist_ma.cli",
-            "train",
-            *tiny,
-            "agent_steps=20",
-            f"resume={ckpt}",
-            "eval=false",
-            f"run_dir={tmp_path / 'more'}",
-        ],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    again = cli("train", *tiny, "agent_steps=20", f"resume={ckpt}", "eval=false", f"run_dir={tmp_path / 'more'}")
     assert again.returncode == 0, again.stderr
     resumed = read_checkpoint(tmp_path / "more" / "checkpoint.pt")
     assert resumed["agent_steps"] == 80 and resumed["agent"]["updates"] > state["agent"]["updates"]
-    bad = subprocess.run(
-        [sys.executable, "-m", "avist_ma.cli", "train", "agent=dreamer", "agent.train_ratoi=3"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    bad = cli("train", "agent=dreamer", "agent.train_ratoi=3")
     assert bad.returncode == 2 and "agent.train_ratoi" in bad.stderr
-    wrong = subprocess.run(
-        [sys.executable, "-m", "avist_ma.cli", "train", "agent=ppo", f"resume={ckpt}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    wrong = cli("train", "agent=ppo", f"resume={ckpt}")
     assert wrong.returncode == 2 and "is a dreamer checkpoint" in wrong.stderr
-    ev = subprocess.run(
-        [sys.executable, "-m", "avist_ma.cli", "eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'ev'}"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    ev = cli("eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'ev'}")
     assert ev.returncode == 0, ev.stderr
     assert json.loads((tmp_path / "ev" / "metrics.json").read_text())["steps"] == 20  # the checkpoint's task, 2 s of it
 

@@ -1,8 +1,6 @@
 """Scenario files, runner, golden traces and the pytest plugin."""
 
 import copy
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -157,17 +155,12 @@ def test_pytest_plugin_collects_scenario_files_as_tests(pytester):
     )
 
 
-def test_cli_scenario_run_record_and_compare(tmp_path):
+def test_cli_scenario_run_record_and_compare(tmp_path, cli):
     path = tmp_path / "scenario_cli.yaml"
     data = copy.deepcopy(SMALL)
     data["duration"] = 5.0
     path.write_text(yaml.safe_dump(data))
-    run = lambda *a: subprocess.run(
-        [sys.executable, "-m", "avist_ma.cli", "scenario", "run", str(path), *a],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )  # noqa: E731
+    run = lambda *a: cli("scenario", "run", path, *a)  # noqa: E731
     rec = run("--record")
     assert rec.returncode == 0 and (tmp_path / "scenario_cli.trace.npz").is_file(), rec.stderr
     again = run()

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from avist_ma.agents import td3
-from avist_ma.envs.rows import GymRows
+from avist_ma.envs.adapters.rows import GymRows
 
 TINY = {
     "hidden_dims": [32, 32],
@@ -77,7 +77,7 @@ def test_resume_makes_the_same_next_action_and_update(tmp_path):
     assert (
         a2.history[-1]["wall_s"] > td3.read_checkpoint(ckpt)["history"][-1]["wall_s"]
     )  # wall time counts on across resumes
-    a.s = {**a.s, "save_replay": False}
+    a.save_replay = False
     light = a.save(tmp_path / "light.pt")
     assert td3.read_checkpoint(light)["replay"] is None
     c = _trainer()
@@ -86,8 +86,8 @@ def test_resume_makes_the_same_next_action_and_update(tmp_path):
 
 
 def test_the_replay_stores_the_last_frame_of_an_ended_episode_not_the_next_ones_first():
+    from avist_ma.envs.adapters.rows import AvistRows
     from avist_ma.envs.config import EnvConfig
-    from avist_ma.envs.rows import AvistRows
 
     env = AvistRows(EnvConfig(task="track", n_agents=2, episode_seconds=1.0), n_envs=1, seed=0)  # 10-step episodes
     t = td3.TD3Trainer(env, td3.settings_from({**TINY, "learning_starts": 10_000}), seed=0)
@@ -125,7 +125,7 @@ def test_config_errors_name_the_key():
 
 
 def test_checkpoint_loads_as_a_policy_and_exports(tmp_path):
-    from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy
+    from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy
     from avist_ma.envs.config import EnvConfig
     from avist_ma.envs.core import BatchedEnv
 

@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -310,7 +311,7 @@ def test_a_decision_level_report_flies_the_scripted_orbits_beside_it(tmp_path):
     assert {"coverage.png", "heatmap.png", "team_paths.png"} <= set(metrics["files"])
 
 
-def test_the_learner_registry_finds_each_learner_and_names_the_known_ones():
+def test_the_learner_registry_finds_each_learner_and_names_the_known_ones(cli):
     from avist_ma.agents.learners import LEARNERS, get_learner
 
     assert set(LEARNERS) >= {"ppo", "dreamer", "td3"}
@@ -321,14 +322,20 @@ def test_the_learner_registry_finds_each_learner_and_names_the_known_ones():
         assert not api.wrote({"something": "else"})
     with pytest.raises(ValueError, match=r"no learner called 'td4'; known: \['dreamer', 'ppo', 'td3'\]"):
         get_learner("td4")
-    res = _cli("train", "agent=controller")
+    res = cli("train", "agent=controller")
     assert res.returncode == 2 and "does not train" in res.stderr and "'ppo'" in res.stderr
-    res = _cli("train", "agent=ppo", "agent_steps=10")
+    res = cli("train", "agent=ppo", "agent_steps=10")
     assert res.returncode == 2 and "agent_steps= is for agent=dreamer|td3; ppo counts iterations=" in res.stderr
 
 
-def _cli(*args):
-    return subprocess.run([sys.executable, "-m", "avist_ma.cli", *args], capture_output=True, text=True, timeout=300)
+def test_the_console_script_runs_in_a_fresh_process():
+    """The one CLI test in a subprocess: ``python -m avist_ma.cli`` starts, and a usage error exits 2, named."""
+    res = subprocess.run([sys.executable, "-m", "avist_ma.cli", "--help"], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0 and "train" in res.stdout
+    bad = subprocess.run(
+        [sys.executable, "-m", "avist_ma.cli", "train", "env.n_agnets=3"], capture_output=True, text=True, timeout=300
+    )
+    assert bad.returncode == 2 and "env.n_agnets" in bad.stderr
 
 
 @pytest.mark.parametrize(
@@ -341,26 +348,26 @@ def _cli(*args):
         (["eval", "envs=two"], "envs"),
     ],
 )
-def test_cli_bad_override_fails_naming_the_key(args, key):
-    res = _cli(*args)
+def test_cli_bad_override_fails_naming_the_key(args, key, cli):
+    res = cli(*args)
     assert res.returncode != 0 and key in res.stderr, res.stderr
 
 
-def test_cli_help_and_eval(tmp_path):
+def test_cli_help_and_eval(tmp_path, cli):
     for cmd in ("train", "eval", "render", "bench", "rollout"):
-        res = _cli(cmd, "--help")
+        res = cli(cmd, "--help")
         assert res.returncode == 0 and res.stdout.strip(), cmd
-    res = _cli("eval", "policy=controller", "pattern=circle", "seconds=5", f"out={tmp_path}")
+    res = cli("eval", "policy=controller", "pattern=circle", "seconds=5", f"out={tmp_path}")
     assert res.returncode == 0, res.stderr
     assert json.loads((tmp_path / "metrics.json").read_text())["goal"] == "circle"
 
 
-def test_cli_eval_of_a_checkpoint_rebuilds_its_task(tmp_path):
+def test_cli_eval_of_a_checkpoint_rebuilds_its_task(tmp_path, cli):
     cfg = EnvConfig(
         task="track", goal="circle", n_agents=2, morphologies=("1U", "12U"), episode_seconds=5.0, spawn_box=7.5
     )
     ckpt = ppo.train(cfg, TINY, tmp_path / "run", iterations=1, progress=False)
-    res = _cli("eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'report'}")
+    res = cli("eval", f"checkpoint={ckpt}", "seconds=2", f"out={tmp_path / 'report'}")
     assert res.returncode == 0, res.stderr
     m = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert (m["goal"], m["morphologies"], m["steps"]) == (
@@ -368,13 +375,13 @@ def test_cli_eval_of_a_checkpoint_rebuilds_its_task(tmp_path):
         ["1U", "12U"],
         20,
     )  # the checkpoint's task, the override's length
-    assert _cli("eval", f"checkpoint={tmp_path / 'nope.pt'}").returncode == 2
+    assert cli("eval", f"checkpoint={tmp_path / 'nope.pt'}").returncode == 2
 
 
 def test_nan_from_the_env_stops_training_with_a_clear_error(tmp_path):
     """rsl-rl's own NaN check runs in our loop: a poisoned observation stops training, names the
     observation group, and leaves no final checkpoint behind."""
-    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+    from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     env = AvistRslRlEnv(TRACK, n_envs=2, seed=0, reward_scale=0.01)
     real, calls = env.step, []
@@ -398,7 +405,7 @@ def test_a_signal_stops_training_after_an_iteration_with_a_checkpoint_that_resum
     import os
     import signal
 
-    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+    from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     env = AvistRslRlEnv(TRACK, n_envs=2, seed=0, reward_scale=0.01)
     real, calls = env.step, []
@@ -444,3 +451,22 @@ def test_a_huge_finite_action_keeps_rewards_and_observations_finite():
             res.info["reward_terms"]["raw_action"], scale * env.reward_weights["raw_action"] * 81.0
         )
         env.close()
+
+
+def test_a_run_stopped_by_a_signal_ends_with_one_line_naming_its_checkpoint(tmp_path, cli, monkeypatch):
+    """Ctrl-C or SIGTERM during ``avist-ma train``: the learner has written its checkpoint and raised
+    TrainingStopped; the CLI says where the checkpoint is, on one line, and exits 130 (no traceback)."""
+    from avist_ma.agents import ppo
+    from avist_ma.agents.training import TrainingStopped
+
+    def stopped(env_config, agent, run_dir, **kwargs):
+        raise TrainingStopped("SIGTERM", 4096, Path(run_dir) / "checkpoint.pt")
+
+    monkeypatch.setattr(ppo, "train", stopped)
+    res = cli("train", "agent=ppo", "task=track", f"run_dir={tmp_path / 'run'}")
+    assert res.returncode == 130 and "Traceback" not in res.stderr + res.stdout
+    last = res.stdout.strip().splitlines()[-1]
+    assert last == (
+        f"avist-ma train: training stopped by SIGTERM at 4,096 agent-steps; {tmp_path / 'run' / 'checkpoint.pt'} "
+        f"holds it: resume from there"
+    )

@@ -9,13 +9,15 @@ A learner is a module with
     load_policy(path) -> a policy with act(env, obs)
 
 and one entry in :data:`LEARNERS` (plus ``configs/agent/<name>.yaml``): the CLI, checkpoint
-reading and evaluation look learners up here, never by name in their own code.
+reading (:func:`checkpoint_info`, :func:`load_checkpoint_policy`) and evaluation look learners up here, never by name
+in their own code.
 """
 
 from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
+from pathlib import Path
 from types import ModuleType
 
 
@@ -48,3 +50,23 @@ def get_learner(name: str) -> Learner:
         return LEARNERS[name]
     except KeyError:
         raise ValueError(f"no learner called {name!r}; known: {sorted(LEARNERS)}") from None
+
+
+def checkpoint_info(path: str | Path) -> dict:
+    """``{"algo": learner name, "env": env config dict, "history": [...], "agent_steps": done}`` of any registered
+    learner's checkpoint; a clear error for anything else."""
+    from avist_ma.agents.training import load_file
+
+    state = load_file(path)
+    for learner in LEARNERS.values():
+        api = learner.api()
+        if api.wrote(state):
+            return {"algo": learner.name, **api.checkpoint_summary(state)}
+    raise ValueError(
+        f"{path} is not an avist_ma checkpoint (written by `avist-ma train agent=NAME`, NAME one of {sorted(LEARNERS)})"
+    )
+
+
+def load_checkpoint_policy(path: str | Path):
+    """The deterministic policy of a checkpoint, loaded by the learner that wrote it."""
+    return LEARNERS[checkpoint_info(path)["algo"]].api().load_policy(path)

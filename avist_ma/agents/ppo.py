@@ -27,14 +27,17 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
-from avist_ma.agents.progress import progress_bar
-from avist_ma.agents.stop_signal import stop_on_signal, stopped
-from avist_ma.agents.threads import one_torch_thread
+from avist_ma.agents.training import (
+    CHECKPOINT_FORMAT,
+    TrainingStopped,
+    load_learner_file,
+    one_torch_thread,
+    progress_bar,
+    stop_on_signal,
+)
 from avist_ma.cache import atomic_write
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
-
-CHECKPOINT_FORMAT = 1
 
 
 def train_cfg_from(agent: dict) -> dict:
@@ -151,7 +154,8 @@ class AvistRunner(OnPolicyRunner):
         with stop_on_signal(self._request_stop, enabled=self.logger.writer is not None):
             self._learn(obs, start_it, total_it, t_start, wall0, bar, rows, scale, running, wall_seconds)
         if self.stop_requested:
-            raise stopped(self.stop_requested, self.agent_steps, os.path.join(self.logger.log_dir, "checkpoint.pt"))
+            checkpoint = os.path.join(self.logger.log_dir, "checkpoint.pt")
+            raise TrainingStopped(self.stop_requested, self.agent_steps, checkpoint)
 
     def _request_stop(self, signal_name: str) -> None:
         self.stop_requested = signal_name
@@ -173,27 +177,10 @@ class AvistRunner(OnPolicyRunner):
             for it in range(start_it, total_it):
                 self._apply_curriculum()
                 start = time.time()
-                with (
-                    one_torch_thread(),
-                    torch.inference_mode(),
-                ):  # idle OpenMP workers would slow the physics (agents/threads.py)
-                    for _ in range(self.cfg["num_steps_per_env"]):
-                        actions = self.alg.act(obs)
-                        obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
-                        if self.cfg.get(
-                            "check_for_nan", True
-                        ):  # rsl-rl's own check: a NaN or inf stops training, named
-                            check_nan(obs, rewards, dones)
-                        obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
-                        self.alg.process_env_step(obs, rewards, dones, extras)
-                        self.logger.process_env_step(rewards, dones, extras, None)
-                        running += rewards.cpu() / scale
-                        ended = dones.cpu() > 0
-                        self._returns.extend(running[ended].tolist())
-                        running[ended] = 0.0
-                        self._goal_distance.append(extras["log"].get("/goal_distance", float("nan")))
-                    collect_time = time.time() - start
-                    start = time.time()
+                obs = self._collect(obs, running, scale)
+                collect_time = time.time() - start
+                start = time.time()
+                with one_torch_thread(), torch.inference_mode():
                     self.alg.compute_returns(obs)
                 loss_dict = self.alg.update()
                 bad = [k for k, v in loss_dict.items() if not np.isfinite(v)]
@@ -206,20 +193,7 @@ class AvistRunner(OnPolicyRunner):
                 self.agent_steps += rows
                 self.current_learning_iteration = it + 1
                 row = self._history_row(it, wall0 + time.perf_counter() - t_start, rows / (collect_time + learn_time))
-                with contextlib.redirect_stdout(
-                    io.StringIO()
-                ):  # keep rsl-rl's TensorBoard scalars, not its console block
-                    self.logger.log(
-                        it=it,
-                        start_it=start_it,
-                        total_it=total_it,
-                        collect_time=collect_time,
-                        learn_time=learn_time,
-                        loss_dict=loss_dict,
-                        learning_rate=self.alg.learning_rate,
-                        action_std=self.alg.get_policy().output_std,
-                        rnd_weight=None,
-                    )
+                self._log_iteration(it, start_it, total_it, collect_time, learn_time, loss_dict)
                 if bar is not None:
                     bar.update(1 if wall_seconds is None else min(time.perf_counter() - t_start, wall_seconds) - bar.n)
                     bar.set_postfix(
@@ -241,6 +215,39 @@ class AvistRunner(OnPolicyRunner):
         if self.logger.writer is not None:
             self.save(os.path.join(self.logger.log_dir, "checkpoint.pt"))
             self.logger.stop_logging_writer()
+
+    def _log_iteration(self, it, start_it, total_it, collect_time, learn_time, loss_dict) -> None:
+        """rsl-rl's TensorBoard scalars of the iteration, without its console block."""
+        with contextlib.redirect_stdout(io.StringIO()):
+            self.logger.log(
+                it=it,
+                start_it=start_it,
+                total_it=total_it,
+                collect_time=collect_time,
+                learn_time=learn_time,
+                loss_dict=loss_dict,
+                learning_rate=self.alg.learning_rate,
+                action_std=self.alg.get_policy().output_std,
+                rnd_weight=None,
+            )
+
+    def _collect(self, obs, running, scale: float):
+        """One iteration's rollout (``num_steps_per_env`` env steps) into rsl-rl's storage; the last observations."""
+        with one_torch_thread(), torch.inference_mode():  # idle OpenMP workers would slow the physics
+            for _ in range(self.cfg["num_steps_per_env"]):
+                actions = self.alg.act(obs)
+                obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
+                if self.cfg.get("check_for_nan", True):  # rsl-rl's own check: a NaN or inf stops training, named
+                    check_nan(obs, rewards, dones)
+                obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                self.alg.process_env_step(obs, rewards, dones, extras)
+                self.logger.process_env_step(rewards, dones, extras, None)
+                running += rewards.cpu() / scale
+                ended = dones.cpu() > 0
+                self._returns.extend(running[ended].tolist())
+                running[ended] = 0.0
+                self._goal_distance.append(extras["log"].get("/goal_distance", float("nan")))
+        return obs
 
     def _apply_curriculum(self) -> None:
         """Set the env's difficulty from the agent-steps done (so a resumed run picks up where it was)."""
@@ -321,8 +328,6 @@ def checkpoint_summary(state: dict) -> dict:
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    from avist_ma.agents.checkpoint_file import load_learner_file
-
     return load_learner_file(path, wrote, "ppo")
 
 
@@ -330,7 +335,7 @@ def runner_for_checkpoint(
     path: str | Path, n_envs: int = 1, log_dir: str | None = None, env_config: EnvConfig | None = None
 ) -> AvistRunner:
     """A runner on a fresh rsl-rl env, with the checkpoint's models and optimizer loaded."""
-    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+    from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     state = read_checkpoint(path)
     cfg = env_config or env_config_from_dict(state["infos"]["env"])
@@ -395,7 +400,7 @@ def train(
     progress: bool = True,
 ) -> Path:
     """Train (or resume) PPO on the rsl-rl adapter; returns the path of the final ``checkpoint.pt`` in ``run_dir``."""
-    from avist_ma.envs.rsl_rl_env import AvistRslRlEnv
+    from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     train_cfg = train_cfg_from(agent)
     iterations = int(iterations if iterations is not None else agent.get("iterations", 1000))

@@ -2,7 +2,7 @@
 
 skrl's ``TD3`` does the learning (target smoothing, clipped double Q, delayed actor and target
 updates, its ``RandomMemory`` replay, its running observation scaler); this module gives it the
-rows of :class:`~avist_ma.envs.rows.AvistRows`, the networks, the loop, the logs and the
+rows of :class:`~avist_ma.envs.adapters.rows.AvistRows`, the networks, the loop, the logs and the
 checkpoints. Around the library:
 
 - Every torch random draw of the learner (network init, exploration noise, target smoothing,
@@ -15,25 +15,24 @@ checkpoints. Around the library:
   optimizers, the replay, the generator state and the counters: a resumed run makes the same next
   action and update as the uninterrupted one. The envs start fresh episodes on resume, as Dreamer's.
   SIGINT (Ctrl-C) or SIGTERM during ``train`` with a run folder ends the loop after the current step,
-  writes ``checkpoint.pt`` and raises ``KeyboardInterrupt``: a stopped run resumes from where it stopped.
+  writes ``checkpoint.pt`` and raises ``TrainingStopped``: a stopped run resumes from where it stopped
+  (the loop is :mod:`avist_ma.agents.offpolicy`, shared with DreamerV3).
 - ``updates_per_step`` gradient steps follow each env step (one env step is ``rows`` agent-steps),
   the replay-ratio knob of a batched collector.
 """
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import numpy as np
 import torch
 
-from avist_ma.agents.progress import progress_bar
-from avist_ma.agents.stop_signal import stop_on_signal, stopped
+from avist_ma.agents.offpolicy import OffPolicyTrainer, train_on_rows
 from avist_ma.agents.td3_agent import ACTIVATIONS, Actor, OwnRandom, build_agent
-from avist_ma.cache import atomic_write
+from avist_ma.agents.training import checkpoint_summary, load_learner_file, written_by
 
-CHECKPOINT_FORMAT = 1
+__all__ = ["TD3Trainer", "check_agent_config", "checkpoint_summary", "export_policy", "load_policy", "train", "wrote"]
 
 DEFAULTS = {
     "n_envs": 16,
@@ -114,31 +113,28 @@ def check_agent_config(agent: dict) -> None:
     settings_from(agent)
 
 
-# ----------------------------------------------------------------------------- the loop
-class TD3Trainer:
+# ----------------------------------------------------------------------------- the learner on the shared loop
+class TD3Trainer(OffPolicyTrainer):
+    """skrl's TD3 on the shared loop: ``updates_per_step`` gradient steps after each env step once learning starts."""
+
+    algo, label = "td3", "TD3"
+
     def __init__(
         self, env, settings: dict, seed: int = 0, run_dir: str | Path | None = None, env_config: dict | None = None
     ) -> None:
-        if settings["curriculum_steps"] > 0 and not hasattr(env, "set_curriculum"):
-            raise ValueError(
-                f"agent.curriculum_steps={settings['curriculum_steps']}: {type(env).__name__} has no curriculum "
-                f"(avist_ma tasks only)"
-            )
-        self.env, self.s, self.seed = env, settings, int(seed)
+        super().__init__(env, seed, run_dir, env_config, settings["curriculum_steps"], settings["save_replay"])
+        self.s = settings
+        self.log_every_steps, self.save_every = settings["log_every"], settings["save_every"]
         self.random = OwnRandom(seed)
         with self.random.active():
             self.agent = build_agent(env.obs_size, env.act_size, env.rows, settings)
         self.agent.enable_training_mode(True)  # skrl's flag: record_transition stores only while training
-        self.agent_steps = 0
         self.env_steps = 0
-        self.updates = 0
-        self.history: list[dict] = []
-        self.run_dir = Path(run_dir) if run_dir is not None else None
-        self.env_config = env_config
-        self.writer = None
-        self._returns: list[float] = []
-        self.stop_requested: str | None = None
-        """The signal's name once SIGINT or SIGTERM asked ``train`` to stop (it then checkpoints and raises)."""
+        self._updates = 0
+
+    @property
+    def updates(self) -> int:
+        return self._updates
 
     def act(self, obs: np.ndarray, explore: bool = True) -> np.ndarray:
         """Actions [R, A] for observations [R, D]: uniform during ``random_steps``, then the actor (plus noise if
@@ -155,177 +151,65 @@ class TD3Trainer:
                 action, _ = self.agent.policy.act(inputs, role="policy")
         return action.numpy()
 
+    def collect(self, obs: np.ndarray):
+        action = self.act(obs)
+        out = self.env.step(action)
+        self.agent.record_transition(
+            observations=torch.as_tensor(obs, dtype=torch.float32),
+            states=None,
+            actions=torch.as_tensor(action, dtype=torch.float32),
+            rewards=torch.as_tensor(out.reward).view(-1, 1),
+            next_observations=torch.as_tensor(out.final_obs, dtype=torch.float32),
+            next_states=None,
+            terminated=torch.as_tensor(out.terminal).view(-1, 1),
+            truncated=torch.as_tensor(out.last & ~out.terminal).view(-1, 1),
+            infos={},
+            timestep=self.env_steps,
+            timesteps=0,
+        )
+        self.env_steps += 1
+        return out
+
+    def learn(self) -> None:
+        if self.agent_steps >= self.s["learning_starts"] and len(self.agent.memory) >= self.s["batch_size"]:
+            self.update()
+
     def update(self) -> None:
         """``updates_per_step`` gradient steps (skrl's update) on replay samples."""
         with self.random.active():
             self.agent.enable_models_training_mode(True)
             for _ in range(self.s["updates_per_step"]):
                 self.agent.update(timestep=self.env_steps, timesteps=0)
-                self.updates += 1
+                self._updates += 1
             self.agent.enable_models_training_mode(False)
 
-    def train(self, agent_steps: int, wall_seconds: float | None = None, progress: bool = False, on_log=None) -> None:
-        """Collect and learn until ``agent_steps`` more agent-steps (or ``wall_seconds``) have passed.
+    def learner_scalars(self) -> dict[str, float]:
+        def reduce(k):  # as skrl's own writer
+            return np.max if k.endswith("(max)") else np.min if k.endswith("(min)") else np.mean
 
-        SIGINT or SIGTERM (with a run folder) ends it after the current step: ``checkpoint.pt`` is written, then
-        KeyboardInterrupt.
-        """
-        self.stop_requested = None
-        with stop_on_signal(self._request_stop, enabled=self.run_dir is not None):
-            self._train(agent_steps, wall_seconds, progress, on_log)
-        if self.stop_requested:
-            raise stopped(self.stop_requested, self.agent_steps, self.run_dir / "checkpoint.pt")
-
-    def _request_stop(self, signal_name: str) -> None:
-        self.stop_requested = signal_name
-
-    def _train(self, agent_steps: int, wall_seconds: float | None, progress: bool, on_log) -> None:
-        env, s = self.env, self.s
-        obs = env.reset()
-        running = np.zeros(env.rows)
-        goal, t0 = self.agent_steps + int(agent_steps), time.perf_counter()
-        wall0 = self.history[-1]["wall_s"] if self.history else 0.0  # the run's wall time counts on across resumes
-        next_save = (self.agent_steps // s["save_every"] + 1) * s["save_every"]
-        next_log = (self.agent_steps // s["log_every"] + 1) * s["log_every"]
-        bar = progress_bar("td3", goal - self.agent_steps, "step", wall_seconds) if progress else None
-        logs: list[dict] = []
-        while (
-            self.agent_steps < goal
-            and not self.stop_requested
-            and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds)
-        ):
-            if s["curriculum_steps"] > 0:  # from the agent-steps done, so a resumed run picks up where it was
-                env.set_curriculum(min(1.0, self.agent_steps / s["curriculum_steps"]))
-            action = self.act(obs)
-            out = env.step(action)
-            logs.append(out.log)
-            self.agent.record_transition(
-                observations=torch.as_tensor(obs, dtype=torch.float32),
-                states=None,
-                actions=torch.as_tensor(action, dtype=torch.float32),
-                rewards=torch.as_tensor(out.reward).view(-1, 1),
-                next_observations=torch.as_tensor(out.final_obs, dtype=torch.float32),
-                next_states=None,
-                terminated=torch.as_tensor(out.terminal).view(-1, 1),
-                truncated=torch.as_tensor(out.last & ~out.terminal).view(-1, 1),
-                infos={},
-                timestep=self.env_steps,
-                timesteps=0,
-            )
-            running += out.reward / env.reward_scale
-            ended = np.flatnonzero(out.last)
-            self._returns.extend(running[ended].tolist())
-            running[ended] = 0.0
-            obs = out.obs
-            self.env_steps += 1
-            self.agent_steps += env.rows
-            if self.agent_steps >= s["learning_starts"] and len(self.agent.memory) >= s["batch_size"]:
-                self.update()
-            if bar is not None:
-                bar.update(env.rows if wall_seconds is None else min(time.perf_counter() - t0, wall_seconds) - bar.n)
-                if self.history:
-                    bar.set_postfix(ret=f"{self.history[-1]['mean_return']:.1f}", upd=self.updates)
-            if self.agent_steps >= next_log:
-                self._log(logs, wall0 + time.perf_counter() - t0, on_log)
-                logs, next_log = [], next_log + s["log_every"]
-            if self.agent_steps >= next_save and self.run_dir is not None:
-                self.save(self.run_dir / "checkpoint.pt")
-                self.save(self.run_dir / f"model_{self.agent_steps}.pt", replay=False)
-                next_save += s["save_every"]
-        if bar is not None:
-            bar.close()
-        if logs or not self.history:
-            self._log(logs, wall0 + time.perf_counter() - t0, on_log)
-        if self.run_dir is not None:
-            self.save(self.run_dir / "checkpoint.pt")
-
-    def _log(self, logs: list[dict], wall: float, on_log) -> None:
-        window = max(10, self.env.rows)
-        ret = (
-            float(np.mean(self._returns[-window:]))
-            if self._returns
-            else (self.history[-1]["mean_return"] if self.history else float("nan"))
-        )
-        self._returns = self._returns[-window:]
-        env_means = {k: float(np.mean([d[k] for d in logs if k in d])) for k in {k for d in logs for k in d}}
-        reduce = lambda k: (
-            np.max if k.endswith("(max)") else np.min if k.endswith("(min)") else np.mean
-        )  # as skrl's own writer
-        learner = {k: float(reduce(k)(v)) for k, v in self.agent.tracking_data.items() if v}
+        scalars = {k.replace(" / ", "/"): float(reduce(k)(v)) for k, v in self.agent.tracking_data.items() if v}
         self.agent.tracking_data.clear()
-        row = {
-            "updates": self.updates,
-            "agent_steps": self.agent_steps,
-            "wall_s": round(wall, 3),
-            "mean_return": ret,
-            "coverage": env_means.get("coverage", float("nan")),
-            "goal_distance": env_means.get("goal_distance", float("nan")),
-        }
-        self.history.append(row)
-        if on_log is not None:
-            on_log(row)
-        if self.run_dir is not None:
-            if self.writer is None:
-                from torch.utils.tensorboard import SummaryWriter
+        return scalars
 
-                self.writer = SummaryWriter(str(self.run_dir))
-            scalars = {
-                **{k.replace(" / ", "/"): v for k, v in learner.items()},
-                **{f"env/{k}": v for k, v in env_means.items()},
-                "episode/return": ret,
-            }
-            for key, value in scalars.items():
-                if np.isfinite(value):
-                    self.writer.add_scalar(key, value, self.agent_steps)
-            self.writer.flush()
-
-    # ------------------------------------------------------------------ checkpoints
-    def save(self, path: str | Path, replay: bool | None = None) -> Path:
-        """Write a checkpoint atomically; ``replay`` (default: ``save_replay``) includes the replay."""
-        replay = self.s["save_replay"] if replay is None else replay
+    def learner_state(self, replay: bool) -> dict:
         memory = self.agent.memory
-        state = {
-            "format": CHECKPOINT_FORMAT,
-            "algo": "td3",
+        saved = {
+            "tensors": {k: v.clone() for k, v in memory.tensors.items()},
+            "memory_index": memory.memory_index,
+            "env_index": memory.env_index,
+            "filled": memory.filled,
+        }
+        return {
             "settings": self.s,
-            "seed": self.seed,
-            "obs_size": self.env.obs_size,
-            "act_size": self.env.act_size,
-            "rows": self.env.rows,
             "modules": {name: module.state_dict() for name, module in self.agent.checkpoint_modules.items()},
             "update_counter": self.agent.update_counter,
             "random": self.random.state,
-            "agent_steps": self.agent_steps,
             "env_steps": self.env_steps,
-            "updates": self.updates,
-            "history": self.history,
-            "env": self.env_config,
-            "replay": {
-                "tensors": {k: v.clone() for k, v in memory.tensors.items()},
-                "memory_index": memory.memory_index,
-                "env_index": memory.env_index,
-                "filled": memory.filled,
-            }
-            if replay
-            else None,
+            "updates": self._updates,
+            "replay": saved if replay else None,
         }
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path, lambda fh: torch.save(state, fh))
-        return path
 
-    def load(self, path: str | Path) -> None:
-        state = read_checkpoint(path)
-        if (state["obs_size"], state["act_size"], state["rows"]) != (
-            self.env.obs_size,
-            self.env.act_size,
-            self.env.rows,
-        ):
-            raise ValueError(
-                f"{path}: checkpoint is for obs {state['obs_size']}, actions {state['act_size']}, {state['rows']} "
-                f"rows; "
-                f"this env has {self.env.obs_size}, {self.env.act_size}, {self.env.rows}"
-            )
+    def load_learner_state(self, state: dict, path: Path) -> None:
         _load_modules(self.agent, state["modules"])
         self.agent.update_counter = state["update_counter"]
         self.random.state = state["random"]
@@ -337,21 +221,9 @@ class TD3Trainer:
                 )
             for name, tensor in saved["tensors"].items():
                 memory.tensors[name].copy_(tensor)
-            memory.memory_index, memory.env_index, memory.filled = (
-                saved["memory_index"],
-                saved["env_index"],
-                saved["filled"],
-            )
-        self.agent_steps, self.env_steps, self.updates = (
-            int(state["agent_steps"]),
-            int(state["env_steps"]),
-            int(state["updates"]),
-        )
-        self.history = list(state["history"])
-
-    def close(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
+            memory.memory_index, memory.env_index = saved["memory_index"], saved["env_index"]
+            memory.filled = saved["filled"]
+        self.env_steps, self._updates = int(state["env_steps"]), int(state["updates"])
 
 
 def _load_modules(agent, modules: dict) -> None:
@@ -360,55 +232,22 @@ def _load_modules(agent, modules: dict) -> None:
 
 
 # ----------------------------------------------------------------------------- the registry's functions
-def wrote(state) -> bool:
-    """Whether a loaded checkpoint file is a TD3 one of this package."""
-    return isinstance(state, dict) and state.get("algo") == "td3" and state.get("format") == CHECKPOINT_FORMAT
-
-
-def checkpoint_summary(state: dict) -> dict:
-    return {"env": state["env"], "history": state["history"], "agent_steps": int(state["agent_steps"])}
+wrote = written_by("td3")
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    from avist_ma.agents.checkpoint_file import load_learner_file
-
     return load_learner_file(path, wrote, "td3", "TD3")
 
 
-def train(
-    env_config,
-    agent: dict,
-    run_dir: str | Path,
-    seed: int = 0,
-    resume: str | Path | None = None,
-    agent_steps: int | None = None,
-    wall_seconds: float | None = None,
-    progress: bool = True,
-    on_log=None,
-) -> Path:
-    """Train (or resume) TD3 on the batched core, rows = envs x agents; returns ``run_dir / "checkpoint.pt"``."""
-    from avist_ma.envs.config_io import env_config_to_dict
-    from avist_ma.envs.rows import AvistRows
-
+def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, **budget) -> Path:
+    """Train (or resume: ``resume=CKPT``) TD3 on the batched core, rows = envs x agents; ``budget``: ``agent_steps``,
+    ``wall_seconds``, ``progress``, ``on_log``, ``resume``. Returns ``run_dir / "checkpoint.pt"``."""
     s = settings_from(agent)
-    done = int(read_checkpoint(resume)["agent_steps"]) if resume is not None else 0
-    # a resumed run starts fresh episodes, seeded apart from the ones already flown
-    env = AvistRows(env_config, n_envs=s["n_envs"], seed=seed + done, reward_scale=float(s["reward_scale"]))
-    trainer = TD3Trainer(env, s, seed=seed, run_dir=run_dir, env_config=env_config_to_dict(env_config))
-    if resume is not None:
-        trainer.load(resume)
-    steps = int(agent_steps if agent_steps is not None else s["agent_steps"])
-    try:
-        trainer.train(
-            steps,
-            wall_seconds=wall_seconds if wall_seconds is not None else s["wall_seconds"],
-            progress=progress,
-            on_log=on_log,
-        )
-    finally:
-        trainer.close()
-        env.close()
-    return Path(run_dir) / "checkpoint.pt"
+
+    def make(env, env_dict):
+        return TD3Trainer(env, s, seed=seed, run_dir=run_dir, env_config=env_dict)
+
+    return train_on_rows(make, read_checkpoint, env_config, run_dir, s, seed=seed, **budget)
 
 
 class TD3Policy:

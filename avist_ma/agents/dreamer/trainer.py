@@ -16,7 +16,6 @@ from its last ``save_every`` checkpoint.
 from __future__ import annotations
 
 import dataclasses
-import time
 from pathlib import Path
 
 import numpy as np
@@ -25,12 +24,11 @@ import torch
 from avist_ma.agents.dreamer.agent import DreamerAgent
 from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.replay import Replay
-from avist_ma.agents.progress import progress_bar
-from avist_ma.agents.stop_signal import stop_on_signal, stopped
-from avist_ma.cache import atomic_write
-from avist_ma.envs.rows import RepeatedRows
+from avist_ma.agents.offpolicy import OffPolicyTrainer, train_on_rows
+from avist_ma.agents.training import checkpoint_summary, load_learner_file, written_by
+from avist_ma.envs.adapters.rows import RepeatedRows
 
-CHECKPOINT_FORMAT = 1
+__all__ = ["DreamerTrainer", "check_agent_config", "checkpoint_summary", "load_policy", "train", "wrote"]
 TRAINER_KEYS = {
     "name",
     "n_envs",
@@ -69,7 +67,11 @@ def split_agent_config(agent: dict) -> tuple[DreamerConfig, dict]:
     return DreamerConfig.from_dict(agent), trainer
 
 
-class DreamerTrainer:
+class DreamerTrainer(OffPolicyTrainer):
+    """DreamerV3 on the shared loop: every row's stream recorded into replay, updates at the train ratio."""
+
+    algo, label = "dreamer", "Dreamer"
+
     def __init__(
         self,
         env,
@@ -80,231 +82,100 @@ class DreamerTrainer:
         env_config: dict | None = None,
         trainer_config: dict | None = None,
         curriculum_steps: int = 0,
+        log_every: int = 50,
     ) -> None:
-        if curriculum_steps > 0 and not hasattr(env, "set_curriculum"):
-            raise ValueError(
-                f"agent.curriculum_steps={curriculum_steps}: {type(env).__name__} has no curriculum (avist_ma tasks "
-                f"only)"
-            )
         if cfg.action_repeat > 1:
             env = RepeatedRows(env, cfg.action_repeat)
-        self.env, self.cfg, self.seed = env, cfg, int(seed)
-        self.curriculum_steps = int(curriculum_steps)
-        """Agent-steps over which the env's difficulty ramps from 0 to 1 (0: off), as PPO's
-        ``agent.curriculum_steps``."""
+        super().__init__(env, seed, run_dir, env_config, curriculum_steps, save_replay)
+        self.cfg = cfg
         self.agent = DreamerAgent(cfg, env.obs_size, env.act_size, seed=seed)
         self.replay = Replay(env.rows, env.obs_size, env.act_size, cfg.replay_capacity)
         self.rng = np.random.default_rng(seed)
-        self.agent_steps = 0
         self.owed = 0.0
         """Updates due at the train ratio and not yet made."""
-        self.history: list[dict] = []
-        self.run_dir = Path(run_dir) if run_dir is not None else None
-        self.save_replay = save_replay
-        self.env_config, self.trainer_config = env_config, trainer_config or {}
-        self.writer = None
-        self._returns: list[float] = []
+        self.log_every = int(log_every)
+        """A history row every this many updates."""
+        self.trainer_config = trainer_config or {}
         self._last_metrics: dict = {}
-        self._on_log = None
-        self.stop_requested: str | None = None
-        """The signal's name once SIGINT or SIGTERM asked ``train`` to stop (it then checkpoints and raises)."""
 
-    # ------------------------------------------------------------------ the loop
-    def train(
-        self,
-        agent_steps: int,
-        wall_seconds: float | None = None,
-        save_every: int | None = None,
-        log_every: int = 50,
-        progress: bool = False,
-        on_log=None,
-    ) -> None:
-        """Collect and learn until ``agent_steps`` more agent-steps (or ``wall_seconds``) have passed.
+    @property
+    def updates(self) -> int:
+        return self.agent.updates
 
-        ``on_log(row)``, if given, is called with each new history row (every ``log_every`` updates). SIGINT or
-        SIGTERM (with a run folder) ends it after the current step: ``checkpoint.pt`` is written, then
-        KeyboardInterrupt.
-        """
-        self._on_log = on_log
-        self.stop_requested = None
-        with stop_on_signal(self._request_stop, enabled=self.run_dir is not None):
-            self._train(agent_steps, wall_seconds, save_every, log_every, progress)
-        if self.stop_requested:
-            raise stopped(self.stop_requested, self.agent_steps, self.run_dir / "checkpoint.pt")
+    @property
+    def steps_per_call(self) -> int:
+        return self.env.rows * self.cfg.action_repeat
 
-    def _request_stop(self, signal_name: str) -> None:
-        self.stop_requested = signal_name
+    def begin(self, obs: np.ndarray) -> None:
+        rows = self.env.rows
+        self._first, self._reward = np.ones(rows, bool), np.zeros(rows, np.float32)
+        self._state = self.agent.initial_state(rows)
 
-    def _train(
-        self, agent_steps: int, wall_seconds: float | None, save_every: int | None, log_every: int, progress: bool
-    ) -> None:
-        env, cfg, agent = self.env, self.cfg, self.agent
-        per_update = cfg.batch_size * cfg.batch_length
-        steps_per_call = env.rows * cfg.action_repeat  # agent-steps of one env.step
-        obs = env.reset()
-        first = np.ones(env.rows, bool)
-        reward = np.zeros(env.rows, np.float32)
-        running = np.zeros(env.rows)
-        state = agent.initial_state(env.rows)
-        goal = self.agent_steps + int(agent_steps)
-        t0 = time.perf_counter()
-        wall0 = self.history[-1]["wall_s"] if self.history else 0.0  # the run's wall time counts on across resumes
-        next_save = (self.agent_steps // save_every + 1) * save_every if save_every else None
-        bar = progress_bar("dreamer", goal - self.agent_steps, "step", wall_seconds) if progress else None
-        logs: list[dict] = []
-        while (
-            self.agent_steps < goal
-            and not self.stop_requested
-            and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds)
-        ):
-            if self.curriculum_steps > 0:  # from the agent-steps done, so a resumed run picks up where it was
-                env.set_curriculum(min(1.0, self.agent_steps / self.curriculum_steps))
-            action, state = agent.act(torch.as_tensor(obs), state, torch.as_tensor(first), explore=True)
-            action = action.numpy()
+    def collect(self, obs: np.ndarray):
+        env = self.env
+        action, self._state = self.agent.act(torch.as_tensor(obs), self._state, torch.as_tensor(self._first), True)
+        action = action.numpy()
+        self.replay.add(
+            np.arange(env.rows),
+            obs=obs,
+            action=action,
+            reward=self._reward,
+            is_first=self._first,
+            is_last=np.zeros(env.rows, bool),
+            is_terminal=np.zeros(env.rows, bool),
+        )
+        out = env.step(action)
+        ended = np.flatnonzero(out.last)
+        if len(ended):
             self.replay.add(
-                np.arange(env.rows),
-                obs=obs,
-                action=action,
-                reward=reward,
-                is_first=first,
-                is_last=np.zeros(env.rows, bool),
-                is_terminal=np.zeros(env.rows, bool),
+                ended,
+                obs=out.final_obs[ended],
+                action=np.zeros((len(ended), env.act_size), np.float32),
+                reward=out.reward[ended],
+                is_first=np.zeros(len(ended), bool),
+                is_last=np.ones(len(ended), bool),
+                is_terminal=out.terminal[ended],
             )
-            out = env.step(action)
-            logs.append(out.log)
-            ended = np.flatnonzero(out.last)
-            if len(ended):
-                self.replay.add(
-                    ended,
-                    obs=out.final_obs[ended],
-                    action=np.zeros((len(ended), env.act_size), np.float32),
-                    reward=out.reward[ended],
-                    is_first=np.zeros(len(ended), bool),
-                    is_last=np.ones(len(ended), bool),
-                    is_terminal=out.terminal[ended],
-                )
-            running += out.reward / env.reward_scale
-            self._returns.extend(running[ended].tolist())
-            running[ended] = 0.0 if out.start_reward is None else out.start_reward[ended] / env.reward_scale
-            obs, first = out.obs, out.last.copy()
-            reward = np.where(out.last, 0.0, out.reward).astype(np.float32)
-            self.agent_steps += steps_per_call
-            if self.agent_steps >= cfg.train_start and self.replay.can_sample(cfg.batch_length):
-                self.owed += cfg.train_ratio * steps_per_call / per_update
-                while self.owed >= 1.0:
-                    self._last_metrics = self.update()
-                    self.owed -= 1.0
-                    if self.agent.updates % log_every == 0:
-                        self._log(logs, wall0 + time.perf_counter() - t0)
-                        logs = []
-            if bar is not None:
-                bar.update(
-                    steps_per_call if wall_seconds is None else min(time.perf_counter() - t0, wall_seconds) - bar.n
-                )
-                if self.history:
-                    bar.set_postfix(ret=f"{self.history[-1]['mean_return']:.1f}", upd=self.agent.updates)
-            if next_save is not None and self.agent_steps >= next_save and self.run_dir is not None:
-                self.save(self.run_dir / "checkpoint.pt")  # the whole state, replay included: a crash loses little
-                self.save(self.run_dir / f"model_{self.agent_steps}.pt", replay=False)  # light snapshots to keep
-                next_save += save_every
-        if bar is not None:
-            bar.close()
-        self._log(logs, wall0 + time.perf_counter() - t0)
-        if self.run_dir is not None:
-            self.save(self.run_dir / "checkpoint.pt")
+        self._first = out.last.copy()
+        self._reward = np.where(out.last, 0.0, out.reward).astype(np.float32)
+        return out
+
+    def learn(self) -> None:
+        cfg = self.cfg
+        if self.agent_steps >= cfg.train_start and self.replay.can_sample(cfg.batch_length):
+            self.owed += cfg.train_ratio * self.steps_per_call / (cfg.batch_size * cfg.batch_length)
+            while self.owed >= 1.0:
+                self._last_metrics = self.update()
+                self.owed -= 1.0
+                if self.agent.updates % self.log_every == 0:
+                    self.log_now()
 
     def update(self) -> dict:
         batch = self.replay.sample(self.cfg.batch_size, self.cfg.batch_length, self.rng)
         return self.agent.update(batch)
 
-    def _log(self, logs: list[dict], wall: float) -> None:
-        window = max(10, self.env.rows)  # the latest episodes: one per row, at least 10
-        ret = (
-            float(np.mean(self._returns[-window:]))
-            if self._returns
-            else (self.history[-1]["mean_return"] if self.history else float("nan"))
-        )
-        self._returns = self._returns[-window:]
-        env_means = (
-            {k: float(np.mean([d[k] for d in logs if k in d])) for k in {k for d in logs for k in d}} if logs else {}
-        )
-        row = {
-            "updates": self.agent.updates,
-            "agent_steps": self.agent_steps,
-            "wall_s": round(wall, 3),
-            "mean_return": ret,
-            "coverage": env_means.get("coverage", float("nan")),
-            "goal_distance": env_means.get("goal_distance", float("nan")),
-        }
-        self.history.append(row)
-        if self._on_log is not None:
-            self._on_log(row)
-        if self.run_dir is not None:
-            if self.writer is None:
-                from torch.utils.tensorboard import SummaryWriter
+    def set_log_every(self, every: int) -> None:
+        self.log_every = every
 
-                self.writer = SummaryWriter(str(self.run_dir))
-            step = self.agent_steps
-            for key, value in {
-                **self._last_metrics,
-                **{f"env/{k}": v for k, v in env_means.items()},
-                "episode/return": ret,
-            }.items():
-                if np.isfinite(value):
-                    self.writer.add_scalar(key if "/" in key else f"train/{key}", value, step)
-            self.writer.flush()
+    def learner_scalars(self) -> dict[str, float]:
+        return {key if "/" in key else f"train/{key}": value for key, value in self._last_metrics.items()}
 
-    # ------------------------------------------------------------------ checkpoints
-    def save(self, path: str | Path, replay: bool | None = None) -> Path:
-        """Write a checkpoint atomically; ``replay`` (default: ``save_replay``) includes the replay."""
-        replay = self.save_replay if replay is None else replay
-        state = {
-            "format": CHECKPOINT_FORMAT,
-            "algo": "dreamer",
+    def learner_state(self, replay: bool) -> dict:
+        return {
             "config": dataclasses.asdict(self.cfg),
-            "seed": self.seed,
-            "obs_size": self.env.obs_size,
-            "act_size": self.env.act_size,
-            "rows": self.env.rows,
             "agent": self.agent.checkpoint_state(),
             "rng": self.rng.bit_generator.state,
-            "agent_steps": self.agent_steps,
             "owed": self.owed,
-            "history": self.history,
-            "env": self.env_config,
             "trainer": self.trainer_config,
             "replay": self.replay.state_dict() if replay else None,
         }
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path, lambda fh: torch.save(state, fh))
-        return path
 
-    def load(self, path: str | Path) -> None:
-        state = read_checkpoint(path)
-        if (state["obs_size"], state["act_size"], state["rows"]) != (
-            self.env.obs_size,
-            self.env.act_size,
-            self.env.rows,
-        ):
-            raise ValueError(
-                f"{path}: checkpoint is for obs {state['obs_size']}, actions {state['act_size']}, {state['rows']} "
-                f"rows; "
-                f"this env has {self.env.obs_size}, {self.env.act_size}, {self.env.rows}"
-            )
+    def load_learner_state(self, state: dict, path: Path) -> None:
         self.agent.load_checkpoint_state(state["agent"])
         if state["replay"] is not None:
             self.replay.load_state_dict(state["replay"])
         self.rng.bit_generator.state = state["rng"]
-        self.agent_steps, self.owed, self.history = (
-            int(state["agent_steps"]),
-            float(state["owed"]),
-            list(state["history"]),
-        )
-
-    def close(self) -> None:
-        if self.writer is not None:
-            self.writer.close()
+        self.owed = float(state["owed"])
 
 
 def check_agent_config(agent: dict) -> None:
@@ -312,70 +183,32 @@ def check_agent_config(agent: dict) -> None:
     split_agent_config(agent)
 
 
-def wrote(state) -> bool:
-    """Whether a loaded checkpoint file is a Dreamer one of this package."""
-    return isinstance(state, dict) and state.get("algo") == "dreamer" and state.get("format") == CHECKPOINT_FORMAT
-
-
-def checkpoint_summary(state: dict) -> dict:
-    return {"env": state["env"], "history": state["history"], "agent_steps": int(state["agent_steps"])}
+wrote = written_by("dreamer")
 
 
 def read_checkpoint(path: str | Path) -> dict:
-    from avist_ma.agents.checkpoint_file import load_learner_file
-
     return load_learner_file(path, wrote, "dreamer", "Dreamer")
 
 
-# ----------------------------------------------------------------------------- avist_ma tasks
-def train(
-    env_config,
-    agent: dict,
-    run_dir: str | Path,
-    seed: int = 0,
-    resume: str | Path | None = None,
-    agent_steps: int | None = None,
-    wall_seconds: float | None = None,
-    progress: bool = True,
-    on_log=None,
-) -> Path:
-    """Train (or resume) Dreamer on the batched core, rows = envs x agents; returns ``run_dir / "checkpoint.pt"``."""
-    from avist_ma.envs.config_io import env_config_to_dict
-    from avist_ma.envs.rows import AvistRows
-
+def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, **budget) -> Path:
+    """Train (or resume: ``resume=CKPT``) Dreamer on the batched core, rows = envs x agents; ``budget``:
+    ``agent_steps``, ``wall_seconds``, ``progress``, ``on_log``, ``resume``. Returns ``run_dir / "checkpoint.pt"``."""
     cfg, settings = split_agent_config(agent)
-    done = int(read_checkpoint(resume)["agent_steps"]) if resume is not None else 0
-    # a resumed run starts fresh episodes, seeded apart from the ones already flown
-    env = AvistRows(
-        env_config, n_envs=int(settings["n_envs"]), seed=seed + done, reward_scale=float(settings["reward_scale"])
-    )
-    trainer = DreamerTrainer(
-        env,
-        cfg,
-        seed=seed,
-        run_dir=run_dir,
-        save_replay=bool(settings["save_replay"]),
-        env_config=env_config_to_dict(env_config),
-        trainer_config=settings,
-        curriculum_steps=int(settings["curriculum_steps"]),
-    )
-    if resume is not None:
-        trainer.load(resume)
-    steps = int(agent_steps if agent_steps is not None else settings["agent_steps"])
-    wall_seconds = wall_seconds if wall_seconds is not None else settings["wall_seconds"]
-    try:
-        trainer.train(
-            steps,
-            wall_seconds=wall_seconds,
-            save_every=int(settings["save_every"]),
+
+    def make(env, env_dict):
+        return DreamerTrainer(
+            env,
+            cfg,
+            seed=seed,
+            run_dir=run_dir,
+            save_replay=bool(settings["save_replay"]),
+            env_config=env_dict,
+            trainer_config=settings,
+            curriculum_steps=int(settings["curriculum_steps"]),
             log_every=int(settings["log_every"]),
-            progress=progress,
-            on_log=on_log,
         )
-    finally:
-        trainer.close()
-        env.close()
-    return Path(run_dir) / "checkpoint.pt"
+
+    return train_on_rows(make, read_checkpoint, env_config, run_dir, settings, seed=seed, **budget)
 
 
 class DreamerPolicy:
