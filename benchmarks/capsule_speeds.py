@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
-from paper import capsule_at_level  # noqa: E402
+from learn_compare import capsule_at_level  # noqa: E402
 
 
 def capsule_error(ckpt: str, speed: float) -> float:

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from avist_ma.agents.controller import TrackingController
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict
 from avist_ma.envs.core import BatchedEnv
 from avist_ma.envs.factory import load_config
+from avist_ma.pilots.controller import TrackingController
 
 
 def save_figure(fig, path: Path) -> Path:

@@ -25,7 +25,7 @@ import yaml
 
 from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.trainer import DreamerTrainer
-from avist_ma.envs.rows import GymRows
+from avist_ma.envs.adapters.rows import GymRows
 
 
 def main() -> None:

@@ -28,7 +28,7 @@ import numpy as np
 from mujoco import rollout
 
 from avist_ma.envs import BatchedEnv, EnvConfig
-from avist_ma.envs.pettingzoo_env import AvistParallelEnv
+from avist_ma.envs.adapters.pettingzoo_env import AvistParallelEnv
 
 N, K = 64, 4
 

@@ -1,19 +1,16 @@
 """What a trained inspector does by how far its viewpoint is: its mean move and height by route length.
 
-    python benchmarks/inspector_actions.py CHECKPOINT|greedy|random|zero [--target iss] [--episodes 4] [--cap M] [--set
+    python benchmarks/inspector_actions.py CHECKPOINT|greedy|random|zero [--target iss] [--episodes 4] [--set
     KEY=VALUE ...]
 
-Flies ``--episodes`` episodes of 600 s (one batch, seed 1000) and bins every decision of every agent by the
-route length to the viewpoint its action frame points at (the first viewpoint it observes): the mean action
-in its frame (x toward the viewpoint, z near the outward normal), its size, and the mean surface distance
-beyond the standoff. ``--cap`` saturates the route and patch distances the policy reads (not the env's own,
-which ``--set env.inspector.distance_cap=...`` sets), the screen behind ``docs/results.md``'s distance cap.
+Flies ``--episodes`` episodes of 600 s (one batch, seed 1000) and bins every decision of every agent by the route
+length to the viewpoint its action frame points at (the first viewpoint it observes): the mean action in its frame
+(x toward the viewpoint, z near the outward normal), its size, and the mean surface distance beyond the standoff.
 Prints a table, the final reachable coverage per episode, and where the fuel goes: delta-v per agent against the
 summed change of its goal's velocity (what the pilot is asked to fly) and the mean norm of the clipped action, the
 net delta-v (the thrusts' vector sum, what the path itself needs) and the share of control steps in which the safety
-filter changed the pilot's command, and
-minute by minute the fuel spent, the coverage and the goal's mean speed (``zero``: the zero action, a goal that
-holds still from the start, or coasts under ``action=velocity_change``). The
+filter changed the pilot's command, and minute by minute the fuel spent, the coverage and the goal's mean speed
+(``zero``: the zero action, a goal that holds still from the start, or coasts under ``action=velocity_change``). The
 actions are what ``experiment=inspector``'s ``env.inspector.action`` says (a goal-velocity change by default;
 ``--set env.inspector.action=move`` for a checkpoint trained on goal moves).
 """
@@ -30,8 +27,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import composed  # noqa: E402
 
-from avist_ma.agents.checkpoints import load_checkpoint_policy  # noqa: E402
-from avist_ma.envs.cores import build_core  # noqa: E402
+from avist_ma.agents.learners import load_checkpoint_policy  # noqa: E402
+from avist_ma.envs.factory import build_core  # noqa: E402
 from avist_ma.eval.policies import make_policy, policy_actions  # noqa: E402
 
 BINS = [(0, 2), (2, 5), (5, 10), (10, 20), (20, 40), (40, np.inf)]
@@ -42,9 +39,6 @@ def main() -> None:
     parser.add_argument("checkpoint")
     parser.add_argument("--target", default="iss")
     parser.add_argument("--episodes", type=int, default=4)
-    parser.add_argument(
-        "--cap", type=float, default=np.inf, help="saturate the route and patch distances the policy reads, m"
-    )
     parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE")
     args = parser.parse_args()
     cfg, _ = composed(["experiment=inspector", f"target={args.target}", *args.set])
@@ -61,14 +55,7 @@ def main() -> None:
     velocity_change, last_velocity = np.zeros((env.n_envs, env.n_agents)), env.goal_velocity.copy()
     actions, routes, shares, heights, minutes = [], [], [], [], []
     for step in range(env.max_steps):
-        seen = obs.copy()
-        for part in (
-            "viewpoints",
-            "unseen_patches",
-        ):  # distances are every 5th value from the 4th (a view: set in place)
-            block = seen[..., sl[part]]
-            block[..., 3::5] = np.minimum(block[..., 3::5], args.cap)
-        action = np.asarray(policy_actions(policy, env, seen), dtype=np.float64)
+        action = np.asarray(policy_actions(policy, env, obs), dtype=np.float64)
         first = obs[..., sl["viewpoints"]][..., :5]
         actions.append(np.clip(action, -1.0, 1.0))
         routes.append(first[..., 3])
@@ -88,7 +75,7 @@ def main() -> None:
             )
     a, d, valid, h = np.array(actions), np.array(routes), np.array(shares) > 0, np.array(heights)
     print(
-        f"{args.target}, {args.checkpoint}, cap {args.cap:g} m: reachable coverage at 600 s per episode "
+        f"{args.target}, {args.checkpoint}: reachable coverage at 600 s per episode "
         f"{np.round(env.coverage.coverage_reachable(), 3).tolist()}, delta-v {env.world.fuel_delta_v.mean():.1f} m/s "
         f"per agent "
         f"for {velocity_change.mean():.1f} m/s of goal-velocity change, mean action norm "

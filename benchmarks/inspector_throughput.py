@@ -29,7 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import composed  # noqa: E402
 
-from avist_ma.envs.cores import build_core  # noqa: E402
+from avist_ma.envs.factory import build_core  # noqa: E402
 
 
 def main() -> None:

@@ -66,7 +66,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy
+from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
 from avist_ma.eval import evaluate
@@ -97,7 +97,7 @@ def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> floa
 def capsule_at_level(ckpt: str | Path, level: float, seed: int, speed: float = 0.25) -> float:
     """Settled capsule error of a checkpoint's policy with the env's difficulty at ``level`` (spawn attitude spread and
     motion; the capsule's own speed stays ``speed`` m/s): a seeded 4-env batch."""
-    from avist_ma.envs.cores import build_core
+    from avist_ma.envs.factory import build_core
     from avist_ma.eval.metrics import compute_metrics
     from avist_ma.eval.rollout import rollout
 
@@ -140,7 +140,7 @@ def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
 LEARNERS = ("ppo", "dreamer", "td3")
 
 
-def _agent_config(
+def agent_config(
     algo: str,
     spawn_motion: bool,
     train_ratio: float,
@@ -189,7 +189,7 @@ def _run(run: tuple) -> dict:
     torch.set_num_threads(threads)
     run_dir = Path(out) / f"{algo}_{seed}"
     ckpt = run_dir / "checkpoint.pt"
-    env_cfg, agent = _agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
+    env_cfg, agent = agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
     record_path = Path(records) / f"{algo}_{seed}.json" if records else None
     settings = _settings(algo, env_cfg, agent)
     done = (
@@ -402,7 +402,7 @@ def summary(results: dict, args) -> dict:
         "spawn_motion_curriculum": args.spawn_motion_curriculum,
         "spawn_attitude_curriculum": args.spawn_attitude_curriculum,
         "task": args.task,
-        "curriculum_steps": _agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"],
+        "curriculum_steps": agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"],
     }
     for algo in args.learners:
         runs = results[algo]
@@ -422,7 +422,7 @@ def _zero_thrust_curve(
     spawn_attitude: bool = True,
 ) -> tuple[np.ndarray, list[float]]:
     """What zero thrust scores (one episode, 8 envs) at the curriculum level of agent-steps 0 .. ``agent_steps``."""
-    env_cfg, agent = _agent_config("ppo", spawn_motion, 8.0, [], curriculum_steps, task, spawn_attitude)
+    env_cfg, agent = agent_config("ppo", spawn_motion, 8.0, [], curriculum_steps, task, spawn_attitude)
     xs = np.linspace(0, agent_steps, points)
     return xs, [
         episode_return(

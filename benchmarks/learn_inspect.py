@@ -45,8 +45,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RECORDS, composed, read_record, save_figure, write_record  # noqa: E402
 
-from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy  # noqa: E402
-from avist_ma.envs.cores import build_core  # noqa: E402
+from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy  # noqa: E402
+from avist_ma.envs.factory import build_core  # noqa: E402
 from avist_ma.eval.policies import make_policy  # noqa: E402
 
 TARGETS = ("gateway", "iss", "venus_express")

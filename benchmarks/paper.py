@@ -10,6 +10,7 @@
     set
     python benchmarks/paper.py e        # robustness: pushes and thruster faults on
     python benchmarks/paper.py f        # the specialist around the Gateway, the ISS and Venus Express, and its camera
+    python benchmarks/paper.py tables   # every part's tables again, from benchmarks/records/paper/
 
 - a. Generalist: ``learn_compare.py``'s comparison (random-walk goals, the mixed 1U/3U/6U/12U team,
   every learner under PPO's curriculum or ``--curriculum-steps``; ``--task pilot``: the shipped pilot's
@@ -32,8 +33,10 @@
 - f. Around the assets: the specialist on ``env.goal=orbit`` around the Gateway, the ISS and
   Venus Express: a render of the team with its flown paths and frames of one craft's camera.
 
-Every part writes ``runs/paper/<part>/result.json`` and replaces its own section of
-``docs/results.md`` (between ``<!-- paper.py <part> -->`` markers), figures in ``docs/images/paper_<part>_*.png``.
+Every part keeps its result as JSON (``runs/paper/<part>/result.json`` and its record
+``benchmarks/records/paper/<part>.json``, tracked by git, with the command, date and commit) and replaces its own
+section of ``docs/results.md`` (between ``<!-- paper.py <part> -->`` markers) with tables made from that JSON alone;
+what each part measures is said in prose by docs/results.md itself. Figures go to ``docs/images/paper_<part>_*.png``.
 The last line is the part's result as one JSON object.
 """
 
@@ -43,6 +46,7 @@ import argparse
 import json
 import os
 import re
+import subprocess
 import sys
 import time
 from dataclasses import replace
@@ -54,16 +58,17 @@ sys.path.insert(0, str(Path(__file__).parent))
 import learn_compare  # noqa: E402
 from common import save_figure  # noqa: E402
 
-from avist_ma.agents.checkpoints import checkpoint_info, load_checkpoint_policy  # noqa: E402
-from avist_ma.envs.commands import PATTERNS  # noqa: E402
+from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.config import EnvConfig  # noqa: E402
 from avist_ma.envs.config_io import env_config_from_dict  # noqa: E402
+from avist_ma.envs.paths import PATTERNS  # noqa: E402
 from avist_ma.eval import evaluate, make_policy  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "docs" / "results.md"
 IMAGES = ROOT / "docs" / "images"
 RUNS = Path("runs/paper")
+RECORDS = ROOT / "benchmarks" / "records" / "paper"
 COMPARE = Path("runs/learn_compare")
 HEADING = "## The paper's experiments (`benchmarks/paper.py`)"
 ORDER = ("capsule", "circle", "rectangle", "lemniscate", "lissajous", "spiral")
@@ -116,10 +121,29 @@ def write_section(part: str, text: str) -> None:
     RESULTS.write_text(doc.rstrip() + "\n")
 
 
-def save_result(part: str, result: dict) -> None:
-    (RUNS / part).mkdir(parents=True, exist_ok=True)
-    (RUNS / part / "result.json").write_text(json.dumps(result, indent=1))
+def publish(part: str, result: dict) -> None:
+    """Keep a part's result (``runs/paper/<part>/result.json`` and its record in ``benchmarks/records/paper/``, with
+    the command, date and commit that made it), then write its tables into docs/results.md."""
+    result = {
+        **result,
+        "command": " ".join(["python benchmarks/paper.py", *sys.argv[1:]]),
+        "date": time.strftime("%Y-%m-%d"),
+        "commit": _commit(),
+    }
+    text = json.dumps(result, indent=1)
+    for path in (RUNS / part / "result.json", RECORDS / f"{part}.json"):
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    write_section(part, RENDER[part](result))
     print(json.dumps(result))
+
+
+def _commit() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+        return out.stdout.strip() or "unknown"
+    except OSError:
+        return "unknown"
 
 
 def read_result(part: str) -> dict:
@@ -127,6 +151,11 @@ def read_result(part: str) -> dict:
     if not path.is_file():
         raise SystemExit(f"{path} is missing: run `python benchmarks/paper.py {part}` first")
     return json.loads(path.read_text())
+
+
+def made_by(result: dict) -> str:
+    """The line under a part's heading: the command that made its tables, its wall time, date and commit."""
+    return f"`{result['command']}` ({result['wall_s']} s, {result['date']}, commit {result['commit']})"
 
 
 def table(header: list[str], rows: list[list]) -> str:
@@ -149,17 +178,6 @@ def _pyplot():
 
 
 # ----------------------------------------------------------------------------- a. generalist
-def _a_options(args) -> str:
-    """The command-line options of parts a and d that differ from the defaults (the task, and where a's runs live), as
-    typed."""
-    return (
-        f"{' --compare ' + str(args.compare) if args.compare != Path('runs/learn_compare') else ''}"
-        f"{' --curriculum-steps ' + str(args.curriculum_steps) if args.curriculum_steps is not None else ''}"
-        f"{' --task ' + args.task if args.task != 'reference' else ''}"
-        f"{' --spawn-attitude-curriculum off' if args.spawn_attitude_curriculum == 'off' else ''}"
-    )
-
-
 def part_a(args) -> dict:
     t0 = time.perf_counter()
     # every run's figures also go to benchmarks/records/ (tracked): the table regenerates after its checkpoints are gone
@@ -177,7 +195,7 @@ def part_a(args) -> dict:
     )
     zero = results.pop("zero_thrust_return")
     reused = sum(r["reused"] for runs in results.values() for r in runs)
-    curriculum = learn_compare._agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"]
+    curriculum = learn_compare.agent_config("ppo", True, 8.0, [], args.curriculum_steps)[1]["curriculum_steps"]
     level = min(1.0, args.agent_steps / curriculum) if curriculum else 1.0
     per = {}
     for algo, runs in results.items():
@@ -204,81 +222,9 @@ def part_a(args) -> dict:
         curriculum_steps=curriculum,
         task=args.task,
         spawn_attitude_curriculum=args.spawn_attitude_curriculum,
+        reused=reused,
     )
-    options = _a_options(args)
-    spawns = (
-        f"within {180 * level:.1f} deg of the goal attitude, spawn motion scaled alike"
-        if args.spawn_attitude_curriculum == "on"
-        else "spawn motion scaled; attitudes uniformly random at every level (`--spawn-attitude-curriculum off`)"
-    )
-    task = (
-        "the paper's reward"
-        if args.task == "reference"
-        else "the paper's reward with the goal's velocity observed (`--task velocity`: 3 more numbers in the "
-        "observation)"
-        if args.task == "velocity"
-        else "the shipped pilot's task (`--task pilot`: goal velocity observed, costs on body rate and attitude at "
-        "any distance, "
-        "spread walk speeds; `benchmarks/learn_track.py` says why)"
-    )
-    ending = (
-        f"so the runs end at level {level:.3f} of the task's goal speeds (walk steps up to {level:.3f} m/s)"
-        f"{' and spawn spread' if args.spawn_attitude_curriculum == 'on' else ', spawn attitudes uniformly random throughout'}"
-        if level < 1.0
-        else f"so the last {args.agent_steps - curriculum:,} agent-steps of each run fly the task at its full level"
-    )
-    rows = [
-        [
-            NAMES[a],
-            f"{np.mean(p['return']):.0f} +- {np.std(p['return']):.0f}",
-            f"{np.mean(p['pos_err_m']):.2f}",
-            ", ".join(f"{e:.2f}" for e in p["pos_err_m"]),
-            sum(e <= 0.5 for e in p["pos_err_m"]),
-            ", ".join(f"{e:.2f}" for e in p["pos_err_trained_level_m"]),
-            sum(e <= 0.5 for e in p["pos_err_trained_level_m"]),
-            f"{np.mean(p['wall_s']):.0f}",
-        ]
-        for a, p in per.items()
-    ]
-    order = sorted(per, key=lambda a: -np.mean(per[a]["return"]))
-    write_section(
-        "a",
-        f"""### a. Generalist: {", ".join(NAMES[a] for a in per)} on random-walk goals
-
-`python benchmarks/paper.py a --agent-steps {args.agent_steps} --seeds {" ".join(map(str, args.seeds))} --learners {
-            " ".join(args.learners)
-        } --jobs {args.jobs}{options}{" --reuse" if args.reuse else ""}`
-({args.agent_steps:,} agent-steps per run, the mixed 1U/3U/6U/12U team on {task}, every learner under a {
-            curriculum:,}-step curriculum,
-{ending}; this invocation {result["wall_s"]} s, {reused} of the runs reused from
-earlier invocations, whose wall times the table gives).
-Zero thrust scores {
-            zero:.0f} at the final curriculum level. Capsule error: settled mean position error of the final policy on
-the capsule (L = 10 m, r = 2 m, 0.25 m/s, 4 envs) at the task's full level (spawn attitudes uniformly random), and with the
-spawns at the level the runs ended at ({level:.3f}: {spawns}; the capsule still at 0.25 m/s).
-
-{
-            table(
-                [
-                    "learner",
-                    "final return (mean +- std over seeds)",
-                    "capsule error (m, mean)",
-                    "per seed",
-                    "seeds <= 0.5 m",
-                    f"per seed, spawns at level {level:.3f}",
-                    "seeds <= 0.5 m there",
-                    "wall per run (s)",
-                ],
-                rows,
-            )
-        }
-
-Ordering by final return: {" > ".join(NAMES[a] for a in order)} (the paper: DreamerV3 > TD3 > PPO).
-
-![return against agent-steps, mean +- std over seeds](images/paper_a_curves.png)
-""",
-    )
-    save_result("a", result)
+    publish("a", result)
     return result
 
 
@@ -391,20 +337,7 @@ def part_b(args) -> dict:
     measured = fly_patterns(policies, RUNS / "b")
     _plot_paths(RUNS / "b", list(policies), IMAGES / "paper_b_paths.png")
     result = {"policies": policies, "patterns": measured, "wall_s": round(time.perf_counter() - t0)}
-    write_section(
-        "b",
-        f"""### b. Six patterns
-
-`python benchmarks/paper.py b` ({result["wall_s"]} s): each learner's best generalist from part a (lowest capsule error) and
-the classical controller on each pattern at 0.25 m/s (4 envs x the mixed team, 60 s, one seed; errors after the 20 s spawn
-transient). Columns per pattern: settled position error (m); the rest are means over the six.
-
-{table(PATTERN_HEADER, _metric_rows(measured))}
-
-![agent 0 of env 0 on each pattern](images/paper_b_paths.png)
-""",
-    )
-    save_result("b", result)
+    publish("b", result)
     return result
 
 
@@ -418,7 +351,7 @@ def part_c(args) -> dict:
     generalist = best_generalists()[algo]
     info = checkpoint_info(generalist)
     env_cfg = replace(env_config_from_dict(info["env"]), goal="capsule", goal_speed=0.25)
-    agent = learn_compare._agent_config(algo, True, 8.0, [])[1]
+    agent = learn_compare.agent_config(algo, True, 8.0, [])[1]
     done = info["history"][-1]["agent_steps"]
     agent["curriculum_steps"] = 0  # the capsule at its own speed; spawn spread and speeds at the task's full level
     if algo == "ppo":
@@ -441,18 +374,7 @@ def part_c(args) -> dict:
         "patterns": measured,
         "wall_s": round(time.perf_counter() - t0),
     }
-    write_section(
-        "c",
-        f"""### c. Specialist: the best generalist fine-tuned on the capsule
-
-`python benchmarks/paper.py c --agent-steps {args.agent_steps}` ({result["wall_s"]} s): the best generalist of part a
-({NAMES[algo]}, `{generalist}`) resumed by its learner on `env.goal=capsule` for {trained:,} more agent-steps, the curriculum off
-(goals and spawns at the task's full level), then both on the six patterns as in part b.
-
-{table(PATTERN_HEADER, _metric_rows(measured))}
-""",
-    )
-    save_result("c", result)
+    publish("c", result)
     return result
 
 
@@ -492,7 +414,7 @@ def part_d(args) -> dict:
             raise SystemExit(f"{path} is missing: run part a with --learners {algo} first")
     only_3u = []
     for seed in args.seeds:
-        env_cfg, agent = learn_compare._agent_config(
+        env_cfg, agent = learn_compare.agent_config(
             algo, True, 8.0, [], args.curriculum_steps, args.task, args.spawn_attitude_curriculum == "on"
         )  # as a's runs
         env_cfg = replace(env_cfg, morphologies=("3U",))
@@ -525,24 +447,8 @@ def part_d(args) -> dict:
         "unseen_over_trained": ratio,
         "wall_s": round(time.perf_counter() - t0),
     }
-    rows = [[k, *[mean[k][n] for n in names]] for k in mean]
-    write_section(
-        "d",
-        f"""### d. Morphologies: trained on the 3U alone against the mixed set
-
-`python benchmarks/paper.py d --learner {algo} --agent-steps {args.agent_steps} --seeds {" ".join(map(str, args.seeds))}{_a_options(args)}`
-({result["wall_s"]} s): {NAMES[algo]} on random-walk goals for {args.agent_steps:,} agent-steps with a team of four 3U against a's
-runs on the mixed 1U/3U/6U/12U team, each flown on the capsule by teams of four of each morphology: the four trained ones and
-two never seen (`configs/spacecraft/unseen.yaml`: {", ".join(unseen_names)}). Settled capsule position error (m), mean over
-{len(args.seeds)} seeds.
-
-{table(["trained on", *names], rows)}
-
-The mixed-trained policy on the unseen craft, over its mean on the trained ones ({seen_mean:.2f} m):
-{", ".join(f"{n} {r:.2f}x" for n, r in ratio.items())} (goal: within 2x).
-""",
-    )
-    save_result("d", result)
+    result["morphologies"] = names
+    publish("d", result)
     return result
 
 
@@ -589,23 +495,7 @@ def part_e(args) -> dict:
         "capsule": measured,
         "wall_s": round(time.perf_counter() - t0),
     }
-    rows = [
-        [NAMES.get(n, n), *[m[k]["pos_err_m"] for k in CONDITIONS], *[m[k]["ori_err_deg"] for k in CONDITIONS]]
-        for n, m in measured.items()
-    ]
-    write_section(
-        "e",
-        f"""### e. Robustness: pushes and thruster faults
-
-`python benchmarks/paper.py e` ({result["wall_s"]} s): part b's policies{" and part c's specialist" if "specialist" in policies else ""}
-on the capsule (4 envs x the mixed team, 60 s, one seed) nominal, with random pushes (the world's defaults: up to 2 N per
-axis and 0.087 N m held 0.1 s, every 5-20 s) and with thruster faults (each thruster fails with probability 1/8 at a time
-in the first 30 s: half stuck off, half at 20-80 % thrust). Settled position error (m) and orientation error (deg).
-
-{table(["policy", *[f"{k} (m)" for k in CONDITIONS], *[f"{k} (deg)" for k in CONDITIONS]], rows)}
-""",
-    )
-    save_result("e", result)
+    publish("e", result)
     return result
 
 
@@ -641,28 +531,7 @@ def part_f(args) -> dict:
         images.append(_render_asset(cfg, Trajectory.load(out / "trajectory.npz"), IMAGES / f"paper_f_{asset}.png"))
         print(f"{asset}: {measured[asset]}", flush=True)
     result = {"policy": spec, "seconds": args.seconds, "assets": measured, "wall_s": round(time.perf_counter() - t0)}
-    rows = [
-        [a, m["pos_err_m"], m["ori_err_deg"], m["collisions"], m["min_target_distance_m"]] for a, m in measured.items()
-    ]
-    pictures = "\n\n".join(
-        f"![{a}: the team and craft 0's camera](images/paper_f_{a}.png)\n\n![{a}: the flown "
-        f"paths](images/paper_f_{a}_paths.png)"
-        for a in ASSETS
-    )
-    write_section(
-        "f",
-        f"""### f. Around the assets
-
-`python benchmarks/paper.py f --seconds {args.seconds:g}` ({result["wall_s"]} s): `{spec}` (thrust level, no decision level)
-flying the scripted inspection orbits (`env.goal=orbit`) around each asset, one env, the mixed team, {args.seconds:g} s.
-Per asset: the scene at the end above four frames of craft 0's inspection camera, and the team's flown paths.
-
-{table(["asset", "settled position error (m)", "orientation error (deg)", "collisions", "closest approach (m; exact within the 2 m safety margin, a lower bound beyond)"], rows)}
-
-{pictures}
-""",
-    )
-    save_result("f", result)
+    publish("f", result)
     return result
 
 
@@ -710,8 +579,132 @@ def _render_asset(cfg: EnvConfig, traj, path: Path) -> Path:
     return save_figure(fig, path)
 
 
+# ----------------------------------------------------------------------------- tables from records
+def render_a(r: dict) -> str:
+    per, level = r["learners"], r["trained_level"]
+    rows = [
+        [
+            NAMES[a],
+            f"{np.mean(p['return']):.0f} +- {np.std(p['return']):.0f}",
+            f"{np.mean(p['pos_err_m']):.2f}",
+            ", ".join(f"{e:.2f}" for e in p["pos_err_m"]),
+            sum(e <= 0.5 for e in p["pos_err_m"]),
+            ", ".join(f"{e:.2f}" for e in p["pos_err_trained_level_m"]),
+            sum(e <= 0.5 for e in p["pos_err_trained_level_m"]),
+            f"{np.mean(p['wall_s']):.0f}",
+        ]
+        for a, p in per.items()
+    ]
+    header = [
+        "learner",
+        "final return (mean +- std over seeds)",
+        "capsule error (m, mean)",
+        "per seed",
+        "seeds <= 0.5 m",
+        f"per seed, spawns at level {level:.3f}",
+        "seeds <= 0.5 m there",
+        "wall per run (s)",
+    ]
+    order = sorted(per, key=lambda a: -np.mean(per[a]["return"]))
+    facts = [
+        ["agent-steps per run", f"{r['agent_steps']:,}"],
+        ["curriculum (agent-steps)", f"{r['curriculum_steps']:,}"],
+        ["curriculum level at the end", f"{level:.3f}"],
+        ["task", r["task"]],
+        ["spawn attitude curriculum", r["spawn_attitude_curriculum"]],
+        ["zero-thrust return at the final level", f"{r['zero_thrust_return']:.0f}"],
+        ["runs reused", r.get("reused", "")],
+        ["ordering by final return", " > ".join(NAMES[a] for a in order)],
+    ]
+    return "\n\n".join(
+        [
+            made_by(r),
+            table(header, rows),
+            table(["", ""], facts),
+            "![return against agent-steps, mean +- std over seeds](images/paper_a_curves.png)",
+        ]
+    )
+
+
+def render_b(r: dict) -> str:
+    return "\n\n".join(
+        [
+            made_by(r),
+            table(PATTERN_HEADER, _metric_rows(r["patterns"])),
+            "![agent 0 of env 0 on each pattern](images/paper_b_paths.png)",
+        ]
+    )
+
+
+def render_c(r: dict) -> str:
+    facts = [
+        ["generalist", f"{NAMES[r['learner']]}, `{r['generalist']}`"],
+        ["agent-steps of fine-tuning", f"{r['agent_steps']:,}"],
+    ]
+    return "\n\n".join([made_by(r), table(["", ""], facts), table(PATTERN_HEADER, _metric_rows(r["patterns"]))])
+
+
+def render_d(r: dict) -> str:
+    names, mean = r["morphologies"], r["mean"]
+    ratios = [[n, f"{x:.2f}x"] for n, x in r["unseen_over_trained"].items()]
+    return "\n\n".join(
+        [
+            made_by(r),
+            table(["trained on", *names], [[k, *[mean[k][n] for n in names]] for k in mean]),
+            table(
+                [f"unseen craft, mixed-trained (its trained mean {r['mixed_trained_mean_m']:.2f} m)", "ratio"], ratios
+            ),
+        ]
+    )
+
+
+def render_e(r: dict) -> str:
+    conditions = list(r["conditions"])
+    rows = [
+        [NAMES.get(n, n), *[m[k]["pos_err_m"] for k in conditions], *[m[k]["ori_err_deg"] for k in conditions]]
+        for n, m in r["capsule"].items()
+    ]
+    header = ["policy", *[f"{k} (m)" for k in conditions], *[f"{k} (deg)" for k in conditions]]
+    return "\n\n".join([made_by(r), table(header, rows)])
+
+
+def render_f(r: dict) -> str:
+    header = [
+        "asset",
+        "settled position error (m)",
+        "orientation error (deg)",
+        "collisions",
+        "closest approach (m)",
+    ]
+    rows = [
+        [a, m["pos_err_m"], m["ori_err_deg"], m["collisions"], m["min_target_distance_m"]]
+        for a, m in r["assets"].items()
+    ]
+    pictures = [
+        f"![{a}: the team and craft 0's camera](images/paper_f_{a}.png)\n\n"
+        f"![{a}: the flown paths](images/paper_f_{a}_paths.png)"
+        for a in r["assets"]
+    ]
+    return "\n\n".join([made_by(r), f"policy: `{r['policy']}`", table(header, rows), *pictures])
+
+
+RENDER = {"a": render_a, "b": render_b, "c": render_c, "d": render_d, "e": render_e, "f": render_f}
+"""Each part's markdown from its record: the command line, tables and figures (the prose is docs/results.md's)."""
+
+
+def tables(args) -> None:
+    """Every part's section of docs/results.md again from its record in benchmarks/records/paper/."""
+    for part, render in RENDER.items():
+        path = RECORDS / f"{part}.json"
+        if path.is_file():
+            write_section(part, render(json.loads(path.read_text())))
+            print(f"part {part}: from {path}")
+        else:
+            print(f"part {part}: no record yet ({path}); its section is left as it is")
+
+
 # ----------------------------------------------------------------------------- entry
-PARTS = {"a": part_a, "b": part_b, "c": part_c, "d": part_d, "e": part_e, "f": part_f}
+PARTS = {"a": part_a, "b": part_b, "c": part_c, "d": part_d, "e": part_e, "f": part_f, "tables": tables}
 
 
 def main() -> None:

@@ -3,7 +3,7 @@
 The episode return (unscaled reward, mean over agents) of one 60 s episode of ``track``
 (random-walk goals, the mixed team) at each curriculum level asked for, with the curriculum's
 spawn-motion ramp on (as ``learn_compare`` trains) or off. Zero thrust is the floor a learner
-must leave; the controller (``agents/controller.py``, no learning) shows what tracking earns.
+must leave; the controller (``pilots/controller.py``, no learning) shows what tracking earns.
 
     python benchmarks/track_references.py [--levels 0 0.125 1] [--spawn-motion-curriculum on|off] [--envs 8] [--seed 3]
 

@@ -20,7 +20,7 @@ def learn_compare(load_benchmark, monkeypatch):
 
 
 def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_compare, tmp_path):
-    env_cfg, agent = learn_compare._agent_config("ppo", True, 8.0, [])
+    env_cfg, agent = learn_compare.agent_config("ppo", True, 8.0, [])
     rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]  # agent-steps of one PPO iteration
 
     def run(agent_steps: int, reuse: bool) -> dict:
@@ -47,7 +47,7 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
 def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_only(learn_compare, tmp_path):
     import shutil
 
-    env_cfg, agent = learn_compare._agent_config("ppo", True, 8.0, [])
+    env_cfg, agent = learn_compare.agent_config("ppo", True, 8.0, [])
     rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
     records = tmp_path / "records"
 
@@ -89,7 +89,7 @@ def test_a_record_from_before_an_env_field_existed_stands_for_that_fields_defaul
     import copy
     from dataclasses import replace
 
-    env_cfg, agent = learn_compare._agent_config("ppo", True, 8.0, [])
+    env_cfg, agent = learn_compare.agent_config("ppo", True, 8.0, [])
     settings = learn_compare._settings("ppo", env_cfg, agent)
     path = tmp_path / "ppo_0.json"
 

@@ -57,3 +57,30 @@ def test_best_generalists_pick_the_lowest_capsule_error_and_name_a_missing_check
     ckpts[2].parent.mkdir()
     ckpts[2].write_bytes(b"")
     assert paper.best_generalists() == {"td3": str(ckpts[2])}
+
+
+def test_tables_come_from_the_records_alone(paper, tmp_path, monkeypatch):
+    """``paper.py tables`` rebuilds a part's section from its JSON record: the command line and the table, figures
+    from the record, nothing else (the prose around it is the results file's own)."""
+    import json
+
+    monkeypatch.setattr(paper, "RECORDS", tmp_path / "records")
+    (tmp_path / "records").mkdir()
+    metrics = {"pos_err_m": 0.5, "ori_err_deg": 10.0}
+    record = {
+        "command": "python benchmarks/paper.py e",
+        "wall_s": 71,
+        "date": "2026-12-21",
+        "commit": "abc1234",
+        "conditions": {"nominal": {}, "faults": {"probability": 0.125}},
+        "capsule": {"controller": {"nominal": metrics, "faults": {"pos_err_m": 0.035, "ori_err_deg": 34.8}}},
+    }
+    (tmp_path / "records" / "e.json").write_text(json.dumps(record))
+    paper.RESULTS.write_text("# Results\n\nprose about part e\n")
+    paper.tables(None)
+    doc = paper.RESULTS.read_text()
+    assert "prose about part e" in doc
+    section = doc[doc.index("<!-- paper.py e -->") : doc.index("<!-- /paper.py e -->")]
+    assert "`python benchmarks/paper.py e` (71 s, 2026-12-21, commit abc1234)" in section
+    assert "| controller | 0.5 | 0.035 | 10 | 34.8 |" in section
+    assert "<!-- paper.py a -->" not in doc  # no record, no section
