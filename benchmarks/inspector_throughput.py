@@ -1,23 +1,20 @@
 """Speed of the decision level: wall time per decision of ``experiment=inspector`` (random goal moves).
 
     python benchmarks/inspector_throughput.py [--envs 16 ...] [--decisions 50] [--target gateway] [--mix] [--pilot
-    controller]
-                                              [--routes on|off|both] [--keep-in on|off|both]
+    controller] [--keep-in on|off|both]
 
 Each decision is ``decision_seconds / control_dt`` (10) control steps of the pilot, the safety
 filter, the physics and the coverage cameras for every agent. Prints ms per decision and
 agent-decisions per second (one process; set OMP_NUM_THREADS=1 to match training), and the time to
-build the env (the viewpoints' flight routes are built then); ``--routes both`` measures without
-and with routes side by side (``--keep-in both``: the safety filter's flight-zone barrier off and on,
-``safety.keep_in``), ``--envs 16 64`` several batch sizes. ``--mix`` measures
-``experiment=inspector``'s target mix (one core per target, the envs split over them) instead of
+build the env (the viewpoints' flight routes are built then); ``--keep-in both`` measures the safety filter's
+flight-zone barrier off and on side by side (``safety.keep_in``), ``--envs 16 64`` several batch sizes.
+``--mix`` measures ``experiment=inspector``'s target mix (one core per target, the envs split over them) instead of
 ``--target`` alone. The last line is one JSON object.
 """
 
 from __future__ import annotations
 
 import argparse
-import itertools
 import json
 import sys
 import time
@@ -40,9 +37,6 @@ def main() -> None:
     parser.add_argument("--mix", action="store_true", help="the experiment's env.target_mix instead of --target alone")
     parser.add_argument("--pilot", default="controller")
     parser.add_argument(
-        "--routes", choices=("on", "off", "both"), default="on", help="viewpoint flight routes (env.inspector.routes)"
-    )
-    parser.add_argument(
         "--keep-in",
         choices=("on", "off", "both"),
         default="on",
@@ -54,14 +48,14 @@ def main() -> None:
     results = {}
     for n_envs in args.envs:
         choices = lambda flag: (False, True) if flag == "both" else (flag == "on",)  # noqa: E731
-        for routes, keep_in in itertools.product(choices(args.routes), choices(args.keep_in)):
+        for keep_in in choices(args.keep_in):
             t0 = time.perf_counter()
             env = build_core(
                 replace(
                     cfg,
                     target_mix=cfg.target_mix if args.mix else (),
                     safety=replace(cfg.safety, keep_in=keep_in),
-                    inspector=replace(cfg.inspector, pilot=args.pilot, routes=routes),
+                    inspector=replace(cfg.inspector, pilot=args.pilot),
                 ),
                 n_envs=n_envs,
                 seed=0,
@@ -76,7 +70,7 @@ def main() -> None:
             env.close()
             ms = 1000 * wall / args.decisions
             rate = args.decisions * env.n_envs * env.n_agents / wall
-            variant = f"{'routes' if routes else 'straight'}{'' if keep_in else '_no_keep_in'}"
+            variant = "keep_in" if keep_in else "no_keep_in"
             name = f"{n_envs}_envs_{variant}"
             print(
                 f"{where}, {n_envs} envs x {env.n_agents} agents, pilot {args.pilot}, {variant.replace('_', ' ')}: "

@@ -638,7 +638,7 @@ def render_b(r: dict) -> str:
 
 def render_c(r: dict) -> str:
     facts = [
-        ["generalist", f"{NAMES[r['learner']]}, `{r['generalist']}`"],
+        ["generalist", f"{NAMES[r['learner']]}, run `{Path(r['generalist']).parent.name}` of part a"],
         ["agent-steps of fine-tuning", f"{r['agent_steps']:,}"],
     ]
     return "\n\n".join([made_by(r), table(["", ""], facts), table(PATTERN_HEADER, _metric_rows(r["patterns"]))])
@@ -685,7 +685,7 @@ def render_f(r: dict) -> str:
         f"![{a}: the flown paths](images/paper_f_{a}_paths.png)"
         for a in r["assets"]
     ]
-    return "\n\n".join([made_by(r), f"policy: `{r['policy']}`", table(header, rows), *pictures])
+    return "\n\n".join([made_by(r), f"policy: run `{Path(r['policy']).parent.name}`", table(header, rows), *pictures])
 
 
 RENDER = {"a": render_a, "b": render_b, "c": render_c, "d": render_d, "e": render_e, "f": render_f}

@@ -124,8 +124,19 @@ def _inspector(target: str) -> InspectorEnv:
 
 
 @settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(st.integers(0, 2**31 - 1), st.sampled_from(["venus_express", "iss"]))
+@given(st.integers(0, 2**31 - 1), st.sampled_from(["venus_express", "gateway"]))
 def test_goals_never_come_inside_the_standoff(seed, target):
+    goals_stay_outside_the_standoff(seed, target)
+
+
+@pytest.mark.slow  # the ISS's distance field takes most of a minute to build
+@settings(max_examples=4, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**31 - 1))
+def test_goals_never_come_inside_the_standoff_of_the_iss(seed):
+    goals_stay_outside_the_standoff(seed, "iss")
+
+
+def goals_stay_outside_the_standoff(seed, target):
     """Whatever the actions (full moves straight at the target included), every goal the pilot is
     given stays at least standoff + clearance from the surface."""
     env = _inspector(target)

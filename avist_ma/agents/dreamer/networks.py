@@ -1,6 +1,7 @@
 """DreamerV3 building blocks: symlog, two-hot, RMSNorm-SiLU MLPs, block-diagonal linear layers, distributions.
 
-Follows the 2024+ revision of the method (``REFERENCE.md``, DreamerV3 section): RMSNorm and SiLU
+Follows the 2024+ revision of the method (Hafner et al., "Mastering diverse control tasks through world models",
+Nature 2025, and its public code, github.com/danijar/dreamerv3): RMSNorm and SiLU
 in every hidden layer, truncated-normal fan-in initialization whose output layers can be scaled
 (``outscale``; 0 gives the zero-initialized reward and value heads), 255 symexp-spaced two-hot bins.
 """

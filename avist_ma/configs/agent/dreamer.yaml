@@ -1,6 +1,6 @@
 # DreamerV3 (2024+ revision, written here in PyTorch): one world model and one actor-critic
 # shared by every agent; each agent's stream is its own sequence in replay. Defaults are the
-# method's (REFERENCE.md, DreamerV3 section); any DreamerConfig field can be set here or as
+# method's (Hafner et al., Nature 2025, and github.com/danijar/dreamerv3); any DreamerConfig field can be set here or as
 # agent.<field>=... (see avist_ma/agents/dreamer/config.py).
 name: dreamer
 # trainer

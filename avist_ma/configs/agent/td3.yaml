@@ -1,9 +1,9 @@
 # TD3 from skrl (skrl.agents.torch.td3): one actor and twin critics shared by every agent, on the
-# fixed rows (envs x agents) that Dreamer also learns from (avist_ma/envs/rows.py). The reference
-# implementation's settings (REFERENCE.md): batch 512, buffer 5M, gamma 0.997, lr 3e-4, learning
+# fixed rows (envs x agents) that Dreamer also learns from (avist_ma/envs/adapters/rows.py). The RL-AVIST
+# paper's settings (its experiments section): batch 512, buffer 5M, gamma 0.997, lr 3e-4, learning
 # starts 50k, exploration noise 0.1, tau 0.005, [384, 384], 150M steps. Sized here for a 2-core CPU
 # and 1M agent-steps: a 1M buffer, [256, 256], gamma 0.99 and PPO's reward scale and curriculum
-# (on full-speed random-walk goals from the start PPO and Dreamer settle on zero thrust; TD3 untried there).
+# (a learner that meets full-speed random-walk goals from the start learns to fire nothing).
 name: td3
 n_envs: 16                 # envs of the batched core (x n_agents rows, one replay stream each)
 agent_steps: 1000000       # agent-steps to collect (train stops at whichever of these comes first)

@@ -15,8 +15,8 @@ env:
   # near surface was seen. env.target_mix=[] trains on env.target alone.
   target_mix: [gateway, station-3, station-8, station-5]
   inspector:
-    action: velocity_change  # each action changes the goal's velocity (the zero action coasts): over six seeds the
-                             # ISS's median rose from 0.37 (action=move) to 0.42 (docs/results.md)
+    action: velocity_change  # each action changes the goal's velocity: the zero action coasts, and a policy need
+                             # not ask for its velocity again every second
   safety:
     enabled: true            # the braking filter under the pilot: goals are outside the standoff, the craft too
 agent:

@@ -2,8 +2,7 @@
 # experiment=inspector under the orbits' fuel: the goal's acceleration bounded, the pilot following the goal's
 # position alone, and PPO learning a small residual over the greedy planner for the bound (turns priced in time,
 # viewpoints flown through at 0.7 of the top speed, the team holding once it has seen 0.95 of the reachable area).
-# Over 3 seeds x 30 min: Gateway 0.962 at 14.4 m/s per agent (orbits 0.788 at 14.8), ISS 0.425, Venus Express
-# 0.967, no collisions (docs/results.md, "A greedy planner for the bound").
+# The coverage is the planner's; the residual's small scale keeps a learner from undoing it on targets it never saw.
 #   avist-ma train experiment=inspector_bounded [wall_seconds=1800]
 defaults:
   - inspector

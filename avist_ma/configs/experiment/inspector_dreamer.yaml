@@ -11,16 +11,15 @@ env:
   goal: learned
   target_mix: [gateway, station-3, station-8, station-5]   # as experiment=inspector
   inspector:
-    action: velocity_change  # each action changes the goal's velocity (the zero action coasts): over six seeds the
-                             # ISS's median rose from 0.37 (action=move) to 0.42 (docs/results.md)
+    action: velocity_change  # each action changes the goal's velocity: the zero action coasts, and a policy need
+                             # not ask for its velocity again every second
   safety:
     enabled: true
 agent:
   n_envs: 16
-  # Sized for PPO's budget of decisions on 2 cores (benchmarks/learn_compare.py's DreamerV3 settings, without its
-  # thrust-level ones): at the method's train ratio 32, imagining from every replayed step, DreamerV3 made 19.8k
-  # decisions in the 30 minutes PPO made 1.2M in (docs/results.md); with these about 100 a second on one core
-  # (benchmarks/learn_inspect.py --learners dreamer --agent-steps 60000: 60k in 602 s beside another run).
+  # Sized for PPO's budget of decisions on a CPU (benchmarks/learn_compare.py's DreamerV3 settings, without its
+  # thrust-level ones): at the method's train ratio 32, imagining from every replayed step, DreamerV3 makes about
+  # 60x fewer decisions than PPO in the same wall clock.
   train_ratio: 8.0           # replayed steps per agent-step (the method: 32)
   imag_last: 16              # imagine from the last 16 steps of each replayed sequence (the method: all 64)
   warmup: 100                # updates before the actor and critic learn (the method: 1000)

@@ -14,8 +14,8 @@ env:
   goal: learned
   inspector:
     pilot: default           # avist_ma/pilots/track_ppo.pt (pilot=controller: the classical controller)
-    max_lead: 2.0            # goals at most 2 m ahead of where each craft coasts to: with goals running 5-10 m
-                             # ahead the shipped pilot once spun a 1U out of control (docs/results.md, the main job)
+    max_lead: 2.0            # goals at most 2 m ahead of where each craft coasts to: the shipped pilot never met
+                             # goal errors of 5-10 m in training and can lose a craft chasing one
   safety:
     enabled: true            # the braking filter under the pilot (it also keeps every craft inside the goals' zone: keep_in)
 agent:
