@@ -38,7 +38,7 @@ LEARNERS = {
     for learner in (
         Learner("ppo", "avist_ma.agents.ppo", "iterations"),
         Learner("dreamer", "avist_ma.agents.dreamer.trainer", "agent_steps"),
-        Learner("td3", "avist_ma.agents.td3", "agent_steps"),
+        Learner("td3", "avist_ma.agents.td3.trainer", "agent_steps"),
     )
 }
 """Every learner by name."""

@@ -29,7 +29,7 @@ import numpy as np
 import torch
 
 from avist_ma.agents.offpolicy import OffPolicyTrainer, train_on_rows
-from avist_ma.agents.td3_agent import ACTIVATIONS, Actor, OwnRandom, build_agent
+from avist_ma.agents.td3.agent import ACTIVATIONS, Actor, OwnRandom, build_agent
 from avist_ma.agents.training import checkpoint_summary, load_learner_file, written_by
 
 __all__ = ["TD3Trainer", "check_agent_config", "checkpoint_summary", "export_policy", "load_policy", "train", "wrote"]
