@@ -21,6 +21,7 @@ from avist_ma.envs.config import InspectorConfig
 from avist_ma.envs.factory import build_core
 from avist_ma.envs.inspector import InspectorEnv
 from avist_ma.eval.policies import GreedyPolicy, RandomPolicy
+from avist_ma.safety.sdf import SDFConfig
 
 VENUS = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=3, episode_seconds=6.0)
 
@@ -233,9 +234,8 @@ def test_starts_are_clear_of_the_target_even_where_the_push_out_has_no_room(tmp_
 def test_routes_go_around_a_plate_that_blocks_the_straight_line(tmp_path):
     plate = tmp_path / "plate.stl"
     trimesh.creation.box(extents=(8.0, 8.0, 0.4)).export(plate)  # standoff 1 m (the loader's least)
-    env = InspectorEnv(
-        EnvConfig(task="inspect", target=str(plate), goal="learned", n_agents=1, episode_seconds=2.0), n_envs=1, seed=0
-    )
+    cfg = EnvConfig(task="inspect", target=str(plate), goal="learned", n_agents=1, episode_seconds=2.0)
+    env = InspectorEnv(replace(cfg, sdf=SDFConfig(cell=0.1)), n_envs=1, seed=0)  # a coarser field builds in seconds
     vp, field, clearance = env.viewpoints, env.core.field, env.viewpoints.clearance
     assert clearance == env.core.standoff == 1.0
     origin = np.array([[[0.0, 0.0, -3.0]]])  # under the plate's centre
