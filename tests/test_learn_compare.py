@@ -107,3 +107,15 @@ def test_a_record_from_before_an_env_field_existed_stands_for_that_fields_defaul
     removed = copy.deepcopy(settings)
     removed["env"]["no_such_field"] = 1  # a field this version no longer has: the record cannot stand for its runs
     assert not stands(removed, settings)
+
+
+@pytest.mark.parametrize("algo", ["ppo", "dreamer", "td3"])
+def test_the_tracked_records_still_stand_for_the_runs_they_record(learn_compare, algo):
+    """Each record in benchmarks/records/learn_compare_vel/ matches the settings the velocity-task comparison builds
+    now (`paper.py a --task velocity --curriculum-steps 4000000 --spawn-attitude-curriculum off`): a change to a
+    config's defaults that leaves behaviour alone must not orphan the records (the tables regenerate from them)."""
+    env_cfg, agent = learn_compare.agent_config(algo, True, 8.0, [], 4_000_000, "velocity", False)
+    settings = learn_compare._settings(algo, env_cfg, agent)
+    for seed in (0, 1, 2):
+        path = learn_compare.RECORDS / "learn_compare_vel" / f"{algo}_{seed}.json"
+        assert learn_compare._read_record(path, settings, 1_000_000) is not None, path

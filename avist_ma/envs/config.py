@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import copy
 import functools
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 
 import numpy as np
@@ -248,6 +248,9 @@ class EnvConfig:
     def __post_init__(self) -> None:
         def bad(key, value, allowed):
             raise ValueError(f"{key}={value!r} is invalid; allowed: {allowed}")
+
+        if self.safety.enabled is None:  # the filter's default: on at the decision level, where a pilot flies goals
+            object.__setattr__(self, "safety", replace(self.safety, enabled=self.goal == "learned"))
 
         if self.task not in TASKS:
             bad("task", self.task, TASKS)

@@ -16,7 +16,7 @@ the PettingZoo, gymnasium and rsl-rl adapters only reshape. A step, top to botto
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -116,9 +116,10 @@ class BatchedEnv:
         """The flight zone's (low, high) corners [3] in the target frame, m, or None: at the decision level
         (``goal=learned``) the box ``inspector.max_range`` around the target's bounding box, where goals stay and
         the safety filter (``safety.keep_in``) keeps every craft's centre."""
-        self.safety_enabled = config.safety.enabled if config.safety.enabled is not None else decision_level
-        """Whether the safety filter acts (``safety.enabled``; by default at the decision level only)."""
-        self.safety = SafetyFilter(replace(config.safety, enabled=self.safety_enabled))
+        self.safety_enabled = bool(config.safety.enabled)
+        """Whether the safety filter acts (``safety.enabled``; :class:`EnvConfig` sets it on at the decision level
+        unless told otherwise)."""
+        self.safety = SafetyFilter(config.safety)
 
     def _init_agent_state(self) -> None:
         """The per-agent arrays a step reads and writes (each reset fills them)."""

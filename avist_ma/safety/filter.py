@@ -41,8 +41,9 @@ from avist_ma.sim.world import World
 @dataclass(frozen=True)
 class SafetyFilterConfig:
     enabled: bool | None = None
-    """Whether the filter acts; None (the default): at the decision level (``env.goal=learned``), where the goals
-    a policy or planner sets are flown by a pilot that can overshoot them, and not at the thrust level."""
+    """Whether the filter acts. None (the default) is resolved by the env's config: on at the decision level
+    (``env.goal=learned``), where the goals a policy or planner sets are flown by a pilot that can overshoot them,
+    off at the thrust level; a filter built on its own with None does not act."""
     margin: float = 1.0
     """Clearance to keep from the target surface and between agent boxes, m."""
     braking_fraction: float = 0.7
