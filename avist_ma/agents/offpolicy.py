@@ -73,7 +73,7 @@ class OffPolicyTrainer:
         self._returns: list[float] = []
         self._logs: list[dict] = []
         self._on_log: Callable[[dict], None] | None = None
-        self._clock: Callable[[], float] = time.perf_counter
+        self._wall0, self._t0 = 0.0, time.perf_counter()  # the run's wall time before this train call, and its start
 
     # ------------------------------------------------------------------ what a learner gives
     @property
@@ -146,7 +146,7 @@ class OffPolicyTrainer:
         obs = env.reset()
         self.begin(obs)
         running = np.zeros(env.rows)
-        goal, t0 = self.agent_steps + agent_steps, self._clock()
+        goal, t0 = self.agent_steps + agent_steps, time.perf_counter()
         self._wall0 = self.history[-1]["wall_s"] if self.history else 0.0  # wall time counts on across resumes
         self._t0 = t0
         next_save = (self.agent_steps // save_every + 1) * save_every if save_every else None
@@ -157,7 +157,7 @@ class OffPolicyTrainer:
         while (
             self.agent_steps < goal
             and not self.stop_requested
-            and (wall_seconds is None or self._clock() - t0 < wall_seconds)
+            and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds)
         ):
             if self.curriculum_steps > 0:  # from the agent-steps done, so a resumed run picks up where it was
                 env.set_curriculum(min(1.0, self.agent_steps / self.curriculum_steps))
@@ -171,7 +171,7 @@ class OffPolicyTrainer:
             self.agent_steps += self.steps_per_call
             self.learn()
             if bar is not None:
-                elapsed = self._clock() - t0
+                elapsed = time.perf_counter() - t0
                 bar.update(self.steps_per_call if wall_seconds is None else min(elapsed, wall_seconds) - bar.n)
                 if self.history:
                     bar.set_postfix(ret=f"{self.history[-1]['mean_return']:.1f}", upd=self.updates)
@@ -203,7 +203,7 @@ class OffPolicyTrainer:
         row = {
             "updates": self.updates,
             "agent_steps": self.agent_steps,
-            "wall_s": round(self._wall0 + self._clock() - self._t0, 3),
+            "wall_s": round(self._wall0 + time.perf_counter() - self._t0, 3),
             "mean_return": ret,
             "coverage": env_means.get("coverage", float("nan")),
             "goal_distance": env_means.get("goal_distance", float("nan")),

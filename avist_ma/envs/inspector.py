@@ -352,8 +352,7 @@ class InspectorEnv:
         """Active agents' goals [N, K, 3] pushed apart to at least :attr:`goal_separation` between each pair (each
         moves half the shortfall, then back into the flight zone; ``iterations`` rounds). Two crafts sent to goals
         closer than the safety filter's margin never settle: the filter brakes one, its pilot pulls it back, and
-        the pair spends fuel on that every second (the greedy team on Venus Express spent 60 of its 93 m/s so
-        after its coverage was done)."""
+        the pair spends fuel on that every second."""
         k, separation = np.arange(self.n_agents), self.goal_separation
         for _ in range(iterations):
             offset = goals[:, :, None] - goals[:, None]  # [N, K, K, 3]: from goal j to goal i
