@@ -233,6 +233,12 @@ def _evaluate(
             f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area "
             f"({m['coverage']['total_final']:.3f} of all)"
         )
+    if "fuel" in m:
+        spent, budget = m["fuel"]["spent_m_s"], m["fuel"]["budget_m_s"]
+        per_craft = "/".join(f"{v:.1f}" for v in spent["per_agent"])
+        line += f", delta-v {per_craft} m/s per craft" + (
+            f" of {budget['mean']:g} m/s ({m['fuel']['dry_crafts']} ran dry)" if budget else " (no budget)"
+        )
     if "farthest_from_target_m" in m:
         line += (
             f", farthest {m['farthest_from_target_m']:.1f} m from the target's box "
@@ -241,7 +247,7 @@ def _evaluate(
     if m.get("baseline", {}).get("coverage"):
         line += (
             f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions "
-            f"{m['baseline']['collisions']}"
+            f"{m['baseline']['collisions']}, delta-v {m['baseline']['delta_v_m_s']:.1f} m/s per craft"
         )
     print(line + f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})", flush=True)
     return 0

@@ -36,8 +36,8 @@ def test_the_decision_level_has_the_cores_interface_and_its_own_spaces():
     assert isinstance(env, InspectorEnv) and env.action_size == 3 and env.decision_steps == 10 and env.max_steps == 6
     obs = env.reset()
     size = (
-        3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints
-    )  # the layout, by hand
+        3 + 1 + 3 + 7 * VENUS.neighbors + 1 + 5 * VENUS.inspector.patches + 5 * VENUS.inspector.viewpoints + 2
+    )  # the layout, by hand (the last 2: the delta-v left and the time)
     assert obs.shape == (2, 3, size) == (2, 3, env.observation_size) and obs.dtype == np.float32
     res = env.step(np.zeros((2, 3, 3)))
     assert res.reward.shape == (2, 3)

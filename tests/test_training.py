@@ -261,6 +261,7 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
         "path_orbit.png",
         "errors.png",
         "coverage.png",
+        "fuel.png",
         "heatmap.png",
         "coverage.ply",
         "team_paths.png",
@@ -293,6 +294,13 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
     cov = on_disk["coverage"]
     assert 0 < cov["total_final"] <= cov["reachable_final"] <= 1 and np.all(np.diff(traj.coverage_reachable[:, 0]) >= 0)
     assert on_disk["min_target_distance_m"]["min"] > 0
+    fuel = on_disk["fuel"]  # the inspect task's default budget, and what each craft spent of it
+    assert fuel["budget_m_s"]["mean"] == 10.0 and fuel["reserve_m_s"] == 2.0 and fuel["over_budget_crafts"] == 0
+    np.testing.assert_allclose(fuel["spent_m_s"]["per_agent"], traj.fuel_delta_v.mean(0), rtol=1e-9)
+    spent, seen = fuel["coverage_over_delta_v"]["delta_v_m_s"], fuel["coverage_over_delta_v"]["coverage_reachable"]
+    assert spent[0] == 0.0 and np.all(np.diff(spent) >= 0) and np.all(np.diff(seen) >= 0) and seen[-1] == round(
+        cov["reachable_final"], 4
+    )
 
 
 def test_a_decision_level_report_flies_the_scripted_orbits_beside_it(tmp_path):

@@ -21,11 +21,14 @@ from avist_ma.envs.paths import PATTERNS
 from avist_ma.envs.rewards import RewardParams, check_weights, merged_weights
 from avist_ma.safety.filter import SafetyFilterConfig
 from avist_ma.safety.sdf import SDFConfig
+from avist_ma.sim.fuel import FuelConfig
 from avist_ma.sim.world import WorldConfig
 
 TASKS = ("track", "inspect")
 GOALS = ("random_walk", "orbit", "mixed", "learned") + PATTERNS
 COLLISION_RULES = ("respawn", "reset_env", "freeze")
+DEFAULT_INSPECT_BUDGET = 10.0
+"""``env.fuel.budget`` of ``task=inspect`` unless set, m/s per craft per 600 s episode (docs/guide.md says why)."""
 CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 """The Hydra configs, shipped inside the package."""
 
@@ -105,6 +108,10 @@ class InspectorConfig:
     ``translation_feedforward``; on by default). False: it follows the goal's position with a lag (0.5 m at
     0.5 m/s) instead of chasing each decision's step of the goal's velocity, which spends less fuel
     (``experiment=inspector_bounded`` turns it off). The PPO pilots always observe the goal's velocity."""
+    max_slew: float = float("inf")
+    """Fastest turn of the goal's camera direction, deg/s: each decision it turns toward the nearest surface of the
+    goal's end by at most this (inf: all the way, the camera snapping to the surface). A slower camera asks less
+    torque of the thrusters, which spend fuel on it unless reaction wheels turn the craft (``env.world.wheels``)."""
     patches: int = 4
     """Nearest patches with unseen reachable area in each observation."""
     viewpoints: int = 4
@@ -142,6 +149,8 @@ class InspectorConfig:
             raise ValueError(f"max_accel={self.max_accel!r} is invalid; expected a positive number (m/s^2) or inf")
         if not (self.max_lead > 0):
             raise ValueError(f"max_lead={self.max_lead!r} is invalid; expected a positive length (m) or inf")
+        if not (self.max_slew > 0):
+            raise ValueError(f"max_slew={self.max_slew!r} is invalid; expected a positive rate (deg/s) or inf")
         if not (self.max_range > 0):
             raise ValueError(f"max_range={self.max_range!r} is invalid; expected a positive length (m) or inf")
         if not (np.isfinite(self.clearance) and self.clearance >= 0):
@@ -244,6 +253,9 @@ class EnvConfig:
     sdf: SDFConfig = field(default_factory=SDFConfig)
     inspector: InspectorConfig = field(default_factory=InspectorConfig)
     """The decision level of ``goal=learned``."""
+    fuel: FuelConfig = field(default_factory=FuelConfig)
+    """Each craft's delta-v budget per episode (:mod:`avist_ma.sim.fuel`; unset: 10 m/s to inspect, unlimited to
+    track)."""
 
     def __post_init__(self) -> None:
         def bad(key, value, allowed):
@@ -251,6 +263,9 @@ class EnvConfig:
 
         if self.safety.enabled is None:  # the filter's default: on at the decision level, where a pilot flies goals
             object.__setattr__(self, "safety", replace(self.safety, enabled=self.goal == "learned"))
+        if self.fuel.budget is None:  # the budget's default: a CubeSat's to inspect, unlimited for the paper's tracking
+            budget = DEFAULT_INSPECT_BUDGET if self.task == "inspect" else float("inf")
+            object.__setattr__(self, "fuel", replace(self.fuel, budget=budget))
 
         if self.task not in TASKS:
             bad("task", self.task, TASKS)

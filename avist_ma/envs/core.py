@@ -32,6 +32,8 @@ from avist_ma.safety.clearance import ClearanceMonitor
 from avist_ma.safety.collision import CollisionChecker, CollisionMonitor, CollisionStatus
 from avist_ma.safety.filter import SafetyFilter
 from avist_ma.safety.sdf import SignedDistanceField
+from avist_ma.sim.fuel import ration
+from avist_ma.sim.wheels import attitude_torque
 from avist_ma.sim.rotations import quat_to_matrix
 from avist_ma.sim.threads import single_threaded_blas
 from avist_ma.sim.thrusters import check_array
@@ -141,6 +143,8 @@ class BatchedEnv:
         """Control steps this episode in which the safety filter changed each agent's command."""
         self.camera_on = np.ones((n, k), dtype=bool)
         """Cameras that count toward coverage (scenarios switch one off); all on after a reset."""
+        self.fuel_budget = np.full((n, k), float(self.config.fuel.budget))
+        """Each craft's delta-v budget this episode, m/s (``env.fuel``; inf: unlimited)."""
 
     # ------------------------------------------------------------------ sizes and goals
     @property
@@ -173,6 +177,21 @@ class BatchedEnv:
     def curriculum(self) -> float:
         return self.goals.curriculum
 
+    @property
+    def fuel_remaining(self) -> np.ndarray:
+        """Delta-v each craft has left of its budget this episode, the braking reserve included, [N, K] m/s."""
+        return self.fuel_budget - self.world.fuel_delta_v
+
+    @property
+    def dry(self) -> np.ndarray:
+        """Crafts down to their braking reserve [N, K] bool: their pilot's commands no longer thrust."""
+        return self.fuel_remaining <= self.config.fuel.reserve + 1e-12
+
+    @property
+    def time_left(self) -> np.ndarray:
+        """Share of each env's episode still to fly [N], in [0, 1]."""
+        return np.clip(1.0 - self.world.step_count / self.max_steps, 0.0, 1.0)
+
     # ------------------------------------------------------------------ seeding and reset
     def _seed_envs(self, seed) -> None:
         seqs = env_seed_sequences(seed, self.n_envs)
@@ -202,6 +221,10 @@ class BatchedEnv:
         self.world.reset(ids, morphologies=teams)
         self.camera_on[ids] = True
         self.safety_interventions[ids] = 0
+        if self.config.fuel.budget_range is not None:  # one budget per env and episode, from the env's own stream
+            self.fuel_budget[ids] = np.array([self._rngs[i].uniform(*self.config.fuel.budget_range) for i in ids])[
+                :, None
+            ]
         for i in ids:
             self.goals.new_episode(i, self._rngs[i])
         self.goals.refresh(self.world.step_count)
@@ -294,13 +317,18 @@ class BatchedEnv:
     def _fly(self, action: np.ndarray, all_active: bool) -> None:
         """One control step of physics under the (safety-filtered) thrust commands, then the clearances and goals."""
         command = action if all_active else np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
+        limited = self.config.fuel.limited
+        if limited:  # the pilot flies on what is left above the braking reserve
+            command = ration(command, self.world, self.fuel_remaining - self.config.fuel.reserve)
         if self.safety_enabled:
             normal = self.clearance.target_normal(self.world)
             command, self.safety_intervened = self.safety.apply(
                 self.world, command, self.status.target_distance, normal, self.keep_in
             )
             self.safety_interventions += self.safety_intervened
-        self.world.advance(command)  # checked above
+            if limited:  # the filter's brakes may spend the reserve, never more
+                command = ration(command, self.world, self.fuel_remaining)
+        self.world.advance(command, self._wheel_torque(command))  # checked above
         if not all_active:
             self._freeze_inactive()
         self._rotation = quat_to_matrix(self.world.quaternion)
@@ -312,6 +340,23 @@ class BatchedEnv:
             self.status = self.clearance.check(self.world, self._rotation)[0]
         self.goals.refresh(self.world.step_count)
 
+    def _wheel_torque(self, command: np.ndarray) -> np.ndarray | None:
+        """With reaction wheels (``env.world.wheels``), the attitude controller's wheel torques [N, K, 3]: the goal
+        attitude flown on the wheels, the thrusters' own torque taken out."""
+        w = self.world
+        if not w.config.wheels.enabled:
+            return None
+        torque = attitude_torque(
+            self._rotation,
+            self.goals.rotation,
+            w.angular_velocity_body,
+            w.inertia,
+            w.wheel_momentum,
+            w.wheel_limits[0],
+            w.config.wheels,
+        )
+        return torque - w.thruster_torque(command)
+
     def _finish(self, reward: np.ndarray, components: dict, newly: np.ndarray) -> StepResult:
         """The step's result: truncation, info, collided agents handled, the next observation (and resets)."""
         terminated = newly.copy()
@@ -321,6 +366,8 @@ class BatchedEnv:
             "collided": newly,
             "active": self.active.copy(),
             "goal_distance": self.goal_distance,
+            "fuel_remaining": self.fuel_remaining,
+            "dry": self.dry,
         }
         if self.coverage is not None:
             info["coverage"] = self.coverage.coverage()
@@ -452,14 +499,16 @@ class BatchedEnv:
                 w.position, w.linear_velocity, rotation, self.active, self.config.neighbors
             )
             progress = np.repeat(self.coverage.coverage_reachable()[:, None, None], k, axis=1)
-            parts.append(
-                np.concatenate(
-                    [surface, mates.reshape(n, k, -1), progress, self.patches.nearest_open(w.position, rotation)],
-                    axis=-1,
-                )
-            )
+            inspect = [surface, mates.reshape(n, k, -1), progress, self.patches.nearest_open(w.position, rotation)]
+            if self.config.fuel.limited:
+                inspect.append(self.fuel_observation())
+            parts.append(np.concatenate(inspect, axis=-1))
         obs = np.concatenate(parts, axis=-1, dtype=np.float32) if len(parts) > 1 else parts[0]
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
+
+    def fuel_observation(self) -> np.ndarray:
+        """The ``fuel`` observation part [N, K, 2] (:func:`~avist_ma.envs.observations.fuel_left`)."""
+        return observations.fuel_left(self.fuel_remaining, self.config.fuel.reserve, self.time_left)
 
     def state(self, observation: np.ndarray | None = None) -> np.ndarray:
         """Global state for centralized critics: every agent's observation and the team coverage, [N, S].

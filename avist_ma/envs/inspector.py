@@ -17,9 +17,10 @@ the control rate.
 What an agent observes, all relative to itself (its action frame, the surface distance beyond the standoff, each
 viewpoint's unseen share of its own view), so that nothing depends on the target's origin, axes or size: its
 velocity, the nearest surface, its teammates, the team's coverage, the nearest patches with unseen reachable area
-(:class:`~avist_ma.coverage.patches.UnseenPatches`) and the candidate viewpoints that would see the most unseen area
+(:class:`~avist_ma.coverage.patches.UnseenPatches`), the candidate viewpoints that would see the most unseen area
 per metre of flight from its goal along routes that keep the standoff
-(:class:`~avist_ma.coverage.viewpoints.Viewpoints`).
+(:class:`~avist_ma.coverage.viewpoints.Viewpoints`) and, on a delta-v budget (``env.fuel``), the delta-v it has left
+and the share of the episode still to fly.
 
 :class:`InspectorEnv` has the batched core's interface (``reset``, ``step`` -> StepResult, ``observe``, ``state``,
 arrays [N, K, ...]), so the PettingZoo, gymnasium and rsl-rl adapters serve it like any task. Its reward per
@@ -186,6 +187,9 @@ class InspectorEnv:
     status = property(lambda self: self.core.status, doc="Every agent's clearance after the last control step.")
     goals = property(lambda self: self.core.goals, doc="The core's goal planner (its goals are this level's).")
     goal_position = property(lambda self: self.core.goal_position)
+    fuel_budget = property(lambda self: self.core.fuel_budget, doc="Each craft's delta-v budget, [N, K] m/s.")
+    fuel_remaining = property(lambda self: self.core.fuel_remaining, doc="What is left of it, [N, K] m/s.")
+    dry = property(lambda self: self.core.dry, doc="Crafts down to their braking reserve, [N, K] bool.")
     goal_rotation = property(lambda self: self.core.goal_rotation)
 
     @property
@@ -278,8 +282,10 @@ class InspectorEnv:
         camera turning toward the nearest surface of ``end``; the goal state then moves on to ``end``."""
         core, seconds, steps = self.core, self.config.inspector.decision_seconds, self.decision_steps
         start = self.goal
-        look_from, self.look = self.look, core.goals.surface_direction(end)
-        turn = np.arccos(np.clip(np.sum(look_from * self.look, axis=-1, keepdims=True), -1.0, 1.0))
+        look_from, toward = self.look, core.goals.surface_direction(end)
+        turn = np.arccos(np.clip(np.sum(look_from * toward, axis=-1, keepdims=True), -1.0, 1.0))
+        turn = np.minimum(turn, np.radians(self.config.inspector.max_slew) * seconds)  # the camera's slew bound
+        self.look = turn_toward(look_from, toward, turn)
         velocity = (end - start) / seconds
         coverage_before, fuel_before = core.coverage.coverage_reachable(), self.world.fuel_delta_v.copy()
         collided = np.zeros((self.n_envs, self.n_agents), dtype=bool)
@@ -311,6 +317,8 @@ class InspectorEnv:
             "goal_distance": np.linalg.norm(self.world.position - end, axis=-1),
             "coverage": core.coverage.coverage(),
             "coverage_reachable": core.coverage.coverage_reachable(),
+            "fuel_remaining": core.fuel_remaining,
+            "dry": core.dry,
             "reset_envs": np.zeros(self.n_envs, dtype=bool),
         }
         observation = self.observe()
@@ -400,6 +408,8 @@ class InspectorEnv:
             core.patches.nearest_open(w.position, frame, icfg.patches),
             best.reshape(n, k, -1),
         ]
+        if self.config.fuel.limited:
+            parts.append(core.fuel_observation())
         if self.residual:  # what the greedy planner would do this decision (its assignment update is idempotent)
             self.base_action = self.greedy_action()
             parts.append(self.base_action)

@@ -14,6 +14,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+from avist_ma.sim.fuel import FUEL_SCALE
+
 
 def observation_layout(config) -> list[tuple[str, int]]:
     """The named parts of one agent's observation, in order, with their sizes (an
@@ -35,6 +37,8 @@ def observation_layout(config) -> list[tuple[str, int]]:
             ("coverage", 1),
             ("unseen_patch", 5),
         ]
+        if config.fuel.limited:
+            parts.append(("fuel", 2))
     return parts
 
 
@@ -54,9 +58,19 @@ def decision_layout(config) -> list[tuple[str, int]]:
         ("unseen_patches", 5 * icfg.patches),
         ("viewpoints", 5 * icfg.viewpoints),
     ]
+    if config.fuel.limited:
+        parts.append(("fuel", 2))
     if icfg.residual == "greedy":
         parts.append(("base_action", 3))
     return parts
+
+
+def fuel_left(remaining: np.ndarray, reserve: float, time_left: np.ndarray) -> np.ndarray:
+    """The ``fuel`` part [N, K, 2]: the delta-v a craft may still fly on (``remaining`` [N, K] m/s less the braking
+    ``reserve``, in units of :data:`~avist_ma.sim.fuel.FUEL_SCALE`) and the share of its episode still to fly
+    (``time_left`` [N] in [0, 1]): together, the delta-v per second it can afford."""
+    usable = np.maximum(remaining - reserve, 0.0) / FUEL_SCALE
+    return np.stack([usable, np.broadcast_to(time_left[:, None], usable.shape)], axis=-1)
 
 
 def to_body(rotation: np.ndarray, v: np.ndarray) -> np.ndarray:

@@ -7,7 +7,10 @@ Per agent index (averaged over envs) and their mean:
 - orientation error, the angle of R^T R_goal (deg): mean, max, final, mean after settling;
 - jerk: mean |d^3 p / dt^3| of the flown path (m/s^3, finite differences of the velocity);
 - action smoothness: mean over steps and thrusters of (u_t - u_{t-1})^2 (applied thrust fraction);
-- delta-v: thrust impulse / mass, sum over thrusters (m/s), from the recorded thrusts;
+- delta-v: thrust impulse / mass, sum over thrusters (m/s), the world's count (from the recorded thrusts where a
+  trajectory has no count);
+- fuel (a delta-v budget, ``env.fuel``): each craft's budget, spend and reserve, which crafts ran dry and when, and
+  the team's reachable coverage against its cumulative delta-v per craft;
 - collisions: count; minimum distance to the target (m);
 - team (per env, then mean): final coverage of the total and of the reachable area, and the
   time at which reachable coverage first reached 90% (null if never).
@@ -45,7 +48,10 @@ def action_rate(traj) -> np.ndarray:
 
 
 def delta_v(traj) -> np.ndarray:
-    """[N, K] m/s used: sum of thrust x dt / mass over steps and thrusters."""
+    """[N, K] m/s used: the world's count where recorded, else the sum of thrust x dt / mass over the recorded steps
+    and thrusters."""
+    if traj.fuel_spent.size:
+        return traj.fuel_spent[-1] - traj.fuel_spent[0]
     return (traj.thrust_fraction * traj.max_thrust[None, ..., None]).sum(axis=(0, -1)) * traj.dt / traj.mass
 
 
@@ -56,6 +62,29 @@ def time_to(fraction: float, time: np.ndarray, coverage: np.ndarray) -> list[flo
         hit = np.flatnonzero(c >= fraction - 1e-12)
         out.append(float(time[hit[0], 0] if time.ndim == 2 else time[hit[0]]) if len(hit) else None)
     return out
+
+
+def fuel_summary(traj, samples: int = 61) -> dict:
+    """Budget, spend and reserve per agent (m/s, mean over envs), per env and agent the time each craft ran dry (its
+    spend reached budget - reserve; None if never), and the team's reachable coverage against its cumulative delta-v
+    per craft (mean over agents and envs) at ``samples`` instants."""
+    spent, budget = traj.fuel_spent, traj.fuel_budget
+    dry = spent >= budget[None] - traj.fuel_reserve - 1e-9  # [T + 1, N, K]
+    first = np.where(dry.any(axis=0), dry.argmax(axis=0), -1)
+    at = np.linspace(0, len(spent) - 1, samples).round().astype(int)
+    curve = {"delta_v_m_s": [round(float(spent[t].mean()), 4) for t in at]}
+    if traj.coverage_reachable.size:
+        curve["coverage_reachable"] = [round(float(traj.coverage_reachable[t].mean()), 4) for t in at]
+    finite = bool(np.isfinite(budget).all())
+    return {
+        "budget_m_s": _summary(budget) if finite else None,
+        "reserve_m_s": traj.fuel_reserve if finite else None,
+        "spent_m_s": _summary(spent[-1]),
+        "dry_at_s": [[float(traj.time[f, i]) if f >= 0 else None for f in row] for i, row in enumerate(first)],
+        "dry_crafts": int((first >= 0).sum()),
+        "over_budget_crafts": int((spent[-1] > budget + 1e-9).sum()),
+        "coverage_over_delta_v": curve,
+    }
 
 
 def _summary(values: np.ndarray) -> dict:
@@ -101,6 +130,8 @@ def compute_metrics(traj, settle_seconds: float = 20.0) -> dict:
         "per_agent": [float(v) if np.isfinite(v) else None for v in clearance.min(axis=0)],
         "min": float(clearance[finite].min()) if finite.any() else None,
     }
+    if traj.fuel_spent.size:
+        out["fuel"] = fuel_summary(traj)
     if traj.coverage.size:
         t90 = time_to(0.9, traj.time, traj.coverage_reachable)
         reached = [t for t in t90 if t is not None]

@@ -3,6 +3,7 @@
 path_<goal>.png       3D paths of env 0's agents against their goal trajectories
 errors.png            position and orientation error over time, per agent (env 0)
 coverage.png          team coverage over time (inspect)
+fuel.png              team coverage against cumulative delta-v per craft, and each craft's spend over time (inspect)
 heatmap.png           the target lit from three sides, coloured by views per face, unseen faces red (inspect)
 team_paths.png        the team's flown paths around the target, from above, the side and the front (inspect)
 coverage.ply          the same per-face counts on the coverage mesh (inspect)
@@ -134,6 +135,35 @@ def plot_coverage(traj: Trajectory, path: Path, baseline: Trajectory | None = No
     return path
 
 
+def plot_fuel(traj: Trajectory, path: Path, baseline: Trajectory | None = None) -> Path:
+    """Left: reachable coverage against the team's cumulative delta-v per craft (mean over its crafts), per env, the
+    scripted orbits in grey; right: env 0's crafts' spend over time against their budget and reserve."""
+    plt = _pyplot()
+    fig, (left, right) = plt.subplots(1, 2, figsize=(11, 4))
+    if baseline is not None and baseline.fuel_spent.size:
+        for i in range(baseline.coverage_reachable.shape[1]):
+            left.plot(baseline.fuel_spent[:, i].mean(-1), baseline.coverage_reachable[:, i], lw=1.2, color="0.55",
+                      ls="--", label=f"scripted orbits ({baseline.goal})" if i == 0 else None)  # fmt: skip
+    for i in range(traj.coverage_reachable.shape[1]):
+        left.plot(
+            traj.fuel_spent[:, i].mean(-1), traj.coverage_reachable[:, i], lw=1.2, label=f"env {i}" if i < 4 else None
+        )
+    left.set_xlabel("delta-v per craft so far (m/s)"), left.set_ylabel("reachable coverage"), left.set_ylim(0, 1)
+    left.legend(fontsize=8)
+    for j, name in enumerate(traj.morphologies):
+        right.plot(traj.time[:, 0], traj.fuel_spent[:, 0, j], lw=1.2, label=f"agent {j} ({name})")
+    budget = traj.fuel_budget[0]
+    if np.isfinite(budget).all():
+        right.axhline(budget.max(), color="k", lw=0.8, label="budget")
+        right.axhline(budget.max() - traj.fuel_reserve, color="k", lw=0.8, ls=":", label="budget - braking reserve")
+    right.set_xlabel("time (s)"), right.set_ylabel("delta-v spent (m/s)"), right.legend(fontsize=8)
+    fig.suptitle(f"fuel around {traj.target}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def write_video(env, traj: Trajectory, path: Path, fps: int = 20, width: int = 640, height: int = 480) -> Path:
     """Replay env 0's recorded poses in the render scene (MUJOCO_GL=egl) into an MP4 (imageio-ffmpeg)."""
     try:
@@ -188,6 +218,7 @@ def write_report(
             "coverage": reference.get("coverage"),
             "collisions": reference["collisions"]["total"],
             "delta_v_m_s": reference["delta_v_m_s"]["mean"],
+            "fuel": reference.get("fuel"),
         }
     metrics.update(extra or {})
     traj.save(out / "trajectory.npz")
@@ -196,6 +227,7 @@ def write_report(
         from avist_ma.coverage.export import export_ply, heatmap_png
 
         files.append(plot_coverage(traj, out / "coverage.png", baseline))
+        files.append(plot_fuel(traj, out / "fuel.png", baseline))
         files.append(export_ply(env.coverage.mesh, traj.seen_counts[0], out / "coverage.ply"))
         files.append(heatmap_png(env.coverage.mesh, traj.seen_counts[0], out / "heatmap.png"))
         files.append(plot_team_paths(traj, env.coverage.mesh, out / "team_paths.png"))

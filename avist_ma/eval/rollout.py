@@ -39,6 +39,12 @@ class Trajectory:
     mass: np.ndarray
     fuel_delta_v: np.ndarray
     """[N, K] m/s, the world's own bookkeeping at the end."""
+    fuel_spent: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 0)))
+    """[T + 1, N, K] m/s, the world's bookkeeping at every recorded step (at the decision level, every decision)."""
+    fuel_budget: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    """[N, K] m/s, each craft's delta-v budget (``env.fuel``; inf: unlimited)."""
+    fuel_reserve: float = 0.0
+    """m/s of each budget kept for the safety filter's brakes."""
     coverage: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     """[T + 1, N] seen / total area (inspect; empty otherwise)."""
     coverage_reachable: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
@@ -60,8 +66,8 @@ class Trajectory:
     @classmethod
     def load(cls, path: str | Path) -> Trajectory:
         with np.load(path) as data:
-            values = {f.name: data[f.name] for f in fields(cls)}
-        for key in ("dt",):
+            values = {f.name: data[f.name] for f in fields(cls) if f.name in data}  # older files lack the newer
+        for key in ("dt", "fuel_reserve"):
             values[key] = float(values[key])
         for key in ("goal", "task", "target"):
             values[key] = str(values[key])
@@ -79,6 +85,7 @@ SNAPSHOT_KEYS = (
     "target_clearance",
     "agent_clearance",
     "push_count",
+    "fuel_spent",
     "coverage",
     "coverage_reachable",
 )
@@ -96,6 +103,7 @@ def _snapshot(env) -> dict[str, np.ndarray]:
         "angular_velocity": w.angular_velocity_body.copy(),
         "agent_clearance": env.status.agent_distance.copy(),
         "push_count": w.push_count.copy(),
+        "fuel_spent": w.fuel_delta_v.copy(),
         "goal_position": env.goal_position.copy(),
         "goal_rotation": env.goal_rotation.copy(),
         "target_clearance": env.status.target_distance.copy(),
@@ -151,6 +159,8 @@ def rollout(env, policy, steps: int | None = None, before_step=None, reset: bool
         max_thrust=np.array([[m.max_thrust for m in team] for team in w.morphologies]),
         mass=w.mass.copy(),
         fuel_delta_v=w.fuel_delta_v.copy(),
+        fuel_budget=env.fuel_budget.copy(),
+        fuel_reserve=float(env.config.fuel.reserve),
         morphologies=np.array([m.name for m in w.morphologies[0]]),
         goal=env.goals.kind,
         task=env.config.task,

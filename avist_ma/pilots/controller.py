@@ -31,7 +31,7 @@ from scipy.linalg import null_space
 from scipy.spatial.transform import Rotation
 
 from avist_ma.assets.spacecraft import NUM_THRUSTERS, Morphology, max_pure_wrench
-from avist_ma.sim.rotations import clip_norm, quat_to_matrix
+from avist_ma.sim.rotations import clip_norm, quat_to_matrix, shaped_rate
 
 
 @dataclass(frozen=True)
@@ -185,13 +185,6 @@ class ThrustAllocator:
 
 
 # ----------------------------------------------------------------------------- control laws
-def shaped_rate(error: np.ndarray, gain: float, accel: np.ndarray) -> np.ndarray:
-    """Rate command toward zero error [..., 3]: gain * e near it, sqrt(2 a |e|) far from it."""
-    size = np.linalg.norm(error, axis=-1, keepdims=True)
-    speed = np.minimum(gain * size, np.sqrt(2.0 * accel[..., None] * size))
-    return error / np.maximum(size, 1e-12) * speed
-
-
 class TrackingController:
     """The baseline controller over a :class:`~avist_ma.envs.core.BatchedEnv` (reads its state and goals)."""
 
@@ -217,6 +210,7 @@ class TrackingController:
             env.goal_position,
             env.goal_rotation,
             w.config.thrust_map,
+            attitude=not w.config.wheels.enabled,
         )
 
     __call__ = act
@@ -233,8 +227,10 @@ class TrackingController:
         goal_position,
         goal_rotation,
         thrust_map="clip",
+        attitude: bool = True,
     ) -> np.ndarray:
-        """Actions [N, K, 8] from states and goals given as arrays (the controller's pure core)."""
+        """Actions [N, K, 8] from states and goals given as arrays (the controller's pure core). ``attitude=False``
+        (reaction wheels fly the attitude, ``env.world.wheels``): a pure force, no torque."""
         cfg = self.config
         t = self.allocator.tables(morphologies)
         n, k = position.shape[:2]
@@ -261,6 +257,8 @@ class TrackingController:
         inertia = t["inertia"].reshape(n, k, 3, 3)
         i_w = np.einsum("nkij,nkj->nki", inertia, omega_body)
         torque = np.einsum("nkij,nkj->nki", inertia, alpha_cmd) + np.cross(omega_body, i_w)
+        if not attitude:
+            torque = np.zeros_like(torque)
 
         thrust = self.allocator(morphologies, np.concatenate([force_body, torque], axis=-1))
         u = thrust / t["p"].reshape(n, k, 1)

@@ -70,3 +70,11 @@ def clip_norm(v: np.ndarray, limit) -> np.ndarray:
     """Vectors [..., 3] scaled down where longer than ``limit`` (a scalar or [...]), directions kept."""
     size = np.linalg.norm(v, axis=-1, keepdims=True)
     return v * np.minimum(1.0, np.asarray(limit)[..., None] / np.maximum(size, 1e-12))
+
+
+def shaped_rate(error: np.ndarray, gain: float, accel: np.ndarray) -> np.ndarray:
+    """Rate command toward zero error [..., 3]: gain * e near it, sqrt(2 a |e|) far from it (the rate from which the
+    authority ``accel`` [...] still stops in time)."""
+    size = np.linalg.norm(error, axis=-1, keepdims=True)
+    speed = np.minimum(gain * size, np.sqrt(2.0 * accel[..., None] * size))
+    return error / np.maximum(size, 1e-12) * speed

@@ -34,6 +34,7 @@ from avist_ma.sim.mjcf import build_env_model, write_morphology
 from avist_ma.sim.orbit import cw_acceleration
 from avist_ma.sim.rotations import rotate, rotate_inverse
 from avist_ma.sim.thrusters import check_array, count_thrust, take_final_states, thrust_controls, thrust_fractions
+from avist_ma.sim.wheels import limit_wheel_torque, wheel_limits
 from avist_ma.sim.world_config import THRUST_MAPS, WorldConfig, env_seed_sequences, resolve_team
 
 __all__ = ["THRUST_MAPS", "World", "WorldConfig", "check_array", "env_seed_sequences"]
@@ -79,6 +80,12 @@ class World:
         self._max_thrust = np.zeros((n, k))
         self._directions = np.zeros((n, k, NUM_THRUSTERS, 3))
         self._radius = np.zeros((n, k))
+        self._inertia = np.zeros((n, k, 3, 3))
+        self._torque_rows = np.zeros((n, k, 3, NUM_THRUSTERS))
+        self.wheel_momentum = np.zeros((n, k, 3))
+        """Momentum stored in each craft's reaction wheels (``config.wheels``), body frame, N m s."""
+        self.wheel_torque = np.zeros((n, k, 3))
+        """Wheel torque on each body over the last control step, after the wheels' limits, body frame, N m."""
         self.step_count = np.zeros(n, dtype=np.int64)
         """Control steps since each env's last reset."""
         self.thrust_fraction = np.zeros((n, k, NUM_THRUSTERS))
@@ -121,7 +128,7 @@ class World:
         self._nstate = mujoco.mj_stateSize(m0, _STATE_SPEC)
         self._qpos = slice(1, 1 + m0.nq)
         self._qvel = slice(1 + m0.nq, 1 + m0.nq + m0.nv)
-        self._uses_xfrc = cfg.pushes.enabled or cfg.orbit.enabled
+        self._uses_xfrc = cfg.pushes.enabled or cfg.orbit.enabled or cfg.wheels.enabled
         spec = mujoco.mjtState.mjSTATE_CTRL
         if self._uses_xfrc:
             spec |= mujoco.mjtState.mjSTATE_XFRC_APPLIED
@@ -191,6 +198,25 @@ class World:
         return self._mass.copy()
 
     @property
+    def inertia(self) -> np.ndarray:
+        """Agent inertia tensors about the centre of mass, body frame, [N, K, 3, 3], kg m^2."""
+        return self._inertia.copy()
+
+    @property
+    def wheel_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each craft's largest wheel torque per axis (N m) and wheel momentum per axis (N m s), [N, K] each."""
+        return self._wheel_limits
+
+    def thruster_torque(self, command: np.ndarray) -> np.ndarray:
+        """Body torque [N, K, 3] (N m) of thrust commands [N, K, 8] (before faults)."""
+        return np.einsum("nkdt,nkt->nkd", self._torque_rows, self.thrust_fraction_from_command(command))
+
+    @property
+    def max_thrust(self) -> np.ndarray:
+        """Each agent's thrust per thruster at full command, [N, K], N."""
+        return self._max_thrust.copy()
+
+    @property
     def circumradius(self) -> np.ndarray:
         """Radius of each agent's box about its centre of mass, [N, K] m."""
         return self._radius.copy()
@@ -257,14 +283,9 @@ class World:
         self._state[ids] = state
 
         self.step_count[ids] = 0
-        for arr in (
-            self.thrust_fraction,
-            self.fuel_delta_v,
-            self.net_delta_v,
-            self.thruster_on_time,
-            self.disturbance_impulse,
-        ):
+        for arr in (self.thrust_fraction, self.fuel_delta_v, self.net_delta_v, self.thruster_on_time):
             arr[ids] = 0
+        self.disturbance_impulse[ids], self.wheel_momentum[ids], self.wheel_torque[ids] = 0, 0, 0
         cfg = self.config
         for i in ids:  # resets are rare events: a loop over the reset envs, not per step
             rng = self._rngs[i]
@@ -338,13 +359,25 @@ class World:
         thrust_fractions(command.reshape(-1), self.config.thrust_map == "clip", out.reshape(-1))
         return out
 
-    def step(self, command: np.ndarray) -> None:
-        """Advance every env by one control step under thrust commands [N, K, 8] in [-1, 1]."""
-        self.advance(self.check_command(command))
+    def step(self, command: np.ndarray, wheel_torque: np.ndarray | None = None) -> None:
+        """Advance every env by one control step under thrust commands [N, K, 8] in [-1, 1] and, with
+        ``config.wheels`` on, wheel torques [N, K, 3] on each body (body frame, N m; held within the wheels'
+        limits)."""
+        if wheel_torque is not None:
+            wheel_torque = check_array("wheel_torque", wheel_torque, (self.n_envs, self.n_agents, 3))
+        self.advance(self.check_command(command), wheel_torque)
 
-    def advance(self, a: np.ndarray) -> None:
-        """:meth:`step` on a command already checked (float64 [N, K, 8], finite)."""
+    def advance(self, a: np.ndarray, wheel_torque: np.ndarray | None = None) -> None:
+        """:meth:`step` on commands already checked (float64, finite)."""
         cfg = self.config
+        if wheel_torque is not None and not cfg.wheels.enabled:
+            raise ValueError("wheel_torque given to a world without reaction wheels (env.world.wheels.enabled=false)")
+        wheels = None
+        if cfg.wheels.enabled:
+            torque = np.zeros((self.n_envs, self.n_agents, 3)) if wheel_torque is None else wheel_torque
+            self.wheel_torque = limit_wheel_torque(torque, self.wheel_momentum, *self._wheel_limits, cfg.control_dt)
+            omega = self.angular_velocity_body
+            wheels = self.wheel_torque - np.cross(omega, self.wheel_momentum)  # the wheels' gyroscopic term too
         u = np.empty(a.shape)
         ctrl = self._control
         thrust_controls(
@@ -352,7 +385,7 @@ class World:
         )
         push = self.pushes.active_wrench(self.step_count) if cfg.pushes.enabled else None
         if self._uses_xfrc:
-            ctrl[:, :, self._nu :] = self._external_wrench(push).reshape(self.n_envs, 1, -1)
+            ctrl[:, :, self._nu :] = self._external_wrench(push, wheels).reshape(self.n_envs, 1, -1)
         self._rollout.rollout(
             self.models,
             self._datas,
@@ -368,6 +401,8 @@ class World:
         self.diverged = np.empty(self.n_envs, dtype=bool)
         take_final_states(self._state, self._trajectory, cfg.control_dt, 0.5 * cfg.physics_dt, self.diverged)
         self.step_count += 1
+        if wheels is not None:
+            self.wheel_momentum -= self.wheel_torque * cfg.control_dt
 
         self.thrust_fraction = u
         count_thrust(
@@ -384,11 +419,14 @@ class World:
             self.disturbance_impulse += push * cfg.control_dt
             self.pushes.advance(self.step_count, self._rngs)
 
-    def _external_wrench(self, push: np.ndarray | None) -> np.ndarray:
-        """World-frame xfrc_applied for this control step, [N, nbody, 6] (body 0 = world, zero)."""
+    def _external_wrench(self, push: np.ndarray | None, wheels: np.ndarray | None = None) -> np.ndarray:
+        """World-frame xfrc_applied for this control step, [N, nbody, 6] (body 0 = world, zero); ``wheels``: the
+        wheels' torque on each body [N, K, 3], body frame."""
         wrench = np.zeros((self.n_envs, self.n_agents + 1, 6))
         if push is not None:
             wrench[:, 1:] += push
+        if wheels is not None:
+            wrench[:, 1:, 3:] += rotate(self.quaternion, wheels)
         if self.config.orbit.enabled:
             # Zero-order hold over the control step, evaluated at the predicted mid-step position
             # so the position-dependent terms carry no half-step lag.
@@ -405,6 +443,9 @@ class World:
                 self._max_thrust[i, k] = m.max_thrust
                 self._directions[i, k] = m.thruster_directions
                 self._radius[i, k] = m.circumradius
+                self._inertia[i, k] = m.inertia
+                self._torque_rows[i, k] = m.wrench_matrix[3:] * m.max_thrust
+        self._wheel_limits = wheel_limits(self._inertia, self.config.wheels)
 
     def _check_env_ids(self, env_ids) -> np.ndarray:
         ids = np.asarray(env_ids)

@@ -11,6 +11,7 @@ from avist_ma.assets.spacecraft import Morphology, get_morphology
 from avist_ma.sim.disturbances import FaultConfig, PushConfig
 from avist_ma.sim.mjcf import INTEGRATORS
 from avist_ma.sim.orbit import OrbitConfig
+from avist_ma.sim.wheels import WheelConfig
 
 THRUST_MAPS = ("clip", "affine")
 """``clip``: u = clip(a, 0, 1) (negative commands are off); ``affine``: u = (clip(a, -1, 1) + 1) / 2."""
@@ -33,6 +34,8 @@ class WorldConfig:
     pushes: PushConfig = field(default_factory=PushConfig)
     faults: FaultConfig = field(default_factory=FaultConfig)
     orbit: OrbitConfig = field(default_factory=OrbitConfig)
+    wheels: WheelConfig = field(default_factory=WheelConfig)
+    """Reaction wheels for attitude (:mod:`avist_ma.sim.wheels`; off: the paper's all-thruster model)."""
 
     def __post_init__(self) -> None:
         if not np.isfinite(self.physics_dt) or self.physics_dt <= 0.0:
@@ -45,7 +48,12 @@ class WorldConfig:
             raise ValueError(f"n_threads must be an integer >= 0 (0 = all cores), got {self.n_threads}")
         if self.thrust_map not in THRUST_MAPS:
             raise ValueError(f"thrust_map must be one of {THRUST_MAPS}, got {self.thrust_map!r}")
-        for key, cls in (("pushes", PushConfig), ("faults", FaultConfig), ("orbit", OrbitConfig)):
+        for key, cls in (
+            ("pushes", PushConfig),
+            ("faults", FaultConfig),
+            ("orbit", OrbitConfig),
+            ("wheels", WheelConfig),
+        ):
             if not isinstance(getattr(self, key), cls):
                 raise ValueError(f"{key} must be a {cls.__name__}, got {type(getattr(self, key)).__name__}")
 

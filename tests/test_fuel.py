@@ -1,0 +1,135 @@
+"""Each craft's delta-v budget (env.fuel): counted from the thrust applied, never exceeded, the braking reserve kept
+for the safety filter, observed at both levels, and clear errors for bad values."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from avist_ma.assets.spacecraft import get_morphology
+from avist_ma.envs import EnvConfig
+from avist_ma.envs.config_io import env_config_from_dict
+from avist_ma.envs.factory import build_core
+from avist_ma.sim.fuel import FUEL_SCALE, FuelConfig
+
+TRACK = EnvConfig(task="track", n_agents=1, morphologies=("3U",), episode_seconds=60.0, auto_reset=False)
+
+
+def test_the_budget_defaults_to_a_cubesats_to_inspect_and_unlimited_to_track():
+    assert EnvConfig(task="inspect").fuel.budget == 10.0
+    assert EnvConfig(task="track").fuel.budget == np.inf and not EnvConfig(task="track").fuel.limited
+    # the paper's tracking observation is unchanged (the shipped pilot's input)
+    assert build_core(TRACK, n_envs=1).observation_size == 23
+
+
+def test_full_thrust_spends_the_budget_to_the_reserve_and_then_nothing():
+    """All 8 thrusters at full thrust spend 8 P dt / m of delta-v a control step (by hand); the pilot's commands
+    stop thrusting at budget - reserve exactly (the last step scaled down), and from then on the craft coasts:
+    its velocity stays what it was."""
+    cfg = replace(TRACK, fuel=FuelConfig(budget=3.0, reserve=1.0))
+    env = build_core(cfg, n_envs=2, seed=0)
+    m = get_morphology("3U")
+    per_step = 8 * m.max_thrust * env.world.control_dt / m.mass
+    steps = int(np.ceil(2.0 / per_step))  # to spend budget - reserve = 2 m/s
+    full = np.ones((2, 1, 8))
+    for _ in range(steps - 1):
+        env.step(full)
+    assert np.all(env.world.fuel_delta_v < 2.0) and not env.dry.any()
+    res = env.step(full)  # the step that would overspend is scaled down to what is left
+    np.testing.assert_allclose(env.world.fuel_delta_v, 2.0, rtol=1e-12)
+    assert res.info["dry"].all() and np.allclose(res.info["fuel_remaining"], 1.0)
+    velocity = env.world.linear_velocity.copy()
+    for _ in range(20):
+        env.step(full)
+    np.testing.assert_allclose(env.world.fuel_delta_v, 2.0, rtol=1e-12)
+    assert np.all(env.world.thrust_fraction == 0.0)
+    np.testing.assert_allclose(env.world.linear_velocity, velocity, atol=1e-12)  # no force: momentum kept
+
+
+def test_an_unlimited_budget_leaves_the_commands_alone():
+    a = build_core(TRACK, n_envs=1, seed=3)
+    b = build_core(replace(TRACK, fuel=FuelConfig(budget=1e9, reserve=0.0)), n_envs=1, seed=3)
+    rng = np.random.default_rng(0)
+    for _ in range(30):
+        act = rng.uniform(-1, 1, (1, 1, 8))
+        a.step(act), b.step(act)
+    np.testing.assert_array_equal(a.world.position, b.world.position)  # the same physics, bit for bit
+
+
+def test_the_safety_filter_brakes_a_dry_craft_on_its_reserve():
+    """A craft with nothing left but its reserve, coasting at 0.3 m/s toward the Venus Express, is stopped by the
+    filter short of the margin; it spends some of its reserve on that, never more."""
+    cfg = EnvConfig(
+        task="inspect",
+        target="venus_express",
+        n_agents=1,
+        morphologies=("6U",),
+        episode_seconds=120.0,
+        auto_reset=False,
+        safety=replace(EnvConfig().safety, enabled=True),
+        fuel=FuelConfig(budget=2.0, reserve=2.0),
+    )
+    env = build_core(cfg, n_envs=1, seed=0)
+    assert env.dry.all()
+    start = np.array([[[0.0, 0.0, env.target.mesh.bounds[1][2] + 8.0]]])  # above the top face
+    env.world.set_agent_state(0, 0, start[0, 0], np.array([1.0, 0, 0, 0]), linear_velocity=[0, 0, -0.3])
+    env.sync()
+    least = np.inf
+    for _ in range(int(120 / env.world.control_dt)):
+        res = env.step(np.ones((1, 1, 8)))  # the pilot asks for full thrust: it gets none
+        assert not res.terminated.any()
+        least = min(least, float(env.status.target_distance.min()))
+    assert least >= cfg.safety.margin - 0.05
+    assert 0.0 < env.world.fuel_delta_v[0, 0] <= 2.0 + 1e-12  # braked on the reserve, within the budget
+    assert env.world.linear_velocity[0, 0, 2] > -0.01  # stopped (or moving away)
+
+
+def test_the_decision_level_observes_what_is_left_and_the_time():
+    cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=20.0)
+    env = build_core(replace(cfg, fuel=FuelConfig(budget=6.0, reserve=1.5)), n_envs=2, seed=0)
+    assert env.layout[-1] == ("fuel", 2)
+    for _ in range(5):
+        res = env.step(np.ones((2, 2, 3)))
+    fuel = res.observation[..., env.observation_slices["fuel"]]
+    usable = (6.0 - 1.5 - env.world.fuel_delta_v) / FUEL_SCALE
+    np.testing.assert_allclose(fuel[..., 0], np.maximum(usable, 0.0), atol=1e-6)
+    np.testing.assert_allclose(fuel[..., 1], 1.0 - 5 / 20, atol=1e-6)
+    state = env.state(res.observation)
+    np.testing.assert_array_equal(state[:, : 2 * env.observation_size], res.observation.reshape(2, -1))
+    np.testing.assert_allclose(res.info["fuel_remaining"], 6.0 - env.world.fuel_delta_v)
+    # the thrust level of the inspect task observes it too
+    core = build_core(replace(cfg, goal="orbit", fuel=FuelConfig(budget=6.0, reserve=1.5)), n_envs=1)
+    assert core.layout[-1] == ("fuel", 2)
+    np.testing.assert_allclose(core.observe()[..., -2:], [[[4.5 / FUEL_SCALE, 1.0]] * 2], atol=1e-6)
+
+
+def test_drawn_budgets_lie_in_their_range_and_follow_the_seed():
+    cfg = EnvConfig(task="inspect", target="venus_express", n_agents=2, fuel=FuelConfig(budget_range=(5.0, 30.0)))
+    a, b = build_core(cfg, n_envs=6, seed=4), build_core(cfg, n_envs=6, seed=4)
+    assert np.all((a.fuel_budget >= 5.0) & (a.fuel_budget <= 30.0)) and len(np.unique(a.fuel_budget[:, 0])) == 6
+    np.testing.assert_array_equal(a.fuel_budget[:, 0], a.fuel_budget[:, 1])  # one budget per env: the team's
+    np.testing.assert_array_equal(a.fuel_budget, b.fuel_budget)
+    first = a.fuel_budget.copy()
+    a.reset()
+    assert not np.array_equal(first, a.fuel_budget)  # a new draw each episode
+
+
+@pytest.mark.parametrize(
+    ("fuel", "key"),
+    [
+        ({"budget": -1.0}, "env.fuel.budget"),
+        ({"budget": float("nan")}, "env.fuel.budget"),
+        ({"reserve": float("inf")}, "env.fuel.reserve"),
+        ({"budget": 1.0, "reserve": 2.0}, "env.fuel.reserve"),
+        ({"budget_range": [1.0, 5.0]}, "env.fuel.budget_range"),
+        ({"budget_range": [8.0, 5.0]}, "env.fuel.budget_range"),
+    ],
+)
+def test_bad_budgets_are_clear_errors_naming_the_key(fuel, key):
+    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+        env_config_from_dict({"task": "inspect", "fuel": fuel})
+
+
+def test_a_reserve_larger_than_the_default_budget_is_refused_where_it_is_resolved():
+    with pytest.raises(ValueError, match=r"env\.fuel\.reserve"):
+        EnvConfig(task="inspect", fuel=FuelConfig(reserve=12.0))
