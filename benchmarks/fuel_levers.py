@@ -39,13 +39,22 @@ viewpoints flown through at 0.7 of the top speed, the team holding at 0.95 of th
 LEVERS = {  # name: (the row it changes, its overrides, what it asks)
     "unbounded plan": (None, (), "experiment=inspector's goals: each decision's velocity change at once"),
     "bounded plan": ("unbounded plan", BOUNDED_PLAN, "the goal's acceleration bounded (0.01 m/s^2), turns priced"),
-    "no feed-forward": ("bounded plan", ("env.inspector.pilot_feedforward=false",), "the pilot follows the goal's "
-                        "position alone"),  # fmt: skip
+    "no feed-forward": (
+        "bounded plan",
+        ("env.inspector.pilot_feedforward=false",),
+        "the pilot follows the goal's position alone",
+    ),  # fmt: skip
     "camera slew 5 deg/s": ("no feed-forward", ("env.inspector.max_slew=5",), "the camera turns at most 5 deg/s"),
-    "reaction wheels": ("no feed-forward", ("env.world.wheels.enabled=true",), "wheels turn the craft, thrusters "
-                        "translate"),  # fmt: skip
-    "wheels + feed-forward": ("reaction wheels", ("env.inspector.pilot_feedforward=true",), "with wheels, the "
-                              "feed-forward back on"),  # fmt: skip
+    "reaction wheels": (
+        "no feed-forward",
+        ("env.world.wheels.enabled=true",),
+        "wheels turn the craft, thrusters translate",
+    ),  # fmt: skip
+    "wheels + feed-forward": (
+        "reaction wheels",
+        ("env.inspector.pilot_feedforward=true",),
+        "with wheels, the feed-forward back on",
+    ),  # fmt: skip
 }
 
 

@@ -298,8 +298,11 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
     assert fuel["budget_m_s"]["mean"] == 10.0 and fuel["reserve_m_s"] == 2.0 and fuel["over_budget_crafts"] == 0
     np.testing.assert_allclose(fuel["spent_m_s"]["per_agent"], traj.fuel_delta_v.mean(0), rtol=1e-9)
     spent, seen = fuel["coverage_over_delta_v"]["delta_v_m_s"], fuel["coverage_over_delta_v"]["coverage_reachable"]
-    assert spent[0] == 0.0 and np.all(np.diff(spent) >= 0) and np.all(np.diff(seen) >= 0) and seen[-1] == round(
-        cov["reachable_final"], 4
+    assert (
+        spent[0] == 0.0
+        and np.all(np.diff(spent) >= 0)
+        and np.all(np.diff(seen) >= 0)
+        and seen[-1] == round(cov["reachable_final"], 4)
     )
 
 

@@ -33,10 +33,10 @@ from avist_ma.safety.collision import CollisionChecker, CollisionMonitor, Collis
 from avist_ma.safety.filter import SafetyFilter
 from avist_ma.safety.sdf import SignedDistanceField
 from avist_ma.sim.fuel import ration
-from avist_ma.sim.wheels import attitude_torque
 from avist_ma.sim.rotations import quat_to_matrix
 from avist_ma.sim.threads import single_threaded_blas
 from avist_ma.sim.thrusters import check_array
+from avist_ma.sim.wheels import attitude_torque
 from avist_ma.sim.world import World, env_seed_sequences
 
 
