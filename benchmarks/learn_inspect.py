@@ -18,6 +18,14 @@ plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The las
 ``--set`` passes config overrides (``env.inspector.max_accel=0.02``) to every training and evaluation (the greedy
 and random baselines fly their own actions: ``env.inspector.residual`` is off for them).
 
+``--budgets 5 10 15 30`` poses the task on a delta-v budget per craft (``env.fuel.budget``, m/s): each learner trains
+one policy over budgets drawn per episode from the range (``env.fuel.budget_range``; the observation tells it what is
+left) and flies its episodes at each budget; beside it the greedy planner, random actions and the scripted orbits
+fly at the same budget, the orbits' speed scaled to it (by the square root of the budget's share of what they spend
+unbounded, since the fuel of a circular orbit grows with its speed squared). Prints the same lines per target and
+budget, draws coverage against budget per target to ``--front-plot`` and, with ``--results FILE``, writes the
+table between its ``<!-- fuel-front -->`` markers.
+
 ``--agent-steps N`` gives every learner N decisions (agent-steps) instead of ``--minutes`` of wall clock: the budget
 to compare learners at (PPO collects about 0.9M in 30 minutes here; DreamerV3 is several times slower per
 decision). ``--reuse`` keeps the runs under ``--out`` that already hold their budget and resumes one short of it (an
@@ -78,6 +86,26 @@ def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
     }
     env.close()
     return out
+
+
+def fuel_overrides(budget: float | None) -> list[str]:
+    """The overrides that fly an episode on ``budget`` m/s per craft (None: the config's own)."""
+    return [] if budget is None else [f"env.fuel.budget={budget:g}", "env.fuel.budget_range=null"]
+
+
+def training_overrides(args) -> list[str]:
+    """What every training run gets beyond ``--set``: with ``--budgets``, budgets drawn over their range."""
+    if not args.budgets or any(o.startswith("env.fuel.") for o in args.set):
+        return list(args.set)
+    return [*args.set, f"env.fuel.budget_range=[{min(args.budgets):g},{max(args.budgets):g}]"]
+
+
+def scaled_orbits(orbit_cfg, spent_unbounded: float, budget: float):
+    """The scripted orbits' config on ``budget``: goal speed x sqrt((budget - reserve) / what they spend unbounded)
+    where that is below 1 (a circular orbit's fuel grows with its speed squared)."""
+    usable = budget - orbit_cfg.fuel.reserve
+    scale = 1.0 if spent_unbounded <= usable else float(np.sqrt(max(usable, 0.0) / spent_unbounded))
+    return replace(orbit_cfg, goal_speed=orbit_cfg.goal_speed * max(scale, 0.05))
 
 
 def budget(name: str, agent_steps: int, overrides=()) -> str:
@@ -154,6 +182,7 @@ def record_settings(name: str, args) -> dict:
         "overrides": list(args.set),
         "episodes": args.episodes,
         "budget": {"agent_steps": args.agent_steps} if args.agent_steps else {"minutes": args.minutes},
+        **({"fuel_budgets": list(args.budgets)} if getattr(args, "budgets", None) else {}),
     }
 
 
@@ -198,7 +227,16 @@ def main() -> None:
     parser.add_argument(
         "--set", nargs="+", default=[], metavar="KEY=VALUE", help="config overrides for every run, trained or evaluated"
     )
+    parser.add_argument(
+        "--budgets", type=float, nargs="+", default=None, help="delta-v budgets per craft to fly at, m/s (the front)"
+    )
+    parser.add_argument("--front-plot", default="docs/images/learn_inspect_front.png")
+    parser.add_argument(
+        "--results", default=None, help="a Markdown file whose <!-- fuel-front --> block gets the table"
+    )
     args = parser.parse_args()
+    if args.budgets is not None and not all(np.isfinite(b) and b >= 0 for b in args.budgets):
+        parser.error(f"--budgets must be finite delta-v budgets >= 0 (m/s), got {args.budgets}")
     if args.agent_steps is not None and args.agent_steps < 1:
         parser.error(f"--agent-steps must be a positive number of decisions, got {args.agent_steps}")
     out = Path(args.out)
@@ -217,49 +255,22 @@ def main() -> None:
 
     t0 = time.perf_counter()
     checkpoints = train_seeds(
-        [k for k in keys if k not in recorded], args.minutes, args.jobs, out, args.reuse, args.set, args.agent_steps
+        [k for k in keys if k not in recorded],
+        args.minutes,
+        args.jobs,
+        out,
+        args.reuse,
+        training_overrides(args),
+        args.agent_steps,
     )
     train_wall = time.perf_counter() - t0
     results: dict[str, dict[str, list]] = {}
     for target in TARGETS:
-        inspector_cfg, _ = composed(["experiment=inspector", f"target={target}", *args.set])
-        runs = {
-            name: [
-                _from_record(recorded[name, s], target)
-                if (name, s) in recorded
-                else fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s)
-                for s in args.seeds
-            ]
-            for name in args.learners
-        }
-        if not args.no_baselines:
-            env_set = [
-                o for o in args.set if not o.lstrip("+~").startswith("agent.")
-            ]  # the learner's settings are not the controller's
-            orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}", *env_set])
-            whole = replace(
-                inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none")
-            )  # their own actions alone
-            runs.update(
-                {
-                    "orbits": [fly(orbit_cfg, make_policy("controller", controller=orbit_agent), args.episodes, 1000)],
-                    "greedy": [fly(whole, make_policy("greedy"), args.episodes, 1000)],
-                    "random": [fly(whole, make_policy("random"), args.episodes, 1000)],
-                }
-            )
-        results[target] = runs
-        for name, rs in runs.items():
-            final = np.concatenate([r["curve"][-1] for r in rs])
-            seed_medians = ", ".join(f"{np.median(r['curve'][-1]):.3f}" for r in rs)
-            per_seed = f" (seeds: {seed_medians})" if len(rs) > 1 else ""
-            print(
-                f"{target:>13} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min "
-                f"{final.min():.3f}){per_seed}, "
-                f"collisions {sum(r['collisions'] for r in rs)}, delta-v {np.mean([r['delta_v'] for r in rs]):.1f} "
-                f"m/s per agent, "
-                f"min clearance {min(r['clearance'] for r in rs):.2f} m",
-                flush=True,
-            )
+        unbounded = None  # what the scripted orbits spend on this target without a budget
+        for fuel in args.budgets or [None]:
+            key = target if fuel is None else f"{target}@{fuel:g}"
+            results[key], unbounded = _fly_all(args, target, fuel, recorded, checkpoints, key, unbounded)
+            print_runs(key, results[key])
     trained = {
         key: recorded[key]["agent_steps"]
         if key in recorded
@@ -268,12 +279,19 @@ def main() -> None:
     }
     if records is not None:
         for name, s in checkpoints:
-            flown = {target: _to_record(results[target][name][args.seeds.index(s)]) for target in TARGETS}
+            flown = {key: _to_record(runs[name][args.seeds.index(s)]) for key, runs in results.items()}
             write_record(
                 records / f"{name}_seed{s}.json",
                 {"settings": record_settings(name, args), "agent_steps": trained[name, s], "targets": flown},
             )
-    _plot(results, Path(args.plot))
+    shown = f"@{(10.0 if 10.0 in args.budgets else args.budgets[0]):g}" if args.budgets else ""
+    _plot({key.split("@")[0]: runs for key, runs in results.items() if key.endswith(shown)}, Path(args.plot))
+    if args.budgets:
+        table = front_table(results, args.budgets)
+        print(table)
+        _plot_front(results, args.budgets, Path(args.front_plot))
+        if args.results:
+            write_block(Path(args.results), "fuel-front", table)
     summary = {
         "minutes": None if args.agent_steps else args.minutes,
         "seeds": args.seeds,
@@ -293,6 +311,106 @@ def main() -> None:
             summary[f"{target}_{name}_collisions"] = sum(r["collisions"] for r in rs)
             summary[f"{target}_{name}_delta_v"] = round(float(np.mean([r["delta_v"] for r in rs])), 2)
     print(json.dumps(summary))
+
+
+def _fly_all(args, target, fuel, recorded, checkpoints, key, unbounded):
+    """Every flyer on ``target`` at budget ``fuel`` (None: the config's): the learned seeds (or their records), and
+    unless ``--no-baselines`` the orbits, greedy and random. Returns the runs and the orbits' unbounded spend."""
+    inspector_cfg, _ = composed(["experiment=inspector", f"target={target}", *args.set, *fuel_overrides(fuel)])
+    runs = {
+        name: [
+            _from_record(recorded[name, s], key)
+            if (name, s) in recorded
+            else fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s)
+            for s in args.seeds
+        ]
+        for name in args.learners
+    }
+    if args.no_baselines:
+        return runs, unbounded
+    env_set = [o for o in args.set if not o.lstrip("+~").startswith("agent.")]  # the controller has its own agent
+    orbit_cfg, orbit_agent = composed(
+        ["experiment=inspection_baseline", f"target={target}", *env_set, *fuel_overrides(fuel)]
+    )
+    orbits = make_policy("controller", controller=orbit_agent)
+    if fuel is not None:
+        if unbounded is None:
+            free = replace(orbit_cfg, fuel=replace(orbit_cfg.fuel, budget=float("inf")))
+            unbounded = fly(free, orbits, args.episodes, 1000)["delta_v"]
+        orbit_cfg = scaled_orbits(orbit_cfg, unbounded, fuel)
+    whole = replace(inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none"))  # their own actions
+    runs.update(
+        {
+            "orbits": [fly(orbit_cfg, orbits, args.episodes, 1000)],
+            "greedy": [fly(whole, make_policy("greedy"), args.episodes, 1000)],
+            "random": [fly(whole, make_policy("random"), args.episodes, 1000)],
+        }
+    )
+    return runs, unbounded
+
+
+def print_runs(key: str, runs: dict) -> None:
+    """One line per flyer: reachable coverage at 600 s (median, min, per seed), collisions, delta-v, clearance."""
+    for name, rs in runs.items():
+        final = np.concatenate([r["curve"][-1] for r in rs])
+        seed_medians = ", ".join(f"{np.median(r['curve'][-1]):.3f}" for r in rs)
+        per_seed = f" (seeds: {seed_medians})" if len(rs) > 1 else ""
+        print(
+            f"{key:>16} {name:>8}: reachable coverage at 600 s median {np.median(final):.3f} (min {final.min():.3f})"
+            f"{per_seed}, collisions {sum(r['collisions'] for r in rs)}, delta-v "
+            f"{np.mean([r['delta_v'] for r in rs]):.1f} m/s per agent, min clearance "
+            f"{min(r['clearance'] for r in rs):.2f} m",
+            flush=True,
+        )
+
+
+def front_table(results: dict, budgets) -> str:
+    """Markdown: per target and flyer, the median (min) reachable coverage at 600 s at each budget, the mean
+    delta-v per craft and the collisions."""
+    lines = [
+        "| target | inspector | " + " | ".join(f"{b:g} m/s" for b in budgets) + " | collisions |",
+        "|---|---|" + "---|" * len(budgets) + "---|",
+    ]
+    for target in TARGETS:
+        names = results.get(f"{target}@{budgets[0]:g}", {})
+        for name in names:
+            cells, collisions = [], 0
+            for b in budgets:
+                rs = results[f"{target}@{b:g}"][name]
+                final = np.concatenate([r["curve"][-1] for r in rs])
+                collisions += sum(r["collisions"] for r in rs)
+                spent = np.mean([r["delta_v"] for r in rs])
+                cells.append(f"{np.median(final):.3f} ({final.min():.3f}), {spent:.1f} m/s")
+            lines.append(f"| {target} | {name} | " + " | ".join(cells) + f" | {collisions} |")
+    return "\n".join(lines)
+
+
+def write_block(path: Path, name: str, text: str) -> None:
+    """Replace what lies between ``<!-- name -->`` and ``<!-- /name -->`` in ``path`` by ``text``."""
+    start, end = f"<!-- {name} -->", f"<!-- /{name} -->"
+    doc = path.read_text()
+    if start not in doc or end not in doc:
+        raise ValueError(f"{path} has no {start} ... {end} block to write the table into")
+    head, rest = doc.split(start, 1)
+    path.write_text(f"{head}{start}\n{text}\n{end}{rest.split(end, 1)[1]}")
+
+
+def _plot_front(results: dict, budgets, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(TARGETS), figsize=(4.2 * len(TARGETS), 3.6), sharey=True)
+    for ax, target in zip(np.atleast_1d(axes), TARGETS):
+        for name in results.get(f"{target}@{budgets[0]:g}", {}):
+            finals = [np.concatenate([r["curve"][-1] for r in results[f"{target}@{b:g}"][name]]) for b in budgets]
+            ax.plot(budgets, [np.median(f) for f in finals], "o-", lw=1.5, label=name)
+            ax.fill_between(budgets, [f.min() for f in finals], [f.max() for f in finals], alpha=0.15)
+        ax.set_title(target), ax.set_xlabel("delta-v budget per craft (m/s)")
+    np.atleast_1d(axes)[0].set_ylabel("reachable coverage at 600 s")
+    np.atleast_1d(axes)[0].legend(loc="lower right")
+    save_figure(fig, path)
 
 
 def _plot(results: dict, path: Path) -> None:

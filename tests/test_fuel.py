@@ -24,8 +24,8 @@ def test_the_budget_defaults_to_a_cubesats_to_inspect_and_unlimited_to_track():
 
 def test_full_thrust_spends_the_budget_to_the_reserve_and_then_nothing():
     """All 8 thrusters at full thrust spend 8 P dt / m of delta-v a control step (by hand); the pilot's commands
-    stop thrusting at budget - reserve exactly (the last step scaled down), and from then on the craft coasts:
-    its velocity stays what it was."""
+    stop thrusting at budget - reserve exactly (the last step scaled down), and from then on the craft brakes to
+    rest on its reserve, within the budget."""
     cfg = replace(TRACK, fuel=FuelConfig(budget=3.0, reserve=1.0))
     env = build_core(cfg, n_envs=2, seed=0)
     m = get_morphology("3U")
@@ -38,12 +38,10 @@ def test_full_thrust_spends_the_budget_to_the_reserve_and_then_nothing():
     res = env.step(full)  # the step that would overspend is scaled down to what is left
     np.testing.assert_allclose(env.world.fuel_delta_v, 2.0, rtol=1e-12)
     assert res.info["dry"].all() and np.allclose(res.info["fuel_remaining"], 1.0)
-    velocity = env.world.linear_velocity.copy()
-    for _ in range(20):
+    for _ in range(100):  # the pilot still asks for full thrust: the craft brakes to a hold on its reserve instead
         env.step(full)
-    np.testing.assert_allclose(env.world.fuel_delta_v, 2.0, rtol=1e-12)
-    assert np.all(env.world.thrust_fraction == 0.0)
-    np.testing.assert_allclose(env.world.linear_velocity, velocity, atol=1e-12)  # no force: momentum kept
+    assert np.all(env.world.fuel_delta_v <= 3.0 + 1e-12)
+    assert np.linalg.norm(env.world.linear_velocity, axis=-1).max() < 1e-6 and env.world.thrust_fraction.max() < 1e-3
 
 
 def test_an_unlimited_budget_leaves_the_commands_alone():
@@ -56,32 +54,30 @@ def test_an_unlimited_budget_leaves_the_commands_alone():
     np.testing.assert_array_equal(a.world.position, b.world.position)  # the same physics, bit for bit
 
 
-def test_the_safety_filter_brakes_a_dry_craft_on_its_reserve():
-    """A craft with nothing left but its reserve, coasting at 0.3 m/s toward the Venus Express, is stopped by the
-    filter short of the margin; it spends some of its reserve on that, never more."""
+def test_a_dry_craft_brakes_to_a_hold_on_its_reserve():
+    """A craft with nothing left but its reserve, coasting at 0.3 m/s toward the Venus Express while its pilot asks
+    for full thrust, gets none of it: it brakes to rest at once (a pure force; by hand, the brake's 0.09 m/s^2 stops
+    it within 0.5 m), spending between the 0.3 m/s it removes and the brake's worst 3.7 m/s per m/s of it."""
     cfg = EnvConfig(
         task="inspect",
         target="venus_express",
         n_agents=1,
         morphologies=("6U",),
-        episode_seconds=120.0,
+        episode_seconds=60.0,
         auto_reset=False,
-        safety=replace(EnvConfig().safety, enabled=True),
         fuel=FuelConfig(budget=2.0, reserve=2.0),
     )
     env = build_core(cfg, n_envs=1, seed=0)
     assert env.dry.all()
-    start = np.array([[[0.0, 0.0, env.target.mesh.bounds[1][2] + 8.0]]])  # above the top face
-    env.world.set_agent_state(0, 0, start[0, 0], np.array([1.0, 0, 0, 0]), linear_velocity=[0, 0, -0.3])
+    start = np.array([0.0, 0.0, env.target.mesh.bounds[1][2] + 8.0])  # above the top face
+    env.world.set_agent_state(0, 0, start, np.array([1.0, 0, 0, 0]), linear_velocity=[0, 0, -0.3])
     env.sync()
-    least = np.inf
-    for _ in range(int(120 / env.world.control_dt)):
-        res = env.step(np.ones((1, 1, 8)))  # the pilot asks for full thrust: it gets none
+    for _ in range(int(60 / env.world.control_dt)):
+        res = env.step(np.ones((1, 1, 8)))
         assert not res.terminated.any()
-        least = min(least, float(env.status.target_distance.min()))
-    assert least >= cfg.safety.margin - 0.05
-    assert 0.0 < env.world.fuel_delta_v[0, 0] <= 2.0 + 1e-12  # braked on the reserve, within the budget
-    assert env.world.linear_velocity[0, 0, 2] > -0.01  # stopped (or moving away)
+    assert np.linalg.norm(env.world.linear_velocity[0, 0]) < 1e-3
+    assert start[2] - env.world.position[0, 0, 2] < 0.6
+    assert 0.3 <= env.world.fuel_delta_v[0, 0] <= 3.7 * 0.3 + 1e-9
 
 
 def test_the_decision_level_observes_what_is_left_and_the_time():

@@ -129,3 +129,48 @@ def test_the_dreamer_inspector_flies_the_ppo_inspectors_env_with_settings_its_le
     dreamer_env, dreamer_agent = learn_inspect.composed([learn_inspect.EXPERIMENTS["dreamer"]])
     assert dreamer_env == ppo_env  # one decision level, team and target mix: the learners compare on one task
     get_learner("dreamer").api().check_agent_config(dreamer_agent)  # raises on a bad setting
+
+
+def test_the_budget_front_trains_over_the_range_scales_the_orbits_and_writes_its_table(
+    learn_inspect, monkeypatch, capsys, tmp_path
+):
+    args = learn_inspect.argparse.Namespace(set=[], episodes=2, agent_steps=None, minutes=30.0, budgets=[5.0, 10.0])
+    assert learn_inspect.training_overrides(args) == ["env.fuel.budget_range=[5,10]"]  # one policy for every budget
+    assert learn_inspect.fuel_overrides(10.0) == ["env.fuel.budget=10", "env.fuel.budget_range=null"]
+    orbit_cfg, _ = learn_inspect.composed(["experiment=inspection_baseline"])
+    # orbits that spend 32 m/s unbounded, on 10 m/s (8 above the 2 m/s reserve): sqrt(8 / 32) = half their speed
+    assert learn_inspect.scaled_orbits(orbit_cfg, 32.0, 10.0).goal_speed == pytest.approx(orbit_cfg.goal_speed / 2)
+    assert learn_inspect.scaled_orbits(orbit_cfg, 5.0, 10.0).goal_speed == orbit_cfg.goal_speed  # within it already
+
+    monkeypatch.setattr(learn_inspect, "RECORDS", tmp_path / "records")
+    curve = lambda end: np.linspace(0.0, 1.0, 601)[:, None] * np.array([[end, end]])  # noqa: E731
+    flown = {
+        f"{t}@{b:g}": learn_inspect._to_record({"curve": curve(b / 20), "collisions": 0, "delta_v": b, "clearance": 2})
+        for t in learn_inspect.TARGETS
+        for b in (5.0, 10.0)
+    }
+    learn_inspect.write_record(
+        tmp_path / "records" / "li" / "ppo_seed0.json",
+        {"settings": learn_inspect.record_settings("ppo", args), "agent_steps": 123, "targets": flown},
+    )
+    monkeypatch.setattr(learn_inspect, "train_seeds", lambda runs, *a, **k: {})
+    results = tmp_path / "results.md"
+    results.write_text("before\n<!-- fuel-front -->\nold table\n<!-- /fuel-front -->\nafter\n")
+    line = _run_main(
+        learn_inspect,
+        monkeypatch,
+        capsys,
+        tmp_path,
+        "--budgets",
+        "5",
+        "10",
+        "--results",
+        str(results),
+        "--front-plot",
+        str(tmp_path / "front.png"),
+    )
+    assert line["gateway@10_ppo_coverage"] == pytest.approx(0.5) and line["iss@5_ppo_delta_v"] == 5.0
+    text = results.read_text()
+    assert text.startswith("before\n<!-- fuel-front -->\n| target |") and text.endswith("<!-- /fuel-front -->\nafter\n")
+    assert "| gateway | ppo | 0.250 (0.250), 5.0 m/s | 0.500 (0.500), 10.0 m/s | 0 |" in text
+    assert (tmp_path / "front.png").is_file() and "old table" not in text

@@ -318,16 +318,21 @@ class BatchedEnv:
         """One control step of physics under the (safety-filtered) thrust commands, then the clearances and goals."""
         command = action if all_active else np.where(self.active[..., None], action, -1.0)  # frozen agents fire nothing
         limited = self.config.fuel.limited
-        if limited:  # the pilot flies on what is left above the braking reserve
+        if limited:  # the pilot flies on what is left above the braking reserve; a dry craft brakes to a hold
             command = ration(command, self.world, self.fuel_remaining - self.config.fuel.reserve)
+            dry = self.dry & self.active
+            if dry.any():
+                hold = self.safety.hold(self.world)
+                hold = 2.0 * hold - 1.0 if self.world.config.thrust_map == "affine" else hold
+                command = np.where(dry[..., None], hold, command)
         if self.safety_enabled:
             normal = self.clearance.target_normal(self.world)
             command, self.safety_intervened = self.safety.apply(
                 self.world, command, self.status.target_distance, normal, self.keep_in
             )
             self.safety_interventions += self.safety_intervened
-            if limited:  # the filter's brakes may spend the reserve, never more
-                command = ration(command, self.world, self.fuel_remaining)
+        if limited:  # the hold and the filter's brakes may spend the reserve, never more
+            command = ration(command, self.world, self.fuel_remaining)
         self.world.advance(command, self._wheel_torque(command))  # checked above
         if not all_active:
             self._freeze_inactive()

@@ -209,6 +209,17 @@ class SafetyFilter:
         lam = np.where(ok, 0.0, hi)
         return (1 - lam[..., None]) * u + lam[..., None] * brake, lam > 0
 
+    def hold(self, world: World) -> np.ndarray:
+        """Thrust fractions [N, K, 8] that brake every craft toward rest relative to the target within one control
+        step where its thrusters can (a pure force against its velocity, at most the brake's full scale): how a dry
+        craft (:mod:`avist_ma.sim.fuel`) spends its reserve."""
+        vel = world.linear_velocity
+        speed = np.linalg.norm(vel, axis=-1)
+        against = -vel / np.maximum(speed, 1e-12)[..., None]
+        brake, force = self._brake(world, world.quaternion, against)
+        wanted = world.mass * speed / world.control_dt  # N that stop the craft in one step
+        return brake * np.minimum(1.0, wanted / np.maximum(force, 1e-12))[..., None]
+
     def _brake(self, world, quat, normal):
         """Thrust fractions [N, K, 8] of a pure force along the unit world-frame ``normal`` [N, K, 3] at the largest
         scale the thrusters allow, and that force, N (0 where the normal is zero)."""

@@ -2,14 +2,16 @@
 
 Delta-v is counted the way the world counts fuel (:attr:`World.fuel_delta_v`: the sum over thrusters of thrust x
 dt / mass, m/s), from the thrust actually applied. A craft flies on ``budget - reserve``; the ``reserve`` is
-kept for the safety filter's brakes. Once a craft has spent ``budget - reserve`` it is *dry*: its pilot's
-commands no longer thrust, and only the filter's braking may spend the reserve, so that an empty craft coasting
-toward the target or a teammate can still stop. A command that would overspend within one control step is scaled
+kept for braking. Once a craft has spent ``budget - reserve`` it is *dry*: its pilot's commands no longer thrust;
+it brakes to rest relative to the target on its reserve (a passive hold, as a mission's safe mode would: a dry
+craft coasting on would leave the zone or meet the target or a teammate later, with less left to stop), and the
+safety filter may spend what is left of the reserve, so that a held craft that is pushed or approached can still
+stop. It keeps turning its camera where its goal asks (on its wheels where it has them, ``env.world.wheels``). A command that would overspend within one control step is scaled
 down to what is left (thrust fractions are linear in fuel, so the step spends exactly what is left).
 
 The default reserve is what a mission designer keeps to stop the fastest craft: the filter's brake is a pure
 force, which needs opposing thruster pairs and spends 2.0-3.7 m/s of fuel per m/s of velocity it removes
-(the worst direction of the 1U-12U morphologies), so stopping from the decision level's 0.5 m/s top speed costs
+(the worst direction of the 1U-12U morphologies), so the hold from the decision level's 0.5 m/s top speed costs
 at most 3.7 x 0.5 = 1.84 m/s: 2 m/s.
 """
 

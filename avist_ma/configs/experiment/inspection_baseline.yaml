@@ -8,5 +8,8 @@ defaults:
   - override /spacecraft: mixed
   - override /agent: controller
 env:
+  world:
+    wheels:
+      enabled: true    # the inspection experiments' craft: reaction wheels turn it, the thrusters translate
   safety:
     enabled: true

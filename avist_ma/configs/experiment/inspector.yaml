@@ -17,6 +17,17 @@ env:
   inspector:
     action: velocity_change  # each action changes the goal's velocity: the zero action coasts, and a policy need
                              # not ask for its velocity again every second
+    max_accel: 0.01          # the goal's velocity turns at most 0.01 m/s^2: on a delta-v budget, exploring at the
+                             # unbounded rate empties a craft in 30 s, before it has seen anything
+    pilot_feedforward: false # the position-only pilot: a quarter less fuel for the same plan (benchmarks/fuel_levers.py)
+    greedy:                  # the greedy baseline planned for the bound (env.inspector.greedy)
+      turn_cost: true
+      pass_radius: 2.0
+      cruise: 0.7
+      coverage_goal: 0.95
+  world:
+    wheels:
+      enabled: true          # reaction wheels turn the craft, the thrusters only translate: 30 % less fuel
   safety:
     enabled: true            # the braking filter under the pilot: goals are outside the standoff, the craft too
 agent:

@@ -11,8 +11,17 @@ env:
   goal: learned
   target_mix: [gateway, station-3, station-8, station-5]   # as experiment=inspector
   inspector:
-    action: velocity_change  # each action changes the goal's velocity: the zero action coasts, and a policy need
-                             # not ask for its velocity again every second
+    action: velocity_change  # as experiment=inspector
+    max_accel: 0.01
+    pilot_feedforward: false
+    greedy:
+      turn_cost: true
+      pass_radius: 2.0
+      cruise: 0.7
+      coverage_goal: 0.95
+  world:
+    wheels:
+      enabled: true
   safety:
     enabled: true
 agent:
