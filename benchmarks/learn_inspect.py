@@ -61,36 +61,42 @@ TARGETS = ("gateway", "iss", "venus_express")
 EXPERIMENTS = {"ppo": "experiment=inspector", "dreamer": "experiment=inspector_dreamer"}
 
 
-def fly(env_cfg, policy, episodes: int, seed: int) -> dict:
+def fly(env_cfg, policy, episodes: int, seed: int, budgets=None):
     """``episodes`` episodes as one batch: reachable coverage over time [T, E] (one sample per second),
-    collisions, delta-v per agent (m/s) and the smallest clearance (m)."""
-    env = build_core(replace(env_cfg, auto_reset=False, target_mix=()), n_envs=episodes, seed=seed)  # env.target only
-    obs = env.observe()
+    collisions, delta-v per agent (m/s) and the smallest clearance (m). With ``budgets`` (m/s), ``episodes`` at each
+    in one batch (each env its budget, ``env.fuel``): a list of those results, one per budget."""
+    groups = len(budgets) if budgets is not None else 1
+    if budgets is not None:  # a finite budget in the config (the fuel observation and the rationing), then each env's
+        env_cfg = replace(env_cfg, fuel=replace(env_cfg.fuel, budget=float(budgets[0]), budget_range=None))
+    env = build_core(replace(env_cfg, auto_reset=False, target_mix=()), n_envs=episodes * groups, seed=seed)
+    if budgets is not None:
+        env.fuel_budget[:] = np.repeat(np.asarray(budgets, dtype=float), episodes)[:, None]
+    obs = env.reset()
     if hasattr(policy, "reset"):
         policy.reset()
     every = max(1, int(round(1.0 / env.step_seconds)))
-    curve, collisions, clearance = [env.coverage.coverage_reachable().copy()], 0, np.inf
+    curve = [env.coverage.coverage_reachable().copy()]
+    collisions, clearance = np.zeros(env.n_envs, dtype=int), np.full(env.n_envs, np.inf)
     for step in range(env.max_steps):
         act = policy.act(env, obs) if hasattr(policy, "act") else policy(env, obs)
         res = env.step(np.asarray(act, dtype=np.float64))
         obs = res.observation
-        collisions += int(res.terminated.sum())
-        clearance = min(clearance, float(np.minimum(env.status.target_distance, env.status.agent_distance).min()))
+        collisions += res.terminated.sum(axis=1)
+        clearance = np.minimum(clearance, np.minimum(env.status.target_distance, env.status.agent_distance).min(1))
         if (step + 1) % every == 0:
             curve.append(res.info["coverage_reachable"].copy())
-    out = {
-        "curve": np.array(curve),
-        "collisions": collisions,
-        "delta_v": float(env.world.fuel_delta_v.mean()),
-        "clearance": clearance,
-    }
+    curve, spent = np.array(curve), env.world.fuel_delta_v.mean(axis=1)
     env.close()
-    return out
-
-
-def fuel_overrides(budget: float | None) -> list[str]:
-    """The overrides that fly an episode on ``budget`` m/s per craft (None: the config's own)."""
-    return [] if budget is None else [f"env.fuel.budget={budget:g}", "env.fuel.budget_range=null"]
+    out = [
+        {
+            "curve": curve[:, g],
+            "collisions": int(collisions[g].sum()),
+            "delta_v": float(spent[g].mean()),
+            "clearance": float(clearance[g].min()),
+        }
+        for g in (slice(i * episodes, (i + 1) * episodes) for i in range(groups))
+    ]
+    return out if budgets is not None else out[0]
 
 
 def training_overrides(args) -> list[str]:
@@ -266,11 +272,9 @@ def main() -> None:
     train_wall = time.perf_counter() - t0
     results: dict[str, dict[str, list]] = {}
     for target in TARGETS:
-        unbounded = None  # what the scripted orbits spend on this target without a budget
-        for fuel in args.budgets or [None]:
-            key = target if fuel is None else f"{target}@{fuel:g}"
-            results[key], unbounded = _fly_all(args, target, fuel, recorded, checkpoints, key, unbounded)
-            print_runs(key, results[key])
+        for key, runs in _fly_all(args, target, recorded, checkpoints).items():
+            results[key] = runs
+            print_runs(key, runs)
     trained = {
         key: recorded[key]["agent_steps"]
         if key in recorded
@@ -313,40 +317,45 @@ def main() -> None:
     print(json.dumps(summary))
 
 
-def _fly_all(args, target, fuel, recorded, checkpoints, key, unbounded):
-    """Every flyer on ``target`` at budget ``fuel`` (None: the config's): the learned seeds (or their records), and
-    unless ``--no-baselines`` the orbits, greedy and random. Returns the runs and the orbits' unbounded spend."""
-    inspector_cfg, _ = composed(["experiment=inspector", f"target={target}", *args.set, *fuel_overrides(fuel)])
-    runs = {
-        name: [
-            _from_record(recorded[name, s], key)
-            if (name, s) in recorded
-            else fly(inspector_cfg, load_checkpoint_policy(checkpoints[name, s]), args.episodes, 1000 + s)
-            for s in args.seeds
-        ]
-        for name in args.learners
-    }
+def _fly_all(args, target, recorded, checkpoints):
+    """Every flyer on ``target``, at each ``--budgets`` budget (or the config's own): the learned seeds (or their
+    records) and, unless ``--no-baselines``, the orbits (scaled to each budget), greedy and random. Returns
+    {key: {flyer: [one result per seed]}}, the key ``target`` or ``target@budget``."""
+    budgets = args.budgets
+    keys = [target] if budgets is None else [f"{target}@{b:g}" for b in budgets]
+    results = {key: {} for key in keys}
+
+    def add(name, flown):  # one result, or one per budget
+        for key, one in zip(keys, flown if budgets is not None else [flown]):
+            results[key].setdefault(name, []).append(one)
+
+    inspector_cfg, _ = composed(["experiment=inspector", f"target={target}", *args.set])
+    for name in args.learners:
+        for s in args.seeds:
+            if (name, s) in recorded:
+                add(name, [_from_record(recorded[name, s], key) for key in keys] if budgets else
+                    _from_record(recorded[name, s], target))  # fmt: skip
+            else:
+                policy = load_checkpoint_policy(checkpoints[name, s])
+                add(name, fly(inspector_cfg, policy, args.episodes, 1000 + s, budgets))
     if args.no_baselines:
-        return runs, unbounded
+        return results
     env_set = [o for o in args.set if not o.lstrip("+~").startswith("agent.")]  # the controller has its own agent
-    orbit_cfg, orbit_agent = composed(
-        ["experiment=inspection_baseline", f"target={target}", *env_set, *fuel_overrides(fuel)]
-    )
+    orbit_cfg, orbit_agent = composed(["experiment=inspection_baseline", f"target={target}", *env_set])
     orbits = make_policy("controller", controller=orbit_agent)
-    if fuel is not None:
-        if unbounded is None:
-            free = replace(orbit_cfg, fuel=replace(orbit_cfg.fuel, budget=float("inf")))
-            unbounded = fly(free, orbits, args.episodes, 1000)["delta_v"]
-        orbit_cfg = scaled_orbits(orbit_cfg, unbounded, fuel)
+    if budgets is None:
+        add("orbits", fly(orbit_cfg, orbits, args.episodes, 1000))
+    else:
+        free = replace(orbit_cfg, fuel=replace(orbit_cfg.fuel, budget=float("inf"), budget_range=None))
+        unbounded = fly(free, orbits, args.episodes, 1000)["delta_v"]
+        add(
+            "orbits",
+            [fly(scaled_orbits(orbit_cfg, unbounded, b), orbits, args.episodes, 1000, [b])[0] for b in budgets],
+        )
     whole = replace(inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none"))  # their own actions
-    runs.update(
-        {
-            "orbits": [fly(orbit_cfg, orbits, args.episodes, 1000)],
-            "greedy": [fly(whole, make_policy("greedy"), args.episodes, 1000)],
-            "random": [fly(whole, make_policy("random"), args.episodes, 1000)],
-        }
-    )
-    return runs, unbounded
+    add("greedy", fly(whole, make_policy("greedy"), args.episodes, 1000, budgets))
+    add("random", fly(whole, make_policy("random"), args.episodes, 1000, budgets))
+    return results
 
 
 def print_runs(key: str, runs: dict) -> None:

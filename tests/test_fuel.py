@@ -129,3 +129,29 @@ def test_bad_budgets_are_clear_errors_naming_the_key(fuel, key):
 def test_a_reserve_larger_than_the_default_budget_is_refused_where_it_is_resolved():
     with pytest.raises(ValueError, match=r"env\.fuel\.reserve"):
         EnvConfig(task="inspect", fuel=FuelConfig(reserve=12.0))
+
+
+def test_the_adapters_report_what_is_left_and_a_craft_that_ran_dry():
+    from avist_ma.envs.adapters.gym_env import AvistGymEnv
+    from avist_ma.envs.adapters.pettingzoo_env import AvistParallelEnv
+
+    cfg = EnvConfig(
+        task="inspect",
+        target="venus_express",
+        goal="learned",
+        n_agents=2,
+        episode_seconds=10.0,
+        fuel=FuelConfig(budget=2.2, reserve=2.0),
+    )
+    env = AvistParallelEnv(cfg)
+    env.reset(seed=0)
+    infos = {}
+    for _ in range(8):
+        _, _, _, _, infos = env.step({a: np.ones(3) for a in env.agents})  # full goal moves: 0.2 m/s goes fast
+    assert all(info["dry"] for info in infos.values())  # ran dry mid-episode: reported, not an error
+    assert all(0.0 <= info["fuel_remaining"] <= 2.0 + 1e-9 for info in infos.values())  # the reserve at most
+    gym_env = AvistGymEnv(replace(cfg, n_agents=1))
+    gym_env.reset(seed=0)
+    info = gym_env.step(np.zeros(3))[-1]
+    spent = gym_env.core.world.fuel_delta_v[0, 0]
+    assert info["fuel_remaining"] == pytest.approx(2.2 - spent) and info["dry"] == bool(2.2 - spent <= 2.0)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -136,7 +137,6 @@ def test_the_budget_front_trains_over_the_range_scales_the_orbits_and_writes_its
 ):
     args = learn_inspect.argparse.Namespace(set=[], episodes=2, agent_steps=None, minutes=30.0, budgets=[5.0, 10.0])
     assert learn_inspect.training_overrides(args) == ["env.fuel.budget_range=[5,10]"]  # one policy for every budget
-    assert learn_inspect.fuel_overrides(10.0) == ["env.fuel.budget=10", "env.fuel.budget_range=null"]
     orbit_cfg, _ = learn_inspect.composed(["experiment=inspection_baseline"])
     # orbits that spend 32 m/s unbounded, on 10 m/s (8 above the 2 m/s reserve): sqrt(8 / 32) = half their speed
     assert learn_inspect.scaled_orbits(orbit_cfg, 32.0, 10.0).goal_speed == pytest.approx(orbit_cfg.goal_speed / 2)
@@ -174,3 +174,16 @@ def test_the_budget_front_trains_over_the_range_scales_the_orbits_and_writes_its
     assert text.startswith("before\n<!-- fuel-front -->\n| target |") and text.endswith("<!-- /fuel-front -->\nafter\n")
     assert "| gateway | ppo | 0.250 (0.250), 5.0 m/s | 0.500 (0.500), 10.0 m/s | 0 |" in text
     assert (tmp_path / "front.png").is_file() and "old table" not in text
+
+
+def test_one_batch_flies_every_budget_each_env_on_its_own(learn_inspect):
+    """Random actions on 1 m/s and on 30 m/s in one batch: the first group stops at its budget, the second spends
+    more (random goal-velocity changes cost far more than 1 m/s in 20 s)."""
+    from avist_ma.envs import EnvConfig
+    from avist_ma.eval.policies import make_policy
+
+    cfg = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=20.0)
+    cfg = replace(cfg, fuel=replace(cfg.fuel, reserve=0.5))
+    low, high = learn_inspect.fly(cfg, make_policy("random"), 2, 0, budgets=[1.0, 30.0])
+    assert low["curve"].shape == high["curve"].shape == (21, 2)
+    assert low["delta_v"] <= 1.0 + 1e-9 < high["delta_v"]

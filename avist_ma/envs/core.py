@@ -3,8 +3,11 @@
 Everything an agent sees or is rewarded for is computed here, once, on arrays [N, K, ...];
 the PettingZoo, gymnasium and rsl-rl adapters only reshape. A step, top to bottom:
 
-1. check and clip the action; the optional safety filter edits the thrust command;
-2. the physics world advances one control step;
+1. check and clip the action; on a delta-v budget (``env.fuel``, :mod:`avist_ma.sim.fuel`) the command is held to
+   what the craft has left above its braking reserve, and a dry craft brakes to a hold; the optional safety filter
+   edits the thrust command;
+2. the physics world advances one control step (with reaction wheels, ``env.world.wheels``, the attitude
+   controller's wheel torque flies the goal attitude);
 3. goals move on (:mod:`avist_ma.envs.goals`) and every agent's clearance is checked
    (:mod:`avist_ma.safety.clearance`);
 4. the reward terms the task's config names are computed and weighted (:mod:`avist_ma.envs.rewards`),

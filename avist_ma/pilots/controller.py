@@ -10,6 +10,8 @@ No learning. Each control step, per agent:
    the controller works for any goal generator.
 2. Attitude loop (body frame): the same shaping on the rotation vector from the body to
    the goal attitude, then torque = I alpha + w x I w.
+   With reaction wheels (``env.world.wheels``) the core's attitude controller turns the craft and this
+   loop asks the thrusters for no torque.
 3. :class:`ThrustAllocator`: the nonnegative thrusts (each at most P) of least total
    thrust that produce the wanted body wrench exactly; where no thrusts in the box can,
    the cheapest nonnegative solution scaled down so the largest thrust is P (the wrench's

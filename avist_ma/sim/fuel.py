@@ -6,8 +6,9 @@ kept for braking. Once a craft has spent ``budget - reserve`` it is *dry*: its p
 it brakes to rest relative to the target on its reserve (a passive hold, as a mission's safe mode would: a dry
 craft coasting on would leave the zone or meet the target or a teammate later, with less left to stop), and the
 safety filter may spend what is left of the reserve, so that a held craft that is pushed or approached can still
-stop. It keeps turning its camera where its goal asks (on its wheels where it has them, ``env.world.wheels``). A command that would overspend within one control step is scaled
-down to what is left (thrust fractions are linear in fuel, so the step spends exactly what is left).
+stop. It keeps turning its camera where its goal asks (on its wheels where it has them, ``env.world.wheels``). A
+command that would overspend within one control step is scaled down to what is left (thrust fractions are linear
+in fuel, so the step spends exactly what is left).
 
 The default reserve is what a mission designer keeps to stop the fastest craft: the filter's brake is a pure
 force, which needs opposing thruster pairs and spends 2.0-3.7 m/s of fuel per m/s of velocity it removes

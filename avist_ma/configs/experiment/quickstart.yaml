@@ -1,30 +1,17 @@
 # @package _global_
-# The README's main job: a 4-CubeSat mixed team (1U/3U/6U/12U) learns where to fly and look
-# around the Lunar Gateway: PPO on the decision level (env.goal=learned, one goal move per
-# agent per second) over the thrust-level PPO pilot shipped in the package, for 4 minutes
-# on a 2-core CPU; then one 600 s episode is evaluated into a report beside the scripted
-# orbits (coverage.png, heatmap.png, team_paths.png). The full-budget recipe with seeds and
-# baselines is benchmarks/learn_inspect.py.
+# The README's main job: a 4-CubeSat mixed team (1U/3U/6U/12U) inspects the Lunar Gateway on a delta-v budget of
+# 10 m/s per craft (the inspect task's default, env.fuel), for 4 minutes of training on a 2-core CPU, then one 600 s
+# episode is evaluated into a report beside the scripted orbits on the same budget (coverage.png, fuel.png,
+# heatmap.png, team_paths.png). The team flies experiment=inspector_bounded's decision level: the greedy
+# next-best-view planner with a learned residual at a tenth of the action's range, so its coverage is the
+# planner's: PPO alone reaches about a third of the Gateway in 4 minutes on the budget (docs/results.md). The
+# full-budget recipe with seeds and baselines is benchmarks/learn_inspect.py --budgets.
 defaults:
-  - override /task: inspect
-  - override /target: gateway
-  - override /spacecraft: mixed
-  - override /agent: ppo
+  - inspector_bounded
 env:
-  goal: learned
-  inspector:
-    pilot: default           # avist_ma/pilots/track_ppo.pt (pilot=controller: the classical controller)
-    max_lead: 2.0            # goals at most 2 m ahead of where each craft coasts to: the shipped pilot never met
-                             # goal errors of 5-10 m in training and can lose a craft chasing one
-  safety:
-    enabled: true            # the braking filter under the pilot (it also keeps every craft inside the goals' zone: keep_in)
+  target_mix: []             # the Gateway alone: one core steps 16 envs fastest
 agent:
   n_envs: 16
-  num_steps_per_env: 32      # decisions per env per iteration
   wall_seconds: 240
-  reward_scale: 1.0          # decision rewards are O(1) already
-  curriculum_steps: 0        # the decision level has no curriculum
-  save_interval: 20
-  actor:
-    distribution_cfg:
-      init_std: 0.5          # goal moves, not thrusts
+  algorithm:
+    num_mini_batches: 4      # 2048 rows per iteration in minibatches of 512

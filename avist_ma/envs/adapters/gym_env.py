@@ -40,6 +40,8 @@ class AvistGymEnv(gym.Env):
             raise ValueError(f"action must have shape ({size},), got {arr.shape}")
         res = self.core.step(arr.reshape(1, 1, size))  # the core checks dtype and finiteness
         info = {"reward_terms": {k: float(v[0, 0]) for k, v in res.info["reward_terms"].items()}}
+        if self.core.config.fuel.limited:
+            info.update(fuel_remaining=float(res.info["fuel_remaining"][0, 0]), dry=bool(res.info["dry"][0, 0]))
         return (
             res.observation[0, 0],
             float(res.reward[0, 0]),

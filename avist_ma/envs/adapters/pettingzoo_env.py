@@ -82,6 +82,10 @@ class AvistParallelEnv(ParallelEnv):
             cols
         ].tolist()  # [agent][term], one read
         infos = {a: {"reward_terms": dict(zip(names, row))} for a, row in zip(live, table)}
+        if self.core.config.fuel.limited:  # each craft's delta-v left (m/s) and whether it is down to its reserve
+            left, dry = res.info["fuel_remaining"][0, cols].tolist(), res.info["dry"][0, cols].tolist()
+            for a, fuel, empty in zip(live, left, dry):
+                infos[a].update(fuel_remaining=fuel, dry=empty)
         self.agents = [a for a in live if not (term[a] or trunc[a])]
         return obs, rew, term, trunc, infos
 
