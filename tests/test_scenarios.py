@@ -17,6 +17,7 @@ LONG = {
     "scenario_inspection_baseline_gateway",
     "scenario_inspection_baseline_iss",
     "scenario_inspection_baseline_venus_express",
+    "scenario_inspection_budget_gateway",
     "scenario_mixed_team_iss",
 }
 

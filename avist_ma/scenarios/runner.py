@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from avist_ma.cache import atomic_write
-from avist_ma.eval.metrics import position_error
+from avist_ma.eval.metrics import delta_v, position_error
 from avist_ma.eval.rollout import Trajectory, rollout
 from avist_ma.scenarios.spec import Scenario, load_scenario
 from avist_ma.scenarios.trace import Trace, compare_traces, trace_of
@@ -145,7 +145,7 @@ def _judge(check: dict, traj: Trajectory, scenario: Scenario) -> CheckResult:
             f"{worst:.4f} m (need <= {check['at_most']}{'' if pushes else '; no push to judge'})",
         )
     if kind == "delta_v":
-        dv = (traj.thrust_fraction[:, 0] * traj.max_thrust[0][None, :, None]).sum(axis=(0, 2)) * dt / traj.mass[0]
+        dv = delta_v(traj)[0]  # the world's count (env 0)
         v = float(dv[agents].max())
         return CheckResult(
             check, v <= check["at_most"], v, f"delta_v: max {v:.3f} m/s per agent (need <= {check['at_most']})"

@@ -6,6 +6,7 @@ env:
   n_agents: 4
   morphologies: [1U, 3U, 6U, 12U]
   safety: {enabled: true}
+  fuel: {budget: .inf}   # the orbits' coverage unbounded; scenario_inspection_budget_gateway flies them on a budget
 seed: 0
 duration: 600
 policy: controller
