@@ -4,10 +4,11 @@
 
 The greedy next-best-view planner (``policy=greedy``, the same plan for every lever) flies ``--episodes`` episodes
 of 600 s (one batch, seed 1000) under each lever, at each ``--budgets`` delta-v budget per craft (``inf``: the fuel
-the plan takes unbounded). A lever is one set of overrides on ``experiment=inspector``; each row adds one change to
-the row it names (``from``). Prints per lever and budget the median reachable coverage at 600 s, the mean delta-v per
-craft, its net part (the thrusts' vector sum: what the path itself takes), the crafts that ran dry and the
-collisions. The last line is one JSON object.
+the plan takes unbounded). A lever is one set of overrides; the first row is ``experiment=inspector`` without its
+levers, and each row adds one change to the row it names (``builds on``); "reaction wheels" is
+``experiment=inspector``'s own decision level. Prints per lever and budget the median reachable coverage at 600 s,
+the mean delta-v per craft, its net part (the thrusts' vector sum: what the path itself takes), the crafts that ran
+dry and the collisions. The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -36,8 +37,20 @@ BOUNDED_PLAN = (
 """The greedy planner of ``experiment=inspector_bounded``: the goal's acceleration bounded, turns priced in time,
 viewpoints flown through at 0.7 of the top speed, the team holding at 0.95 of the reachable area."""
 
+UNBOUNDED_PLAN = (
+    "env.inspector.max_accel=inf",
+    "env.inspector.pilot_feedforward=true",
+    "env.world.wheels.enabled=false",
+    "env.inspector.greedy.turn_cost=false",
+    "env.inspector.greedy.pass_radius=0",
+    "env.inspector.greedy.cruise=1",
+    "env.inspector.greedy.coverage_goal=1",
+)
+"""``experiment=inspector``'s decision level without its levers: plain next-best-view, each decision's velocity
+change at once, the feed-forward pilot, the paper's all-thruster attitude."""
+
 LEVERS = {  # name: (the row it changes, its overrides, what it asks)
-    "unbounded plan": (None, (), "experiment=inspector's goals: each decision's velocity change at once"),
+    "unbounded plan": (None, UNBOUNDED_PLAN, "plain next-best-view, each decision's velocity change at once"),
     "bounded plan": ("unbounded plan", BOUNDED_PLAN, "the goal's acceleration bounded (0.01 m/s^2), turns priced"),
     "no feed-forward": (
         "bounded plan",

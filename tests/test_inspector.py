@@ -595,11 +595,13 @@ class RunawayPilot:
 
 @pytest.mark.parametrize("keep_in", [False, True])
 def test_the_safety_filter_keeps_a_runaway_craft_inside_the_flight_zone(keep_in):
-    """With every craft thrusting straight out (6-9 cm/s^2: 60-90 m in 40 s) the safety filter's keep-in barrier
-    holds every centre inside the zone, max_range = 6 m around the box; without it (safety.keep_in=false) they leave."""
+    """With every craft thrusting straight out (6-9 cm/s^2: 60-90 m in 40 s, on an unlimited budget) the safety
+    filter's keep-in barrier holds every centre inside the zone, max_range = 6 m around the box; without it
+    (safety.keep_in=false) they leave."""
     cfg = replace(
         VENUS,
         episode_seconds=40.0,
+        fuel=replace(VENUS.fuel, budget=float("inf")),
         inspector=replace(VENUS.inspector, max_range=6.0),
         safety=replace(VENUS.safety, enabled=True, keep_in=keep_in),
     )
