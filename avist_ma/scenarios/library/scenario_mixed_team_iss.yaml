@@ -7,6 +7,7 @@ env:
   morphologies: [1U, 3U, 6U, 12U]
   safety: {enabled: true}
   world: {pushes: {enabled: true}}
+  fuel: {budget: .inf}   # fuel unbounded: on the 10 m/s default the pushed team came within 0.65 m (coverage 0.083)
 seed: 0
 duration: 180
 policy: controller
