@@ -360,7 +360,6 @@ class BatchedEnv:
             w.angular_velocity_body,
             w.inertia,
             w.wheel_momentum,
-            w.wheel_limits[0],
             w.config.wheels,
         )
         return torque - w.thruster_torque(command)

@@ -60,14 +60,14 @@ def limit_wheel_torque(torque, momentum, torque_max, momentum_max, dt) -> np.nda
     return np.clip(torque, (momentum - h_max) / dt, (momentum + h_max) / dt)
 
 
-def attitude_torque(rotation, goal_rotation, omega_body, inertia, momentum, torque_max, config: WheelConfig):
+def attitude_torque(rotation, goal_rotation, omega_body, inertia, momentum, config: WheelConfig):
     """The ADCS's wheel torque [N, K, 3] (body frame) that turns each body (``rotation`` [N, K, 3, 3], body to
     world) onto its goal attitude: a shaped, critically damped loop on the rotation vector (the pilot's law, at the
-    wheels' authority), with the gyroscopic terms of the body and its wheels cancelled."""
+    wheels' authority ``config.max_alpha``), with the gyroscopic terms of the body and its wheels cancelled."""
     n, k = omega_body.shape[:2]
     relative = np.einsum("nkji,nkjl->nkil", rotation, goal_rotation)
     phi = Rotation.from_matrix(relative.reshape(-1, 3, 3)).as_rotvec().reshape(n, k, 3)
-    alpha = torque_max / np.linalg.eigvalsh(inertia)[..., -1]
+    alpha = np.full((n, k), config.max_alpha)
     w_cmd = shaped_rate(phi, config.bandwidth / 2.0, alpha)
     alpha_cmd = clip_norm(2.0 * config.bandwidth * (w_cmd - omega_body), alpha)
     spin = np.einsum("nkij,nkj->nki", inertia, omega_body) + momentum
