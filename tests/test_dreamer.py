@@ -214,6 +214,7 @@ def _structured_batch(b=4, t=8, obs=3, act=2, seed=0):
     }
 
 
+@pytest.mark.slow  # 14 s: the default run keeps the dreamer smoke tests
 def test_world_model_learns_a_fixed_batch():
     cfg = DreamerConfig(**TINY)
     agent = DreamerAgent(cfg, obs_size=3, act_size=2, seed=0)

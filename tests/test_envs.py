@@ -17,7 +17,7 @@ from avist_ma.sim.rotations import quat_to_matrix
 
 
 @pytest.mark.parametrize("task", ["track", "inspect"])
-@pytest.mark.parametrize("n_agents", [1, 3, 6])
+@pytest.mark.parametrize("n_agents", [1, pytest.param(3, marks=pytest.mark.slow), 6])  # 3 inspecting agents: 10 s
 def test_pettingzoo_api_and_seed(task, n_agents):
     cfg = EnvConfig(task=task, n_agents=n_agents)
     parallel_api_test(AvistParallelEnv(cfg), num_cycles=30)

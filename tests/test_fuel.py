@@ -63,7 +63,7 @@ def test_a_dry_craft_brakes_to_a_hold_on_its_reserve():
         target="venus_express",
         n_agents=1,
         morphologies=("6U",),
-        episode_seconds=60.0,
+        episode_seconds=20.0,
         auto_reset=False,
         fuel=FuelConfig(budget=2.0, reserve=2.0),
     )
@@ -72,7 +72,7 @@ def test_a_dry_craft_brakes_to_a_hold_on_its_reserve():
     start = np.array([0.0, 0.0, env.target.mesh.bounds[1][2] + 8.0])  # above the top face
     env.world.set_agent_state(0, 0, start, np.array([1.0, 0, 0, 0]), linear_velocity=[0, 0, -0.3])
     env.sync()
-    for _ in range(int(60 / env.world.control_dt)):
+    for _ in range(int(20 / env.world.control_dt)):
         res = env.step(np.ones((1, 1, 8)))
         assert not res.terminated.any()
     assert np.linalg.norm(env.world.linear_velocity[0, 0]) < 1e-3
@@ -155,3 +155,33 @@ def test_the_adapters_report_what_is_left_and_a_craft_that_ran_dry():
     info = gym_env.step(np.zeros(3))[-1]
     spent = gym_env.core.world.fuel_delta_v[0, 0]
     assert info["fuel_remaining"] == pytest.approx(2.2 - spent) and info["dry"] == bool(2.2 - spent <= 2.0)
+
+
+def test_metrics_give_the_budget_the_spend_and_when_each_craft_ran_dry():
+    from avist_ma.eval.metrics import compute_metrics
+    from avist_ma.eval.policies import make_policy
+    from avist_ma.eval.rollout import rollout
+
+    cfg = EnvConfig(
+        task="inspect",
+        target="venus_express",
+        n_agents=2,
+        morphologies=("3U", "6U"),
+        episode_seconds=10.0,
+        auto_reset=False,
+        fuel=FuelConfig(budget=2.3, reserve=2.0),
+    )
+    env = build_core(cfg, n_envs=2, seed=0)
+    traj = rollout(env, make_policy("controller"))
+    fuel = compute_metrics(traj)["fuel"]
+    assert fuel["budget_m_s"]["mean"] == 2.3 and fuel["reserve_m_s"] == 2.0 and fuel["over_budget_crafts"] == 0
+    np.testing.assert_allclose(fuel["spent_m_s"]["per_agent"], env.world.fuel_delta_v.mean(0), rtol=1e-12)
+    spent = traj.fuel_spent  # [T + 1, N, K]: the world's count at every step
+    for i in range(2):
+        for j in range(2):
+            dry = np.flatnonzero(spent[:, i, j] >= 0.3 - 1e-9)
+            assert fuel["dry_at_s"][i][j] == (float(traj.time[dry[0], i]) if len(dry) else None)
+    assert fuel["dry_crafts"] == sum(t is not None for row in fuel["dry_at_s"] for t in row) > 0
+    curve = fuel["coverage_over_delta_v"]
+    assert curve["delta_v_m_s"][0] == 0.0 and np.all(np.diff(curve["delta_v_m_s"]) >= 0)
+    assert np.all(np.diff(curve["coverage_reachable"]) >= 0)

@@ -44,6 +44,7 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     assert [h["iteration"] for h in fresh["history"]] == [1]
 
 
+@pytest.mark.slow  # 8 s
 def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_only(learn_compare, tmp_path):
     import shutil
 

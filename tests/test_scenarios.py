@@ -138,6 +138,7 @@ def test_invalid_scenario_fails_at_load_naming_the_key(change, key, tmp_path):
     assert key in str(info.value)
 
 
+@pytest.mark.slow  # 8 s: a pytest run inside the run
 def test_pytest_plugin_collects_scenario_files_as_tests(pytester):
     good = copy.deepcopy(SMALL)
     good["duration"] = 5.0

@@ -252,6 +252,7 @@ def _recompute(traj: Trajectory) -> dict:
     }
 
 
+@pytest.mark.slow  # 16 s with its video; test_fuel checks the fuel metrics by default
 def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp_path):
     cfg = EnvConfig(task="inspect", target="venus_express", n_agents=2, morphologies=("3U", "6U"), episode_seconds=20.0)
     metrics = evaluate(cfg, make_policy("controller"), tmp_path, n_envs=1, video=True)
@@ -306,6 +307,7 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
     )
 
 
+@pytest.mark.slow  # 10 s: two 600 s episodes
 def test_a_decision_level_report_flies_the_scripted_orbits_beside_it(tmp_path):
     cfg = EnvConfig(
         task="inspect",
