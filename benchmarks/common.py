@@ -29,7 +29,7 @@ def save_figure(fig, path: Path) -> Path:
 
 RECORDS = Path(__file__).resolve().parent / "records"
 """Where ``--records`` keeps finished runs' figures (one subfolder per ``--out`` name), tracked by git: run folders are
-not kept from one session to the next, so a table of seeds trained in different sessions is built from these."""
+not kept from one checkout to the next, so a table of seeds trained at different times is built from these."""
 
 
 def write_record(path: Path, record: dict) -> None:

@@ -16,7 +16,7 @@ it again,
 and resumes one whose checkpoint is short of it (an interrupted run) to the budget. ``--records`` keeps each finished
 run's figures (settings, history, capsule errors) in ``benchmarks/records/<out's name>/<learner>_<seed>.json``, which
 git tracks (run folders it does not): with ``--reuse`` a run whose checkpoint is gone but whose record holds the budget
-under the same settings is taken from its record, so a table of runs trained in different sessions regenerates.
+under the same settings is taken from its record, so a table of runs trained at different times regenerates.
 
 PPO uses its config as it is (``configs/agent/ppo.yaml``, curriculum included) on the default
 ``track`` task (the mixed 1U/3U/6U/12U team, 60 s episodes), its curriculum also ramping the

@@ -32,8 +32,8 @@ decision). ``--reuse`` keeps the runs under ``--out`` that already hold their bu
 interrupted run, from its ``checkpoint.pt``; a wall-clock run's checkpoint counts as finished). ``--records`` keeps
 each learned run's evaluation (per target: coverage over time of every episode, collisions, delta-v) in
 ``benchmarks/records/<out's name>/<learner>_seed<seed>.json``, which git tracks; with ``--reuse`` a run whose folder is
-gone is taken from its record where the settings (learner, budget, ``--set``, episodes) match, so seeds trained in
-different sessions make one table.
+gone is taken from its record where the settings (learner, budget, ``--set``, episodes) match, so seeds trained at
+different times make one table.
 """
 
 from __future__ import annotations

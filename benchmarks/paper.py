@@ -19,7 +19,7 @@
   finished ones instead of training them again, and resumes interrupted ones to the budget), and each
   finished run's figures in ``benchmarks/records/<--compare's name>/`` (tracked by git, learn_compare's
   ``--records``): with ``--reuse`` a run whose folder is gone is taken from its record, so a table whose
-  runs took several sessions regenerates (parts b-f need a's checkpoints themselves).
+  runs were trained at different times regenerates (parts b-f need a's checkpoints themselves).
 - b. Patterns: the best seed of each learner from a (lowest capsule error) and the classical
   controller on the six patterns at 0.25 m/s (4 envs x the team, 60 s, errors after the 20 s
   spawn transient): position and orientation error, jerk, action smoothness, delta-v; 3D paths.

@@ -107,7 +107,7 @@ class InspectorConfig:
     """Whether the controller pilot feeds the goal's velocity and acceleration forward (its
     ``translation_feedforward``; on by default). False: it follows the goal's position with a lag (0.5 m at
     0.5 m/s) instead of chasing each decision's step of the goal's velocity, which spends less fuel
-    (``experiment=inspector_bounded`` turns it off). The PPO pilots always observe the goal's velocity."""
+    (``experiment=inspector`` turns it off). The PPO pilots always observe the goal's velocity."""
     max_slew: float = float("inf")
     """Fastest turn of the goal's camera direction, deg/s: each decision it turns toward the nearest surface of the
     goal's end by at most this (inf: all the way, the camera snapping to the surface). A slower camera asks less

@@ -187,10 +187,10 @@ class InspectorEnv:
     status = property(lambda self: self.core.status, doc="Every agent's clearance after the last control step.")
     goals = property(lambda self: self.core.goals, doc="The core's goal planner (its goals are this level's).")
     goal_position = property(lambda self: self.core.goal_position)
+    goal_rotation = property(lambda self: self.core.goal_rotation)
     fuel_budget = property(lambda self: self.core.fuel_budget, doc="Each craft's delta-v budget, [N, K] m/s.")
     fuel_remaining = property(lambda self: self.core.fuel_remaining, doc="What is left of it, [N, K] m/s.")
     dry = property(lambda self: self.core.dry, doc="Crafts down to their braking reserve, [N, K] bool.")
-    goal_rotation = property(lambda self: self.core.goal_rotation)
 
     @property
     def curriculum(self) -> float:

@@ -249,18 +249,17 @@ class TrackingController:
         a_cmd = clip_norm(goal_accel + 2.0 * wn * (v_cmd - velocity), accel)
         force_body = np.einsum("nkji,nkj->nki", rotation, a_cmd * t["mass"].reshape(n, k, 1))
 
-        # attitude loop on the rotation vector that takes the body onto the goal attitude
-        relative = np.einsum("nkji,nkjl->nkil", rotation, goal_rotation)
-        phi = Rotation.from_matrix(relative.reshape(-1, 3, 3)).as_rotvec().reshape(n, k, 3)
-        wr = cfg.attitude_bandwidth
-        omega_goal_body = np.einsum("nkij,nkj->nki", relative, goal_omega)
-        w_cmd = omega_goal_body + shaped_rate(phi, wr / 2.0, alpha)
-        alpha_cmd = clip_norm(2.0 * wr * (w_cmd - omega_body), alpha)
-        inertia = t["inertia"].reshape(n, k, 3, 3)
-        i_w = np.einsum("nkij,nkj->nki", inertia, omega_body)
-        torque = np.einsum("nkij,nkj->nki", inertia, alpha_cmd) + np.cross(omega_body, i_w)
-        if not attitude:
-            torque = np.zeros_like(torque)
+        torque = np.zeros_like(force_body)  # with wheels (attitude=False) the thrusters make a pure force
+        if attitude:  # attitude loop on the rotation vector that takes the body onto the goal attitude
+            relative = np.einsum("nkji,nkjl->nkil", rotation, goal_rotation)
+            phi = Rotation.from_matrix(relative.reshape(-1, 3, 3)).as_rotvec().reshape(n, k, 3)
+            wr = cfg.attitude_bandwidth
+            omega_goal_body = np.einsum("nkij,nkj->nki", relative, goal_omega)
+            w_cmd = omega_goal_body + shaped_rate(phi, wr / 2.0, alpha)
+            alpha_cmd = clip_norm(2.0 * wr * (w_cmd - omega_body), alpha)
+            inertia = t["inertia"].reshape(n, k, 3, 3)
+            i_w = np.einsum("nkij,nkj->nki", inertia, omega_body)
+            torque = np.einsum("nkij,nkj->nki", inertia, alpha_cmd) + np.cross(omega_body, i_w)
 
         thrust = self.allocator(morphologies, np.concatenate([force_body, torque], axis=-1))
         u = thrust / t["p"].reshape(n, k, 1)
