@@ -72,12 +72,11 @@ class ViewpointAssignment:
         rows = np.arange(n)
         taken = np.zeros(gain.shape, dtype=bool)
         score_all = np.where(np.isfinite(flight), gain[:, None, :] / self.cost(goal, flight, velocity), -np.inf)
+        due = self.due(goal, gain)
         for j in range(k):
             t = self.target[:, j]
             held = np.maximum(t, 0)
-            t_gain = gain[rows, held]
-            reached = np.linalg.norm(self.points[held] - goal[:, j], axis=-1) < self.reach
-            renew = (t < 0) | reached | (t_gain < self.keep * self.offered[:, j]) | taken[rows, held] | (t_gain <= 0)
+            renew = due[:, j] | taken[rows, held]
             score = np.where(taken, -np.inf, score_all[:, j])
             pick = np.argmax(score, axis=-1)
             ok = np.isfinite(score[rows, pick]) & (gain[rows, pick] > 0)
@@ -89,6 +88,20 @@ class ViewpointAssignment:
             assigned = self.target[:, j] >= 0
             taken[rows[assigned], self.target[assigned, j]] = True
         return self.target
+
+    def due(self, goal: np.ndarray, gain: np.ndarray) -> np.ndarray:
+        """Agents whose viewpoint is done [N, K]: none held, reached (the goal [N, K, 3] within ``reach``), or
+        offering (``gain`` [N, V] m^2) less than ``keep`` of what it offered when chosen, or nothing."""
+        held = np.maximum(self.target, 0)
+        held_gain = np.take_along_axis(gain, held, axis=1)
+        reached = np.linalg.norm(self.points[held] - goal, axis=-1) < self.reach
+        return (self.target < 0) | reached | (held_gain < self.keep * self.offered) | (held_gain <= 0)
+
+    def choose(self, choosing: np.ndarray, pick: np.ndarray, gain: np.ndarray) -> None:
+        """Agents ``choosing`` [N, K] take viewpoints ``pick`` [N, K] (-1: none), offering ``gain`` [N, V] m^2."""
+        self.target = np.where(choosing, pick, self.target)
+        offered = np.take_along_axis(gain, np.maximum(pick, 0), axis=1)
+        self.offered = np.where(choosing & (pick >= 0), offered, self.offered)
 
     def cost(self, goal: np.ndarray, flight: np.ndarray, velocity: np.ndarray | None = None) -> np.ndarray:
         """What reaching each viewpoint costs [N, K, V]: flight + 1 m, or where the acceleration is bounded the

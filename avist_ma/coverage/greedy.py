@@ -106,12 +106,19 @@ class GreedyPlanner:
         [N, V] m^2: the unseen reachable area each viewpoint offers; ``routes``: flight distances along routes that
         keep the standoff [N, K, V] m and each goal's anchor [N, K] (:meth:`Viewpoints.routes_from`);
         ``coverage_reachable`` [N]: the team's reachable coverage (at ``coverage_goal`` its goals hold)."""
-        how, max_move = self.settings, self.max_move
         flight, anchor = routes
         self.assignment.update(goal, gain, flight, velocity=goal_velocity)
-        heading = self.target >= 0
-        heading &= (coverage_reachable < how.coverage_goal)[:, None]  # the mission's coverage seen: hold
-        waypoint = self.viewpoints.waypoints(goal, anchor, np.maximum(self.target, 0))
+        hold = coverage_reachable >= self.settings.coverage_goal  # the mission's coverage seen: hold
+        return self.steer(goal, anchor, np.where(hold[:, None], -1, self.target))
+
+    def steer(self, goal: np.ndarray, anchor: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """The goal moves [N, K, 3] (target frame, units of ``max_move``) along the routes from ``goal`` [N, K, 3]
+        (joining the flight graph at ``anchor`` [N, K]) to viewpoints ``target`` [N, K] (-1: hold), as
+        :class:`GreedyConfig` says (``cruise``; braking to stop there under ``max_accel`` unless it flies
+        through)."""
+        how, max_move = self.settings, self.max_move
+        heading = target >= 0
+        waypoint = self.viewpoints.waypoints(goal, anchor, np.maximum(target, 0))
         offset = np.where(heading[..., None], waypoint - goal, 0.0)
         distance = np.linalg.norm(offset, axis=-1, keepdims=True)
         # a full step (at cruise speed) toward the waypoint, or the rest of the way; unless it flies through, no

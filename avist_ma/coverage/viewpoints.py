@@ -134,28 +134,46 @@ class Viewpoints:
         count: int,
         routes: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
-        """For each agent the ``count`` viewpoints with the most unseen area per metre of flight from
-        ``origin`` [N, K, 3] (gain / (distance + 1 m)), best first: the direction of the next waypoint
-        on the route (target frame), the route's length (m) and the unseen share of the viewpoint's own view,
-        [N, K, 5 * count] (zeros past the reachable viewpoints with anything left to see). ``routes``:
-        :meth:`routes_from` of ``origin``, if at hand."""
-        origin = np.asarray(origin, dtype=np.float64)
-        n, k = origin.shape[:2]
-        lengths, anchor = self.routes_from(origin) if routes is None else routes
-        share = np.broadcast_to((gain / max(self.reachable_area, 1e-12))[:, None, :], lengths.shape)
+        """For each agent the ``count`` viewpoints with the most unseen area per metre of flight from ``origin``
+        [N, K, 3] (:meth:`ranked`) as :meth:`describe` gives them, [N, K, 5 * count]. ``routes``: :meth:`routes_from`
+        of ``origin``, if at hand."""
+        routes = self.routes_from(origin) if routes is None else routes
+        return self.describe(origin, self.ranked(gain, count, routes), gain, routes)
+
+    def ranked(
+        self, gain: np.ndarray, count: int, routes: tuple[np.ndarray, np.ndarray], exclude: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Each agent's ``count`` viewpoints with the most unseen area per metre of flight (gain / (route length +
+        1 m)), best first, [N, K, count] indices (-1 past the reachable viewpoints with anything left to see, and
+        for those ``exclude`` [N, K, V] marks). ``routes``: :meth:`routes_from` of the agents' origins."""
+        lengths = routes[0]
+        share = gain[:, None, :] / max(self.reachable_area, 1e-12)
         score = np.where((share > 1e-9) & np.isfinite(lengths), share / (lengths + 1.0), -1.0)
+        if exclude is not None:
+            score = np.where(exclude, -1.0, score)
         top = np.argsort(-score, axis=-1, kind="stable")[..., :count]  # ties: the lower index first
-        valid = np.take_along_axis(score, top, -1) >= 0.0
-        out = np.zeros((n, k, top.shape[-1], 5))
+        top = np.where(np.take_along_axis(score, top, -1) >= 0.0, top, -1)
+        if top.shape[-1] < count:
+            top = np.concatenate([top, np.full(top.shape[:-1] + (count - top.shape[-1],), -1)], axis=-1)
+        return top
+
+    def describe(
+        self, origin: np.ndarray, index: np.ndarray, gain: np.ndarray, routes: tuple[np.ndarray, np.ndarray]
+    ) -> np.ndarray:
+        """Viewpoints ``index`` [N, K, C] (-1: none) as seen from ``origin`` [N, K, 3]: the direction of the next
+        waypoint on the route (target frame), the route's length (m) and the unseen share of the viewpoint's own
+        view, [N, K, 5 * C] (zeros where none)."""
+        origin = np.asarray(origin, dtype=np.float64)
+        lengths, anchor = routes
+        valid, top = index >= 0, np.maximum(index, 0)
+        out = np.zeros(index.shape + (5,))
         toward = self.waypoints(origin[..., None, :], anchor[..., None], top) - origin[..., None, :]
         out[..., :3] = toward / np.maximum(np.linalg.norm(toward, axis=-1, keepdims=True), 1e-9)
         out[..., 3] = np.take_along_axis(lengths, top, -1)
-        out[..., 4] = np.take_along_axis(share, top, -1)
-        out[..., 4] *= self.reachable_area / np.maximum(self.view_area[top], 1e-12)
+        out[..., 4] = np.take_along_axis(gain, top.reshape(len(gain), -1), -1).reshape(top.shape)
+        out[..., 4] /= np.maximum(self.view_area[top], 1e-12)
         out[~valid] = 0.0
-        if top.shape[-1] < count:
-            out = np.concatenate([out, np.zeros((n, k, count - top.shape[-1], 5))], axis=2)
-        return out.reshape(n, k, 5 * count)
+        return out.reshape(*index.shape[:-1], -1)
 
 
 @numba.njit(cache=True)

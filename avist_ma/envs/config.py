@@ -85,7 +85,11 @@ class InspectorConfig:
     or ``velocity_change`` (a change of the goal's velocity, up to ``max_move / decision_seconds`` per decision,
     its speed at most ``max_move / decision_seconds``: the zero action coasts, and the delta-v an action costs
     grows with the action itself rather than with how it differs from the last one; the goal's velocity is
-    then observed)."""
+    then observed) or ``viewpoint`` (a whole route: the action scores the ``viewpoints`` candidate viewpoints the
+    agent observes; where it has none to fly to (none yet, reached, or mostly seen, the greedy planner's rule) it
+    takes the best-scored one no teammate holds, and its goal flies the route there the way the greedy planner
+    flies its own choice (``greedy``'s ``cruise`` and ``pass_radius``, braking under ``max_accel``). The action
+    counts only at those choices, which the observation flags)."""
     max_accel: float = float("inf")
     """Largest change of the goal's velocity per second, m/s^2: each decision's velocity moves from the last
     one toward the asked move by at most ``max_accel * decision_seconds``, so a team's delta-v is bounded
@@ -143,8 +147,8 @@ class InspectorConfig:
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{key}={value!r} is invalid; expected a positive number")
-        if self.action not in ("move", "velocity_change"):
-            raise ValueError(f"action={self.action!r} is invalid; expected move or velocity_change")
+        if self.action not in ("move", "velocity_change", "viewpoint"):
+            raise ValueError(f"action={self.action!r} is invalid; expected move, velocity_change or viewpoint")
         if not (self.max_accel > 0):  # inf allowed, NaN not
             raise ValueError(f"max_accel={self.max_accel!r} is invalid; expected a positive number (m/s^2) or inf")
         if not (self.max_lead > 0):

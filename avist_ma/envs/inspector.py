@@ -68,9 +68,9 @@ class InspectorEnv:
     """The thrust-level env the pilot flies."""
     decision_steps: int
     """Control steps per decision."""
-    action_size = 3
-    """A goal move (units of ``max_move``) or goal-velocity change (units of :attr:`velocity_step`) in the action
-    frame."""
+    action_size: int
+    """3: a goal move (units of ``max_move``) or goal-velocity change (units of :attr:`velocity_step`) in the
+    action frame; with ``action=viewpoint``, a score for each of the ``viewpoints`` candidates observed."""
     goal: np.ndarray
     """Each agent's goal at the end of the last decision [N, K, 3], m."""
     goal_velocity: np.ndarray
@@ -107,6 +107,9 @@ class InspectorEnv:
         self.decision_count = np.zeros(self.n_envs, dtype=np.int64)
         self.velocity_change = icfg.action == "velocity_change"
         """Actions change the goal's velocity (``env.inspector.action``), which the observation then holds."""
+        self.choosing_viewpoints = icfg.action == "viewpoint"
+        """Actions choose the viewpoint each goal flies the route to (``env.inspector.action``)."""
+        self.action_size = icfg.viewpoints if self.choosing_viewpoints else 3
         self.velocity_step = min(icfg.max_move / icfg.decision_seconds, icfg.max_accel * icfg.decision_seconds)
         """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move /
         decision_seconds``, or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the
@@ -133,6 +136,15 @@ class InspectorEnv:
         self.residual = icfg.residual == "greedy"
         """The policy's action corrects the greedy planner's (``env.inspector.residual``)."""
         self.base_action = np.zeros((self.n_envs, self.n_agents, 3))
+        self.router: GreedyPlanner | None = self._make_planner() if self.choosing_viewpoints else None
+        """With ``action=viewpoint``: flies each goal along the route to the viewpoint its agent chose (its
+        assignment holds the choices; it never chooses)."""
+        self.candidates = np.full((self.n_envs, self.n_agents, icfg.viewpoints), -1)
+        """With ``action=viewpoint``: the viewpoints each agent observes and scores [N, K, C] (-1: none), as of
+        the last observation."""
+        self.choosing = np.zeros((self.n_envs, self.n_agents), dtype=bool)
+        """With ``action=viewpoint``: the agents whose action chooses a viewpoint this decision, as of the last
+        observation."""
         self.observe()  # the first decision's action frame: a step may come before any reset
 
     def _candidate_viewpoints(self) -> Viewpoints:
@@ -212,6 +224,8 @@ class InspectorEnv:
         self.look[ids] = self.core.goals.surface_direction(self.goal[ids])
         self.decision_count[ids] = 0
         self.episode_limit[ids] = self.max_steps
+        if self.router is not None:
+            self.router.reset(ids)
         if hasattr(self.pilot, "reset"):
             self.pilot.reset()
         return self.observe()
@@ -241,12 +255,30 @@ class InspectorEnv:
 
     def shape_action(self, action: np.ndarray) -> np.ndarray:
         """The policy's actions [N, K, 3] checked, bounded by ``env.action_clip``, added to the base planner's (with
-        ``residual=greedy``) and clipped to [-1, 1]."""
-        raw = check_array("action", action, (self.n_envs, self.n_agents, 3))
+        ``residual=greedy``) and clipped to [-1, 1]; with ``action=viewpoint``, scores [N, K, C] that choose the
+        viewpoints the goals fly to (:meth:`choose_viewpoints`), turned into the move there."""
+        raw = check_array("action", action, (self.n_envs, self.n_agents, self.action_size))
+        if self.choosing_viewpoints:
+            self.choose_viewpoints(raw)
+            _, anchor = self.viewpoint_routes
+            return np.clip(self.action_from_move(self.router.steer(self.goal, anchor, self.router.target)), -1, 1)
         raw = np.clip(raw, -self.config.action_clip, self.config.action_clip)
         if self.residual:
             raw = self.base_action + self.config.inspector.residual_scale * raw
         return np.clip(raw, -1.0, 1.0)
+
+    def choose_viewpoints(self, scores: np.ndarray) -> None:
+        """The agents :attr:`choosing` take their best-scored candidate (``scores`` [N, K, C]) that no teammate
+        holds (in agent order where two choose at once; -1 where none is left)."""
+        rows, chosen = np.arange(self.n_envs), self.router.target.copy()
+        for j in np.flatnonzero(self.choosing.any(axis=0)):
+            cand = self.candidates[:, j]
+            mates = np.delete(chosen, j, axis=1)
+            free = (cand >= 0) & ~(cand[:, :, None] == mates[:, None, :]).any(-1)
+            slot = np.argmax(np.where(free, scores[:, j], -np.inf), axis=-1)
+            pick = np.where(free[rows, slot], cand[rows, slot], -1)
+            chosen[:, j] = np.where(self.choosing[:, j], pick, chosen[:, j])
+        self.router.assignment.choose(self.choosing, chosen, self.viewpoint_gain)
 
     def goal_move(self, action: np.ndarray) -> np.ndarray:
         """What actions in [-1, 1] ask of each goal [N, K, 3]: its move over the decision in the target frame, m
@@ -334,6 +366,11 @@ class InspectorEnv:
     def greedy_action(self) -> np.ndarray:
         """The greedy planner's action [N, K, 3] for the coming decision, in this env's action units (as of the
         last observation; envs at their first decision start its assignments afresh)."""
+        if self.choosing_viewpoints:
+            raise ValueError(
+                "the greedy planner's actions are goal moves; this env's actions choose viewpoints "
+                "(env.inspector.action=viewpoint): fly it with action=velocity_change or move"
+            )
         if self.planner is None:
             self.planner = self._make_planner()
         self.planner.reset(np.flatnonzero(self.decision_count == 0))
@@ -391,7 +428,18 @@ class InspectorEnv:
         n, k = self.n_envs, self.n_agents
         self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
         self.viewpoint_routes = self.viewpoints.routes_from(self.goal)
-        best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
+        if self.choosing_viewpoints:  # the candidates leave out what teammates fly to; a done viewpoint is nobody's
+            assignment = self.router.assignment
+            self.choosing = assignment.due(self.goal, self.viewpoint_gain) & self.active
+            held = np.where(self.choosing, -1, assignment.target)
+            exclude = np.zeros((n, k, len(self.viewpoints)), dtype=bool)
+            env, agent = np.nonzero(held >= 0)
+            exclude[env, :, held[env, agent]] = True  # everyone's held viewpoint, then each agent's own back
+            exclude[env, agent, held[env, agent]] = False
+            self.candidates = self.viewpoints.ranked(self.viewpoint_gain, icfg.viewpoints, self.viewpoint_routes, exclude)
+            best = self.viewpoints.describe(self.goal, self.candidates, self.viewpoint_gain, self.viewpoint_routes)
+        else:
+            best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
         self.action_frame = frame = viewpoint_frame(best[..., :3], core.clearance.surface_normal)
         best = best.reshape(n, k, -1, 5).copy()
         best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
@@ -410,6 +458,8 @@ class InspectorEnv:
         ]
         if self.config.fuel.limited:
             parts.append(core.fuel_observation())
+        if self.choosing_viewpoints:
+            parts.append(self.choosing[..., None].astype(float))
         if self.residual:  # what the greedy planner would do this decision (its assignment update is idempotent)
             self.base_action = self.greedy_action()
             parts.append(self.base_action)

@@ -60,6 +60,8 @@ def decision_layout(config) -> list[tuple[str, int]]:
     ]
     if config.fuel.limited:
         parts.append(("fuel", 2))
+    if icfg.action == "viewpoint":
+        parts.append(("choosing", 1))
     if icfg.residual == "greedy":
         parts.append(("base_action", 3))
     return parts
