@@ -46,9 +46,11 @@ def test_the_action_scores_the_observed_candidates_and_the_goal_flies_the_route_
     np.testing.assert_allclose(env.action_frame[..., 0], toward, atol=1e-9)
     scores = np.random.default_rng(0).normal(size=(2, 3, 4))
     picks = expected_picks(env.candidates, env.router.target, env.choosing, scores)
-    start, anchor = env.goal.copy(), env.viewpoint_routes[1].copy()
+    start, anchor, candidates = env.goal.copy(), env.viewpoint_routes[1].copy(), env.candidates.copy()
     env.step(scores)
     np.testing.assert_array_equal(env.router.target, picks)
+    slot = env.chosen_slot
+    assert (slot >= 0).all() and (np.take_along_axis(candidates, slot[..., None], -1)[..., 0] == picks).all()
     # from rest the goal moves straight at its route's next waypoint, max_move or the rest of the way
     waypoint = env.viewpoints.waypoints(start, anchor, picks)
     step = env.goal - start

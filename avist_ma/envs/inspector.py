@@ -2,7 +2,8 @@
 flies it.
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]; with ``residual=greedy``, added to the greedy
-planner's, :class:`~avist_ma.coverage.greedy.GreedyPlanner`) moves its goal by up to ``max_move`` m (or, with
+planner's, :class:`~avist_ma.coverage.greedy.GreedyPlanner`; with ``action=viewpoint``, a score per observed candidate
+viewpoint that chooses the route its goal flies, :meth:`InspectorEnv.choose_viewpoints`) moves its goal by up to ``max_move`` m (or, with
 ``action=velocity_change``, changes its goal's velocity by up to ``max_move / decision_seconds``, or
 ``max_accel * decision_seconds`` where that is less), in its viewpoint frame: x toward the best candidate viewpoint
 it observes (toward the nearest surface once no candidate has anything left to see), z as near the outward surface
@@ -145,6 +146,9 @@ class InspectorEnv:
         self.choosing = np.zeros((self.n_envs, self.n_agents), dtype=bool)
         """With ``action=viewpoint``: the agents whose action chooses a viewpoint this decision, as of the last
         observation."""
+        self.chosen_slot = np.full((self.n_envs, self.n_agents), -1)
+        """With ``action=viewpoint``: which of its candidates (0: the best per metre) each agent chose at the last
+        decision (-1: it did not choose, or none was left)."""
         self.observe()  # the first decision's action frame: a step may come before any reset
 
     def _candidate_viewpoints(self) -> Viewpoints:
@@ -271,6 +275,7 @@ class InspectorEnv:
         """The agents :attr:`choosing` take their best-scored candidate (``scores`` [N, K, C]) that no teammate
         holds (in agent order where two choose at once; -1 where none is left)."""
         rows, chosen = np.arange(self.n_envs), self.router.target.copy()
+        self.chosen_slot = np.full((self.n_envs, self.n_agents), -1)
         for j in np.flatnonzero(self.choosing.any(axis=0)):
             cand = self.candidates[:, j]
             mates = np.delete(chosen, j, axis=1)
@@ -278,6 +283,7 @@ class InspectorEnv:
             slot = np.argmax(np.where(free, scores[:, j], -np.inf), axis=-1)
             pick = np.where(free[rows, slot], cand[rows, slot], -1)
             chosen[:, j] = np.where(self.choosing[:, j], pick, chosen[:, j])
+            self.chosen_slot[:, j] = np.where(self.choosing[:, j] & (pick >= 0), slot, -1)
         self.router.assignment.choose(self.choosing, chosen, self.viewpoint_gain)
 
     def goal_move(self, action: np.ndarray) -> np.ndarray:
