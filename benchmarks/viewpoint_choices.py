@@ -1,13 +1,14 @@
 """What a learned viewpoint chooser adds: its choices against fixed rules over the same candidates.
 
     python benchmarks/viewpoint_choices.py --checkpoints runs/learn_inspect_viewpoint/ppo_seed*/checkpoint.pt
-                                           [--target gateway] [--budget 10] [--episodes 10]
+                                           [--target gateway] [--budget 10] [--episodes 10] [--set KEY=VALUE ...]
 
 Flies ``experiment=inspector_viewpoints`` (the action scores the observed candidate viewpoints; the route to the
 chosen one is flown for the agent) on ``--target`` at ``--budget`` m/s per craft: each checkpoint, then two rules over
 the same candidates, always the first (the most unseen area per metre of flight, the plain next-best-view choice)
 and a uniformly random one. Prints per flyer the median (min) reachable coverage at 600 s, collisions, delta-v per
-craft and how often each candidate slot was chosen. The last line is one JSON object.
+craft and how often each candidate slot was chosen. ``--set`` passes config overrides (those the checkpoints were
+trained with). The last line is one JSON object.
 """
 
 from __future__ import annotations
@@ -67,11 +68,12 @@ def main() -> None:
     parser.add_argument("--target", default="gateway")
     parser.add_argument("--budget", type=float, default=10.0)
     parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--set", nargs="*", default=[], help="config overrides, KEY=VALUE")
     args = parser.parse_args()
-    env_cfg, _ = composed(["experiment=inspector_viewpoints", f"target={args.target}"])
+    env_cfg, _ = composed(["experiment=inspector_viewpoints", f"target={args.target}", *args.set])
     flyers = {Path(c).parent.name: load_checkpoint_policy(c) for c in args.checkpoints}
     flyers.update({"first candidate": first_candidate, "random candidate": RandomPolicy(0)})
-    summary = {"target": args.target, "budget": args.budget, "episodes": args.episodes}
+    summary = {"target": args.target, "budget": args.budget, "episodes": args.episodes, "overrides": args.set}
     for name, policy in flyers.items():
         r = fly_choices(env_cfg, policy, args.episodes, args.budget)
         share = r["slots"] / max(r["slots"].sum(), 1)

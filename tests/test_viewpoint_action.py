@@ -127,3 +127,17 @@ def test_the_viewpoint_action_in_the_pettingzoo_adapter_and_its_errors():
     with pytest.raises(ValueError, match="this env's actions choose viewpoints"):
         GreedyPolicy()(env, env.observe())
     env.close()
+
+
+def test_experiment_inspector_viewpoints_is_the_benchmarked_configuration():
+    """``experiment=inspector_viewpoints`` composes to exactly ``experiment=inspector`` with the ``--set`` list that
+    docs/results.md benchmarks, agent block included; the main job flies it."""
+    from avist_ma.envs.config_io import env_config_from_dict
+    from avist_ma.envs.factory import load_config
+
+    chosen = load_config(["experiment=inspector_viewpoints"])
+    listed = load_config(["experiment=inspector", "env.inspector.action=viewpoint", "env.inspector.greedy.cruise=0.4"])
+    assert env_config_from_dict(chosen["env"]) == env_config_from_dict(listed["env"])
+    assert chosen["agent"] == listed["agent"]
+    main_job = env_config_from_dict(load_config(["experiment=quickstart"])["env"])
+    assert main_job == replace(env_config_from_dict(chosen["env"]), target_mix=())
