@@ -137,10 +137,15 @@ class InspectorEnv:
         self.residual = icfg.residual == "greedy"
         """The policy's action corrects the greedy planner's (``env.inspector.residual``)."""
         self.base_action = np.zeros((self.n_envs, self.n_agents, 3))
+        self._init_choices()
+        self.observe()  # the first decision's action frame: a step may come before any reset
+
+    def _init_choices(self) -> None:
+        """The state of ``action=viewpoint``'s choices (unused without it)."""
         self.router: GreedyPlanner | None = self._make_planner() if self.choosing_viewpoints else None
         """With ``action=viewpoint``: flies each goal along the route to the viewpoint its agent chose (its
         assignment holds the choices; it never chooses)."""
-        self.candidates = np.full((self.n_envs, self.n_agents, icfg.viewpoints), -1)
+        self.candidates = np.full((self.n_envs, self.n_agents, self.config.inspector.viewpoints), -1)
         """With ``action=viewpoint``: the viewpoints each agent observes and scores [N, K, C] (-1: none), as of
         the last observation."""
         self.choosing = np.zeros((self.n_envs, self.n_agents), dtype=bool)
@@ -149,7 +154,6 @@ class InspectorEnv:
         self.chosen_slot = np.full((self.n_envs, self.n_agents), -1)
         """With ``action=viewpoint``: which of its candidates (0: the best per metre) each agent chose at the last
         decision (-1: it did not choose, or none was left)."""
-        self.observe()  # the first decision's action frame: a step may come before any reset
 
     def _candidate_viewpoints(self) -> Viewpoints:
         """``candidate_viewpoints`` points off faces drawn area-weighted (seed 0), each with its camera looking at the
