@@ -10,7 +10,7 @@ from avist_ma.assets.spacecraft import get_morphology
 from avist_ma.envs import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict
 from avist_ma.envs.factory import build_core
-from avist_ma.sim.fuel import FUEL_SCALE, FuelConfig
+from avist_ma.sim.fuel import FUEL_SCALE, FuelConfig, ration
 
 TRACK = EnvConfig(task="track", n_agents=1, morphologies=("3U",), episode_seconds=60.0, auto_reset=False)
 
@@ -52,6 +52,15 @@ def test_an_unlimited_budget_leaves_the_commands_alone():
         act = rng.uniform(-1, 1, (1, 1, 8))
         a.step(act), b.step(act)
     np.testing.assert_array_equal(a.world.position, b.world.position)  # the same physics, bit for bit
+
+
+def test_rationing_below_nothing_left_gives_zero_thrust_never_nan():
+    """Over a negative allowance (a craft below its reserve) every command, the zero one too, becomes zero thrust."""
+    env = build_core(TRACK, n_envs=1, seed=3)
+    with np.errstate(all="raise"):
+        for command in (np.zeros((1, 1, 8)), np.ones((1, 1, 8))):
+            out = ration(command, env.world, np.array([[-1.0]]))
+            np.testing.assert_array_equal(env.world.thrust_fraction_from_command(out), 0.0)
 
 
 def test_a_dry_craft_brakes_to_a_hold_on_its_reserve():

@@ -73,6 +73,7 @@ def ration(command: np.ndarray, world, available: np.ndarray) -> np.ndarray:
     over = cost > available
     if not over.any():
         return command
-    scale = np.where(over, np.maximum(available, 0.0) / np.where(over, cost, 1.0), 1.0)[..., None]
+    spend = np.where(over & (cost > 0), cost, 1.0)  # a zero command over a negative allowance: scaled to zero
+    scale = np.where(over, np.maximum(available, 0.0) / spend, 1.0)[..., None]
     u = u * scale
     return np.where(over[..., None], 2.0 * u - 1.0 if world.config.thrust_map == "affine" else u, command)
