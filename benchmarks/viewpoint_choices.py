@@ -40,7 +40,9 @@ def fly_choices(env_cfg, policy, episodes: int, budget: float, seed: int = 1000)
     the count of choices per candidate slot."""
     from dataclasses import replace
 
-    cfg = replace(env_cfg, auto_reset=False, target_mix=(), fuel=replace(env_cfg.fuel, budget=budget, budget_range=None))
+    cfg = replace(
+        env_cfg, auto_reset=False, target_mix=(), fuel=replace(env_cfg.fuel, budget=budget, budget_range=None)
+    )
     env = build_core(cfg, n_envs=episodes, seed=seed)
     obs = env.reset()
     slots = np.zeros(env.action_size, dtype=np.int64)

@@ -2,18 +2,18 @@
 flies it.
 
 Every ``decision_seconds`` each agent's action (3 values in [-1, 1]; with ``residual=greedy``, added to the greedy
-planner's, :class:`~avist_ma.coverage.greedy.GreedyPlanner`; with ``action=viewpoint``, a score per observed candidate
-viewpoint that chooses the route its goal flies, :meth:`InspectorEnv.choose_viewpoints`) moves its goal by up to ``max_move`` m (or, with
+planner's, :class:`~avist_ma.coverage.greedy.GreedyPlanner`) moves its goal by up to ``max_move`` m (or, with
 ``action=velocity_change``, changes its goal's velocity by up to ``max_move / decision_seconds``, or
 ``max_accel * decision_seconds`` where that is less), in its viewpoint frame: x toward the best candidate viewpoint
 it observes (toward the nearest surface once no candidate has anything left to see), z as near the outward surface
 normal as allowed. The frame depends on nothing the target's orientation changes, so a policy carries over to other
 targets. The goal is kept outside the standoff (+ ``clearance``), within ``max_range`` of the target's bounding box
 and ``max_lead`` of its craft and apart from its teammates' goals (:meth:`InspectorEnv.keep_apart`); its velocity
-changes by at most ``max_accel`` per second, and its attitude points the camera at the nearest surface. Over the
-decision the goal ramps from where it was to where it is going and the camera turns from its old look direction to
-the new one (a steady velocity and turn the pilot can follow) while the pilot (:mod:`avist_ma.pilots`) flies it at
-the control rate.
+changes by at most ``max_accel`` per second, and its attitude points the camera at the nearest surface. With
+``action=viewpoint`` the action is instead a score per observed candidate viewpoint, which chooses the route its goal
+flies (:meth:`InspectorEnv.choose_viewpoints`). Over the decision the goal ramps from where it was to where it is
+going and the camera turns from its old look direction to the new one (a steady velocity and turn the pilot can
+follow) while the pilot (:mod:`avist_ma.pilots`) flies it at the control rate.
 
 What an agent observes, all relative to itself (its action frame, the surface distance beyond the standoff, each
 viewpoint's unseen share of its own view), so that nothing depends on the target's origin, axes or size: its
@@ -446,7 +446,9 @@ class InspectorEnv:
             env, agent = np.nonzero(held >= 0)
             exclude[env, :, held[env, agent]] = True  # everyone's held viewpoint, then each agent's own back
             exclude[env, agent, held[env, agent]] = False
-            self.candidates = self.viewpoints.ranked(self.viewpoint_gain, icfg.viewpoints, self.viewpoint_routes, exclude)
+            self.candidates = self.viewpoints.ranked(
+                self.viewpoint_gain, icfg.viewpoints, self.viewpoint_routes, exclude
+            )
             best = self.viewpoints.describe(self.goal, self.candidates, self.viewpoint_gain, self.viewpoint_routes)
         else:
             best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
