@@ -52,7 +52,7 @@ def fly_choices(env_cfg, policy, episodes: int, budget: float, seed: int = 1000)
         res = env.step(np.asarray(act, dtype=np.float64))
         obs = res.observation
         collisions += int(res.terminated.sum())
-        chosen = env.chosen_slot[env.chosen_slot >= 0]
+        chosen = env.choice.chosen_slot[env.choice.chosen_slot >= 0]
         slots += np.bincount(chosen, minlength=env.action_size)
     out = {
         "coverage": env.coverage.coverage_reachable().copy(),

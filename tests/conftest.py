@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-# One cache of distance fields and reachable masks for the whole test session, never the
+# One cache of distance fields and reachable masks for the whole pytest run, never the
 # user's: the Gateway's field is built once (~15 s) and shared by every test that needs it.
 os.environ["AVIST_MA_CACHE"] = tempfile.mkdtemp(prefix="avist_ma_test_cache_")
 

@@ -38,18 +38,18 @@ def test_the_action_scores_the_observed_candidates_and_the_goal_flies_the_route_
     env = InspectorEnv(CHOICE, n_envs=2, seed=3)
     obs = env.reset()
     assert env.action_size == CHOICE.inspector.viewpoints == 4
-    assert env.layout[-1] == ("choosing", 1) and env.choosing.all()  # nobody holds a viewpoint at the start
+    assert env.layout[-1] == ("choosing", 1) and env.choice.choosing.all()  # nobody holds a viewpoint at the start
     np.testing.assert_array_equal(obs[..., -1], 1.0)
     # the candidates are the ones observed: the first candidate's route is the action frame's x axis
-    first = env.viewpoints.waypoints(env.goal, env.viewpoint_routes[1], np.maximum(env.candidates[..., 0], 0))
+    first = env.viewpoints.waypoints(env.goal, env.viewpoint_routes[1], np.maximum(env.choice.candidates[..., 0], 0))
     toward = (first - env.goal) / np.linalg.norm(first - env.goal, axis=-1, keepdims=True)
     np.testing.assert_allclose(env.action_frame[..., 0], toward, atol=1e-9)
     scores = np.random.default_rng(0).normal(size=(2, 3, 4))
-    picks = expected_picks(env.candidates, env.router.target, env.choosing, scores)
-    start, anchor, candidates = env.goal.copy(), env.viewpoint_routes[1].copy(), env.candidates.copy()
+    picks = expected_picks(env.choice.candidates, env.choice.target, env.choice.choosing, scores)
+    start, anchor, candidates = env.goal.copy(), env.viewpoint_routes[1].copy(), env.choice.candidates.copy()
     env.step(scores)
-    np.testing.assert_array_equal(env.router.target, picks)
-    slot = env.chosen_slot
+    np.testing.assert_array_equal(env.choice.target, picks)
+    slot = env.choice.chosen_slot
     assert (slot >= 0).all() and (np.take_along_axis(candidates, slot[..., None], -1)[..., 0] == picks).all()
     # from rest the goal moves straight at its route's next waypoint, max_move or the rest of the way
     waypoint = env.viewpoints.waypoints(start, anchor, picks)
@@ -72,24 +72,28 @@ def test_actions_count_only_where_an_agent_chooses_and_teammates_never_share_a_v
     rng = np.random.default_rng(1)
     ignored = choices = 0
     for _ in range(a.max_steps):
-        np.testing.assert_array_equal(a.choosing, b.choosing)
+        np.testing.assert_array_equal(a.choice.choosing, b.choice.choosing)
         for e in range(2):
-            held = a.router.target[e][~a.choosing[e]]
+            held = a.choice.target[e][~a.choice.choosing[e]]
             held = held[held >= 0]
             assert len(set(held.tolist())) == len(held)
             for j in range(3):
-                mates = {int(v) for i, v in enumerate(a.router.target[e]) if i != j and v >= 0 and not a.choosing[e, i]}
-                assert not mates & set(a.candidates[e, j].tolist())
+                mates = {
+                    int(v)
+                    for i, v in enumerate(a.choice.target[e])
+                    if i != j and v >= 0 and not a.choice.choosing[e, i]
+                }
+                assert not mates & set(a.choice.candidates[e, j].tolist())
         scores = rng.normal(size=(2, 3, 4))
-        if a.choosing.any():
-            choices += int(a.choosing.sum())
+        if a.choice.choosing.any():
+            choices += int(a.choice.choosing.sum())
             a.step(scores), b.step(scores)
         else:
             ignored += 1
             a.step(scores), b.step(rng.normal(size=(2, 3, 4)))
         np.testing.assert_array_equal(a.world.position, b.world.position)
         for e in range(2):
-            row = a.router.target[e][a.router.target[e] >= 0]
+            row = a.choice.target[e][a.choice.target[e] >= 0]
             assert len(set(row.tolist())) == len(row)
     assert ignored > 10 and choices > 6  # both kinds of decision happened
     np.testing.assert_array_equal(a.coverage.seen, b.coverage.seen)

@@ -11,9 +11,9 @@ targets. The goal is kept outside the standoff (+ ``clearance``), within ``max_r
 and ``max_lead`` of its craft and apart from its teammates' goals (:meth:`InspectorEnv.keep_apart`); its velocity
 changes by at most ``max_accel`` per second, and its attitude points the camera at the nearest surface. With
 ``action=viewpoint`` the action is instead a score per observed candidate viewpoint, which chooses the route its goal
-flies (:meth:`InspectorEnv.choose_viewpoints`). Over the decision the goal ramps from where it was to where it is
-going and the camera turns from its old look direction to the new one (a steady velocity and turn the pilot can
-follow) while the pilot (:mod:`avist_ma.pilots`) flies it at the control rate.
+flies (:class:`~avist_ma.coverage.choice.ViewpointChoice`). Over the decision the goal ramps from where it was to
+where it is going and the camera turns from its old look direction to the new one (a steady velocity and turn the
+pilot can follow) while the pilot (:mod:`avist_ma.pilots`) flies it at the control rate.
 
 What an agent observes, all relative to itself (its action frame, the surface distance beyond the standoff, each
 viewpoint's unseen share of its own view), so that nothing depends on the target's origin, axes or size: its
@@ -35,6 +35,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from avist_ma.coverage.choice import ViewpointChoice
 from avist_ma.coverage.greedy import GreedyPlanner
 from avist_ma.coverage.viewpoints import Viewpoints
 from avist_ma.envs import observations
@@ -137,23 +138,13 @@ class InspectorEnv:
         self.residual = icfg.residual == "greedy"
         """The policy's action corrects the greedy planner's (``env.inspector.residual``)."""
         self.base_action = np.zeros((self.n_envs, self.n_agents, 3))
-        self._init_choices()
+        self.choice = (
+            ViewpointChoice(self._make_planner(), self.n_envs, self.n_agents, icfg.viewpoints)
+            if self.choosing_viewpoints
+            else None
+        )
+        """With ``action=viewpoint``: who chooses, the candidates offered, the choices and their routes."""
         self.observe()  # the first decision's action frame: a step may come before any reset
-
-    def _init_choices(self) -> None:
-        """The state of ``action=viewpoint``'s choices (unused without it)."""
-        self.router: GreedyPlanner | None = self._make_planner() if self.choosing_viewpoints else None
-        """With ``action=viewpoint``: flies each goal along the route to the viewpoint its agent chose (its
-        assignment holds the choices; it never chooses)."""
-        self.candidates = np.full((self.n_envs, self.n_agents, self.config.inspector.viewpoints), -1)
-        """With ``action=viewpoint``: the viewpoints each agent observes and scores [N, K, C] (-1: none), as of
-        the last observation."""
-        self.choosing = np.zeros((self.n_envs, self.n_agents), dtype=bool)
-        """With ``action=viewpoint``: the agents whose action chooses a viewpoint this decision, as of the last
-        observation."""
-        self.chosen_slot = np.full((self.n_envs, self.n_agents), -1)
-        """With ``action=viewpoint``: which of its candidates (0: the best per metre) each agent chose at the last
-        decision (-1: it did not choose, or none was left)."""
 
     def _candidate_viewpoints(self) -> Viewpoints:
         """``candidate_viewpoints`` points off faces drawn area-weighted (seed 0), each with its camera looking at the
@@ -232,8 +223,8 @@ class InspectorEnv:
         self.look[ids] = self.core.goals.surface_direction(self.goal[ids])
         self.decision_count[ids] = 0
         self.episode_limit[ids] = self.max_steps
-        if self.router is not None:
-            self.router.reset(ids)
+        if self.choice is not None:
+            self.choice.reset(ids)
         if hasattr(self.pilot, "reset"):
             self.pilot.reset()
         return self.observe()
@@ -264,31 +255,16 @@ class InspectorEnv:
     def shape_action(self, action: np.ndarray) -> np.ndarray:
         """The policy's actions [N, K, 3] checked, bounded by ``env.action_clip``, added to the base planner's (with
         ``residual=greedy``) and clipped to [-1, 1]; with ``action=viewpoint``, scores [N, K, C] that choose the
-        viewpoints the goals fly to (:meth:`choose_viewpoints`), turned into the move there."""
+        viewpoints the goals fly to (:class:`~avist_ma.coverage.choice.ViewpointChoice`), turned into the move
+        there."""
         raw = check_array("action", action, (self.n_envs, self.n_agents, self.action_size))
-        if self.choosing_viewpoints:
-            self.choose_viewpoints(raw)
-            _, anchor = self.viewpoint_routes
-            return np.clip(self.action_from_move(self.router.steer(self.goal, anchor, self.router.target)), -1, 1)
+        if self.choice is not None:  # the scores choose where due; the goal flies the route to each choice
+            self.choice.choose(raw, self.viewpoint_gain)
+            return np.clip(self.action_from_move(self.choice.move(self.goal, self.viewpoint_routes[1])), -1, 1)
         raw = np.clip(raw, -self.config.action_clip, self.config.action_clip)
         if self.residual:
             raw = self.base_action + self.config.inspector.residual_scale * raw
         return np.clip(raw, -1.0, 1.0)
-
-    def choose_viewpoints(self, scores: np.ndarray) -> None:
-        """The agents :attr:`choosing` take their best-scored candidate (``scores`` [N, K, C]) that no teammate
-        holds (in agent order where two choose at once; -1 where none is left)."""
-        rows, chosen = np.arange(self.n_envs), self.router.target.copy()
-        self.chosen_slot = np.full((self.n_envs, self.n_agents), -1)
-        for j in np.flatnonzero(self.choosing.any(axis=0)):
-            cand = self.candidates[:, j]
-            mates = np.delete(chosen, j, axis=1)
-            free = (cand >= 0) & ~(cand[:, :, None] == mates[:, None, :]).any(-1)
-            slot = np.argmax(np.where(free, scores[:, j], -np.inf), axis=-1)
-            pick = np.where(free[rows, slot], cand[rows, slot], -1)
-            chosen[:, j] = np.where(self.choosing[:, j], pick, chosen[:, j])
-            self.chosen_slot[:, j] = np.where(self.choosing[:, j] & (pick >= 0), slot, -1)
-        self.router.assignment.choose(self.choosing, chosen, self.viewpoint_gain)
 
     def goal_move(self, action: np.ndarray) -> np.ndarray:
         """What actions in [-1, 1] ask of each goal [N, K, 3]: its move over the decision in the target frame, m
@@ -438,18 +414,9 @@ class InspectorEnv:
         n, k = self.n_envs, self.n_agents
         self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
         self.viewpoint_routes = self.viewpoints.routes_from(self.goal)
-        if self.choosing_viewpoints:  # the candidates leave out what teammates fly to; a done viewpoint is nobody's
-            assignment = self.router.assignment
-            self.choosing = assignment.due(self.goal, self.viewpoint_gain) & self.active
-            held = np.where(self.choosing, -1, assignment.target)
-            exclude = np.zeros((n, k, len(self.viewpoints)), dtype=bool)
-            env, agent = np.nonzero(held >= 0)
-            exclude[env, :, held[env, agent]] = True  # everyone's held viewpoint, then each agent's own back
-            exclude[env, agent, held[env, agent]] = False
-            self.candidates = self.viewpoints.ranked(
-                self.viewpoint_gain, icfg.viewpoints, self.viewpoint_routes, exclude
-            )
-            best = self.viewpoints.describe(self.goal, self.candidates, self.viewpoint_gain, self.viewpoint_routes)
+        if self.choice is not None:  # the candidates leave out what teammates fly to
+            offered = self.choice.offer(self.goal, self.viewpoint_gain, self.viewpoint_routes, self.active)
+            best = self.viewpoints.describe(self.goal, offered, self.viewpoint_gain, self.viewpoint_routes)
         else:
             best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
         self.action_frame = frame = viewpoint_frame(best[..., :3], core.clearance.surface_normal)
@@ -470,8 +437,8 @@ class InspectorEnv:
         ]
         if self.config.fuel.limited:
             parts.append(core.fuel_observation())
-        if self.choosing_viewpoints:
-            parts.append(self.choosing[..., None].astype(float))
+        if self.choice is not None:
+            parts.append(self.choice.choosing[..., None].astype(float))
         if self.residual:  # what the greedy planner would do this decision (its assignment update is idempotent)
             self.base_action = self.greedy_action()
             parts.append(self.base_action)

@@ -1,0 +1,78 @@
+"""Viewpoints chosen by a policy (``env.inspector.action=viewpoint``): which candidates each agent is offered, which
+one its scores pick, and the route its goal then flies.
+
+The greedy planner (:mod:`avist_ma.coverage.greedy`) chooses and flies; here a policy chooses and the planner's
+steering flies: its assignment holds the policy's choices, and an agent chooses again only where that viewpoint is
+done (:meth:`~avist_ma.coverage.assignment.ViewpointAssignment.due`: none held, reached, or mostly seen).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from avist_ma.coverage.greedy import GreedyPlanner
+
+
+class ViewpointChoice:
+    """Chosen viewpoints for N envs x K agents, ``count`` candidates each, flown by ``router``'s steering."""
+
+    router: GreedyPlanner
+    """Flies each goal along the route to the viewpoint its agent chose (its assignment holds the choices; it never
+    chooses)."""
+    candidates: np.ndarray
+    """The viewpoints each agent is offered and scores [N, K, C] (-1: none), as of the last :meth:`offer`."""
+    choosing: np.ndarray
+    """The agents whose scores choose a viewpoint this decision [N, K], as of the last :meth:`offer`."""
+    chosen_slot: np.ndarray
+    """Which of its candidates (0: the best per metre) each agent chose at the last :meth:`choose` [N, K] (-1: it did
+    not choose, or none was left)."""
+
+    def __init__(self, router: GreedyPlanner, n_envs: int, n_agents: int, count: int) -> None:
+        self.router = router
+        self.candidates = np.full((n_envs, n_agents, count), -1)
+        self.choosing = np.zeros((n_envs, n_agents), dtype=bool)
+        self.chosen_slot = np.full((n_envs, n_agents), -1)
+
+    @property
+    def target(self) -> np.ndarray:
+        """Each agent's chosen viewpoint [N, K] (-1: none)."""
+        return self.router.target
+
+    def reset(self, env_ids) -> None:
+        self.router.reset(env_ids)
+
+    def offer(self, goal, gain, routes, active) -> np.ndarray:
+        """Who chooses this decision and what they are offered: the ``count`` best viewpoints per metre of flight
+        from ``goal`` [N, K, 3] (``gain`` [N, V] m^2, ``routes`` from :meth:`Viewpoints.routes_from`), leaving out
+        those teammates hold (a done viewpoint is nobody's); frozen agents (``active`` False) never choose.
+        Returns :attr:`candidates`."""
+        assignment = self.router.assignment
+        self.choosing = assignment.due(goal, gain) & active
+        held = np.where(self.choosing, -1, assignment.target)
+        exclude = np.zeros(held.shape + (len(self.router.viewpoints),), dtype=bool)
+        env, agent = np.nonzero(held >= 0)
+        exclude[env, :, held[env, agent]] = True  # everyone's held viewpoint, then each agent's own back
+        exclude[env, agent, held[env, agent]] = False
+        count = self.candidates.shape[-1]
+        self.candidates = self.router.viewpoints.ranked(gain, count, routes, exclude)
+        return self.candidates
+
+    def choose(self, scores: np.ndarray, gain: np.ndarray) -> None:
+        """The agents :attr:`choosing` take their best-scored candidate (``scores`` [N, K, C]) that no teammate
+        holds (in agent order where two choose at once; -1 where none is left)."""
+        n, k = self.choosing.shape
+        rows, chosen = np.arange(n), self.router.target.copy()
+        self.chosen_slot = np.full((n, k), -1)
+        for j in np.flatnonzero(self.choosing.any(axis=0)):  # over agents, never over envs
+            cand = self.candidates[:, j]
+            mates = np.delete(chosen, j, axis=1)
+            free = (cand >= 0) & ~(cand[:, :, None] == mates[:, None, :]).any(-1)
+            slot = np.argmax(np.where(free, scores[:, j], -np.inf), axis=-1)
+            pick = np.where(free[rows, slot], cand[rows, slot], -1)
+            chosen[:, j] = np.where(self.choosing[:, j], pick, chosen[:, j])
+            self.chosen_slot[:, j] = np.where(self.choosing[:, j] & (pick >= 0), slot, -1)
+        self.router.assignment.choose(self.choosing, chosen, gain)
+
+    def move(self, goal: np.ndarray, anchor: np.ndarray) -> np.ndarray:
+        """The goal moves [N, K, 3] toward the chosen viewpoints (target frame, units of ``max_move``)."""
+        return self.router.steer(goal, anchor, self.router.target)
