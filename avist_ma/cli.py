@@ -3,7 +3,9 @@
     avist-ma train [agent=ppo|dreamer|td3 (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR]
     [resume=CKPT] [eval=false]
     avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N]
-    [video=true] [overrides]
+    [video=true] [record=true] [overrides]
+    avist-ma view  [policy=... | checkpoint=CKPT] [port=8765] [speed=1] [overrides]   (live, Foxglove WebSocket)
+    avist-ma bag BAG [--out FILE.png] [--time S]                  (a recorded ROS 2 bag: topics, and its scene)
     avist-ma render --target gateway|iss|venus_express|MESH_FILE --out FILE.png
     avist-ma scenario run FILE... [--record] [--out DIR] [--batch N] [--threads N]
     avist-ma scenario list
@@ -163,11 +165,12 @@ def _learner_for(agent: dict, own: dict, budgets: set[str]):
     return learner, agent
 
 
-def cmd_eval(args: list[str]) -> int:
-    own, overrides = split_args(
-        args,
-        {"policy": str, "checkpoint": str, "pattern": str, "out": str, "envs": int, "video": bool, "seconds": float},
-    )
+POLICY_KEYS = {"policy": str, "checkpoint": str, "pattern": str, "seconds": float}
+RECORD_KEYS = {"record.rate": float, "record.coverage_period": float}
+
+
+def _policy_and_config(own: dict, overrides: list[str]) -> tuple[str, dict, object]:
+    """The policy spec and the composed config of eval and view: a checkpoint brings its own env config."""
     if "checkpoint" in own and "policy" in own:
         raise UsageError("give policy= or checkpoint=, not both")
     spec = own.get("checkpoint") or own.get("policy", "controller")
@@ -184,10 +187,26 @@ def cmd_eval(args: list[str]) -> int:
             raise UsageError(str(exc)) from None
         overrides = [_as_override(k, v) for k, v in _flatten(saved, "env")] + overrides
     cfg, env_cfg = compose(overrides)
+    return spec, cfg, env_cfg
+
+
+def _record_options(own: dict) -> dict:
+    return {key.removeprefix("record."): own[key] for key in RECORD_KEYS if key in own}
+
+
+def cmd_eval(args: list[str]) -> int:
+    own, overrides = split_args(
+        args, {**POLICY_KEYS, "out": str, "envs": int, "video": bool, "record": str, **RECORD_KEYS}
+    )
+    spec, cfg, env_cfg = _policy_and_config(own, overrides)
     out = Path(
         own.get("out")
         or f"reports/{Path(spec).stem}_{env_cfg.task}_{env_cfg.resolved_goal}_{time.strftime('%Y%m%d_%H%M%S')}"
     )
+    record = own.get("record", "false")
+    record = {"false": None, "0": None, "true": out / "bag", "1": out / "bag"}.get(record.lower(), record)
+    if record is None and _record_options(own):
+        raise UsageError("record.rate and record.coverage_period need record=true (or record=BAG_DIR)")
     return _evaluate(
         spec,
         env_cfg,
@@ -196,7 +215,61 @@ def cmd_eval(args: list[str]) -> int:
         seed=int(cfg.get("seed", 0)),
         video=own.get("video", False),
         controller=cfg["agent"] if cfg["agent"].get("name") == "controller" else None,
+        record=record,
+        record_options=_record_options(own),
     )
+
+
+def cmd_view(args: list[str]) -> int:
+    own, overrides = split_args(
+        args,
+        {**POLICY_KEYS, "host": str, "port": int, "speed": float, "episodes": int, "ros": bool, **RECORD_KEYS},
+    )
+    spec, cfg, env_cfg = _policy_and_config(own, overrides)
+    from dataclasses import replace
+
+    from avist_ma.envs.factory import build_core
+    from avist_ma.eval import make_policy
+    from avist_ma.ros.live import serve
+
+    seed = int(cfg.get("seed", 0))
+    try:
+        policy = make_policy(
+            str(spec), seed=seed, controller=cfg["agent"] if cfg["agent"].get("name") == "controller" else None
+        )
+    except (FileNotFoundError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    coverage = replace(env_cfg.coverage, count_views=True)
+    env = build_core(replace(env_cfg, auto_reset=False, target_mix=(), coverage=coverage), n_envs=1, seed=seed)
+    host = own.get("host", "127.0.0.1")
+
+    def ready(port: int) -> None:
+        print(
+            f"avist-ma view: {spec} on {env_cfg.task} ({env_cfg.resolved_target or 'free space'}); Foxglove: open "
+            f"connection, Foxglove WebSocket, ws://{host}:{port} (Ctrl-C stops)",
+            flush=True,
+        )
+
+    try:
+        flown = serve(
+            env,
+            policy,
+            host=host,
+            port=own.get("port", 8765),
+            speed=own.get("speed", 1.0),
+            episodes=own.get("episodes", 0),
+            ros=own.get("ros", False),
+            on_ready=ready,
+            **_record_options(own),
+        )
+    except (RuntimeError, ValueError) as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        env.close()
+    print(f"avist-ma view: {flown} episode(s) served", flush=True)
+    return 0
 
 
 def _flatten(d: dict, prefix: str):
@@ -212,7 +285,15 @@ def _as_override(key: str, value) -> str:
 
 
 def _evaluate(
-    spec, env_cfg, out: Path, n_envs: int = 1, seed: int = 0, video: bool = False, controller: dict | None = None
+    spec,
+    env_cfg,
+    out: Path,
+    n_envs: int = 1,
+    seed: int = 0,
+    video: bool = False,
+    controller: dict | None = None,
+    record: Path | str | None = None,
+    record_options: dict | None = None,
 ) -> int:
     from avist_ma.eval import evaluate, make_policy
 
@@ -220,8 +301,25 @@ def _evaluate(
         policy = make_policy(str(spec), seed=seed, controller=controller)
     except (FileNotFoundError, ValueError) as exc:
         raise UsageError(str(exc)) from None
+    fly, extra = None, {"policy": str(spec)}
+    if record is not None:  # a bad or existing bag path fails before anything flies
+        from avist_ma.ros import check_bag_path, record_rollout
+
+        try:
+            check_bag_path(record)
+        except (FileExistsError, PermissionError) as exc:
+            raise UsageError(str(exc)) from None
+        fly = lambda env, policy: record_rollout(env, policy, record, reset=False, **(record_options or {}))
+        extra["bag"] = str(record)
     t0 = time.perf_counter()
-    m = evaluate(env_cfg, policy, out, n_envs=n_envs, seed=seed, video=video, extra={"policy": str(spec)})
+    m = evaluate(env_cfg, policy, out, n_envs=n_envs, seed=seed, video=video, extra=extra, fly=fly)
+    took = f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})"
+    print(_eval_summary(spec, m) + took, flush=True)
+    return 0
+
+
+def _eval_summary(spec, m: dict) -> str:
+    """The one line eval prints of a report's metrics."""
     line = (
         f"eval {spec} on {m['task']}/{m['goal']} ({m['target'] or 'free space'}), {m['seconds']:.0f} s: "
         f"position error {m['position_error_mean_m']['mean']:.3f} m (settled "
@@ -249,7 +347,21 @@ def _evaluate(
             f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions "
             f"{m['baseline']['collisions']}, delta-v {m['baseline']['delta_v_m_s']:.1f} m/s per craft"
         )
-    print(line + f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})", flush=True)
+    if "bag" in m:
+        line += f"; ROS 2 bag: {m['bag']} (ros2 bag play, or open its .mcap in Foxglove)"
+    return line
+
+
+def cmd_bag(args) -> int:
+    from avist_ma.ros.bag_view import draw_bag, read_bag
+
+    try:
+        contents = read_bag(args.path)
+    except (FileNotFoundError, ValueError, RuntimeError) as exc:
+        raise UsageError(str(exc)) from None
+    print(contents.summary())
+    if args.out:
+        print(f"scene at {contents.nearest_time(args.time):.1f} s -> {draw_bag(contents, args.out, args.time)}")
     return 0
 
 
@@ -377,7 +489,13 @@ HELP = {
     "heatmap for "
     "inspect). Own keys: policy=controller|random|zero|greedy|module:function (greedy: the next-best-view inspector "
     "of env.goal=learned), checkpoint=CKPT, pattern=circle|rectangle|"
-    "capsule|lemniscate|lissajous|spiral, seconds=S, envs=N, out=DIR, video=true. Other keys are Hydra overrides.",
+    "capsule|lemniscate|lissajous|spiral, seconds=S, envs=N, out=DIR, video=true, record=true|BAG_DIR (env 0's "
+    "episode as a ROS 2 bag, OUT/bag by default; record.rate=HZ, record.coverage_period=S). Other keys are Hydra "
+    "overrides.",
+    "view": "Fly a policy and serve it live over the Foxglove WebSocket protocol (the bag's topics; needs the ros "
+    "extra). Own keys: policy=, checkpoint=, pattern=, seconds= as for eval, host=127.0.0.1, port=8765, speed=1 "
+    "(times real time; inf: as fast as it computes), episodes=0 (0: until Ctrl-C), ros=true (also publish through "
+    "rclpy where a sourced ROS 2 has it), record.rate=HZ, record.coverage_period=S. Other keys are Hydra overrides.",
 }
 
 
@@ -389,7 +507,7 @@ def main(argv: list[str] | None = None) -> int:
         epilog="train and eval take Hydra overrides (key=value); see `avist-ma train --help`.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in ("train", "eval"):
+    for name in ("train", "eval", "view"):
         p = sub.add_parser(name, help=HELP[name].split(". ")[0], description=HELP[name])
         p.add_argument("overrides", nargs="*", help="key=value pairs")
     sc = sub.add_parser(
@@ -414,6 +532,15 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out", required=True, help="PNG file to write")
     r.add_argument("--width", type=int, default=960)
     r.add_argument("--height", type=int, default=720)
+    bag = sub.add_parser(
+        "bag",
+        help="summarise a recorded ROS 2 bag, and draw its scene from the bag's own data",
+        description="Print a ROS 2 bag's topics, types and message counts (as `ros2 bag info` does); with --out, "
+        "draw the target's mesh marker, each craft's path and its camera frame at --time from the bag.",
+    )
+    bag.add_argument("path", help="the bag's folder (with metadata.yaml)")
+    bag.add_argument("--out", default=None, help="PNG file to draw the scene into")
+    bag.add_argument("--time", type=float, default=None, help="seconds into the bag (default: its end)")
     p = sub.add_parser("rollout", help="fly a seeded batch of CubeSat teams under random thrust and print a summary")
     p.add_argument("--envs", type=int, default=4, help="envs in the batch (default 4)")
     p.add_argument(
@@ -438,6 +565,10 @@ def main(argv: list[str] | None = None) -> int:
             return cmd_train(args.overrides)
         if args.command == "eval":
             return cmd_eval(args.overrides)
+        if args.command == "view":
+            return cmd_view(args.overrides)
+        if args.command == "bag":
+            return cmd_bag(args)
         if args.command == "scenario":
             return cmd_scenario(args)
     except UsageError as exc:

@@ -114,6 +114,7 @@ LAYERS = {
     "agents": 6,
     "eval": 7,
     "scenarios": 8,
+    "ros": 8,
     "cli": 9,
     "__init__": 10,
 }

@@ -148,6 +148,8 @@ class BatchedEnv:
         """Cameras that count toward coverage (scenarios switch one off); all on after a reset."""
         self.fuel_budget = np.full((n, k), float(self.config.fuel.budget))
         """Each craft's delta-v budget this episode, m/s (``env.fuel``; inf: unlimited)."""
+        self.step_observers: list = []
+        """Callables ``observe(env)`` run after every control step (the ROS 2 recorder, avist_ma/ros/recorder.py)."""
 
     # ------------------------------------------------------------------ sizes and goals
     @property
@@ -298,7 +300,10 @@ class BatchedEnv:
         with (
             single_threaded_blas()
         ):  # threaded products (coverage culling, patch distances) would slow the physics: sim/threads.py
-            return self._step(action)
+            result = self._step(action)
+        for observe in self.step_observers:
+            observe(self)
+        return result
 
     def _step(self, action: np.ndarray) -> StepResult:
         action = check_array("action", action, (self.n_envs, self.n_agents, NUM_THRUSTERS))

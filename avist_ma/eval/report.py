@@ -8,6 +8,7 @@ heatmap.png           the target lit from three sides, coloured by views per fac
 team_paths.png        the team's flown paths around the target, from above, the side and the front (inspect)
 coverage.ply          the same per-face counts on the coverage mesh (inspect)
 video.mp4             the MuJoCo scene of env 0 (with ``video=True``)
+bag/                  env 0's episode as a ROS 2 bag (``avist-ma eval ... record=true``; avist_ma/ros)
 """
 
 from __future__ import annotations
@@ -248,12 +249,15 @@ def evaluate(
     extra: dict | None = None,
     settle_seconds: float = 20.0,
     compare_orbits: bool | None = None,
+    fly=None,
 ) -> dict:
     """Build the env (auto-reset off, view counting on for the heatmap), roll ``policy`` out for one episode, write the
     report.
 
     ``compare_orbits`` (default: for the decision level, ``env.goal=learned``) also flies the scripted orbits
-    with the classical controller on the same seed and draws them beside the coverage curve.
+    with the classical controller on the same seed and draws them beside the coverage curve. ``fly(env, policy)``
+    flies the episode and returns its trajectory (default: :func:`rollout` of the env's first episode; a recorder
+    such as :func:`avist_ma.ros.record_rollout` goes here).
     """
     from dataclasses import replace
 
@@ -274,7 +278,10 @@ def evaluate(
             orbit_env.close()
     env = build_core(cfg, n_envs=n_envs, seed=seed)
     try:
-        traj = rollout(env, policy, reset=False)  # the env's first episode, as a scenario with the same seed flies it
+        if fly is None:  # the env's first episode, as a scenario with the same seed flies it
+            traj = rollout(env, policy, reset=False)
+        else:
+            traj = fly(env, policy)
         return write_report(
             env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds, baseline=baseline
         )
