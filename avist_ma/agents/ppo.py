@@ -76,6 +76,28 @@ def train_cfg_from(agent: dict) -> dict:
     }
 
 
+CAMERA_CNN = {"output_channels": [16, 32], "kernel_size": [5, 3], "stride": [2, 2], "activation": "elu"}
+"""The actor's CNN for each image group (rsl-rl's ``CNN``) unless ``agent.actor.cnn_cfg`` gives one: two strided
+convolutions, 32 x 32 -> 14 x 14 -> 6 x 6, flattened into the MLP beside the state vector."""
+
+
+def with_images(train_cfg: dict, env_config: EnvConfig) -> dict:
+    """Where ``env.images`` is on, the actor reads its image groups through rsl-rl's ``CNNModel`` (the critic stays
+    an MLP on the state: it is not deployed)."""
+    if not env_config.images.enabled:
+        return train_cfg
+    groups = (["camera"] if env_config.images.ray_channels else []) + (
+        ["rgb"] if "rgb" in env_config.images.channels else []
+    )
+    actor = dict(train_cfg["actor"])
+    actor["cnn_cfg"] = dict(actor.get("cnn_cfg") or CAMERA_CNN)
+    return {
+        **train_cfg,
+        "obs_groups": {**train_cfg["obs_groups"], "actor": ["policy", *groups]},
+        "actor": {**actor, "class_name": "CNNModel"},
+    }
+
+
 class AvistRunner(OnPolicyRunner):
     """``OnPolicyRunner`` with atomic checkpoints, exact iteration counts and a wall-clock budget."""
 
@@ -302,7 +324,12 @@ class PPOPolicy:
                 f"observation, patches and viewpoints)"
             )
         rows = torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32)
-        td = TensorDict({"policy": rows}, batch_size=[n * k])
+        groups = {"policy": rows}
+        if getattr(env, "images", None) is not None:  # an image actor also reads its CNN groups
+            groups.update(
+                {g: torch.as_tensor(v.reshape(n * k, *v.shape[2:])) for g, v in env.images.cnn_inputs().items()}
+            )
+        td = TensorDict(groups, batch_size=[n * k])
         return self.actor(td).double().numpy().reshape(n, k, -1)
 
     __call__ = act
@@ -402,7 +429,7 @@ def train(
     """Train (or resume) PPO on the rsl-rl adapter; returns the path of the final ``checkpoint.pt`` in ``run_dir``."""
     from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
-    train_cfg = train_cfg_from(agent)
+    train_cfg = with_images(train_cfg_from(agent), env_config)
     iterations = int(iterations if iterations is not None else agent.get("iterations", 1000))
     wall_seconds = wall_seconds if wall_seconds is not None else agent.get("wall_seconds")
     if iterations < 1:

@@ -16,6 +16,7 @@ import yaml
 
 from avist_ma.assets.spacecraft import get_morphology
 from avist_ma.coverage.greedy import GreedyConfig
+from avist_ma.coverage.images import ImagesConfig
 from avist_ma.coverage.tracker import CoverageConfig
 from avist_ma.envs.paths import PATTERNS
 from avist_ma.envs.rewards import RewardParams, check_weights, merged_weights
@@ -260,6 +261,8 @@ class EnvConfig:
     fuel: FuelConfig = field(default_factory=FuelConfig)
     """Each craft's delta-v budget per episode (:mod:`avist_ma.sim.fuel`; unset: 10 m/s to inspect, unlimited to
     track)."""
+    images: ImagesConfig = field(default_factory=ImagesConfig)
+    """Camera images as observations (:mod:`avist_ma.coverage.images`; off by default, inspect only)."""
 
     def __post_init__(self) -> None:
         def bad(key, value, allowed):
@@ -322,6 +325,8 @@ class EnvConfig:
             bad("unseen_patches", self.unseen_patches, "an integer >= 1")
         if self.goal == "orbit" and self.resolved_target is None:
             bad("goal", self.goal, "orbit needs a target")
+        if self.images.enabled and self.task != "inspect":
+            bad("images.channels", list(self.images.channels), "image channels need task=inspect")
         if self.goal == "learned" and self.task != "inspect":
             bad("goal", self.goal, "learned (the inspector's goals) needs task=inspect")
         if not (np.isfinite(self.action_clip) and self.action_clip >= 1.0):

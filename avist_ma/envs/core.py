@@ -29,6 +29,7 @@ from avist_ma.assets.targets import get_target
 from avist_ma.coverage.patches import UnseenPatches
 from avist_ma.coverage.tracker import CoverageTracker
 from avist_ma.envs import observations, rewards
+from avist_ma.envs.camera_images import CameraImages
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.goals import GoalPlanner
 from avist_ma.safety.clearance import ClearanceMonitor
@@ -102,6 +103,10 @@ class BatchedEnv:
         )
 
         self._init_agent_state()
+        self.images = CameraImages(config.images, self) if config.images.enabled else None
+        """The latest camera images (``env.images``; None: off), :class:`~avist_ma.envs.camera_images.CameraImages`."""
+        self.images_each_step = True
+        """Images every ``images.every`` control steps (the decision level turns it off: one set a decision)."""
         self.reset()
 
     def _build_target_and_safety(self, cache_dir) -> None:
@@ -248,6 +253,8 @@ class BatchedEnv:
             self.patches.reset(ids)
         self.clearance.forget(ids)  # teleported: query the field afresh
         self.sync(forget_bounds=False)
+        if self.images is not None:
+            self.images.update(self)
         return self.observe()
 
     def stagger_episodes(self, rng: np.random.Generator) -> None:
@@ -301,6 +308,8 @@ class BatchedEnv:
             single_threaded_blas()
         ):  # threaded products (coverage culling, patch distances) would slow the physics: sim/threads.py
             result = self._step(action)
+            if self.images is not None and self.images_each_step:
+                self.images.tick(self)
         for observe in self.step_observers:
             observe(self)
         return result
@@ -531,6 +540,8 @@ class BatchedEnv:
         return obs
 
     def close(self) -> None:
+        if self.images is not None:
+            self.images.close()
         self.world.close()
 
 

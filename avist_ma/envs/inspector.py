@@ -98,6 +98,7 @@ class InspectorEnv:
         self.core = BatchedEnv(
             replace(config, auto_reset=False, observe_goal_velocity=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir
         )
+        self.core.images_each_step = False  # one set of images a decision (fly takes them), not one a control step
         self.decision_steps = decision_steps(icfg.decision_seconds, self.core.world.control_dt)
         self.pilot = pilot if pilot is not None else make_pilot(icfg.pilot, feedforward=icfg.pilot_feedforward)
         self.n_envs, self.n_agents = self.core.n_envs, self.core.n_agents
@@ -202,6 +203,7 @@ class InspectorEnv:
     fuel_budget = property(lambda self: self.core.fuel_budget, doc="Each craft's delta-v budget, [N, K] m/s.")
     fuel_remaining = property(lambda self: self.core.fuel_remaining, doc="What is left of it, [N, K] m/s.")
     dry = property(lambda self: self.core.dry, doc="Crafts down to their braking reserve, [N, K] bool.")
+    images = property(lambda self: self.core.images, doc="The latest camera images (None: ``env.images`` off).")
 
     @property
     def curriculum(self) -> float:
@@ -315,6 +317,8 @@ class InspectorEnv:
             res = core.step(self.pilot(core, core.observe()))
             collided |= res.terminated
             clearance = np.minimum(clearance, np.minimum(core.status.target_distance, core.status.agent_distance))
+        if core.images is not None:
+            core.images.update(core)
         self.goal, self.goal_velocity = end, velocity  # the standoff's push-out stops what it takes off the move
         self.decision_count += 1
         return Flight(

@@ -112,6 +112,15 @@ class TargetMix:
             info=_join([r.info for r in results]),
         )
 
+    @property
+    def images(self):
+        """The cores' latest camera images together (None: ``env.images`` off)."""
+        if self.cores[0].images is None:
+            return None
+        from avist_ma.envs.camera_images import MixedImages
+
+        return MixedImages([c.images for c in self.cores])
+
     def close(self) -> None:
         for core in self.cores:
             core.close()

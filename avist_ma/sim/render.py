@@ -168,6 +168,94 @@ class SceneRenderer:
         self._view_renderers.clear()
 
 
+class CameraBatchRenderer:
+    """RGB images of many inspection cameras at once (the ``rgb`` observation): each camera is drawn into its own
+    tile of one offscreen buffer, which is read back once. Shadows, reflections and the skybox are off (the shadow
+    map is nearly all of a small image's cost under software rendering). Each env's crafts take their own poses and
+    box sizes before its cameras are drawn."""
+
+    def __init__(self, target: Target, n_agents: int, size: int = 64, buffer: int = 1024) -> None:
+        os.environ.setdefault("MUJOCO_GL", "egl")
+        from mujoco import gl_context
+
+        if gl_context.GLContext is None:
+            raise RuntimeError("images.channels has rgb, but MuJoCo has no OpenGL backend here (MUJOCO_GL=egl)")
+        from avist_ma.assets.spacecraft import MORPHOLOGIES
+
+        self.size, self.n_agents = int(size), int(n_agents)
+        self.columns = self.rows = max(1, buffer // self.size)
+        self.model = build_render_model(target, [MORPHOLOGIES["1U"]] * n_agents)
+        self.model.vis.global_.offwidth = self.model.vis.global_.offheight = self.columns * self.size
+        self.data = mujoco.MjData(self.model)
+        try:
+            self._gl = gl_context.GLContext(self.columns * self.size, self.rows * self.size)
+            self._gl.make_current()
+        except Exception as exc:  # no EGL device or library
+            raise RuntimeError(f"images.channels has rgb, but no OpenGL context starts here: {exc}") from exc
+        self._context = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._scene = mujoco.MjvScene(self.model, maxgeom=max(200, self.model.ngeom + 50))
+        for flag in (
+            mujoco.mjtRndFlag.mjRND_SHADOW,
+            mujoco.mjtRndFlag.mjRND_REFLECTION,
+            mujoco.mjtRndFlag.mjRND_SKYBOX,
+        ):
+            self._scene.flags[flag] = 0
+        self._option, self._perturb = mujoco.MjvOption(), mujoco.MjvPerturb()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type, self._camera.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, 0
+        self._agent_geoms = [int(self.model.body(f"agent{k}").geomadr[0]) for k in range(n_agents)]
+        self._buffer = np.zeros((self.rows * self.size, self.columns * self.size, 3), dtype=np.uint8)
+
+    def render(self, position, quaternion, cam_pos, cam_rot, teams, hfov_deg: float, vfov_deg: float) -> np.ndarray:
+        """Crafts at ``position`` [N, K, 3] / ``quaternion`` [N, K, 4] (morphologies ``teams[i][k]``), cameras at
+        ``cam_pos`` [N, K, 3] with camera-to-world ``cam_rot`` [N, K, 3, 3]: RGB [N, K, size, size, 3] uint8."""
+        n, k = cam_pos.shape[:2]
+        out = np.empty((n, k, self.size, self.size, 3), dtype=np.uint8)
+        # the camera's own two angles on a square image (pixels taller than wide, as the ray channels): a pinhole of
+        # unit focal length whose sensor spans 2 tan(fov / 2) each way
+        self.model.cam_sensorsize[0] = [2 * np.tan(np.deg2rad(hfov_deg) / 2), 2 * np.tan(np.deg2rad(vfov_deg) / 2)]
+        self.model.cam_intrinsic[0] = [1.0, 1.0, 0.0, 0.0]
+        self.model.cam_resolution[0] = [self.size, self.size]
+        frames = np.asarray(cam_rot, dtype=float) @ _MUJOCO_CAMERA_AXES
+        quat = np.zeros(4)
+        per_pass = self.columns * self.rows
+        jobs = [(i, j) for i in range(n) for j in range(k)]
+        for start in range(0, len(jobs), per_pass):
+            chunk = jobs[start : start + per_pass]
+            for slot, (i, j) in enumerate(chunk):
+                if slot == 0 or chunk[slot - 1][0] != i:
+                    self._place_team(position[i], quaternion[i], teams[i])
+                mujoco.mju_mat2Quat(quat, frames[i, j].ravel())
+                self.data.mocap_pos[0], self.data.mocap_quat[0] = cam_pos[i, j], quat
+                mujoco.mj_kinematics(self.model, self.data)
+                mujoco.mj_camlight(self.model, self.data)
+                mujoco.mjv_updateScene(
+                    self.model, self.data, self._option, self._perturb, self._camera, mujoco.mjtCatBit.mjCAT_ALL,
+                    self._scene,
+                )  # fmt: skip
+                col, row = slot % self.columns, slot // self.columns
+                viewport = mujoco.MjrRect(col * self.size, row * self.size, self.size, self.size)
+                mujoco.mjr_render(viewport, self._scene, self._context)
+            mujoco.mjr_readPixels(self._buffer, None, mujoco.MjrRect(0, 0, *self._buffer.shape[1::-1]), self._context)
+            for slot, (i, j) in enumerate(chunk):  # read back bottom row first, as OpenGL's viewports count
+                col, row = slot % self.columns, slot // self.columns
+                tile = self._buffer[row * self.size : (row + 1) * self.size, col * self.size : (col + 1) * self.size]
+                out[i, j] = tile[::-1]
+        return out
+
+    def _place_team(self, position, quaternion, team) -> None:
+        self.data.mocap_pos[1:] = position
+        self.data.mocap_quat[1:] = quaternion
+        for g, m in zip(self._agent_geoms, team):
+            self.model.geom_size[g] = m.half_extents
+            self.model.geom_pos[g] = m.box_center
+
+    def close(self) -> None:
+        self._context.free()
+        self._gl.free()
+
+
 _MUJOCO_CAMERA_AXES = np.array([[0.0, 0.0, -1.0], [-1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 """Columns: MuJoCo's camera x (right), y (up), z (back) in our camera frame (+x boresight, +y left, +z up)."""
 

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from avist_ma.envs.adapters.spaces import agent_observation, observation_space
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.factory import build_core
 
@@ -22,7 +23,7 @@ class AvistGymEnv(gym.Env):
     ) -> None:
         config = replace(config, n_agents=1, auto_reset=False, **overrides)
         self.core = build_core(config, n_envs=1, seed=None, cache_dir=cache_dir)
-        self.observation_space = spaces.Box(-np.inf, np.inf, shape=(self.core.observation_size,), dtype=np.float32)
+        self.observation_space = observation_space(self.core)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(self.core.action_size,), dtype=np.float32)
         self.render_mode = render_mode
         self._pz = None
@@ -31,7 +32,7 @@ class AvistGymEnv(gym.Env):
         super().reset(seed=seed)
         if seed is not None:
             self.core.reseed(seed)
-        return self.core.reset()[0, 0], {}
+        return agent_observation(self.core, self.core.reset()[0], 0), {}
 
     def step(self, action):
         arr = np.asarray(action)
@@ -43,7 +44,7 @@ class AvistGymEnv(gym.Env):
         if self.core.config.fuel.limited:
             info.update(fuel_remaining=float(res.info["fuel_remaining"][0, 0]), dry=bool(res.info["dry"][0, 0]))
         return (
-            res.observation[0, 0],
+            agent_observation(self.core, res.observation[0], 0),
             float(res.reward[0, 0]),
             bool(res.terminated[0, 0]),
             bool(res.truncated[0, 0]),

@@ -9,6 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from avist_ma.envs.adapters.spaces import agent_observation, observation_space
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.factory import build_core
 from avist_ma.sim.thrusters import check_array
@@ -34,8 +35,9 @@ class AvistParallelEnv(ParallelEnv):
         self._renderer = None
 
     @functools.cache
-    def observation_space(self, agent: str) -> spaces.Box:
-        return spaces.Box(-np.inf, np.inf, shape=(self.core.observation_size,), dtype=np.float32)
+    def observation_space(self, agent: str) -> spaces.Box | spaces.Dict:
+        """A ``Box`` of the state vector, or with ``env.images`` on a ``Dict``: ``state`` and one ``Box`` a channel."""
+        return observation_space(self.core)
 
     @functools.cache
     def action_space(self, agent: str) -> spaces.Box:
@@ -46,7 +48,7 @@ class AvistParallelEnv(ParallelEnv):
             self.core.reseed(seed)
         obs = self.core.reset()[0]
         self.agents = list(self.possible_agents)
-        return {a: obs[k] for a, k in self._index.items()}, {a: {} for a in self.agents}
+        return {a: agent_observation(self.core, obs, k) for a, k in self._index.items()}, {a: {} for a in self.agents}
 
     def step(self, actions: dict):
         if not self.agents:
@@ -73,7 +75,7 @@ class AvistParallelEnv(ParallelEnv):
         res = self.core.step(batch)
         live = list(self.agents)
         cols = [self._index[a] for a in live]
-        obs = {a: res.observation[0, k] for a, k in zip(live, cols)}
+        obs = {a: agent_observation(self.core, res.observation[0], k) for a, k in zip(live, cols)}
         rew = dict(zip(live, res.reward[0, cols].tolist()))
         term = dict(zip(live, res.terminated[0, cols].tolist()))
         trunc = dict(zip(live, res.truncated[0, cols].tolist()))

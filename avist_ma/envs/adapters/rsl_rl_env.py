@@ -48,11 +48,11 @@ class AvistRslRlEnv(VecEnv):
         k = self.core.n_agents
         policy = torch.as_tensor(obs.reshape(self.num_envs, -1), device=self.device)
         state = torch.as_tensor(np.repeat(self.core.state(obs), k, axis=0), device=self.device)
-        return TensorDict(
-            {"policy": policy, "critic": torch.cat([policy, state], dim=1)},
-            batch_size=[self.num_envs],
-            device=self.device,
-        )
+        groups = {"policy": policy, "critic": torch.cat([policy, state], dim=1)}
+        if self.core.images is not None:  # the actor's CNN groups: camera [rows, C, H, W], rgb [rows, 3, H', W']
+            for name, image in self.core.images.cnn_inputs().items():
+                groups[name] = torch.as_tensor(image.reshape(self.num_envs, *image.shape[2:]), device=self.device)
+        return TensorDict(groups, batch_size=[self.num_envs], device=self.device)
 
     def get_observations(self) -> TensorDict:
         return self._tensors(self._obs)
