@@ -142,6 +142,11 @@ class InspectorConfig:
     ``env.inspector.reward``."""
     greedy: GreedyConfig = field(default_factory=GreedyConfig)
     """How the greedy inspector plans (``policy=greedy``, ``residual=greedy``)."""
+    map_features: bool = True
+    """Whether the agents see the map: the unseen patches and the candidate viewpoints in the observation, and the
+    action frame's x toward the best viewpoint. False (a camera inspector, ``env.images`` on): neither; the action
+    frame's x is the camera's boresight (z near the surface normal) and the observation adds the camera's attitude
+    in that frame (boresight and up). Needs ``action`` move or velocity_change and no residual."""
 
     def __post_init__(self) -> None:
         for key in ("decision_seconds", "max_move"):
@@ -174,6 +179,12 @@ class InspectorConfig:
             raise ValueError(f"residual_scale={self.residual_scale!r} is invalid; expected a positive number")
         if not isinstance(self.pilot_feedforward, bool):
             raise ValueError(f"pilot_feedforward={self.pilot_feedforward!r} is invalid; expected true or false")
+        if not isinstance(self.map_features, bool):
+            raise ValueError(f"map_features={self.map_features!r} is invalid; expected true or false")
+        if not self.map_features and (self.action == "viewpoint" or self.residual != "none"):
+            raise ValueError(
+                "map_features=false is invalid with action=viewpoint or residual=greedy: both choose from the map"
+            )
         if self.pilot not in ("controller", "default") and not str(self.pilot).endswith(".pt"):
             raise ValueError(f"pilot={self.pilot!r} is invalid; expected controller, default or a PPO checkpoint (.pt)")
 

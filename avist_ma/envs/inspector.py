@@ -418,14 +418,18 @@ class InspectorEnv:
         n, k = self.n_envs, self.n_agents
         self.viewpoint_gain = self.viewpoints.gain(self.coverage.seen)
         self.viewpoint_routes = self.viewpoints.routes_from(self.goal)
-        if self.choice is not None:  # the candidates leave out what teammates fly to
+        if not icfg.map_features:  # a camera inspector: its action frame follows its camera
+            _, camera = self.config.coverage.camera.world_pose(w.position, w.quaternion)
+            self.action_frame = frame = viewpoint_frame(camera[..., :, 0], core.clearance.surface_normal)
+        elif self.choice is not None:  # the candidates leave out what teammates fly to
             offered = self.choice.offer(self.goal, self.viewpoint_gain, self.viewpoint_routes, self.active)
             best = self.viewpoints.describe(self.goal, offered, self.viewpoint_gain, self.viewpoint_routes)
         else:
             best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
-        self.action_frame = frame = viewpoint_frame(best[..., :3], core.clearance.surface_normal)
-        best = best.reshape(n, k, -1, 5).copy()
-        best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
+        if icfg.map_features:
+            self.action_frame = frame = viewpoint_frame(best[..., :3], core.clearance.surface_normal)
+            best = best.reshape(n, k, -1, 5).copy()
+            best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
         parts = [np.einsum("nkji,nkj->nki", frame, w.linear_velocity)]
         parts += [np.einsum("nkji,nkj->nki", frame, self.goal_velocity)] * self.velocity_change
         beyond = core.clearance.surface_distance - core.standoff
@@ -433,12 +437,11 @@ class InspectorEnv:
         mates = observations.nearest_teammates(w.position, w.linear_velocity, frame, self.active, self.config.neighbors)
         gap = np.linalg.norm(mates[..., :3], axis=-1, keepdims=True)  # far teammates at teammate_range
         mates[..., :3] *= np.minimum(1.0, icfg.teammate_range / np.maximum(gap, 1e-12))
-        parts += [
-            mates.reshape(n, k, -1),
-            np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1),
-            core.patches.nearest_open(w.position, frame, icfg.patches),
-            best.reshape(n, k, -1),
-        ]
+        parts += [mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1)]
+        if icfg.map_features:
+            parts += [core.patches.nearest_open(w.position, frame, icfg.patches), best.reshape(n, k, -1)]
+        else:  # the camera's boresight and up in the action frame
+            parts += [np.einsum("nkji,nkj->nki", frame, camera[..., :, a]) for a in (0, 2)]
         if self.config.fuel.limited:
             parts.append(core.fuel_observation())
         if self.choice is not None:

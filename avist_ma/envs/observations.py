@@ -55,9 +55,11 @@ def decision_layout(config) -> list[tuple[str, int]]:
         ("surface_direction", 3),
         ("teammates", 7 * config.neighbors),
         ("coverage", 1),
-        ("unseen_patches", 5 * icfg.patches),
-        ("viewpoints", 5 * icfg.viewpoints),
     ]
+    if icfg.map_features:
+        parts += [("unseen_patches", 5 * icfg.patches), ("viewpoints", 5 * icfg.viewpoints)]
+    else:  # a camera inspector: where its camera points instead of where the map says to go
+        parts += [("attitude", 6)]
     if config.fuel.limited:
         parts.append(("fuel", 2))
     if icfg.action == "viewpoint":
