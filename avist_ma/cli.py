@@ -347,6 +347,8 @@ def _eval_summary(spec, m: dict) -> str:
             f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions "
             f"{m['baseline']['collisions']}, delta-v {m['baseline']['delta_v_m_s']:.1f} m/s per craft"
         )
+    if m.get("camera_on_target"):
+        line += f", camera frames {m['camera_on_target']['median']:.2f} on the target (median)"
     if "bag" in m:
         line += f"; ROS 2 bag: {m['bag']} (ros2 bag play, or open its .mcap in Foxglove)"
     return line

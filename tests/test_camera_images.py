@@ -284,3 +284,61 @@ def test_a_cnn_policy_trains_checkpoints_and_resumes(tmp_path):
     env.images.latest["depth"][:] = 0.0  # blind the depth channel: the CNN's input, so the actions move
     assert not np.allclose(policy_actions(policy, env, obs), action)
     env.close()
+
+
+def test_a_camera_inspector_sees_no_map_and_acts_in_its_cameras_frame():
+    """``env.inspector.map_features=false``: no unseen patches, no candidate viewpoints in the observation; the
+    action frame's x is the camera's boresight, so the boresight reads (1, 0, 0) in it; the map's choosers are
+    refused."""
+    from avist_ma.envs.config import InspectorConfig
+    from avist_ma.sim.rotations import quat_to_matrix
+
+    base = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=10.0)
+    cfg = replace(
+        base,
+        inspector=replace(base.inspector, map_features=False),
+        images=ImagesConfig(channels=("depth", "seen"), size=8),
+    )
+    env = build_core(cfg, n_envs=1, seed=2)
+    names = [name for name, _ in env.layout]
+    assert "viewpoints" not in names and "unseen_patches" not in names and "attitude" in names
+    obs = env.observe()
+    assert obs.shape == (1, 2, env.observation_size)
+    attitude = obs[..., env.observation_slices["attitude"]]
+    np.testing.assert_allclose(attitude[..., :3], np.broadcast_to([1.0, 0.0, 0.0], (1, 2, 3)), atol=1e-6)
+    boresight = quat_to_matrix(env.world.quaternion)[..., :, 0]  # the default mount: the camera along body x
+    np.testing.assert_allclose(env.action_frame[..., :, 0], boresight, atol=1e-9)
+    env.close()
+    for bad in ({"action": "viewpoint"}, {"residual": "greedy"}):
+        with pytest.raises(ValueError, match="map_features=false is invalid"):
+            InspectorConfig(map_features=False, **bad)
+
+
+def test_the_report_shows_each_camera_and_how_much_of_its_frame_is_target(tmp_path):
+    """eval's camera frames: a picture of four instants, and the frames' median share of target, where the last
+    sample equals the share an independent ray image of the final state gives."""
+    from avist_ma.eval import evaluate
+    from avist_ma.eval.camera_frames import CameraFrames
+
+    cfg = EnvConfig(task="inspect", target="venus_express", n_agents=2, episode_seconds=20.0)
+    metrics = evaluate(cfg, make_policy("controller"), tmp_path / "report", n_envs=2)
+    assert "camera_frames.png" in metrics["files"] and (tmp_path / "report" / "camera_frames.png").stat().st_size > 5e3
+    share = metrics["camera_on_target"]
+    assert share["samples"] == 2 * 2 * 2 and 0.0 < share["median"] <= 1.0  # at 10 s and 20 s, 2 envs x 2 crafts
+
+    env = build_core(replace(cfg, auto_reset=False), n_envs=2, seed=0)
+    frames = CameraFrames(env, rgb=False).attach()
+    obs, pilot = env.observe(), make_policy("controller")
+    for _ in range(env.max_steps):
+        obs = env.step(policy_actions(pilot, env, obs)).observation
+    frames.detach()
+    from avist_ma.sim.rotations import quat_to_matrix
+
+    w = env.world
+    rot = quat_to_matrix(w.quaternion)
+    cam_pos, cam_rot = cfg.coverage.camera.pose(w.position, rot)
+    half = np.array([[m.half_extents for m in team] for team in w.morphologies])
+    image = RayImager(env.coverage.mesh, cfg.coverage.camera, 64).render(cam_pos, cam_rot, w.position, rot, half, None)
+    np.testing.assert_array_equal(frames.on_target[-1], (image["segmentation"] >= TARGET_PART_0).mean(axis=(2, 3)))
+    assert len(frames.pictures) == 4 and frames.pictures[-1][0] == pytest.approx(20.0)
+    env.close()

@@ -6,6 +6,7 @@ coverage.png          team coverage over time (inspect)
 fuel.png              team coverage against cumulative delta-v per craft, and each craft's spend over time (inspect)
 heatmap.png           the target lit from three sides, coloured by views per face, unseen faces red (inspect)
 team_paths.png        the team's flown paths around the target, from above, the side and the front (inspect)
+camera_frames.png     each craft's camera (RGB, depth, seen mask) at four instants of env 0 (inspect)
 coverage.ply          the same per-face counts on the coverage mesh (inspect)
 video.mp4             the MuJoCo scene of env 0 (with ``video=True``)
 bag/                  env 0's episode as a ROS 2 bag (``avist-ma eval ... record=true``; avist_ma/ros)
@@ -201,9 +202,12 @@ def write_report(
     extra: dict | None = None,
     settle_seconds: float = 20.0,
     baseline: Trajectory | None = None,
+    frames=None,
 ) -> dict:
     """Write the report folder (see the module doc); returns the metrics. ``baseline``: the scripted orbits'
-    episode (same seed), drawn beside the coverage curve and summed up under ``metrics["baseline"]``."""
+    episode (same seed), drawn beside the coverage curve and summed up under ``metrics["baseline"]``. ``frames``:
+    the episode's :class:`~avist_ma.eval.camera_frames.CameraFrames` (``camera_frames.png`` and
+    ``metrics["camera_on_target"]``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     metrics = compute_metrics(traj, settle_seconds=settle_seconds)
@@ -232,6 +236,9 @@ def write_report(
         files.append(export_ply(env.coverage.mesh, traj.seen_counts[0], out / "coverage.ply"))
         files.append(heatmap_png(env.coverage.mesh, traj.seen_counts[0], out / "heatmap.png"))
         files.append(plot_team_paths(traj, env.coverage.mesh, out / "team_paths.png"))
+    if frames is not None and frames.pictures:
+        files.append(frames.draw(out / "camera_frames.png", traj.morphologies))
+        metrics["camera_on_target"] = frames.metrics()
     if video:
         files.append(write_video(env, traj, out / "video.mp4"))
     metrics["files"] = sorted(["metrics.json", "trajectory.npz"] + [Path(f).name for f in files])
@@ -277,15 +284,31 @@ def evaluate(
         finally:
             orbit_env.close()
     env = build_core(cfg, n_envs=n_envs, seed=seed)
+    frames = None
+    if env.coverage is not None:  # what each camera saw: a picture of a few instants, the frames' share of target
+        from avist_ma.eval.camera_frames import CameraFrames
+
+        frames = CameraFrames(env).attach()
     try:
         if fly is None:  # the env's first episode, as a scenario with the same seed flies it
             traj = rollout(env, policy, reset=False)
         else:
             traj = fly(env, policy)
+        if frames is not None:
+            frames.detach()
         return write_report(
-            env, traj, out_dir, video=video, extra=extra, settle_seconds=settle_seconds, baseline=baseline
+            env,
+            traj,
+            out_dir,
+            video=video,
+            extra=extra,
+            settle_seconds=settle_seconds,
+            baseline=baseline,
+            frames=frames,
         )
     finally:
+        if frames is not None:
+            frames.detach()
         env.close()
 
 
