@@ -342,13 +342,13 @@ def _eval_summary(spec, m: dict) -> str:
             f", farthest {m['farthest_from_target_m']:.1f} m from the target's box "
             f"({m['farthest_beyond_box_along_an_axis_m']:.1f} m beyond a face)"
         )
+    if m.get("camera_on_target"):
+        line += f", camera frames {m['camera_on_target']['median']:.2f} on the target (median)"
     if m.get("baseline", {}).get("coverage"):
         line += (
             f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions "
             f"{m['baseline']['collisions']}, delta-v {m['baseline']['delta_v_m_s']:.1f} m/s per craft"
         )
-    if m.get("camera_on_target"):
-        line += f", camera frames {m['camera_on_target']['median']:.2f} on the target (median)"
     if "bag" in m:
         line += f"; ROS 2 bag: {m['bag']} (ros2 bag play, or open its .mcap in Foxglove)"
     return line
