@@ -314,6 +314,7 @@ def test_a_camera_inspector_sees_no_map_and_acts_in_its_cameras_frame():
             InspectorConfig(map_features=False, **bad)
 
 
+@pytest.mark.slow
 def test_the_report_shows_each_camera_and_how_much_of_its_frame_is_target(tmp_path):
     """eval's camera frames: a picture of four instants, and the frames' median share of target, where the last
     sample equals the share an independent ray image of the final state gives."""

@@ -205,6 +205,7 @@ def test_bad_paths_and_rates_fail_before_the_episode_flies(tmp_path):
         env.close()
 
 
+@pytest.mark.slow
 def test_eval_records_into_the_report_and_never_overwrites_a_bag(tmp_path, capsys):
     out = tmp_path / "report"
     args = ["eval", "policy=controller", "task=inspect", "target=venus_express", "env.n_agents=1", "seconds=3"]

@@ -266,6 +266,7 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
         "heatmap.png",
         "coverage.ply",
         "team_paths.png",
+        "camera_frames.png",
         "video.mp4",
     }
     assert promised <= {p.name for p in tmp_path.iterdir()} and set(metrics["files"]) == promised
@@ -274,7 +275,8 @@ def test_eval_report_of_the_controller_has_every_file_and_consistent_metrics(tmp
     assert compute_metrics(traj) == {
         k: v
         for k, v in on_disk.items()
-        if k not in ("files", "policy", "farthest_from_target_m", "farthest_beyond_box_along_an_axis_m")
+        if k
+        not in ("files", "policy", "farthest_from_target_m", "farthest_beyond_box_along_an_axis_m", "camera_on_target")
     }
     lo, hi = get_target("venus_express").mesh.bounds
     gap = np.maximum(lo - traj.position, 0.0) + np.maximum(traj.position - hi, 0.0)  # per axis, outside the box
