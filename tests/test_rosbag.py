@@ -239,3 +239,42 @@ def test_the_ros_option_says_clearly_when_rclpy_is_missing(capsys):
         pytest.skip("rclpy is installed here")
     assert main(["view", "policy=controller", "task=track", "ros=true", "episodes=1", "seconds=1"]) == 2
     assert "ros=true needs rclpy" in capsys.readouterr().err
+
+
+def test_camera_images_go_into_the_bag_once_a_set_with_their_pinhole(tmp_path):
+    """With env.images on, each craft's depth (32FC1), seen mask and segmentation (mono8) and their camera_info are
+    recorded once per image set (one a decision), in the craft's optical frame; the last depth is the env's."""
+    from rosbags.rosbag2 import Reader
+
+    from avist_ma.coverage.images import ImagesConfig
+    from avist_ma.ros.messages import typestore
+
+    cfg = replace(
+        INSPECT,
+        goal="learned",
+        episode_seconds=4.0,
+        images=ImagesConfig(channels=("depth", "seen", "segmentation"), size=16),
+    )
+    env = build_core(cfg, n_envs=1, seed=0)
+    try:
+        traj = record_rollout(env, make_policy("greedy"), tmp_path / "images")
+        last_depth = env.images.latest["depth"][0, 1].copy()
+    finally:
+        env.close()
+    decisions = len(traj.time) - 1
+    bag = read_bag(tmp_path / "images")
+    for name in ("depth", "seen", "segmentation", "depth/camera_info"):
+        assert bag.topics[f"/cubesat_1/camera/{name}"][1] == decisions + 1  # the reset's set, then one a decision
+    ts = typestore()
+    with Reader(tmp_path / "images") as reader:
+        wanted = [c for c in reader.connections if c.topic.startswith("/cubesat_1/camera/depth")]
+        messages = {c.topic: [] for c in wanted}
+        for conn, _, data in reader.messages(connections=wanted):
+            messages[conn.topic].append(ts.deserialize_cdr(data, conn.msgtype))
+    depth = messages["/cubesat_1/camera/depth"][-1]
+    assert (depth.encoding, depth.height, depth.width, depth.step) == ("32FC1", 16, 16, 64)
+    assert depth.header.frame_id == "cubesat_1/camera_optical"
+    np.testing.assert_array_equal(depth.data.view(np.float32).reshape(16, 16), last_depth)
+    info = messages["/cubesat_1/camera/depth/camera_info"][-1]
+    fx, fy = 8 / np.tan(np.radians(30.0)), 8 / np.tan(np.radians(22.5))  # half the image over tan(half angle)
+    np.testing.assert_allclose(info.k, [fx, 0, 7.5, 0, fy, 7.5, 0, 0, 1], rtol=1e-12)

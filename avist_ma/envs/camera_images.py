@@ -32,6 +32,8 @@ class CameraImages:
         """Segmentation labels: 0 background, 1 teammate, 2 + each target part."""
         self._clock = 0
         self.latest: dict[str, np.ndarray] = {}
+        self.version = 0
+        """Counts the image sets taken (a recorder publishes each set once)."""
 
     def spaces(self) -> dict[str, tuple[tuple[int, ...], np.dtype, float, float]]:
         """Per channel, one agent's image: (shape, dtype, low, high)."""
@@ -73,6 +75,7 @@ class CameraImages:
                 w.position, w.quaternion, cam_pos, cam_rot, w.morphologies, self.camera.hfov_deg, self.camera.vfov_deg
             )
         self.latest = {c: images[c] for c in self.config.channels}
+        self.version += 1
 
     def close(self) -> None:
         if self.rgb is not None:

@@ -106,6 +106,8 @@ class BatchedEnv:
         self.images = CameraImages(config.images, self) if config.images.enabled else None
         """The latest camera images (``env.images``; None: off), :class:`~avist_ma.envs.camera_images.CameraImages`."""
         self.images_each_step = True
+        self.images_next_step = False
+        """Take images after the next control step, before its observers run (the decision level's last step)."""
         """Images every ``images.every`` control steps (the decision level turns it off: one set a decision)."""
         self.reset()
 
@@ -308,7 +310,10 @@ class BatchedEnv:
             single_threaded_blas()
         ):  # threaded products (coverage culling, patch distances) would slow the physics: sim/threads.py
             result = self._step(action)
-            if self.images is not None and self.images_each_step:
+            if self.images is not None and self.images_next_step:  # the decision level's one set a decision
+                self.images.update(self)
+                self.images_next_step = False
+            elif self.images is not None and self.images_each_step:
                 self.images.tick(self)
         for observe in self.step_observers:
             observe(self)

@@ -98,7 +98,7 @@ class InspectorEnv:
         self.core = BatchedEnv(
             replace(config, auto_reset=False, observe_goal_velocity=True), n_envs=n_envs, seed=seed, cache_dir=cache_dir
         )
-        self.core.images_each_step = False  # one set of images a decision (fly takes them), not one a control step
+        self.core.images_each_step = False  # one set of images a decision (fly asks for them), not one a step
         self.decision_steps = decision_steps(icfg.decision_seconds, self.core.world.control_dt)
         self.pilot = pilot if pilot is not None else make_pilot(icfg.pilot, feedforward=icfg.pilot_feedforward)
         self.n_envs, self.n_agents = self.core.n_envs, self.core.n_agents
@@ -314,11 +314,10 @@ class InspectorEnv:
             ramp = end if s == steps else self.project(start + (end - start) * (s / steps))
             look = core.goals.look_along(turn_toward(look_from, self.look, turn * (s / steps)))
             core.set_goals(ramp, look, velocity)
+            core.images_next_step = s == steps and core.images is not None  # one set a decision, at its end
             res = core.step(self.pilot(core, core.observe()))
             collided |= res.terminated
             clearance = np.minimum(clearance, np.minimum(core.status.target_distance, core.status.agent_distance))
-        if core.images is not None:
-            core.images.update(core)
         self.goal, self.goal_velocity = end, velocity  # the standoff's push-out stops what it takes off the move
         self.decision_count += 1
         return Flight(

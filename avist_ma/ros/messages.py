@@ -102,6 +102,48 @@ def multi_array(msgtype: str, values: np.ndarray, label: str, dtype):
     return msg(msgtype, layout=layout, data=values)
 
 
+IMAGE_ENCODINGS = {"depth": "32FC1", "seen": "mono8", "segmentation": "mono8", "rgb": "rgb8"}
+"""``sensor_msgs/Image`` encodings of the camera channels (seen: 0 or 255; segmentation: the labels)."""
+
+
+def image(stamp_ns: int, frame: str, pixels: np.ndarray, encoding: str):
+    """A ``sensor_msgs/Image`` of ``pixels`` [H, W] or [H, W, 3], row 0 at the top (as the optical frame's y)."""
+    data = np.ascontiguousarray(pixels)
+    h, w = data.shape[:2]
+    return msg(
+        "sensor_msgs/msg/Image",
+        header=header(stamp_ns, frame),
+        height=h,
+        width=w,
+        encoding=encoding,
+        is_bigendian=0,
+        step=data.strides[0],
+        data=data.view(np.uint8).reshape(-1),
+    )
+
+
+def camera_info(stamp_ns: int, frame: str, size: int, hfov_deg: float, vfov_deg: float):
+    """The pinhole of a ``size`` x ``size`` image spanning ``hfov_deg`` x ``vfov_deg`` (pixel centres at whole
+    coordinates, the optical axis through the image's centre), no distortion."""
+    fx = size / 2 / np.tan(np.deg2rad(hfov_deg) / 2)
+    fy = size / 2 / np.tan(np.deg2rad(vfov_deg) / 2)
+    c = (size - 1) / 2
+    return msg(
+        "sensor_msgs/msg/CameraInfo",
+        header=header(stamp_ns, frame),
+        height=size,
+        width=size,
+        distortion_model="plumb_bob",
+        d=np.zeros(5),
+        k=np.array([fx, 0, c, 0, fy, c, 0, 0, 1.0]),
+        r=np.eye(3).reshape(-1),
+        p=np.array([fx, 0, c, 0, 0, fy, c, 0, 0, 0, 1.0, 0]),
+        binning_x=0,
+        binning_y=0,
+        roi=msg("sensor_msgs/msg/RegionOfInterest", x_offset=0, y_offset=0, height=0, width=0, do_rectify=False),
+    )
+
+
 def triangle_marker(stamp_ns: int, frame: str, ns: str, marker_id: int, triangles: np.ndarray, rgb: np.ndarray):
     """A ``TRIANGLE_LIST`` marker of ``triangles`` [F, 3, 3] (m, in ``frame``), face colours ``rgb`` [F, 3] uint8."""
     t = msg
@@ -154,9 +196,14 @@ class EpisodeTopics:
             Topic("/tf", "tf2_msgs/msg/TFMessage"),
             Topic("/collisions", "std_msgs/msg/Int32MultiArray"),
         ]
+        self.images = core.images  # None without env.images
+        self._image_version = -1
         for a in self.agents:
             self.topics += [Topic(f"/{a}/goal", "geometry_msgs/msg/PoseStamped")]
             self.topics += [Topic(f"/{a}/thrust", "std_msgs/msg/Float64MultiArray")]
+            for name in self._camera_topics():
+                kind = "sensor_msgs/msg/CameraInfo" if name.endswith("camera_info") else "sensor_msgs/msg/Image"
+                self.topics += [Topic(f"/{a}/camera/{name}", kind)]
         marker = "visualization_msgs/msg/Marker"
         if core.target is not None:
             self.topics += [Topic("/target/mesh", marker, latched=True)]
@@ -167,6 +214,38 @@ class EpisodeTopics:
         self._next_overlay = 0.0
         self.offset_ns = 0
         """Added to every stamp (the live view plays episodes one after another)."""
+
+    def _camera_topics(self) -> list[str]:
+        """Per craft: ``image`` (RGB) with its ``camera_info``, and ``depth``, ``seen``, ``segmentation`` with
+        ``depth/camera_info``, as ``env.images`` has them."""
+        if self.images is None:
+            return []
+        channels = self.images.config.channels
+        names = ["image", "camera_info"] if "rgb" in channels else []
+        rays = [c for c in ("depth", "seen", "segmentation") if c in channels]
+        return names + rays + (["depth/camera_info"] if rays else [])
+
+    def camera(self, stamp: int) -> list[tuple[str, object]]:
+        """Each craft's latest images, once a set (the decision level takes one a decision)."""
+        if self.images is None or self.images.version == self._image_version:
+            return []
+        self._image_version = self.images.version
+        cam, cfg, out = self.core.config.coverage.camera, self.images.config, []
+        for k, a in enumerate(self.agents):
+            frame = f"{a}/camera_optical"
+            for channel, pixels in self.images.latest.items():
+                pixels = pixels[self.i, k]
+                if channel == "seen":
+                    pixels = pixels * np.uint8(255)
+                name = "image" if channel == "rgb" else channel
+                out.append((f"/{a}/camera/{name}", image(stamp, frame, pixels, IMAGE_ENCODINGS[channel])))
+            if "rgb" in cfg.channels:
+                info = camera_info(stamp, frame, cfg.rgb_size, cam.hfov_deg, cam.vfov_deg)
+                out.append((f"/{a}/camera/camera_info", info))
+            if cfg.ray_channels:
+                info = camera_info(stamp, frame, cfg.size, cam.hfov_deg, cam.vfov_deg)
+                out.append((f"/{a}/camera/depth/camera_info", info))
+        return out
 
     def stamp(self) -> int:
         """The env's simulated time (plus ``offset_ns``), ns."""
@@ -202,6 +281,7 @@ class EpisodeTopics:
             for a in self.agents
         ]
         out = [("/tf_static", msg("tf2_msgs/msg/TFMessage", transforms=tf))]
+        self._image_version = -1  # a new episode publishes its first images
         if self.core.target is not None:
             out.append(("/target/mesh", self.mesh_marker(stamp, None if self.coverage is None else 0 * self._sent)))
         if self.coverage is not None:
@@ -225,6 +305,7 @@ class EpisodeTopics:
             out.append((f"/{a}/thrust", thrust))
         collided = multi_array("std_msgs/msg/Int32MultiArray", core.monitor.collided[i], "agent", np.int32)
         out.append(("/collisions", collided))
+        out += self.camera(stamp)
         if self.coverage is not None:
             cov = self.coverage
             values = [cov.coverage()[i], cov.coverage_reachable()[i]]
