@@ -60,16 +60,11 @@ class CameraImages:
 
     def update(self, core) -> None:
         w = core.world
-        rotation = quat_to_matrix(w.quaternion)
-        cam_pos, cam_rot = self.camera.pose(w.position, rotation)
+        cam_pos, cam_rot = self.camera.world_pose(w.position, w.quaternion)
         images = {}
         if self.rays is not None:
-            teams = w.morphologies
-            half = np.array([[m.half_extents for m in team] for team in teams])
-            centre = np.array([[m.box_center for m in team] for team in teams])
-            box_pos = w.position + np.einsum("nkij,nkj->nki", rotation, centre)
             seen = core.coverage.seen if "seen" in self.config.channels else None
-            images.update(self.rays.render(cam_pos, cam_rot, box_pos, rotation, half, seen))
+            images.update(ray_images(self.rays, w, seen))
         if self.rgb is not None:
             images["rgb"] = self.rgb.render(
                 w.position, w.quaternion, cam_pos, cam_rot, w.morphologies, self.camera.hfov_deg, self.camera.vfov_deg
@@ -80,6 +75,16 @@ class CameraImages:
     def close(self) -> None:
         if self.rgb is not None:
             self.rgb.close()
+
+
+def ray_images(rays: RayImager, world, seen: np.ndarray | None) -> dict[str, np.ndarray]:
+    """The ray channels of every craft's camera of ``world`` as it is now, among its crafts' boxes."""
+    rotation = quat_to_matrix(world.quaternion)
+    cam_pos, cam_rot = rays.camera.pose(world.position, rotation)
+    half = np.array([[m.half_extents for m in team] for team in world.morphologies])
+    centre = np.array([[m.box_center for m in team] for team in world.morphologies])
+    box_pos = world.position + np.einsum("nkij,nkj->nki", rotation, centre)
+    return rays.render(cam_pos, cam_rot, box_pos, rotation, half, seen)
 
 
 def cnn_inputs(latest: dict[str, np.ndarray], range_max: float) -> dict[str, np.ndarray]:

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from avist_ma.coverage.images import TARGET_PART_0, RayImager
-from avist_ma.sim.rotations import quat_to_matrix
+from avist_ma.envs.camera_images import ray_images
 
 
 class CameraFrames:
@@ -59,17 +59,13 @@ class CameraFrames:
         if not (sample or picture):
             return
         w = core.world
-        rotation = quat_to_matrix(w.quaternion)
-        cam_pos, cam_rot = self.camera.pose(w.position, rotation)
-        half = np.array([[m.half_extents for m in team] for team in w.morphologies])
-        centre = np.array([[m.box_center for m in team] for team in w.morphologies])
-        box_pos = w.position + np.einsum("nkij,nkj->nki", rotation, centre)
-        images = self.rays.render(cam_pos, cam_rot, box_pos, rotation, half, core.coverage.seen)
+        images = ray_images(self.rays, w, core.coverage.seen)
         if sample:
             self.on_target.append((images["segmentation"] >= TARGET_PART_0).mean(axis=(2, 3)))
         if picture:
             frame = {c: images[c][0] for c in ("depth", "seen", "segmentation")}
             if self.renderer is not None:
+                cam_pos, cam_rot = self.camera.world_pose(w.position, w.quaternion)
                 frame["rgb"] = self.renderer.render(
                     w.position[:1], w.quaternion[:1], cam_pos[:1], cam_rot[:1], w.morphologies[:1],
                     self.camera.hfov_deg, self.camera.vfov_deg,
