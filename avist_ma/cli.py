@@ -78,7 +78,7 @@ def compose(overrides: list[str]) -> tuple[dict, object]:
 
 # ----------------------------------------------------------------------------- commands
 def cmd_train(args: list[str]) -> int:
-    budgets = {learner.budget for learner in LEARNERS.values()}
+    budgets = {key for learner in LEARNERS.values() for key in learner.budgets}
     own, overrides = split_args(
         args,
         {
@@ -115,7 +115,7 @@ def cmd_train(args: list[str]) -> int:
             seed=seed,
             resume=own.get("resume"),
             wall_seconds=own.get("wall_seconds"),
-            **{learner.budget: own.get(learner.budget)},
+            **{key: own[key] for key in learner.budgets if key in own},
         )
     except TrainingStopped as stop:  # Ctrl-C or SIGTERM: the checkpoint is written, say where and stop
         print(f"avist-ma train: {stop}", flush=True)
@@ -144,10 +144,11 @@ def _learner_for(agent: dict, own: dict, budgets: set[str]):
             f"policy={agent['name']}`"
         )
     learner = LEARNERS[agent["name"]]
-    for key in sorted(budgets - {learner.budget}):
+    for key in sorted(budgets - set(learner.budgets)):
         if key in own:
-            users = sorted(name for name, other in LEARNERS.items() if other.budget == key)
-            raise UsageError(f"{key}= is for agent={'|'.join(users)}; {learner.name} counts {learner.budget}=")
+            users = sorted(name for name, other in LEARNERS.items() if key in other.budgets)
+            counts = "= or ".join(learner.budgets)
+            raise UsageError(f"{key}= is for agent={'|'.join(users)}; {learner.name} counts {counts}=")
     from avist_ma.agents.learners import checkpoint_info
 
     try:
@@ -421,8 +422,8 @@ def cmd_scenario(args) -> int:
 HELP = {
     "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: "
     "run_dir=DIR, "
-    "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), iterations=N (PPO), agent_steps=N "
-    "(Dreamer), wall_seconds=S, eval=true|false, eval_envs=N. "
+    "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), agent_steps=N "
+    "(every learner; PPO rounds up to whole iterations), iterations=N (PPO), wall_seconds=S, eval=true|false, eval_envs=N. "
     "Everything else is a Hydra override: agent=ppo|dreamer|td3, task=track|inspect, "
     "target=gateway|iss|venus_express|none, "
     "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",

@@ -339,8 +339,8 @@ def test_the_learner_registry_finds_each_learner_and_names_the_known_ones(cli):
         get_learner("td4")
     res = cli("train", "agent=controller")
     assert res.returncode == 2 and "does not train" in res.stderr and "'ppo'" in res.stderr
-    res = cli("train", "agent=ppo", "agent_steps=10")
-    assert res.returncode == 2 and "agent_steps= is for agent=dreamer|td3; ppo counts iterations=" in res.stderr
+    res = cli("train", "agent=td3", "iterations=10")  # PPO's own count beside agent_steps=
+    assert res.returncode == 2 and "iterations= is for agent=ppo; td3 counts agent_steps=" in res.stderr
 
 
 def test_the_console_script_runs_in_a_fresh_process():

@@ -3,10 +3,14 @@
 A learner is a module with
 
     check_agent_config(agent: dict) -> None        a ValueError naming the bad ``agent.<key>``
-    train(env_config, agent, run_dir, seed=, resume=, wall_seconds=, <budget>=) -> Path of checkpoint.pt
+    train(env_config, agent, run_dir, seed=, resume=, wall_seconds=, agent_steps=, <own budget>=) -> checkpoint.pt
     wrote(state) -> bool                           whether a loaded checkpoint file is this learner's
     checkpoint_summary(state) -> {"env": env config dict, "history": [...], "agent_steps": done}
-    load_policy(path) -> a policy with act(env, obs)
+    load_policy(path, device="cpu") -> a policy with act(env, obs)
+
+Every learner counts its budget in ``agent_steps`` (rows x env steps: decisions at the decision level) and
+``wall_seconds``, with the same meaning for all; a learner may have a count of its own beside them (PPO's
+``iterations``). Each takes ``agent.device`` (``avist_ma.agents.training.resolve_device``).
 
 and one entry in :data:`LEARNERS` (plus ``configs/agent/<name>.yaml``): the CLI, checkpoint
 reading (:func:`checkpoint_info`, :func:`load_checkpoint_policy`) and evaluation look learners up here, never by name
@@ -26,8 +30,8 @@ class Learner:
     name: str
     module: str
     """Import path of the module with the functions of the module doc."""
-    budget: str
-    """The ``avist-ma train`` key that counts its budget (``iterations``, ``agent_steps``)."""
+    budgets: tuple[str, ...] = ("agent_steps",)
+    """The ``avist-ma train`` keys that count its budget: ``agent_steps`` for every learner, then its own."""
 
     def api(self) -> ModuleType:
         return importlib.import_module(self.module)
@@ -36,9 +40,9 @@ class Learner:
 LEARNERS = {
     learner.name: learner
     for learner in (
-        Learner("ppo", "avist_ma.agents.ppo", "iterations"),
-        Learner("dreamer", "avist_ma.agents.dreamer.trainer", "agent_steps"),
-        Learner("td3", "avist_ma.agents.td3.trainer", "agent_steps"),
+        Learner("ppo", "avist_ma.agents.ppo", ("agent_steps", "iterations")),
+        Learner("dreamer", "avist_ma.agents.dreamer.trainer"),
+        Learner("td3", "avist_ma.agents.td3.trainer"),
     )
 }
 """Every learner by name."""
@@ -67,6 +71,6 @@ def checkpoint_info(path: str | Path) -> dict:
     )
 
 
-def load_checkpoint_policy(path: str | Path):
-    """The deterministic policy of a checkpoint, loaded by the learner that wrote it."""
-    return LEARNERS[checkpoint_info(path)["algo"]].api().load_policy(path)
+def load_checkpoint_policy(path: str | Path, device: str = "cpu"):
+    """The deterministic policy of a checkpoint on ``device``, loaded by the learner that wrote it."""
+    return LEARNERS[checkpoint_info(path)["algo"]].api().load_policy(path, device=device)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import copy
 import io
+import math
 import os
 import time
 from dataclasses import replace
@@ -29,10 +30,12 @@ from tensordict import TensorDict
 
 from avist_ma.agents.training import (
     CHECKPOINT_FORMAT,
+    HostToDevice,
     TrainingStopped,
     load_learner_file,
     one_torch_thread,
     progress_bar,
+    resolve_device,
     stop_on_signal,
 )
 from avist_ma.cache import atomic_write
@@ -50,7 +53,10 @@ def train_cfg_from(agent: dict) -> dict:
         "actor",
         "critic",
         "iterations",
+        "agent_steps",
         "wall_seconds",
+        "device",
+        "distributed",
         "n_envs",
         "logger",
         "reward_scale",
@@ -65,6 +71,15 @@ def train_cfg_from(agent: dict) -> dict:
     steps = agent.get("curriculum_steps", 0)
     if steps is None or int(steps) != steps or steps < 0:
         raise ValueError(f"agent.curriculum_steps must be an integer >= 0 (agent-steps; 0 = off), got {steps!r}")
+    steps = agent.get("agent_steps")
+    if steps is not None and (isinstance(steps, bool) or int(steps) != steps or steps < 1):
+        raise ValueError(
+            f"agent.agent_steps must be an integer >= 1 or null (then agent.iterations counts), got {steps!r}"
+        )
+    if not isinstance(agent.get("distributed", False), bool):
+        raise ValueError(f"agent.distributed must be true or false, got {agent['distributed']!r}")
+    if not agent.get("distributed", False):
+        resolve_device(agent.get("device", "auto"))  # a clear error now, naming agent.device
     return {
         "num_steps_per_env": int(agent["num_steps_per_env"]),
         "save_interval": int(agent["save_interval"]),
@@ -111,8 +126,10 @@ class AvistRunner(OnPolicyRunner):
         curriculum_steps: int = 0,
     ) -> None:
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints both networks
-            super().__init__(env, copy.deepcopy(train_cfg), log_dir=log_dir, device=device)
+            super().__init__(env, copy.deepcopy(train_cfg), log_dir=log_dir, device=str(device))
         self.train_cfg = copy.deepcopy(train_cfg)
+        self.to_device = HostToDevice(torch.device(self.device))
+        """The env's observations, rewards and dones onto the learner's device (pinned buffers on CUDA)."""
         self.progress = progress
         self.history: list[dict] = []
         """One row per iteration: iteration, agent_steps, wall_s, mean_return, coverage."""
@@ -141,7 +158,7 @@ class AvistRunner(OnPolicyRunner):
     def load(
         self, path: str, load_cfg: dict | None = None, strict: bool = True, map_location: str | None = None
     ) -> dict:
-        infos = super().load(path, load_cfg, strict, map_location)
+        infos = super().load(path, load_cfg, strict, map_location or self.device)  # any device's checkpoint
         self.agent_steps = int(infos.get("agent_steps", 0))
         self.history = list(infos.get("history", []))
         return infos
@@ -167,7 +184,7 @@ class AvistRunner(OnPolicyRunner):
         t_start = time.perf_counter()
         wall0 = self.history[-1]["wall_s"] if self.history else 0.0  # the run's wall time counts on across resumes
         bar = progress_bar("ppo", num_learning_iterations, "it", wall_seconds) if self.progress else None
-        rows = self.cfg["num_steps_per_env"] * self.env.num_envs
+        rows = self.cfg["num_steps_per_env"] * self.env.num_envs * self.gpu_world_size  # every rank's rows
         scale = getattr(self.env, "reward_scale", 1.0)
         running = torch.zeros(self.env.num_envs)
         self._returns: list[float] = []
@@ -261,7 +278,7 @@ class AvistRunner(OnPolicyRunner):
                 obs, rewards, dones, extras = self.env.step(actions.to(self.env.device))
                 if self.cfg.get("check_for_nan", True):  # rsl-rl's own check: a NaN or inf stops training, named
                     check_nan(obs, rewards, dones)
-                obs, rewards, dones = obs.to(self.device), rewards.to(self.device), dones.to(self.device)
+                obs, rewards, dones = self._to_device(obs, rewards, dones)
                 self.alg.process_env_step(obs, rewards, dones, extras)
                 self.logger.process_env_step(rewards, dones, extras, None)
                 running += rewards.cpu() / scale
@@ -270,6 +287,14 @@ class AvistRunner(OnPolicyRunner):
                 running[ended] = 0.0
                 self._goal_distance.append(extras["log"].get("/goal_distance", float("nan")))
         return obs
+
+    def _to_device(self, obs: TensorDict, rewards: torch.Tensor, dones: torch.Tensor):
+        """The env's step output on the learner's device: each group through its own pinned buffer on CUDA."""
+        if self.to_device.device.type == "cpu":
+            return obs, rewards, dones
+        groups = {name: self.to_device(name, value, value.dtype) for name, value in obs.items()}
+        moved = TensorDict(groups, batch_size=obs.batch_size, device=self.device)
+        return moved, self.to_device("rewards", rewards, rewards.dtype), self.to_device("dones", dones, dones.dtype)
 
     def _apply_curriculum(self) -> None:
         """Set the env's difficulty from the agent-steps done (so a resumed run picks up where it was)."""
@@ -329,8 +354,9 @@ class PPOPolicy:
             groups.update(
                 {g: torch.as_tensor(v.reshape(n * k, *v.shape[2:])) for g, v in env.images.cnn_inputs().items()}
             )
-        td = TensorDict(groups, batch_size=[n * k])
-        return self.actor(td).double().numpy().reshape(n, k, -1)
+        device = next(self.actor.parameters()).device
+        td = TensorDict(groups, batch_size=[n * k]).to(device)
+        return self.actor(td).double().cpu().numpy().reshape(n, k, -1)
 
     __call__ = act
 
@@ -359,9 +385,13 @@ def read_checkpoint(path: str | Path) -> dict:
 
 
 def runner_for_checkpoint(
-    path: str | Path, n_envs: int = 1, log_dir: str | None = None, env_config: EnvConfig | None = None
+    path: str | Path,
+    n_envs: int = 1,
+    log_dir: str | None = None,
+    env_config: EnvConfig | None = None,
+    device: str = "cpu",
 ) -> AvistRunner:
-    """A runner on a fresh rsl-rl env, with the checkpoint's models and optimizer loaded."""
+    """A runner on a fresh rsl-rl env, with the checkpoint's models and optimizer loaded onto ``device``."""
     from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     state = read_checkpoint(path)
@@ -379,14 +409,17 @@ def runner_for_checkpoint(
             f"{path}: its actor takes {trained} observation values, the env it was trained on gives {size} "
             f"now (the task's observation layout changed since; train it again)"
         )
-    runner = AvistRunner(env, state["infos"]["train_cfg"], log_dir=log_dir, progress=False)
+    runner = AvistRunner(
+        env, state["infos"]["train_cfg"], log_dir=log_dir, device=resolve_device(device), progress=False
+    )
     runner.load(str(path))
     return runner
 
 
-def load_policy(path: str | Path) -> PPOPolicy:
+def load_policy(path: str | Path, device: str = "cpu") -> PPOPolicy:
+    """The checkpoint's deterministic actor on ``device`` (any device, whichever one it was trained on)."""
     state = read_checkpoint(path)
-    runner = runner_for_checkpoint(path)
+    runner = runner_for_checkpoint(path, device=device)
     actor = runner.get_inference_policy()
     obs_size = int(runner.env.get_observations()["policy"].shape[-1])
     runner.env.close()
@@ -425,23 +458,44 @@ def train(
     iterations: int | None = None,
     wall_seconds: float | None = None,
     progress: bool = True,
+    agent_steps: int | None = None,
 ) -> Path:
-    """Train (or resume) PPO on the rsl-rl adapter; returns the path of the final ``checkpoint.pt`` in ``run_dir``."""
+    """Train (or resume) PPO on the rsl-rl adapter; returns the path of the final ``checkpoint.pt`` in ``run_dir``.
+
+    The budget: ``agent_steps`` (rounded up to whole iterations of ``num_steps_per_env`` x rows; all ranks' rows
+    together where distributed) or else ``iterations``, and ``wall_seconds``; arguments before the agent block's.
+    """
     from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     train_cfg = with_images(train_cfg_from(agent), env_config)
-    iterations = int(iterations if iterations is not None else agent.get("iterations", 1000))
+    device, rank, world = ppo_device(agent)
     wall_seconds = wall_seconds if wall_seconds is not None else agent.get("wall_seconds")
-    if iterations < 1:
-        raise ValueError(f"agent.iterations must be >= 1, got {iterations}")
-    torch.manual_seed(seed)
+    torch.manual_seed(seed + rank)
     env = AvistRslRlEnv(
-        env_config, n_envs=int(agent.get("n_envs", 64)), seed=seed, reward_scale=float(agent.get("reward_scale", 1.0))
+        env_config,
+        n_envs=int(agent.get("n_envs", 64)),
+        seed=seed + 1000 * rank,  # each rank its own episodes
+        reward_scale=float(agent.get("reward_scale", 1.0)),
     )
-    env.stagger_episodes(seed)
+    if agent_steps is not None and iterations is not None:
+        env.close()
+        raise ValueError("give PPO agent_steps= or iterations=, not both")
+    steps = agent_steps if agent_steps is not None else agent.get("agent_steps")
+    if steps is not None and iterations is None:
+        iterations = math.ceil(int(steps) / (train_cfg["num_steps_per_env"] * env.num_envs * world))
+    iterations = int(iterations if iterations is not None else agent.get("iterations", 1000))
+    if iterations < 1:
+        env.close()
+        raise ValueError(f"agent.iterations must be >= 1, got {iterations}")
+    env.stagger_episodes(seed + rank)
     run_dir = Path(run_dir)
     runner = AvistRunner(
-        env, train_cfg, log_dir=str(run_dir), progress=progress, curriculum_steps=int(agent.get("curriculum_steps", 0))
+        env,
+        train_cfg,
+        log_dir=str(run_dir),
+        device=device,
+        progress=progress and rank == 0,
+        curriculum_steps=int(agent.get("curriculum_steps", 0)),
     )
     if resume is not None:
         read_checkpoint(resume)  # a clear error before rsl-rl's
@@ -449,3 +503,21 @@ def train(
     runner.learn(iterations, wall_seconds=wall_seconds)
     env.close()
     return run_dir / "checkpoint.pt"
+
+
+def ppo_device(agent: dict) -> tuple[torch.device, int, int]:
+    """(device, rank, world size): ``agent.device``, or with ``agent.distributed`` the GPU of this torchrun rank
+    (rsl-rl's multi-GPU path: ``torchrun --nproc_per_node N avist-ma train ... agent.distributed=true``)."""
+    if not agent.get("distributed", False):
+        return resolve_device(agent.get("device", "auto")), 0, 1
+    if "LOCAL_RANK" not in os.environ or "WORLD_SIZE" not in os.environ:
+        raise ValueError(
+            "agent.distributed=true: start the run with torchrun (torchrun --nproc_per_node N -m avist_ma.cli train "
+            "... agent.distributed=true), which sets LOCAL_RANK and WORLD_SIZE"
+        )
+    if not torch.cuda.is_available():
+        raise ValueError(
+            "agent.distributed=true: rsl-rl's multi-GPU training needs CUDA (NCCL); torch sees no GPU here"
+        )
+    rank, world = int(os.environ["LOCAL_RANK"]), int(os.environ["WORLD_SIZE"])
+    return resolve_device(f"cuda:{rank}", "agent.distributed"), int(os.environ.get("RANK", rank)), world

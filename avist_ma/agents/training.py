@@ -1,5 +1,9 @@
-"""What every learner's training shares: the progress bar, stopping on a signal, reading checkpoint files, acting on
-one torch thread.
+"""What every learner's training shares: the device, the progress bar, stopping on a signal, reading checkpoint
+files, acting on one torch thread.
+
+The device (``agent.device``): ``auto`` (CUDA where torch sees it, else the CPU), ``cpu``, ``cuda`` or ``cuda:N``. The
+env stays numpy on the CPU; observations cross to the learner's device once a step and actions come back once.
+Checkpoints are read onto the CPU (``map_location``) and then moved, so one written on any device loads on any other.
 
 Stopping: SIGINT (Ctrl-C) or SIGTERM ends a training loop cleanly, after the current step and with its checkpoint
 written. Without it a signal ends the process mid-step and the run resumes from its last ``save_every`` checkpoint;
@@ -14,6 +18,7 @@ updates, with the env idle, keep every thread.
 
 from __future__ import annotations
 
+import re
 import signal
 import threading
 from collections.abc import Callable
@@ -24,6 +29,52 @@ import torch
 
 CHECKPOINT_FORMAT = 1
 """The layout version of the checkpoints this package's learners write."""
+
+
+DEVICES = "auto, cpu, cuda or cuda:N"
+
+
+def resolve_device(device: str | None = "auto", key: str = "agent.device") -> torch.device:
+    """The torch device ``key`` names: ``auto`` (or None) is CUDA where torch sees a GPU, else the CPU; ``cuda`` or
+    ``cuda:N`` without that GPU is a ValueError naming ``key``."""
+    name = "auto" if device is None else str(device).strip().lower()
+    if name == "auto":
+        return torch.device("cuda", 0) if torch.cuda.is_available() else torch.device("cpu")
+    if name == "cpu":
+        return torch.device("cpu")
+    if not re.fullmatch(r"cuda(:\d+)?", name):
+        raise ValueError(f"{key} must be one of {DEVICES}, got {device!r}")
+    if not torch.cuda.is_available():
+        built = f"built for CUDA {torch.version.cuda}" if torch.version.cuda else "a CPU-only build"
+        raise ValueError(
+            f"{key}={device}: torch sees no CUDA device here (torch {torch.__version__}, {built}); use "
+            f"{key}=cpu or {key}=auto"
+        )
+    index = int(name.partition(":")[2] or 0)
+    if index >= torch.cuda.device_count():
+        raise ValueError(f"{key}={device}: there are {torch.cuda.device_count()} CUDA device(s), numbered from 0")
+    return torch.device("cuda", index)
+
+
+class HostToDevice:
+    """Copies numpy arrays to ``device`` once a step: through a reused pinned buffer per name on CUDA (an
+    asynchronous copy), as a plain view on the CPU (no copy at all)."""
+
+    def __init__(self, device: torch.device) -> None:
+        self.device = torch.device(device)
+        self._pinned: dict[str, torch.Tensor] = {}
+
+    def __call__(self, name: str, array, dtype: torch.dtype = torch.float32) -> torch.Tensor:
+        host = torch.as_tensor(array, dtype=dtype)
+        if self.device.type != "cuda":
+            return host
+        buffer = self._pinned.get(name)
+        if buffer is None or buffer.shape != host.shape or buffer.dtype != host.dtype:
+            buffer = self._pinned[name] = torch.empty(host.shape, dtype=host.dtype, pin_memory=True)
+        buffer.copy_(host)
+        # the copy is queued on the device's stream, ahead of the forward pass that reads it; the buffer is written
+        # again only after that pass's actions came back to the host, which waits for the stream
+        return buffer.to(self.device, non_blocking=True)
 
 
 class TrainingStopped(KeyboardInterrupt):

@@ -5,7 +5,9 @@
 losses, then imagination from the (detached) posterior states, actor and critic losses, and the
 critic's loss on the replayed returns, all summed with the method's loss scales into one
 optimizer step. All randomness (latent samples, action noise) comes from the agent's own
-``torch.Generator``, so a seeded run repeats exactly and a checkpoint resumes exactly.
+``torch.Generator``, so a seeded run repeats exactly and a checkpoint resumes exactly (on the device type it was
+written on: a CPU generator's state does not fit a CUDA one, so there the stream is seeded again from the seed and the
+update count).
 """
 
 from __future__ import annotations
@@ -22,14 +24,18 @@ from avist_ma.agents.dreamer.world_model import WorldModel
 
 
 class DreamerAgent(nn.Module):
-    def __init__(self, cfg: DreamerConfig, obs_size: int, act_size: int, seed: int = 0) -> None:
+    def __init__(
+        self, cfg: DreamerConfig, obs_size: int, act_size: int, seed: int = 0, device: str | torch.device = "cpu"
+    ) -> None:
         super().__init__()
         self.cfg, self.obs_size, self.act_size = cfg, int(obs_size), int(act_size)
-        torch.manual_seed(seed)  # initial weights
+        self.device, self.seed = torch.device(device), int(seed)
+        torch.manual_seed(seed)  # initial weights, drawn on the CPU whatever the device: the same on every device
         self.wm = WorldModel(cfg, obs_size, act_size)
         self.actor = Actor(cfg, act_size)
         self.critic = Critic(cfg)
         self.retnorm = PercentileNormalizer(cfg.retnorm_rate, cfg.retnorm_limit, cfg.retnorm_low, cfg.retnorm_high)
+        self.to(self.device)
         behavior = [*self.actor.parameters(), *self.critic.net.parameters()]
         if cfg.ac_lr is None:  # one group: the method
             params = [*self.wm.parameters(), *behavior]
@@ -38,12 +44,12 @@ class DreamerAgent(nn.Module):
         self.opt = LaProp(
             params, lr=cfg.lr, agc=cfg.agc, eps=cfg.eps, beta1=cfg.beta1, beta2=cfg.beta2, warmup=cfg.warmup
         )
-        self.generator = torch.Generator().manual_seed(seed)
+        self.generator = torch.Generator(device=self.device).manual_seed(seed)
         self.updates = 0
 
     # ------------------------------------------------------------------ acting
     def initial_state(self, rows: int) -> dict:
-        return {**self.wm.rssm.initial(rows), "action": torch.zeros(rows, self.act_size)}
+        return {**self.wm.rssm.initial(rows), "action": torch.zeros(rows, self.act_size, device=self.device)}
 
     @torch.no_grad()
     def act(
@@ -99,14 +105,16 @@ class DreamerAgent(nn.Module):
         replayed = self.wm.rssm.feat(states).detach()[:, -k:]
         tail = {key: v[:, -k:] for key, v in batch.items()}
         repval = (
-            replay_value_loss(cfg, self.critic, replayed, tail, ret[:, 0].reshape(b, k)) if k > 1 else torch.zeros(1)
+            replay_value_loss(cfg, self.critic, replayed, tail, ret[:, 0].reshape(b, k))
+            if k > 1
+            else torch.zeros(1, device=self.device)
         )
         losses = {**{key: v.mean() for key, v in {**wm_losses, **ac_losses}.items()}, "repval": repval.mean()}
         return losses, {**metrics, **ac_metrics}
 
     def update(self, batch: dict) -> dict:
         """One optimizer step on a batch of numpy arrays from :class:`~avist_ma.agents.dreamer.replay.Replay`."""
-        tensors = {key: torch.as_tensor(v) for key, v in batch.items()}
+        tensors = {key: torch.as_tensor(v).to(self.device, non_blocking=True) for key, v in batch.items()}
         losses, metrics = self.losses(tensors)
         scales = self.cfg.loss_scales
         total = sum(scales[key] * value for key, value in losses.items())
@@ -131,14 +139,18 @@ class DreamerAgent(nn.Module):
             "modules": self.state_dict(),
             "opt": self.opt.state_dict(),
             "generator": self.generator.get_state(),
+            "generator_device": self.device.type,
             "updates": self.updates,
         }
 
     def load_checkpoint_state(self, state: dict) -> None:
         self.load_state_dict(state["modules"])
         self.opt.load_state_dict(state["opt"])
-        self.generator.set_state(state["generator"])
         self.updates = int(state["updates"])
+        if state.get("generator_device", "cpu") == self.device.type:
+            self.generator.set_state(state["generator"])
+        else:  # written on another device type: a fresh stream, the same for every resume at this update count
+            self.generator.manual_seed(self.seed * 1_000_003 + self.updates)
 
 
 @contextlib.contextmanager

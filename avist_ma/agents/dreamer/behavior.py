@@ -55,7 +55,7 @@ class PercentileNormalizer(nn.Module):
     def stats(self) -> tuple[torch.Tensor, torch.Tensor]:
         """(offset, scale); before any update (1 - rate)^0 debiasing is undefined, so (0, limit)."""
         if float(self.corr) == 0.0:
-            return torch.zeros(()), torch.tensor(self.limit)
+            return torch.zeros((), device=self.low.device), torch.tensor(self.limit, device=self.low.device)
         lo, hi = self.low / self.corr, self.high / self.corr
         return lo, torch.clamp(hi - lo, min=self.limit)
 

@@ -158,7 +158,7 @@ def sample_onehot(logp: torch.Tensor, generator: torch.Generator | None) -> torc
     ``torch.multinomial`` for the method's few classes.
     """
     probs = logp.exp()
-    u = torch.rand((*probs.shape[:-1], 1), generator=generator, dtype=probs.dtype)
+    u = torch.rand((*probs.shape[:-1], 1), generator=generator, dtype=probs.dtype, device=probs.device)
     cdf = probs.detach().cumsum(-1)
     index = (cdf < u * cdf[..., -1:]).sum(-1).clamp(max=probs.shape[-1] - 1)
     sample = F.one_hot(index, probs.shape[-1]).to(probs.dtype)
@@ -183,7 +183,7 @@ class BoundedNormal:
 
     def rsample(self, generator: torch.Generator | None) -> torch.Tensor:
         """A sample that carries gradients into the mean and std (reparameterized)."""
-        noise = torch.randn(self.mean.shape, generator=generator, dtype=self.mean.dtype)
+        noise = torch.randn(self.mean.shape, generator=generator, dtype=self.mean.dtype, device=self.mean.device)
         return self.mean + self.std * noise
 
     def log_prob(self, x: torch.Tensor) -> torch.Tensor:

@@ -25,7 +25,7 @@ from avist_ma.agents.dreamer.agent import DreamerAgent
 from avist_ma.agents.dreamer.config import DreamerConfig
 from avist_ma.agents.dreamer.replay import Replay
 from avist_ma.agents.offpolicy import OffPolicyTrainer, train_on_rows
-from avist_ma.agents.training import checkpoint_summary, load_learner_file, written_by
+from avist_ma.agents.training import HostToDevice, checkpoint_summary, load_learner_file, resolve_device, written_by
 from avist_ma.envs.adapters.rows import RepeatedRows
 
 __all__ = ["DreamerTrainer", "check_agent_config", "checkpoint_summary", "load_policy", "train", "wrote"]
@@ -39,6 +39,7 @@ TRAINER_KEYS = {
     "reward_scale",
     "save_replay",
     "curriculum_steps",
+    "device",
 }
 
 
@@ -56,6 +57,7 @@ def split_agent_config(agent: dict) -> tuple[DreamerConfig, dict]:
         "reward_scale": 1.0,
         "save_replay": True,
         "curriculum_steps": 0,
+        "device": "auto",
         **trainer,
     }
     for key in ("n_envs", "agent_steps", "save_every", "log_every"):
@@ -64,6 +66,7 @@ def split_agent_config(agent: dict) -> tuple[DreamerConfig, dict]:
     steps = trainer["curriculum_steps"]
     if steps is None or int(steps) != steps or steps < 0:
         raise ValueError(f"agent.curriculum_steps must be an integer >= 0 (agent-steps; 0 = off), got {steps!r}")
+    resolve_device(trainer["device"])  # a clear error now, naming agent.device
     return DreamerConfig.from_dict(agent), trainer
 
 
@@ -83,12 +86,14 @@ class DreamerTrainer(OffPolicyTrainer):
         trainer_config: dict | None = None,
         curriculum_steps: int = 0,
         log_every: int = 50,
+        device: str = "cpu",
     ) -> None:
         if cfg.action_repeat > 1:
             env = RepeatedRows(env, cfg.action_repeat)
         super().__init__(env, seed, run_dir, env_config, curriculum_steps, save_replay)
         self.cfg = cfg
-        self.agent = DreamerAgent(cfg, env.obs_size, env.act_size, seed=seed)
+        self.agent = DreamerAgent(cfg, env.obs_size, env.act_size, seed=seed, device=resolve_device(device))
+        self.to_device = HostToDevice(self.agent.device)
         self.replay = Replay(env.rows, env.obs_size, env.act_size, cfg.replay_capacity)
         self.rng = np.random.default_rng(seed)
         self.owed = 0.0
@@ -113,8 +118,9 @@ class DreamerTrainer(OffPolicyTrainer):
 
     def collect(self, obs: np.ndarray):
         env = self.env
-        action, self._state = self.agent.act(torch.as_tensor(obs), self._state, torch.as_tensor(self._first), True)
-        action = action.numpy()
+        first = self.to_device("first", self._first, torch.bool)
+        action, self._state = self.agent.act(self.to_device("obs", obs), self._state, first, True)
+        action = action.cpu().numpy()
         self.replay.add(
             np.arange(env.rows),
             obs=obs,
@@ -206,6 +212,7 @@ def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, **budget)
             trainer_config=settings,
             curriculum_steps=int(settings["curriculum_steps"]),
             log_every=int(settings["log_every"]),
+            device=settings["device"],
         )
 
     return train_on_rows(make, read_checkpoint, env_config, run_dir, settings, seed=seed, **budget)
@@ -231,23 +238,25 @@ class DreamerPolicy:
             self.calls = 0
         if self.calls % self.repeat == 0:
             state = self.agent.initial_state(n * k) if first else self.state
-            is_first = torch.full((n * k,), bool(first))
-            action, self.state = self.agent.act(
-                torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32), state, is_first, explore=False
-            )
-            self.action = action.double().numpy().reshape(n, k, -1)
+            device = self.agent.device
+            is_first = torch.full((n * k,), bool(first), device=device)
+            rows = torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32).to(device)
+            action, self.state = self.agent.act(rows, state, is_first, explore=False)
+            self.action = action.double().cpu().numpy().reshape(n, k, -1)
         self.calls += 1
         return self.action.copy()
 
     __call__ = act
 
 
-def load_policy(path: str | Path) -> DreamerPolicy:
+def load_policy(path: str | Path, device: str = "cpu") -> DreamerPolicy:
+    """The checkpoint's deterministic policy on ``device`` (any device, whichever one it was trained on)."""
     from avist_ma.envs.config_io import env_config_from_dict
 
     state = read_checkpoint(path)
+    config = DreamerConfig.from_dict(state["config"])
     agent = DreamerAgent(
-        DreamerConfig.from_dict(state["config"]), state["obs_size"], state["act_size"], seed=int(state["seed"])
+        config, state["obs_size"], state["act_size"], seed=int(state["seed"]), device=resolve_device(device)
     )
     agent.load_checkpoint_state(state["agent"])
     agent.eval()

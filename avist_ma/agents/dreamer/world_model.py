@@ -38,7 +38,11 @@ class RSSM(nn.Module):
 
     def initial(self, batch: int) -> dict:
         c = self.cfg
-        return {"deter": torch.zeros(batch, c.deter), "stoch": torch.zeros(batch, c.stoch, c.classes)}
+        device = next(self.parameters()).device
+        return {
+            "deter": torch.zeros(batch, c.deter, device=device),
+            "stoch": torch.zeros(batch, c.stoch, c.classes, device=device),
+        }
 
     def feat(self, state: dict) -> torch.Tensor:
         return torch.cat([state["deter"], state["stoch"].flatten(-2)], -1)

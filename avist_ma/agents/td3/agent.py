@@ -42,14 +42,14 @@ def _mlp(inputs: int, dims: list[int], outputs: int, activation: str) -> nn.Sequ
     return nn.Sequential(*layers, nn.Linear(width, outputs))
 
 
-def _models(obs_space, act_space, s: dict) -> dict:
+def _models(obs_space, act_space, s: dict, device) -> dict:
     from skrl.models.torch import DeterministicMixin, Model
 
     class Actor(DeterministicMixin, Model):
         """Observation -> action in [-1, 1] (tanh)."""
 
         def __init__(self):
-            Model.__init__(self, observation_space=obs_space, action_space=act_space, device="cpu")
+            Model.__init__(self, observation_space=obs_space, action_space=act_space, device=device)
             DeterministicMixin.__init__(self)
             self.net = _mlp(self.num_observations, s["hidden_dims"], self.num_actions, s["activation"])
 
@@ -60,7 +60,7 @@ def _models(obs_space, act_space, s: dict) -> dict:
         """(observation, action) -> Q."""
 
         def __init__(self):
-            Model.__init__(self, observation_space=obs_space, action_space=act_space, device="cpu")
+            Model.__init__(self, observation_space=obs_space, action_space=act_space, device=device)
             DeterministicMixin.__init__(self)
             self.net = _mlp(self.num_observations + self.num_actions, s["hidden_dims"], 1, s["activation"])
 
@@ -77,9 +77,10 @@ def _models(obs_space, act_space, s: dict) -> dict:
     }
 
 
-def build_agent(obs_size: int, act_size: int, rows: int, s: dict, with_memory: bool = True):
+def build_agent(obs_size: int, act_size: int, rows: int, s: dict, with_memory: bool = True, device="cpu"):
     """skrl's TD3 with this module's networks and a RandomMemory of ``replay_capacity`` transitions over ``rows``
-    streams."""
+    streams, all on ``device`` (the networks' initial weights are drawn on the CPU: the same on every device)."""
+    device = torch.device(device)
     from skrl.memories.torch import RandomMemory
     from skrl.resources.noises.torch import GaussianNoise
     from skrl.resources.preprocessors.torch import RunningStandardScaler
@@ -87,7 +88,7 @@ def build_agent(obs_size: int, act_size: int, rows: int, s: dict, with_memory: b
     obs_space = gymnasium.spaces.Box(-np.inf, np.inf, (obs_size,), np.float32)
     act_space = gymnasium.spaces.Box(-1.0, 1.0, (act_size,), np.float32)
     memory = (
-        RandomMemory(memory_size=max(1, s["replay_capacity"] // rows), num_envs=rows, device="cpu", replacement=True)
+        RandomMemory(memory_size=max(1, s["replay_capacity"] // rows), num_envs=rows, device=device, replacement=True)
         if with_memory
         else None
     )
@@ -102,21 +103,21 @@ def build_agent(obs_size: int, act_size: int, rows: int, s: dict, with_memory: b
         "learning_starts": 0,
         "grad_norm_clip": float(s["grad_norm_clip"]),
         "exploration_noise": GaussianNoise if s["exploration_std"] > 0 else None,
-        "exploration_noise_kwargs": {"mean": 0.0, "std": float(s["exploration_std"]), "device": "cpu"},
+        "exploration_noise_kwargs": {"mean": 0.0, "std": float(s["exploration_std"]), "device": device},
         "smooth_regularization_noise": GaussianNoise if s["smoothing_std"] > 0 else None,
-        "smooth_regularization_noise_kwargs": {"mean": 0.0, "std": float(s["smoothing_std"]), "device": "cpu"},
+        "smooth_regularization_noise_kwargs": {"mean": 0.0, "std": float(s["smoothing_std"]), "device": device},
         "smooth_regularization_clip": float(s["smoothing_clip"]),
         "observation_preprocessor": RunningStandardScaler if s["obs_normalization"] else None,
-        "observation_preprocessor_kwargs": {"size": obs_space, "device": "cpu"},
+        "observation_preprocessor_kwargs": {"size": obs_space, "device": device},
         "experiment": {"write_interval": 0, "checkpoint_interval": 0},  # logs and checkpoints are this module's
     }
     with _quiet_skrl():
         agent = RowsTD3(
-            models=_models(obs_space, act_space, s),
+            models=_models(obs_space, act_space, s, device),
             memory=memory,
             observation_space=obs_space,
             action_space=act_space,
-            device="cpu",
+            device=device,
             cfg=cfg,
         )
         agent.init()

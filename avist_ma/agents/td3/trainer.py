@@ -30,7 +30,7 @@ import torch
 
 from avist_ma.agents.offpolicy import OffPolicyTrainer, train_on_rows
 from avist_ma.agents.td3.agent import ACTIVATIONS, Actor, OwnRandom, build_agent
-from avist_ma.agents.training import checkpoint_summary, load_learner_file, written_by
+from avist_ma.agents.training import HostToDevice, checkpoint_summary, load_learner_file, resolve_device, written_by
 
 __all__ = ["TD3Trainer", "check_agent_config", "checkpoint_summary", "export_policy", "load_policy", "train", "wrote"]
 
@@ -60,6 +60,7 @@ DEFAULTS = {
     "hidden_dims": [256, 256],
     "activation": "relu",
     "obs_normalization": True,
+    "device": "auto",
 }
 """Every ``agent.<key>`` of ``configs/agent/td3.yaml`` with its default."""
 
@@ -103,6 +104,7 @@ def settings_from(agent: dict) -> dict:
     if not (isinstance(dims, (list, tuple)) and dims and all(isinstance(d, int) and d >= 1 for d in dims)):
         raise ValueError(f"agent.hidden_dims must be a non-empty list of positive integers, got {dims!r}")
     s["hidden_dims"] = list(dims)
+    resolve_device(s["device"])  # a clear error now, naming agent.device
     if s["wall_seconds"] is not None and not float(s["wall_seconds"]) > 0:
         raise ValueError(f"agent.wall_seconds must be a positive number of seconds or null, got {s['wall_seconds']!r}")
     return s
@@ -126,8 +128,12 @@ class TD3Trainer(OffPolicyTrainer):
         self.s = settings
         self.log_every_steps, self.save_every = settings["log_every"], settings["save_every"]
         self.random = OwnRandom(seed)
+        self.device = resolve_device(settings["device"])
+        self.to_device = HostToDevice(self.device)
+        if self.device.type == "cuda":  # skrl's noise and replay sampling draw on the GPU's generator
+            torch.cuda.manual_seed(seed)
         with self.random.active():
-            self.agent = build_agent(env.obs_size, env.act_size, env.rows, settings)
+            self.agent = build_agent(env.obs_size, env.act_size, env.rows, settings, device=self.device)
         self.agent.enable_training_mode(True)  # skrl's flag: record_transition stores only while training
         self.env_steps = 0
         self._updates = 0
@@ -142,27 +148,27 @@ class TD3Trainer(OffPolicyTrainer):
         with self.random.active(), torch.no_grad():
             if explore and self.agent_steps < self.s["random_steps"]:
                 return (torch.rand(self.env.rows, self.env.act_size) * 2.0 - 1.0).numpy()
+            rows = self.to_device("obs", obs)
             if explore:
-                action, _ = self.agent.act(
-                    torch.as_tensor(obs, dtype=torch.float32), None, timestep=self.env_steps, timesteps=0
-                )
+                action, _ = self.agent.act(rows, None, timestep=self.env_steps, timesteps=0)
             else:
-                inputs = {"observations": self.agent.scale_observations(torch.as_tensor(obs, dtype=torch.float32))}
+                inputs = {"observations": self.agent.scale_observations(rows)}
                 action, _ = self.agent.policy.act(inputs, role="policy")
-        return action.numpy()
+        return action.cpu().numpy()
 
     def collect(self, obs: np.ndarray):
         action = self.act(obs)
         out = self.env.step(action)
+        device = self.device  # the replay lives there: one copy of each array per step
         self.agent.record_transition(
-            observations=torch.as_tensor(obs, dtype=torch.float32),
+            observations=torch.as_tensor(obs, dtype=torch.float32).to(device),
             states=None,
-            actions=torch.as_tensor(action, dtype=torch.float32),
-            rewards=torch.as_tensor(out.reward).view(-1, 1),
-            next_observations=torch.as_tensor(out.final_obs, dtype=torch.float32),
+            actions=torch.as_tensor(action, dtype=torch.float32).to(device),
+            rewards=torch.as_tensor(out.reward).view(-1, 1).to(device),
+            next_observations=torch.as_tensor(out.final_obs, dtype=torch.float32).to(device),
             next_states=None,
-            terminated=torch.as_tensor(out.terminal).view(-1, 1),
-            truncated=torch.as_tensor(out.last & ~out.terminal).view(-1, 1),
+            terminated=torch.as_tensor(out.terminal).view(-1, 1).to(device),
+            truncated=torch.as_tensor(out.last & ~out.terminal).view(-1, 1).to(device),
             infos={},
             timestep=self.env_steps,
             timesteps=0,
@@ -220,7 +226,7 @@ class TD3Trainer(OffPolicyTrainer):
                     f"{path}: its replay's shape differs from agent.replay_capacity={self.s['replay_capacity']} here"
                 )
             for name, tensor in saved["tensors"].items():
-                memory.tensors[name].copy_(tensor)
+                memory.tensors[name].copy_(tensor)  # onto the replay's device, whichever one wrote it
             memory.memory_index, memory.env_index = saved["memory_index"], saved["env_index"]
             memory.filled = saved["filled"]
         self.env_steps, self._updates = int(state["env_steps"]), int(state["updates"])
@@ -253,8 +259,9 @@ def train(env_config, agent: dict, run_dir: str | Path, seed: int = 0, **budget)
 class TD3Policy:
     """A trained TD3 actor over a :class:`~avist_ma.envs.core.BatchedEnv` (no exploration noise)."""
 
-    def __init__(self, actor: Actor, env_config, agent_steps: int) -> None:
-        self.actor, self.env_config, self.agent_steps = actor.eval(), env_config, agent_steps
+    def __init__(self, actor: Actor, env_config, agent_steps: int, device: str | torch.device = "cpu") -> None:
+        self.device = torch.device(device)
+        self.actor, self.env_config, self.agent_steps = actor.eval().to(self.device), env_config, agent_steps
 
     def reset(self) -> None:
         pass
@@ -262,25 +269,27 @@ class TD3Policy:
     @torch.inference_mode()
     def act(self, env, obs: np.ndarray) -> np.ndarray:
         n, k, d = obs.shape
-        return (
-            self.actor(torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32)).double().numpy().reshape(n, k, -1)
-        )
+        rows = torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32).to(self.device)
+        return self.actor(rows).double().cpu().numpy().reshape(n, k, -1)
 
     __call__ = act
 
 
 def _actor_of(path: str | Path) -> tuple[Actor, dict]:
     state = read_checkpoint(path)
-    agent = build_agent(state["obs_size"], state["act_size"], state["rows"], state["settings"], with_memory=False)
+    settings = {**DEFAULTS, **state["settings"]}  # a checkpoint from before agent.device
+    agent = build_agent(state["obs_size"], state["act_size"], state["rows"], settings, with_memory=False)
     _load_modules(agent, {k: v for k, v in state["modules"].items() if k in agent.checkpoint_modules})
     return Actor(agent), state
 
 
-def load_policy(path: str | Path) -> TD3Policy:
+def load_policy(path: str | Path, device: str = "cpu") -> TD3Policy:
+    """The checkpoint's deterministic actor on ``device`` (any device, whichever one it was trained on)."""
     from avist_ma.envs.config_io import env_config_from_dict
 
     actor, state = _actor_of(path)
-    return TD3Policy(actor, env_config_from_dict(state["env"]) if state.get("env") else None, int(state["agent_steps"]))
+    env_config = env_config_from_dict(state["env"]) if state.get("env") else None
+    return TD3Policy(actor, env_config, int(state["agent_steps"]), resolve_device(device))
 
 
 def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Path:

@@ -7,6 +7,7 @@ name: dreamer
 n_envs: 16                 # envs of the batched core (x n_agents rows, one replay stream each)
 agent_steps: 1000000       # agent-steps to collect (train stops at whichever of these comes first)
 wall_seconds: null         # wall-clock budget, s
+device: auto               # auto (CUDA where torch sees a GPU, else the CPU) | cpu | cuda | cuda:N; the env stays on the CPU
 save_every: 100000         # agent-steps between checkpoint.pt rewrites (with the replay) and model_<agent_steps>.pt snapshots (without)
 log_every: 50              # updates between TensorBoard rows
 reward_scale: 1.0          # symlog two-hot heads need no reward scaling

@@ -10,7 +10,10 @@
 name: ppo
 n_envs: 64                 # envs of the rsl-rl adapter (x n_agents rows)
 iterations: 1000           # learning iterations (train stops at whichever of these comes first)
+agent_steps: null          # agent-steps instead of iterations (rounded up to whole iterations); null: iterations count
 wall_seconds: null         # wall-clock budget, s
+device: auto               # auto (CUDA where torch sees a GPU, else the CPU) | cpu | cuda | cuda:N; the env stays on the CPU
+distributed: false         # rsl-rl's multi-GPU PPO: launch with torchrun --nproc_per_node N (one env batch and GPU per rank)
 num_steps_per_env: 32
 save_interval: 50          # iterations between checkpoints (model_<iterations>.pt); checkpoint.pt at the end
 reward_scale: 0.01         # the learner sees reward x this (the env's reward terms stay as documented)
