@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from test_training import TINY as PPO_TINY
 
 from avist_ma.agents import ppo
 from avist_ma.agents.dreamer import trainer as dreamer
@@ -14,8 +15,6 @@ from avist_ma.agents.td3 import trainer as td3
 from avist_ma.agents.training import HostToDevice, resolve_device
 from avist_ma.envs import EnvConfig
 from avist_ma.envs.factory import build_core
-
-from test_training import TINY as PPO_TINY
 
 TRACK = EnvConfig(task="track", n_agents=2, morphologies=("1U", "12U"), episode_seconds=5.0)
 DREAMER_TINY = {
