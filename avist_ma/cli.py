@@ -2,6 +2,8 @@
 
     avist-ma train [agent=ppo|dreamer|td3 (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR]
     [resume=CKPT] [eval=false]
+    avist-ma sweep [train overrides] sweep.grid='{KEY: [V1, V2]}' sweep.seeds=[0,1,2] [sweep.address=...]
+    [sweep.cpus=1] [sweep.gpus=0] [sweep.eval=false] [run_dir=DIR]         (avist_ma/sweep.py: trials on Ray)
     avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N]
     [video=true] [record=true] [overrides]
     avist-ma view  [policy=... | checkpoint=CKPT] [port=8765] [speed=1] [overrides]   (live, Foxglove WebSocket)
@@ -77,19 +79,21 @@ def compose(overrides: list[str]) -> tuple[dict, object]:
 
 
 # ----------------------------------------------------------------------------- commands
+BUDGETS = {key for learner in LEARNERS.values() for key in learner.budgets}
+"""Every learner's budget keys of ``avist-ma train`` (``agent_steps``, ``iterations``)."""
+TRAIN_KEYS = {
+    "run_dir": str,
+    "resume": str,
+    "eval": bool,
+    "wall_seconds": float,
+    "eval_envs": int,
+    **{key: int for key in BUDGETS},
+}
+
+
 def cmd_train(args: list[str]) -> int:
-    budgets = {key for learner in LEARNERS.values() for key in learner.budgets}
-    own, overrides = split_args(
-        args,
-        {
-            "run_dir": str,
-            "resume": str,
-            "eval": bool,
-            "wall_seconds": float,
-            "eval_envs": int,
-            **{key: int for key in budgets},
-        },
-    )
+    budgets = BUDGETS
+    own, overrides = split_args(args, TRAIN_KEYS)
     from avist_ma.agents.learners import checkpoint_info
     from avist_ma.agents.training import TrainingStopped
 
@@ -159,6 +163,59 @@ def _learner_for(agent: dict, own: dict, budgets: set[str]):
     if found != learner.name:
         raise UsageError(f"resume={own['resume']} is a {found} checkpoint, but agent={learner.name}")
     return learner, agent
+
+
+SWEEP_KEYS = {
+    "run_dir": str,
+    "sweep.grid": str,
+    "sweep.seeds": str,
+    "sweep.address": str,
+    "sweep.cpus": float,
+    "sweep.gpus": float,
+    "sweep.eval": bool,
+}
+
+
+def cmd_sweep(args: list[str]) -> int:
+    """Every trial of the grid checked here first (a bad override fails before Ray starts), then run on Ray."""
+    import yaml
+
+    from avist_ma import sweep
+
+    own, overrides = split_args(args, SWEEP_KEYS)
+    try:
+        grid = sweep.parse_grid(own.get("sweep.grid"))
+        trials = sweep.grid_trials(grid, yaml.safe_load(own.get("sweep.seeds", "[0]")), overrides)
+    except (ValueError, yaml.YAMLError) as exc:
+        raise UsageError(str(exc)) from None
+    for trial in trials:  # each trial's config, checked as `avist-ma train` checks it
+        train_own, rest = split_args(list(trial.args), TRAIN_KEYS)
+        _learner_for(compose(rest)[0]["agent"], train_own, BUDGETS)
+    sweep_dir = Path(own.get("run_dir") or f"runs/sweep_{time.strftime('%Y%m%d_%H%M%S')}")
+    trial_args = [f"eval={str(own.get('sweep.eval', False)).lower()}"]
+    trials = [sweep.Trial(t.name, (*t.args, *trial_args), t.values) for t in trials]
+    kept = sum(sweep.finished(sweep_dir / t.name) is not None for t in trials)
+    print(f"avist-ma sweep: {len(trials)} trials ({kept} finished before) -> {sweep_dir}", flush=True)
+
+    def done(trial, row):
+        print(f"  {trial.name}: {row.get('agent_steps', 0):,} agent-steps in {row['seconds']:.0f} s", flush=True)
+
+    try:
+        table = sweep.run_sweep(
+            trials,
+            sweep_dir,
+            address=own.get("sweep.address"),
+            cpus=own.get("sweep.cpus", 1.0),
+            gpus=own.get("sweep.gpus", 0.0),
+            on_done=done,
+        )
+    except (ValueError, RuntimeError) as exc:
+        raise UsageError(str(exc)) from None
+    except KeyboardInterrupt:
+        print(f"avist-ma sweep: stopped; run the same command again to resume {sweep_dir}", flush=True)
+        return 130
+    print(f"table of {len(table)} trials: {sweep_dir / 'sweep.md'}", flush=True)
+    return 0
 
 
 POLICY_KEYS = {"policy": str, "checkpoint": str, "pattern": str, "seconds": float}
@@ -420,6 +477,10 @@ def cmd_scenario(args) -> int:
 
 
 HELP = {
+    "sweep": "Run many training runs on Ray: a grid of overrides x seeds (avist_ma/sweep.py). Own keys: "
+    "sweep.grid='{KEY: [V1, V2], ...}', sweep.seeds=[0,1,2], sweep.address=auto|ray://HOST:PORT (default: a local "
+    "Ray), sweep.cpus=N and sweep.gpus=F per trial, sweep.eval=true|false, run_dir=DIR (the sweep's folder). Every "
+    "other key is the trials' `avist-ma train` argument (budget, overrides). Run it again to resume.",
     "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: "
     "run_dir=DIR, "
     "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), agent_steps=N "
@@ -450,7 +511,7 @@ def main(argv: list[str] | None = None) -> int:
         epilog="train and eval take Hydra overrides (key=value); see `avist-ma train --help`.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    for name in ("train", "eval", "view"):
+    for name in ("train", "sweep", "eval", "view"):
         p = sub.add_parser(name, help=HELP[name].split(". ")[0], description=HELP[name])
         p.add_argument("overrides", nargs="*", help="key=value pairs")
     sc = sub.add_parser(
@@ -506,6 +567,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "train":
             return cmd_train(args.overrides)
+        if args.command == "sweep":
+            return cmd_sweep(args.overrides)
         if args.command == "eval":
             return cmd_eval(args.overrides)
         if args.command == "view":

@@ -115,6 +115,7 @@ LAYERS = {
     "eval": 7,
     "scenarios": 8,
     "ros": 8,
+    "sweep": 8,
     "cli": 9,
     "__init__": 10,
 }
