@@ -190,49 +190,78 @@ def finished(run_dir: Path) -> dict | None:
     return json.loads(path.read_text()) if path.is_file() else None
 
 
+def ray_map(fn, items: list, cpus: float = 1.0, gpus: float = 0.0, address=None, local_cpus=None, on_done=None):
+    """``[fn(item) for item in items]``, each call a Ray task with ``cpus`` CPUs and ``gpus`` GPUs, as many at once as
+    the resources allow: on a local Ray (of ``local_cpus`` logical CPUs, default the machine's) or the cluster at
+    ``address``. ``on_done(index, result)`` is called as each finishes. Interrupted, it cancels the running tasks
+    (each gets a KeyboardInterrupt) before it re-raises. The driver's ``sys.path`` travels to the workers, so a
+    function of a script beside the package (``benchmarks/``) runs there too."""
+    import ray
+
+    if cpus <= 0 or gpus < 0:
+        raise ValueError(f"sweep.cpus must be > 0 and sweep.gpus >= 0, got {cpus} and {gpus}")
+    if not items:
+        return []
+    started = not ray.is_initialized()
+    if started:
+        ray.init(
+            address=address,
+            num_cpus=local_cpus if address is None else None,
+            include_dashboard=False,
+            log_to_driver=False,
+            configure_logging=False,
+            runtime_env={"env_vars": {"PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}},
+        )
+    task = ray.remote(fn).options(num_cpus=cpus, num_gpus=gpus, max_retries=0)
+    pending = {task.remote(item): i for i, item in enumerate(items)}
+    results = [None] * len(items)
+    try:
+        while pending:
+            ready, _ = ray.wait(list(pending), num_returns=1)
+            index = pending.pop(ready[0])
+            results[index] = ray.get(ready[0])
+            if on_done is not None:
+                on_done(index, results[index])
+    except BaseException:
+        for ref in pending:
+            ray.cancel(ref)
+        raise
+    finally:
+        if started:
+            ray.shutdown()
+    return results
+
+
+def _trial_task(job: tuple) -> dict:
+    return run_trial(*job)
+
+
 def run_sweep(
     trials: list[Trial],
     sweep_dir: str | Path,
     address: str | None = None,
     cpus: float = 1.0,
     gpus: float = 0.0,
+    local_cpus: int | None = None,
     on_done=None,
 ) -> list[dict]:
-    """Run every trial not yet finished on Ray (local, or the cluster at ``address``), then write the table.
-
-    Returns one row per trial, in the order given; ``on_done(trial, row)`` is called as each one finishes.
-    """
-    import ray
-
-    if cpus <= 0 or gpus < 0:
-        raise ValueError(f"sweep.cpus must be > 0 and sweep.gpus >= 0, got {cpus} and {gpus}")
+    """Run every trial not yet finished on Ray (:func:`ray_map`), then write the table; one row per trial, in the
+    order given. ``on_done(trial, row)`` is called as each one finishes; a failed trial raises, naming its log."""
     sweep_dir = Path(sweep_dir).resolve()
     rows = {t.name: finished(sweep_dir / t.name) for t in trials}
     todo = [t for t in trials if rows[t.name] is None]
-    if todo:
-        started = not ray.is_initialized()
-        if started:
-            ray.init(address=address, include_dashboard=False, log_to_driver=False, configure_logging=False)
-        task = ray.remote(run_trial).options(num_cpus=cpus, num_gpus=gpus, max_retries=0)
-        env = {"OMP_NUM_THREADS": str(max(1, int(cpus))), "PYTHONPATH": os.pathsep.join(sys.path)}
-        pending = {task.remote(list(t.args), str(sweep_dir / t.name), env): t for t in todo}
-        try:
-            while pending:
-                ready, _ = ray.wait(list(pending), num_returns=1)
-                trial = pending.pop(ready[0])
-                result = ray.get(ready[0])
-                if result["returncode"] != 0:
-                    raise RuntimeError(f"trial {trial.name} failed; see {sweep_dir / trial.name / 'train.log'}")
-                rows[trial.name] = result
-                if on_done is not None:
-                    on_done(trial, result)
-        except BaseException:
-            for ref in pending:  # KeyboardInterrupt into each task: it stops its run with SIGTERM, checkpointed
-                ray.cancel(ref)
-            raise
-        finally:
-            if started:
-                ray.shutdown()
+    env = {"OMP_NUM_THREADS": str(max(1, int(cpus))), "MKL_NUM_THREADS": str(max(1, int(cpus)))}
+
+    def done(index: int, result: dict) -> None:
+        trial = todo[index]
+        if result["returncode"] != 0:
+            raise RuntimeError(f"trial {trial.name} failed; see {sweep_dir / trial.name / 'train.log'}")
+        rows[trial.name] = result
+        if on_done is not None:
+            on_done(trial, result)
+
+    jobs = [(list(t.args), str(sweep_dir / t.name), env) for t in todo]
+    ray_map(_trial_task, jobs, cpus, gpus, address, local_cpus, done)
     table = [{"trial": t.name, **t.values, **_table_figures(rows[t.name])} for t in trials]
     write_table(table, sweep_dir)
     return table

@@ -42,8 +42,9 @@ errors are the settled capsule-trajectory errors (L = 10 m, r = 2 m, 0.25 m/s, 4
 transient) of each final policy. Writes ``curves.png`` (return against agent-steps, every seed,
 with what zero thrust scores at each point's curriculum level: the floor a learner must leave,
 which falls as the curriculum ramps) and each run's folder under ``--out``; ``--replot`` only
-redraws ``curves.png`` from the runs already there. ``--jobs N`` runs N seeds side by side, each
-on cores / N torch threads (wall times then count a shared machine; ``--threads`` sets that count: one DreamerV3
+redraws ``curves.png`` from the runs already there. ``--jobs N`` runs N seeds side by side, as Ray tasks on a local Ray
+(``avist_ma.sweep.ray_map``, the path ``avist-ma sweep`` runs its trials on), each on cores / N torch threads (wall
+times then count a shared machine; ``--threads`` sets that count: one DreamerV3
 run alone on two threads collects about 213 agent-steps/s here, two side by side on one thread each about 160/s each,
 1.5x the work; more threads than cores slows every run several times over). The last line is one JSON
 object (means over seeds; ``zero_thrust_return``: zero thrust at the final curriculum level, one
@@ -55,9 +56,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing
 import os
-import signal
 import sys
 import time
 from dataclasses import replace
@@ -66,6 +65,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from avist_ma import sweep
 from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy
 from avist_ma.envs.config import EnvConfig
 from avist_ma.envs.config_io import env_config_from_dict, env_config_to_dict
@@ -365,15 +365,9 @@ def compare(
         for algo in learners
         for seed in seeds
     ]
-    if jobs == 1:
-        done = map(_run, runs)
-    else:  # runs side by side, each on its share of the cores
-        pool = multiprocessing.get_context("spawn").Pool(jobs)
-        # SIGTERM (kill) exits through atexit, which terminates the pool: no orphaned workers left training
-        signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
-        done = pool.imap(_run, runs)
     results = {algo: [] for algo in learners}
-    for r in done:
+
+    def report(_, r: dict) -> None:
         results[r["algo"]].append(r)
         print(
             f"seed {r['seed']} {r['algo']:>7}: {r['history'][-1]['agent_steps']:,} agent-steps in {r['wall_s']:.0f} s"
@@ -382,9 +376,14 @@ def compare(
             f"capsule position error {r['pos_err_m']:.3f} m",
             flush=True,
         )
-    if jobs > 1:
-        pool.close()
-        pool.join()
+
+    if jobs == 1:
+        for i, run in enumerate(runs):
+            report(i, _run(run))
+    else:  # runs side by side, each on its share of the cores: Ray tasks, as avist-ma sweep runs its trials
+        sweep.ray_map(_run, runs, cpus=1.0, local_cpus=jobs, on_done=report)
+    for algo in results:
+        results[algo].sort(key=lambda r: r["seed"])
     _plot(results, zero, out / "curves.png")
     results["zero_thrust_return"] = zero[1][-1]
     return results

@@ -7,8 +7,8 @@
 Trains ``experiment=inspector`` (PPO from rsl-rl-lib: one actor shared by every agent, a
 centralized critic on ``state()``; the classical controller as pilot) over its target mix (the
 Gateway and three procedural stations, ``env.target_mix``) with the mixed 1U/3U/6U/12U team for
-``--minutes`` of wall clock per seed (``--jobs`` seeds at once, one
-torch thread each), then flies ``--episodes`` episodes of 600 s per seed on the Gateway, the ISS
+``--minutes`` of wall clock per seed (``--jobs`` seeds at once, one torch thread each, as trials of
+``avist-ma sweep`` on a local Ray), then flies ``--episodes`` episodes of 600 s per seed on the Gateway, the ISS
 and Venus Express (the last two never seen in training) beside the scripted orbits
 (``experiment=inspection_baseline``), the greedy next-best-view inspector and random goal moves
 (one set of episodes each: they do not train). ``--learners dreamer`` trains DreamerV3 instead
@@ -41,8 +41,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import subprocess
 import sys
 import time
 from dataclasses import replace
@@ -53,6 +51,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RECORDS, composed, read_record, save_figure, write_record  # noqa: E402
 
+from avist_ma import sweep  # noqa: E402
 from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.factory import build_core  # noqa: E402
 from avist_ma.eval.policies import make_policy  # noqa: E402
@@ -126,57 +125,30 @@ def budget(name: str, agent_steps: int, overrides=()) -> str:
 def train_seeds(
     runs, minutes: float, jobs: int, out: Path, reuse: bool = False, overrides=(), agent_steps: int | None = None
 ) -> dict[tuple[str, int], Path]:
-    """One ``avist-ma train experiment=...`` process per (learner, seed) of ``runs``, ``jobs`` at a time, each for
-    ``minutes`` of wall clock or, given, ``agent_steps`` decisions (``reuse``: keep the runs that already hold their
-    budget, resume the ones short of it, train the others)."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
-    pending, running, done = [], {}, {}
+    """One ``avist-ma train experiment=...`` per (learner, seed) of ``runs``, as trials of ``avist-ma sweep``
+    (``avist_ma/sweep.py``: Ray tasks, ``jobs`` at a time, one CPU and torch thread each), each for ``minutes`` of wall
+    clock or, given, ``agent_steps`` decisions. ``reuse``: keep the runs that already hold their budget (a wall-clock
+    run's checkpoint counts as finished), resume the ones short of it for the rest, train the others; without it every
+    run starts over."""
+    done, trials = {}, []
     for key in runs:
-        ckpt = out / f"{key[0]}_seed{key[1]}" / "checkpoint.pt"
+        name, seed = key
+        run_dir = out / f"{name}_seed{seed}"
+        ckpt = run_dir / "checkpoint.pt"
         had = checkpoint_info(ckpt)["agent_steps"] if reuse and ckpt.is_file() else None
         if had is not None and (agent_steps is None or had >= agent_steps):
             done[key] = ckpt
-        else:
-            pending.append((key, had))
+            continue
+        if not reuse:  # a fresh start: neither the old record nor the old checkpoint stands
+            for stale in (run_dir / "trial.json", ckpt):
+                stale.unlink(missing_ok=True)
+        how = f"wall_seconds={minutes * 60}" if agent_steps is None else budget(name, agent_steps, overrides)
+        args = (EXPERIMENTS[name], f"seed={seed}", how, "eval=false", *overrides)
+        trials.append(sweep.Trial(run_dir.name, args, {"learner": name, "seed": seed}))
     if reuse:
-        print(
-            f"reusing {sorted(done)}; training {[(key, f'from {had:,}') if had else key for key, had in pending]}",
-            flush=True,
-        )
-    while pending or running:
-        while pending and len(running) < jobs:
-            key, had = pending.pop(0)
-            name, seed = key
-            run_dir = out / f"{name}_seed{seed}"
-            how = (
-                [f"wall_seconds={minutes * 60}"]
-                if agent_steps is None
-                else [budget(name, agent_steps - (had or 0), overrides)]
-            )
-            if had:
-                how.append(f"resume={run_dir / 'checkpoint.pt'}")
-            cmd = [
-                sys.executable,
-                "-m",
-                "avist_ma.cli",
-                "train",
-                EXPERIMENTS[name],
-                f"seed={seed}",
-                *how,
-                "eval=false",
-                f"run_dir={run_dir}",
-                *overrides,
-            ]
-            log = open(out / f"train_{name}_seed{seed}.log", "a" if had else "w")
-            running[key] = (subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, env=env), run_dir, log)
-        for key, (proc, run_dir, log) in list(running.items()):
-            if proc.poll() is not None:
-                log.close()
-                if proc.returncode != 0:
-                    raise RuntimeError(f"training {key[0]} seed {key[1]} failed; see {log.name}")
-                done[key] = run_dir / "checkpoint.pt"
-                del running[key]
-        time.sleep(2.0)
+        print(f"reusing {sorted(done)}; training {[t.name for t in trials]}", flush=True)
+    sweep.run_sweep(trials, out, local_cpus=jobs)
+    done.update({(t.values["learner"], t.values["seed"]): out / t.name / "checkpoint.pt" for t in trials})
     return done
 
 

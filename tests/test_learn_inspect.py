@@ -26,37 +26,29 @@ def test_a_decision_budget_is_dreamers_agent_steps_and_ppos_whole_iterations(lea
 
 
 def test_reuse_keeps_a_finished_run_resumes_a_short_one_and_trains_a_missing_one(learn_inspect, monkeypatch, tmp_path):
+    """The runs go to ``avist-ma sweep``'s trials; a trial with a checkpoint short of its budget resumes from it for
+    the rest (``sweep.remaining_budget``, tested in test_sweep.py)."""
     done_at = {"dreamer_seed0": 1000, "dreamer_seed1": 300}
     for name in done_at:
         (tmp_path / name).mkdir()
         (tmp_path / name / "checkpoint.pt").write_bytes(b"")
     monkeypatch.setattr(learn_inspect, "checkpoint_info", lambda path: {"agent_steps": done_at[Path(path).parent.name]})
-    commands = []
-
-    class Finished:
-        def __init__(self, cmd, **kwargs):
-            commands.append(cmd)
-
-        def poll(self):
-            return 0
-
-        returncode = 0
-
-    monkeypatch.setattr(learn_inspect.subprocess, "Popen", Finished)
-    monkeypatch.setattr(learn_inspect.time, "sleep", lambda s: None)
+    swept = []
+    monkeypatch.setattr(learn_inspect.sweep, "run_sweep", lambda trials, out, **kw: swept.append((trials, out, kw)))
     runs = [("dreamer", 0), ("dreamer", 1), ("dreamer", 2)]
     got = learn_inspect.train_seeds(runs, 30.0, 3, tmp_path, reuse=True, agent_steps=1000)
     assert sorted(got) == runs and all(
         p == tmp_path / f"dreamer_seed{s}" / "checkpoint.pt" for (_, s), p in got.items()
     )
-    by_seed = {next(a for a in cmd if a.startswith("seed=")): cmd for cmd in commands}
-    assert sorted(by_seed) == ["seed=1", "seed=2"]  # seed 0 holds its budget: not trained again
-    assert (
-        "agent_steps=700" in by_seed["seed=1"]
-        and f"resume={tmp_path / 'dreamer_seed1' / 'checkpoint.pt'}" in by_seed["seed=1"]
-    )
-    assert "agent_steps=1000" in by_seed["seed=2"] and not any(a.startswith("resume=") for a in by_seed["seed=2"])
-    assert not any(a.startswith("wall_seconds=") for cmd in commands for a in cmd)
+    [(trials, out, kw)] = swept
+    assert out == tmp_path and kw == {"local_cpus": 3}
+    assert [t.name for t in trials] == ["dreamer_seed1", "dreamer_seed2"]  # seed 0 holds its budget: not trained again
+    for t in trials:
+        assert "agent_steps=1000" in t.args and "eval=false" in t.args
+        assert not any(a.startswith(("wall_seconds=", "resume=")) for a in t.args)
+    assert (tmp_path / "dreamer_seed1" / "checkpoint.pt").is_file()  # kept: the trial resumes from it
+    learn_inspect.train_seeds(runs[1:2], 30.0, 3, tmp_path, reuse=False, agent_steps=1000)
+    assert not (tmp_path / "dreamer_seed1" / "checkpoint.pt").exists()  # without --reuse a run starts over
 
 
 def _run_main(learn_inspect, monkeypatch, capsys, tmp_path, *extra):
