@@ -6,7 +6,10 @@ agent-steps per second; (d) env-steps per second of the PettingZoo env with 4 ag
 inspect. Peak resident memory of a process that builds and runs the inspect env, for the
 Gateway and for the ISS (each in its own process, caches warm).
 
-    python benchmarks/env_throughput.py [--steps 300] [--rounds 3] [--skip-iss]
+    python benchmarks/env_throughput.py [--steps 300] [--rounds 3] [--skip-iss] [--threads 1 2]
+
+``--threads 1 2`` measures (a)-(c) instead at each ``env.threads`` (the rollout's threads; the coverage rays' for
+their largest batches) and prints the scaling: each rate and its ratio to the first count's, measured side by side.
 
 Each rate is the best of ``--rounds`` interleaved runs (the limit gets one more run at the
 end): on a shared machine noise only ever slows a run down, so the best is the closest to
@@ -19,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import time
@@ -99,12 +103,49 @@ def peak_rss_of(target: str, steps: int) -> float:
     return float(out.strip().splitlines()[-1])
 
 
+def thread_scaling(counts: list[int], steps: int, rounds: int) -> dict:
+    """The bare rollout, the track step and the inspect step at each thread count, interleaved; the best of
+    ``rounds`` each."""
+    envs = {
+        t: {
+            task: BatchedEnv(EnvConfig(task=task, target="gateway", n_agents=K, threads=t), n_envs=N, seed=0)
+            for task in ("track", "inspect")
+        }
+        for t in counts
+    }
+    best = {t: {"limit": 0.0, "track": 0.0, "inspect": 0.0} for t in counts}
+    for _ in range(rounds):
+        for t, env in envs.items():
+            best[t]["limit"] = max(best[t]["limit"], raw_limit(env["track"], steps))
+            best[t]["track"] = max(best[t]["track"], batched_rate(env["track"], steps))
+            best[t]["inspect"] = max(best[t]["inspect"], batched_rate(env["inspect"], steps))
+    first = best[counts[0]]
+    for t in counts:
+        row = best[t]
+        print(
+            f"env.threads={t}: limit {row['limit']:,.0f} ({row['limit'] / first['limit']:.2f}x), track "
+            f"{row['track']:,.0f} ({row['track'] / first['track']:.2f}x), inspect {row['inspect']:,.0f} "
+            f"({row['inspect'] / first['inspect']:.2f}x) agent-steps/s",
+            flush=True,
+        )
+        for env in envs[t].values():
+            env.close()
+    return {str(t): {k: round(v) for k, v in row.items()} for t, row in best.items()}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=300)
     parser.add_argument("--rounds", type=int, default=3, help="interleaved repeats; each figure is the best")
     parser.add_argument("--skip-iss", action="store_true")
+    parser.add_argument("--threads", type=int, nargs="+", default=None, help="env.threads counts to compare")
     args = parser.parse_args()
+    if args.threads:
+        if any(t < 1 for t in args.threads):
+            parser.error("--threads counts must be >= 1")
+        print(f"cores: {os.cpu_count()}", flush=True)
+        print(json.dumps({"threads": thread_scaling(args.threads, args.steps, args.rounds)}))
+        return
 
     track = BatchedEnv(EnvConfig(task="track", target="gateway", n_agents=K), n_envs=N, seed=0)
     inspect = BatchedEnv(EnvConfig(task="inspect", target="gateway", n_agents=K), n_envs=N, seed=0)

@@ -69,10 +69,11 @@ class CoverageTracker:
         target: Target,
         config: CoverageConfig = CoverageConfig(),
         cache_dir: str | Path | None = None,
+        threads: int = 1,
     ) -> None:
         self.n_envs, self.n_agents, self.config = n_envs, n_agents, config
         self.mesh = coverage_mesh(target, config.max_edge)
-        self.visibility = Visibility(self.mesh, target.mesh, config.camera)
+        self.visibility = Visibility(self.mesh, target.mesh, config.camera, threads=threads)
         self.reachable = reachable_faces(target, self.mesh, config.camera, cache_dir)
         """Faces some admissible viewpoint sees, [F]."""
         self.area = self.mesh.areas

@@ -46,11 +46,15 @@ def _morton(points: np.ndarray, bits: int = 10) -> np.ndarray:
     return code
 
 
-class RayCaster:
-    """First-hit distances against a triangle mesh (embree), optionally split over threads.
+RAYS_PER_THREAD = 32768
+"""The fewest rays a thread of :class:`RayCaster` takes."""
 
-    One thread by default: splitting a batch over two threads is slower, since embreex holds
-    the GIL for part of each call."""
+
+class RayCaster:
+    """First-hit distances against a triangle mesh (embree), a large batch split over threads.
+
+    embreex holds the GIL for part of each call, so a split pays only for batches of at least
+    :data:`RAYS_PER_THREAD` rays a thread (on 2 cores: 8k rays take 3x longer split, 64k rays 0.75x)."""
 
     def __init__(self, mesh: trimesh.Trimesh, n_threads: int = 1) -> None:
         self._scene = rtcore_scene.EmbreeScene()
@@ -64,9 +68,10 @@ class RayCaster:
         d = np.ascontiguousarray(directions, dtype=np.float32)
         if len(o) == 0:
             return np.zeros(0)
-        if self._pool is None or len(o) < 4096:
+        parts = min(self.n_threads, len(o) // RAYS_PER_THREAD)
+        if self._pool is None or parts < 2:
             return self._run(o, d)
-        chunks = np.array_split(np.arange(len(o)), self.n_threads)
+        chunks = np.array_split(np.arange(len(o)), parts)
         parts = self._pool.map(lambda idx: self._run(o[idx[0] : idx[-1] + 1], d[idx[0] : idx[-1] + 1]), chunks)
         return np.concatenate(list(parts))
 
@@ -105,10 +110,12 @@ def lit_faces(mesh: CoverageMesh, camera: CameraConfig, rays: RayCaster) -> np.n
 class Visibility:
     """Seen faces of a coverage mesh for batches of cameras."""
 
-    def __init__(self, mesh: CoverageMesh, occluder: trimesh.Trimesh, camera: CameraConfig = CameraConfig()) -> None:
+    def __init__(
+        self, mesh: CoverageMesh, occluder: trimesh.Trimesh, camera: CameraConfig = CameraConfig(), threads: int = 1
+    ) -> None:
         self.mesh = mesh
         self.camera = camera
-        self.rays = RayCaster(occluder)
+        self.rays = RayCaster(occluder, n_threads=threads)
         self._tan_h = np.float32(np.tan(np.deg2rad(camera.hfov_deg) / 2))
         self._tan_v = np.float32(np.tan(np.deg2rad(camera.vfov_deg) / 2))
         self.lit = lit_faces(mesh, camera, self.rays)

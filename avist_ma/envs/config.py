@@ -274,6 +274,10 @@ class EnvConfig:
     track)."""
     images: ImagesConfig = field(default_factory=ImagesConfig)
     """Camera images as observations (:mod:`avist_ma.coverage.images`; off by default, inspect only)."""
+    threads: int = 0
+    """Threads of the world's MuJoCo rollout (one env each at most) and of the coverage rays' largest batches (0:
+    every core; ``world.n_threads``, where set, wins for the world). The distance queries are numba loops of
+    microseconds per step and run on the calling thread."""
 
     def __post_init__(self) -> None:
         def bad(key, value, allowed):
@@ -285,6 +289,8 @@ class EnvConfig:
             budget = DEFAULT_INSPECT_BUDGET if self.task == "inspect" else float("inf")
             object.__setattr__(self, "fuel", replace(self.fuel, budget=budget))
 
+        if isinstance(self.threads, bool) or int(self.threads) != self.threads or self.threads < 0:
+            raise ValueError(f"threads={self.threads!r} is invalid; expected an integer >= 0 (0: every core)")
         if self.task not in TASKS:
             bad("task", self.task, TASKS)
         from pathlib import Path

@@ -19,7 +19,7 @@ the PettingZoo, gymnasium and rsl-rl adapters only reshape. A step, top to botto
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -80,7 +80,8 @@ class BatchedEnv:
         self._seed_envs(seed)
         self._morph_set = [get_morphology(m) for m in config.morphologies]
         teams = [[self._morph_set[j % len(self._morph_set)] for j in range(k)] for _ in range(n)]
-        self.world = World(n, teams, config.world, seed=[r.bit_generator.seed_seq for r in self._world_rngs])
+        world = replace(config.world, n_threads=config.world.n_threads or config.threads)
+        self.world = World(n, teams, world, seed=[r.bit_generator.seed_seq for r in self._world_rngs])
         self.reward_weights = config.resolved_reward
         """Weight of each reward term by name (the task's config with overrides merged)."""
         self.reward_params = config.resolved_reward_params
@@ -95,7 +96,11 @@ class BatchedEnv:
         """One thrust command per thruster, in [-1, 1]."""
 
         self._build_target_and_safety(cache_dir)
-        self.coverage = CoverageTracker(n, k, self.target, config.coverage, cache_dir) if self.inspect else None
+        self.coverage = (
+            CoverageTracker(n, k, self.target, config.coverage, cache_dir, threads=config.threads)
+            if self.inspect
+            else None
+        )
         self.patches = UnseenPatches(self.coverage, config.unseen_patches) if self.inspect else None
         self._coverage_every = config.coverage.interval_steps(self.world.control_dt)
         self.goals = GoalPlanner(
