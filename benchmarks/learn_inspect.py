@@ -327,7 +327,9 @@ def _fly_all(args, target, recorded, checkpoints):
     whole = replace(inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none"))  # their own actions
     own = whole.inspector.action  # greedy plans goal moves; random flies the learner's actions
     moves = (
-        replace(whole, inspector=replace(whole.inspector, action="velocity_change")) if own == "viewpoint" else whole
+        replace(whole, inspector=replace(whole.inspector, action="velocity_change", route_speeds=()))
+        if own == "viewpoint"
+        else whole
     )
     add("greedy", fly(moves, make_policy("greedy"), args.episodes, 1000, budgets))
     add("random", fly(whole, make_policy("random"), args.episodes, 1000, budgets))

@@ -145,3 +145,35 @@ def test_experiment_inspector_viewpoints_is_the_benchmarked_configuration():
     assert chosen["agent"] == listed["agent"]
     main_job = env_config_from_dict(load_config(["experiment=quickstart"])["env"])
     assert main_job == replace(env_config_from_dict(chosen["env"]), target_mix=())
+
+
+def test_route_speeds_are_chosen_with_the_viewpoint_and_set_the_goals_step():
+    """With ``route_speeds`` the action ends with a score per speed: the best-scored one flies the chosen route, held
+    until the agent chooses again; from rest (no ``max_accel`` bound) the goal's first step is that share of
+    ``max_move`` (or the rest of the way)."""
+    speeds = (0.25, 0.5, 1.0)
+    cfg = replace(CHOICE, inspector=replace(CHOICE.inspector, route_speeds=speeds))
+    env = InspectorEnv(cfg, n_envs=2, seed=3)
+    env.reset()
+    assert env.action_size == 4 + 3
+    scores = np.zeros((2, 3, 7))
+    scores[..., :4] = np.random.default_rng(1).normal(size=(2, 3, 4))
+    want = np.array([[0, 1, 2], [2, 0, 1]])
+    np.put_along_axis(scores[..., 4:], want[..., None], 5.0, axis=-1)
+    start, anchor = env.goal.copy(), env.viewpoint_routes[1].copy()
+    env.step(scores)
+    np.testing.assert_array_equal(env.choice.cruise, np.take(speeds, want))
+    ahead = np.linalg.norm(env.viewpoints.waypoints(start, anchor, env.choice.target) - start, axis=-1)
+    step = np.linalg.norm(env.goal - start, axis=-1)
+    expect = np.minimum(np.take(speeds, want) * cfg.inspector.max_move, ahead)
+    free = step > 1e-9  # goals the standoff or a teammate did not move aside
+    np.testing.assert_allclose(step[free], expect[free], rtol=1e-6)
+    held, choosing = env.choice.cruise.copy(), env.choice.choosing.copy()  # who chooses at the next decision
+    later = np.zeros((2, 3, 7))
+    later[..., 4] = 5.0  # the slowest speed scored best, but only an agent that chooses again takes it
+    env.step(later)
+    np.testing.assert_array_equal(env.choice.cruise, np.where(choosing, 0.25, held))
+    with pytest.raises(ValueError, match=r"route_speeds=\[1.5\] is invalid"):
+        replace(CHOICE.inspector, route_speeds=(1.5,))
+    with pytest.raises(ValueError, match="route_speeds is for action=viewpoint"):
+        replace(BASE.inspector, route_speeds=(0.5,))

@@ -27,8 +27,17 @@ class ViewpointChoice:
     """Which of its candidates (0: the best per metre) each agent chose at the last :meth:`choose` [N, K] (-1: it did
     not choose, or none was left)."""
 
-    def __init__(self, router: GreedyPlanner, n_envs: int, n_agents: int, count: int) -> None:
+    speeds: np.ndarray
+    """The route speeds an agent chooses among (shares of the top speed; empty: the router's cruise for all)."""
+    cruise: np.ndarray
+    """Each agent's route speed [N, K] (share of the top speed), chosen with its viewpoint."""
+
+    def __init__(
+        self, router: GreedyPlanner, n_envs: int, n_agents: int, count: int, speeds: tuple[float, ...] = ()
+    ) -> None:
         self.router = router
+        self.speeds = np.asarray(speeds, dtype=float)
+        self.cruise = np.full((n_envs, n_agents), router.settings.cruise)
         self.candidates = np.full((n_envs, n_agents, count), -1)
         self.choosing = np.zeros((n_envs, n_agents), dtype=bool)
         self.chosen_slot = np.full((n_envs, n_agents), -1)
@@ -40,6 +49,7 @@ class ViewpointChoice:
 
     def reset(self, env_ids) -> None:
         self.router.reset(env_ids)
+        self.cruise[env_ids] = self.router.settings.cruise
 
     def offer(self, goal, gain, routes, active) -> np.ndarray:
         """Who chooses this decision and what they are offered: the ``count`` best viewpoints per metre of flight
@@ -58,8 +68,13 @@ class ViewpointChoice:
         return self.candidates
 
     def choose(self, scores: np.ndarray, gain: np.ndarray) -> None:
-        """The agents :attr:`choosing` take their best-scored candidate (``scores`` [N, K, C]) that no teammate
-        holds (in agent order where two choose at once; -1 where none is left)."""
+        """The agents :attr:`choosing` take their best-scored candidate (``scores`` [N, K, C (+ S)]) that no teammate
+        holds (in agent order where two choose at once; -1 where none is left), and with :attr:`speeds` the
+        best-scored of the last S scores as their route's speed."""
+        if len(self.speeds):
+            speed = self.speeds[np.argmax(scores[..., -len(self.speeds) :], axis=-1)]
+            self.cruise = np.where(self.choosing, speed, self.cruise)
+            scores = scores[..., : -len(self.speeds)]
         n, k = self.choosing.shape
         rows, chosen = np.arange(n), self.router.target.copy()
         self.chosen_slot = np.full((n, k), -1)
@@ -75,4 +90,4 @@ class ViewpointChoice:
 
     def move(self, goal: np.ndarray, anchor: np.ndarray) -> np.ndarray:
         """The goal moves [N, K, 3] toward the chosen viewpoints (target frame, units of ``max_move``)."""
-        return self.router.steer(goal, anchor, self.router.target)
+        return self.router.steer(goal, anchor, self.router.target, self.cruise if len(self.speeds) else None)

@@ -111,19 +111,22 @@ class GreedyPlanner:
         hold = coverage_reachable >= self.settings.coverage_goal  # the mission's coverage seen: hold
         return self.steer(goal, anchor, np.where(hold[:, None], -1, self.target))
 
-    def steer(self, goal: np.ndarray, anchor: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def steer(
+        self, goal: np.ndarray, anchor: np.ndarray, target: np.ndarray, cruise: np.ndarray | None = None
+    ) -> np.ndarray:
         """The goal moves [N, K, 3] (target frame, units of ``max_move``) along the routes from ``goal`` [N, K, 3]
         (joining the flight graph at ``anchor`` [N, K]) to viewpoints ``target`` [N, K] (-1: hold), as
-        :class:`GreedyConfig` says (``cruise``; braking to stop there under ``max_accel`` unless it flies
-        through)."""
+        :class:`GreedyConfig` says (``cruise``, or each agent's own share of the top speed ``cruise`` [N, K];
+        braking to stop there under ``max_accel`` unless it flies through)."""
         how, max_move = self.settings, self.max_move
+        speed = how.cruise if cruise is None else cruise[..., None]
         heading = target >= 0
         waypoint = self.viewpoints.waypoints(goal, anchor, np.maximum(target, 0))
         offset = np.where(heading[..., None], waypoint - goal, 0.0)
         distance = np.linalg.norm(offset, axis=-1, keepdims=True)
         # a full step (at cruise speed) toward the waypoint, or the rest of the way; unless it flies through, no
         # faster than the goal can stop there
-        step = np.minimum(max_move * how.cruise, distance)
+        step = np.minimum(max_move * speed, distance)
         if np.isfinite(self.max_accel) and how.pass_radius <= 0:
             step = np.minimum(step, np.sqrt(2.0 * self.max_accel * distance) * self.decision_seconds)
         return offset / np.maximum(distance, 1e-12) * step / max_move

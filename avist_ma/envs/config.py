@@ -91,6 +91,11 @@ class InspectorConfig:
     takes the best-scored one no teammate holds, and its goal flies the route there the way the greedy planner
     flies its own choice (``greedy``'s ``cruise`` and ``pass_radius``, braking under ``max_accel``). The action
     counts only at those choices, which the observation flags)."""
+    route_speeds: tuple[float, ...] = ()
+    """With ``action=viewpoint``, the route speeds an agent chooses among, as shares of the top speed
+    (``max_move / decision_seconds``): the action then ends with one score per speed, and the best-scored speed flies
+    the route it chooses with it (held until it chooses again). Empty: every route at ``greedy.cruise``. The fuel a
+    route costs follows its speed, and the budget left is observed, so the speed is the trade of fuel for time."""
     max_accel: float = float("inf")
     """Largest change of the goal's velocity per second, m/s^2: each decision's velocity moves from the last
     one toward the asked move by at most ``max_accel * decision_seconds``, so a team's delta-v is bounded
@@ -181,6 +186,13 @@ class InspectorConfig:
             raise ValueError(f"pilot_feedforward={self.pilot_feedforward!r} is invalid; expected true or false")
         if not isinstance(self.map_features, bool):
             raise ValueError(f"map_features={self.map_features!r} is invalid; expected true or false")
+        object.__setattr__(self, "route_speeds", tuple(float(v) for v in self.route_speeds))
+        if any(not (np.isfinite(v) and 0 < v <= 1) for v in self.route_speeds):
+            raise ValueError(
+                f"route_speeds={list(self.route_speeds)!r} is invalid; expected shares of the top speed in (0, 1]"
+            )
+        if self.route_speeds and self.action != "viewpoint":
+            raise ValueError("route_speeds is for action=viewpoint: the speed of the routes an agent chooses")
         if not self.map_features and (self.action == "viewpoint" or self.residual != "none"):
             raise ValueError(
                 "map_features=false is invalid with action=viewpoint or residual=greedy: both choose from the map"

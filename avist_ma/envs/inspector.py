@@ -112,7 +112,7 @@ class InspectorEnv:
         """Actions change the goal's velocity (``env.inspector.action``), which the observation then holds."""
         self.choosing_viewpoints = icfg.action == "viewpoint"
         """Actions choose the viewpoint each goal flies the route to (``env.inspector.action``)."""
-        self.action_size = icfg.viewpoints if self.choosing_viewpoints else 3
+        self.action_size = icfg.viewpoints + len(icfg.route_speeds) if self.choosing_viewpoints else 3
         self.velocity_step = min(icfg.max_move / icfg.decision_seconds, icfg.max_accel * icfg.decision_seconds)
         """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move /
         decision_seconds``, or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the
@@ -140,7 +140,7 @@ class InspectorEnv:
         """The policy's action corrects the greedy planner's (``env.inspector.residual``)."""
         self.base_action = np.zeros((self.n_envs, self.n_agents, 3))
         self.choice = (
-            ViewpointChoice(self._make_planner(), self.n_envs, self.n_agents, icfg.viewpoints)
+            ViewpointChoice(self._make_planner(), self.n_envs, self.n_agents, icfg.viewpoints, icfg.route_speeds)
             if self.choosing_viewpoints
             else None
         )
