@@ -1,0 +1,105 @@
+"""PPO's agent block (``configs/agent/ppo.yaml``) as rsl-rl-lib takes it: the checked ``train_cfg``, the image actor
+where ``env.images`` is on, and the device (``agent.device``, or one GPU per rank with ``agent.distributed``).
+
+Multi-GPU PPO is rsl-rl's own distributed path: ``torchrun --nproc_per_node N -m avist_ma.cli train ...
+agent.distributed=true`` starts N ranks, each with its own batch of ``agent.n_envs`` envs on the CPU and its
+learner on GPU ``LOCAL_RANK``; rsl-rl broadcasts the parameters at the start and all-reduces the gradients (NCCL).
+Rank 0 alone logs and writes the checkpoints; an iteration counts every rank's agent-steps.
+"""
+
+from __future__ import annotations
+
+import os
+
+import torch
+
+from avist_ma.agents.training import resolve_device
+from avist_ma.envs.config import EnvConfig
+
+
+def train_cfg_from(agent: dict) -> dict:
+    """rsl-rl's ``train_cfg`` from the ``agent`` block of the Hydra config (``configs/agent/ppo.yaml``)."""
+    known = {
+        "name",
+        "num_steps_per_env",
+        "save_interval",
+        "algorithm",
+        "actor",
+        "critic",
+        "iterations",
+        "agent_steps",
+        "wall_seconds",
+        "device",
+        "distributed",
+        "n_envs",
+        "logger",
+        "reward_scale",
+        "curriculum_steps",
+    }
+    unknown = sorted(set(agent) - known)
+    if unknown:
+        raise ValueError(f"agent: unknown key(s) {[f'agent.{k}' for k in unknown]}; allowed: {sorted(known)}")
+    for key in ("num_steps_per_env", "save_interval"):
+        if int(agent[key]) != agent[key] or agent[key] < 1:
+            raise ValueError(f"agent.{key} must be an integer >= 1, got {agent[key]!r}")
+    steps = agent.get("curriculum_steps", 0)
+    if steps is None or int(steps) != steps or steps < 0:
+        raise ValueError(f"agent.curriculum_steps must be an integer >= 0 (agent-steps; 0 = off), got {steps!r}")
+    steps = agent.get("agent_steps")
+    if steps is not None and (isinstance(steps, bool) or int(steps) != steps or steps < 1):
+        raise ValueError(
+            f"agent.agent_steps must be an integer >= 1 or null (then agent.iterations counts), got {steps!r}"
+        )
+    if not isinstance(agent.get("distributed", False), bool):
+        raise ValueError(f"agent.distributed must be true or false, got {agent['distributed']!r}")
+    if not agent.get("distributed", False):
+        resolve_device(agent.get("device", "auto"))  # a clear error now, naming agent.device
+    return {
+        "num_steps_per_env": int(agent["num_steps_per_env"]),
+        "save_interval": int(agent["save_interval"]),
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "algorithm": {"class_name": "PPO", **dict(agent["algorithm"])},
+        "actor": {"class_name": "MLPModel", **dict(agent["actor"])},
+        "critic": {"class_name": "MLPModel", **dict(agent["critic"])},
+        "logger": agent.get("logger", "tensorboard"),
+    }
+
+
+CAMERA_CNN = {"output_channels": [16, 32], "kernel_size": [5, 3], "stride": [2, 2], "activation": "elu"}
+"""The actor's CNN for each image group (rsl-rl's ``CNN``) unless ``agent.actor.cnn_cfg`` gives one: two strided
+convolutions, 32 x 32 -> 14 x 14 -> 6 x 6, flattened into the MLP beside the state vector."""
+
+
+def with_images(train_cfg: dict, env_config: EnvConfig) -> dict:
+    """Where ``env.images`` is on, the actor reads its image groups through rsl-rl's ``CNNModel`` (the critic stays
+    an MLP on the state: it is not deployed)."""
+    if not env_config.images.enabled:
+        return train_cfg
+    groups = (["camera"] if env_config.images.ray_channels else []) + (
+        ["rgb"] if "rgb" in env_config.images.channels else []
+    )
+    actor = dict(train_cfg["actor"])
+    actor["cnn_cfg"] = dict(actor.get("cnn_cfg") or CAMERA_CNN)
+    return {
+        **train_cfg,
+        "obs_groups": {**train_cfg["obs_groups"], "actor": ["policy", *groups]},
+        "actor": {**actor, "class_name": "CNNModel"},
+    }
+
+
+def ppo_device(agent: dict) -> tuple[torch.device, int, int]:
+    """(device, rank, world size): ``agent.device``, or with ``agent.distributed`` the GPU of this torchrun rank
+    (rsl-rl's multi-GPU path: ``torchrun --nproc_per_node N avist-ma train ... agent.distributed=true``)."""
+    if not agent.get("distributed", False):
+        return resolve_device(agent.get("device", "auto")), 0, 1
+    if "LOCAL_RANK" not in os.environ or "WORLD_SIZE" not in os.environ:
+        raise ValueError(
+            "agent.distributed=true: start the run with torchrun (torchrun --nproc_per_node N -m avist_ma.cli train "
+            "... agent.distributed=true), which sets LOCAL_RANK and WORLD_SIZE"
+        )
+    if not torch.cuda.is_available():
+        raise ValueError(
+            "agent.distributed=true: rsl-rl's multi-GPU training needs CUDA (NCCL); torch sees no GPU here"
+        )
+    rank, world = int(os.environ["LOCAL_RANK"]), int(os.environ["WORLD_SIZE"])
+    return resolve_device(f"cuda:{rank}", "agent.distributed"), int(os.environ.get("RANK", rank)), world
