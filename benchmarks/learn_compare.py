@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import os
 import sys
 import time
@@ -87,11 +86,16 @@ DREAMER_BUDGET = {
 """Dreamer's departures from the method for a budget of a few thousand updates (see the module doc)."""
 
 
-def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> float:
+def _capsule_error(ckpt: Path, env_cfg: EnvConfig, out: Path, seed: int) -> dict:
+    """Settled position (m) and orientation (deg) errors of a checkpoint's policy on the capsule, a seeded 4-env
+    batch."""
     m = evaluate(
         replace(env_cfg, goal="capsule", goal_speed=0.25), load_checkpoint_policy(ckpt), out, n_envs=4, seed=1000 + seed
     )
-    return float(m["position_error_settled_mean_m"]["mean"])
+    return {
+        "pos_err_m": float(m["position_error_settled_mean_m"]["mean"]),
+        "ori_err_deg": float(m["orientation_error_settled_mean_deg"]["mean"]),
+    }
 
 
 def capsule_at_level(ckpt: str | Path, level: float, seed: int, speed: float = 0.25) -> float:
@@ -128,7 +132,18 @@ def _in_current_form(record: dict) -> dict:
         env = env_config_to_dict(env_config_from_dict(record["settings"]["env"]))
     except (ValueError, TypeError):
         return record
-    return {**record, "settings": {**record["settings"], "env": json.loads(json.dumps(env, default=str))}}
+    agent = {**AGENT_KEYS_ADDED.get(record["settings"].get("algo"), {}), **record["settings"]["agent"]}
+    settings = {**record["settings"], "env": json.loads(json.dumps(env, default=str)), "agent": agent}
+    return {**record, "settings": settings}
+
+
+AGENT_KEYS_ADDED = {
+    "ppo": {"agent_steps": None, "device": "auto", "distributed": False},
+    "dreamer": {"device": "auto"},
+    "td3": {"device": "auto"},
+}
+"""Agent keys added to ``configs/agent/*.yaml`` since records were first kept, with the values the earlier runs had:
+their budget on the command line, one process, and the CPU (what ``auto`` is on a machine without a GPU)."""
 
 
 def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
@@ -181,6 +196,7 @@ def _run(run: tuple) -> dict:
         threads,
         reuse,
         records,
+        wall_seconds,
     ) = run
     import torch
 
@@ -192,11 +208,17 @@ def _run(run: tuple) -> dict:
     env_cfg, agent = agent_config(algo, spawn_motion, train_ratio, overrides, curriculum_steps, task, spawn_attitude)
     record_path = Path(records) / f"{algo}_{seed}.json" if records else None
     settings = _settings(algo, env_cfg, agent)
+    if wall_seconds is not None:  # a wall-clock budget: the agent-steps are whatever the learner reaches in it
+        settings["wall_seconds"] = wall_seconds
     done = (
         checkpoint_info(ckpt)["agent_steps"] if reuse and ckpt.is_file() else 0
     )  # the checkpoint's own count, not its last log row's
+    if wall_seconds is not None:
+        spent = checkpoint_info(ckpt)["history"][-1]["wall_s"] if done else 0.0
+        finished = spent >= min(0.99 * wall_seconds, wall_seconds - 1.0)  # the last row is logged just before the stop
+        agent_steps = done if finished else 10**12
     if done < agent_steps and reuse and record_path is not None:
-        record = _read_record(record_path, settings, agent_steps)
+        record = _read_record(record_path, settings, 0 if wall_seconds is not None else agent_steps)
         if record is not None:  # trained before, its checkpoint not kept: its figures as recorded
             return {**record["result"], "reused": True, "resumed_at": None, "from_record": True}
     t0 = time.perf_counter()
@@ -204,11 +226,9 @@ def _run(run: tuple) -> dict:
         history = checkpoint_info(ckpt)["history"]
         wall, reused, resumed_at = history[-1]["wall_s"], True, None
     else:
-        if algo == "ppo":  # PPO counts iterations: enough for the agent-step budget
-            rows_per_iteration = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]
-            budget = {"iterations": math.ceil((agent_steps - done) / rows_per_iteration)}
-        else:
-            budget = {"agent_steps": agent_steps - done}
+        budget = {"agent_steps": agent_steps - done}  # PPO rounds it up to whole iterations
+        if wall_seconds is not None:
+            budget["wall_seconds"] = wall_seconds - spent
         # an interrupted run (its checkpoint short of the budget) goes on from its checkpoint, replay and optimizer
         # included
         ckpt = (
@@ -222,7 +242,8 @@ def _run(run: tuple) -> dict:
         )  # a resumed run's history counts its earlier legs
         reused, resumed_at = False, done or None
     curriculum = agent["curriculum_steps"]
-    level = min(1.0, agent_steps / curriculum) if curriculum else 1.0
+    reached = checkpoint_info(ckpt)["agent_steps"] if wall_seconds is not None else agent_steps
+    level = min(1.0, reached / curriculum) if curriculum else 1.0
     result = {
         "algo": algo,
         "seed": seed,
@@ -230,11 +251,12 @@ def _run(run: tuple) -> dict:
         "history": history,
         "reused": reused,
         "resumed_at": resumed_at,
-        "pos_err_m": _capsule_error(ckpt, env_cfg, run_dir / "capsule", seed),
+        **_capsule_error(ckpt, env_cfg, run_dir / "capsule", seed),
         "pos_err_trained_level_m": capsule_at_level(ckpt, level, seed),
     }
     if record_path is not None:
-        keep = {k: result[k] for k in ("algo", "seed", "wall_s", "history", "pos_err_m", "pos_err_trained_level_m")}
+        kept = ("algo", "seed", "wall_s", "history", "pos_err_m", "ori_err_deg", "pos_err_trained_level_m")
+        keep = {k: result[k] for k in kept}
         write_record(
             record_path, {"agent_steps": checkpoint_info(ckpt)["agent_steps"], "settings": settings, "result": keep}
         )
@@ -272,6 +294,12 @@ def main() -> None:
         default="reference",
         help="reference: the paper's track reward; pilot: with the shipped pilot's departures (common.PILOT_TASK)",
     )
+    parser.add_argument(
+        "--wall-minutes",
+        type=float,
+        default=None,
+        help="every run trains this many minutes of wall clock instead of --agent-steps (equal wall clock)",
+    )
     parser.add_argument("--out", default="runs/learn_compare")
     parser.add_argument("--jobs", type=int, default=1, help="runs side by side, each on cores / jobs torch threads")
     parser.add_argument("--threads", type=int, default=None, help="torch threads per run (default: cores / jobs)")
@@ -307,6 +335,7 @@ def main() -> None:
         threads=args.threads,
         spawn_attitude=args.spawn_attitude_curriculum == "on",
         records=RECORDS / Path(args.out).name if args.records else None,
+        wall_seconds=args.wall_minutes * 60 if args.wall_minutes else None,
     )
     if results is not None:
         print(json.dumps(summary(results, args)))
@@ -328,9 +357,11 @@ def compare(
     spawn_attitude: bool = True,
     records: Path | None = None,
     threads: int | None = None,
+    wall_seconds: float | None = None,
 ) -> dict | None:
     """Train (or reuse) every learner on every seed; {algo: [result per seed]} and ``out/curves.png`` (``records``: the
-    folder of ``--records``, or None; ``threads``: torch threads per run, default cores / jobs)."""
+    folder of ``--records``, or None; ``threads``: torch threads per run, default cores / jobs; ``wall_seconds``: every
+    run trains that long instead of ``agent_steps``, which then only sizes the zero-thrust curve)."""
     zero = _zero_thrust_curve(spawn_motion, agent_steps, curriculum_steps, task, spawn_attitude=spawn_attitude)
     if replot:
 
@@ -361,6 +392,7 @@ def compare(
             threads or max(1, (os.cpu_count() or 1) // jobs),
             reuse,
             str(records) if records else None,
+            wall_seconds,
         )
         for algo in learners
         for seed in seeds

@@ -179,19 +179,23 @@ def _pyplot():
 
 # ----------------------------------------------------------------------------- a. generalist
 def part_a(args) -> dict:
+    """Equal agent-steps, or with ``--wall-minutes`` equal wall clock (part ``a_wall``: its own runs and records)."""
     t0 = time.perf_counter()
+    wall = args.wall_minutes * 60 if args.wall_minutes else None
+    out = COMPARE if wall is None else COMPARE.with_name(COMPARE.name + "_wall")
     # every run's figures also go to benchmarks/records/ (tracked): the table regenerates after its checkpoints are gone
     results = learn_compare.compare(
         args.learners,
         args.seeds,
         args.agent_steps,
-        out=COMPARE,
+        out=out,
         jobs=args.jobs,
         reuse=args.reuse,
         curriculum_steps=args.curriculum_steps,
         task=args.task,
         spawn_attitude=args.spawn_attitude_curriculum == "on",
-        records=learn_compare.RECORDS / COMPARE.name,
+        records=learn_compare.RECORDS / out.name,
+        wall_seconds=wall,
     )
     zero = results.pop("zero_thrust_return")
     reused = sum(r["reused"] for runs in results.values() for r in runs)
@@ -200,18 +204,22 @@ def part_a(args) -> dict:
     per = {}
     for algo, runs in results.items():
         runs = sorted(runs, key=lambda r: r["seed"])
-        checkpoints = [str(COMPARE / f"{algo}_{r['seed']}" / "checkpoint.pt") for r in runs]
+        checkpoints = [str(out / f"{algo}_{r['seed']}" / "checkpoint.pt") for r in runs]
         per[algo] = {
             "seeds": [r["seed"] for r in runs],
             "return": [r["history"][-1]["mean_return"] for r in runs],
             "pos_err_m": [r["pos_err_m"] for r in runs],
+            "ori_err_deg": [r.get("ori_err_deg") for r in runs],
+            "agent_steps_done": [r["history"][-1]["agent_steps"] for r in runs],
             "wall_s": [r["wall_s"] for r in runs],
             "checkpoints": checkpoints,
             "pos_err_trained_level_m": [r["pos_err_trained_level_m"] for r in runs],
         }
-    _plot_mean_std(results, IMAGES / "paper_a_curves.png")
+    part = "a" if wall is None else "a_wall"
+    _plot_mean_std(results, IMAGES / f"paper_{part}_curves.png")
     result = {
-        "agent_steps": args.agent_steps,
+        "agent_steps": args.agent_steps if wall is None else None,
+        "wall_minutes": args.wall_minutes,
         "seeds": args.seeds,
         "learners": per,
         "zero_thrust_return": zero,
@@ -224,7 +232,7 @@ def part_a(args) -> dict:
         spawn_attitude_curriculum=args.spawn_attitude_curriculum,
         reused=reused,
     )
-    publish("a", result)
+    publish(part, result)
     return result
 
 
@@ -255,9 +263,17 @@ def _plot_mean_std(results: dict, path: Path) -> None:
 
 
 def best_generalists() -> dict:
-    """{learner: checkpoint of its seed with the lowest capsule error} from part a."""
-    per = read_result("a")["learners"]
-    best = {a: p["checkpoints"][int(np.argmin(p["pos_err_m"]))] for a, p in per.items()}
+    """{learner: checkpoint of its seed with the lowest capsule orientation error} over every run of part a and, where
+    it ran, a_wall (so that the camera faces what the craft inspects); by position error where a record has no
+    orientation error."""
+    runs: dict = {}
+    for part in ("a", "a_wall"):
+        if part == "a" or (RUNS / part / "result.json").is_file():
+            for a, p in read_result(part)["learners"].items():
+                errors = p.get("ori_err_deg") or [None] * len(p["checkpoints"])
+                for ckpt, ori, pos in zip(p["checkpoints"], errors, p["pos_err_m"]):
+                    runs.setdefault(a, []).append(((ori if ori is not None else np.inf, pos), ckpt))
+    best = {a: min(found)[1] for a, found in runs.items()}
     gone = [f"{a}: {c}" for a, c in best.items() if not Path(c).is_file()]
     if gone:  # part a's table can come from records alone; the parts after it fly the policies themselves
         raise SystemExit(
@@ -580,8 +596,15 @@ def _render_asset(cfg: EnvConfig, traj, path: Path) -> Path:
 
 
 # ----------------------------------------------------------------------------- tables from records
+def _orientation(p: dict) -> str:
+    errors = [e for e in p.get("ori_err_deg") or [] if e is not None]
+    return ", ".join(f"{e:.0f}" for e in errors) if errors else "not recorded"
+
+
 def render_a(r: dict) -> str:
-    per, level = r["learners"], r["trained_level"]
+    """Part a (equal agent-steps) or a_wall (equal wall clock: ``wall_minutes`` set, each learner's agent-steps
+    shown)."""
+    per, level, wall = r["learners"], r["trained_level"], r.get("wall_minutes")
     rows = [
         [
             NAMES[a],
@@ -589,9 +612,11 @@ def render_a(r: dict) -> str:
             f"{np.mean(p['pos_err_m']):.2f}",
             ", ".join(f"{e:.2f}" for e in p["pos_err_m"]),
             sum(e <= 0.5 for e in p["pos_err_m"]),
+            _orientation(p),
             ", ".join(f"{e:.2f}" for e in p["pos_err_trained_level_m"]),
             sum(e <= 0.5 for e in p["pos_err_trained_level_m"]),
             f"{np.mean(p['wall_s']):.0f}",
+            *([f"{np.mean(p['agent_steps_done']):,.0f}"] if wall else []),
         ]
         for a, p in per.items()
     ]
@@ -601,13 +626,16 @@ def render_a(r: dict) -> str:
         "capsule error (m, mean)",
         "per seed",
         "seeds <= 0.5 m",
+        "orientation error per seed (deg)",
         f"per seed, spawns at level {level:.3f}",
         "seeds <= 0.5 m there",
         "wall per run (s)",
+        *(["agent-steps per run (mean)"] if wall else []),
     ]
     order = sorted(per, key=lambda a: -np.mean(per[a]["return"]))
+    budget = ["wall clock per run", f"{wall:g} min"] if wall else ["agent-steps per run", f"{r['agent_steps']:,}"]
     facts = [
-        ["agent-steps per run", f"{r['agent_steps']:,}"],
+        budget,
         ["curriculum (agent-steps)", f"{r['curriculum_steps']:,}"],
         ["curriculum level at the end", f"{level:.3f}"],
         ["task", r["task"]],
@@ -621,7 +649,8 @@ def render_a(r: dict) -> str:
             made_by(r),
             table(header, rows),
             table(["", ""], facts),
-            "![return against agent-steps, mean +- std over seeds](images/paper_a_curves.png)",
+            f"![return against agent-steps, mean +- std over seeds](images/paper_{'a_wall' if wall else 'a'}"
+            "_curves.png)",
         ]
     )
 
@@ -688,7 +717,7 @@ def render_f(r: dict) -> str:
     return "\n\n".join([made_by(r), f"policy: run `{Path(r['policy']).parent.name}`", table(header, rows), *pictures])
 
 
-RENDER = {"a": render_a, "b": render_b, "c": render_c, "d": render_d, "e": render_e, "f": render_f}
+RENDER = {"a": render_a, "a_wall": render_a, "b": render_b, "c": render_c, "d": render_d, "e": render_e, "f": render_f}
 """Each part's markdown from its record: the command line, tables and figures (the prose is docs/results.md's)."""
 
 
@@ -739,6 +768,12 @@ def main() -> None:
         choices=tuple(learn_compare.TASKS),
         default="reference",
         help="a, d: the paper's track reward, or the shipped pilot's departures from it (learn_compare --task)",
+    )
+    parser.add_argument(
+        "--wall-minutes",
+        type=float,
+        default=None,
+        help="a: every run trains this long instead of --agent-steps (equal wall clock; part a_wall)",
     )
     parser.add_argument("--seconds", type=float, default=120.0, help="f: episode length")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the parts keep their runs and result.json")

@@ -12,7 +12,9 @@ import torch
 @pytest.fixture
 def learn_compare(load_benchmark, monkeypatch):
     module = load_benchmark("learn_compare")
-    monkeypatch.setattr(module, "_capsule_error", lambda *args, **kwargs: 0.0)  # the evaluation is not under test
+    monkeypatch.setattr(
+        module, "_capsule_error", lambda *args, **kwargs: {"pos_err_m": 0.0, "ori_err_deg": 0.0}
+    )  # the evaluation is not under test
     monkeypatch.setattr(module, "capsule_at_level", lambda *args, **kwargs: 0.0)
     threads = torch.get_num_threads()
     yield module
@@ -25,7 +27,7 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
 
     def run(agent_steps: int, reuse: bool) -> dict:
         return learn_compare._run(
-            ("ppo", 0, agent_steps, 8.0, [], True, None, "reference", True, str(tmp_path), 1, reuse, None)
+            ("ppo", 0, agent_steps, 8.0, [], True, None, "reference", True, str(tmp_path), 1, reuse, None, None)
         )
 
     first = run(rows, reuse=False)
@@ -42,6 +44,21 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     ]
     fresh = run(rows, reuse=False)  # without --reuse a run starts over
     assert [h["iteration"] for h in fresh["history"]] == [1]
+
+
+def test_a_wall_clock_budget_trains_that_long_and_a_finished_run_is_evaluated_not_retrained(learn_compare, tmp_path):
+    def run(reuse: bool) -> dict:
+        return learn_compare._run(
+            ("ppo", 0, 10**6, 8.0, [], True, None, "reference", True, str(tmp_path), 1, reuse, None, 2.0)
+        )
+
+    first = run(reuse=False)
+    assert not first["reused"] and first["history"][-1]["wall_s"] >= 1.0  # stopped by the clock, not the steps
+    assert first["history"][-1]["agent_steps"] < 10**6
+    again = run(reuse=True)
+    assert again["reused"] and [(h["agent_steps"], h["wall_s"]) for h in again["history"]] == [
+        (h["agent_steps"], h["wall_s"]) for h in first["history"]
+    ]
 
 
 @pytest.mark.slow  # 8 s
@@ -68,6 +85,7 @@ def test_a_record_stands_for_a_run_whose_folder_is_gone_under_the_same_settings_
                 1,
                 True,
                 str(records),
+                None,
             )
         )
 

@@ -84,3 +84,27 @@ def test_tables_come_from_the_records_alone(paper, tmp_path, monkeypatch):
     assert "`python benchmarks/paper.py e` (71 s, 2026-12-21, commit abc1234)" in section
     assert "| controller | 0.5 | 0.035 | 10 | 34.8 |" in section
     assert "<!-- paper.py a -->" not in doc  # no record, no section
+
+
+def test_the_best_generalist_is_the_lowest_orientation_error_over_both_budgets(paper, tmp_path, monkeypatch):
+    """Parts b, e and f fly each learner's run that holds its attitude best, whether trained at equal agent-steps (a)
+    or at equal wall clock (a_wall); a record without orientation errors counts after every one that has them."""
+    import json
+
+    monkeypatch.setattr(paper, "RUNS", tmp_path / "paper")
+    ckpts = {name: tmp_path / name / "checkpoint.pt" for name in ("a0", "a1", "w0", "w1")}
+    for c in ckpts.values():
+        c.parent.mkdir()
+        c.write_bytes(b"")
+    results = {
+        "a": {"ppo": {"pos_err_m": [0.1, 0.5], "ori_err_deg": [40.0, 12.0], "checkpoints": ["a0", "a1"]}},
+        "a_wall": {"ppo": {"pos_err_m": [0.2, 0.3], "ori_err_deg": [8.0, 90.0], "checkpoints": ["w0", "w1"]}},
+    }
+    for part, learners in results.items():
+        for p in learners.values():
+            p["checkpoints"] = [str(ckpts[c]) for c in p["checkpoints"]]
+        (tmp_path / "paper" / part).mkdir(parents=True)
+        (tmp_path / "paper" / part / "result.json").write_text(json.dumps({"learners": learners}))
+    assert paper.best_generalists() == {"ppo": str(ckpts["w0"])}
+    (tmp_path / "paper" / "a_wall" / "result.json").unlink()
+    assert paper.best_generalists() == {"ppo": str(ckpts["a1"])}  # by orientation, not by position
