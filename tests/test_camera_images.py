@@ -16,6 +16,7 @@ from avist_ma.coverage.camera import CameraConfig
 from avist_ma.coverage.images import TARGET_PART_0, TEAMMATE, ImagesConfig, RayImager, pixel_directions
 from avist_ma.coverage.tracker import CoverageConfig, CoverageTracker
 from avist_ma.envs import EnvConfig
+from avist_ma.envs.config import InspectorConfig
 from avist_ma.envs.factory import build_core
 from avist_ma.eval.policies import make_policy, policy_actions
 
@@ -343,3 +344,71 @@ def test_the_report_shows_each_camera_and_how_much_of_its_frame_is_target(tmp_pa
     np.testing.assert_array_equal(frames.on_target[-1], (image["segmentation"] >= TARGET_PART_0).mean(axis=(2, 3)))
     assert len(frames.pictures) == 4 and frames.pictures[-1][0] == pytest.approx(20.0)
     env.close()
+
+
+def test_the_dreamer_image_encoder_and_decoder_keep_the_image_shape():
+    import torch
+
+    from avist_ma.agents.dreamer.images import ConvDecoder, ConvEncoder
+
+    enc, dec = ConvEncoder("camera", (4, 32, 32), depth=8), ConvDecoder("camera", 40, (4, 32, 32), depth=8)
+    assert enc.out_size == 32 * 4 * 4  # 32 -> 16 -> 8 -> 4 pixels, 8 -> 16 -> 32 channels
+    tokens = enc(torch.rand(2, 3, 4, 32, 32))
+    assert tokens.shape == (2, 3, enc.out_size)
+    assert dec(torch.randn(2, 3, 40)).shape == (2, 3, 4, 32, 32)
+    with pytest.raises(ValueError, match=r"image group 'rgb' is 24 x 24.*power of two"):
+        ConvEncoder("rgb", (3, 24, 24), depth=8)
+
+
+def test_dreamer_learns_from_camera_images_keeps_them_in_replay_and_acts_on_them(tmp_path):
+    """DreamerV3 with ``env.images`` on: the replay keeps each entry's images (uint8, none on an episode's last
+    frame, whose image the reset replaced), the world model reconstructs them, a checkpoint loads as a policy whose
+    actions follow the images."""
+    from avist_ma.agents.dreamer import trainer as dreamer
+    from avist_ma.agents.learners import load_checkpoint_policy
+    from avist_ma.eval.policies import policy_actions
+
+    cfg = EnvConfig(
+        task="inspect",
+        target="venus_express",
+        goal="learned",
+        n_agents=2,
+        episode_seconds=4.0,
+        images=ImagesConfig(channels=("depth", "seen", "segmentation"), size=16),
+        inspector=InspectorConfig(action="velocity_change", map_features=False),
+    )
+    tiny = dict(deter=32, hidden=16, classes=4, units=16, stoch=4, blocks=4, batch_size=4, batch_length=8, bins=31)
+    agent = {**tiny, "n_envs": 1, "cnn_depth": 4, "train_ratio": 4.0, "warmup": 2, "device": "cpu"}
+    ckpt = dreamer.train(cfg, agent, tmp_path / "run", seed=0, agent_steps=40, progress=False)
+    state = dreamer.read_checkpoint(ckpt)
+    assert state["image_shapes"] == {"camera": (4, 16, 16)} and state["agent"]["updates"] > 0
+    replay = state["replay"]
+    n = int(replay["count"][0])
+    images, valid, last = replay["image_camera"][0, :n], replay["image_valid"][0, :n], replay["is_last"][0, :n]
+    assert images.dtype == np.uint8 and images.shape[1:] == (4, 16, 16)
+    assert last.any() and not valid[last].any() and valid[~last].all()  # each episode's last frame has no image
+    assert images[~last].max() > 0 and not images[last].any()
+    assert any(k.startswith("wm.image_decoders.camera") for k in state["agent"]["modules"])
+
+    policy = load_checkpoint_policy(ckpt)
+    env = build_core(replace(cfg, auto_reset=False), n_envs=1, seed=0)
+    obs = env.observe()
+    action = policy_actions(policy, env, obs)
+    policy.reset()
+    env.images.latest["depth"][:] = 0.0
+    assert not np.allclose(policy_actions(policy, env, obs), action)
+    env.close()
+
+
+def test_experiment_inspector_dreamer_camera_is_the_camera_inspectors_env_with_dreamer():
+    from avist_ma.agents.learners import get_learner
+    from avist_ma.envs.config_io import env_config_from_dict
+    from avist_ma.envs.factory import load_config
+
+    both = {name: load_config([f"experiment={name}"]) for name in ("inspector_camera", "inspector_dreamer_camera")}
+    camera, dreamer = (env_config_from_dict(c["env"]) for c in both.values())
+    assert dreamer.images == camera.images and dreamer.images.enabled and not dreamer.inspector.map_features
+    assert dreamer.inspector.action == camera.inspector.action == "velocity_change"
+    agent = both["inspector_dreamer_camera"]["agent"]
+    assert agent["name"] == "dreamer"
+    get_learner("dreamer").api().check_agent_config(agent)

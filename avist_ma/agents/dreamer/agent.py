@@ -25,13 +25,21 @@ from avist_ma.agents.dreamer.world_model import WorldModel
 
 class DreamerAgent(nn.Module):
     def __init__(
-        self, cfg: DreamerConfig, obs_size: int, act_size: int, seed: int = 0, device: str | torch.device = "cpu"
+        self,
+        cfg: DreamerConfig,
+        obs_size: int,
+        act_size: int,
+        seed: int = 0,
+        device: str | torch.device = "cpu",
+        image_shapes: dict | None = None,
     ) -> None:
         super().__init__()
         self.cfg, self.obs_size, self.act_size = cfg, int(obs_size), int(act_size)
+        self.image_shapes = {name: tuple(shape) for name, shape in (image_shapes or {}).items()}
+        """Each camera image group the world model encodes and decodes, (C, H, W) ({}: none)."""
         self.device, self.seed = torch.device(device), int(seed)
         torch.manual_seed(seed)  # initial weights, drawn on the CPU whatever the device: the same on every device
-        self.wm = WorldModel(cfg, obs_size, act_size)
+        self.wm = WorldModel(cfg, obs_size, act_size, self.image_shapes)
         self.actor = Actor(cfg, act_size)
         self.critic = Critic(cfg)
         self.retnorm = PercentileNormalizer(cfg.retnorm_rate, cfg.retnorm_limit, cfg.retnorm_low, cfg.retnorm_high)
@@ -53,10 +61,11 @@ class DreamerAgent(nn.Module):
 
     @torch.no_grad()
     def act(
-        self, obs: torch.Tensor, state: dict, is_first: torch.Tensor, explore: bool = True
+        self, obs: torch.Tensor, state: dict, is_first: torch.Tensor, explore: bool = True, images: dict | None = None
     ) -> tuple[torch.Tensor, dict]:
-        """Actions [R, A] in [-1, 1] for observations [R, D]; ``is_first`` [R] bool resets a row's state."""
-        token = self.wm.encode(obs)
+        """Actions [R, A] in [-1, 1] for observations [R, D] (and their camera images {group: [R, C, H, W]} in [0,
+        1], where the model has image groups); ``is_first`` [R] bool resets a row's state."""
+        token = self.wm.encode(obs, images)
         rssm, _ = self.wm.rssm.obs_step(
             {"deter": state["deter"], "stoch": state["stoch"]}, state["action"], token, is_first, self.generator
         )

@@ -32,6 +32,9 @@ class DreamerConfig:
     """Blocks of the block GRU (deter must divide by it)."""
     unimix: float = 0.01
     free_nats: float = 1.0
+    cnn_depth: int = 16
+    """Channels of the image encoder's first convolution, doubled at each halving (camera images only; DreamerV3's
+    smallest model has 32)."""
     enc_layers: int = 3
     dec_layers: int = 3
     head_layers: int = 1
@@ -114,6 +117,7 @@ class DreamerConfig:
             "imag_horizon",
             "replay_capacity",
             "action_repeat",
+            "cnn_depth",
         )
         for name in positive_ints:
             v = getattr(self, name)

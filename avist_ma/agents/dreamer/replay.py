@@ -16,7 +16,9 @@ KEYS = ("obs", "action", "reward", "is_first", "is_last", "is_terminal")
 
 
 class Replay:
-    def __init__(self, streams: int, obs_size: int, act_size: int, capacity: int) -> None:
+    def __init__(
+        self, streams: int, obs_size: int, act_size: int, capacity: int, image_shapes: dict | None = None
+    ) -> None:
         if streams < 1:
             raise ValueError(f"replay needs at least one stream, got {streams}")
         self.streams = int(streams)
@@ -30,6 +32,12 @@ class Replay:
             "is_last": np.zeros((s, c), bool),
             "is_terminal": np.zeros((s, c), bool),
         }
+        for name, shape in sorted((image_shapes or {}).items()):  # uint8: a quarter of float32's memory
+            self.data[f"image_{name}"] = np.zeros((s, c, *shape), np.uint8)
+        if image_shapes:
+            self.data["image_valid"] = np.zeros((s, c), bool)
+        self.keys = tuple(self.data)
+        """What each entry holds: :data:`KEYS`, and with camera images ``image_<group>`` and ``image_valid``."""
         self.count = np.zeros(s, np.int64)
         """Entries ever written to each stream."""
 
@@ -38,11 +46,11 @@ class Replay:
         rows = np.asarray(rows, dtype=np.int64)
         if len(rows) == 0:
             return
-        missing = set(KEYS) - set(entry)
+        missing = set(self.keys) - set(entry)
         if missing:
             raise ValueError(f"replay entry lacks {sorted(missing)}")
         pos = self.count[rows] % self.size
-        for key in KEYS:
+        for key in self.keys:
             self.data[key][rows, pos] = entry[key]
         self.count[rows] += 1
 
@@ -65,7 +73,7 @@ class Replay:
         offset = pick - (bounds[stream] - windows[stream])
         oldest = np.maximum(self.count[stream] - self.size, 0)
         index = (oldest[:, None] + offset[:, None] + np.arange(length)[None]) % self.size
-        out = {key: self.data[key][stream[:, None], index] for key in KEYS}
+        out = {key: self.data[key][stream[:, None], index] for key in self.keys}
         out["is_first"] = out["is_first"].copy()
         out["is_first"][:, 0] = True  # each sequence starts the model from a zero state
         return out
@@ -80,7 +88,7 @@ class Replay:
 
     def load_state_dict(self, state: dict) -> None:
         used = state["obs"].shape[1]
-        for key in KEYS:
+        for key in self.keys:
             want = (self.streams, used, *self.data[key].shape[2:])
             if used > self.size or state[key].shape != want:
                 raise ValueError(

@@ -23,6 +23,7 @@ import torch
 
 from avist_ma.agents.dreamer.agent import DreamerAgent
 from avist_ma.agents.dreamer.config import DreamerConfig
+from avist_ma.agents.dreamer.images import from_uint8, to_uint8
 from avist_ma.agents.dreamer.replay import Replay
 from avist_ma.agents.offpolicy import OffPolicyTrainer, train_on_rows
 from avist_ma.agents.training import HostToDevice, checkpoint_summary, load_learner_file, resolve_device, written_by
@@ -92,9 +93,13 @@ class DreamerTrainer(OffPolicyTrainer):
             env = RepeatedRows(env, cfg.action_repeat)
         super().__init__(env, seed, run_dir, env_config, curriculum_steps, save_replay)
         self.cfg = cfg
-        self.agent = DreamerAgent(cfg, env.obs_size, env.act_size, seed=seed, device=resolve_device(device))
+        self.image_shapes = dict(getattr(env, "image_shapes", {}))
+        """The env's camera image groups (``env.images``), which the world model encodes and reconstructs."""
+        self.agent = DreamerAgent(
+            cfg, env.obs_size, env.act_size, seed=seed, device=resolve_device(device), image_shapes=self.image_shapes
+        )
         self.to_device = HostToDevice(self.agent.device)
-        self.replay = Replay(env.rows, env.obs_size, env.act_size, cfg.replay_capacity)
+        self.replay = Replay(env.rows, env.obs_size, env.act_size, cfg.replay_capacity, self.image_shapes)
         self.rng = np.random.default_rng(seed)
         self.owed = 0.0
         """Updates due at the train ratio and not yet made."""
@@ -115,12 +120,27 @@ class DreamerTrainer(OffPolicyTrainer):
         rows = self.env.rows
         self._first, self._reward = np.ones(rows, bool), np.zeros(rows, np.float32)
         self._state = self.agent.initial_state(rows)
+        self._images = self._stored_images()
+
+    def _stored_images(self) -> dict[str, np.ndarray]:
+        """The env's latest images as the replay keeps them (uint8), {} without images."""
+        return {f"image_{name}": to_uint8(v) for name, v in self.env.images().items()} if self.image_shapes else {}
+
+    def _image_inputs(self) -> dict[str, torch.Tensor] | None:
+        """The stored images as the model reads them: what training replays, to the 256th."""
+        if not self.image_shapes:
+            return None
+        return {
+            key[len("image_") :]: from_uint8(self.to_device(key, v, torch.uint8)) for key, v in self._images.items()
+        }
 
     def collect(self, obs: np.ndarray):
         env = self.env
         first = self.to_device("first", self._first, torch.bool)
-        action, self._state = self.agent.act(self.to_device("obs", obs), self._state, first, True)
+        images = self._image_inputs()
+        action, self._state = self.agent.act(self.to_device("obs", obs), self._state, first, True, images)
         action = action.cpu().numpy()
+        with_images = {**self._images, "image_valid": np.ones(env.rows, bool)} if self.image_shapes else {}
         self.replay.add(
             np.arange(env.rows),
             obs=obs,
@@ -129,10 +149,12 @@ class DreamerTrainer(OffPolicyTrainer):
             is_first=self._first,
             is_last=np.zeros(env.rows, bool),
             is_terminal=np.zeros(env.rows, bool),
+            **with_images,
         )
         out = env.step(action)
         ended = np.flatnonzero(out.last)
-        if len(ended):
+        if len(ended):  # an ended episode's last frame: its image is gone (the env has reset), so none is learned
+            blank = {k: np.zeros((len(ended), *v.shape[1:]), np.uint8) for k, v in self._images.items()}
             self.replay.add(
                 ended,
                 obs=out.final_obs[ended],
@@ -141,7 +163,9 @@ class DreamerTrainer(OffPolicyTrainer):
                 is_first=np.zeros(len(ended), bool),
                 is_last=np.ones(len(ended), bool),
                 is_terminal=out.terminal[ended],
+                **({**blank, "image_valid": np.zeros(len(ended), bool)} if self.image_shapes else {}),
             )
+        self._images = self._stored_images()
         self._first = out.last.copy()
         self._reward = np.where(out.last, 0.0, out.reward).astype(np.float32)
         return out
@@ -173,6 +197,7 @@ class DreamerTrainer(OffPolicyTrainer):
             "rng": self.rng.bit_generator.state,
             "owed": self.owed,
             "trainer": self.trainer_config,
+            "image_shapes": self.image_shapes,
             "replay": self.replay.state_dict() if replay else None,
         }
 
@@ -241,12 +266,22 @@ class DreamerPolicy:
             device = self.agent.device
             is_first = torch.full((n * k,), bool(first), device=device)
             rows = torch.as_tensor(obs.reshape(n * k, d), dtype=torch.float32).to(device)
-            action, self.state = self.agent.act(rows, state, is_first, explore=False)
+            images = self._images(env, n * k) if self.agent.image_shapes else None
+            action, self.state = self.agent.act(rows, state, is_first, explore=False, images=images)
             self.action = action.double().cpu().numpy().reshape(n, k, -1)
         self.calls += 1
         return self.action.copy()
 
     __call__ = act
+
+    def _images(self, env, rows: int) -> dict[str, torch.Tensor]:
+        """The env's camera images as the model was trained on them (uint8 in replay)."""
+        if getattr(env, "images", None) is None:
+            raise ValueError("this Dreamer checkpoint reads camera images: fly it on an env with env.images on")
+        return {
+            name: from_uint8(torch.as_tensor(to_uint8(v.reshape(rows, *v.shape[2:])))).to(self.agent.device)
+            for name, v in env.images.cnn_inputs().items()
+        }
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> DreamerPolicy:
@@ -256,7 +291,12 @@ def load_policy(path: str | Path, device: str = "cpu") -> DreamerPolicy:
     state = read_checkpoint(path)
     config = DreamerConfig.from_dict(state["config"])
     agent = DreamerAgent(
-        config, state["obs_size"], state["act_size"], seed=int(state["seed"]), device=resolve_device(device)
+        config,
+        state["obs_size"],
+        state["act_size"],
+        seed=int(state["seed"]),
+        device=resolve_device(device),
+        image_shapes=state.get("image_shapes"),
     )
     agent.load_checkpoint_state(state["agent"])
     agent.eval()

@@ -1,4 +1,5 @@
-"""The world model: symlog MLP encoder, RSSM (block GRU + 32 categorical latents), decoder, reward and continue heads.
+"""The world model: symlog MLP encoder (and CNNs for camera images), RSSM (block GRU + 32 categorical latents),
+decoders, reward and continue heads.
 
 State of the RSSM (a dict of tensors over a batch): ``deter`` [B, deter] and ``stoch``
 [B, stoch, classes] (one-hot samples). On ``is_first`` the previous state and action are zeroed
@@ -12,6 +13,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from avist_ma.agents.dreamer.config import DreamerConfig
+from avist_ma.agents.dreamer.images import ConvDecoder, ConvEncoder, from_uint8
 from avist_ma.agents.dreamer.networks import (
     MLP,
     BlockLinear,
@@ -113,20 +115,30 @@ class RSSM(nn.Module):
 
 
 class WorldModel(nn.Module):
-    def __init__(self, cfg: DreamerConfig, obs_size: int, act_size: int) -> None:
+    def __init__(self, cfg: DreamerConfig, obs_size: int, act_size: int, image_shapes: dict | None = None) -> None:
         super().__init__()
         self.cfg = cfg
         u = cfg.units
         self.encoder = MLP(obs_size, None, cfg.enc_layers, u)
-        token = u if cfg.enc_layers else obs_size
+        shapes = {name: tuple(shape) for name, shape in sorted((image_shapes or {}).items())}
+        self.image_encoders = nn.ModuleDict({n: ConvEncoder(n, shape, cfg.cnn_depth) for n, shape in shapes.items()})
+        """One CNN per camera image group (``env.images``), its token beside the vector encoder's."""
+        token = (u if cfg.enc_layers else obs_size) + sum(e.out_size for e in self.image_encoders.values())
         self.rssm = RSSM(cfg, token, act_size)
         self.decoder = MLP(cfg.feat_size, obs_size, cfg.dec_layers, u)
+        self.image_decoders = nn.ModuleDict(
+            {n: ConvDecoder(n, cfg.feat_size, shape, cfg.cnn_depth) for n, shape in shapes.items()}
+        )
         self.reward_head = MLP(cfg.feat_size, cfg.bins, cfg.head_layers, u, outscale=0.0)
         self.cont_head = MLP(cfg.feat_size, 1, cfg.head_layers, u)
         self.twohot = TwoHot(cfg.bins)
 
-    def encode(self, obs: torch.Tensor) -> torch.Tensor:
-        return self.encoder(symlog(obs))
+    def encode(self, obs: torch.Tensor, images: dict | None = None) -> torch.Tensor:
+        """Tokens [..., E] of observations [..., D] and, with image groups, their images {name: [..., C, H, W]}."""
+        token = self.encoder(symlog(obs))
+        if not self.image_encoders:
+            return token
+        return torch.cat([token, *(enc(images[name]) for name, enc in self.image_encoders.items())], -1)
 
     def reward(self, feat: torch.Tensor) -> torch.Tensor:
         return self.twohot.pred(self.reward_head(feat))
@@ -138,13 +150,17 @@ class WorldModel(nn.Module):
     def loss(self, batch: dict, generator=None) -> tuple[dict, dict, dict]:
         """Per-step losses [B, T] (rec, rew, con, dyn, rep), posterior states, metrics."""
         obs, reward = batch["obs"], batch["reward"]
-        tokens = self.encode(obs)
+        images = {name: from_uint8(batch[f"image_{name}"]) for name in self.image_encoders}
+        tokens = self.encode(obs, images)
         prev = torch.cat([torch.zeros_like(batch["action"][:, :1]), batch["action"][:, :-1]], 1)
         states, post = self.rssm.observe(tokens, prev, batch["is_first"], generator=generator)
         feat = self.rssm.feat(states)
         losses = self.rssm.kl_losses(states["deter"], post)
         kl = losses.pop("kl")
         losses["rec"] = ((self.decoder(feat) - symlog(obs)) ** 2).sum(-1)
+        for name, decoder in self.image_decoders.items():  # an episode's last entry has no image of its own
+            error = ((decoder(feat) - images[name]) ** 2).sum((-3, -2, -1))
+            losses["rec"] = losses["rec"] + error * batch["image_valid"].float()
         losses["rew"] = self.twohot.loss(self.reward_head(feat), reward)
         cont_target = (1.0 - batch["is_terminal"].float()) * self.cfg.gamma
         losses["con"] = F.binary_cross_entropy_with_logits(self.cont_head(feat)[..., 0], cont_target, reduction="none")

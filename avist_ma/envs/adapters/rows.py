@@ -56,6 +56,18 @@ class AvistRows:
     def reset(self) -> np.ndarray:
         return self.core.observe().reshape(self.rows, -1)
 
+    @property
+    def image_shapes(self) -> dict[str, tuple[int, int, int]]:
+        """Each camera image group as a CNN reads it, (C, H, W) ({} with ``env.images`` off)."""
+        return {name: tuple(v.shape[1:]) for name, v in self.images().items()}
+
+    def images(self) -> dict[str, np.ndarray]:
+        """The latest camera images of every row, {group: [R, C, H, W] float32 in [0, 1]} ({} with ``env.images``
+        off): after a step, of the observation ``obs`` (a new episode's first where a row ended)."""
+        if self.core.images is None:
+            return {}
+        return {name: v.reshape(self.rows, *v.shape[2:]) for name, v in self.core.images.cnn_inputs().items()}
+
     def set_curriculum(self, scale: float) -> None:
         """The task's difficulty in [0, 1]: :meth:`~avist_ma.envs.core.BatchedEnv.set_curriculum`."""
         if scale != self.core.curriculum:
@@ -87,6 +99,9 @@ class AvistRows:
 
 
 class GymRows:
+    image_shapes: dict = {}
+    """No camera images."""
+
     def __init__(self, env_id: str, n_envs: int = 1, seed: int = 0, **kwargs) -> None:
         import gymnasium as gym
 
@@ -121,6 +136,9 @@ class GymRows:
             np.stack(obs), np.stack(final), np.asarray(reward, np.float32), np.asarray(last), np.asarray(terminal)
         )
 
+    def images(self) -> dict:
+        return {}
+
     def close(self) -> None:
         for env in self.envs:
             env.close()
@@ -154,6 +172,13 @@ class RepeatedRows:
 
     def reset(self) -> np.ndarray:
         return self.env.reset()
+
+    @property
+    def image_shapes(self) -> dict:
+        return self.env.image_shapes
+
+    def images(self) -> dict[str, np.ndarray]:
+        return self.env.images()
 
     def step(self, actions: np.ndarray) -> RowStep:
         reward, start_reward = np.zeros(self.rows, np.float32), np.zeros(self.rows, np.float32)
