@@ -349,6 +349,7 @@ def _evaluate(
     record_options: dict | None = None,
 ) -> int:
     from avist_ma.eval import evaluate, make_policy
+    from avist_ma.eval.metrics import summary_line
 
     try:
         policy = make_policy(str(spec), seed=seed, controller=controller)
@@ -367,44 +368,8 @@ def _evaluate(
     t0 = time.perf_counter()
     m = evaluate(env_cfg, policy, out, n_envs=n_envs, seed=seed, video=video, extra=extra, fly=fly)
     took = f" [{time.perf_counter() - t0:.0f} s]\nreport: {out} ({', '.join(m['files'])})"
-    print(_eval_summary(spec, m) + took, flush=True)
+    print(summary_line(spec, m) + took, flush=True)
     return 0
-
-
-def _eval_summary(spec, m: dict) -> str:
-    """The one line eval prints of a report's metrics."""
-    line = (
-        f"eval {spec} on {m['task']}/{m['goal']} ({m['target'] or 'free space'}), {m['seconds']:.0f} s: "
-        f"position error {m['position_error_mean_m']['mean']:.3f} m (settled "
-        f"{m['position_error_settled_mean_m']['mean']:.3f}), "
-        f"orientation error {m['orientation_error_mean_deg']['mean']:.1f} deg, collisions {m['collisions']['total']}"
-    )
-    if "coverage" in m:
-        line += (
-            f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area "
-            f"({m['coverage']['total_final']:.3f} of all)"
-        )
-    if "fuel" in m:
-        spent, budget = m["fuel"]["spent_m_s"], m["fuel"]["budget_m_s"]
-        per_craft = "/".join(f"{v:.1f}" for v in spent["per_agent"])
-        line += f", delta-v {per_craft} m/s per craft" + (
-            f" of {budget['mean']:g} m/s ({m['fuel']['dry_crafts']} ran dry)" if budget else " (no budget)"
-        )
-    if "farthest_from_target_m" in m:
-        line += (
-            f", farthest {m['farthest_from_target_m']:.1f} m from the target's box "
-            f"({m['farthest_beyond_box_along_an_axis_m']:.1f} m beyond a face)"
-        )
-    if m.get("camera_on_target"):
-        line += f", camera frames {m['camera_on_target']['median']:.2f} on the target (median)"
-    if m.get("baseline", {}).get("coverage"):
-        line += (
-            f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions "
-            f"{m['baseline']['collisions']}, delta-v {m['baseline']['delta_v_m_s']:.1f} m/s per craft"
-        )
-    if "bag" in m:
-        line += f"; ROS 2 bag: {m['bag']} (ros2 bag play, or open its .mcap in Foxglove)"
-    return line
 
 
 def cmd_bag(args) -> int:

@@ -143,3 +143,40 @@ def compute_metrics(traj, settle_seconds: float = 20.0) -> dict:
             "time_to_90_reachable_mean_s": float(np.mean(reached)) if len(reached) == len(t90) else None,
         }
     return out
+
+
+def summary_line(spec, m: dict) -> str:
+    """The one line ``avist-ma eval`` prints of a report's metrics ``m`` (:func:`compute_metrics` and what the
+    report adds), for policy ``spec``."""
+    line = (
+        f"eval {spec} on {m['task']}/{m['goal']} ({m['target'] or 'free space'}), {m['seconds']:.0f} s: "
+        f"position error {m['position_error_mean_m']['mean']:.3f} m (settled "
+        f"{m['position_error_settled_mean_m']['mean']:.3f}), "
+        f"orientation error {m['orientation_error_mean_deg']['mean']:.1f} deg, collisions {m['collisions']['total']}"
+    )
+    if "coverage" in m:
+        line += (
+            f", coverage {m['coverage']['reachable_final']:.3f} of the reachable area "
+            f"({m['coverage']['total_final']:.3f} of all)"
+        )
+    if "fuel" in m:
+        spent, budget = m["fuel"]["spent_m_s"], m["fuel"]["budget_m_s"]
+        per_craft = "/".join(f"{v:.1f}" for v in spent["per_agent"])
+        line += f", delta-v {per_craft} m/s per craft" + (
+            f" of {budget['mean']:g} m/s ({m['fuel']['dry_crafts']} ran dry)" if budget else " (no budget)"
+        )
+    if "farthest_from_target_m" in m:
+        line += (
+            f", farthest {m['farthest_from_target_m']:.1f} m from the target's box "
+            f"({m['farthest_beyond_box_along_an_axis_m']:.1f} m beyond a face)"
+        )
+    if m.get("camera_on_target"):
+        line += f", camera frames {m['camera_on_target']['median']:.2f} on the target (median)"
+    if m.get("baseline", {}).get("coverage"):
+        line += (
+            f"; scripted orbits: coverage {m['baseline']['coverage']['reachable_final']:.3f}, collisions "
+            f"{m['baseline']['collisions']}, delta-v {m['baseline']['delta_v_m_s']:.1f} m/s per craft"
+        )
+    if "bag" in m:
+        line += f"; ROS 2 bag: {m['bag']} (ros2 bag play, or open its .mcap in Foxglove)"
+    return line
