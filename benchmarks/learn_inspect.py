@@ -41,6 +41,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import replace
@@ -147,7 +148,8 @@ def train_seeds(
         trials.append(sweep.Trial(run_dir.name, args, {"learner": name, "seed": seed}))
     if reuse:
         print(f"reusing {sorted(done)}; training {[t.name for t in trials]}", flush=True)
-    sweep.run_sweep(trials, out, local_cpus=jobs)
+    cpus = max(1, (os.cpu_count() or 1) // max(jobs, 1))  # the cores shared out: one run alone gets them all
+    sweep.run_sweep(trials, out, cpus=cpus, local_cpus=jobs * cpus)
     done.update({(t.values["learner"], t.values["seed"]): out / t.name / "checkpoint.pt" for t in trials})
     return done
 

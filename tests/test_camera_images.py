@@ -360,6 +360,7 @@ def test_the_dreamer_image_encoder_and_decoder_keep_the_image_shape():
         ConvEncoder("rgb", (3, 24, 24), depth=8)
 
 
+@pytest.mark.slow  # 7 s: a Dreamer run on the decision level with images
 def test_dreamer_learns_from_camera_images_keeps_them_in_replay_and_acts_on_them(tmp_path):
     """DreamerV3 with ``env.images`` on: the replay keeps each entry's images (uint8, none on an episode's last
     frame, whose image the reset replaced), the world model reconstructs them, a checkpoint loads as a policy whose

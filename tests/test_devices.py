@@ -68,7 +68,9 @@ def test_host_to_device_on_the_cpu_is_the_array_itself():
     assert tensor.device.type == "cpu" and tensor.data_ptr() == torch.from_numpy(obs).data_ptr()  # no copy
 
 
-@pytest.mark.parametrize("name", sorted(LEARNERS))
+@pytest.mark.parametrize(
+    "name", ["ppo", pytest.param("dreamer", marks=pytest.mark.slow), pytest.param("td3", marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("device", ["cpu", pytest.param("auto", marks=pytest.mark.slow)])  # auto: the CPU here too
 def test_every_learner_trains_on_agent_steps_and_resumes_on_the_device(tmp_path, name, device):
     """``agent_steps=`` means rows x env steps for every learner (PPO: rounded up to whole iterations)."""
@@ -107,6 +109,7 @@ def test_ppo_distributed_without_torchrun_is_a_clear_error(tmp_path, monkeypatch
             ppo.train(TRACK, {**PPO_TINY, "distributed": True}, tmp_path, progress=False)
 
 
+@pytest.mark.slow  # 4 s: three short Dreamer runs
 def test_a_dreamer_checkpoint_from_another_device_type_resumes_on_the_cpu(tmp_path):
     """A CUDA generator's state does not fit a CPU generator: the resumed run reseeds it, the same way every time."""
     agent = {**DREAMER_TINY, "name": "dreamer", "device": "cpu"}

@@ -46,6 +46,7 @@ def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_com
     assert [h["iteration"] for h in fresh["history"]] == [1]
 
 
+@pytest.mark.slow  # 5 s: a PPO run on the track task's default batch
 def test_a_wall_clock_budget_trains_that_long_and_a_finished_run_is_evaluated_not_retrained(learn_compare, tmp_path):
     def run(reuse: bool) -> dict:
         return learn_compare._run(

@@ -4,6 +4,7 @@ and a run whose folder is gone taken from its record where the settings match.""
 from __future__ import annotations
 
 import json
+import os
 import sys
 from dataclasses import replace
 from pathlib import Path
@@ -41,7 +42,8 @@ def test_reuse_keeps_a_finished_run_resumes_a_short_one_and_trains_a_missing_one
         p == tmp_path / f"dreamer_seed{s}" / "checkpoint.pt" for (_, s), p in got.items()
     )
     [(trials, out, kw)] = swept
-    assert out == tmp_path and kw == {"local_cpus": 3}
+    cores = max(1, (os.cpu_count() or 1) // 3)
+    assert out == tmp_path and kw == {"cpus": cores, "local_cpus": 3 * cores}
     assert [t.name for t in trials] == ["dreamer_seed1", "dreamer_seed2"]  # seed 0 holds its budget: not trained again
     for t in trials:
         assert "agent_steps=1000" in t.args and "eval=false" in t.args
