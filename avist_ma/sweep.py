@@ -204,8 +204,8 @@ def ray_map(fn, items: list, cpus: float = 1.0, gpus: float = 0.0, address=None,
         return []
     started = not ray.is_initialized()
     if started:
-        ray.init(
-            address=address,
+        ray.init(  # "local": a Ray of its own, never another process's that happens to run here
+            address=address or "local",
             num_cpus=local_cpus if address is None else None,
             include_dashboard=False,
             log_to_driver=False,
