@@ -627,7 +627,7 @@ def render_a(r: dict) -> str:
         "per seed",
         "seeds <= 0.5 m",
         "orientation error per seed (deg)",
-        f"per seed, spawns at level {level:.3f}",
+        "per seed, spawns at the level each run reached" if wall else f"per seed, spawns at level {level:.3f}",
         "seeds <= 0.5 m there",
         "wall per run (s)",
         *(["agent-steps per run (mean)"] if wall else []),
@@ -637,7 +637,7 @@ def render_a(r: dict) -> str:
     facts = [
         budget,
         ["curriculum (agent-steps)", f"{r['curriculum_steps']:,}"],
-        ["curriculum level at the end", f"{level:.3f}"],
+        ["curriculum level at the end", "each run's agent-steps / curriculum" if wall else f"{level:.3f}"],
         ["task", r["task"]],
         ["spawn attitude curriculum", r["spawn_attitude_curriculum"]],
         ["zero-thrust return at the final level", f"{r['zero_thrust_return']:.0f}"],
