@@ -215,7 +215,8 @@ def _run(run: tuple) -> dict:
     )  # the checkpoint's own count, not its last log row's
     if wall_seconds is not None:
         spent = checkpoint_info(ckpt)["history"][-1]["wall_s"] if done else 0.0
-        finished = spent >= min(0.99 * wall_seconds, wall_seconds - 1.0)  # the last row is logged just before the stop
+        # the last row is logged just before the loop ends, so it may fall a little short of the budget
+        finished = spent >= min(0.99 * wall_seconds, wall_seconds - 1.0)
         agent_steps = done if finished else 10**12
     if done < agent_steps and reuse and record_path is not None:
         record = _read_record(record_path, settings, 0 if wall_seconds is not None else agent_steps)
