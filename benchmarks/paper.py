@@ -179,7 +179,8 @@ def _pyplot():
 
 # ----------------------------------------------------------------------------- a. generalist
 def part_a(args) -> dict:
-    """Equal agent-steps, or with ``--wall-minutes`` equal wall clock (part ``a_wall``: its own runs and records)."""
+    """Equal agent-steps, or with ``--wall-minutes`` equal wall clock (part ``a_wall_<task>``: its own runs and
+    records, one per task)."""
     t0 = time.perf_counter()
     wall = args.wall_minutes * 60 if args.wall_minutes else None
     out = COMPARE if wall is None else COMPARE.with_name(COMPARE.name + "_wall")
@@ -215,7 +216,7 @@ def part_a(args) -> dict:
             "checkpoints": checkpoints,
             "pos_err_trained_level_m": [r["pos_err_trained_level_m"] for r in runs],
         }
-    part = "a" if wall is None else "a_wall"
+    part = "a" if wall is None else wall_part(args.task)
     _plot_mean_std(results, IMAGES / f"paper_{part}_curves.png")
     result = {
         "agent_steps": args.agent_steps if wall is None else None,
@@ -262,24 +263,44 @@ def _plot_mean_std(results: dict, path: Path) -> None:
     save_figure(fig, path)
 
 
+def wall_part(task: str) -> str:
+    """Part a at equal wall clock keeps one result per task: ``a_wall_velocity``, ``a_wall_pilot``, ..."""
+    return f"a_wall_{task}"
+
+
+def _part_result(part: str) -> dict | None:
+    """A part's result from its run folder, or from its record where the run folder is gone; None if neither."""
+    for path in (RUNS / part / "result.json", RECORDS / f"{part}.json"):
+        if path.is_file():
+            return json.loads(path.read_text())
+    return None
+
+
 def best_generalists() -> dict:
-    """{learner: checkpoint of its seed with the lowest capsule orientation error} over every run of part a and, where
-    it ran, a_wall (so that the camera faces what the craft inspects); by position error where a record has no
-    orientation error."""
+    """{learner: checkpoint of its seed with the lowest capsule orientation error} over every run of part a and of
+    each a_wall_<task> (so that the camera faces what the craft inspects) whose checkpoint is still here; by
+    position error where a record has no orientation error. A better run whose checkpoint is gone is named."""
     runs: dict = {}
-    for part in ("a", "a_wall"):
-        if part == "a" or (RUNS / part / "result.json").is_file():
-            for a, p in read_result(part)["learners"].items():
-                errors = p.get("ori_err_deg") or [None] * len(p["checkpoints"])
-                for ckpt, ori, pos in zip(p["checkpoints"], errors, p["pos_err_m"]):
-                    runs.setdefault(a, []).append(((ori if ori is not None else np.inf, pos), ckpt))
-    best = {a: min(found)[1] for a, found in runs.items()}
-    gone = [f"{a}: {c}" for a, c in best.items() if not Path(c).is_file()]
-    if gone:  # part a's table can come from records alone; the parts after it fly the policies themselves
+    for part in ("a", *(wall_part(t) for t in learn_compare.TASKS)):
+        result = _part_result(part)
+        for a, p in (result or {}).get("learners", {}).items():
+            errors = p.get("ori_err_deg") or [None] * len(p["checkpoints"])
+            for ckpt, ori, pos in zip(p["checkpoints"], errors, p["pos_err_m"]):
+                runs.setdefault(a, []).append(((ori if ori is not None else np.inf, pos), ckpt))
+    best = {}
+    for a, found in runs.items():
+        here = [(key, c) for key, c in sorted(found) if Path(c).is_file()]
+        gone = [c for key, c in sorted(found) if here and key < here[0][0] and not Path(c).is_file()]
+        if gone:  # records keep figures, not policies: say which better run cannot be flown
+            print(f"{a}: {', '.join(gone)} held its attitude better but its checkpoint is gone; flying {here[0][1]}")
+        if here:
+            best[a] = here[0][1]
+        else:
+            print(f"{a}: no checkpoint of part a's runs is here; left out")
+    if not best:
         raise SystemExit(
-            f"part a's best generalists have no checkpoint here ({', '.join(gone)}): their table came from "
-            f"benchmarks/records/, which keep figures, not policies. Train them again with learn_compare.py "
-            f"(the command in docs/results.md), then run part a again."
+            "part a's generalists have no checkpoint here: their tables came from benchmarks/records/, which keep "
+            "figures, not policies. Train them again with part a (the command in docs/results.md)."
         )
     return best
 
@@ -602,8 +623,8 @@ def _orientation(p: dict) -> str:
 
 
 def render_a(r: dict) -> str:
-    """Part a (equal agent-steps) or a_wall (equal wall clock: ``wall_minutes`` set, each learner's agent-steps
-    shown)."""
+    """Part a (equal agent-steps) or a_wall_<task> (equal wall clock: ``wall_minutes`` set, each learner's
+    agent-steps shown)."""
     per, level, wall = r["learners"], r["trained_level"], r.get("wall_minutes")
     rows = [
         [
@@ -649,8 +670,8 @@ def render_a(r: dict) -> str:
             made_by(r),
             table(header, rows),
             table(["", ""], facts),
-            f"![return against agent-steps, mean +- std over seeds](images/paper_{'a_wall' if wall else 'a'}"
-            "_curves.png)",
+            "![return against agent-steps, mean +- std over seeds]"
+            f"(images/paper_{wall_part(r['task']) if wall else 'a'}_curves.png)",
         ]
     )
 
@@ -717,7 +738,11 @@ def render_f(r: dict) -> str:
     return "\n\n".join([made_by(r), f"policy: run `{Path(r['policy']).parent.name}`", table(header, rows), *pictures])
 
 
-RENDER = {"a": render_a, "a_wall": render_a, "b": render_b, "c": render_c, "d": render_d, "e": render_e, "f": render_f}
+RENDER = {
+    "a": render_a,
+    **{wall_part(t): render_a for t in learn_compare.TASKS},
+    **{"b": render_b, "c": render_c, "d": render_d, "e": render_e, "f": render_f},
+}
 """Each part's markdown from its record: the command line, tables and figures (the prose is docs/results.md's)."""
 
 
@@ -773,7 +798,7 @@ def main() -> None:
         "--wall-minutes",
         type=float,
         default=None,
-        help="a: every run trains this long instead of --agent-steps (equal wall clock; part a_wall)",
+        help="a: every run trains this long instead of --agent-steps (equal wall clock; part a_wall_<task>)",
     )
     parser.add_argument("--seconds", type=float, default=120.0, help="f: episode length")
     parser.add_argument("--runs", type=Path, default=RUNS, help="where the parts keep their runs and result.json")

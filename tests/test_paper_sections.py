@@ -43,17 +43,24 @@ def test_table_formats_rows(paper):
     assert text.splitlines() == ["| a | b |", "|---|---|", "| x | 0.123 |", "| y | 1234 |"]
 
 
-def test_best_generalists_pick_the_lowest_capsule_error_and_name_a_missing_checkpoint(paper, tmp_path, monkeypatch):
+def test_best_generalists_pick_the_lowest_capsule_error_and_name_a_missing_checkpoint(
+    paper, tmp_path, monkeypatch, capsys
+):
     import json
 
     monkeypatch.setattr(paper, "RUNS", tmp_path / "paper")
+    monkeypatch.setattr(paper, "RECORDS", tmp_path / "records")
     ckpts = [tmp_path / f"td3_{s}" / "checkpoint.pt" for s in range(3)]
     (tmp_path / "paper" / "a").mkdir(parents=True)
     (tmp_path / "paper" / "a" / "result.json").write_text(
         json.dumps({"learners": {"td3": {"pos_err_m": [1.38, 0.49, 0.19], "checkpoints": [str(c) for c in ckpts]}}})
     )
-    with pytest.raises(SystemExit, match="td3_2"):  # part a's table came from records: no policy to fly
+    with pytest.raises(SystemExit, match="no checkpoint here"):  # part a's table came from records: nothing to fly
         paper.best_generalists()
+    ckpts[0].parent.mkdir()
+    ckpts[0].write_bytes(b"")
+    assert paper.best_generalists() == {"td3": str(ckpts[0])}
+    assert "td3_1" in capsys.readouterr().out  # the better runs that cannot be flown are named
     ckpts[2].parent.mkdir()
     ckpts[2].write_bytes(b"")
     assert paper.best_generalists() == {"td3": str(ckpts[2])}
@@ -88,17 +95,19 @@ def test_tables_come_from_the_records_alone(paper, tmp_path, monkeypatch):
 
 def test_the_best_generalist_is_the_lowest_orientation_error_over_both_budgets(paper, tmp_path, monkeypatch):
     """Parts b, e and f fly each learner's run that holds its attitude best, whether trained at equal agent-steps (a)
-    or at equal wall clock (a_wall); a record without orientation errors counts after every one that has them."""
+    or at equal wall clock (a_wall_<task>), and whose checkpoint is still here; a record without orientation errors
+    counts after every one that has them."""
     import json
 
     monkeypatch.setattr(paper, "RUNS", tmp_path / "paper")
+    monkeypatch.setattr(paper, "RECORDS", tmp_path / "records")
     ckpts = {name: tmp_path / name / "checkpoint.pt" for name in ("a0", "a1", "w0", "w1")}
     for c in ckpts.values():
         c.parent.mkdir()
         c.write_bytes(b"")
     results = {
         "a": {"ppo": {"pos_err_m": [0.1, 0.5], "ori_err_deg": [40.0, 12.0], "checkpoints": ["a0", "a1"]}},
-        "a_wall": {"ppo": {"pos_err_m": [0.2, 0.3], "ori_err_deg": [8.0, 90.0], "checkpoints": ["w0", "w1"]}},
+        "a_wall_pilot": {"ppo": {"pos_err_m": [0.2, 0.3], "ori_err_deg": [8.0, 90.0], "checkpoints": ["w0", "w1"]}},
     }
     for part, learners in results.items():
         for p in learners.values():
@@ -106,5 +115,15 @@ def test_the_best_generalist_is_the_lowest_orientation_error_over_both_budgets(p
         (tmp_path / "paper" / part).mkdir(parents=True)
         (tmp_path / "paper" / part / "result.json").write_text(json.dumps({"learners": learners}))
     assert paper.best_generalists() == {"ppo": str(ckpts["w0"])}
-    (tmp_path / "paper" / "a_wall" / "result.json").unlink()
+    (tmp_path / "paper" / "a_wall_pilot" / "result.json").unlink()
     assert paper.best_generalists() == {"ppo": str(ckpts["a1"])}  # by orientation, not by position
+    ckpts["a1"].unlink()  # a better run that cannot be flown gives way to the next one here
+    assert paper.best_generalists() == {"ppo": str(ckpts["a0"])}
+    # a run folder gone: its record in benchmarks/records/paper/ still names the runs
+    (tmp_path / "records").mkdir()
+    (tmp_path / "records" / "a_wall_pilot.json").write_text(json.dumps({"learners": results["a_wall_pilot"]}))
+    assert paper.best_generalists() == {"ppo": str(ckpts["w0"])}
+    for c in ckpts.values():
+        c.unlink(missing_ok=True)
+    with pytest.raises(SystemExit, match="no checkpoint here"):
+        paper.best_generalists()
