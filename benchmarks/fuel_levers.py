@@ -63,6 +63,11 @@ LEVERS = {  # name: (the row it changes, its overrides, what it asks)
         ("env.world.wheels.enabled=true",),
         "wheels turn the craft, thrusters translate",
     ),  # fmt: skip
+    "orbit (Hill frame, LEO)": (
+        "reaction wheels",
+        ("env.world.orbit.enabled=true",),
+        "Clohessy-Wiltshire relative motion at a low Earth orbit's rate (one orbit in 92.6 min)",
+    ),  # fmt: skip
     "wheels + feed-forward": (
         "reaction wheels",
         ("env.inspector.pilot_feedforward=true",),
