@@ -20,10 +20,10 @@
   finished run's figures in ``benchmarks/records/<--compare's name>/`` (tracked by git, learn_compare's
   ``--records``): with ``--reuse`` a run whose folder is gone is taken from its record, so a table whose
   runs were trained at different times regenerates (parts b-f need a's checkpoints themselves).
-- b. Patterns: the best seed of each learner from a (lowest capsule error) and the classical
+- b. Patterns: the best seed of each learner from a (lowest capsule orientation error) and the classical
   controller on the six patterns at 0.25 m/s (4 envs x the team, 60 s, errors after the 20 s
   spawn transient): position and orientation error, jerk, action smoothness, delta-v; 3D paths.
-- c. Specialist: the best generalist of all resumed by its own learner on ``env.goal=capsule``
+- c. Specialist: the best generalist of all (by orientation error) resumed by its own learner on ``env.goal=capsule``
   for ``--agent-steps`` more (curriculum at its end level), against the generalist on the six patterns.
 - d. Morphologies: ``--learner`` trained on a team of 3U alone against the same learner on the
   mixed set (a's runs), each flown on the capsule by every trained morphology and by two it never
@@ -144,13 +144,6 @@ def _commit() -> str:
         return out.stdout.strip() or "unknown"
     except OSError:
         return "unknown"
-
-
-def read_result(part: str) -> dict:
-    path = RUNS / part / "result.json"
-    if not path.is_file():
-        raise SystemExit(f"{path} is missing: run `python benchmarks/paper.py {part}` first")
-    return json.loads(path.read_text())
 
 
 def made_by(result: dict) -> str:
@@ -276,10 +269,9 @@ def _part_result(part: str) -> dict | None:
     return None
 
 
-def best_generalists() -> dict:
-    """{learner: checkpoint of its seed with the lowest capsule orientation error} over every run of part a and of
-    each a_wall_<task> (so that the camera faces what the craft inspects) whose checkpoint is still here; by
-    position error where a record has no orientation error. A better run whose checkpoint is gone is named."""
+def _generalist_runs() -> dict:
+    """{learner: [((orientation error, position error), checkpoint), ...] sorted} over part a and every
+    a_wall_<task>; a record without orientation errors sorts after every run that has them."""
     runs: dict = {}
     for part in ("a", *(wall_part(t) for t in learn_compare.TASKS)):
         result = _part_result(part)
@@ -287,14 +279,22 @@ def best_generalists() -> dict:
             errors = p.get("ori_err_deg") or [None] * len(p["checkpoints"])
             for ckpt, ori, pos in zip(p["checkpoints"], errors, p["pos_err_m"]):
                 runs.setdefault(a, []).append(((ori if ori is not None else np.inf, pos), ckpt))
+    return {a: sorted(found) for a, found in runs.items()}
+
+
+def best_generalists(errors: bool = False) -> dict:
+    """{learner: checkpoint of its seed with the lowest capsule orientation error} over every run of part a and of
+    each a_wall_<task> (so that the camera faces what the craft inspects) whose checkpoint is still here; by
+    position error where a record has no orientation error. A better run whose checkpoint is gone is named.
+    ``errors``: {learner: ((orientation, position), checkpoint)} instead."""
     best = {}
-    for a, found in runs.items():
-        here = [(key, c) for key, c in sorted(found) if Path(c).is_file()]
-        gone = [c for key, c in sorted(found) if here and key < here[0][0] and not Path(c).is_file()]
+    for a, found in _generalist_runs().items():
+        here = [(key, c) for key, c in found if Path(c).is_file()]
+        gone = [c for key, c in found if here and key < here[0][0] and not Path(c).is_file()]
         if gone:  # records keep figures, not policies: say which better run cannot be flown
             print(f"{a}: {', '.join(gone)} held its attitude better but its checkpoint is gone; flying {here[0][1]}")
         if here:
-            best[a] = here[0][1]
+            best[a] = here[0] if errors else here[0][1]
         else:
             print(f"{a}: no checkpoint of part a's runs is here; left out")
     if not best:
@@ -303,6 +303,12 @@ def best_generalists() -> dict:
             "figures, not policies. Train them again with part a (the command in docs/results.md)."
         )
     return best
+
+
+def best_of_all() -> tuple[str, str]:
+    """(learner, checkpoint) of the generalist that holds its attitude best of every learner's best."""
+    algo, (_, ckpt) = min(best_generalists(errors=True).items(), key=lambda item: item[1][0])
+    return algo, ckpt
 
 
 # ----------------------------------------------------------------------------- b. patterns
@@ -383,9 +389,7 @@ def part_c(args) -> dict:
     from avist_ma.agents.learners import get_learner
 
     t0 = time.perf_counter()
-    per = read_result("a")["learners"]
-    algo = min(per, key=lambda a: min(per[a]["pos_err_m"]))
-    generalist = best_generalists()[algo]
+    algo, generalist = best_of_all()
     info = checkpoint_info(generalist)
     env_cfg = replace(env_config_from_dict(info["env"]), goal="capsule", goal_speed=0.25)
     agent = learn_compare.agent_config(algo, True, 8.0, [])[1]
@@ -541,35 +545,68 @@ ASSETS = ("gateway", "iss", "venus_express")
 
 
 def part_f(args) -> dict:
-    from avist_ma.eval.rollout import Trajectory
-
     t0 = time.perf_counter()
     c = RUNS / "c" / "result.json"
-    spec = (
-        json.loads(c.read_text())["specialist"]
-        if c.is_file()
-        else best_generalists()[
-            min(read_result("a")["learners"], key=lambda a: min(read_result("a")["learners"][a]["pos_err_m"]))
-        ]
-    )
+    spec = json.loads(c.read_text())["specialist"] if c.is_file() else best_of_all()[1]
     base = env_config_from_dict(checkpoint_info(spec)["env"])
-    policy = load(spec)
-    measured, images = {}, []
-    for asset in ASSETS:
-        cfg = replace(base, target=asset, goal="orbit", episode_seconds=args.seconds)
-        out = RUNS / "f" / asset
-        m = evaluate(cfg, policy, out, n_envs=1, seed=1000)
-        measured[asset] = {
-            "pos_err_m": m["position_error_settled_mean_m"]["mean"],
-            "ori_err_deg": m["orientation_error_settled_mean_deg"]["mean"],
-            "collisions": m["collisions"]["total"],
-            "min_target_distance_m": m["min_target_distance_m"]["min"],
-        }
-        images.append(_render_asset(cfg, Trajectory.load(out / "trajectory.npz"), IMAGES / f"paper_f_{asset}.png"))
-        print(f"{asset}: {measured[asset]}", flush=True)
-    result = {"policy": spec, "seconds": args.seconds, "assets": measured, "wall_s": round(time.perf_counter() - t0)}
+    measured = {
+        name: {asset: _fly_asset(base, asset, policy, args.seconds, name == "policy") for asset in ASSETS}
+        for name, policy in (("policy", load(spec)), ("controller", make_policy("controller")))
+    }
+    result = {
+        "policy": spec,
+        "seconds": args.seconds,
+        "assets": measured["policy"],
+        "controller": measured["controller"],
+        "wall_s": round(time.perf_counter() - t0),
+    }
     publish("f", result)
     return result
+
+
+def _fly_asset(base: EnvConfig, asset: str, policy, seconds: float, draw: bool) -> dict:
+    """One env of ``policy`` on ``asset``'s scripted orbits: errors, collisions, closest approach and the camera
+    frames' share on the target; ``draw``: its figures too."""
+    from avist_ma.eval.rollout import Trajectory
+
+    # goal attitudes that point the camera at the surface, as the inspect task's: the craft inspects what it orbits
+    cfg = replace(base, target=asset, goal="orbit", episode_seconds=seconds, look_at_target=True)
+    out = RUNS / "f" / ("" if draw else "controller") / asset
+    m = evaluate(cfg, policy, out, n_envs=1, seed=1000)
+    traj = Trajectory.load(out / "trajectory.npz")
+    shares = on_target_shares(cfg, traj)
+    measured = {
+        "pos_err_m": m["position_error_settled_mean_m"]["mean"],
+        "ori_err_deg": m["orientation_error_settled_mean_deg"]["mean"],
+        "collisions": m["collisions"]["total"],
+        "min_target_distance_m": m["min_target_distance_m"]["min"],
+        "camera_on_target": float(np.median(shares)),
+        "camera_on_target_samples": int(shares.size),
+    }
+    if draw:
+        _render_asset(cfg, traj, IMAGES / f"paper_f_{asset}.png")
+    print(f"{asset}{'' if draw else ' (controller)'}: {measured}", flush=True)
+    return measured
+
+
+def on_target_shares(cfg: EnvConfig, traj, every_seconds: float = 10.0, size: int = 64) -> np.ndarray:
+    """[S, K] share of each craft's camera frame (env 0) on the target every ``every_seconds`` of the flown
+    trajectory: the ray images of the main job's report (``avist_ma/eval/camera_frames.py``), among the teammates."""
+    from types import SimpleNamespace
+
+    from avist_ma.assets.spacecraft import get_morphology
+    from avist_ma.assets.targets import coverage_mesh, get_target
+    from avist_ma.coverage.images import TARGET_PART_0, RayImager
+    from avist_ma.envs.camera_images import ray_images
+
+    rays = RayImager(coverage_mesh(get_target(cfg.resolved_target), cfg.coverage.max_edge), cfg.coverage.camera, size)
+    team = [[get_morphology(cfg.morphologies[k % len(cfg.morphologies)]) for k in range(cfg.n_agents)]]
+    every = max(1, int(round(every_seconds / float(traj.time[1, 0] - traj.time[0, 0]))))
+    shares = []
+    for t in range(every, len(traj.position), every):
+        world = SimpleNamespace(position=traj.position[t, :1], quaternion=traj.quaternion[t, :1], morphologies=team)
+        shares.append((ray_images(rays, world, None)["segmentation"][0] >= TARGET_PART_0).mean(axis=(1, 2)))
+    return np.array(shares)
 
 
 def _render_asset(cfg: EnvConfig, traj, path: Path) -> Path:
@@ -661,7 +698,7 @@ def render_a(r: dict) -> str:
         ["curriculum level at the end", "each run's agent-steps / curriculum" if wall else f"{level:.3f}"],
         ["task", r["task"]],
         ["spawn attitude curriculum", r["spawn_attitude_curriculum"]],
-        ["zero-thrust return at the final level", f"{r['zero_thrust_return']:.0f}"],
+        [f"zero-thrust return at level {level:.3f}", f"{r['zero_thrust_return']:.0f}"],
         ["runs reused", r.get("reused", "")],
         ["ordering by final return", " > ".join(NAMES[a] for a in order)],
     ]
@@ -688,7 +725,7 @@ def render_b(r: dict) -> str:
 
 def render_c(r: dict) -> str:
     facts = [
-        ["generalist", f"{NAMES[r['learner']]}, run `{Path(r['generalist']).parent.name}` of part a"],
+        ["generalist", f"{NAMES[r['learner']]}, run `{Path(r['generalist']).parent}`"],
         ["agent-steps of fine-tuning", f"{r['agent_steps']:,}"],
     ]
     return "\n\n".join([made_by(r), table(["", ""], facts), table(PATTERN_HEADER, _metric_rows(r["patterns"]))])
@@ -725,10 +762,18 @@ def render_f(r: dict) -> str:
         "orientation error (deg)",
         "collisions",
         "closest approach (m)",
+        "camera frame on the target (median)",
     ]
     rows = [
-        [a, m["pos_err_m"], m["ori_err_deg"], m["collisions"], m["min_target_distance_m"]]
-        for a, m in r["assets"].items()
+        [
+            a,
+            m["pos_err_m"],
+            m["ori_err_deg"],
+            m["collisions"],
+            m["min_target_distance_m"],
+            m.get("camera_on_target"),
+        ]
+        for a, m in [*r["assets"].items(), *((f"{a} (controller)", m) for a, m in r.get("controller", {}).items())]
     ]
     pictures = [
         f"![{a}: the team and craft 0's camera](images/paper_f_{a}.png)\n\n"

@@ -186,6 +186,30 @@ def test_walk_speed_spread_spreads_episode_speeds():
         EnvConfig(walk_speed_spread=1.5)
 
 
+def test_track_goals_look_along_the_path_or_at_the_target():
+    """On ``task=track`` a goal's body x runs along its path; with ``look_at_target`` the camera's boresight points
+    at the target's centre instead (``look_at=centre``: the direction is plain geometry), as the inspect task's do."""
+    base = dict(task="track", target="venus_express", goal="orbit", n_agents=2)
+    along = BatchedEnv(EnvConfig(**base), n_envs=2, seed=0)
+    looking = BatchedEnv(EnvConfig(**base, look_at_target=True, look_at="centre"), n_envs=2, seed=0)
+    for _ in range(5):
+        for env in (along, looking):
+            env.step(np.zeros((2, 2, 8)))
+    heading = along.goals.velocity / np.linalg.norm(along.goals.velocity, axis=-1, keepdims=True)
+    np.testing.assert_allclose(np.einsum("nki,nki->nk", along.goal_rotation[..., :, 0], heading), 1.0, atol=1e-6)
+    np.testing.assert_array_equal(looking.goal_position, along.goal_position)  # the same paths, other attitudes
+    to_centre = looking.target.mesh.bounds.mean(axis=0) - looking.goal_position
+    to_centre /= np.linalg.norm(to_centre, axis=-1, keepdims=True)
+    _, cam_rot = looking.config.coverage.camera.pose(looking.goal_position, looking.goal_rotation)
+    np.testing.assert_allclose(np.einsum("nki,nki->nk", cam_rot[..., :, 0], to_centre), 1.0, atol=1e-6)
+    for env in (along, looking):
+        env.close()
+    with pytest.raises(ValueError, match="look_at_target"):
+        EnvConfig(task="track", target="venus_express", look_at_target=True)  # a random walk has no target to face
+    with pytest.raises(ValueError, match="look_at_target"):
+        EnvConfig(task="track", goal="capsule", look_at_target=True)  # no target
+
+
 def _spawn_check(target, n=1000):
     env = BatchedEnv(EnvConfig(task="track", target=target, goal="orbit", n_agents=6), n_envs=n, seed=3)
     status = env.checker.check(env.world.position, env.world.quaternion, env.world.morphologies)

@@ -236,6 +236,10 @@ class EnvConfig:
     the heading passes ``up``)."""
     look_at: str = "surface"
     """Inspect goal attitude: camera boresight toward the nearest ``surface`` point or the target ``centre``."""
+    look_at_target: bool = False
+    """``task=track`` around a target: goal attitudes point the camera at it as the inspect task's do
+    (``look_at``) instead of along the path, so a tracking policy flown around a target inspects it
+    (``benchmarks/paper.py f``). Needs a target and fixed-path goals (not random walks)."""
     spawn_offset: float = 0.2
     """Spawn within +- this of the goal's start per axis, m (the reference reset)."""
     spawn_speed: float = 0.2
@@ -331,6 +335,9 @@ class EnvConfig:
             bad("pattern_up", self.pattern_up, ("plane", "world"))
         if self.look_at not in ("surface", "centre"):
             bad("look_at", self.look_at, ("surface", "centre"))
+        if self.look_at_target and (self.resolved_target is None or self.resolved_goal in ("random_walk", "learned")):
+            bad("look_at_target", True, f"true only with a target and a fixed-path goal (goal={self.resolved_goal!r}, "
+                f"target={self.resolved_target!r})")  # fmt: skip
         if self.episode_seconds is not None and not (np.isfinite(self.episode_seconds) and self.episode_seconds > 0):
             bad("episode_seconds", self.episode_seconds, "a positive number of seconds")
         for key in ("goal_speed", "min_separation", "spawn_box"):

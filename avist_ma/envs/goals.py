@@ -49,7 +49,8 @@ class GoalPlanner:
         self.largest_radius = largest_radius
         """Circumradius of the largest morphology in the set, m (spawns keep it clear of the standoff)."""
         self.control_dt = control_dt
-        self.inspect = config.task == "inspect"
+        self.look = config.task == "inspect" or config.look_at_target
+        """Goal attitudes point the camera at the target (``look_at``), not along the path."""
         self.kind = config.resolved_goal
         self.walk = RandomWalkGoals(n, k) if self.kind == "random_walk" else None
         self._walk_step_range = self.walk.step_range if self.walk is not None else None
@@ -76,7 +77,7 @@ class GoalPlanner:
         """World vector that fixes the roll of look-at and walk goals (unit)."""
         self._goal_up = np.tile(self.up, (n, k, 1))  # per agent: fixed patterns may use their plane's normal
         mount = quat_to_matrix(np.asarray(config.coverage.camera.mount_quaternion, dtype=float))
-        self._camera_mount = mount if self.inspect and not np.allclose(mount, np.eye(3)) else None
+        self._camera_mount = mount if self.look and not np.allclose(mount, np.eye(3)) else None
         self.position = np.zeros((n, k, 3))
         self.rotation = np.tile(np.eye(3), (n, k, 1, 1))
         self.velocity = np.zeros((n, k, 3))
@@ -123,10 +124,10 @@ class GoalPlanner:
                 self.walk.forget([i])
             else:
                 points, length, phase, normals = self._episode_paths(rng)
-                if not self.inspect and cfg.pattern_up == "plane" and self.kind != "orbit":
+                if not self.look and cfg.pattern_up == "plane" and self.kind != "orbit":
                     self._goal_up[i] = normals
                 look = None
-                if self.inspect and cfg.look_at == "surface":  # fixed paths: look directions once per episode
+                if self.look and cfg.look_at == "surface":  # fixed paths: look directions once per episode
                     if self.kind == "orbit":
                         look = self._orbit_look  # the same orbits in every env: computed once
                     else:
@@ -228,7 +229,7 @@ class GoalPlanner:
                 self._held_velocity.copy(),
             )
             return
-        surface_look = self.inspect and self.config.look_at == "surface"
+        surface_look = self.look and self.config.look_at == "surface"
         if self.walk is not None:
             self.position = self.walk.position.copy()
             forward = self.walk.heading
@@ -243,7 +244,7 @@ class GoalPlanner:
                 self.position, tangent = self.paths.sample(t)
                 forward = tangent
             self.velocity = tangent * self.paths.speed
-        if self.inspect and not surface_look:
+        if self.look and not surface_look:
             forward = self.target.mesh.bounds.mean(axis=0) - self.position
         look = look_rotation(forward, self._goal_up)
         if self._camera_mount is not None:  # the camera, not the body, must look: undo the camera mount
