@@ -95,8 +95,24 @@ def pattern_config(base: EnvConfig, pattern: str, **changes) -> EnvConfig:
     return replace(base, goal=pattern, goal_speed=0.25, **changes)
 
 
+SHIPPED = "shipped pilot"
+"""Part b's spec of the PPO pilot shipped in ``avist_ma/pilots/`` (23.8M agent-steps of ``learn_track.py``)."""
+
+
 def load(spec: str | Path):
+    if str(spec) == SHIPPED:
+        from avist_ma.pilots.torchscript import SHIPPED_PILOT, TorchScriptPilot
+
+        return TorchScriptPilot(SHIPPED_PILOT)
     return make_policy("controller") if str(spec) == "controller" else load_checkpoint_policy(spec)
+
+
+def policy_env(spec: str | Path) -> EnvConfig:
+    """The track task a policy spec flies: its checkpoint's, the pilot task for the shipped pilot, the reference's
+    for the controller."""
+    if str(spec) in ("controller", SHIPPED):
+        return learn_compare.track_task("ppo", task="pilot" if str(spec) == SHIPPED else "reference")[0]
+    return env_config_from_dict(checkpoint_info(spec)["env"])
 
 
 def write_section(part: str, text: str) -> None:
@@ -314,11 +330,9 @@ def best_of_all() -> tuple[str, str]:
 # ----------------------------------------------------------------------------- b. patterns
 def fly_patterns(policies: dict, out: Path) -> dict:
     """{name: {pattern: metrics}} for each policy spec on the six patterns (its checkpoint's env, or the track task)."""
-    base = learn_compare.track_task("ppo")[0]
     table_ = {}
     for name, spec in policies.items():
-        cfg = base if spec == "controller" else env_config_from_dict(checkpoint_info(spec)["env"])
-        policy = load(spec)
+        cfg, policy = policy_env(spec), load(spec)
         table_[name] = {p: measure(pattern_config(cfg, p), policy, out / name / p) for p in ORDER}
         print(f"{name}: " + ", ".join(f"{p} {table_[name][p]['pos_err_m']:.2f} m" for p in ORDER), flush=True)
     return table_
@@ -376,7 +390,7 @@ def _plot_paths(out: Path, names: list[str], path: Path) -> None:
 
 def part_b(args) -> dict:
     t0 = time.perf_counter()
-    policies = {**best_generalists(), "controller": "controller"}
+    policies = {**best_generalists(), SHIPPED: SHIPPED, "controller": "controller"}
     measured = fly_patterns(policies, RUNS / "b")
     _plot_paths(RUNS / "b", list(policies), IMAGES / "paper_b_paths.png")
     result = {"policies": policies, "patterns": measured, "wall_s": round(time.perf_counter() - t0)}
