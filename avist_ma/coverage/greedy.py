@@ -29,7 +29,7 @@ class GreedyConfig:
     unbounded it ranks them as per metre."""
     pass_radius: float = 0.0
     """A viewpoint counts as reached within this many metres, and the goal does not brake for it: it flies
-    through toward the next (0: brake to a stop at each, reached within a quarter ``max_move``)."""
+    through toward the next (0: brake to rest at each, reached within a quarter ``max_move``)."""
     cruise: float = 1.0
     """The goal's speed toward a viewpoint as a share of the top speed ``max_move / decision_seconds``: a
     slower goal turns in less time under ``max_accel``."""

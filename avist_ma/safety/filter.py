@@ -217,7 +217,7 @@ class SafetyFilter:
         speed = np.linalg.norm(vel, axis=-1)
         against = -vel / np.maximum(speed, 1e-12)[..., None]
         brake, force = self._brake(world, world.quaternion, against)
-        wanted = world.mass * speed / world.control_dt  # N that stop the craft in one step
+        wanted = world.mass * speed / world.control_dt  # N that bring the craft to rest in one step
         return brake * np.minimum(1.0, wanted / np.maximum(force, 1e-12))[..., None]
 
     def _brake(self, world, quat, normal):
