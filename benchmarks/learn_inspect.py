@@ -330,7 +330,7 @@ def _fly_all(args, target, recorded, checkpoints):
     own = whole.inspector.action  # greedy plans goal moves; random flies the learner's actions
     moves = (
         replace(whole, inspector=replace(whole.inspector, action="velocity_change", route_speeds=()))
-        if own == "viewpoint"
+        if own in ("viewpoint", "look")
         else whole
     )
     add("greedy", fly(moves, make_policy("greedy"), args.episodes, 1000, budgets))

@@ -675,7 +675,7 @@ def test_greedy_next_best_view_sees_more_of_venus_express_than_random_moves():
         ("env.inspector.reward.raw_action=-1", "env.inspector.reward.raw_action=-1: this setting was removed"),
         (
             "env.inspector.action=thrust",
-            "env.inspector.action='thrust' is invalid; expected move, velocity_change or viewpoint",
+            "env.inspector.action='thrust' is invalid; expected move, velocity_change, viewpoint or look",
         ),
         ("env.inspector.max_lead=0", "env.inspector.max_lead=0.0 is invalid; expected a positive length (m) or inf"),
         ("env.inspector.max_range=0", "env.inspector.max_range=0.0 is invalid; expected a positive length (m) or inf"),

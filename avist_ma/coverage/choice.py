@@ -91,3 +91,67 @@ class ViewpointChoice:
     def move(self, goal: np.ndarray, anchor: np.ndarray) -> np.ndarray:
         """The goal moves [N, K, 3] toward the chosen viewpoints (target frame, units of ``max_move``)."""
         return self.router.steer(goal, anchor, self.router.target, self.cruise if len(self.speeds) else None)
+
+
+class PointedChoice(ViewpointChoice):
+    """Viewpoints chosen by pointing the camera (``env.inspector.action=look``), for a policy that sees no map.
+
+    An agent's action is a direction in its camera's field of view, ``(u, v)`` in [-1, 1] from the image's left and
+    top (:func:`~avist_ma.coverage.images.pixel_directions`' convention). Where that ray meets the target (or, where
+    it meets nothing, at the camera's ``range_max`` along it) is the point the agent asks to look at next, which a
+    depth camera gives as well; the agent takes the candidate viewpoint that looks nearest that point and no teammate
+    holds, and its goal flies the route there. The candidates are the flight graph the route follows, never an
+    observation: the policy chooses from its images where to look, the route there is flown for it. An agent points
+    again where its viewpoint is done (:meth:`ViewpointAssignment.due`), which the observation flags.
+    """
+
+    looks: np.ndarray
+    """The surface point each candidate viewpoint looks at [V, 3] (the face centre it was lifted off), m."""
+
+    def __init__(self, router: GreedyPlanner, looks: np.ndarray, mesh, camera, n_envs: int, n_agents: int) -> None:
+        from embreex import rtcore_scene
+        from embreex.mesh_construction import TriangleMesh
+
+        super().__init__(router, n_envs, n_agents, count=1)
+        self.looks = np.asarray(looks, dtype=np.float64)
+        self.camera = camera
+        self._scene = rtcore_scene.EmbreeScene()
+        TriangleMesh(self._scene, np.ascontiguousarray(mesh.vertices[mesh.faces], dtype=np.float32))
+        self.pointed = np.zeros((n_envs, n_agents, 3))
+        """Where each agent last pointed [N, K, 3] (target frame), m."""
+
+    def offer(self, goal, gain, routes, active) -> np.ndarray:
+        """Who points this decision [N, K] (their viewpoint done, and active); nothing is offered."""
+        self.choosing = self.router.assignment.due(goal, gain) & active
+        return self.candidates
+
+    def point(self, action: np.ndarray, cam_pos: np.ndarray, cam_rot: np.ndarray) -> np.ndarray:
+        """The surface points [N, K, 3] the actions [N, K, 2] point the cameras at (poses ``cam_pos`` [N, K, 3] and
+        camera-to-world ``cam_rot`` [N, K, 3, 3]): the first hit on the target along each ray, or the point
+        ``range_max`` along it where it meets nothing."""
+        th = np.tan(np.deg2rad(self.camera.hfov_deg) / 2)
+        tv = np.tan(np.deg2rad(self.camera.vfov_deg) / 2)
+        local = np.stack([np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv], axis=-1)
+        local /= np.linalg.norm(local, axis=-1, keepdims=True)
+        direction = np.einsum("nkij,nkj->nki", cam_rot, local)
+        hit = self._scene.run(
+            np.ascontiguousarray(cam_pos.reshape(-1, 3), dtype=np.float32),
+            np.ascontiguousarray(direction.reshape(-1, 3), dtype=np.float32),
+            output=1,
+        )
+        far = np.where(hit["primID"] >= 0, np.minimum(hit["tfar"], self.camera.range_max), self.camera.range_max)
+        return cam_pos + direction * far.reshape(cam_pos.shape[:-1] + (1,))
+
+    def choose(self, pointed: np.ndarray, gain: np.ndarray) -> None:
+        """The agents :attr:`choosing` take the viewpoint that looks nearest their ``pointed`` points [N, K, 3] and
+        no teammate holds (in agent order where two choose at once)."""
+        self.pointed = np.where(self.choosing[..., None], pointed, self.pointed)
+        chosen = self.router.target.copy()
+        for j in np.flatnonzero(self.choosing.any(axis=0)):  # over agents, never over envs
+            distance = np.linalg.norm(self.looks[None] - pointed[:, j, None], axis=-1)  # [N, V]
+            mates = np.delete(chosen, j, axis=1)
+            env, mate = np.nonzero(mates >= 0)
+            distance[env, mates[env, mate]] = np.inf
+            chosen[:, j] = np.where(self.choosing[:, j], np.argmin(distance, axis=-1), chosen[:, j])
+        self.chosen_slot = np.where(self.choosing, 0, -1)
+        self.router.assignment.choose(self.choosing, chosen, gain)

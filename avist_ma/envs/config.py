@@ -90,7 +90,10 @@ class InspectorConfig:
     agent observes; where it has none to fly to (none yet, reached, or mostly seen, the greedy planner's rule) it
     takes the best-scored one no teammate holds, and its goal flies the route there the way the greedy planner
     flies its own choice (``greedy``'s ``cruise`` and ``pass_radius``, braking under ``max_accel``). The action
-    counts only at those choices, which the observation flags)."""
+    counts only at those choices, which the observation flags) or ``look`` (a direction ``(u, v)`` in [-1, 1] across
+    the camera's field of view, the image's left and top at -1: the agent takes the candidate viewpoint that looks
+    nearest where that ray meets the target, and its goal flies the route there as with ``viewpoint``; a camera
+    inspector, ``map_features=false``, chooses where to look from its images this way)."""
     route_speeds: tuple[float, ...] = ()
     """With ``action=viewpoint``, the route speeds an agent chooses among, as shares of the top speed
     (``max_move / decision_seconds``): the action then ends with one score per speed, and the best-scored speed flies
@@ -158,8 +161,8 @@ class InspectorConfig:
             value = getattr(self, key)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{key}={value!r} is invalid; expected a positive number")
-        if self.action not in ("move", "velocity_change", "viewpoint"):
-            raise ValueError(f"action={self.action!r} is invalid; expected move, velocity_change or viewpoint")
+        if self.action not in ("move", "velocity_change", "viewpoint", "look"):
+            raise ValueError(f"action={self.action!r} is invalid; expected move, velocity_change, viewpoint or look")
         if not (self.max_accel > 0):  # inf allowed, NaN not
             raise ValueError(f"max_accel={self.max_accel!r} is invalid; expected a positive number (m/s^2) or inf")
         if not (self.max_lead > 0):
@@ -193,6 +196,8 @@ class InspectorConfig:
             )
         if self.route_speeds and self.action != "viewpoint":
             raise ValueError("route_speeds is for action=viewpoint: the speed of the routes an agent chooses")
+        if self.action == "look" and self.residual != "none":
+            raise ValueError("residual=greedy is invalid with action=look: greedy's actions are goal moves")
         if not self.map_features and (self.action == "viewpoint" or self.residual != "none"):
             raise ValueError(
                 "map_features=false is invalid with action=viewpoint or residual=greedy: both choose from the map"

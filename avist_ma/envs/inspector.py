@@ -11,9 +11,11 @@ targets. The goal is kept outside the standoff (+ ``clearance``), within ``max_r
 and ``max_lead`` of its craft and apart from its teammates' goals (:meth:`InspectorEnv.keep_apart`); its velocity
 changes by at most ``max_accel`` per second, and its attitude points the camera at the nearest surface. With
 ``action=viewpoint`` the action is instead a score per observed candidate viewpoint, which chooses the route its goal
-flies (:class:`~avist_ma.coverage.choice.ViewpointChoice`). Over the decision the goal ramps from where it was to
-where it is going and the camera turns from its old look direction to the new one (a steady velocity and turn the
-pilot can follow) while the pilot (:mod:`avist_ma.pilots`) flies it at the control rate.
+flies (:class:`~avist_ma.coverage.choice.ViewpointChoice`); with ``action=look``, a direction in the camera's field
+of view, where the agent asks to look next (:class:`~avist_ma.coverage.choice.PointedChoice`). Over the decision
+the goal ramps from where it was to where it is going and the camera turns from its old look direction to the new
+one (a steady velocity and turn the pilot can follow) while the pilot (:mod:`avist_ma.pilots`) flies it at the control
+rate.
 
 What an agent observes, all relative to itself (its action frame, the surface distance beyond the standoff, each
 viewpoint's unseen share of its own view), so that nothing depends on the target's origin, axes or size: its
@@ -35,7 +37,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from avist_ma.coverage.choice import ViewpointChoice
+from avist_ma.coverage.choice import PointedChoice, ViewpointChoice
 from avist_ma.coverage.greedy import GreedyPlanner
 from avist_ma.coverage.viewpoints import Viewpoints
 from avist_ma.envs import observations
@@ -72,7 +74,8 @@ class InspectorEnv:
     """Control steps per decision."""
     action_size: int
     """3: a goal move (units of ``max_move``) or goal-velocity change (units of :attr:`velocity_step`) in the
-    action frame; with ``action=viewpoint``, a score for each of the ``viewpoints`` candidates observed."""
+    action frame; with ``action=viewpoint``, a score for each of the ``viewpoints`` candidates observed; 2 with
+    ``action=look``: a direction in the camera's field of view."""
     goal: np.ndarray
     """Each agent's goal at the end of the last decision [N, K, 3], m."""
     goal_velocity: np.ndarray
@@ -112,7 +115,10 @@ class InspectorEnv:
         """Actions change the goal's velocity (``env.inspector.action``), which the observation then holds."""
         self.choosing_viewpoints = icfg.action == "viewpoint"
         """Actions choose the viewpoint each goal flies the route to (``env.inspector.action``)."""
+        self.pointing = icfg.action == "look"
+        """Actions point the camera at where to look next (``env.inspector.action``)."""
         self.action_size = icfg.viewpoints + len(icfg.route_speeds) if self.choosing_viewpoints else 3
+        self.action_size = 2 if self.pointing else self.action_size
         self.velocity_step = min(icfg.max_move / icfg.decision_seconds, icfg.max_accel * icfg.decision_seconds)
         """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move /
         decision_seconds``, or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the
@@ -133,34 +139,45 @@ class InspectorEnv:
         self.goal = self.core.goal_position.copy()
         self.goal_velocity = np.zeros_like(self.goal)
         self.look = self.core.goals.surface_direction(self.goal)
-        self.viewpoints = self._candidate_viewpoints()
+        faces = self._candidate_faces()
+        self.viewpoints = self._candidate_viewpoints(faces)
         self.planner: GreedyPlanner | None = None
         """The greedy planner (``residual=greedy``, or made by the first :meth:`greedy_action`)."""
         self.residual = icfg.residual == "greedy"
         """The policy's action corrects the greedy planner's (``env.inspector.residual``)."""
         self.base_action = np.zeros((self.n_envs, self.n_agents, 3))
-        self.choice = (
-            ViewpointChoice(self._make_planner(), self.n_envs, self.n_agents, icfg.viewpoints, icfg.route_speeds)
-            if self.choosing_viewpoints
-            else None
-        )
-        """With ``action=viewpoint``: who chooses, the candidates offered, the choices and their routes."""
+        self.choice = self._make_choice(faces)
+        """With ``action=viewpoint`` or ``look``: who chooses, the candidates offered, the choices and their routes."""
         self.observe()  # the first decision's action frame: a step may come before any reset
 
-    def _candidate_viewpoints(self) -> Viewpoints:
-        """``candidate_viewpoints`` points off faces drawn area-weighted (seed 0), each with its camera looking at the
-        nearest surface."""
+    def _candidate_faces(self) -> np.ndarray:
+        """The faces the ``candidate_viewpoints`` are lifted off, drawn area-weighted (seed 0)."""
         icfg, mesh = self.config.inspector, self.coverage.mesh
-        faces = np.random.default_rng(0).choice(
+        return np.random.default_rng(0).choice(
             len(mesh.areas),
             size=icfg.candidate_viewpoints,
             p=mesh.areas / mesh.areas.sum(),
             replace=len(mesh.areas) < icfg.candidate_viewpoints,
         )
+
+    def _candidate_viewpoints(self, faces: np.ndarray) -> Viewpoints:
+        """Points off ``faces`` [V], each with its camera looking at the nearest surface."""
+        icfg, mesh = self.config.inspector, self.coverage.mesh
         lift = self.core.standoff + icfg.clearance + icfg.viewpoint_lift
         points = self.project(mesh.centroids[faces] + mesh.normals[faces] * lift)
         cam_pos, cam_rot = self.config.coverage.camera.pose(points, self.core.goals.look_at_surface(points))
         return Viewpoints(self.coverage, points, cam_pos, cam_rot, field=self.core.field, clearance=self.core.standoff)
+
+    def _make_choice(self, faces: np.ndarray) -> ViewpointChoice | None:
+        """Who chooses the viewpoints the goals fly to: scores (``action=viewpoint``), the camera's pointing
+        (``action=look``; each candidate looks at the centre of the face in ``faces`` it was lifted off), or none."""
+        icfg, mesh = self.config.inspector, self.coverage.mesh
+        if self.pointing:
+            camera = self.config.coverage.camera
+            return PointedChoice(self._make_planner(), mesh.centroids[faces], mesh, camera, self.n_envs, self.n_agents)
+        if self.choosing_viewpoints:
+            return ViewpointChoice(self._make_planner(), self.n_envs, self.n_agents, icfg.viewpoints, icfg.route_speeds)
+        return None
 
     def _make_planner(self) -> GreedyPlanner:
         icfg = self.config.inspector
@@ -260,6 +277,10 @@ class InspectorEnv:
         viewpoints the goals fly to (:class:`~avist_ma.coverage.choice.ViewpointChoice`), turned into the move
         there."""
         raw = check_array("action", action, (self.n_envs, self.n_agents, self.action_size))
+        if self.pointing:  # where the cameras point picks the viewpoints; the goal flies the route to each
+            cam_pos, cam_rot = self.config.coverage.camera.world_pose(self.world.position, self.world.quaternion)
+            self.choice.choose(self.choice.point(np.clip(raw, -1.0, 1.0), cam_pos, cam_rot), self.viewpoint_gain)
+            return np.clip(self.action_from_move(self.choice.move(self.goal, self.viewpoint_routes[1])), -1, 1)
         if self.choice is not None:  # the scores choose where due; the goal flies the route to each choice
             self.choice.choose(raw, self.viewpoint_gain)
             return np.clip(self.action_from_move(self.choice.move(self.goal, self.viewpoint_routes[1])), -1, 1)
@@ -355,10 +376,10 @@ class InspectorEnv:
     def greedy_action(self) -> np.ndarray:
         """The greedy planner's action [N, K, 3] for the coming decision, in this env's action units (as of the
         last observation; envs at their first decision start its assignments afresh)."""
-        if self.choosing_viewpoints:
+        if self.choice is not None:
             raise ValueError(
                 "the greedy planner's actions are goal moves; this env's actions choose viewpoints "
-                "(env.inspector.action=viewpoint): fly it with action=velocity_change or move"
+                f"(env.inspector.action={self.config.inspector.action}): fly it with action=velocity_change or move"
             )
         if self.planner is None:
             self.planner = self._make_planner()
@@ -420,7 +441,7 @@ class InspectorEnv:
         if not icfg.map_features:  # a camera inspector: its action frame follows its camera
             _, camera = self.config.coverage.camera.world_pose(w.position, w.quaternion)
             self.action_frame = frame = viewpoint_frame(camera[..., :, 0], core.clearance.surface_normal)
-        elif self.choice is not None:  # the candidates leave out what teammates fly to
+        elif self.choosing_viewpoints:  # the candidates leave out what teammates fly to
             offered = self.choice.offer(self.goal, self.viewpoint_gain, self.viewpoint_routes, self.active)
             best = self.viewpoints.describe(self.goal, offered, self.viewpoint_gain, self.viewpoint_routes)
         else:
@@ -443,6 +464,8 @@ class InspectorEnv:
             parts += [np.einsum("nkji,nkj->nki", frame, camera[..., :, a]) for a in (0, 2)]
         if self.config.fuel.limited:
             parts.append(core.fuel_observation())
+        if self.pointing:  # who points this decision
+            self.choice.offer(self.goal, self.viewpoint_gain, self.viewpoint_routes, self.active)
         if self.choice is not None:
             parts.append(self.choice.choosing[..., None].astype(float))
         if self.residual:  # what the greedy planner would do this decision (its assignment update is idempotent)

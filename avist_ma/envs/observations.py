@@ -62,7 +62,7 @@ def decision_layout(config) -> list[tuple[str, int]]:
         parts += [("attitude", 6)]
     if config.fuel.limited:
         parts.append(("fuel", 2))
-    if icfg.action == "viewpoint":
+    if icfg.action in ("viewpoint", "look"):
         parts.append(("choosing", 1))
     if icfg.residual == "greedy":
         parts.append(("base_action", 3))

@@ -1,0 +1,110 @@
+"""The decision level's look action (``env.inspector.action=look``): a direction in the camera's field of view picks
+the candidate viewpoint that looks nearest where that ray meets the target, checked against trimesh's own
+ray-triangle intersector and a nearest-point search done by hand."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import trimesh
+
+from avist_ma.envs import EnvConfig
+from avist_ma.envs.config import InspectorConfig
+from avist_ma.envs.inspector import InspectorEnv
+
+BASE = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=3, episode_seconds=20.0)
+LOOK = replace(BASE, inspector=replace(BASE.inspector, action="look", map_features=False))
+
+
+def hand_ray(cam_rot: np.ndarray, u: float, v: float, hfov_deg: float, vfov_deg: float) -> np.ndarray:
+    """The world direction of image point (u, v) (from the left and the top, in [-1, 1]): x boresight, y left, z up."""
+    d = np.array([1.0, -u * np.tan(np.radians(hfov_deg) / 2), -v * np.tan(np.radians(vfov_deg) / 2)])
+    return cam_rot @ (d / np.linalg.norm(d))
+
+
+def first_hit(mesh, origin: np.ndarray, direction: np.ndarray) -> np.ndarray | None:
+    """The nearest hit of one ray on the coverage mesh by trimesh's pure-numpy intersector (not embree)."""
+    surface = trimesh.Trimesh(mesh.vertices, mesh.faces, process=False)
+    hits, _, _ = trimesh.ray.ray_triangle.RayMeshIntersector(surface).intersects_location(origin[None], direction[None])
+    if not len(hits):
+        return None
+    return hits[np.argmin(np.linalg.norm(hits - origin, axis=1))]
+
+
+def test_pointing_meets_the_target_where_an_independent_ray_does_or_range_max_along_a_miss():
+    env = InspectorEnv(LOOK, n_envs=1, seed=4)
+    env.reset()
+    camera = LOOK.coverage.camera
+    mesh = env.coverage.mesh
+    # two cameras 6 m off the target's centre looking back at it, one looking away from it
+    centre = mesh.vertices.mean(axis=0)
+    toward = np.array([[-1.0, 0, 0], [0, -1.0, 0], [0, 0, 1.0]]).T  # x boresight -x, y -y, z up
+    away = np.diag([1.0, 1.0, 1.0])
+    cam_pos = np.array([[centre + [6.0, 0.1, -0.6], centre + [6.0, 0.0, -0.7], centre + [0.0, 9.0, 0.0]]])
+    cam_rot = np.stack([toward, toward, away])[None]
+    action = np.array([[[0.2, -0.1], [-0.25, 0.2], [0.5, 0.5]]])
+    pointed = env.choice.point(action, cam_pos, cam_rot)
+    for j in range(2):
+        ray = hand_ray(cam_rot[0, j], *action[0, j], camera.hfov_deg, camera.vfov_deg)
+        hit = first_hit(mesh, cam_pos[0, j], ray)
+        assert hit is not None and np.linalg.norm(hit - cam_pos[0, j]) < camera.range_max
+        np.testing.assert_allclose(pointed[0, j], hit, atol=2e-3)  # embree casts in float32
+    ray = hand_ray(away, *action[0, 2], camera.hfov_deg, camera.vfov_deg)
+    assert first_hit(mesh, cam_pos[0, 2], ray) is None
+    np.testing.assert_allclose(pointed[0, 2], cam_pos[0, 2] + camera.range_max * ray, atol=1e-9)
+    env.close()
+
+
+def test_agents_take_the_free_viewpoint_that_looks_nearest_where_they_point():
+    """Every agent points at its image's centre at the first decision (nobody holds a viewpoint): in agent order
+    each takes the candidate whose look point is nearest its ray's hit and that no teammate before it took. The
+    action counts only where an agent points again, which the observation's last entry flags."""
+    env = InspectorEnv(LOOK, n_envs=2, seed=7)
+    obs = env.reset()
+    assert env.action_size == 2 and env.layout[-1] == ("choosing", 1)
+    np.testing.assert_array_equal(obs[..., -1], 1.0)
+    cam_pos, cam_rot = LOOK.coverage.camera.world_pose(env.world.position, env.world.quaternion)
+    action = np.zeros((2, 3, 2))
+    pointed = env.choice.point(action, cam_pos, cam_rot)
+    expected = np.full((2, 3), -1)
+    for e in range(2):
+        for j in range(3):
+            distance = np.linalg.norm(env.choice.looks - pointed[e, j], axis=1)
+            distance[[t for t in expected[e] if t >= 0]] = np.inf
+            expected[e, j] = int(np.argmin(distance))
+    start = env.goal.copy()
+    env.step(action)
+    np.testing.assert_array_equal(env.choice.target, expected)
+    assert len(set(expected[0])) == 3 and len(set(expected[1])) == 3
+    assert (np.linalg.norm(env.goal - start, axis=-1) > 0).any()  # the goals set off along their routes
+    # an agent that is not due keeps its viewpoint whatever it points at
+    keep = ~env.choice.choosing
+    held = env.choice.target.copy()
+    env.step(np.random.default_rng(0).uniform(-1, 1, (2, 3, 2)))
+    np.testing.assert_array_equal(env.choice.target[keep], held[keep])
+    env.close()
+
+
+def test_the_same_seed_and_pointing_fly_the_same_episode_bit_for_bit():
+    a, b = InspectorEnv(LOOK, n_envs=2, seed=5), InspectorEnv(LOOK, n_envs=2, seed=5)
+    a.reset(), b.reset()
+    rng = np.random.default_rng(3)
+    for _ in range(12):
+        action = rng.uniform(-1, 1, (2, 3, 2))
+        ra, rb = a.step(action), b.step(action)
+        np.testing.assert_array_equal(ra.observation, rb.observation)
+        np.testing.assert_array_equal(a.choice.target, b.choice.target)
+    a.close(), b.close()
+
+
+def test_look_action_errors_name_what_is_wrong():
+    with pytest.raises(ValueError, match="residual=greedy is invalid with action=look"):
+        InspectorConfig(action="look", residual="greedy")
+    with pytest.raises(ValueError, match="viewpoint or look"):
+        InspectorConfig(action="point")
+    env = InspectorEnv(LOOK, n_envs=1, seed=0)
+    with pytest.raises(ValueError, match="action"):
+        env.step(np.zeros((1, 3, 3)))  # two values an agent, not three
+    with pytest.raises(ValueError, match="env.inspector.action=look"):
+        env.greedy_action()
+    env.close()
