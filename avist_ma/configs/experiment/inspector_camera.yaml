@@ -1,8 +1,11 @@
 # @package _global_
 # A perception-based inspector: experiment=inspector with the map features off (no unseen patches, no candidate
-# viewpoints; the action frame follows the camera's boresight) and the camera's ray images on (depth, seen mask,
-# segmentation at 32 x 32), which the shared actor reads through rsl-rl's CNNModel beside its own velocity,
-# attitude, nearest surface, fuel, teammates and the team's coverage. The centralized critic reads state().
+# viewpoints in the actor's observation) and the camera's ray images on (depth, seen mask, segmentation at 32 x 32),
+# which the shared actor reads through rsl-rl's CNNModel beside its own velocity, attitude, nearest surface, fuel,
+# teammates and the team's coverage. It acts by pointing (env.inspector.action=look): a direction in its camera's
+# field of view says where to look next, and its goal flies the route to the candidate viewpoint that looks nearest
+# there, at 0.2 m/s (greedy.cruise 0.4, as experiment=inspector_viewpoints). The centralized critic reads state(),
+# which adds the map the actor does not see (the critic is not deployed).
 #   avist-ma train experiment=inspector_camera [wall_seconds=1800]
 defaults:
   - inspector
@@ -11,3 +14,6 @@ env:
     channels: [depth, seen, segmentation]
   inspector:
     map_features: false
+    action: look
+    greedy:
+      cruise: 0.4

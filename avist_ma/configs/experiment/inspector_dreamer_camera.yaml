@@ -1,7 +1,8 @@
 # @package _global_
 # The camera inspector with DreamerV3: experiment=inspector_dreamer's learner on experiment=inspector_camera's
-# observations (map features off, the camera's depth, seen mask and segmentation at 32 x 32). The world model
-# encodes the images with its CNN beside the vector encoder and reconstructs them (agents/dreamer/images.py).
+# observations and actions (map features off, the camera's depth, seen mask and segmentation at 32 x 32; pointing
+# where to look next, routes at 0.2 m/s). The world model encodes the images with its CNN beside the vector
+# encoder and reconstructs them (agents/dreamer/images.py).
 #   avist-ma train experiment=inspector_dreamer_camera [agent_steps=200000] [wall_seconds=1800]
 defaults:
   - inspector_dreamer
@@ -10,3 +11,6 @@ env:
     channels: [depth, seen, segmentation]
   inspector:
     map_features: false
+    action: look
+    greedy:
+      cruise: 0.4
