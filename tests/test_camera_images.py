@@ -414,25 +414,3 @@ def test_experiment_inspector_dreamer_camera_is_the_camera_inspectors_env_with_d
     agent = both["inspector_dreamer_camera"]["agent"]
     assert agent["name"] == "dreamer"
     get_learner("dreamer").api().check_agent_config(agent)
-
-
-def test_a_camera_inspectors_critic_reads_the_map_its_actor_does_not():
-    """``state()`` of a camera inspector adds each agent's unseen patches and best viewpoints: the same distances,
-    route lengths and unseen shares (frame-free entries) as a map-fed inspector of the same episode observes, and
-    direction vectors of the same lengths (they are in another action frame)."""
-    base = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=10.0)
-    images = ImagesConfig(channels=("depth", "seen"), size=8)
-    camera = build_core(replace(base, inspector=replace(base.inspector, map_features=False), images=images), 1, seed=3)
-    mapped = build_core(replace(base, images=images), n_envs=1, seed=3)
-    camera.reset(), mapped.reset()
-    icfg, k = base.inspector, 2
-    seen = np.concatenate([mapped.observe()[0, j, mapped.observation_slices[p]] for j in range(k) for p in
-                           ("unseen_patches", "viewpoints")]).reshape(-1, 5)  # fmt: skip
-    state = camera.state()[0]
-    d = camera.observation_size
-    critic = state[k * d : k * d + k * 5 * (icfg.patches + icfg.viewpoints)].reshape(-1, 5)
-    assert state.shape == (k * (d + 3 + 5 * (icfg.patches + icfg.viewpoints)) + 1,)
-    np.testing.assert_allclose(critic[:, 3:], seen[:, 3:], rtol=1e-6)
-    np.testing.assert_allclose(np.linalg.norm(critic[:, :3], axis=1), np.linalg.norm(seen[:, :3], axis=1), atol=1e-5)
-    assert (critic[:, 4] > 0).any()  # something is left to see
-    camera.close(), mapped.close()

@@ -4,8 +4,7 @@
 # which the shared actor reads through rsl-rl's CNNModel beside its own velocity, attitude, nearest surface, fuel,
 # teammates and the team's coverage. It acts by pointing (env.inspector.action=look): a direction in its camera's
 # field of view says where to look next, and its goal flies the route to the candidate viewpoint that looks nearest
-# there, at 0.2 m/s (greedy.cruise 0.4, as experiment=inspector_viewpoints). The centralized critic reads state(),
-# which adds the map the actor does not see (the critic is not deployed).
+# there, at 0.2 m/s (greedy.cruise 0.4, as experiment=inspector_viewpoints). The centralized critic reads state().
 #   avist-ma train experiment=inspector_camera [wall_seconds=1800]
 defaults:
   - inspector
