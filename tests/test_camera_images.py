@@ -414,3 +414,43 @@ def test_experiment_inspector_dreamer_camera_is_the_camera_inspectors_env_with_d
     agent = both["inspector_dreamer_camera"]["agent"]
     assert agent["name"] == "dreamer"
     get_learner("dreamer").api().check_agent_config(agent)
+
+
+def test_a_recurrent_cnn_policy_trains_resumes_and_remembers(tmp_path):
+    """agent.actor.rnn_type puts a GRU between the CNN latent and the MLP head (rsl-rl's recurrent PPO trains it):
+    the checkpoint holds the CNN and the GRU, a resume goes on, and the loaded actor's action depends on what it saw
+    before (the same observation after another history acts otherwise) until reset() clears its memory."""
+    from test_training import TINY
+
+    from avist_ma.agents import ppo
+
+    cfg = EnvConfig(
+        task="inspect",
+        target="venus_express",
+        n_agents=2,
+        episode_seconds=2.0,  # episodes end inside a rollout: the padded trajectories and hidden-state resets run
+        images=ImagesConfig(channels=("depth", "seen", "segmentation"), size=16),
+    )
+    cnn = {"output_channels": [4], "kernel_size": 3, "stride": 2}
+    agent = {**TINY, "actor": {**TINY["actor"], "cnn_cfg": cnn, "rnn_type": "gru", "rnn_hidden_dim": 8}}
+    first = ppo.train(cfg, agent, tmp_path / "a", progress=False)
+    state = ppo.read_checkpoint(first)
+    keys = state["actor_state_dict"]
+    assert any(k.startswith("cnns.camera") for k in keys) and keys["rnn.rnn.weight_hh_l0"].shape == (3 * 8, 8)
+    second = ppo.train(cfg, agent, tmp_path / "b", resume=first, iterations=1, progress=False)
+    assert ppo.read_checkpoint(second)["iter"] == 3
+
+    policy = ppo.load_policy(second)
+    env = build_core(replace(cfg, auto_reset=False), n_envs=1, seed=0)
+    obs = env.observe()
+    policy.reset()
+    fresh = policy_actions(policy, env, obs)
+    again = policy_actions(policy, env, obs)  # the same input, but the GRU has seen it once already
+    assert np.isfinite(again).all() and not np.allclose(fresh, again)
+    policy.reset()
+    np.testing.assert_array_equal(policy_actions(policy, env, obs), fresh)
+    env.close()
+    with pytest.raises(ValueError, match="agent.actor.rnn_type"):
+        ppo.train_cfg_from({**agent, "actor": {**agent["actor"], "rnn_type": "transformer"}})
+    with pytest.raises(ValueError, match="agent.actor.rnn_hidden_dim"):
+        ppo.train_cfg_from({**agent, "actor": {**agent["actor"], "rnn_hidden_dim": 0}})

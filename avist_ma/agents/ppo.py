@@ -268,7 +268,8 @@ class PPOPolicy:
         """Observation size the actor was trained on (None: not checked)."""
 
     def reset(self) -> None:
-        pass
+        """A new episode: a recurrent actor (``agent.actor.rnn_type``) forgets its memory."""
+        self.actor.reset()
 
     @torch.inference_mode()
     def act(self, env, obs: np.ndarray) -> np.ndarray:

@@ -59,10 +59,29 @@ def train_cfg_from(agent: dict) -> dict:
         "save_interval": int(agent["save_interval"]),
         "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
         "algorithm": {"class_name": "PPO", **dict(agent["algorithm"])},
-        "actor": {"class_name": "MLPModel", **dict(agent["actor"])},
+        "actor": actor_cfg(dict(agent["actor"])),
         "critic": {"class_name": "MLPModel", **dict(agent["critic"])},
         "logger": agent.get("logger", "tensorboard"),
     }
+
+
+RNN_KEYS = ("rnn_type", "rnn_hidden_dim", "rnn_num_layers")
+RECURRENT_CNN = "avist_ma.agents.recurrent_cnn:RecurrentCNNModel"
+
+
+def actor_cfg(actor: dict) -> dict:
+    """The actor's rsl-rl model: an MLP, or with ``agent.actor.rnn_type`` (gru | lstm) rsl-rl's ``RNNModel``, whose
+    GRU or LSTM carries memory from one step to the next (``rnn_hidden_dim`` wide, ``rnn_num_layers`` deep)."""
+    rnn_type = actor.get("rnn_type")
+    if rnn_type is None:
+        return {"class_name": "MLPModel", **{k: v for k, v in actor.items() if k not in RNN_KEYS}}
+    if rnn_type not in ("gru", "lstm"):
+        raise ValueError(f"agent.actor.rnn_type must be gru, lstm or null (no memory), got {rnn_type!r}")
+    for key in ("rnn_hidden_dim", "rnn_num_layers"):
+        value = actor.get(key, 1)
+        if isinstance(value, bool) or int(value) != value or value < 1:
+            raise ValueError(f"agent.actor.{key} must be an integer >= 1, got {value!r}")
+    return {"class_name": "RNNModel", **actor}
 
 
 CAMERA_CNN = {"output_channels": [16, 32], "kernel_size": [5, 3], "stride": [2, 2], "activation": "elu"}
@@ -71,8 +90,9 @@ convolutions, 32 x 32 -> 14 x 14 -> 6 x 6, flattened into the MLP beside the sta
 
 
 def with_images(train_cfg: dict, env_config: EnvConfig) -> dict:
-    """Where ``env.images`` is on, the actor reads its image groups through rsl-rl's ``CNNModel`` (the critic stays
-    an MLP on the state: it is not deployed)."""
+    """Where ``env.images`` is on, the actor reads its image groups through rsl-rl's ``CNNModel``, or with
+    ``agent.actor.rnn_type`` through :class:`~avist_ma.agents.recurrent_cnn.RecurrentCNNModel` (the same CNNs with a
+    GRU or LSTM after them). The critic stays an MLP on the state: it is not deployed."""
     if not env_config.images.enabled:
         return train_cfg
     groups = (["camera"] if env_config.images.ray_channels else []) + (
@@ -83,7 +103,7 @@ def with_images(train_cfg: dict, env_config: EnvConfig) -> dict:
     return {
         **train_cfg,
         "obs_groups": {**train_cfg["obs_groups"], "actor": ["policy", *groups]},
-        "actor": {**actor, "class_name": "CNNModel"},
+        "actor": {**actor, "class_name": RECURRENT_CNN if actor["class_name"] == "RNNModel" else "CNNModel"},
     }
 
 

@@ -34,6 +34,9 @@ actor:
   hidden_dims: [256, 256]
   activation: elu
   obs_normalization: true
+  rnn_type: null           # gru | lstm: a recurrent core before the MLP head (memory across steps); null: none
+  rnn_hidden_dim: 128
+  rnn_num_layers: 1
   distribution_cfg:
     class_name: GaussianDistribution
     init_std: 0.2
