@@ -108,3 +108,35 @@ def test_look_action_errors_name_what_is_wrong():
     with pytest.raises(ValueError, match="env.inspector.action=look"):
         env.greedy_action()
     env.close()
+
+
+def test_look_field_sphere_points_anywhere_around_the_camera():
+    """With ``look_field=sphere`` (u, v) is azimuth x 180 deg right of the boresight and elevation x 90 deg below it:
+    u = 1 points straight behind (at a target the camera faces away from), u = 0.5 to the image's right, v = 1
+    straight down; the hits are trimesh's own along those directions worked out by hand."""
+    env = InspectorEnv(replace(LOOK, inspector=replace(LOOK.inspector, look_field="sphere")), n_envs=1, seed=4)
+    env.reset()
+    mesh = env.coverage.mesh
+    centre = mesh.vertices.mean(axis=0)
+    away = np.diag([1.0, 1.0, 1.0])  # boresight +x, left +y, up +z
+    cam_pos = np.array([[centre + [6.0, 0.1, -0.2], centre + [0.2, 6.0, -0.3], centre + [0.1, -0.2, 6.0]]])
+    action = np.array([[[1.0, 0.0], [0.5, 0.0], [0.0, 1.0]]])
+    by_hand = np.array([[-1.0, 0, 0], [0, -1.0, 0], [0, 0, -1.0]])  # behind, to the right (-y), below (-z)
+    np.testing.assert_allclose(env.choice.camera_direction(action)[0], by_hand, atol=1e-12)
+    pointed = env.choice.point(action, cam_pos, np.tile(away, (1, 3, 1, 1)))
+    for j in range(3):
+        hit = first_hit(mesh, cam_pos[0, j], by_hand[j])
+        assert hit is not None
+        np.testing.assert_allclose(pointed[0, j], hit, atol=2e-3)
+    # near the boresight both fields point the same way (to first order)
+    small = np.array([[[0.01, -0.02]]])
+    view = InspectorEnv(LOOK, n_envs=1, seed=4)
+    np.testing.assert_allclose(
+        view.choice.camera_direction(small * np.pi / np.tan(np.radians(LOOK.coverage.camera.hfov_deg) / 2) * [1, 0]),
+        env.choice.camera_direction(small * np.array([1, 0])),
+        atol=1e-4,
+    )
+    view.close()
+    env.close()
+    with pytest.raises(ValueError, match="look_field"):
+        InspectorConfig(action="look", look_field="hemisphere")

@@ -97,7 +97,8 @@ class PointedChoice(ViewpointChoice):
     """Viewpoints chosen by pointing the camera (``env.inspector.action=look``), for a policy that sees no map.
 
     An agent's action is a direction in its camera's field of view, ``(u, v)`` in [-1, 1] from the image's left and
-    top (:func:`~avist_ma.coverage.images.pixel_directions`' convention). Where that ray meets the target (or, where
+    top (:func:`~avist_ma.coverage.images.pixel_directions`' convention), or with ``field="sphere"`` any direction
+    around the camera (azimuth and elevation). Where that ray meets the target (or, where
     it meets nothing, at the camera's ``range_max`` along it) is the point the agent asks to look at next, which a
     depth camera gives as well; the agent takes the candidate viewpoint that looks nearest that point and no teammate
     holds, and its goal flies the route there. The candidates are the flight graph the route follows, never an
@@ -108,13 +109,17 @@ class PointedChoice(ViewpointChoice):
     looks: np.ndarray
     """The surface point each candidate viewpoint looks at [V, 3] (the face centre it was lifted off), m."""
 
-    def __init__(self, router: GreedyPlanner, looks: np.ndarray, mesh, camera, n_envs: int, n_agents: int) -> None:
+    def __init__(
+        self, router: GreedyPlanner, looks: np.ndarray, mesh, camera, n_envs: int, n_agents: int, field: str = "view"
+    ) -> None:
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
         super().__init__(router, n_envs, n_agents, count=1)
         self.looks = np.asarray(looks, dtype=np.float64)
         self.camera = camera
+        self.field = field
+        """``view`` (actions across the field of view) or ``sphere`` (any direction: ``env.inspector.look_field``)."""
         self._scene = rtcore_scene.EmbreeScene()
         TriangleMesh(self._scene, np.ascontiguousarray(mesh.vertices[mesh.faces], dtype=np.float32))
         self.pointed = np.zeros((n_envs, n_agents, 3))
@@ -129,11 +134,7 @@ class PointedChoice(ViewpointChoice):
         """The surface points [N, K, 3] the actions [N, K, 2] point the cameras at (poses ``cam_pos`` [N, K, 3] and
         camera-to-world ``cam_rot`` [N, K, 3, 3]): the first hit on the target along each ray, or the point
         ``range_max`` along it where it meets nothing."""
-        th = np.tan(np.deg2rad(self.camera.hfov_deg) / 2)
-        tv = np.tan(np.deg2rad(self.camera.vfov_deg) / 2)
-        local = np.stack([np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv], axis=-1)
-        local /= np.linalg.norm(local, axis=-1, keepdims=True)
-        direction = np.einsum("nkij,nkj->nki", cam_rot, local)
+        direction = np.einsum("nkij,nkj->nki", cam_rot, self.camera_direction(action))
         hit = self._scene.run(
             np.ascontiguousarray(cam_pos.reshape(-1, 3), dtype=np.float32),
             np.ascontiguousarray(direction.reshape(-1, 3), dtype=np.float32),
@@ -141,6 +142,19 @@ class PointedChoice(ViewpointChoice):
         )
         far = np.where(hit["primID"] >= 0, np.minimum(hit["tfar"], self.camera.range_max), self.camera.range_max)
         return cam_pos + direction * far.reshape(cam_pos.shape[:-1] + (1,))
+
+    def camera_direction(self, action: np.ndarray) -> np.ndarray:
+        """Unit directions [..., 3] in the camera's frame (x boresight, y left, z up) of actions [..., 2]: across the
+        field of view (``view``), or azimuth and elevation (``sphere``; u = 1 is straight behind)."""
+        if self.field == "sphere":
+            azimuth, elevation = action[..., 0] * np.pi, action[..., 1] * (np.pi / 2)
+            return np.stack(
+                [np.cos(elevation) * np.cos(azimuth), -np.cos(elevation) * np.sin(azimuth), -np.sin(elevation)], -1
+            )
+        th = np.tan(np.deg2rad(self.camera.hfov_deg) / 2)
+        tv = np.tan(np.deg2rad(self.camera.vfov_deg) / 2)
+        local = np.stack([np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv], axis=-1)
+        return local / np.linalg.norm(local, axis=-1, keepdims=True)
 
     def choose(self, pointed: np.ndarray, gain: np.ndarray) -> None:
         """The agents :attr:`choosing` take the viewpoint that looks nearest their ``pointed`` points [N, K, 3] and

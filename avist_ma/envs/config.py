@@ -94,6 +94,11 @@ class InspectorConfig:
     the camera's field of view, the image's left and top at -1: the agent takes the candidate viewpoint that looks
     nearest where that ray meets the target, and its goal flies the route there as with ``viewpoint``; a camera
     inspector, ``map_features=false``, chooses where to look from its images this way)."""
+    look_field: str = "view"
+    """Where ``action=look`` may point: ``view`` (``(u, v)`` across the camera's field of view, what its images show)
+    or ``sphere`` (any direction around the camera: azimuth ``u`` x 180 deg to the right of the boresight, elevation
+    ``v`` x 90 deg below it, so it may ask to turn and look where its images do not reach; the ray is cast against
+    the target's mesh, as the routes' flight graph is, never observed). ``(u, v)`` near zero means the same in both."""
     route_speeds: tuple[float, ...] = ()
     """With ``action=viewpoint``, the route speeds an agent chooses among, as shares of the top speed
     (``max_move / decision_seconds``): the action then ends with one score per speed, and the best-scored speed flies
@@ -196,6 +201,8 @@ class InspectorConfig:
             )
         if self.route_speeds and self.action != "viewpoint":
             raise ValueError("route_speeds is for action=viewpoint: the speed of the routes an agent chooses")
+        if self.look_field not in ("view", "sphere"):
+            raise ValueError(f"look_field={self.look_field!r} is invalid; expected view or sphere")
         if self.action == "look" and self.residual != "none":
             raise ValueError("residual=greedy is invalid with action=look: greedy's actions are goal moves")
         if not self.map_features and (self.action == "viewpoint" or self.residual != "none"):

@@ -174,7 +174,9 @@ class InspectorEnv:
         icfg, mesh = self.config.inspector, self.coverage.mesh
         if self.pointing:
             camera = self.config.coverage.camera
-            return PointedChoice(self._make_planner(), mesh.centroids[faces], mesh, camera, self.n_envs, self.n_agents)
+            looks = mesh.centroids[faces]
+            field = self.config.inspector.look_field
+            return PointedChoice(self._make_planner(), looks, mesh, camera, self.n_envs, self.n_agents, field)
         if self.choosing_viewpoints:
             return ViewpointChoice(self._make_planner(), self.n_envs, self.n_agents, icfg.viewpoints, icfg.route_speeds)
         return None
