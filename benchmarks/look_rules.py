@@ -6,7 +6,8 @@ Flies ``experiment=inspector_camera`` (``env.inspector.action=look``: each agent
 and its goal flies the route to the candidate viewpoint that looks nearest there) with three pointers that read only
 the camera's seen mask and segmentation, and the craft's own velocity:
 
-- ``random``: a uniform direction in the field of view;
+- ``random``: a uniform direction in the field of view (with ``--set env.inspector.look_field=sphere``, a uniform
+  azimuth and elevation around the camera; the image rules then point where they did, in those coordinates);
 - ``unseen``: the centre of the 4 x 4-pixel block with the most target pixels the team has not seen; with none in
   view, on along the craft's velocity as it shows in the image (at the image's edge);
 - ``unseen ahead``: the same, each block's count weighted by 1 + 0.5 x its alignment with that velocity direction
@@ -64,6 +65,22 @@ class UnseenPointer:
         return np.where((count.reshape(n, k, -1).max(axis=-1) > 0)[..., None], pointed, onward)
 
 
+class InSphere:
+    """A view pointer's image coordinates as ``env.inspector.look_field=sphere``'s azimuth and elevation: the same
+    direction, so the image rules point where they did."""
+
+    def __init__(self, pointer) -> None:
+        self.pointer = pointer
+
+    def act(self, env, obs) -> np.ndarray:
+        action, camera = self.pointer.act(env, obs), env.config.coverage.camera
+        th, tv = np.tan(np.deg2rad(camera.hfov_deg) / 2), np.tan(np.deg2rad(camera.vfov_deg) / 2)
+        x, y, z = np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv
+        azimuth = np.arctan2(-y, x) / np.pi
+        elevation = np.arctan2(-z, np.hypot(x, y)) / (np.pi / 2)
+        return np.stack([azimuth, elevation], axis=-1)
+
+
 class RandomPointer:
     def __init__(self, seed: int = 0) -> None:
         self.rng = np.random.default_rng(seed)
@@ -84,6 +101,8 @@ def main() -> None:
         cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
         if cfg.inspector.action != "look":
             raise SystemExit(f"look_rules.py flies env.inspector.action=look, got {cfg.inspector.action!r}")
+        if cfg.inspector.look_field == "sphere":  # random draws over the whole sphere; the image rules as they were
+            rules = {name: rule if name == "random" else InSphere(rule) for name, rule in rules.items()}
         for name, rule in rules.items():
             flown = fly(replace(cfg, inspector=replace(cfg.inspector, residual="none")), rule, args.episodes, 1000)
             final = flown["curve"][-1]

@@ -140,3 +140,23 @@ def test_look_field_sphere_points_anywhere_around_the_camera():
     env.close()
     with pytest.raises(ValueError, match="look_field"):
         InspectorConfig(action="look", look_field="hemisphere")
+
+
+def test_look_rules_point_the_same_way_in_sphere_coordinates():
+    """benchmarks/look_rules.py's image rules, given ``look_field=sphere``, turn their image coordinates into azimuth
+    and elevation: the camera direction each action stands for is the same in both fields."""
+    import sys
+    from pathlib import Path
+    from types import SimpleNamespace
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
+    from look_rules import InSphere
+
+    view_action = np.array([[[0.7, -0.4], [0.0, 0.0], [-1.0, 1.0]]])
+    pointer = SimpleNamespace(act=lambda env, obs: view_action)
+    env = InspectorEnv(LOOK, n_envs=1, seed=4)
+    sphere_action = InSphere(pointer).act(env, None)
+    view_direction = env.choice.camera_direction(view_action)
+    env.choice.field = "sphere"
+    np.testing.assert_allclose(env.choice.camera_direction(sphere_action), view_direction, atol=1e-12)
+    env.close()
