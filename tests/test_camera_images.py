@@ -410,6 +410,7 @@ def test_experiment_inspector_dreamer_camera_is_the_camera_inspectors_env_with_d
     camera, dreamer = (env_config_from_dict(c["env"]) for c in both.values())
     assert dreamer.images == camera.images and dreamer.images.enabled and not dreamer.inspector.map_features
     assert dreamer.inspector.action == camera.inspector.action == "look"
+    assert dreamer.inspector.look_field == camera.inspector.look_field == "sphere"
     assert dreamer.inspector.greedy.cruise == camera.inspector.greedy.cruise == 0.4
     agent = both["inspector_dreamer_camera"]["agent"]
     assert agent["name"] == "dreamer"

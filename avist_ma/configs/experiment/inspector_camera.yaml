@@ -2,9 +2,10 @@
 # A perception-based inspector: experiment=inspector with the map features off (no unseen patches, no candidate
 # viewpoints in the actor's observation) and the camera's ray images on (depth, seen mask, segmentation at 32 x 32),
 # which the shared actor reads through rsl-rl's CNNModel beside its own velocity, attitude, nearest surface, fuel,
-# teammates and the team's coverage. It acts by pointing (env.inspector.action=look): a direction in its camera's
-# field of view says where to look next, and its goal flies the route to the candidate viewpoint that looks nearest
-# there, at 0.2 m/s (greedy.cruise 0.4, as experiment=inspector_viewpoints). The centralized critic reads state().
+# teammates and the team's coverage. It acts by pointing (env.inspector.action=look): a direction around its camera
+# (look_field=sphere: azimuth and elevation, beyond what its images show) says where to look next, and its goal flies
+# the route to the candidate viewpoint that looks nearest there, at 0.2 m/s (greedy.cruise 0.4, as
+# experiment=inspector_viewpoints). The centralized critic reads state().
 #   avist-ma train experiment=inspector_camera [wall_seconds=1800]
 defaults:
   - inspector
@@ -14,5 +15,6 @@ env:
   inspector:
     map_features: false
     action: look
+    look_field: sphere
     greedy:
       cruise: 0.4
