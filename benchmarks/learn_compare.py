@@ -132,7 +132,10 @@ def _in_current_form(record: dict) -> dict:
         env = env_config_to_dict(env_config_from_dict(record["settings"]["env"]))
     except (ValueError, TypeError):
         return record
-    agent = {**AGENT_KEYS_ADDED.get(record["settings"].get("algo"), {}), **record["settings"]["agent"]}
+    algo = record["settings"].get("algo")
+    agent = {**AGENT_KEYS_ADDED.get(algo, {}), **record["settings"]["agent"]}
+    if algo in ACTOR_KEYS_ADDED and isinstance(agent.get("actor"), dict):
+        agent["actor"] = {**ACTOR_KEYS_ADDED[algo], **agent["actor"]}
     settings = {**record["settings"], "env": json.loads(json.dumps(env, default=str)), "agent": agent}
     return {**record, "settings": settings}
 
@@ -144,6 +147,8 @@ AGENT_KEYS_ADDED = {
 }
 """Agent keys added to ``configs/agent/*.yaml`` since records were first kept, with the values the earlier runs had:
 their budget on the command line, one process, and the CPU (what ``auto`` is on a machine without a GPU)."""
+ACTOR_KEYS_ADDED = {"ppo": {"rnn_type": None, "rnn_hidden_dim": 128, "rnn_num_layers": 1}}
+"""``agent.actor`` keys added since: no recurrent core (``rnn_type: null``, the other two then unused)."""
 
 
 def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
