@@ -110,18 +110,15 @@ class PointedChoice(ViewpointChoice):
     """The surface point each candidate viewpoint looks at [V, 3] (the face centre it was lifted off), m."""
 
     def __init__(
-        self, router: GreedyPlanner, looks: np.ndarray, mesh, camera, n_envs: int, n_agents: int, field: str = "view"
+        self, router: GreedyPlanner, looks: np.ndarray, rays, camera, n_envs: int, n_agents: int, field: str = "view"
     ) -> None:
-        from embreex import rtcore_scene
-        from embreex.mesh_construction import TriangleMesh
-
         super().__init__(router, n_envs, n_agents, count=1)
         self.looks = np.asarray(looks, dtype=np.float64)
         self.camera = camera
         self.field = field
         """``view`` (actions across the field of view) or ``sphere`` (any direction: ``env.inspector.look_field``)."""
-        self._scene = rtcore_scene.EmbreeScene()
-        TriangleMesh(self._scene, np.ascontiguousarray(mesh.vertices[mesh.faces], dtype=np.float32))
+        self.rays = rays
+        """The target's :class:`~avist_ma.coverage.visibility.RayCaster` (the coverage model's own)."""
         self.pointed = np.zeros((n_envs, n_agents, 3))
         """Where each agent last pointed [N, K, 3] (target frame), m."""
 
@@ -135,12 +132,7 @@ class PointedChoice(ViewpointChoice):
         camera-to-world ``cam_rot`` [N, K, 3, 3]): the first hit on the target along each ray, or the point
         ``range_max`` along it where it meets nothing."""
         direction = np.einsum("nkij,nkj->nki", cam_rot, self.camera_direction(action))
-        hit = self._scene.run(
-            np.ascontiguousarray(cam_pos.reshape(-1, 3), dtype=np.float32),
-            np.ascontiguousarray(direction.reshape(-1, 3), dtype=np.float32),
-            output=1,
-        )
-        far = np.where(hit["primID"] >= 0, np.minimum(hit["tfar"], self.camera.range_max), self.camera.range_max)
+        far = np.minimum(self.rays.first_hit(cam_pos.reshape(-1, 3), direction.reshape(-1, 3)), self.camera.range_max)
         return cam_pos + direction * far.reshape(cam_pos.shape[:-1] + (1,))
 
     def camera_direction(self, action: np.ndarray) -> np.ndarray:

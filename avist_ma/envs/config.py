@@ -90,10 +90,11 @@ class InspectorConfig:
     agent observes; where it has none to fly to (none yet, reached, or mostly seen, the greedy planner's rule) it
     takes the best-scored one no teammate holds, and its goal flies the route there the way the greedy planner
     flies its own choice (``greedy``'s ``cruise`` and ``pass_radius``, braking under ``max_accel``). The action
-    counts only at those choices, which the observation flags) or ``look`` (a direction ``(u, v)`` in [-1, 1] across
-    the camera's field of view, the image's left and top at -1: the agent takes the candidate viewpoint that looks
-    nearest where that ray meets the target, and its goal flies the route there as with ``viewpoint``; a camera
-    inspector, ``map_features=false``, chooses where to look from its images this way)."""
+    counts only at those choices, which the observation flags) or ``look`` (a direction ``(u, v)`` in [-1, 1]
+    across the camera's field of view, the image's left and top at -1, or around it with ``look_field``: the agent
+    takes the candidate viewpoint that looks nearest where that ray meets the target, and its goal flies the route
+    there as with ``viewpoint``; a camera inspector, ``map_features=false``, chooses where to look from its images
+    this way)."""
     look_field: str = "view"
     """Where ``action=look`` may point: ``view`` (``(u, v)`` across the camera's field of view, what its images show)
     or ``sphere`` (any direction around the camera: azimuth ``u`` x 180 deg to the right of the boresight, elevation

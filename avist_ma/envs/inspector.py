@@ -12,10 +12,10 @@ and ``max_lead`` of its craft and apart from its teammates' goals (:meth:`Inspec
 changes by at most ``max_accel`` per second, and its attitude points the camera at the nearest surface. With
 ``action=viewpoint`` the action is instead a score per observed candidate viewpoint, which chooses the route its goal
 flies (:class:`~avist_ma.coverage.choice.ViewpointChoice`); with ``action=look``, a direction in the camera's field
-of view, where the agent asks to look next (:class:`~avist_ma.coverage.choice.PointedChoice`). Over the decision
-the goal ramps from where it was to where it is going and the camera turns from its old look direction to the new
-one (a steady velocity and turn the pilot can follow) while the pilot (:mod:`avist_ma.pilots`) flies it at the control
-rate.
+of view or around it (``look_field``), where the agent asks to look next
+(:class:`~avist_ma.coverage.choice.PointedChoice`). Over the decision the goal ramps from where it was to where it is
+going and the camera turns from its old look direction to the new one (a steady velocity and turn the pilot can
+follow) while the pilot (:mod:`avist_ma.pilots`) flies it at the control rate.
 
 What an agent observes, all relative to itself (its action frame, the surface distance beyond the standoff, each
 viewpoint's unseen share of its own view), so that nothing depends on the target's origin, axes or size: its
@@ -75,7 +75,7 @@ class InspectorEnv:
     action_size: int
     """3: a goal move (units of ``max_move``) or goal-velocity change (units of :attr:`velocity_step`) in the
     action frame; with ``action=viewpoint``, a score for each of the ``viewpoints`` candidates observed; 2 with
-    ``action=look``: a direction in the camera's field of view."""
+    ``action=look``: a direction in the camera's field of view or around it (``env.inspector.look_field``)."""
     goal: np.ndarray
     """Each agent's goal at the end of the last decision [N, K, 3], m."""
     goal_velocity: np.ndarray
@@ -117,8 +117,9 @@ class InspectorEnv:
         """Actions choose the viewpoint each goal flies the route to (``env.inspector.action``)."""
         self.pointing = icfg.action == "look"
         """Actions point the camera at where to look next (``env.inspector.action``)."""
-        self.action_size = icfg.viewpoints + len(icfg.route_speeds) if self.choosing_viewpoints else 3
-        self.action_size = 2 if self.pointing else self.action_size
+        self.action_size = (
+            2 if self.pointing else icfg.viewpoints + len(icfg.route_speeds) if self.choosing_viewpoints else 3
+        )
         self.velocity_step = min(icfg.max_move / icfg.decision_seconds, icfg.max_accel * icfg.decision_seconds)
         """With ``action=velocity_change``, the goal-velocity change of a unit action, m/s: ``max_move /
         decision_seconds``, or the ``max_accel`` bound's ``max_accel * decision_seconds`` where that is smaller (the
@@ -174,9 +175,9 @@ class InspectorEnv:
         icfg, mesh = self.config.inspector, self.coverage.mesh
         if self.pointing:
             camera = self.config.coverage.camera
+            rays = self.coverage.visibility.rays
             looks = mesh.centroids[faces]
-            field = self.config.inspector.look_field
-            return PointedChoice(self._make_planner(), looks, mesh, camera, self.n_envs, self.n_agents, field)
+            return PointedChoice(self._make_planner(), looks, rays, camera, self.n_envs, self.n_agents, icfg.look_field)
         if self.choosing_viewpoints:
             return ViewpointChoice(self._make_planner(), self.n_envs, self.n_agents, icfg.viewpoints, icfg.route_speeds)
         return None
