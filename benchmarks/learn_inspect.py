@@ -33,7 +33,8 @@ interrupted run, from its ``checkpoint.pt``; a wall-clock run's checkpoint count
 each learned run's evaluation (per target: coverage over time of every episode, collisions, delta-v) in
 ``benchmarks/records/<out's name>/<learner>_seed<seed>.json``, which git tracks; with ``--reuse`` a run whose folder is
 gone is taken from its record where the settings (learner, budget, ``--set``, episodes) match, so seeds trained at
-different times make one table.
+different times make one table. ``--sample`` flies each PPO seed's actions drawn from its Gaussian as in training
+(its learned std, noise seeded by the seed) instead of its mean action, with records under ``<out's name>_sampled``.
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import RECORDS, composed, read_record, save_figure, write_record  # noqa: E402
 
 from avist_ma import sweep  # noqa: E402
+from avist_ma.agents import ppo  # noqa: E402
 from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy  # noqa: E402
 from avist_ma.envs.factory import build_core  # noqa: E402
 from avist_ma.eval.policies import make_policy  # noqa: E402
@@ -191,6 +193,11 @@ def main() -> None:
     parser.add_argument("--learners", nargs="+", default=["ppo"], choices=sorted(EXPERIMENTS))
     parser.add_argument("--no-baselines", action="store_true", help="evaluate the learned inspectors only")
     parser.add_argument(
+        "--sample",
+        action="store_true",
+        help="PPO's seeds fly actions drawn from their Gaussian (seeded), not its mean; records: <out's name>_sampled",
+    )
+    parser.add_argument(
         "--agent-steps", type=int, default=None, help="decisions per learner and seed instead of --minutes"
     )
     parser.add_argument(
@@ -221,7 +228,9 @@ def main() -> None:
         parser.error(f"--agent-steps must be a positive number of decisions, got {args.agent_steps}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    records = RECORDS / out.name if args.records else None
+    if args.sample and args.learners != ["ppo"]:
+        parser.error("--sample draws PPO's actions; give --learners ppo")
+    records = RECORDS / (out.name + ("_sampled" if args.sample else "")) if args.records else None
     keys = [(name, s) for name in args.learners for s in args.seeds]
     recorded = {}  # runs whose folder is gone, taken from their records
     if args.reuse and records is not None:
@@ -310,7 +319,11 @@ def _fly_all(args, target, recorded, checkpoints):
                 add(name, [_from_record(recorded[name, s], key) for key in keys] if budgets else
                     _from_record(recorded[name, s], target))  # fmt: skip
             else:
-                policy = load_checkpoint_policy(checkpoints[name, s])
+                policy = (
+                    ppo.load_policy(checkpoints[name, s], sample_seed=1000 + s)
+                    if args.sample
+                    else load_checkpoint_policy(checkpoints[name, s])
+                )
                 add(name, fly(inspector_cfg, policy, args.episodes, 1000 + s, budgets))
     if args.no_baselines:
         return results

@@ -13,6 +13,9 @@ the camera's seen mask and segmentation, and the craft's own velocity:
 - ``unseen ahead``: the same, each block's count weighted by 1 + 0.5 x its alignment with that velocity direction
   (fewer turns, less fuel).
 
+With ``--set env.images.field=sphere env.inspector.look_field=sphere`` the images are panoramas about the camera in
+the action's own azimuth and elevation, and the image rules point at a block anywhere around the craft.
+
 Each flies ``--episodes`` episodes of 600 s on each target (one batch, seed 1000; ``random`` draws afresh per target,
 as ``learn_inspect.py``'s random baseline does) and prints the median reachable
 coverage at 600 s (min in brackets), delta-v per craft and collisions. These are hand-written planners: they bound
@@ -32,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import composed  # noqa: E402
 from learn_inspect import fly  # noqa: E402
 
-from avist_ma.coverage.images import TARGET_PART_0  # noqa: E402
+from avist_ma.coverage.images import TARGET_PART_0, sphere_direction  # noqa: E402
 
 BLOCK = 4
 """Pixels per side of the blocks an ``unseen`` rule counts."""
@@ -55,13 +58,21 @@ class UnseenPointer:
         v = (np.arange(h // BLOCK) + 0.5) / (h // BLOCK) * 2 - 1
         _, cam_rot = env.config.coverage.camera.world_pose(env.world.position, env.world.quaternion)
         motion = np.einsum("nkji,nkj->nki", cam_rot, env.world.linear_velocity)
-        along = np.stack([-motion[..., 1], -motion[..., 2]], axis=-1)  # camera y is left, z up: image u, v
-        along /= np.linalg.norm(along, axis=-1, keepdims=True) + 1e-9
-        align = u[None, None, None, :] * along[..., 0, None, None] + v[None, None, :, None] * along[..., 1, None, None]
+        if env.config.images.field == "sphere":  # block centres are directions; align = cosine to the motion
+            motion /= np.linalg.norm(motion, axis=-1, keepdims=True) + 1e-9
+            centres = sphere_direction(*np.meshgrid(u, v))  # [h', w', 3]
+            align = np.einsum("hwc,nkc->nkhw", centres, motion)
+            x, y, z = np.moveaxis(motion, -1, 0)
+            onward = np.stack([np.arctan2(-y, x) / np.pi, np.arctan2(-z, np.hypot(x, y)) / (np.pi / 2)], axis=-1)
+        else:
+            along = np.stack([-motion[..., 1], -motion[..., 2]], axis=-1)  # camera y is left, z up: image u, v
+            along /= np.linalg.norm(along, axis=-1, keepdims=True) + 1e-9
+            align = u[None, None, None, :] * along[..., 0, None, None]
+            align = align + v[None, None, :, None] * along[..., 1, None, None]
+            onward = np.clip(3.0 * along, -1.0, 1.0)
         score = (count * (1.0 + self.ahead * align)).reshape(n, k, -1)
         best = score.argmax(axis=-1)
         pointed = np.stack([u[best % len(u)], v[best // len(u)]], axis=-1)
-        onward = np.clip(3.0 * along, -1.0, 1.0)
         return np.where((count.reshape(n, k, -1).max(axis=-1) > 0)[..., None], pointed, onward)
 
 
@@ -89,19 +100,26 @@ class RandomPointer:
         return self.rng.uniform(-1.0, 1.0, (env.n_envs, env.n_agents, 2))
 
 
+RULES = ("random", "unseen", "unseen ahead")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10)
     parser.add_argument("--targets", nargs="+", default=["gateway", "iss", "venus_express"])
+    parser.add_argument("--rules", nargs="+", default=list(RULES), choices=RULES)
     parser.add_argument("--set", nargs="*", default=[], help="config overrides (KEY=VALUE)")
     args = parser.parse_args()
     print(f"{'target':<14} {'rule':<13} coverage (min)   delta-v  collisions")
     for target in args.targets:
         rules = {"random": RandomPointer(), "unseen": UnseenPointer(), "unseen ahead": UnseenPointer(AHEAD)}
+        rules = {name: rules[name] for name in args.rules}
         cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
         if cfg.inspector.action != "look":
             raise SystemExit(f"look_rules.py flies env.inspector.action=look, got {cfg.inspector.action!r}")
-        if cfg.inspector.look_field == "sphere":  # random draws over the whole sphere; the image rules as they were
+        if cfg.images.field == "sphere" and cfg.inspector.look_field != "sphere":
+            raise SystemExit("images.field=sphere (a panorama) is read in look_field=sphere's coordinates")
+        if cfg.inspector.look_field == "sphere" and cfg.images.field == "view":  # image rules point where they did
             rules = {name: rule if name == "random" else InSphere(rule) for name, rule in rules.items()}
         for name, rule in rules.items():
             flown = fly(replace(cfg, inspector=replace(cfg.inspector, residual="none")), rule, args.episodes, 1000)

@@ -160,3 +160,30 @@ def test_look_rules_point_the_same_way_in_sphere_coordinates():
     env.choice.field = "sphere"
     np.testing.assert_allclose(env.choice.camera_direction(sphere_action), view_direction, atol=1e-12)
     env.close()
+
+
+def test_the_unseen_rule_reads_a_panorama_in_the_actions_coordinates():
+    """With ``images.field=sphere`` look_rules.py's ``unseen`` rule points at the centre of the panorama block with
+    the most unseen target pixels, in the action's own azimuth and elevation (a pixel and its action share them)."""
+    import sys
+    from pathlib import Path
+
+    from avist_ma.coverage.images import TARGET_PART_0, ImagesConfig
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
+    from look_rules import BLOCK, UnseenPointer
+
+    sphere = replace(LOOK, inspector=replace(LOOK.inspector, look_field="sphere"))
+    cfg = replace(sphere, images=ImagesConfig(channels=("depth", "seen", "segmentation"), size=32, field="sphere"))
+    env = InspectorEnv(cfg, n_envs=1, seed=4)
+    env.reset()
+    segmentation = np.full((1, 3, 32, 32), TARGET_PART_0, dtype=np.uint8)
+    seen = np.ones((1, 3, 32, 32), dtype=np.uint8)
+    blocks = [(2, 5), (7, 0), (4, 4)]  # (row, column) of each agent's one unseen block, 8 x 8 blocks
+    for j, (r, c) in enumerate(blocks):
+        seen[0, j, r * BLOCK : (r + 1) * BLOCK, c * BLOCK : (c + 1) * BLOCK] = 0
+    env.images.latest.update(segmentation=segmentation, seen=seen)
+    centre = (np.arange(8) + 0.5) / 8 * 2 - 1
+    expected = np.array([[[centre[c], centre[r]] for r, c in blocks]])
+    np.testing.assert_allclose(UnseenPointer().act(env, None), expected, atol=1e-12)
+    env.close()

@@ -221,6 +221,23 @@ def test_a_policy_flown_on_an_env_with_another_observation_size_is_refused_by_na
         policy.act(None, np.zeros((1, 2, 26), dtype=np.float32))
 
 
+def test_a_sampled_policy_draws_its_gaussian_and_repeats_its_draws_after_reset(tmp_path):
+    """``sample_seed``: actions are the mean action plus the actor's learned std times normal noise (standardized,
+    the residuals of 3,200 draws have mean ~0 and std ~1 per action), and a reset replays the same draws."""
+    ckpt = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
+    mean_policy, sampled = ppo.load_policy(ckpt), ppo.load_policy(ckpt, sample_seed=3)
+    obs = np.random.default_rng(0).normal(size=(200, 2, 23)).astype(np.float32)
+    mean, std = mean_policy.act(None, obs), sampled.std().numpy()
+    assert std.shape == (8,) and (std > 0).all()
+    sampled.reset()
+    draws = np.stack([sampled.act(None, obs) for _ in range(8)])  # [8, 200, 2, 8]
+    z = ((draws - mean) / std).reshape(-1, 8)
+    assert np.abs(z.mean(axis=0)).max() < 0.1 and np.abs(z.std(axis=0) - 1.0).max() < 0.1
+    sampled.reset()
+    np.testing.assert_array_equal(sampled.act(None, obs), draws[0])
+    np.testing.assert_array_equal(mean_policy.act(None, obs), mean)  # no sample_seed: the mean, every time
+
+
 def test_exported_policy_matches_the_checkpoint_policy(tmp_path):
     ckpt = ppo.train(TRACK, TINY, tmp_path, iterations=1, progress=False)
     policy = ppo.load_policy(ckpt)

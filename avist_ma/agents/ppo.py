@@ -258,18 +258,37 @@ class AvistRunner(OnPolicyRunner):
 
 # ----------------------------------------------------------------------------- inference
 class PPOPolicy:
-    """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: deterministic actions [N, K, 8]."""
+    """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: its mean actions [N, K, A], or
+    with ``sample_seed`` actions drawn from its Gaussian as in training (seeded: the same seed, the same draws)."""
 
     def __init__(
-        self, actor, env_config: EnvConfig, iteration: int, agent_steps: int, obs_size: int | None = None
+        self,
+        actor,
+        env_config: EnvConfig,
+        iteration: int,
+        agent_steps: int,
+        obs_size: int | None = None,
+        sample_seed: int | None = None,
     ) -> None:
         self.actor, self.env_config, self.iteration, self.agent_steps = actor, env_config, iteration, agent_steps
         self.obs_size = obs_size
         """Observation size the actor was trained on (None: not checked)."""
+        self.sample_seed = sample_seed
+        """None: the mean action; else the seed of the action noise (drawn afresh from it at each reset)."""
+        self._noise = torch.Generator().manual_seed(sample_seed) if sample_seed is not None else None
 
     def reset(self) -> None:
-        """A new episode: a recurrent actor (``agent.actor.rnn_type``) forgets its memory."""
+        """A new episode: a recurrent actor (``agent.actor.rnn_type``) forgets its memory; sampled noise restarts."""
         self.actor.reset()
+        if self._noise is not None:
+            self._noise.manual_seed(self.sample_seed)
+
+    def std(self) -> torch.Tensor:
+        """The actor's action noise (rsl-rl's GaussianDistribution: one learned std per action), clamped as it is."""
+        dist = self.actor.distribution
+        if dist.std_type == "log":
+            return torch.exp(dist.log_std_param.detach().clamp(*dist.log_std_range))
+        return dist.std_param.detach().clamp(*dist.std_range)
 
     @torch.inference_mode()
     def act(self, env, obs: np.ndarray) -> np.ndarray:
@@ -288,7 +307,10 @@ class PPOPolicy:
             )
         device = next(self.actor.parameters()).device
         td = TensorDict(groups, batch_size=[n * k]).to(device)
-        return self.actor(td).double().cpu().numpy().reshape(n, k, -1)
+        action = self.actor(td).cpu()
+        if self._noise is not None:
+            action = action + self.std().cpu() * torch.randn(action.shape, generator=self._noise)
+        return action.double().numpy().reshape(n, k, -1)
 
     __call__ = act
 
@@ -348,8 +370,9 @@ def runner_for_checkpoint(
     return runner
 
 
-def load_policy(path: str | Path, device: str = "cpu") -> PPOPolicy:
-    """The checkpoint's deterministic actor on ``device`` (any device, whichever one it was trained on)."""
+def load_policy(path: str | Path, device: str = "cpu", sample_seed: int | None = None) -> PPOPolicy:
+    """The checkpoint's actor on ``device`` (any device, whichever one it was trained on): deterministic, or with
+    ``sample_seed`` drawing its actions (:class:`PPOPolicy`)."""
     state = read_checkpoint(path)
     runner = runner_for_checkpoint(path, device=device)
     actor = runner.get_inference_policy()
@@ -361,6 +384,7 @@ def load_policy(path: str | Path, device: str = "cpu") -> PPOPolicy:
         int(state["iter"]),
         int(state["infos"].get("agent_steps", 0)),
         obs_size,
+        sample_seed,
     )
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from avist_ma.coverage.greedy import GreedyPlanner
+from avist_ma.coverage.images import sphere_direction
 
 
 class ViewpointChoice:
@@ -139,10 +140,7 @@ class PointedChoice(ViewpointChoice):
         """Unit directions [..., 3] in the camera's frame (x boresight, y left, z up) of actions [..., 2]: across the
         field of view (``view``), or azimuth and elevation (``sphere``; u = 1 is straight behind)."""
         if self.field == "sphere":
-            azimuth, elevation = action[..., 0] * np.pi, action[..., 1] * (np.pi / 2)
-            return np.stack(
-                [np.cos(elevation) * np.cos(azimuth), -np.cos(elevation) * np.sin(azimuth), -np.sin(elevation)], -1
-            )
+            return sphere_direction(action[..., 0], action[..., 1])
         th = np.tan(np.deg2rad(self.camera.hfov_deg) / 2)
         tv = np.tan(np.deg2rad(self.camera.vfov_deg) / 2)
         local = np.stack([np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv], axis=-1)

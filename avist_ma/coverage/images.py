@@ -12,6 +12,12 @@ Rays meet the coverage mesh (the target, face for face as the tracker scores it)
 MuJoCo's offscreen render of the same camera (:class:`avist_ma.sim.render.CameraBatchRenderer`). Pixel (row r,
 column c) looks along ``x + u tan(hfov / 2) (-y) + v tan(vfov / 2) (-z)`` of the camera frame (x boresight, y
 left, z up), u and v the pixel centre in [-1, 1] from the left and the top: row 0 is the top of the image.
+
+With ``field="sphere"`` the ray channels are a panorama about the camera instead (equirectangular, every direction
+around it): pixel (r, c) looks along :func:`sphere_direction` of its centre (u, v), azimuth ``u`` x 180 deg to the
+right of the boresight and elevation ``v`` x 90 deg below it, the convention of ``env.inspector.look_field=sphere``'s
+actions, so a pixel and the action pointing at it share their coordinates. Its depth is the range along the ray (a
+z-depth is negative behind the camera).
 """
 
 from __future__ import annotations
@@ -26,6 +32,7 @@ from avist_ma.coverage.camera import CameraConfig
 
 CHANNELS = ("depth", "seen", "segmentation", "rgb")
 RAY_CHANNELS = CHANNELS[:3]
+FIELDS = ("view", "sphere")
 BACKGROUND, TEAMMATE, TARGET_PART_0 = 0, 1, 2
 
 
@@ -42,11 +49,21 @@ class ImagesConfig:
     """Height and width of ``rgb``, pixels."""
     every: int = 1
     """Thrust level: control steps between images."""
+    field: str = "view"
+    """What the ray channels cover: ``view`` (the camera's field of view) or ``sphere`` (a panorama of every
+    direction about the camera, as a ring of cameras or one slewed all round would see; no ``rgb``)."""
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.channels if c not in CHANNELS]
         if unknown or len(set(self.channels)) != len(self.channels):
             raise ValueError(f"images.channels={list(self.channels)!r} is invalid; allowed: each of {list(CHANNELS)}")
+        if self.field not in FIELDS:
+            raise ValueError(f"images.field={self.field!r} is invalid; allowed: one of {list(FIELDS)}")
+        if self.field == "sphere" and "rgb" in self.channels:
+            raise ValueError(
+                "images.field=sphere is a panorama of the ray channels; rgb is the camera's own view: "
+                "allowed with sphere: depth, seen, segmentation"
+            )
         for key in ("size", "rgb_size", "every"):
             value = getattr(self, key)
             if isinstance(value, bool) or int(value) != value or value < 1:
@@ -70,18 +87,35 @@ def pixel_directions(camera: CameraConfig, size: int) -> np.ndarray:
     return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
+def sphere_direction(u: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """Unit directions [..., 3] in the camera frame (x boresight, y left, z up) at azimuth ``u`` x 180 deg to the
+    right and elevation ``v`` x 90 deg below the boresight (u, v in [-1, 1]; u = +-1 is straight behind)."""
+    azimuth, elevation = np.asarray(u) * np.pi, np.asarray(v) * (np.pi / 2)
+    return np.stack([np.cos(elevation) * np.cos(azimuth), -np.cos(elevation) * np.sin(azimuth), -np.sin(elevation)], -1)
+
+
+def sphere_pixel_directions(size: int) -> np.ndarray:
+    """Unit view directions of a ``size`` x ``size`` panorama in the camera frame, [size * size, 3], row-major."""
+    centre = (np.arange(size) + 0.5) / size * 2.0 - 1.0
+    v, u = np.meshgrid(centre, centre, indexing="ij")
+    return sphere_direction(u, v).reshape(-1, 3)
+
+
 class RayImager:
     """The ray channels for N envs x K cameras: one embree query of every pixel, then the teammates' boxes."""
 
-    def __init__(self, mesh: CoverageMesh, camera: CameraConfig, size: int) -> None:
+    def __init__(self, mesh: CoverageMesh, camera: CameraConfig, size: int, field: str = "view") -> None:
         from embreex import rtcore_scene
         from embreex.mesh_construction import TriangleMesh
 
         self.mesh, self.camera, self.size = mesh, camera, int(size)
         self._scene = rtcore_scene.EmbreeScene()
         TriangleMesh(self._scene, np.ascontiguousarray(mesh.vertices[mesh.faces], dtype=np.float32))
-        self.directions = pixel_directions(camera, self.size)
+        panorama = field == "sphere"
+        self.directions = sphere_pixel_directions(self.size) if panorama else pixel_directions(camera, self.size)
         """[P, 3] camera frame."""
+        self._along = np.ones(len(self.directions)) if panorama else self.directions[:, 0]
+        """Depth per metre of range: the ray's cosine to the boresight (z-depth), or 1 (range) in a panorama."""
         self._half_diagonal = float(np.arccos(self.directions[:, 0].min()))  # the widest pixel ray off the boresight
         self.part_label = (TARGET_PART_0 + np.asarray(mesh.part_of_face)).astype(np.uint8)
         if self.part_label.max(initial=0) > 255:
@@ -116,7 +150,7 @@ class RayImager:
             res["primID"].reshape(n, k, p),
             res["tfar"].reshape(n, k, p),
             mate,
-            self.directions[:, 0].astype(np.float32),  # z-depth = range x the ray's cosine to the boresight
+            self._along.astype(np.float32),
             np.float32(self.camera.range_max),
             self.part_label,
             seen if seen is not None else np.zeros((n, 0), dtype=bool),

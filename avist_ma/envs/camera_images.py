@@ -22,7 +22,9 @@ class CameraImages:
             raise ValueError("images.channels needs task=inspect (the images are the inspection camera's)")
         self.config = config
         self.camera = core.config.coverage.camera
-        self.rays = RayImager(core.coverage.mesh, self.camera, config.size) if config.ray_channels else None
+        self.rays = None
+        if config.ray_channels:
+            self.rays = RayImager(core.coverage.mesh, self.camera, config.size, config.field)
         self.rgb = None
         if "rgb" in config.channels:
             from avist_ma.sim.render import CameraBatchRenderer
