@@ -315,6 +315,7 @@ def _params(trainer):
     return torch.cat([p.detach().flatten() for p in trainer.agent.parameters()])
 
 
+@pytest.mark.slow  # two seeded trainings (about 4 s); CI runs it with -m slow
 def test_seeded_training_repeats_exactly():
     a, b = _trainer(), _trainer()
     a.train(64)

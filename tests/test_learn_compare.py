@@ -21,6 +21,7 @@ def learn_compare(load_benchmark, monkeypatch):
     torch.set_num_threads(threads)  # a run sets its own share of the cores
 
 
+@pytest.mark.slow  # trains and resumes twice (about 5 s); CI runs it with -m slow
 def test_reuse_resumes_an_interrupted_run_and_evaluates_a_finished_one(learn_compare, tmp_path):
     env_cfg, agent = learn_compare.agent_config("ppo", True, 8.0, [])
     rows = agent["n_envs"] * env_cfg.n_agents * agent["num_steps_per_env"]  # agent-steps of one PPO iteration
