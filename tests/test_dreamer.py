@@ -541,6 +541,7 @@ def test_curriculum_ramps_the_env_with_the_agent_steps():
         split_agent_config({"curriculum_steps": -1})
 
 
+@pytest.mark.slow  # trains, resumes and evaluates through the CLI (about 4.5 s); CI runs it with -m slow
 def test_cli_trains_dreamer_resumes_and_evaluates(tmp_path, cli):
     import json
 
