@@ -35,7 +35,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import composed  # noqa: E402
 from learn_inspect import fly  # noqa: E402
 
-from avist_ma.coverage.images import TARGET_PART_0, sphere_direction  # noqa: E402
+from avist_ma.coverage.images import TARGET_PART_0, sphere_coordinates, sphere_direction  # noqa: E402
 
 BLOCK = 4
 """Pixels per side of the blocks an ``unseen`` rule counts."""
@@ -62,8 +62,7 @@ class UnseenPointer:
             motion /= np.linalg.norm(motion, axis=-1, keepdims=True) + 1e-9
             centres = sphere_direction(*np.meshgrid(u, v))  # [h', w', 3]
             align = np.einsum("hwc,nkc->nkhw", centres, motion)
-            x, y, z = np.moveaxis(motion, -1, 0)
-            onward = np.stack([np.arctan2(-y, x) / np.pi, np.arctan2(-z, np.hypot(x, y)) / (np.pi / 2)], axis=-1)
+            onward = sphere_coordinates(motion)
         else:
             along = np.stack([-motion[..., 1], -motion[..., 2]], axis=-1)  # camera y is left, z up: image u, v
             along /= np.linalg.norm(along, axis=-1, keepdims=True) + 1e-9
@@ -86,10 +85,9 @@ class InSphere:
     def act(self, env, obs) -> np.ndarray:
         action, camera = self.pointer.act(env, obs), env.config.coverage.camera
         th, tv = np.tan(np.deg2rad(camera.hfov_deg) / 2), np.tan(np.deg2rad(camera.vfov_deg) / 2)
-        x, y, z = np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv
-        azimuth = np.arctan2(-y, x) / np.pi
-        elevation = np.arctan2(-z, np.hypot(x, y)) / (np.pi / 2)
-        return np.stack([azimuth, elevation], axis=-1)
+        return sphere_coordinates(
+            np.stack([np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv], -1)
+        )
 
 
 class RandomPointer:

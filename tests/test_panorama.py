@@ -11,7 +11,14 @@ from avist_ma.assets.spacecraft import MORPHOLOGIES
 from avist_ma.assets.targets import Target, coverage_mesh
 from avist_ma.coverage.camera import CameraConfig
 from avist_ma.coverage.choice import PointedChoice
-from avist_ma.coverage.images import TARGET_PART_0, TEAMMATE, ImagesConfig, RayImager, sphere_pixel_directions
+from avist_ma.coverage.images import (
+    TARGET_PART_0,
+    TEAMMATE,
+    ImagesConfig,
+    RayImager,
+    sphere_coordinates,
+    sphere_pixel_directions,
+)
 
 CAMERA = CameraConfig(hfov_deg=60.0, vfov_deg=45.0, range_max=10.0)
 NO_BOXES = (np.zeros((1, 1, 3)), np.tile(np.eye(3), (1, 1, 1, 1)), np.full((1, 1, 3), 0.01))
@@ -34,6 +41,7 @@ def test_a_pixel_and_the_look_action_at_its_centre_share_a_direction():
     v, u = np.meshgrid(centre, centre, indexing="ij")
     action = np.stack([u, v], axis=-1).reshape(-1, 2)
     np.testing.assert_allclose(choice.camera_direction(action), sphere_pixel_directions(6), atol=1e-12)
+    np.testing.assert_allclose(sphere_coordinates(3.0 * sphere_pixel_directions(6)), action, atol=1e-12)  # inverse
 
 
 def test_panorama_depth_is_the_range_to_the_walls_of_a_box_around_the_camera():

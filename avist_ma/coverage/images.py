@@ -94,6 +94,12 @@ def sphere_direction(u: np.ndarray, v: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(elevation) * np.cos(azimuth), -np.cos(elevation) * np.sin(azimuth), -np.sin(elevation)], -1)
 
 
+def sphere_coordinates(direction: np.ndarray) -> np.ndarray:
+    """The (u, v) [..., 2] of camera-frame directions [..., 3] (any length): :func:`sphere_direction`'s inverse."""
+    x, y, z = np.moveaxis(np.asarray(direction), -1, 0)
+    return np.stack([np.arctan2(-y, x) / np.pi, np.arctan2(-z, np.hypot(x, y)) / (np.pi / 2)], axis=-1)
+
+
 def sphere_pixel_directions(size: int) -> np.ndarray:
     """Unit view directions of a ``size`` x ``size`` panorama in the camera frame, [size * size, 3], row-major."""
     centre = (np.arange(size) + 0.5) / size * 2.0 - 1.0
