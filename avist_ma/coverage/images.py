@@ -22,7 +22,7 @@ z-depth is negative behind the camera).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numba
 import numpy as np
@@ -52,6 +52,10 @@ class ImagesConfig:
     field: str = "view"
     """What the ray channels cover: ``view`` (the camera's field of view) or ``sphere`` (a panorama of every
     direction about the camera, as a ring of cameras or one slewed all round would see; no ``rgb``)."""
+    sight: float | None = None
+    """How far the ray channels see, m (depth clipped there): None, the camera's ``range_max`` (what counts as
+    inspected). Longer, the images show surface too far to inspect yet, as a real camera sees a station from
+    afar at too coarse a resolution to count; ``action=look`` then points as far."""
 
     def __post_init__(self) -> None:
         unknown = [c for c in self.channels if c not in CHANNELS]
@@ -64,6 +68,8 @@ class ImagesConfig:
                 "images.field=sphere is a panorama of the ray channels; rgb is the camera's own view: "
                 "allowed with sphere: depth, seen, segmentation"
             )
+        if self.sight is not None and (isinstance(self.sight, bool) or not np.isfinite(self.sight) or self.sight <= 0):
+            raise ValueError(f"images.sight={self.sight!r} is invalid; allowed: null or a finite distance > 0 m")
         for key in ("size", "rgb_size", "every"):
             value = getattr(self, key)
             if isinstance(value, bool) or int(value) != value or value < 1:
@@ -72,6 +78,10 @@ class ImagesConfig:
     @property
     def enabled(self) -> bool:
         return bool(self.channels)
+
+    def seeing(self, camera: CameraConfig) -> CameraConfig:
+        """The coverage ``camera`` as the images see through it: its ``range_max`` at :attr:`sight`."""
+        return camera if self.sight is None else replace(camera, range_max=float(self.sight))
 
     @property
     def ray_channels(self) -> tuple[str, ...]:

@@ -21,7 +21,7 @@ class CameraImages:
         if core.coverage is None:
             raise ValueError("images.channels needs task=inspect (the images are the inspection camera's)")
         self.config = config
-        self.camera = core.config.coverage.camera
+        self.camera = config.seeing(core.config.coverage.camera)
         self.rays = None
         if config.ray_channels:
             self.rays = RayImager(core.coverage.mesh, self.camera, config.size, config.field)

@@ -174,7 +174,7 @@ class InspectorEnv:
         (``action=look``; each candidate looks at the centre of the face in ``faces`` it was lifted off), or none."""
         icfg, mesh = self.config.inspector, self.coverage.mesh
         if self.pointing:
-            camera = self.config.coverage.camera
+            camera = self.config.images.seeing(self.config.coverage.camera)  # points as far as the images see
             rays = self.coverage.visibility.rays
             looks = mesh.centroids[faces]
             return PointedChoice(self._make_planner(), looks, rays, camera, self.n_envs, self.n_agents, icfg.look_field)
