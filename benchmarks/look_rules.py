@@ -11,10 +11,14 @@ the camera's seen mask and segmentation, and the craft's own velocity:
 - ``unseen``: the centre of the 4 x 4-pixel block with the most target pixels the team has not seen; with none in
   view, on along the craft's velocity as it shows in the image (at the image's edge);
 - ``unseen ahead``: the same, each block's count weighted by 1 + 0.5 x its alignment with that velocity direction
-  (fewer turns, less fuel).
+  (fewer turns, less fuel);
+- ``unseen near``: ``unseen ahead`` with each pixel counted as exp(-depth / 25 m), so a near patch outweighs a far
+  one of as many pixels (shorter routes); it reads depth as well.
 
 With ``--set env.images.field=sphere env.inspector.look_field=sphere`` the images are panoramas about the camera in
-the action's own azimuth and elevation, and the image rules point at a block anywhere around the craft.
+the action's own azimuth and elevation, and the image rules point at a block anywhere around the craft; adding
+``env.images.sight=50`` lets the images (and the pointing) see surface up to 50 m off, beyond the 10 m within which
+it counts as inspected.
 
 Each flies ``--episodes`` episodes of 600 s on each target (one batch, seed 1000; ``random`` draws afresh per target,
 as ``learn_inspect.py``'s random baseline does) and prints the median reachable
@@ -41,19 +45,24 @@ BLOCK = 4
 """Pixels per side of the blocks an ``unseen`` rule counts."""
 AHEAD = 0.5
 """Weight of a block's alignment with the velocity's direction in the image (``unseen ahead``)."""
+NEAR = 25.0
+"""Depth over which an unseen pixel's weight falls by e (``unseen near``), m."""
 
 
 class UnseenPointer:
-    """Points at the block with the most unseen target pixels (weighted toward the motion with ``ahead``)."""
+    """Points at the block with the most unseen target pixels (weighted toward the motion with ``ahead``, and each
+    pixel by exp(-depth / ``near``) with ``near``)."""
 
-    def __init__(self, ahead: float = 0.0) -> None:
-        self.ahead = ahead
+    def __init__(self, ahead: float = 0.0, near: float | None = None) -> None:
+        self.ahead, self.near = ahead, near
 
     def act(self, env, obs) -> np.ndarray:
         images = env.images.latest
-        unseen = (images["segmentation"] >= TARGET_PART_0) & (images["seen"] == 0)
+        unseen = ((images["segmentation"] >= TARGET_PART_0) & (images["seen"] == 0)).astype(float)
+        if self.near is not None:
+            unseen *= np.exp(-images["depth"] / self.near)
         n, k, h, w = unseen.shape
-        count = unseen.reshape(n, k, h // BLOCK, BLOCK, w // BLOCK, BLOCK).sum(axis=(3, 5)).astype(float)
+        count = unseen.reshape(n, k, h // BLOCK, BLOCK, w // BLOCK, BLOCK).sum(axis=(3, 5))
         u = (np.arange(w // BLOCK) + 0.5) / (w // BLOCK) * 2 - 1  # block centres, left to right and top to bottom
         v = (np.arange(h // BLOCK) + 0.5) / (h // BLOCK) * 2 - 1
         _, cam_rot = env.config.coverage.camera.world_pose(env.world.position, env.world.quaternion)
@@ -98,7 +107,7 @@ class RandomPointer:
         return self.rng.uniform(-1.0, 1.0, (env.n_envs, env.n_agents, 2))
 
 
-RULES = ("random", "unseen", "unseen ahead")
+RULES = ("random", "unseen", "unseen ahead", "unseen near")
 
 
 def main() -> None:
@@ -110,7 +119,12 @@ def main() -> None:
     args = parser.parse_args()
     print(f"{'target':<14} {'rule':<13} coverage (min)   delta-v  collisions")
     for target in args.targets:
-        rules = {"random": RandomPointer(), "unseen": UnseenPointer(), "unseen ahead": UnseenPointer(AHEAD)}
+        rules = {
+            "random": RandomPointer(),
+            "unseen": UnseenPointer(),
+            "unseen ahead": UnseenPointer(AHEAD),
+            "unseen near": UnseenPointer(AHEAD, NEAR),
+        }
         rules = {name: rules[name] for name in args.rules}
         cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
         if cfg.inspector.action != "look":

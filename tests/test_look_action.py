@@ -55,6 +55,23 @@ def test_pointing_meets_the_target_where_an_independent_ray_does_or_range_max_al
     env.close()
 
 
+def test_images_sight_reaches_the_images_and_the_pointing_alike():
+    """``images.sight=30``: the depth channel's space ends at 30 m, not the camera's 10, and a ray that misses the
+    target points 30 m along it; coverage still counts within the camera's own range."""
+    from avist_ma.coverage.images import ImagesConfig
+
+    cfg = replace(LOOK, images=ImagesConfig(channels=("depth",), sight=30.0))
+    env = InspectorEnv(cfg, n_envs=1, seed=4)
+    env.reset()
+    assert env.images.spaces()["depth"][3] == 30.0 and cfg.coverage.camera.range_max == 10.0
+    assert env.coverage.visibility.camera.range_max == 10.0
+    away, cam_pos = np.eye(3)[None, None], env.coverage.mesh.vertices.mean(axis=0) + np.array([[[0.0, 9.0, 0.0]]])
+    pointed = env.choice.point(np.array([[[0.5, 0.5]]]), cam_pos, away)
+    ray = hand_ray(np.eye(3), 0.5, 0.5, cfg.coverage.camera.hfov_deg, cfg.coverage.camera.vfov_deg)
+    np.testing.assert_allclose(pointed[0, 0], cam_pos[0, 0] + 30.0 * ray, atol=1e-9)
+    env.close()
+
+
 def test_agents_take_the_free_viewpoint_that_looks_nearest_where_they_point():
     """Every agent points at its image's centre at the first decision (nobody holds a viewpoint): in agent order
     each takes the candidate whose look point is nearest its ray's hit and that no teammate before it took. The
@@ -186,4 +203,12 @@ def test_the_unseen_rule_reads_a_panorama_in_the_actions_coordinates():
     centre = (np.arange(8) + 0.5) / 8 * 2 - 1
     expected = np.array([[[centre[c], centre[r]] for r, c in blocks]])
     np.testing.assert_allclose(UnseenPointer().act(env, None), expected, atol=1e-12)
+    # a second, smaller unseen patch much nearer: 8 pixels at 5 m outweigh 16 at 40 m once counted exp(-depth / 25)
+    seen[0, :, 6 * BLOCK : 6 * BLOCK + 2, BLOCK : 2 * BLOCK] = 0  # block (6, 1), half unseen
+    depth = np.full((1, 3, 32, 32), 40.0, dtype=np.float32)
+    depth[0, :, 6 * BLOCK : 7 * BLOCK, BLOCK : 2 * BLOCK] = 5.0
+    env.images.latest.update(seen=seen, depth=depth)
+    np.testing.assert_allclose(UnseenPointer().act(env, None), expected, atol=1e-12)  # most pixels: as before
+    near = UnseenPointer(near=25.0).act(env, None)
+    np.testing.assert_allclose(near, np.tile([centre[1], centre[6]], (1, 3, 1)), atol=1e-12)
     env.close()

@@ -19,6 +19,7 @@ from avist_ma.coverage.images import (
     sphere_coordinates,
     sphere_pixel_directions,
 )
+from avist_ma.coverage.visibility import RayCaster
 
 CAMERA = CameraConfig(hfov_deg=60.0, vfov_deg=45.0, range_max=10.0)
 NO_BOXES = (np.zeros((1, 1, 3)), np.tile(np.eye(3), (1, 1, 1, 1)), np.full((1, 1, 3), 0.01))
@@ -84,6 +85,30 @@ def test_a_teammate_behind_the_camera_is_in_its_panorama():
     ahead = rays[..., 0] > np.cos(np.radians(30))
     assert ahead.sum() >= 4 and (seg[ahead] == TARGET_PART_0).all()
     np.testing.assert_allclose(depth[ahead], 5.9 / rays[..., 0][ahead], atol=1e-3)  # range to the wall's near face
+
+
+def test_images_see_as_far_as_their_sight():
+    """A camera at the centre of a closed 40 m cube: its walls, 20 m off, lie beyond the camera's 10 m, so the
+    images show background at 10 m; with images.sight=50 every pixel reads its range to the nearest wall (by hand),
+    and the look action points as far (at the wall, not 10 m along the ray)."""
+    mesh = coverage_mesh(Target("hall", {"hall": trimesh.creation.box(extents=(40.0, 40.0, 40.0))}, 0.5), 4.0)
+    near, far = ImagesConfig(channels=("depth",)), ImagesConfig(channels=("depth",), sight=50.0)
+    assert near.seeing(CAMERA) is CAMERA and far.seeing(CAMERA).range_max == 50.0
+    origin, rot = np.zeros((1, 1, 3)), np.tile(np.eye(3), (1, 1, 1, 1))
+    blind = RayImager(mesh, near.seeing(CAMERA), 8, "sphere").render(origin, rot, *NO_BOXES, None)
+    assert (blind["depth"] == 10.0).all() and (blind["segmentation"] == 0).all()
+    seen = RayImager(mesh, far.seeing(CAMERA), 8, "sphere").render(origin, rot, *NO_BOXES, None)
+    rays = sphere_pixel_directions(8)
+    hand = (20.0 / np.abs(rays)).min(axis=1)  # the wall the ray leaves by
+    np.testing.assert_allclose(seen["depth"][0, 0].ravel(), hand, atol=1e-3)
+    assert (seen["segmentation"] == TARGET_PART_0).all()
+    choice = PointedChoice.__new__(PointedChoice)
+    choice.field, choice.camera = "sphere", far.seeing(CAMERA)
+    choice.rays = RayCaster(mesh)
+    ahead = choice.point(np.zeros((1, 1, 2)), origin, rot)  # the boresight, +x
+    np.testing.assert_allclose(ahead[0, 0], [20.0, 0.0, 0.0], atol=1e-3)
+    with pytest.raises(ValueError, match=r"images.sight=0.0 is invalid; allowed: null or a finite distance > 0 m"):
+        ImagesConfig(channels=("depth",), sight=0.0)
 
 
 def test_bad_panorama_settings_are_clear_errors():
