@@ -181,3 +181,16 @@ def test_one_batch_flies_every_budget_each_env_on_its_own(learn_inspect):
     low, high = learn_inspect.fly(cfg, make_policy("random"), 2, 0, budgets=[1.0, 30.0])
     assert low["curve"].shape == high["curve"].shape == (21, 2)
     assert low["delta_v"] <= 1.0 + 1e-9 < high["delta_v"]
+
+
+def test_fly_checkpoints_names_a_missing_file_and_a_seed_count_that_does_not_match(load_benchmark, monkeypatch, capsys):
+    fly_checkpoints = load_benchmark("fly_checkpoints")
+    missing = "runs/nowhere/ppo_seed0/model_60.pt"
+    for argv, message in (
+        ([missing], f"no checkpoint file at ['{missing}']"),
+        ([missing, "--seeds", "0", "1"], "--seeds gives 2 seeds for 1 checkpoints"),
+    ):
+        monkeypatch.setattr(sys, "argv", ["fly_checkpoints.py", *argv])
+        with pytest.raises(SystemExit):
+            fly_checkpoints.main()
+        assert message in capsys.readouterr().err
