@@ -109,6 +109,8 @@ def test_images_see_as_far_as_their_sight():
     np.testing.assert_allclose(ahead[0, 0], [20.0, 0.0, 0.0], atol=1e-3)
     with pytest.raises(ValueError, match=r"images.sight=0.0 is invalid; allowed: null or a finite distance > 0 m"):
         ImagesConfig(channels=("depth",), sight=0.0)
+    with pytest.raises(ValueError, match=r"images.sight=0.3 is invalid; allowed: beyond the camera's range_min"):
+        ImagesConfig(channels=("depth",), sight=0.3).seeing(CAMERA)
 
 
 def test_bad_panorama_settings_are_clear_errors():

@@ -81,7 +81,13 @@ class ImagesConfig:
 
     def seeing(self, camera: CameraConfig) -> CameraConfig:
         """The coverage ``camera`` as the images see through it: its ``range_max`` at :attr:`sight`."""
-        return camera if self.sight is None else replace(camera, range_max=float(self.sight))
+        if self.sight is None:
+            return camera
+        if self.sight <= camera.range_min:
+            raise ValueError(
+                f"images.sight={self.sight!r} is invalid; allowed: beyond the camera's range_min ({camera.range_min} m)"
+            )
+        return replace(camera, range_max=float(self.sight))
 
     @property
     def ray_channels(self) -> tuple[str, ...]:

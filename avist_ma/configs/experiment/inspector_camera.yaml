@@ -3,10 +3,11 @@
 # viewpoints in the actor's observation) and the camera's ray images on (depth, seen mask, segmentation at 32 x 32,
 # as a panorama about the camera, images.field=sphere, that sees surface up to 50 m off, images.sight=50, though
 # only what lies within the camera's 10 m counts as inspected), which the shared actor reads through rsl-rl's
-# CNNModel beside its own velocity, attitude, nearest surface, fuel, teammates and the team's coverage. It acts by pointing (env.inspector.action=look): a direction around its camera
-# (look_field=sphere: azimuth and elevation, beyond what its images show) says where to look next, and its goal flies
-# the route to the candidate viewpoint that looks nearest there, at 0.2 m/s (greedy.cruise 0.4, as
-# experiment=inspector_viewpoints). The centralized critic reads state().
+# CNNModel beside its own velocity, attitude, nearest surface, fuel, teammates and the team's coverage. It acts by
+# pointing (env.inspector.action=look): a direction around its camera (look_field=sphere: azimuth and elevation,
+# beyond what its images show) says where to look next, and its goal flies the route to the candidate viewpoint
+# that looks nearest there, at 0.2 m/s (greedy.cruise 0.4, as experiment=inspector_viewpoints). The centralized
+# critic reads state().
 #   avist-ma train experiment=inspector_camera [wall_seconds=1800]
 defaults:
   - inspector
