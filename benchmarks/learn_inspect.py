@@ -142,9 +142,11 @@ def train_seeds(
         if had is not None and (agent_steps is None or had >= agent_steps):
             done[key] = ckpt
             continue
-        if not reuse:  # a fresh start: neither the old record nor the old checkpoint stands
-            for stale in (run_dir / "trial.json", ckpt):
-                stale.unlink(missing_ok=True)
+        # The sweep keeps a trial with its trial.json as finished: one short of a larger budget is not, and resumes
+        # from its checkpoint; a fresh start keeps neither.
+        (run_dir / "trial.json").unlink(missing_ok=True)
+        if not reuse:
+            ckpt.unlink(missing_ok=True)
         how = f"wall_seconds={minutes * 60}" if agent_steps is None else budget(name, agent_steps, overrides)
         args = (EXPERIMENTS[name], f"seed={seed}", how, "eval=false", *overrides)
         trials.append(sweep.Trial(run_dir.name, args, {"learner": name, "seed": seed}))
@@ -153,6 +155,15 @@ def train_seeds(
     cpus = max(1, (os.cpu_count() or 1) // max(jobs, 1))  # the cores shared out: one run alone gets them all
     sweep.run_sweep(trials, out, cpus=cpus, local_cpus=jobs * cpus)
     done.update({(t.values["learner"], t.values["seed"]): out / t.name / "checkpoint.pt" for t in trials})
+    short = {
+        t.name: n
+        for t in trials
+        if agent_steps and (n := checkpoint_info(out / t.name / "checkpoint.pt")["agent_steps"]) < agent_steps
+    }
+    if short:  # a figure is reported at its budget only where every run holds it
+        raise SystemExit(
+            f"runs under {out} stopped short of --agent-steps {agent_steps}: {short} (see their train.log)"
+        )
     return done
 
 

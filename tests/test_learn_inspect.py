@@ -33,9 +33,15 @@ def test_reuse_keeps_a_finished_run_resumes_a_short_one_and_trains_a_missing_one
     for name in done_at:
         (tmp_path / name).mkdir()
         (tmp_path / name / "checkpoint.pt").write_bytes(b"")
+        (tmp_path / name / "trial.json").write_text("{}")  # the sweep's mark of a finished trial, at a smaller budget
     monkeypatch.setattr(learn_inspect, "checkpoint_info", lambda path: {"agent_steps": done_at[Path(path).parent.name]})
     swept = []
-    monkeypatch.setattr(learn_inspect.sweep, "run_sweep", lambda trials, out, **kw: swept.append((trials, out, kw)))
+
+    def sweep_to_budget(trials, out, **kw):  # each trial trained to the budget it was given
+        swept.append((trials, out, kw))
+        done_at.update({t.name: 1000 for t in trials})
+
+    monkeypatch.setattr(learn_inspect.sweep, "run_sweep", sweep_to_budget)
     runs = [("dreamer", 0), ("dreamer", 1), ("dreamer", 2)]
     got = learn_inspect.train_seeds(runs, 30.0, 3, tmp_path, reuse=True, agent_steps=1000)
     assert sorted(got) == runs and all(
@@ -49,8 +55,17 @@ def test_reuse_keeps_a_finished_run_resumes_a_short_one_and_trains_a_missing_one
         assert "agent_steps=1000" in t.args and "eval=false" in t.args
         assert not any(a.startswith(("wall_seconds=", "resume=")) for a in t.args)
     assert (tmp_path / "dreamer_seed1" / "checkpoint.pt").is_file()  # kept: the trial resumes from it
+    assert not (tmp_path / "dreamer_seed1" / "trial.json").exists()  # else the sweep would keep it as finished
+    assert (tmp_path / "dreamer_seed0" / "trial.json").is_file()
     learn_inspect.train_seeds(runs[1:2], 30.0, 3, tmp_path, reuse=False, agent_steps=1000)
     assert not (tmp_path / "dreamer_seed1" / "checkpoint.pt").exists()  # without --reuse a run starts over
+
+
+def test_a_run_that_stops_short_of_its_budget_is_an_error_naming_it(learn_inspect, monkeypatch, tmp_path):
+    monkeypatch.setattr(learn_inspect, "checkpoint_info", lambda path: {"agent_steps": 400})
+    monkeypatch.setattr(learn_inspect.sweep, "run_sweep", lambda trials, out, **kw: None)
+    with pytest.raises(SystemExit, match=r"short of --agent-steps 1000: \{'dreamer_seed3': 400\}"):
+        learn_inspect.train_seeds([("dreamer", 3)], 30.0, 3, tmp_path, agent_steps=1000)
 
 
 def _run_main(learn_inspect, monkeypatch, capsys, tmp_path, *extra):
