@@ -28,6 +28,7 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
+from avist_ma.agents.choice_advantages import choice_advantages, choosing_column
 from avist_ma.agents.ppo_config import ppo_device, train_cfg_from, with_images
 from avist_ma.agents.training import (
     CHECKPOINT_FORMAT,
@@ -55,6 +56,7 @@ class AvistRunner(OnPolicyRunner):
         device: str = "cpu",
         progress: bool = True,
         curriculum_steps: int = 0,
+        choices_only: bool = False,
     ) -> None:
         with contextlib.redirect_stdout(io.StringIO()):  # rsl-rl prints both networks
             super().__init__(env, copy.deepcopy(train_cfg), log_dir=log_dir, device=str(device))
@@ -70,6 +72,8 @@ class AvistRunner(OnPolicyRunner):
         self.curriculum_steps = int(curriculum_steps)
         """The task's difficulty (``BatchedEnv.set_curriculum``) ramps from 0 to 1 over this many agent-steps (0:
         off)."""
+        self.choice_column = choosing_column(env.core) if choices_only else None
+        """With ``agent.choices_only``, the observation's ``choosing`` column: the actor's loss counts those rows."""
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, path: str, infos: dict | None = None) -> None:
@@ -152,6 +156,10 @@ class AvistRunner(OnPolicyRunner):
                 start = time.time()
                 with one_torch_thread(), torch.inference_mode():
                     self.alg.compute_returns(obs)
+                    if self.choice_column is not None:
+                        st = self.alg.storage
+                        choosing = st.observations["policy"][..., self.choice_column] > 0.5
+                        st.advantages = choice_advantages(st.advantages, choosing)
                 loss_dict = self.alg.update()
                 bad = [k for k, v in loss_dict.items() if not np.isfinite(v)]
                 if bad:
@@ -452,6 +460,7 @@ def train(
         device=device,
         progress=progress and rank == 0,
         curriculum_steps=int(agent.get("curriculum_steps", 0)),
+        choices_only=bool(agent.get("choices_only", False)),
     )
     if resume is not None:
         read_checkpoint(resume)  # a clear error before rsl-rl's

@@ -35,6 +35,7 @@ def train_cfg_from(agent: dict) -> dict:
         "logger",
         "reward_scale",
         "curriculum_steps",
+        "choices_only",
     }
     unknown = sorted(set(agent) - known)
     if unknown:
@@ -49,6 +50,13 @@ def train_cfg_from(agent: dict) -> dict:
     if steps is not None and (isinstance(steps, bool) or int(steps) != steps or steps < 1):
         raise ValueError(
             f"agent.agent_steps must be an integer >= 1 or null (then agent.iterations counts), got {steps!r}"
+        )
+    if not isinstance(agent.get("choices_only", False), bool):
+        raise ValueError(f"agent.choices_only must be true or false, got {agent['choices_only']!r}")
+    if agent.get("choices_only", False) and agent["algorithm"].get("normalize_advantage_per_mini_batch", False):
+        raise ValueError(
+            "agent.choices_only=true is invalid with agent.algorithm.normalize_advantage_per_mini_batch=true: "
+            "the choices' advantages are normalized over the whole rollout, and a minibatch's own would undo it"
         )
     if not isinstance(agent.get("distributed", False), bool):
         raise ValueError(f"agent.distributed must be true or false, got {agent['distributed']!r}")

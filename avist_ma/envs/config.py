@@ -161,6 +161,12 @@ class InspectorConfig:
     action frame's x toward the best viewpoint. False (a camera inspector, ``env.images`` on): neither; the action
     frame's x is the camera's boresight (z near the surface normal) and the observation adds the camera's attitude
     in that frame (boresight and up). Needs ``action`` move or velocity_change and no residual."""
+    critic_choice: bool = False
+    """With ``action`` viewpoint or look: whether the centralized critic's ``state()`` adds each agent's held
+    viewpoint as its route sees it (direction of the next waypoint, route length, unseen share of its view). The
+    action counts only at a choice, and its worth shows over the route that follows: a critic that sees the choice
+    values it the decision it is made, so the choice's advantage need not wait for the route's coverage. The actor
+    never observes it."""
 
     def __post_init__(self) -> None:
         for key in ("decision_seconds", "max_move"):
@@ -195,6 +201,10 @@ class InspectorConfig:
             raise ValueError(f"pilot_feedforward={self.pilot_feedforward!r} is invalid; expected true or false")
         if not isinstance(self.map_features, bool):
             raise ValueError(f"map_features={self.map_features!r} is invalid; expected true or false")
+        if not isinstance(self.critic_choice, bool):
+            raise ValueError(f"critic_choice={self.critic_choice!r} is invalid; expected true or false")
+        if self.critic_choice and self.action not in ("viewpoint", "look"):
+            raise ValueError("critic_choice is for action=viewpoint or look: the critic sees the viewpoint chosen")
         object.__setattr__(self, "route_speeds", tuple(float(v) for v in self.route_speeds))
         if any(not (np.isfinite(v) and 0 < v <= 1) for v in self.route_speeds):
             raise ValueError(

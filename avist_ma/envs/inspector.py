@@ -479,13 +479,25 @@ class InspectorEnv:
 
     def state(self, observation: np.ndarray | None = None) -> np.ndarray:
         """Global state for a centralized critic: every agent's observation, every agent's position in the target
-        frame (which the observations leave out) and the team coverage, [N, K * (D + 3) + 1]."""
+        frame (which the observations leave out) and the team coverage, [N, K * (D + 3) + 1]; with
+        ``critic_choice`` then each agent's held viewpoint as :meth:`Viewpoints.describe` gives it from its goal
+        (next waypoint's direction, route length, unseen share; zeros where none is held), [N, K * 5] more."""
         obs = (self.observe() if observation is None else observation).reshape(self.n_envs, -1)
         parts = [obs, self.world.position.reshape(self.n_envs, -1), self.coverage.coverage_reachable()[:, None]]
+        if self.config.inspector.critic_choice:  # the gain and routes of the last observe(), as the choice saw them
+            held = self.viewpoints.describe(
+                self.goal, self.choice.target[..., None], self.viewpoint_gain, self.viewpoint_routes
+            ).reshape(self.n_envs, self.n_agents, 5)
+            held[..., 3] = np.minimum(held[..., 3], ROUTE_CAP)  # a pointed viewpoint may have no route (inf)
+            parts.append(held.reshape(self.n_envs, -1))
         return np.concatenate(parts, axis=1, dtype=np.float32)
 
     def close(self) -> None:
         self.core.close()
+
+
+ROUTE_CAP = 200.0
+"""Route lengths beyond this (or none: inf) enter the critic's state as this, m."""
 
 
 def viewpoint_frame(toward_best: np.ndarray, surface_normal: np.ndarray) -> np.ndarray:
