@@ -88,6 +88,8 @@ class CoverageTracker:
         """Camera updates in which each face was seen, [N, F]."""
         self.agent_area = np.zeros((n_envs, n_agents))
         """Area each agent saw first, [N, K] m^2."""
+        self.agent_reachable_area = np.zeros((n_envs, n_agents))
+        """Reachable area each agent saw first, [N, K] m^2 (an env's agents sum to its seen reachable area)."""
         self.redundant_views = np.zeros(n_envs, dtype=np.int64)
         """Views of faces already seen (earlier, or by a lower-index teammate in the same update)."""
         self.milestone_time = np.full((n_envs, len(config.milestones)), np.nan)
@@ -128,7 +130,7 @@ class CoverageTracker:
         env, agent = cam_idx // k, cam_idx % k
 
         views = np.bincount(cam_idx, minlength=n * k).reshape(n, k)
-        new_area = np.zeros((n, k))
+        new_area, new_reachable = np.zeros((n, k)), np.zeros((n, k))
         redundant = np.zeros(n, dtype=np.int64)
         # agents in index order, so a face two teammates see in one update goes to the lower
         # index; one camera sees a face at most once, so (env, face) pairs of one agent are unique
@@ -149,9 +151,11 @@ class CoverageTracker:
             new_flat.append(nflat)
             nf = nflat - ne * n_faces
             new_area[:, a] = np.bincount(ne, weights=self.area[nf], minlength=n)
-            self._seen_reachable_area += np.bincount(ne, weights=self._reachable_area_of_face[nf], minlength=n)
+            new_reachable[:, a] = np.bincount(ne, weights=self._reachable_area_of_face[nf], minlength=n)
+            self._seen_reachable_area += new_reachable[:, a]
             redundant += np.bincount(e[~new], minlength=n)
         self.agent_area += new_area
+        self.agent_reachable_area += new_reachable
         self._seen_area += new_area.sum(axis=1)
         self.redundant_views += redundant
 
@@ -168,6 +172,7 @@ class CoverageTracker:
             self.first_seer,
             self.view_count,
             self.agent_area,
+            self.agent_reachable_area,
             self.redundant_views,
             self.milestone_time,
             self._seen_area,

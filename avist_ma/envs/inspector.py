@@ -60,6 +60,8 @@ class Flight:
     """Smallest clearance to the target or a teammate during the decision, m."""
     new_coverage: np.ndarray
     """Newly seen reachable area / reachable area, per env [N]."""
+    own_coverage: np.ndarray
+    """Reachable area each agent saw first / reachable area (summed over the agents: ``new_coverage``)."""
     delta_v: np.ndarray
     """Fuel-equivalent delta-v spent, m/s."""
 
@@ -265,6 +267,7 @@ class InspectorEnv:
         components = self.reward(
             DecisionInputs(
                 new_coverage=flight.new_coverage,
+                own_coverage=flight.own_coverage,
                 delta_v=flight.delta_v,
                 clearance=flight.clearance,
                 safety_margin=self.config.safety_margin,
@@ -332,6 +335,7 @@ class InspectorEnv:
         self.look = turn_toward(look_from, toward, turn)
         velocity = (end - start) / seconds
         coverage_before, fuel_before = core.coverage.coverage_reachable(), self.world.fuel_delta_v.copy()
+        first_seen_before = core.coverage.agent_reachable_area.copy()
         collided = np.zeros((self.n_envs, self.n_agents), dtype=bool)
         clearance = np.full((self.n_envs, self.n_agents), np.inf)
         for s in range(1, steps + 1):
@@ -348,6 +352,7 @@ class InspectorEnv:
             collided=collided,
             clearance=clearance,
             new_coverage=core.coverage.coverage_reachable() - coverage_before,
+            own_coverage=(core.coverage.agent_reachable_area - first_seen_before) / core.coverage.reachable_area,
             delta_v=self.world.fuel_delta_v - fuel_before,
         )
 

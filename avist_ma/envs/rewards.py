@@ -109,6 +109,8 @@ class DecisionInputs:
 
     new_coverage: np.ndarray
     """Newly seen reachable area / reachable area over the decision, per env [N] (the team's)."""
+    own_coverage: np.ndarray
+    """Reachable area each agent saw first over the decision / reachable area [N, K] (its share of the team's)."""
     delta_v: np.ndarray
     """Fuel-equivalent delta-v spent over the decision, m/s."""
     clearance: np.ndarray
@@ -248,6 +250,14 @@ def collision(x: RewardInputs) -> np.ndarray:
 def decision_coverage(x: DecisionInputs) -> np.ndarray:
     """Newly seen reachable area / reachable area over the decision: the team's reward, given to every agent."""
     return np.broadcast_to(x.new_coverage[:, None], x.collided.shape).copy()
+
+
+@reward_term(level="decision", name="own_coverage")
+def decision_own_coverage(x: DecisionInputs) -> np.ndarray:
+    """Reachable area the agent saw first over the decision / reachable area: its own share of the team's new
+    coverage (the agents' shares sum to the team's), so a shared policy's credit for a view goes to the agent that
+    took it."""
+    return x.own_coverage
 
 
 @reward_term(level="decision", name="delta_v")
