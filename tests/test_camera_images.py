@@ -412,6 +412,7 @@ def test_experiment_inspector_dreamer_camera_is_the_camera_inspectors_env_with_d
     assert dreamer.inspector.action == camera.inspector.action == "look"
     assert dreamer.inspector.look_field == camera.inspector.look_field == "sphere"
     assert dreamer.inspector.greedy.cruise == camera.inspector.greedy.cruise == 0.4
+    assert camera.inspector.critic_choice and both["inspector_camera"]["agent"]["choices_only"]  # PPO's choices
     agent = both["inspector_dreamer_camera"]["agent"]
     assert agent["name"] == "dreamer"
     get_learner("dreamer").api().check_agent_config(agent)

@@ -7,7 +7,8 @@
 # pointing (env.inspector.action=look): a direction around its camera (look_field=sphere: azimuth and elevation,
 # beyond what its images show) says where to look next, and its goal flies the route to the candidate viewpoint
 # that looks nearest there, at 0.2 m/s (greedy.cruise 0.4, as experiment=inspector_viewpoints). The centralized
-# critic reads state().
+# critic reads state() with each agent's held viewpoint in it (critic_choice), and PPO's actor loss counts only the
+# decisions that point (agent.choices_only: about one in thirty; at the others the action does nothing).
 #   avist-ma train experiment=inspector_camera [wall_seconds=1800]
 defaults:
   - inspector
@@ -20,5 +21,8 @@ env:
     map_features: false
     action: look
     look_field: sphere
+    critic_choice: true
     greedy:
       cruise: 0.4
+agent:
+  choices_only: true

@@ -24,7 +24,8 @@ env:
   inspector:                   # the decision level of env.goal=learned (avist_ma/envs/inspector.py)
     reward:                    # per decision, weight x term (the decision-level terms of avist_ma/envs/rewards.py)
       coverage: 100.0          # x newly seen reachable area / reachable area (the team's, to every agent)
-      own_coverage: 0.0        # x reachable area the agent saw first / reachable area (its share of the team's)
+                               # own_coverage: x reachable area the agent saw first / reachable area (its
+                               # share of the team's; unset: not computed)
       delta_v: -0.5            # x delta-v spent, m/s
       proximity: -1.0          # x ((margin - clearance) / margin)^2 at the decision's closest
       collision: -100.0        # once, when the agent collides
