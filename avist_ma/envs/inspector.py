@@ -49,6 +49,9 @@ from avist_ma.pilots import make_pilot
 from avist_ma.sim.rotations import clip_norm, turn_toward
 from avist_ma.sim.thrusters import check_array
 
+ROUTE_CAP = 200.0
+"""Route lengths beyond this (or none: inf) enter the critic's state as this, m."""
+
 
 @dataclass
 class Flight:
@@ -499,10 +502,6 @@ class InspectorEnv:
 
     def close(self) -> None:
         self.core.close()
-
-
-ROUTE_CAP = 200.0
-"""Route lengths beyond this (or none: inf) enter the critic's state as this, m."""
 
 
 def viewpoint_frame(toward_best: np.ndarray, surface_normal: np.ndarray) -> np.ndarray:

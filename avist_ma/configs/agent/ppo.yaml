@@ -17,8 +17,8 @@ distributed: false         # rsl-rl's multi-GPU PPO: launch with torchrun --npro
 num_steps_per_env: 32
 save_interval: 50          # iterations between checkpoints (model_<iterations>.pt); checkpoint.pt at the end
 reward_scale: 0.01         # the learner sees reward x this (the env's reward terms stay as documented)
-# choices_only: true         (unset: false) the actor's loss counts only the rows whose action chooses (env.inspector.
-#                            action=look or viewpoint flag them; elsewhere the action does nothing): agents/choice_advantages.py
+# choices_only: true      # (unset: false) the actor's loss counts only the rows whose action chooses: with
+#                          # env.inspector.action=look or viewpoint (agents/choice_advantages.py)
 curriculum_steps: 8000000  # goal speeds and spawn attitude spread ramp from 0 to the task's over this many agent-steps (0 = off)
 algorithm:
   learning_rate: 1.0e-3
