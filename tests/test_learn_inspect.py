@@ -209,3 +209,32 @@ def test_fly_checkpoints_names_a_missing_file_and_a_seed_count_that_does_not_mat
         with pytest.raises(SystemExit):
             fly_checkpoints.main()
         assert message in capsys.readouterr().err
+
+
+def test_fly_checkpoints_records_each_checkpoints_episodes(load_benchmark, monkeypatch, tmp_path):
+    fly_checkpoints = load_benchmark("fly_checkpoints")
+    paths = [tmp_path / f"ppo_seed{s}" / "model_20.pt" for s in (3, 4)]
+    for path in paths:
+        path.parent.mkdir()
+        path.write_bytes(b"")
+    finals = {1003: [0.5, 0.25], 1004: [0.75, 1.0]}  # each run's flight, told apart by learn_inspect's seed
+
+    def flown(cfg, policy, episodes, seed):
+        assert episodes == 2 and policy == "policy"
+        return {"curve": np.array([[0.0, 0.0], finals[seed]]), "delta_v": seed / 1000, "collisions": seed - 1003}
+
+    monkeypatch.setattr(fly_checkpoints, "fly", flown)
+    monkeypatch.setattr(fly_checkpoints, "checkpoint_info", lambda path: {"agent_steps": 163840})
+    monkeypatch.setattr(fly_checkpoints, "load_checkpoint_policy", lambda path: "policy")
+    record = tmp_path / "records" / "flown.json"
+    argv = [*map(str, paths), "--seeds", "3", "4", "--episodes", "2", "--record", str(record)]
+    monkeypatch.setattr(sys, "argv", ["fly_checkpoints.py", *argv, "--set", "env.images.sight=50"])
+    fly_checkpoints.main()
+    got = json.loads(record.read_text())
+    assert got["settings"] == {"target": "gateway", "episodes": 2, "overrides": ["env.images.sight=50"]}
+    assert [c["checkpoint"] for c in got["checkpoints"]] == list(map(str, paths))
+    assert [c["coverage"] for c in got["checkpoints"]] == [finals[1003], finals[1004]]
+    assert [(c["seed"], c["agent_steps"], c["delta_v"], c["collisions"]) for c in got["checkpoints"]] == [
+        (3, 163840, 1.003, 0),
+        (4, 163840, 1.004, 1),
+    ]
