@@ -351,15 +351,20 @@ def _fly_all(args, target, recorded, checkpoints):
             [fly(scaled_orbits(orbit_cfg, unbounded, b), orbits, args.episodes, 1000, [b])[0] for b in budgets],
         )
     whole = replace(inspector_cfg, inspector=replace(inspector_cfg.inspector, residual="none"))  # their own actions
-    own = whole.inspector.action  # greedy plans goal moves; random flies the learner's actions
-    moves = (
-        replace(whole, inspector=replace(whole.inspector, action="velocity_change", route_speeds=()))
-        if own in ("viewpoint", "look")
-        else whole
-    )
-    add("greedy", fly(moves, make_policy("greedy"), args.episodes, 1000, budgets))
+    add("greedy", fly(greedy_config(whole), make_policy("greedy"), args.episodes, 1000, budgets))
     add("random", fly(whole, make_policy("random"), args.episodes, 1000, budgets))
     return results
+
+
+def greedy_config(inspector_cfg):
+    """The config the greedy baseline flies: it plans goal moves, so where the learner chooses viewpoints or points
+    (``viewpoint``, ``look``) it flies goal-velocity changes instead, without what only those actions have (route
+    speeds to choose, the critic's view of the chosen viewpoint); random flies the learner's own actions."""
+    icfg = inspector_cfg.inspector
+    if icfg.action not in ("viewpoint", "look"):
+        return inspector_cfg
+    moves = replace(icfg, action="velocity_change", route_speeds=(), critic_choice=False)
+    return replace(inspector_cfg, inspector=moves)
 
 
 def print_runs(key: str, runs: dict) -> None:

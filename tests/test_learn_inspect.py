@@ -238,3 +238,16 @@ def test_fly_checkpoints_records_each_checkpoints_episodes(load_benchmark, monke
         (3, 163840, 1.003, 0),
         (4, 163840, 1.004, 1),
     ]
+
+
+def test_greedy_flies_goal_moves_in_the_camera_inspectors_config(learn_inspect):
+    """Greedy plans goal moves: in experiment=inspector_camera (action=look, the critic seeing the chosen viewpoint)
+    it flies goal-velocity changes, without the settings only a chooser has, and the rest of the config as it was."""
+    cfg, _ = learn_inspect.composed(["experiment=inspector_camera", "target=venus_express"])
+    assert cfg.inspector.action == "look" and cfg.inspector.critic_choice
+    moves = learn_inspect.greedy_config(cfg)
+    assert moves.inspector.action == "velocity_change" and not moves.inspector.critic_choice
+    assert replace(moves.inspector, action="look", critic_choice=True) == cfg.inspector
+    assert replace(moves, inspector=cfg.inspector) == cfg
+    plain, _ = learn_inspect.composed(["experiment=inspector", "target=venus_express"])
+    assert learn_inspect.greedy_config(plain) is plain
