@@ -28,6 +28,7 @@ from rsl_rl.runners import OnPolicyRunner
 from rsl_rl.utils import check_nan
 from tensordict import TensorDict
 
+from avist_ma.agents.cell_distribution import CellDistribution
 from avist_ma.agents.choice_advantages import choice_advantages, choosing_column
 from avist_ma.agents.ppo_config import ppo_device, train_cfg_from, with_images
 from avist_ma.agents.training import (
@@ -266,8 +267,9 @@ class AvistRunner(OnPolicyRunner):
 
 # ----------------------------------------------------------------------------- inference
 class PPOPolicy:
-    """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: its mean actions [N, K, A], or
-    with ``sample_seed`` actions drawn from its Gaussian as in training (seeded: the same seed, the same draws)."""
+    """A trained actor as a policy over a :class:`~avist_ma.envs.core.BatchedEnv`: its mean actions [N, K, A] (with
+    ``agent.actor.cells``, the most probable cell's centre), or with ``sample_seed`` actions drawn from its
+    distribution as in training (seeded: the same seed, the same draws; a cell actor draws on the CPU)."""
 
     def __init__(
         self,
@@ -315,9 +317,14 @@ class PPOPolicy:
             )
         device = next(self.actor.parameters()).device
         td = TensorDict(groups, batch_size=[n * k]).to(device)
-        action = self.actor(td).cpu()
-        if self._noise is not None:
-            action = action + self.std().cpu() * torch.randn(action.shape, generator=self._noise)
+        dist = self.actor.distribution
+        if self._noise is not None and isinstance(dist, CellDistribution):  # draws a cell, then a point in it
+            dist.generator = self._noise
+            action = self.actor(td, stochastic_output=True).cpu()
+        else:
+            action = self.actor(td).cpu()
+            if self._noise is not None:
+                action = action + self.std().cpu() * torch.randn(action.shape, generator=self._noise)
         return action.double().numpy().reshape(n, k, -1)
 
     __call__ = act

@@ -75,11 +75,15 @@ def train_cfg_from(agent: dict) -> dict:
 
 RNN_KEYS = ("rnn_type", "rnn_hidden_dim", "rnn_num_layers")
 RECURRENT_CNN = "avist_ma.agents.recurrent_cnn:RecurrentCNNModel"
+CELLS = "avist_ma.agents.cell_distribution:CellDistribution"
 
 
 def actor_cfg(actor: dict) -> dict:
     """The actor's rsl-rl model: an MLP, or with ``agent.actor.rnn_type`` (gru | lstm) rsl-rl's ``RNNModel``, whose
-    GRU or LSTM carries memory from one step to the next (``rnn_hidden_dim`` wide, ``rnn_num_layers`` deep)."""
+    GRU or LSTM carries memory from one step to the next (``rnn_hidden_dim`` wide, ``rnn_num_layers`` deep). With
+    ``agent.actor.cells`` its actions are drawn over a grid of cells of the action box instead of from a Gaussian
+    (:class:`~avist_ma.agents.cell_distribution.CellDistribution`)."""
+    actor = with_cells(actor)
     rnn_type = actor.get("rnn_type")
     if rnn_type is None:
         return {"class_name": "MLPModel", **{k: v for k, v in actor.items() if k not in RNN_KEYS}}
@@ -90,6 +94,24 @@ def actor_cfg(actor: dict) -> dict:
         if isinstance(value, bool) or int(value) != value or value < 1:
             raise ValueError(f"agent.actor.{key} must be an integer >= 1, got {value!r}")
     return {"class_name": "RNNModel", **actor}
+
+
+def with_cells(actor: dict) -> dict:
+    """``agent.actor.cells`` (one count per action dimension, or null) as rsl-rl's ``distribution_cfg``."""
+    actor = dict(actor)
+    cells = actor.pop("cells", None)
+    if cells is None:
+        return actor
+    if isinstance(cells, (str, bytes)) or not hasattr(cells, "__len__") or len(cells) == 0:
+        raise ValueError(
+            f"agent.actor.cells must be a list of cell counts, one per action dimension, or null; got {cells!r}"
+        )
+    if any(isinstance(c, bool) or not isinstance(c, int) or c < 1 for c in cells):
+        raise ValueError(
+            f"agent.actor.cells must hold integers >= 1 (cells along each action dimension), got {list(cells)!r}"
+        )
+    actor["distribution_cfg"] = {"class_name": CELLS, "cells": [int(c) for c in cells]}
+    return actor
 
 
 CAMERA_CNN = {"output_channels": [16, 32], "kernel_size": [5, 3], "stride": [2, 2], "activation": "elu"}

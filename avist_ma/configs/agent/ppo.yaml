@@ -39,6 +39,8 @@ actor:
   rnn_type: null           # gru | lstm: a recurrent core before the MLP head (memory across steps); null: none
   rnn_hidden_dim: 128
   rnn_num_layers: 1
+  cells: null              # [16, 8]: actions drawn over a grid of cells of the action box, one logit a cell
+                           # (agents/cell_distribution.py), not from the Gaussian below; null: the Gaussian
   distribution_cfg:
     class_name: GaussianDistribution
     init_std: 0.2

@@ -1,0 +1,113 @@
+"""Pointing over cells (``agent.actor.cells``): a categorical over a grid of the action box, uniform within a cell.
+The density, entropy and KL are checked against hand-computed values, sampling against the cells' probabilities,
+and PPO trains, checkpoints, resumes and evaluates an actor that draws from it."""
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from test_training import TINY
+
+from avist_ma.agents import ppo
+from avist_ma.agents.cell_distribution import CellDistribution, cell_centres
+from avist_ma.envs import EnvConfig
+from avist_ma.envs.factory import build_core
+from avist_ma.eval.policies import policy_actions
+
+LOOK = EnvConfig(task="inspect", target="venus_express", goal="learned", n_agents=2, episode_seconds=20.0)
+LOOK = replace(LOOK, inspector=replace(LOOK.inspector, action="look", map_features=False))
+
+
+def two_by_two(logits) -> CellDistribution:
+    dist = CellDistribution(2, cells=(2, 2))
+    dist.update(torch.tensor([logits], dtype=torch.float32))
+    return dist
+
+
+def test_cells_are_row_major_over_the_box():
+    np.testing.assert_allclose(cell_centres((2, 2)).numpy(), [[-0.5, -0.5], [-0.5, 0.5], [0.5, -0.5], [0.5, 0.5]])
+    dist = CellDistribution(2, cells=(4, 2))
+    corners = torch.tensor([[-1.0, -1.0], [1.0, 1.0], [-0.26, 0.01], [0.49, -0.99]])
+    assert dist.cell_of(corners).tolist() == [0, 7, 3, 4]  # an action on the box's edge falls in its edge cell
+
+
+def test_the_density_is_each_cells_probability_over_its_volume():
+    dist = two_by_two([0.0, math.log(3.0), 0.0, 0.0])  # probabilities 1/6, 1/2, 1/6, 1/6; each cell 1 x 1
+    points = torch.tensor([[-0.5, 0.5], [-0.9, -0.1], [0.7, 0.2]])
+    for point, prob in zip(points, (0.5, 1 / 6, 1 / 6)):
+        assert float(dist.log_prob(point[None])) == pytest.approx(math.log(prob), abs=1e-6)
+    fine = CellDistribution(2, cells=(16, 8))
+    fine.update(torch.randn(3, 128, generator=torch.Generator().manual_seed(0)))
+    volume = (2 / 16) * (2 / 8)
+    total = sum(fine.log_prob(c.expand(3, 2)).exp() * volume for c in fine.centres)
+    np.testing.assert_allclose(total.numpy(), 1.0, rtol=1e-5)  # the density integrates to one over [-1, 1]^2
+
+
+def test_entropy_kl_and_the_deterministic_action_by_hand():
+    uniform = CellDistribution(2, cells=(16, 8))
+    uniform.update(torch.zeros(1, 128))
+    assert float(uniform.entropy) == pytest.approx(math.log(4.0), abs=1e-5)  # uniform over a 2 x 2 box, any cells
+    dist = two_by_two([0.0, math.log(3.0), 0.0, 0.0])
+    probs = np.array([1, 3, 1, 1]) / 6
+    assert float(dist.entropy) == pytest.approx(float(-(probs * np.log(probs)).sum()), abs=1e-6)  # cell volume 1
+    other = two_by_two([1.0, 0.0, -1.0, 0.5])
+    q = torch.softmax(torch.tensor([1.0, 0.0, -1.0, 0.5]), -1).double().numpy()
+    assert float(dist.kl_divergence(dist.params, other.params)) == pytest.approx(
+        float((probs * np.log(probs / q)).sum()), abs=1e-6
+    )
+    assert float(dist.kl_divergence(dist.params, dist.params)) == pytest.approx(0.0, abs=1e-7)
+    np.testing.assert_allclose(dist.deterministic_output(torch.tensor([[0.0, 3.0, 0.0, 1.0]])).numpy(), [[-0.5, 0.5]])
+    np.testing.assert_allclose(dist.mean.numpy(), [probs @ cell_centres((2, 2)).numpy()], rtol=1e-6)
+
+
+def test_samples_fall_in_each_cell_as_often_as_its_probability_and_seeded_draws_repeat():
+    logits = torch.tensor([2.0, -1.0, 0.0, 1.0, 0.5, -2.0, 0.0, 1.5])  # 4 x 2 cells
+    dist = CellDistribution(2, cells=(4, 2))
+    dist.update(logits.expand(200_000, 8))
+    dist.generator = torch.Generator().manual_seed(5)
+    draws = dist.sample()
+    assert draws.shape == (200_000, 2) and float(draws.abs().max()) <= 1.0
+    share = torch.bincount(dist.cell_of(draws), minlength=8).double() / len(draws)
+    np.testing.assert_allclose(share.numpy(), torch.softmax(logits.double(), -1).numpy(), atol=4e-3)
+    inside = draws - dist.centres[dist.cell_of(draws)]  # uniform within the cell: +-half a cell, mean zero
+    assert float(inside[:, 0].abs().max()) <= 0.25 + 1e-6 and float(inside[:, 1].abs().max()) <= 0.5 + 1e-6
+    np.testing.assert_allclose(inside.mean(0).numpy(), 0.0, atol=5e-3)
+    dist.generator = torch.Generator().manual_seed(5)
+    np.testing.assert_array_equal(dist.sample().numpy(), draws.numpy())
+
+
+def test_a_cell_actor_trains_resumes_and_flies(tmp_path):
+    """PPO on the look action with ``agent.actor.cells``: the head gives one logit a cell, starting near uniform;
+    a resume goes on; the loaded policy's mean action is a cell's centre and its seeded draws repeat."""
+    agent = {**TINY, "actor": {**TINY["actor"], "cells": [4, 2]}}
+    first = ppo.train(LOOK, agent, tmp_path / "a", progress=False)
+    state = ppo.read_checkpoint(first)
+    head = [v for k, v in state["actor_state_dict"].items() if k.startswith("mlp.") and k.endswith(".weight")][-1]
+    assert head.shape[0] == 8  # 4 x 2 cells
+    second = ppo.train(LOOK, agent, tmp_path / "b", resume=first, iterations=1, progress=False)
+    assert ppo.read_checkpoint(second)["iter"] == 3
+
+    env = build_core(replace(LOOK, auto_reset=False), n_envs=2, seed=0)
+    obs = env.observe()
+    mean = policy_actions(ppo.load_policy(second), env, obs)
+    centres = cell_centres((4, 2)).double().numpy()
+    off = np.linalg.norm(mean.reshape(-1, 1, 2) - centres[None], axis=-1).min(axis=1)  # to the nearest centre
+    np.testing.assert_allclose(off, 0.0, atol=1e-6)
+    sampled = ppo.load_policy(second, sample_seed=3)
+    draws = policy_actions(sampled, env, obs)
+    sampled.reset()
+    np.testing.assert_array_equal(policy_actions(sampled, env, obs), draws)
+    assert np.abs(draws).max() <= 1.0 and not np.allclose(draws, mean)
+    env.close()
+
+
+def test_cells_errors_name_the_key():
+    for bad in ([16], [16, 0], "16,8", [16, 8.5], [True, 8]):
+        with pytest.raises(ValueError, match="agent.actor.cells"):
+            agent = {**TINY, "actor": {**TINY["actor"], "cells": bad}}
+            cfg = ppo.train_cfg_from(agent)
+            CellDistribution(2, **{k: v for k, v in cfg["actor"]["distribution_cfg"].items() if k != "class_name"})
+    plain = ppo.train_cfg_from({**TINY, "actor": {**TINY["actor"], "cells": None}})["actor"]
+    assert plain["distribution_cfg"] == TINY["actor"]["distribution_cfg"] and "cells" not in plain  # the Gaussian
