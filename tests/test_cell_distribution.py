@@ -100,6 +100,9 @@ def test_a_cell_actor_trains_resumes_and_flies(tmp_path):
     sampled.reset()
     np.testing.assert_array_equal(policy_actions(sampled, env, obs), draws)
     assert np.abs(draws).max() <= 1.0 and not np.allclose(draws, mean)
+    jit = torch.jit.load(str(ppo.export_policy(second, tmp_path / "export", "jit")))  # the deployed actor
+    rows = torch.as_tensor(obs.reshape(-1, obs.shape[-1]), dtype=torch.float32)
+    np.testing.assert_allclose(jit(rows).detach().numpy(), mean.reshape(-1, 2), atol=1e-6)
     env.close()
 
 
