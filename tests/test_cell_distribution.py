@@ -114,3 +114,56 @@ def test_cells_errors_name_the_key():
             CellDistribution(2, **{k: v for k, v in cfg["actor"]["distribution_cfg"].items() if k != "class_name"})
     plain = ppo.train_cfg_from({**TINY, "actor": {**TINY["actor"], "cells": None}})["actor"]
     assert plain["distribution_cfg"] == TINY["actor"]["distribution_cfg"] and "cells" not in plain  # the Gaussian
+
+
+def test_the_spatial_head_fills_the_cell_each_panorama_pixel_looks_along(tmp_path):
+    """``agent.actor.spatial_head``: a pixel (r, c) of the panorama looks along (u, v) at its centre, so a change in
+    that pixel alone moves the logit of the cell holding (u, v) most; PPO trains it and the loaded policy points at a
+    cell's centre."""
+    from avist_ma.envs.config import ImagesConfig
+
+    cfg = replace(
+        LOOK,
+        images=ImagesConfig(channels=("depth", "seen", "segmentation"), size=16, field="sphere"),
+        inspector=replace(LOOK.inspector, look_field="sphere"),
+    )
+    cnn = {"output_channels": [4], "kernel_size": 3, "stride": 2}
+    agent = {**TINY, "actor": {**TINY["actor"], "cnn_cfg": cnn, "cells": [8, 4], "spatial_head": True}}
+    path = ppo.train(cfg, agent, tmp_path / "a", progress=False)
+    policy = ppo.load_policy(path)
+    model, dist = policy.actor, policy.actor.distribution
+    assert type(model).__name__ == "SpatialCNNModel"
+    with torch.no_grad():  # each pixel's logit: the count of seen pixels in its 3 x 3 neighbourhood
+        first, last = model.spatial[0], model.spatial[-1]
+        first.weight.zero_(), first.bias.zero_(), last.weight.zero_(), last.bias.zero_()
+        first.weight[0, 1] = 1.0
+        last.weight[0, 0] = 1.0
+        blank = torch.zeros(1, 4, 16, 16)
+        for r, c in ((0, 0), (3, 13), (9, 6), (15, 15)):
+            image = blank.clone()
+            image[0, 1, r, c] = 1.0  # one seen pixel
+            change = (model.spatial_logits(image) - model.spatial_logits(blank))[0]
+            u, v = (c + 0.5) / 16 * 2 - 1, (r + 0.5) / 16 * 2 - 1
+            assert int(change.argmax()) == int(dist.cell_of(torch.tensor([[u, v]])))
+        # the corner pixel's neighbourhood reaches across the azimuth seam (u = -1 is u = +1) but not the pole:
+        # 4 of its 9 in its own 4 x 2 block, 2 in the block behind the seam, each block the mean of 8 pixels
+        image = blank.clone()
+        image[0, 1, 0, 0] = 1.0
+        change = model.spatial_logits(image)[0]
+        seam = int(dist.cell_of(torch.tensor([[0.99, -0.99]])))
+        assert float(change[0]) == pytest.approx(4 / 8) and float(change[seam]) == pytest.approx(2 / 8)
+        assert float(change.sum()) == pytest.approx(6 / 8)
+    env = build_core(replace(cfg, auto_reset=False), n_envs=1, seed=0)
+    action = policy_actions(ppo.load_policy(path), env, env.observe())
+    off = np.linalg.norm(action.reshape(-1, 1, 2) - cell_centres((8, 4)).double().numpy()[None], axis=-1).min(1)
+    np.testing.assert_allclose(off, 0.0, atol=1e-6)
+    env.close()
+    with pytest.raises(ValueError, match="spatial_head=true needs agent.actor.cells"):
+        ppo.train_cfg_from({**TINY, "actor": {**TINY["actor"], "spatial_head": True}})
+    with pytest.raises(ValueError, match="agent.actor.spatial_head must be true or false"):
+        ppo.train_cfg_from({**TINY, "actor": {**TINY["actor"], "cells": [8, 4], "spatial_head": "yes"}})
+    with pytest.raises(ValueError, match="env.images.field=sphere"):
+        ppo.train(replace(cfg, images=replace(cfg.images, field="view")), agent, tmp_path / "b", progress=False)
+    with pytest.raises(ValueError, match="must split into agent.actor.cells"):
+        bad = {**agent, "actor": {**agent["actor"], "cells": [5, 4]}}
+        ppo.train(cfg, bad, tmp_path / "c", progress=False)

@@ -76,6 +76,7 @@ def train_cfg_from(agent: dict) -> dict:
 RNN_KEYS = ("rnn_type", "rnn_hidden_dim", "rnn_num_layers")
 RECURRENT_CNN = "avist_ma.agents.recurrent_cnn:RecurrentCNNModel"
 CELLS = "avist_ma.agents.cell_distribution:CellDistribution"
+SPATIAL_CNN = "avist_ma.agents.spatial_cnn:SpatialCNNModel"
 
 
 def actor_cfg(actor: dict) -> dict:
@@ -85,6 +86,13 @@ def actor_cfg(actor: dict) -> dict:
     (:class:`~avist_ma.agents.cell_distribution.CellDistribution`)."""
     actor = with_cells(actor)
     rnn_type = actor.get("rnn_type")
+    spatial = actor.get("spatial_head", False)
+    if not isinstance(spatial, bool):
+        raise ValueError(f"agent.actor.spatial_head must be true or false, got {spatial!r}")
+    if spatial and ("distribution_cfg" not in actor or actor["distribution_cfg"]["class_name"] != CELLS):
+        raise ValueError("agent.actor.spatial_head=true needs agent.actor.cells (the cells its image logits fill)")
+    if spatial and rnn_type is not None:
+        raise ValueError("agent.actor.spatial_head=true has no recurrent form: set agent.actor.rnn_type=null")
     if rnn_type is None:
         return {"class_name": "MLPModel", **{k: v for k, v in actor.items() if k not in RNN_KEYS}}
     if rnn_type not in ("gru", "lstm"):
@@ -123,17 +131,24 @@ def with_images(train_cfg: dict, env_config: EnvConfig) -> dict:
     """Where ``env.images`` is on, the actor reads its image groups through rsl-rl's ``CNNModel``, or with
     ``agent.actor.rnn_type`` through :class:`~avist_ma.agents.recurrent_cnn.RecurrentCNNModel` (the same CNNs with a
     GRU or LSTM after them). The critic stays an MLP on the state: it is not deployed."""
+    actor = dict(train_cfg["actor"])
+    spatial = actor.pop("spatial_head", False)
+    if spatial and not (env_config.images.ray_channels and env_config.images.field == "sphere"):
+        raise ValueError(
+            "agent.actor.spatial_head=true reads the panorama: it needs env.images' ray channels with "
+            "env.images.field=sphere (and env.inspector.look_field=sphere, whose actions the panorama's pixels are)"
+        )
     if not env_config.images.enabled:
-        return train_cfg
+        return {**train_cfg, "actor": actor}
     groups = (["camera"] if env_config.images.ray_channels else []) + (
         ["rgb"] if "rgb" in env_config.images.channels else []
     )
-    actor = dict(train_cfg["actor"])
     actor["cnn_cfg"] = dict(actor.get("cnn_cfg") or CAMERA_CNN)
+    model = SPATIAL_CNN if spatial else RECURRENT_CNN if actor["class_name"] == "RNNModel" else "CNNModel"
     return {
         **train_cfg,
         "obs_groups": {**train_cfg["obs_groups"], "actor": ["policy", *groups]},
-        "actor": {**actor, "class_name": RECURRENT_CNN if actor["class_name"] == "RNNModel" else "CNNModel"},
+        "actor": {**actor, "class_name": model},
     }
 
 

@@ -41,6 +41,8 @@ actor:
   rnn_num_layers: 1
   cells: null              # [16, 8]: actions drawn over a grid of cells of the action box, one logit a cell
                            # (agents/cell_distribution.py), not from the Gaussian below; null: the Gaussian
+  spatial_head: false      # with cells and the panorama: the cells' logits also from a convolution over the image
+                           # (agents/spatial_cnn.py), one logit a pixel, averaged over each cell's block
   distribution_cfg:
     class_name: GaussianDistribution
     init_std: 0.2
