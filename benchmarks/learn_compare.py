@@ -147,8 +147,11 @@ AGENT_KEYS_ADDED = {
 }
 """Agent keys added to ``configs/agent/*.yaml`` since records were first kept, with the values the earlier runs had:
 their budget on the command line, one process, and the CPU (what ``auto`` is on a machine without a GPU)."""
-ACTOR_KEYS_ADDED = {"ppo": {"rnn_type": None, "rnn_hidden_dim": 128, "rnn_num_layers": 1}}
-"""``agent.actor`` keys added since: no recurrent core (``rnn_type: null``, the other two then unused)."""
+ACTOR_KEYS_ADDED = {
+    "ppo": {"rnn_type": None, "rnn_hidden_dim": 128, "rnn_num_layers": 1, "cells": None, "spatial_head": False}
+}
+"""``agent.actor`` keys added since: no recurrent core (``rnn_type: null``, the other two then unused) and the
+Gaussian (``cells: null``, no ``spatial_head``)."""
 
 
 def _read_record(path: Path, settings: dict, agent_steps: int) -> dict | None:
