@@ -164,6 +164,10 @@ def test_the_spatial_head_fills_the_cell_each_panorama_pixel_looks_along(tmp_pat
         ppo.train_cfg_from({**TINY, "actor": {**TINY["actor"], "cells": [8, 4], "spatial_head": "yes"}})
     with pytest.raises(ValueError, match="env.images.field=sphere"):
         ppo.train(replace(cfg, images=replace(cfg.images, field="view")), agent, tmp_path / "b", progress=False)
+    with pytest.raises(ValueError, match="look_field=sphere"):  # the pixels are the look action's only on the sphere
+        ppo.train(
+            replace(cfg, inspector=replace(cfg.inspector, look_field="view")), agent, tmp_path / "d", progress=False
+        )
     with pytest.raises(ValueError, match="must split into agent.actor.cells"):
         bad = {**agent, "actor": {**agent["actor"], "cells": [5, 4]}}
         ppo.train(cfg, bad, tmp_path / "c", progress=False)

@@ -133,7 +133,8 @@ def with_images(train_cfg: dict, env_config: EnvConfig) -> dict:
     GRU or LSTM after them). The critic stays an MLP on the state: it is not deployed."""
     actor = dict(train_cfg["actor"])
     spatial = actor.pop("spatial_head", False)
-    if spatial and not (env_config.images.ray_channels and env_config.images.field == "sphere"):
+    panorama = env_config.images.field == "sphere" and env_config.inspector.look_field == "sphere"
+    if spatial and not (env_config.images.ray_channels and panorama):
         raise ValueError(
             "agent.actor.spatial_head=true reads the panorama: it needs env.images' ray channels with "
             "env.images.field=sphere (and env.inspector.look_field=sphere, whose actions the panorama's pixels are)"
