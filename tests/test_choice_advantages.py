@@ -55,6 +55,34 @@ def test_the_critics_state_describes_each_held_viewpoint_from_its_goal():
     env.close(), plain.close()
 
 
+def test_the_critics_map_is_each_agents_nearest_unseen_patches_and_best_viewpoints():
+    icfg = LOOK.inspector
+    env = InspectorEnv(replace(LOOK, inspector=replace(icfg, critic_map=True)), n_envs=2, seed=7)
+    plain = InspectorEnv(LOOK, n_envs=2, seed=7)
+    env.reset(), plain.reset()
+    k, p, v = env.n_agents, icfg.patches, icfg.viewpoints
+    state, base = env.state(), plain.state()
+    np.testing.assert_array_equal(state[:, : base.shape[1]], base)  # the same state, then the map
+    assert state.shape == (2, base.shape[1] + k * 5 * (p + v))
+    world = env.action_frame  # action frame axes in the target frame: a vector's world form is frame @ vector
+    maps = state[:, base.shape[1] :].reshape(2, k, p + v, 5)
+    patches = maps[:, :, :p]
+    gap = env.core.patches.centres[None, None] - env.world.position[:, :, None]  # every patch is unseen at reset
+    nearest = np.sort(np.linalg.norm(gap, axis=-1), axis=-1)[..., :p]
+    np.testing.assert_allclose(patches[..., 3], nearest, rtol=1e-5)  # nearest first
+    np.testing.assert_allclose(patches[..., 4], 1.0)
+    first = gap[np.arange(2)[:, None], np.arange(k)[None], np.argmin(np.linalg.norm(gap, axis=-1), axis=-1)]
+    toward = np.einsum("nkij,nkj->nki", world, patches[:, :, 0, :3])
+    np.testing.assert_allclose(toward, first / np.linalg.norm(first, axis=-1, keepdims=True), atol=1e-5)
+    views = maps[:, :, p:]
+    best = env.viewpoints.best(env.goal, env.viewpoint_gain, v, routes=env.viewpoint_routes).reshape(2, k, v, 5)
+    np.testing.assert_allclose(views[..., 3:], best[..., 3:], rtol=1e-5)  # route length and unseen share
+    np.testing.assert_allclose(np.einsum("nkij,nkmj->nkmi", world, views[..., :3]), best[..., :3], atol=1e-5)
+    with pytest.raises(ValueError, match="critic_map is for map_features=false"):
+        InspectorConfig(critic_map=True)
+    env.close(), plain.close()
+
+
 def test_ppo_learns_from_the_choosing_rows_alone():
     """One iteration on the rsl-rl adapter: the stored advantages are zero on every row whose observation does not
     flag a choice, and normalized among the choosing ones."""

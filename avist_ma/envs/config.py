@@ -167,6 +167,11 @@ class InspectorConfig:
     action counts only at a choice, and its worth shows over the route that follows: a critic that sees the choice
     values it the decision it is made, so the choice's advantage need not wait for the route's coverage. The actor
     never observes it."""
+    critic_map: bool = False
+    """With ``map_features`` false (a camera inspector): whether the centralized critic's ``state()`` adds the map
+    the actor does not observe, each agent's nearest unseen patches and best candidate viewpoints in its action
+    frame. The critic is not deployed, so it may read the map: a critic that knows where unseen surface is left
+    can tell a choice that leaves the team a good next one from one that does not."""
 
     def __post_init__(self) -> None:
         for key in ("decision_seconds", "max_move"):
@@ -205,6 +210,10 @@ class InspectorConfig:
             raise ValueError(f"critic_choice={self.critic_choice!r} is invalid; expected true or false")
         if self.critic_choice and self.action not in ("viewpoint", "look"):
             raise ValueError("critic_choice is for action=viewpoint or look: the critic sees the viewpoint chosen")
+        if not isinstance(self.critic_map, bool):
+            raise ValueError(f"critic_map={self.critic_map!r} is invalid; expected true or false")
+        if self.critic_map and self.map_features:
+            raise ValueError("critic_map is for map_features=false: with the map in the observation the critic has it")
         object.__setattr__(self, "route_speeds", tuple(float(v) for v in self.route_speeds))
         if any(not (np.isfinite(v) and 0 < v <= 1) for v in self.route_speeds):
             raise ValueError(

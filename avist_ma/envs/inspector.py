@@ -471,8 +471,10 @@ class InspectorEnv:
         parts += [mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1)]
         if icfg.map_features:
             parts += [core.patches.nearest_open(w.position, frame, icfg.patches), best.reshape(n, k, -1)]
-        else:  # the camera's boresight and up in the action frame
+        else:  # the camera's boresight and up in the action frame; the map for the critic alone
             parts += [np.einsum("nkji,nkj->nki", frame, camera[..., :, a]) for a in (0, 2)]
+            if icfg.critic_map:
+                self.critic_map = self._map_part(frame)
         if self.config.fuel.limited:
             parts.append(core.fuel_observation())
         if self.pointing:  # who points this decision
@@ -485,11 +487,23 @@ class InspectorEnv:
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 
+    def _map_part(self, frame: np.ndarray) -> np.ndarray:
+        """The map a camera inspector does not observe [N, K, 5 * (patches + viewpoints)]: the nearest unseen
+        patches and the best candidate viewpoints from each goal, vectors in ``frame`` [N, K, 3, 3]."""
+        icfg, n, k = self.config.inspector, self.n_envs, self.n_agents
+        best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
+        best = best.reshape(n, k, -1, 5).copy()
+        best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
+        patches = self.core.patches.nearest_open(self.world.position, frame, icfg.patches)
+        return np.concatenate([patches, best.reshape(n, k, -1)], axis=-1)
+
     def state(self, observation: np.ndarray | None = None) -> np.ndarray:
         """Global state for a centralized critic: every agent's observation, every agent's position in the target
         frame (which the observations leave out) and the team coverage, [N, K * (D + 3) + 1]; with
         ``critic_choice`` then each agent's held viewpoint as :meth:`Viewpoints.describe` gives it from its goal
-        (next waypoint's direction, route length, unseen share; zeros where none is held), [N, K * 5] more."""
+        (next waypoint's direction, route length, unseen share; zeros where none is held), [N, K * 5] more; with
+        ``critic_map`` then each agent's map as of the last :meth:`observe` (:meth:`_map_part`), [N, K * 5 * (patches +
+        viewpoints)] more."""
         obs = (self.observe() if observation is None else observation).reshape(self.n_envs, -1)
         parts = [obs, self.world.position.reshape(self.n_envs, -1), self.coverage.coverage_reachable()[:, None]]
         if self.config.inspector.critic_choice:  # the gain and routes of the last observe(), as the choice saw them
@@ -498,6 +512,8 @@ class InspectorEnv:
             ).reshape(self.n_envs, self.n_agents, 5)
             held[..., 3] = np.minimum(held[..., 3], ROUTE_CAP)  # a pointed viewpoint may have no route (inf)
             parts.append(held.reshape(self.n_envs, -1))
+        if self.config.inspector.critic_map:
+            parts.append(self.critic_map.reshape(self.n_envs, -1))
         return np.concatenate(parts, axis=1, dtype=np.float32)
 
     def close(self) -> None:
