@@ -212,3 +212,30 @@ def test_the_unseen_rule_reads_a_panorama_in_the_actions_coordinates():
     near = UnseenPointer(near=25.0).act(env, None)
     np.testing.assert_allclose(near, np.tile([centre[1], centre[6]], (1, 3, 1)), atol=1e-12)
     env.close()
+
+
+def test_the_choice_log_counts_each_pointing_once_with_what_its_viewpoint_had_left():
+    """benchmarks/look_choices.py logs each decision's pointings after the env took them: one row per agent whose
+    observation flagged a choice, the chosen viewpoint's unseen area as it was when chosen, and whether the agent's
+    next observation flags a choice again."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "benchmarks"))
+    from look_choices import ChoiceLog
+
+    env = InspectorEnv(LOOK, n_envs=2, seed=4)
+    obs = env.reset()
+    flags, gains = [], []
+    log = ChoiceLog(lambda env, obs: np.tile([0.3, -0.2], (env.n_envs, env.n_agents, 1)))
+    for _ in range(6):
+        flags.append(obs[..., -1] > 0.5)  # the observation's choice flag, the pointer's own reading
+        gains.append(env.viewpoint_gain.copy())
+        obs = env.step(log.act(env, obs)).observation
+    log.act(env, obs)  # logs the last decision's choices
+    rows = np.concatenate(log.rows)
+    assert len(rows) == sum(int(f.sum()) for f in flags[:6]) and flags[0].all()  # everyone points first
+    again = np.concatenate([np.asarray(flags[t + 1] if t < 5 else obs[..., -1] > 0.5)[flags[t]] for t in range(6)])
+    np.testing.assert_array_equal(rows[:, 2], again)
+    assert (rows[:, 0] >= 0).all() and np.isin(rows[: int(flags[0].sum()), 0], gains[0]).all()
+    env.close()
