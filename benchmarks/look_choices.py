@@ -13,7 +13,7 @@ took. Prints per pointer the median reachable coverage at 600 s, then over all i
 - the share followed by another choice at the very next decision (a pointing that held for one decision);
 - the median route length from the goal to the chosen viewpoint, m, and the mean unseen area in its view, m^2.
 
-``--set`` passes config overrides (give a checkpoint's own, which the defaults here are: ``experiment=inspector_camera``).
+``--set`` passes config overrides: a checkpoint's own, unless it was trained with ``experiment=inspector_camera``'s.
 """
 
 from __future__ import annotations
