@@ -116,3 +116,27 @@ def test_choices_errors_name_the_key():
     with pytest.raises(ValueError, match="agent.choices_only=true needs env.inspector.action=viewpoint or look"):
         AvistRunner(env, train_cfg_from(TINY), progress=False, choices_only=True)
     env.close()
+
+
+def test_chosen_unseen_pays_a_choice_the_unseen_area_its_viewpoint_sees_when_chosen():
+    cfg = replace(LOOK, inspector=replace(LOOK.inspector, reward={"coverage": 1.0, "chosen_unseen": 1.0}))
+    env = InspectorEnv(cfg, n_envs=2, seed=5)
+    env.reset()
+    vp, tracker = env.viewpoints, env.coverage
+    rng = np.random.default_rng(1)
+    paid = 0
+    for _ in range(12):
+        choosing, seen = env.choice.choosing.copy(), tracker.seen.copy()  # as the choice sees them
+        res = env.step(rng.uniform(-1, 1, (2, env.n_agents, 2)))
+        term = res.info["reward_terms"]["chosen_unseen"]
+        np.testing.assert_array_equal(term[~choosing], 0.0)
+        for n, j in zip(*np.nonzero(choosing)):  # the chosen viewpoint's faces, by its face list
+            faces = vp.faces[vp.indptr[env.choice.target[n, j]] : vp.indptr[env.choice.target[n, j] + 1]]
+            unseen = (tracker.mesh.areas * tracker.reachable)[faces] * ~seen[n, faces]
+            np.testing.assert_allclose(term[n, j], unseen.sum() / vp.reachable_area, rtol=1e-9, atol=1e-15)
+            paid += term[n, j] > 0
+    assert paid > 0  # some choice promised unseen surface
+    plain = InspectorEnv(BASE, n_envs=1, seed=5)  # goal moves: nobody chooses, the term is 0
+    plain.reset()
+    np.testing.assert_array_equal(plain.chosen_unseen(), 0.0)
+    plain.close(), env.close()

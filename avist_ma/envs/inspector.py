@@ -265,12 +265,14 @@ class InspectorEnv:
         """One decision for every agent: actions [N, K, 3] in [-1, 1] (clipped), then ``decision_steps`` pilot
         steps."""
         move = self.goal_move(self.shape_action(action))
+        chosen_unseen = self.chosen_unseen()  # as the choice saw it, before the flight sees any of it
         end = self.next_goal(move)
         flight = self.fly(end)
         components = self.reward(
             DecisionInputs(
                 new_coverage=flight.new_coverage,
                 own_coverage=flight.own_coverage,
+                chosen_unseen=chosen_unseen,
                 delta_v=flight.delta_v,
                 clearance=flight.clearance,
                 safety_margin=self.config.safety_margin,
@@ -279,6 +281,15 @@ class InspectorEnv:
         )
         reward = sum(components.values()) * self.active  # frozen agents earn nothing
         return self._finish(reward, components, flight.collided, end)
+
+    def chosen_unseen(self) -> np.ndarray:
+        """Each agent that chose a viewpoint this decision: the unseen reachable area in that viewpoint's view as of
+        the last :meth:`observe` / reachable area, [N, K] (0 for the others, and without action viewpoint or look)."""
+        if self.choice is None:
+            return np.zeros((self.n_envs, self.n_agents))
+        target = self.choice.target
+        gain = np.take_along_axis(self.viewpoint_gain, np.maximum(target, 0), axis=1)
+        return np.where(self.choice.choosing & (target >= 0), gain, 0.0) / max(self.viewpoints.reachable_area, 1e-12)
 
     def shape_action(self, action: np.ndarray) -> np.ndarray:
         """The policy's actions [N, K, 3] checked, bounded by ``env.action_clip``, added to the base planner's (with

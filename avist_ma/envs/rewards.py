@@ -111,6 +111,9 @@ class DecisionInputs:
     """Newly seen reachable area / reachable area over the decision, per env [N] (the team's)."""
     own_coverage: np.ndarray
     """Reachable area each agent saw first over the decision / reachable area [N, K] (its share of the team's)."""
+    chosen_unseen: np.ndarray
+    """Where an agent chose a viewpoint this decision (``action=viewpoint`` or ``look``): the unseen reachable area in
+    that viewpoint's camera view when chosen / reachable area [N, K]; 0 where it did not choose."""
     delta_v: np.ndarray
     """Fuel-equivalent delta-v spent over the decision, m/s."""
     clearance: np.ndarray
@@ -258,6 +261,13 @@ def decision_own_coverage(x: DecisionInputs) -> np.ndarray:
     coverage (the agents' shares sum to the team's), so a shared policy's credit for a view goes to the agent that
     took it."""
     return x.own_coverage
+
+
+@reward_term(level="decision", name="chosen_unseen")
+def decision_chosen_unseen(x: DecisionInputs) -> np.ndarray:
+    """At a choice, the unseen reachable area its viewpoint's view holds / reachable area: what the choice promises,
+    paid the decision it is made (a shaping term from the map, which the reward may read: it is not observed)."""
+    return x.chosen_unseen
 
 
 @reward_term(level="decision", name="delta_v")

@@ -26,6 +26,8 @@ env:
       coverage: 100.0          # x newly seen reachable area / reachable area (the team's, to every agent)
                                # own_coverage: x reachable area the agent saw first / reachable area (its
                                # share of the team's; unset: not computed)
+                               # chosen_unseen: x unseen reachable area in a chosen viewpoint's view /
+                               # reachable area, the decision it is chosen (action=viewpoint or look; unset: 0)
       delta_v: -0.5            # x delta-v spent, m/s
       proximity: -1.0          # x ((margin - clearance) / margin)^2 at the decision's closest
       collision: -100.0        # once, when the agent collides
