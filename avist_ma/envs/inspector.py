@@ -470,8 +470,6 @@ class InspectorEnv:
             best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
         if icfg.map_features:
             self.action_frame = frame = viewpoint_frame(best[..., :3], core.clearance.surface_normal)
-            best = best.reshape(n, k, -1, 5).copy()
-            best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
         parts = [np.einsum("nkji,nkj->nki", frame, w.linear_velocity)]
         parts += [np.einsum("nkji,nkj->nki", frame, self.goal_velocity)] * self.velocity_change
         beyond = core.clearance.surface_distance - core.standoff
@@ -481,11 +479,13 @@ class InspectorEnv:
         mates[..., :3] *= np.minimum(1.0, icfg.teammate_range / np.maximum(gap, 1e-12))
         parts += [mates.reshape(n, k, -1), np.repeat(core.coverage.coverage_reachable()[:, None, None], k, axis=1)]
         if icfg.map_features:
-            parts += [core.patches.nearest_open(w.position, frame, icfg.patches), best.reshape(n, k, -1)]
+            parts.append(self._map_part(frame, best))
         else:  # the camera's boresight and up in the action frame; the map for the critic alone
             parts += [np.einsum("nkji,nkj->nki", frame, camera[..., :, a]) for a in (0, 2)]
             if icfg.critic_map:
-                self.critic_map = self._map_part(frame)
+                routes = self.viewpoint_routes
+                best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=routes)
+                self.critic_map = self._map_part(frame, best)
         if self.config.fuel.limited:
             parts.append(core.fuel_observation())
         if self.pointing:  # who points this decision
@@ -498,15 +498,14 @@ class InspectorEnv:
         obs = np.concatenate(parts, axis=-1, dtype=np.float32)
         return obs if self.active.all() else np.where(self.active[..., None], obs, np.float32(0.0))
 
-    def _map_part(self, frame: np.ndarray) -> np.ndarray:
-        """The map a camera inspector does not observe [N, K, 5 * (patches + viewpoints)]: the nearest unseen
-        patches and the best candidate viewpoints from each goal, vectors in ``frame`` [N, K, 3, 3]."""
-        icfg, n, k = self.config.inspector, self.n_envs, self.n_agents
-        best = self.viewpoints.best(self.goal, self.viewpoint_gain, icfg.viewpoints, routes=self.viewpoint_routes)
-        best = best.reshape(n, k, -1, 5).copy()
-        best[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, best[..., :3])
-        patches = self.core.patches.nearest_open(self.world.position, frame, icfg.patches)
-        return np.concatenate([patches, best.reshape(n, k, -1)], axis=-1)
+    def _map_part(self, frame: np.ndarray, viewpoints: np.ndarray) -> np.ndarray:
+        """The map's part of an observation [N, K, 5 * (patches + C)]: each agent's nearest unseen patches, then
+        ``viewpoints`` [N, K, 5 * C] (:meth:`Viewpoints.describe`'s rows), vectors in ``frame`` [N, K, 3, 3]."""
+        n, k = self.n_envs, self.n_agents
+        rows = viewpoints.reshape(n, k, -1, 5).copy()
+        rows[..., :3] = np.einsum("nkji,nkmj->nkmi", frame, rows[..., :3])
+        patches = self.core.patches.nearest_open(self.world.position, frame, self.config.inspector.patches)
+        return np.concatenate([patches, rows.reshape(n, k, -1)], axis=-1)
 
     def state(self, observation: np.ndarray | None = None) -> np.ndarray:
         """Global state for a centralized critic: every agent's observation, every agent's position in the target
