@@ -1,10 +1,11 @@
 """What a camera inspector's pointing chooses: how often, how far, and whether anything was left to see there.
 
-    python benchmarks/look_choices.py [CHECKPOINT ...] [--rules random "unseen near"] [--target gateway]
-        [--episodes 5] [--seed 1000] [--set KEY=VALUE ...]
+    python benchmarks/look_choices.py [CHECKPOINT ...] [--value-maps FILE ...] [--rules random "unseen near"]
+        [--target gateway] [--episodes 5] [--seed 1000] [--set KEY=VALUE ...]
 
 Flies ``experiment=inspector_camera`` (``env.inspector.action=look``) on ``--target``: each checkpoint with its mean
-action, then the image rules of ``look_rules.py``, ``--episodes`` episodes each (one batch seeded ``--seed``). At
+action, each value map of ``learn_value_map.py`` as it flies there (``--explore``), then the image rules of
+``look_rules.py``, ``--episodes`` episodes each (one batch seeded ``--seed``). At
 every decision where an agent points (its viewpoint is done, so it chooses again), it logs the viewpoint its pointing
 took. Prints per pointer the median reachable coverage at 600 s, then over all its choices:
 
@@ -31,6 +32,7 @@ from learn_inspect import fly  # noqa: E402
 from look_rules import AHEAD, NEAR, RandomPointer, UnseenPointer  # noqa: E402
 
 from avist_ma.agents.learners import load_checkpoint_policy  # noqa: E402
+from avist_ma.agents.value_map import ValueMapPointer, load_value_map  # noqa: E402
 
 RULES = {"random": lambda: RandomPointer(), "unseen near": lambda: UnseenPointer(AHEAD, NEAR)}
 
@@ -63,19 +65,22 @@ class ChoiceLog:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("checkpoints", nargs="*", type=Path)
+    parser.add_argument("--value-maps", nargs="*", default=[], type=Path)
+    parser.add_argument("--explore", type=float, default=0.2, help="the value maps' share of uniform pointings")
     parser.add_argument("--rules", nargs="*", default=list(RULES), choices=list(RULES))
     parser.add_argument("--target", default="gateway")
     parser.add_argument("--episodes", type=int, default=5)
     parser.add_argument("--seed", type=int, default=1000)
     parser.add_argument("--set", nargs="*", default=[], help="config overrides (KEY=VALUE)")
     args = parser.parse_args()
-    missing = [str(p) for p in args.checkpoints if not p.is_file()]
+    missing = [str(p) for p in [*args.checkpoints, *args.value_maps] if not p.is_file()]
     if missing:
-        parser.error(f"no checkpoint file at {missing}")
+        parser.error(f"no checkpoint or value map file at {missing}")
     cfg, _ = composed(["experiment=inspector_camera", f"target={args.target}", *args.set])
     if cfg.inspector.action != "look":
         raise SystemExit(f"look_choices.py flies env.inspector.action=look, got {cfg.inspector.action!r}")
     pointers = {str(p): load_checkpoint_policy(p) for p in args.checkpoints}
+    pointers.update({str(p): ValueMapPointer(load_value_map(p)[0], args.explore) for p in args.value_maps})
     pointers.update({name: RULES[name]() for name in args.rules})
     for name, pointer in pointers.items():
         log = ChoiceLog(pointer)
