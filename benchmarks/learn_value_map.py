@@ -9,7 +9,8 @@ Per seed (``avist_ma/agents/value_map.py`` says why and how):
    episodes of 600 s on each target (its Gateway and three procedural stations), and records every pointing: the
    camera image, the pixel pointed at and its hold rate (the area its agent saw first until it pointed again, per
    second of the hold + ``--hold-offset``);
-2. fits a :class:`ValueMap` to those samples (``--epochs``, seeded);
+2. fits a :class:`ValueMap` to those samples (``--epochs``, seeded); with ``--rounds R``, R - 1 more rounds each
+   collect as many episodes flown by the last fit (as it flies in step 3) and refit on every sample so far;
 3. flies it ``--episodes`` episodes of 600 s on the Gateway, the ISS and Venus Express (seed 1000, as
    ``look_rules.py`` and ``learn_inspect.py`` fly), pointing at its best pixel, or with probability ``--explore`` at
    a uniform draw; on the Gateway also with no exploration.
@@ -59,29 +60,41 @@ def flown(cfg, pointer, episodes: int, seed: int) -> dict:
     }
 
 
-def learn(seed: int, args, out: Path) -> tuple[object, dict]:
-    """Collects random pointing on the training mix, fits the value map and saves it; returns it and its budget."""
-    start = time.time()
+def collect(recorder: PointingRecorder, args, seed: int, round_: int) -> int:
+    """Flies ``recorder``'s pointer ``--collect`` episodes on each training target; returns the decisions flown."""
     base, _ = composed(["experiment=inspector_camera", *args.set])
-    recorder = PointingRecorder(RandomPointer(seed))
     targets = base.target_mix or (base.target,)
     for i, target in enumerate(targets):
         cfg, _ = composed(["experiment=inspector_camera", f"env.target={target}", *args.set])
-        fly(
-            replace(cfg, inspector=replace(cfg.inspector, residual="none")),
-            recorder,
-            args.collect,
-            2000 + 100 * seed + i,
-        )
-    images, actions, rates = recorder.arrays(args.hold_offset)
-    collected = time.time() - start
-    net, losses = fit_value_map(images, actions, rates, epochs=args.epochs, seed=seed)
-    decisions_per_episode = int(round(base.episode_seconds / base.inspector.decision_seconds))
+        flown_cfg = replace(cfg, inspector=replace(cfg.inspector, residual="none"))
+        fly(flown_cfg, recorder, args.collect, 2000 + 100 * seed + 10 * round_ + i)
+    return (
+        args.collect * len(targets) * base.n_agents * int(round(base.episode_seconds / base.inspector.decision_seconds))
+    )
+
+
+def learn(seed: int, args, out: Path) -> tuple[object, dict]:
+    """Collects random pointing on the training mix and fits the value map; with ``--rounds`` R, R - 1 more rounds
+    each collect as many episodes flown by the last fit (``--explore``) and refit on all samples so far. Saves the
+    last fit; returns it and its budget."""
+    start, decisions, collect_s = time.time(), 0, 0.0
+    samples: list = []
+    pointer = RandomPointer(seed)
+    for round_ in range(args.rounds):
+        recorder = PointingRecorder(pointer)
+        began = time.time()
+        decisions += collect(recorder, args, seed, round_)
+        collect_s += time.time() - began
+        samples += recorder.samples
+        recorder.samples = samples
+        images, actions, rates = recorder.arrays(args.hold_offset)
+        net, losses = fit_value_map(images, actions, rates, epochs=args.epochs, seed=seed)
+        pointer = ValueMapPointer(net, args.explore, seed + 1000 * (round_ + 1))
     budget = {
-        "decisions": args.collect * len(targets) * base.n_agents * decisions_per_episode,
+        "decisions": decisions,
         "pointings": len(rates),
-        "collect_s": round(collected, 1),
-        "fit_s": round(time.time() - start - collected, 1),
+        "collect_s": round(collect_s, 1),
+        "fit_s": round(time.time() - start - collect_s, 1),
         "loss_first": losses[0],
         "loss_last": losses[-1],
         "rate_var": float(np.var(np.log1p(rates * 10.0))),
@@ -120,6 +133,7 @@ def main() -> None:
     parser.add_argument("--collect", type=int, default=24, help="random pointing episodes per training target")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per seed and target")
     parser.add_argument("--epochs", type=int, default=30)
+    parser.add_argument("--rounds", type=int, default=1, help="collections: random pointing, then the last fit's")
     parser.add_argument("--hold-offset", type=float, default=5.0, help="s added to each hold's length in its rate")
     parser.add_argument("--explore", type=float, default=0.2, help="probability of a uniform pointing instead")
     parser.add_argument("--targets", nargs="+", default=list(TARGETS))
@@ -128,8 +142,8 @@ def main() -> None:
     parser.add_argument("--reuse", action="store_true")
     parser.add_argument("--set", nargs="*", default=[], help="config overrides (KEY=VALUE)")
     args = parser.parse_args()
-    if args.collect < 1 or args.episodes < 1 or args.epochs < 1 or args.jobs < 1:
-        parser.error("--collect, --episodes, --epochs and --jobs are at least 1")
+    if min(args.collect, args.episodes, args.epochs, args.jobs, args.rounds) < 1:
+        parser.error("--collect, --episodes, --epochs, --jobs and --rounds are at least 1")
     with mp.get_context("spawn").Pool(min(args.jobs, len(args.seeds))) as pool:
         records = pool.starmap(run_seed, [(seed, args) for seed in args.seeds])
     for record in records:
