@@ -39,6 +39,7 @@ from learn_inspect import TARGETS, fly  # noqa: E402
 from look_rules import RandomPointer  # noqa: E402
 
 from avist_ma.agents.value_map import (  # noqa: E402
+    RATE_SECONDS,
     PointingRecorder,
     ValueMapPointer,
     fit_value_map,
@@ -47,9 +48,14 @@ from avist_ma.agents.value_map import (  # noqa: E402
 )
 
 
+def pointing(cfg):
+    """``cfg`` as the image rules fly it: no residual under the pointing."""
+    return replace(cfg, inspector=replace(cfg.inspector, residual="none"))
+
+
 def flown(cfg, pointer, episodes: int, seed: int) -> dict:
-    """Figures of one batch of episodes (the image rules' settings: no residual under the pointing)."""
-    result = fly(replace(cfg, inspector=replace(cfg.inspector, residual="none")), pointer, episodes, seed)
+    """Figures of one batch of episodes."""
+    result = fly(pointing(cfg), pointer, episodes, seed)
     final = result["curve"][-1]
     return {
         "median": float(np.median(final)),
@@ -66,8 +72,7 @@ def collect(recorder: PointingRecorder, args, seed: int, round_: int) -> int:
     targets = base.target_mix or (base.target,)
     for i, target in enumerate(targets):
         cfg, _ = composed(["experiment=inspector_camera", f"env.target={target}", *args.set])
-        flown_cfg = replace(cfg, inspector=replace(cfg.inspector, residual="none"))
-        fly(flown_cfg, recorder, args.collect, 2000 + 100 * seed + 10 * round_ + i)
+        fly(pointing(cfg), recorder, args.collect, 2000 + 100 * seed + 10 * round_ + i)
     return (
         args.collect * len(targets) * base.n_agents * int(round(base.episode_seconds / base.inspector.decision_seconds))
     )
@@ -78,18 +83,14 @@ def learn(seed: int, args, out: Path) -> tuple[object, dict]:
     each collect as many episodes flown by the last fit (``--explore``) and refit on all samples so far. Saves the
     last fit; returns it and its budget."""
     start, decisions, collect_s = time.time(), 0, 0.0
-    samples: list = []
-    pointer = RandomPointer(seed)
+    recorder = PointingRecorder(RandomPointer(seed))  # its samples gather over the rounds
     for round_ in range(args.rounds):
-        recorder = PointingRecorder(pointer)
         began = time.time()
         decisions += collect(recorder, args, seed, round_)
         collect_s += time.time() - began
-        samples += recorder.samples
-        recorder.samples = samples
         images, actions, rates = recorder.arrays(args.hold_offset)
         net, losses = fit_value_map(images, actions, rates, epochs=args.epochs, seed=seed)
-        pointer = ValueMapPointer(net, args.explore, seed + 1000 * (round_ + 1))
+        recorder.pointer = ValueMapPointer(net, args.explore, seed + 1000 * (round_ + 1))
     budget = {
         "decisions": decisions,
         "pointings": len(rates),
@@ -97,7 +98,7 @@ def learn(seed: int, args, out: Path) -> tuple[object, dict]:
         "fit_s": round(time.time() - start - collect_s, 1),
         "loss_first": losses[0],
         "loss_last": losses[-1],
-        "rate_var": float(np.var(np.log1p(rates * 10.0))),
+        "rate_var": float(np.var(np.log1p(rates * RATE_SECONDS))),
     }
     save_value_map(out / f"seed{seed}" / "value_map.pt", net, {"seed": seed, **budget, "settings": vars(args)})
     return net, budget
@@ -119,7 +120,7 @@ def run_seed(seed: int, args) -> dict:
         cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
         figures[target] = flown(cfg, ValueMapPointer(net, args.explore, seed), args.episodes, 1000)
         if target == "gateway" and args.explore > 0:
-            figures["gateway_greedy"] = flown(cfg, ValueMapPointer(net, 0.0, seed), args.episodes, 1000)
+            figures["gateway_best_pixel"] = flown(cfg, ValueMapPointer(net, 0.0, seed), args.episodes, 1000)
     record = {"seed": seed, "budget": budget, "figures": figures, "settings": vars(args)}
     if args.records:
         write_record(RECORDS / out.name / f"seed{seed}.json", record)
@@ -155,7 +156,7 @@ def main() -> None:
         )
         for name, f in record["figures"].items():
             print(
-                f"  {name:<15} {f['median']:.3f} ({f['min']:.3f}), {f['delta_v']:.1f} m/s, {f['collisions']} collisions"
+                f"  {name:<18} {f['median']:.3f} ({f['min']:.3f}), {f['delta_v']:.1f} m/s, {f['collisions']} collisions"
             )
     summary = {
         name: float(np.median([r["figures"][name]["median"] for r in records])) for name in records[0]["figures"]
