@@ -1,7 +1,7 @@
 """A camera pointer learned by regression: the value map of each pointing, fit to random pointing's choices.
 
     python benchmarks/learn_value_map.py [--seeds 0 1 2] [--jobs 2] [--collect 24] [--episodes 10]
-        [--explore 0.2] [--out runs/value_map] [--records] [--set KEY=VALUE ...]
+        [--rounds 1] [--discount 0] [--explore 0.2] [--out runs/value_map] [--records] [--set KEY=VALUE ...]
 
 Per seed (``avist_ma/agents/value_map.py`` says why and how):
 
@@ -10,7 +10,9 @@ Per seed (``avist_ma/agents/value_map.py`` says why and how):
    camera image, the pixel pointed at and its hold rate (the area its agent saw first until it pointed again, per
    second of the hold + ``--hold-offset``);
 2. fits a :class:`ValueMap` to those samples (``--epochs``, seeded); with ``--rounds R``, R - 1 more rounds each
-   collect as many episodes flown by the last fit (as it flies in step 3) and refit on every sample so far;
+   collect as many episodes flown by the last fit (as it flies in step 3) and refit on every sample so far; with
+   ``--discount`` above 0 each fit is of the pointing's return instead of its rate (:func:`fit_value_map_returns`,
+   ``--sweeps`` of fitted Q-iteration, ``--sweep-epochs`` each);
 3. flies it ``--episodes`` episodes of 600 s on the Gateway, the ISS and Venus Express (seed 1000, as
    ``look_rules.py`` and ``learn_inspect.py`` fly), pointing at its best pixel, or with probability ``--explore`` at
    a uniform draw; on the Gateway also with no exploration.
@@ -43,6 +45,7 @@ from avist_ma.agents.value_map import (  # noqa: E402
     PointingRecorder,
     ValueMapPointer,
     fit_value_map,
+    fit_value_map_returns,
     load_value_map,
     save_value_map,
 )
@@ -78,6 +81,19 @@ def collect(recorder: PointingRecorder, args, seed: int, round_: int) -> int:
     )
 
 
+def fit(recorder: PointingRecorder, args, seed: int):
+    """The value map of every sample so far, its losses and its first targets (the one-step regression's)."""
+    if args.discount == 0:
+        images, actions, rates = recorder.arrays(args.hold_offset)
+        net, losses = fit_value_map(images, actions, rates, epochs=args.epochs, seed=seed)
+        return net, losses, np.log1p(rates * RATE_SECONDS)
+    images, actions, areas, seconds, after = recorder.transitions()
+    net, losses = fit_value_map_returns(
+        images, actions, areas, seconds, after, args.discount, args.sweeps, args.epochs, args.sweep_epochs, seed
+    )
+    return net, losses, np.log1p(areas)
+
+
 def learn(seed: int, args, out: Path) -> tuple[object, dict]:
     """Collects random pointing on the training mix and fits the value map; with ``--rounds`` R, R - 1 more rounds
     each collect as many episodes flown by the last fit (``--explore``) and refit on all samples so far. Saves the
@@ -88,17 +104,16 @@ def learn(seed: int, args, out: Path) -> tuple[object, dict]:
         began = time.time()
         decisions += collect(recorder, args, seed, round_)
         collect_s += time.time() - began
-        images, actions, rates = recorder.arrays(args.hold_offset)
-        net, losses = fit_value_map(images, actions, rates, epochs=args.epochs, seed=seed)
+        net, losses, target = fit(recorder, args, seed)
         recorder.pointer = ValueMapPointer(net, args.explore, seed + 1000 * (round_ + 1))
     budget = {
         "decisions": decisions,
-        "pointings": len(rates),
+        "pointings": len(recorder.samples),
         "collect_s": round(collect_s, 1),
         "fit_s": round(time.time() - start - collect_s, 1),
         "loss_first": losses[0],
         "loss_last": losses[-1],
-        "rate_var": float(np.var(np.log1p(rates * RATE_SECONDS))),
+        "rate_var" if args.discount == 0 else "area_var": float(np.var(target)),
     }
     save_value_map(out / f"seed{seed}" / "value_map.pt", net, {"seed": seed, **budget, "settings": vars(args)})
     return net, budget
@@ -136,6 +151,9 @@ def main() -> None:
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--rounds", type=int, default=1, help="collections: random pointing, then the last fit's")
     parser.add_argument("--hold-offset", type=float, default=5.0, help="s added to each hold's length in its rate")
+    parser.add_argument("--discount", type=float, default=0.0, help="per second; above 0 fits returns, not rates")
+    parser.add_argument("--sweeps", type=int, default=3, help="fitted Q-iteration sweeps with --discount")
+    parser.add_argument("--sweep-epochs", type=int, default=10, help="epochs per sweep with --discount")
     parser.add_argument("--explore", type=float, default=0.2, help="probability of a uniform pointing instead")
     parser.add_argument("--targets", nargs="+", default=list(TARGETS))
     parser.add_argument("--out", default="runs/value_map")
@@ -145,6 +163,8 @@ def main() -> None:
     args = parser.parse_args()
     if min(args.collect, args.episodes, args.epochs, args.jobs, args.rounds) < 1:
         parser.error("--collect, --episodes, --epochs, --jobs and --rounds are at least 1")
+    if not 0.0 <= args.discount < 1.0 or args.sweeps < 0 or args.sweep_epochs < 1:
+        parser.error("--discount is in [0, 1), --sweeps at least 0 and --sweep-epochs at least 1")
     with mp.get_context("spawn").Pool(min(args.jobs, len(args.seeds))) as pool:
         records = pool.starmap(run_seed, [(seed, args) for seed in args.seeds])
     for record in records:
@@ -152,7 +172,7 @@ def main() -> None:
         print(
             f"seed {record['seed']}: {b['pointings']} pointings in {b['decisions']:,} random decisions "
             f"(collected in {b['collect_s']:.0f} s, fit in {b['fit_s']:.0f} s; loss {b['loss_first']:.3f} -> "
-            f"{b['loss_last']:.3f}, target variance {b['rate_var']:.3f})"
+            f"{b['loss_last']:.3f}, first target variance {b.get('rate_var', b.get('area_var')):.3f})"
         )
         for name, f in record["figures"].items():
             print(

@@ -15,6 +15,7 @@ from avist_ma.agents.value_map import (
     ValueMapPointer,
     action_pixels,
     fit_value_map,
+    fit_value_map_returns,
     load_value_map,
     pixel_actions,
     save_value_map,
@@ -75,9 +76,10 @@ def test_recorder_books_each_finished_hold():
     for _ in range(9):
         recorder.act(env, None)
         env.step()
-    # agent 0's holds: 0 -> 3 and 3 -> 7 (the one opened at 7 is still open); agent 1's: 0 -> 5
-    booked = sorted((s[0][0, 0, 0], s[2], s[3]) for s in recorder.samples)
-    assert booked == [(0.0, 3.0, 3.0), (0.0, 10.0, 5.0), (3.0, 4.0, 4.0)]
+    # agent 0's holds: 0 -> 3 and 3 -> 7 (the one opened at 7 is still open); agent 1's: 0 -> 5; each hold's next
+    # image is the one its agent saw when it pointed again
+    booked = sorted((s[0][0, 0, 0], s[2], s[3], s[4][0, 0, 0]) for s in recorder.samples)
+    assert booked == [(0.0, 3.0, 3.0, 3.0), (0.0, 10.0, 5.0, 5.0), (3.0, 4.0, 4.0, 7.0)]
     images, pointed, rates = recorder.arrays(hold_offset=1.0)
     assert images.shape == (3, 1, 2, 4) and pointed.shape == (3, 2)
     np.testing.assert_allclose(sorted(rates), sorted([3.0 / 4.0, 10.0 / 6.0, 4.0 / 5.0]), rtol=1e-6)
@@ -108,6 +110,54 @@ def test_fit_finds_the_value_the_image_shows():
     again, _ = fit_value_map(images, pixel_actions(pointed, 8, 16), rates, epochs=8, seed=0, width=8)
     for a, b in zip(net.state_dict().values(), again.state_dict().values()):
         torch.testing.assert_close(a, b, rtol=0, atol=0)  # the same seed, the same weights
+
+
+def two_step_task(n: int, rng):
+    """Pointings on three kinds of image (8 x 16, one hold second each): in a "gate" image (a bright pixel in plane 0)
+    pointing at the gate sees nothing but leads to a "prize" image (a bright pixel in plane 1) whose prize pixel sees
+    10 m^2; pointing anywhere else in a gate image sees 1 m^2 and leads to an empty image, where nothing pays."""
+    kind = rng.integers(0, 3, n)  # 0 gate, 1 prize, 2 empty
+    where = rng.integers(0, 8 * 16, n)
+    images = np.zeros((n, 2, 8, 16), dtype=np.float32)
+    marked = kind < 2
+    images[np.flatnonzero(marked), kind[marked], where[marked] // 16, where[marked] % 16] = 1.0
+    pointed = np.where(rng.random(n) < 0.4, where, rng.integers(0, 8 * 16, n))
+    hit = marked & (pointed == where)
+    areas = np.where(kind == 0, np.where(hit, 0.0, 1.0), np.where(hit, 10.0, 0.0))
+    next_images = np.zeros_like(images)
+    leads = np.flatnonzero((kind == 0) & hit)
+    prize = rng.integers(0, 8 * 16, len(leads))
+    next_images[leads, 1, prize // 16, prize % 16] = 1.0
+    return images, pixel_actions(pointed, 8, 16), areas, np.ones(n), next_images, kind, where
+
+
+def test_return_fit_points_at_what_sets_up_the_next_pointing():
+    rng = np.random.default_rng(2)
+    images, actions, areas, seconds, after, _, _ = two_step_task(4000, rng)
+    test = two_step_task(300, rng)
+    gates = np.flatnonzero(test[5] == 0)
+
+    def gate_share(net) -> float:
+        with torch.no_grad():
+            best = net(torch.from_numpy(test[0][gates])).reshape(len(gates), -1).argmax(-1).numpy()
+        return float(np.mean(best == test[6][gates]))
+
+    one_step, _ = fit_value_map(images, actions, areas, epochs=8, seed=0, width=8)
+    returns, losses = fit_value_map_returns(
+        images, actions, areas, seconds, after, discount=0.9, sweeps=2, epochs=8, sweep_epochs=4, seed=0, width=8
+    )
+    assert len(losses) == 8 + 2 * 4
+    # the gate is worth 0 + 0.9 x 10 = 9 m^2 against 1 elsewhere: only the return sees it
+    assert gate_share(one_step) < 0.1 and gate_share(returns) > 0.9
+    again, _ = fit_value_map_returns(
+        images, actions, areas, seconds, after, discount=0.9, sweeps=2, epochs=8, sweep_epochs=4, seed=0, width=8
+    )
+    for a, b in zip(returns.state_dict().values(), again.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    with pytest.raises(ValueError, match="discount"):
+        fit_value_map_returns(images, actions, areas, seconds, after, discount=1.0)
+    with pytest.raises(ValueError, match="next images"):
+        fit_value_map_returns(images, actions, areas, seconds, after[:5])
 
 
 def test_pointer_points_at_the_best_pixel_and_checks_its_input(tmp_path):

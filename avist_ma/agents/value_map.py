@@ -14,7 +14,9 @@ pixel. The samples come from uniform random pointing (:class:`PointingRecorder`)
 the reward alone, with no hand-written rule; ``benchmarks/learn_value_map.py`` collects, fits and flies it.
 
 It reads the camera group as PPO's CNN does (:meth:`CameraImages.cnn_inputs`: depth / sight, seen, target,
-teammate), and nothing of the state: a one-step value of each pointing, with no memory.
+teammate), and nothing of the state. The rate is a one-step value of each pointing; :func:`fit_value_map_returns`
+fits its return instead (fitted Q-iteration over the pointings: the hold's area plus the discounted best value at
+the next pointing's image), so a pointing that sees little but sets up the next one is worth what it sets up.
 """
 
 from __future__ import annotations
@@ -75,12 +77,12 @@ def pixel_actions(index: np.ndarray, height: int, width: int) -> np.ndarray:
 
 class PointingRecorder:
     """Wraps a pointer flown on a look inspector (:func:`benchmarks.learn_inspect.fly`'s ``policy``) and records
-    every pointing as (image, action, area first seen during its hold in m^2, hold seconds). A hold ends where its
-    agent points again; holds still open when the episode ends are not recorded."""
+    every pointing as (image, action, area first seen during its hold in m^2, hold seconds, the image at the next
+    pointing). A hold ends where its agent points again; holds still open when the episode ends are not recorded."""
 
     def __init__(self, pointer) -> None:
         self.pointer = pointer
-        self.samples: list[tuple[np.ndarray, np.ndarray, float, float]] = []
+        self.samples: list[tuple[np.ndarray, np.ndarray, float, float, np.ndarray]] = []
         self._open: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, float, float]] = {}
         self._clock = 0.0
 
@@ -95,20 +97,49 @@ class PointingRecorder:
         area = env.coverage.agent_reachable_area
         images = env.images.cnn_inputs()["camera"]
         for n, k in zip(*np.nonzero(env.choice.choosing)):
+            image = images[n, k].copy()
             if (n, k) in self._open:
-                image, pointed, area0, since = self._open.pop((n, k))
-                self.samples.append((image, pointed, float(area[n, k] - area0), self._clock - since))
-            self._open[(n, k)] = (images[n, k].copy(), action[n, k].copy(), float(area[n, k]), self._clock)
+                before, pointed, area0, since = self._open.pop((n, k))
+                self.samples.append((before, pointed, float(area[n, k] - area0), self._clock - since, image))
+            self._open[(n, k)] = (image, action[n, k].copy(), float(area[n, k]), self._clock)
         self._clock += env.step_seconds
         return action
 
     def arrays(self, hold_offset: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Images [S, C, H, W], actions [S, 2] and hold rates [S] (m^2 per second of hold + ``hold_offset``)."""
+        images, actions, areas, seconds, _ = self.transitions()
+        return images, actions, (areas / (seconds + hold_offset)).astype(np.float32)
+
+    def transitions(self) -> tuple[np.ndarray, ...]:
+        """Images [S, C, H, W], actions [S, 2], areas [S] m^2, hold seconds [S] and next images [S, C, H, W]."""
         if not self.samples:
             raise ValueError("PointingRecorder recorded no finished hold: fly longer episodes or more of them")
-        images, actions, areas, seconds = zip(*self.samples)
-        rates = np.asarray(areas) / (np.asarray(seconds) + hold_offset)
-        return np.stack(images), np.stack(actions), rates.astype(np.float32)
+        images, actions, areas, seconds, after = zip(*self.samples)
+        return np.stack(images), np.stack(actions), np.asarray(areas), np.asarray(seconds), np.stack(after)
+
+
+def _regress(net, optimizer, x, rows, cols, y, epochs: int, rng, batch: int) -> list[float]:
+    """Adam epochs of squared error between ``net``'s value at each sample's pointed pixel and its target ``y``."""
+    losses = []
+    for _ in range(epochs):
+        order, total = torch.from_numpy(rng.permutation(len(x))), 0.0
+        for start in range(0, len(x), batch):
+            j = order[start : start + batch]
+            loss = F.mse_loss(net(x[j])[torch.arange(len(j)), rows[j], cols[j]], y[j])
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            total += loss.item() * len(j)
+        losses.append(total / len(x))
+    return losses
+
+
+def _setup(images, actions, seed: int, width: int, learning_rate: float):
+    torch.manual_seed(seed)
+    net = ValueMap(images.shape[1], width)
+    rows, cols = (torch.from_numpy(a) for a in action_pixels(actions, *images.shape[-2:]))
+    x = torch.from_numpy(np.ascontiguousarray(images, dtype=np.float32))
+    return net, torch.optim.Adam(net.parameters(), lr=learning_rate), x, rows, cols, np.random.default_rng(seed)
 
 
 def fit_value_map(
@@ -127,24 +158,55 @@ def fit_value_map(
     Deterministic for a seed (on the CPU)."""
     if not len(images) == len(actions) == len(rates):
         raise ValueError(f"fit_value_map: {len(images)} images, {len(actions)} actions, {len(rates)} rates")
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    net = ValueMap(images.shape[1], width)
-    optimizer = torch.optim.Adam(net.parameters(), lr=learning_rate)
-    rows, cols = (torch.from_numpy(a) for a in action_pixels(actions, *images.shape[-2:]))
-    x = torch.from_numpy(np.ascontiguousarray(images, dtype=np.float32))
+    net, optimizer, x, rows, cols, rng = _setup(images, actions, seed, width, learning_rate)
     y = torch.from_numpy(np.log1p(np.asarray(rates, dtype=np.float32) * RATE_SECONDS))
-    losses = []
-    for _ in range(epochs):
-        order, total = torch.from_numpy(rng.permutation(len(x))), 0.0
-        for start in range(0, len(x), batch):
-            j = order[start : start + batch]
-            loss = F.mse_loss(net(x[j])[torch.arange(len(j)), rows[j], cols[j]], y[j])
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            total += loss.item() * len(j)
-        losses.append(total / len(x))
+    losses = _regress(net, optimizer, x, rows, cols, y, epochs, rng, batch)
+    return net.eval(), losses
+
+
+@torch.no_grad()  # not inference_mode: the regression's targets are built from these
+def best_values(net: ValueMap, images: torch.Tensor, batch: int = 512) -> torch.Tensor:
+    """Each image's largest pixel value [S]."""
+    return torch.cat([net(images[i : i + batch]).flatten(1).amax(1) for i in range(0, len(images), batch)])
+
+
+def fit_value_map_returns(
+    images: np.ndarray,
+    actions: np.ndarray,
+    areas: np.ndarray,
+    seconds: np.ndarray,
+    next_images: np.ndarray,
+    discount: float = 0.99,
+    sweeps: int = 3,
+    epochs: int = 30,
+    sweep_epochs: int = 10,
+    seed: int = 0,
+    width: int = 32,
+    learning_rate: float = 1e-3,
+    batch: int = 128,
+) -> tuple[ValueMap, list[float]]:
+    """A :class:`ValueMap` of each pointing's return, by fitted Q-iteration: first ``epochs`` fit log(1 + area) (the
+    hold's own area, m^2); then each of ``sweeps`` fits ``sweep_epochs`` more to log(1 + G), G = area +
+    ``discount`` ** hold seconds x the net's best value (as area, fixed for the sweep) at the next pointing's image. The
+    discount is per second, so a long hold defers what follows it. The net's value is log(1 + return), monotone in
+    the return, so :class:`ValueMapPointer` flies it as it flies a rate map. Returns the net and every epoch's loss.
+    Deterministic for a seed (on the CPU)."""
+    n = len(images)
+    if not n == len(actions) == len(areas) == len(seconds) == len(next_images):
+        raise ValueError(
+            f"fit_value_map_returns: {n} images, {len(actions)} actions, {len(areas)} areas, "
+            f"{len(seconds)} hold seconds, {len(next_images)} next images"
+        )
+    if not 0.0 <= discount < 1.0 or sweeps < 0:
+        raise ValueError(f"fit_value_map_returns: discount in [0, 1) and sweeps >= 0, got {discount} and {sweeps}")
+    net, optimizer, x, rows, cols, rng = _setup(images, actions, seed, width, learning_rate)
+    after = torch.from_numpy(np.ascontiguousarray(next_images, dtype=np.float32))
+    area = torch.from_numpy(np.asarray(areas, dtype=np.float32))
+    deferred = torch.from_numpy(np.power(discount, np.asarray(seconds, dtype=np.float64)).astype(np.float32))
+    losses = _regress(net, optimizer, x, rows, cols, torch.log1p(area), epochs, rng, batch)
+    for _ in range(sweeps):  # the targets are fixed for the sweep: computed once from the net as it stands
+        target = torch.log1p(area + deferred * torch.expm1(best_values(net, after)).clamp(min=0.0))
+        losses += _regress(net, optimizer, x, rows, cols, target, sweep_epochs, rng, batch)
     return net.eval(), losses
 
 
