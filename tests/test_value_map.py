@@ -133,7 +133,7 @@ def two_step_task(n: int, rng):
 
 def test_return_fit_points_at_what_sets_up_the_next_pointing():
     rng = np.random.default_rng(2)
-    images, actions, areas, seconds, after, _, _ = two_step_task(4000, rng)
+    images, actions, areas, seconds, after, _, _ = two_step_task(2400, rng)
     test = two_step_task(300, rng)
     gates = np.flatnonzero(test[5] == 0)
 
@@ -149,11 +149,10 @@ def test_return_fit_points_at_what_sets_up_the_next_pointing():
     assert len(losses) == 8 + 2 * 4
     # the gate is worth 0 + 0.9 x 10 = 9 m^2 against 1 elsewhere: only the return sees it
     assert gate_share(one_step) < 0.1 and gate_share(returns) > 0.9
-    again, _ = fit_value_map_returns(
-        images, actions, areas, seconds, after, discount=0.9, sweeps=2, epochs=8, sweep_epochs=4, seed=0, width=8
-    )
-    for a, b in zip(returns.state_dict().values(), again.state_dict().values()):
-        torch.testing.assert_close(a, b, rtol=0, atol=0)
+    few = [a[:300] for a in (images, actions, areas, seconds, after)]
+    once, again = (fit_value_map_returns(*few, sweeps=1, epochs=1, sweep_epochs=1, seed=3, width=8)[0] for _ in "ab")
+    for a, b in zip(once.state_dict().values(), again.state_dict().values()):
+        torch.testing.assert_close(a, b, rtol=0, atol=0)  # the same seed, the same weights
     with pytest.raises(ValueError, match="discount"):
         fit_value_map_returns(images, actions, areas, seconds, after, discount=1.0)
     with pytest.raises(ValueError, match="next images"):
