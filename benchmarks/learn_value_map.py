@@ -13,7 +13,7 @@ Per seed (``avist_ma/agents/value_map.py`` says why and how):
    collect as many episodes flown by the last fit (as it flies in step 3) and refit on every sample so far; with
    ``--discount`` above 0 each fit is of the pointing's return instead of its rate (:func:`fit_value_map_returns`,
    ``--sweeps`` of fitted Q-iteration, ``--sweep-epochs`` each);
-3. flies it ``--episodes`` episodes of 600 s on the Gateway, the ISS and Venus Express (seed 1000, as
+3. flies it ``--episodes`` episodes of 600 s on the Gateway, the ISS and Venus Express (``--eval-seed`` 1000, as
    ``look_rules.py`` and ``learn_inspect.py`` fly), pointing at its best pixel, or with probability ``--explore`` at
    a uniform draw; on the Gateway also with no exploration.
 
@@ -133,9 +133,9 @@ def run_seed(seed: int, args) -> dict:
     figures = {}
     for target in args.targets:
         cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
-        figures[target] = flown(cfg, ValueMapPointer(net, args.explore, seed), args.episodes, 1000)
+        figures[target] = flown(cfg, ValueMapPointer(net, args.explore, seed), args.episodes, args.eval_seed)
         if target == "gateway" and args.explore > 0:
-            figures["gateway_best_pixel"] = flown(cfg, ValueMapPointer(net, 0.0, seed), args.episodes, 1000)
+            figures["gateway_best_pixel"] = flown(cfg, ValueMapPointer(net, 0.0, seed), args.episodes, args.eval_seed)
     record = {"seed": seed, "budget": budget, "figures": figures, "settings": vars(args)}
     if args.records:
         write_record(RECORDS / out.name / f"seed{seed}.json", record)
@@ -148,6 +148,7 @@ def main() -> None:
     parser.add_argument("--jobs", type=int, default=2, help="seeds at once, one torch thread each")
     parser.add_argument("--collect", type=int, default=24, help="random pointing episodes per training target")
     parser.add_argument("--episodes", type=int, default=10, help="evaluation episodes per seed and target")
+    parser.add_argument("--eval-seed", type=int, default=1000, help="the evaluation episodes' seed")
     parser.add_argument("--epochs", type=int, default=30)
     parser.add_argument("--rounds", type=int, default=1, help="collections: random pointing, then the last fit's")
     parser.add_argument("--hold-offset", type=float, default=5.0, help="s added to each hold's length in its rate")

@@ -20,8 +20,8 @@ the action's own azimuth and elevation, and the image rules point at a block any
 ``env.images.sight=50`` lets the images (and the pointing) see surface up to 50 m off, beyond the 10 m within which
 it counts as inspected.
 
-Each flies ``--episodes`` episodes of 600 s on each target (one batch, seed 1000; ``random`` draws afresh per target,
-as ``learn_inspect.py``'s random baseline does) and prints the median reachable
+Each flies ``--episodes`` episodes of 600 s on each target (one batch, ``--seed`` 1000; ``random`` draws afresh per
+target, as ``learn_inspect.py``'s random baseline does) and prints the median reachable
 coverage at 600 s (min in brackets), delta-v per craft and collisions. These are hand-written planners: they bound
 what the action space gives a policy that reads the same images, and a learned camera inspector is read beside them.
 """
@@ -113,6 +113,7 @@ RULES = ("random", "unseen", "unseen ahead", "unseen near")
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=1000, help="the evaluation batch's seed")
     parser.add_argument("--targets", nargs="+", default=["gateway", "iss", "venus_express"])
     parser.add_argument("--rules", nargs="+", default=list(RULES), choices=RULES)
     parser.add_argument("--set", nargs="*", default=[], help="config overrides (KEY=VALUE)")
@@ -134,7 +135,7 @@ def main() -> None:
         if cfg.inspector.look_field == "sphere" and cfg.images.field == "view":  # image rules point where they did
             rules = {name: rule if name == "random" else InSphere(rule) for name, rule in rules.items()}
         for name, rule in rules.items():
-            flown = fly(replace(cfg, inspector=replace(cfg.inspector, residual="none")), rule, args.episodes, 1000)
+            flown = fly(replace(cfg, inspector=replace(cfg.inspector, residual="none")), rule, args.episodes, args.seed)
             final = flown["curve"][-1]
             print(
                 f"{target:<14} {name:<13} {np.median(final):.3f} ({final.min():.3f})    "
