@@ -30,7 +30,6 @@ import json
 import multiprocessing as mp
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +37,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RECORDS, composed, write_record  # noqa: E402
 from learn_inspect import TARGETS, fly  # noqa: E402
-from look_rules import RandomPointer  # noqa: E402
+from look_rules import RandomPointer, pointing  # noqa: E402
 
 from avist_ma.agents.value_map import (  # noqa: E402
     RATE_SECONDS,
@@ -49,11 +48,6 @@ from avist_ma.agents.value_map import (  # noqa: E402
     load_value_map,
     save_value_map,
 )
-
-
-def pointing(cfg):
-    """``cfg`` as the image rules fly it: no residual under the pointing."""
-    return replace(cfg, inspector=replace(cfg.inspector, residual="none"))
 
 
 def flown(cfg, pointer, episodes: int, seed: int) -> dict:

@@ -110,6 +110,11 @@ class RandomPointer:
 RULES = ("random", "unseen", "unseen ahead", "unseen near")
 
 
+def pointing(cfg):
+    """``cfg`` as the image rules fly it: no residual under the pointing."""
+    return replace(cfg, inspector=replace(cfg.inspector, residual="none"))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=10)
@@ -135,7 +140,7 @@ def main() -> None:
         if cfg.inspector.look_field == "sphere" and cfg.images.field == "view":  # image rules point where they did
             rules = {name: rule if name == "random" else InSphere(rule) for name, rule in rules.items()}
         for name, rule in rules.items():
-            flown = fly(replace(cfg, inspector=replace(cfg.inspector, residual="none")), rule, args.episodes, args.seed)
+            flown = fly(pointing(cfg), rule, args.episodes, args.seed)
             final = flown["curve"][-1]
             print(
                 f"{target:<14} {name:<13} {np.median(final):.3f} ({final.min():.3f})    "

@@ -135,6 +135,7 @@ def _regress(net, optimizer, x, rows, cols, y, epochs: int, rng, batch: int) -> 
 
 
 def _setup(images, actions, seed: int, width: int, learning_rate: float):
+    """A seeded fresh net, its optimizer, the images as a tensor, the pointed pixels and the batch-order RNG."""
     torch.manual_seed(seed)
     net = ValueMap(images.shape[1], width)
     rows, cols = (torch.from_numpy(a) for a in action_pixels(actions, *images.shape[-2:]))
