@@ -1,7 +1,7 @@
 """The ``avist-ma`` command. Config values are Hydra overrides (``key=value``, ``group=option``).
 
-    avist-ma train [agent=ppo|dreamer|td3 (avist_ma/agents/learners.py)] [task=inspect target=gateway ...] [run_dir=DIR]
-    [resume=CKPT] [eval=false]
+    avist-ma train [agent=ppo|dreamer|td3|value_map (avist_ma/agents/learners.py)] [task=inspect target=gateway ...]
+    [run_dir=DIR] [resume=CKPT] [eval=false]
     avist-ma sweep [train overrides] sweep.grid='{KEY: [V1, V2]}' sweep.seeds=[0,1,2] [sweep.address=...]
     [sweep.cpus=1] [sweep.gpus=0] [sweep.eval=false] [run_dir=DIR]         (avist_ma/sweep.py: trials on Ray)
     avist-ma eval  [policy=controller|random|zero|greedy | checkpoint=CKPT] [pattern=capsule] [out=DIR] [envs=N]
@@ -98,7 +98,7 @@ def cmd_train(args: list[str]) -> int:
     from avist_ma.agents.training import TrainingStopped
 
     cfg, env_cfg = compose(overrides)
-    learner, agent = _learner_for(cfg["agent"], own, budgets)
+    learner, agent = _learner_for(cfg["agent"], own, budgets, env_cfg)
     run_dir = Path(
         own.get("run_dir")
         or f"runs/{learner.name}_{env_cfg.task}_{env_cfg.resolved_target or 'free'}_{time.strftime('%Y%m%d_%H%M%S')}"
@@ -140,8 +140,9 @@ def cmd_train(args: list[str]) -> int:
     return 0
 
 
-def _learner_for(agent: dict, own: dict, budgets: set[str]):
-    """The learner ``agent.name`` names, with its agent block checked and the budget and resume keys fitting it."""
+def _learner_for(agent: dict, own: dict, budgets: set[str], env_cfg=None):
+    """The learner ``agent.name`` names, with its agent block (and the env config, where the learner checks one)
+    checked and the budget and resume keys fitting it."""
     if agent["name"] not in LEARNERS:
         raise UsageError(
             f"agent={agent['name']} does not train (learners: {sorted(LEARNERS)}); use `avist-ma eval "
@@ -157,6 +158,8 @@ def _learner_for(agent: dict, own: dict, budgets: set[str]):
 
     try:
         learner.api().check_agent_config(agent)
+        if env_cfg is not None and hasattr(learner.api(), "check_env_config"):
+            learner.api().check_env_config(env_cfg)
         found = checkpoint_info(own["resume"])["algo"] if own.get("resume") else learner.name
     except (ValueError, FileNotFoundError) as exc:
         raise UsageError(str(exc)) from None
@@ -190,7 +193,8 @@ def cmd_sweep(args: list[str]) -> int:
         raise UsageError(str(exc)) from None
     for trial in trials:  # each trial's config, checked as `avist-ma train` checks it
         train_own, rest = split_args(list(trial.args), TRAIN_KEYS)
-        _learner_for(compose(rest)[0]["agent"], train_own, BUDGETS)
+        trial_cfg, trial_env = compose(rest)
+        _learner_for(trial_cfg["agent"], train_own, BUDGETS, trial_env)
     sweep_dir = Path(own.get("run_dir") or f"runs/sweep_{time.strftime('%Y%m%d_%H%M%S')}")
     trial_args = [f"eval={str(own.get('sweep.eval', False)).lower()}"]
     trials = [sweep.Trial(t.name, (*t.args, *trial_args), t.values) for t in trials]
@@ -451,7 +455,7 @@ HELP = {
     "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), agent_steps=N "
     "(every learner; PPO rounds up to whole iterations), iterations=N (PPO), wall_seconds=S, eval=true|false, "
     "eval_envs=N. "
-    "Everything else is a Hydra override: agent=ppo|dreamer|td3, task=track|inspect, "
+    "Everything else is a Hydra override: agent=ppo|dreamer|td3|value_map, task=track|inspect, "
     "target=gateway|iss|venus_express|none, "
     "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",
     "eval": "Roll out a policy for one episode and write a report folder (metrics.json, trajectory.npz, plots; "

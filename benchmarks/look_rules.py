@@ -39,6 +39,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from common import composed  # noqa: E402
 from learn_inspect import fly  # noqa: E402
 
+from avist_ma.agents.value_map import RandomPointer  # noqa: E402
 from avist_ma.coverage.images import TARGET_PART_0, sphere_coordinates, sphere_direction  # noqa: E402
 
 BLOCK = 4
@@ -97,14 +98,6 @@ class InSphere:
         return sphere_coordinates(
             np.stack([np.ones(action.shape[:-1]), -action[..., 0] * th, -action[..., 1] * tv], -1)
         )
-
-
-class RandomPointer:
-    def __init__(self, seed: int = 0) -> None:
-        self.rng = np.random.default_rng(seed)
-
-    def act(self, env, obs) -> np.ndarray:
-        return self.rng.uniform(-1.0, 1.0, (env.n_envs, env.n_agents, 2))
 
 
 RULES = ("random", "unseen", "unseen ahead", "unseen near")

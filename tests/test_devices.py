@@ -32,7 +32,7 @@ DREAMER_TINY = {
     "save_every": 10_000,
 }
 TD3_TINY = {"n_envs": 2, "hidden_dims": [16, 16], "batch_size": 16, "learning_starts": 16, "save_every": 10_000}
-TINY = {"ppo": PPO_TINY, "dreamer": DREAMER_TINY, "td3": TD3_TINY}
+TINY = {"ppo": PPO_TINY, "dreamer": DREAMER_TINY, "td3": TD3_TINY, "value_map": {"n_envs": 1, "epochs": 1}}
 API = {"ppo": ppo, "dreamer": dreamer, "td3": td3}
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 

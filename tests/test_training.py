@@ -352,7 +352,7 @@ def test_the_learner_registry_finds_each_learner_and_names_the_known_ones(cli):
         for fn in ("check_agent_config", "train", "wrote", "checkpoint_summary", "load_policy"):
             assert callable(getattr(api, fn)), f"{name} lacks {fn}"
         assert not api.wrote({"something": "else"})
-    with pytest.raises(ValueError, match=r"no learner called 'td4'; known: \['dreamer', 'ppo', 'td3'\]"):
+    with pytest.raises(ValueError, match=r"no learner called 'td4'; known: \['dreamer', 'ppo', 'td3', 'value_map'\]"):
         get_learner("td4")
     res = cli("train", "agent=controller")
     assert res.returncode == 2 and "does not train" in res.stderr and "'ppo'" in res.stderr

@@ -7,6 +7,7 @@ A learner is a module with
     wrote(state) -> bool                           whether a loaded checkpoint file is this learner's
     checkpoint_summary(state) -> {"env": env config dict, "history": [...], "agent_steps": done}
     load_policy(path, device="cpu") -> a policy with act(env, obs)
+    check_env_config(env_config) -> None           optional: a ValueError naming the env keys it cannot learn on
 
 Every learner counts its budget in ``agent_steps`` (rows x env steps: decisions at the decision level) and
 ``wall_seconds``, with the same meaning for all; a learner may have a count of its own beside them (PPO's
@@ -43,6 +44,7 @@ LEARNERS = {
         Learner("ppo", "avist_ma.agents.ppo", ("agent_steps", "iterations")),
         Learner("dreamer", "avist_ma.agents.dreamer.trainer"),
         Learner("td3", "avist_ma.agents.td3.trainer"),
+        Learner("value_map", "avist_ma.agents.value_map_trainer"),
     )
 }
 """Every learner by name."""

@@ -75,6 +75,25 @@ def pixel_actions(index: np.ndarray, height: int, width: int) -> np.ndarray:
     return np.stack([u, v], axis=-1)
 
 
+class RandomPointer:
+    """Points every agent through a uniform draw of (u, v) in [-1, 1] each decision; its generator runs on across
+    episodes (``state`` is its bit generator's state)."""
+
+    def __init__(self, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    @property
+    def state(self) -> dict:
+        return self.rng.bit_generator.state
+
+    @state.setter
+    def state(self, value: dict) -> None:
+        self.rng.bit_generator.state = value
+
+    def act(self, env, obs) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, (env.n_envs, env.n_agents, 2))
+
+
 class PointingRecorder:
     """Wraps a pointer flown on a look inspector (:func:`benchmarks.learn_inspect.fly`'s ``policy``) and records
     every pointing as (image, action, area first seen during its hold in m^2, hold seconds, the image at the next
@@ -105,6 +124,35 @@ class PointingRecorder:
         self._clock += env.step_seconds
         return action
 
+    def state(self) -> dict:
+        """The finished samples as arrays, each image stored once: a hold's next image is the image its agent's next
+        hold opened on, so ``next`` and ``image`` index one table."""
+        table, index = [], {}
+
+        def row(image: np.ndarray) -> int:
+            if id(image) not in index:
+                index[id(image)] = len(table)
+                table.append(image)
+            return index[id(image)]
+
+        rows = [(row(before), row(after)) for before, _, _, _, after in self.samples]
+        image, after = (np.asarray(r, dtype=np.int64) for r in zip(*rows)) if rows else (np.zeros(0, int),) * 2
+        return {
+            "images": np.stack(table) if table else None,
+            "image": image,
+            "next": after,
+            "actions": np.asarray([s[1] for s in self.samples]),
+            "areas": np.asarray([s[2] for s in self.samples]),
+            "seconds": np.asarray([s[3] for s in self.samples]),
+        }
+
+    def load_state(self, state: dict) -> None:
+        """The samples of :meth:`state`, the open holds dropped (a new episode opens its own)."""
+        table = list(state["images"]) if state["images"] is not None else []
+        rows = zip(state["image"], state["next"], state["actions"], state["areas"], state["seconds"])
+        self.samples = [(table[i], a.copy(), float(area), float(sec), table[j]) for i, j, a, area, sec in rows]
+        self._open.clear()
+
     def arrays(self, hold_offset: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Images [S, C, H, W], actions [S, 2] and hold rates [S] (m^2 per second of hold + ``hold_offset``)."""
         images, actions, areas, seconds, _ = self.transitions()
@@ -122,10 +170,10 @@ def _regress(net, optimizer, x, rows, cols, y, epochs: int, rng, batch: int) -> 
     """Adam epochs of squared error between ``net``'s value at each sample's pointed pixel and its target ``y``."""
     losses = []
     for _ in range(epochs):
-        order, total = torch.from_numpy(rng.permutation(len(x))), 0.0
+        order, total = torch.from_numpy(rng.permutation(len(x))).to(x.device), 0.0
         for start in range(0, len(x), batch):
             j = order[start : start + batch]
-            loss = F.mse_loss(net(x[j])[torch.arange(len(j)), rows[j], cols[j]], y[j])
+            loss = F.mse_loss(net(x[j])[torch.arange(len(j), device=x.device), rows[j], cols[j]], y[j])
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
@@ -134,12 +182,13 @@ def _regress(net, optimizer, x, rows, cols, y, epochs: int, rng, batch: int) -> 
     return losses
 
 
-def _setup(images, actions, seed: int, width: int, learning_rate: float):
-    """A seeded fresh net, its optimizer, the images as a tensor, the pointed pixels and the batch-order RNG."""
+def _setup(images, actions, seed: int, width: int, learning_rate: float, device):
+    """A seeded fresh net on ``device``, its optimizer, the images as a tensor there, the pointed pixels and the
+    batch-order RNG (the net's initial weights are drawn on the CPU, so every device starts from the same ones)."""
     torch.manual_seed(seed)
-    net = ValueMap(images.shape[1], width)
-    rows, cols = (torch.from_numpy(a) for a in action_pixels(actions, *images.shape[-2:]))
-    x = torch.from_numpy(np.ascontiguousarray(images, dtype=np.float32))
+    net = ValueMap(images.shape[1], width).to(device)
+    rows, cols = (torch.from_numpy(a).to(device) for a in action_pixels(actions, *images.shape[-2:]))
+    x = torch.from_numpy(np.ascontiguousarray(images, dtype=np.float32)).to(device)
     return net, torch.optim.Adam(net.parameters(), lr=learning_rate), x, rows, cols, np.random.default_rng(seed)
 
 
@@ -152,6 +201,7 @@ def fit_value_map(
     width: int = 32,
     learning_rate: float = 1e-3,
     batch: int = 128,
+    device: str | torch.device = "cpu",
 ) -> tuple[ValueMap, list[float]]:
     """A :class:`ValueMap` fit by Adam to each sample's log(1 + rate x ``RATE_SECONDS``) at the pixel its action
     pointed through (squared error, every other pixel untrained), and the mean loss of each epoch. The log tames the
@@ -159,10 +209,10 @@ def fit_value_map(
     Deterministic for a seed (on the CPU)."""
     if not len(images) == len(actions) == len(rates):
         raise ValueError(f"fit_value_map: {len(images)} images, {len(actions)} actions, {len(rates)} rates")
-    net, optimizer, x, rows, cols, rng = _setup(images, actions, seed, width, learning_rate)
-    y = torch.from_numpy(np.log1p(np.asarray(rates, dtype=np.float32) * RATE_SECONDS))
+    net, optimizer, x, rows, cols, rng = _setup(images, actions, seed, width, learning_rate, device)
+    y = torch.from_numpy(np.log1p(np.asarray(rates, dtype=np.float32) * RATE_SECONDS)).to(device)
     losses = _regress(net, optimizer, x, rows, cols, y, epochs, rng, batch)
-    return net.eval(), losses
+    return net.cpu().eval(), losses
 
 
 @torch.no_grad()  # not inference_mode: the regression's targets are built from these
@@ -185,6 +235,7 @@ def fit_value_map_returns(
     width: int = 32,
     learning_rate: float = 1e-3,
     batch: int = 128,
+    device: str | torch.device = "cpu",
 ) -> tuple[ValueMap, list[float]]:
     """A :class:`ValueMap` of each pointing's return, by fitted Q-iteration: first ``epochs`` fit log(1 + area) (the
     hold's own area, m^2); then each of ``sweeps`` fits ``sweep_epochs`` more to log(1 + G), G = area +
@@ -200,25 +251,27 @@ def fit_value_map_returns(
         )
     if not 0.0 <= discount < 1.0 or sweeps < 0:
         raise ValueError(f"fit_value_map_returns: discount in [0, 1) and sweeps >= 0, got {discount} and {sweeps}")
-    net, optimizer, x, rows, cols, rng = _setup(images, actions, seed, width, learning_rate)
-    after = torch.from_numpy(np.ascontiguousarray(next_images, dtype=np.float32))
-    area = torch.from_numpy(np.asarray(areas, dtype=np.float32))
-    deferred = torch.from_numpy(np.power(discount, np.asarray(seconds, dtype=np.float64)).astype(np.float32))
+    net, optimizer, x, rows, cols, rng = _setup(images, actions, seed, width, learning_rate, device)
+    after = torch.from_numpy(np.ascontiguousarray(next_images, dtype=np.float32)).to(device)
+    area = torch.from_numpy(np.asarray(areas, dtype=np.float32)).to(device)
+    deferred = np.power(discount, np.asarray(seconds, dtype=np.float64)).astype(np.float32)
+    deferred = torch.from_numpy(deferred).to(device)
     losses = _regress(net, optimizer, x, rows, cols, torch.log1p(area), epochs, rng, batch)
     for _ in range(sweeps):  # the targets are fixed for the sweep: computed once from the net as it stands
         target = torch.log1p(area + deferred * torch.expm1(best_values(net, after)).clamp(min=0.0))
         losses += _regress(net, optimizer, x, rows, cols, target, sweep_epochs, rng, batch)
-    return net.eval(), losses
+    return net.cpu().eval(), losses
 
 
 class ValueMapPointer:
     """Points each agent at its value map's best pixel; with probability ``explore`` (seeded) at a uniform draw
     instead, which keeps teammates that see alike from all pointing at one place."""
 
-    def __init__(self, net: ValueMap, explore: float = 0.0, seed: int = 0) -> None:
+    def __init__(self, net: ValueMap, explore: float = 0.0, seed: int = 0, device: str | torch.device = "cpu") -> None:
         if not 0.0 <= explore <= 1.0:
             raise ValueError(f"ValueMapPointer: explore is a probability in [0, 1], got {explore}")
-        self.net, self.explore, self.seed = net, float(explore), int(seed)
+        self.device = torch.device(device)
+        self.net, self.explore, self.seed = net.to(self.device).eval(), float(explore), int(seed)
         self.rng = np.random.default_rng(seed)
 
     def reset(self) -> None:
@@ -232,8 +285,8 @@ class ValueMapPointer:
         n, k, c, h, w = images.shape
         if c != self.net.channels:
             raise ValueError(f"this value map reads {self.net.channels} image planes, the env gives {c}")
-        values = self.net(torch.from_numpy(images.reshape(n * k, c, h, w))).reshape(n, k, h * w)
-        action = pixel_actions(values.argmax(-1).numpy(), h, w)
+        values = self.net(torch.from_numpy(images.reshape(n * k, c, h, w)).to(self.device)).reshape(n, k, h * w)
+        action = pixel_actions(values.argmax(-1).cpu().numpy(), h, w)
         drawn = self.rng.uniform(-1.0, 1.0, action.shape)
         return np.where(self.rng.random((n, k, 1)) < self.explore, drawn, action)
 
