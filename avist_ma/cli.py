@@ -453,8 +453,8 @@ HELP = {
     "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: "
     "run_dir=DIR, "
     "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), agent_steps=N "
-    "(every learner; PPO rounds up to whole iterations), iterations=N (PPO), wall_seconds=S, eval=true|false, "
-    "eval_envs=N. "
+    "(every learner; PPO rounds up to whole iterations), iterations=N (PPO), rounds=N (value_map), wall_seconds=S, "
+    "eval=true|false, eval_envs=N. "
     "Everything else is a Hydra override: agent=ppo|dreamer|td3|value_map, task=track|inspect, "
     "target=gateway|iss|venus_express|none, "
     "spacecraft=mixed|single_3u|custom, experiment=NAME, seed=N, env.<field>=..., agent.<field>=....",

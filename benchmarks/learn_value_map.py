@@ -3,7 +3,8 @@
     python benchmarks/learn_value_map.py [--seeds 0 1 2] [--jobs 2] [--collect 24] [--episodes 10]
         [--rounds 1] [--discount 0] [--explore 0.2] [--out runs/value_map] [--records] [--set KEY=VALUE ...]
 
-Per seed (``avist_ma/agents/value_map.py`` says why and how):
+Per seed, ``agent=value_map`` of ``avist-ma train`` (``avist_ma/agents/value_map.py`` says why,
+``value_map_trainer.py`` how; its run folder is ``<out>/seed<seed>/``):
 
 1. flies uniform random pointing (seeded by the seed) on ``experiment=inspector_camera``'s training mix, ``--collect``
    episodes of 600 s on each target (its Gateway and three procedural stations), and records every pointing: the
@@ -20,7 +21,8 @@ Per seed (``avist_ma/agents/value_map.py`` says why and how):
 Prints per seed and target the median reachable coverage at 600 s (its minimum), the delta-v per craft and the
 collisions, then the median over seeds; the budget is the random pointing's decisions and the pointings among them.
 ``--records`` keeps each seed's figures in ``benchmarks/records/<out's name>/seed<seed>.json``; ``--reuse`` takes a
-seed's value map from ``<out>/seed<seed>/value_map.pt`` instead of collecting and fitting it again.
+seed's value map from ``<out>/seed<seed>/checkpoint.pt`` (and its budget from ``budget.json`` beside it) instead of
+collecting and fitting it again.
 """
 
 from __future__ import annotations
@@ -29,7 +31,6 @@ import argparse
 import json
 import multiprocessing as mp
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -37,17 +38,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RECORDS, composed, write_record  # noqa: E402
 from learn_inspect import TARGETS, fly  # noqa: E402
-from look_rules import RandomPointer, pointing  # noqa: E402
+from look_rules import pointing  # noqa: E402
 
-from avist_ma.agents.value_map import (  # noqa: E402
-    RATE_SECONDS,
-    PointingRecorder,
-    ValueMapPointer,
-    fit_value_map,
-    fit_value_map_returns,
-    load_value_map,
-    save_value_map,
-)
+from avist_ma.agents.learners import checkpoint_info  # noqa: E402
+from avist_ma.agents.value_map import ValueMapPointer  # noqa: E402
 
 
 def flown(cfg, pointer, episodes: int, seed: int) -> dict:
@@ -63,67 +57,51 @@ def flown(cfg, pointer, episodes: int, seed: int) -> dict:
     }
 
 
-def collect(recorder: PointingRecorder, args, seed: int, round_: int) -> int:
-    """Flies ``recorder``'s pointer ``--collect`` episodes on each training target; returns the decisions flown."""
-    base, _ = composed(["experiment=inspector_camera", *args.set])
-    targets = base.target_mix or (base.target,)
-    for i, target in enumerate(targets):
-        cfg, _ = composed(["experiment=inspector_camera", f"env.target={target}", *args.set])
-        fly(pointing(cfg), recorder, args.collect, 2000 + 100 * seed + 10 * round_ + i)
-    return (
-        args.collect * len(targets) * base.n_agents * int(round(base.episode_seconds / base.inspector.decision_seconds))
-    )
-
-
-def fit(recorder: PointingRecorder, args, seed: int):
-    """The value map of every sample so far, its losses and its first targets (the one-step regression's)."""
-    if args.discount == 0:
-        images, actions, rates = recorder.arrays(args.hold_offset)
-        net, losses = fit_value_map(images, actions, rates, epochs=args.epochs, seed=seed)
-        return net, losses, np.log1p(rates * RATE_SECONDS)
-    images, actions, areas, seconds, after = recorder.transitions()
-    net, losses = fit_value_map_returns(
-        images, actions, areas, seconds, after, args.discount, args.sweeps, args.epochs, args.sweep_epochs, seed
-    )
-    return net, losses, np.log1p(areas)
-
-
 def learn(seed: int, args, out: Path) -> tuple[object, dict]:
-    """Collects random pointing on the training mix and fits the value map; with ``--rounds`` R, R - 1 more rounds
-    each collect as many episodes flown by the last fit (``--explore``) and refit on all samples so far. Saves the
-    last fit; returns it and its budget."""
-    start, decisions, collect_s = time.time(), 0, 0.0
-    recorder = PointingRecorder(RandomPointer(seed))  # its samples gather over the rounds
-    for round_ in range(args.rounds):
-        began = time.time()
-        decisions += collect(recorder, args, seed, round_)
-        collect_s += time.time() - began
-        net, losses, target = fit(recorder, args, seed)
-        recorder.pointer = ValueMapPointer(net, args.explore, seed + 1000 * (round_ + 1))
-    budget = {
-        "decisions": decisions,
-        "pointings": len(recorder.samples),
-        "collect_s": round(collect_s, 1),
-        "fit_s": round(time.time() - start - collect_s, 1),
-        "loss_first": losses[0],
-        "loss_last": losses[-1],
-        "rate_var" if args.discount == 0 else "area_var": float(np.var(target)),
+    """Trains ``agent=value_map`` (``avist_ma/agents/value_map_trainer.py``) for ``--rounds`` rounds on
+    ``experiment=inspector_camera``'s training mix into ``<out>/seed<seed>/``; returns its last fit and its budget."""
+    from avist_ma.agents import value_map_trainer
+
+    cfg, _ = composed(["experiment=inspector_camera", *args.set])
+    agent = {
+        "name": "value_map",
+        "n_envs": args.collect,
+        "explore": args.explore,
+        "epochs": args.epochs,
+        "hold_offset": args.hold_offset,
+        "discount": args.discount,
+        "sweeps": args.sweeps,
+        "sweep_epochs": args.sweep_epochs,
+        "device": "cpu",
     }
-    save_value_map(out / f"seed{seed}" / "value_map.pt", net, {"seed": seed, **budget, "settings": vars(args)})
-    return net, budget
+    run = out / f"seed{seed}"
+    path = value_map_trainer.train(pointing(cfg), agent, run, seed=seed, rounds=args.rounds, progress=False)
+    history = checkpoint_info(path)["history"]
+    fits = [row for row in history if "fit_loss" in row]
+    budget = {
+        "decisions": history[-1]["agent_steps"],
+        "pointings": history[-1]["pointings"],
+        "collect_s": round(sum(row["fly_s"] for row in history), 1),
+        "fit_s": round(sum(row["fit_s"] for row in fits), 1),
+        "loss_first": fits[-1]["fit_loss_first"],
+        "loss_last": fits[-1]["fit_loss"],
+    }
+    return value_map_trainer.load_policy(path).net, budget
 
 
 def run_seed(seed: int, args) -> dict:
     import torch
 
     torch.set_num_threads(1)
+    from avist_ma.agents import value_map_trainer
+
     out = Path(args.out)
-    path = out / f"seed{seed}" / "value_map.pt"
+    path = out / f"seed{seed}" / "checkpoint.pt"
     if args.reuse and path.is_file():
-        net, info = load_value_map(path)
-        budget = {k: v for k, v in info.items() if k not in ("seed", "settings")}
+        net, budget = value_map_trainer.load_policy(path).net, json.loads((path.parent / "budget.json").read_text())
     else:
         net, budget = learn(seed, args, out)
+        (path.parent / "budget.json").write_text(json.dumps(budget))
     figures = {}
     for target in args.targets:
         cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
@@ -165,9 +143,9 @@ def main() -> None:
     for record in records:
         b = record["budget"]
         print(
-            f"seed {record['seed']}: {b['pointings']} pointings in {b['decisions']:,} random decisions "
-            f"(collected in {b['collect_s']:.0f} s, fit in {b['fit_s']:.0f} s; loss {b['loss_first']:.3f} -> "
-            f"{b['loss_last']:.3f}, first target variance {b.get('rate_var', b.get('area_var')):.3f})"
+            f"seed {record['seed']}: {b['pointings']} pointings in {b['decisions']:,} decisions "
+            f"(collected in {b['collect_s']:.0f} s, fit in {b['fit_s']:.0f} s; last fit's loss {b['loss_first']:.3f} "
+            f"-> {b['loss_last']:.3f})"
         )
         for name, f in record["figures"].items():
             print(

@@ -50,7 +50,7 @@ def test_rounds_refit_and_a_resumed_run_matches_the_uninterrupted_one(tmp_path, 
     assert len(first) == 1 and "fit_loss" in first[0]  # the budget ended inside the round: fit what there is
     resumed = vt.train(env_config, TINY, tmp_path / "resumed", seed=1, resume=part, agent_steps=720, progress=False)
     again = checkpoint_info(resumed)["history"]
-    drop = ("wall_s", "fit_loss")
+    drop = ("wall_s", "fly_s", "fit_s", "fit_loss", "fit_loss_first")
     assert [{k: v for k, v in r.items() if k not in drop} for r in again] == [
         {k: v for k, v in r.items() if k not in drop} for r in history
     ]
@@ -119,7 +119,37 @@ def test_resume_needs_the_same_run_and_a_run_without_a_fit_is_named(tmp_path, en
         vt.load_policy(tmp_path / "unfit.pt")
 
 
+def test_rounds_count_whole_rounds_and_a_signal_stops_after_the_batch(tmp_path, env_config):
+    """``rounds=1`` from a run stopped inside round 0 finishes that round; SIGINT during a batch stops the run after
+    it, with its checkpoint written. Each finished round's map is kept beside the checkpoint."""
+    import os
+    import signal
+
+    from avist_ma.agents.training import TrainingStopped
+    from avist_ma.agents.value_map import load_value_map
+
+    def interrupt(row):
+        os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(TrainingStopped, match="stopped by SIGINT at 360 agent-steps"):
+        vt.train(env_config, TINY, tmp_path / "a", seed=0, rounds=2, on_log=interrupt, progress=False)
+    stopped = tmp_path / "a" / "checkpoint.pt"
+    assert checkpoint_info(stopped)["agent_steps"] == 360 and torch.load(stopped, weights_only=False)["net"] is None
+    done = vt.train(env_config, TINY, tmp_path / "b", seed=0, resume=stopped, rounds=1, progress=False)
+    history = checkpoint_info(done)["history"]
+    assert [r["round"] for r in history] == [0, 0] and "fit_loss" in history[-1]
+    net, info = load_value_map(tmp_path / "b" / "value_map_720.pt")
+    assert info["round"] == 0 and info["pointings"] == history[-1]["pointings"]
+    assert same_weights(net.state_dict(), weights(done))
+    with pytest.raises(ValueError, match="agent_steps= or rounds=, not both"):
+        vt.train(env_config, TINY, tmp_path / "c", agent_steps=1, rounds=1, progress=False)
+
+
 def test_the_cli_names_an_env_the_value_map_cannot_learn_on(cli):
     res = cli("train", "agent=value_map", "task=inspect")
     assert res.returncode == 2 and "agent=value_map points over the camera panorama" in res.stderr
     assert "experiment=inspector_value_map" in res.stderr
+    res = cli("train", "agent=ppo", "rounds=2")
+    assert (
+        res.returncode == 2 and "rounds= is for agent=value_map; ppo counts agent_steps= or iterations=" in res.stderr
+    )

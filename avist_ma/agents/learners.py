@@ -44,7 +44,7 @@ LEARNERS = {
         Learner("ppo", "avist_ma.agents.ppo", ("agent_steps", "iterations")),
         Learner("dreamer", "avist_ma.agents.dreamer.trainer"),
         Learner("td3", "avist_ma.agents.td3.trainer"),
-        Learner("value_map", "avist_ma.agents.value_map_trainer"),
+        Learner("value_map", "avist_ma.agents.value_map_trainer", ("agent_steps", "rounds")),
     )
 }
 """Every learner by name."""

@@ -9,13 +9,17 @@ Training is rounds of collection and regression (:mod:`avist_ma.agents.value_map
    pointing instead;
 2. after each round a fresh value map is fit on every sample so far (``epochs``; ``discount`` above 0 fits returns).
 
-The budget is ``agent_steps`` decisions (a batch flies n_envs x n_agents x decisions per episode) or ``wall_seconds``,
-checked after each batch; where it ends inside a round, that round's samples are fit as they stand. ``checkpoint.pt``
-is written atomically after every batch with every sample (each camera image once: about 16 KB a pointing), the
-random pointer's generator and the fits, so a resumed run flies and fits as the uninterrupted one did, bit for bit;
-SIGINT or SIGTERM stops after the batch in flight. The seeds, on run seed s: batch i of round r flies envs seeded
-2000 + 100 s + 10 r + i, the random pointer draws from s, round r's pointer from s + 1000 r and every fit from s, as
-``benchmarks/learn_value_map.py`` does: a run reproduces that benchmark's maps for the same seed and settings.
+The budget is ``agent_steps`` decisions (a batch flies n_envs x n_agents x decisions per episode), ``rounds`` (the
+learner's own count) or ``wall_seconds``, checked after each batch; where it ends inside a round, that round's
+samples are fit as they stand. ``checkpoint.pt`` is written atomically after every batch with every sample (each
+camera image once: about 16 KB a pointing), the random pointer's generator and the fits, so a resumed run flies and
+fits as the uninterrupted one did, bit for bit. SIGINT or SIGTERM stops after the batch in flight. Each round's map
+is also kept as ``value_map_<agent_steps>.pt`` (:func:`~avist_ma.agents.value_map.load_value_map` reads it, and
+``benchmarks/look_choices.py --value-maps``).
+
+The seeds, on run seed s: batch i of round r flies envs seeded 2000 + 100 s + 10 r + i, the random pointer draws
+from s, round r's pointer from s + 1000 r and every fit from s. ``benchmarks/learn_value_map.py`` trains each of its
+seeds with this learner.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from avist_ma.agents.value_map import (
     ValueMapPointer,
     fit_value_map,
     fit_value_map_returns,
+    save_value_map,
 )
 from avist_ma.cache import atomic_write
 
@@ -196,14 +201,20 @@ def train(
     seed: int = 0,
     resume: str | Path | None = None,
     agent_steps: int | None = None,
+    rounds: int | None = None,
     wall_seconds: float | None = None,
     progress: bool = True,
     on_log=None,
 ) -> Path:
-    """Collect and fit (or resume: ``resume=CKPT``) until ``agent_steps`` more decisions or ``wall_seconds``; returns
-    ``run_dir / "checkpoint.pt"``. ``on_log(row)`` is called with each history row (one per batch)."""
+    """Collect and fit (or resume: ``resume=CKPT``) until ``agent_steps`` more decisions, or until ``rounds`` more
+    rounds have ended (a round in progress counts as the first), or ``wall_seconds``; returns ``run_dir /
+    "checkpoint.pt"``. ``on_log(row)`` is called with each history row (one per batch)."""
     from avist_ma.envs.config_io import env_config_to_dict
 
+    if agent_steps is not None and rounds is not None:
+        raise ValueError("give agent_steps= or rounds=, not both")
+    if rounds is not None and (isinstance(rounds, bool) or int(rounds) != rounds or rounds < 1):
+        raise ValueError(f"rounds= must be an integer >= 1, got {rounds!r}")
     s = settings_from(agent)
     check_env_config(env_config)
     device = resolve_device(s["device"])
@@ -220,6 +231,11 @@ def train(
         done, batches, history = int(state["agent_steps"]), int(state["batches"]), list(state["history"])
         net, pointer_net, fitted = _net(state["net"]), _net(state["pointer_net"]), int(state["fitted"])
     goal = done + int(agent_steps if agent_steps is not None else s["agent_steps"])
+    last_batch = None if rounds is None else (batches // len(targets) + int(rounds)) * len(targets)
+
+    def finished() -> bool:
+        return done >= goal if last_batch is None else batches >= last_batch
+
     wall_seconds = wall_seconds if wall_seconds is not None else s["wall_seconds"]
     wall0, t0 = (history[-1]["wall_s"] if history else 0.0), time.perf_counter()
     stopped: list[str] = []
@@ -245,13 +261,16 @@ def train(
         path.parent.mkdir(parents=True, exist_ok=True)
         atomic_write(path, lambda fh: torch.save(state, fh))
 
-    bar = progress_bar("value_map", goal - done, "step", wall_seconds) if progress else None
+    total = goal - done if last_batch is None else last_batch - batches
+    unit = "step" if last_batch is None else "batch"
+    bar = progress_bar("value_map", total, unit, wall_seconds) if progress else None
     with stop_on_signal(stopped.append, enabled=True):
-        while done < goal and not stopped and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
+        while not finished() and not stopped and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
             round_, i = divmod(batches, len(targets))
             recorder.pointer = random_pointer
             if pointer_net is not None:
                 recorder.pointer = ValueMapPointer(pointer_net, s["explore"], seed + 1000 * round_)
+            began = time.perf_counter()
             with one_torch_thread():  # acting: the env's rollout keeps the cores
                 flown = fly_batch(
                     replace(env_config, target=targets[i], target_mix=()),
@@ -262,13 +281,16 @@ def train(
             decisions = flown.pop("decisions")
             done, batches = done + decisions, batches + 1
             row = {"iteration": batches, "round": round_, "target": targets[i], "agent_steps": done, **flown}
-            ends = done >= goal or (wall_seconds is not None and time.perf_counter() - t0 >= wall_seconds)
+            row["fly_s"], began = round(time.perf_counter() - began, 3), time.perf_counter()
+            ends = finished() or (wall_seconds is not None and time.perf_counter() - t0 >= wall_seconds)
             if i == len(targets) - 1 or (ends and (net is None or fitted < len(recorder.samples))):
                 net, losses = fit(recorder, s, seed, device)
                 fitted = len(recorder.samples)
+                row.update(fit_loss=losses[-1], fit_loss_first=losses[0], fit_s=round(time.perf_counter() - began, 3))
                 if i == len(targets) - 1:
-                    pointer_net = net  # the next round flies it
-                row["fit_loss"] = losses[-1]
+                    pointer_net = net  # the next round flies it; each round's map is kept
+                    info = {"seed": seed, "round": round_, "agent_steps": done, "pointings": fitted, "settings": s}
+                    save_value_map(Path(run_dir) / f"value_map_{done}.pt", net, info)
             row.update(pointings=len(recorder.samples), wall_s=round(wall0 + time.perf_counter() - t0, 3))
             history.append(row)
             if on_log is not None:
@@ -276,7 +298,8 @@ def train(
             save()
             if bar is not None:
                 elapsed = time.perf_counter() - t0
-                bar.update(decisions if wall_seconds is None else min(elapsed, wall_seconds) - bar.n)
+                step = decisions if last_batch is None else 1
+                bar.update(step if wall_seconds is None else min(elapsed, wall_seconds) - bar.n)
                 bar.set_postfix(cov=f"{row['coverage']:.3f}", pts=row["pointings"])
     if bar is not None:
         bar.close()
