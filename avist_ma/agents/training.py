@@ -165,6 +165,23 @@ def written_by(algo: str) -> Callable[[object], bool]:
     return wrote
 
 
+def agent_settings(agent: dict, defaults: dict) -> dict:
+    """The ``agent`` block (less its ``name``) over ``defaults``; a ValueError naming any unknown ``agent.<key>``."""
+    agent = {k: v for k, v in dict(agent).items() if k != "name"}
+    unknown = sorted(set(agent) - set(defaults))
+    if unknown:
+        raise ValueError(f"agent: unknown key(s) {[f'agent.{k}' for k in unknown]}; allowed: {sorted(defaults)}")
+    return {**defaults, **agent}
+
+
+def integer_setting(settings: dict, key: str, low: int) -> int:
+    """``settings[key]`` as an int; a ValueError naming ``agent.<key>`` unless it is an integer >= ``low``."""
+    value = settings[key]
+    if value is None or isinstance(value, bool) or int(value) != value or value < low:
+        raise ValueError(f"agent.{key} must be an integer >= {low}, got {value!r}")
+    return int(value)
+
+
 def checkpoint_summary(state: dict) -> dict:
     """The registry's summary of a loaded checkpoint: its env config, history and agent-steps."""
     return {"env": state["env"], "history": state["history"], "agent_steps": int(state["agent_steps"])}

@@ -34,7 +34,9 @@ import torch
 from avist_ma.agents.training import (
     CHECKPOINT_FORMAT,
     TrainingStopped,
+    agent_settings,
     checkpoint_summary,
+    integer_setting,
     load_learner_file,
     one_torch_thread,
     progress_bar,
@@ -76,18 +78,9 @@ DEFAULTS = {
 
 def settings_from(agent: dict) -> dict:
     """The ``agent`` block with defaults filled in; a ValueError naming the first bad ``agent.<key>``."""
-    agent = {k: v for k, v in dict(agent).items() if k != "name"}
-    unknown = sorted(set(agent) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(f"agent: unknown key(s) {[f'agent.{k}' for k in unknown]}; allowed: {sorted(DEFAULTS)}")
-    s = {**DEFAULTS, **agent}
-    for key, low in (("n_envs", 1), ("agent_steps", 1), ("epochs", 1), ("sweeps", 0), ("sweep_epochs", 1)):
-        if s[key] is None or isinstance(s[key], bool) or int(s[key]) != s[key] or s[key] < low:
-            raise ValueError(f"agent.{key} must be an integer >= {low}, got {s[key]!r}")
-        s[key] = int(s[key])
-    for key in ("width", "batch_size"):
-        if isinstance(s[key], bool) or not isinstance(s[key], int) or s[key] < 1:
-            raise ValueError(f"agent.{key} must be an integer >= 1, got {s[key]!r}")
+    s = agent_settings(agent, DEFAULTS)
+    for key in ("n_envs", "agent_steps", "epochs", "sweeps", "sweep_epochs", "width", "batch_size"):
+        s[key] = integer_setting(s, key, 0 if key == "sweeps" else 1)
     for key in ("explore", "eval_explore"):
         if isinstance(s[key], bool) or not 0.0 <= float(s[key]) <= 1.0:
             raise ValueError(f"agent.{key} is a probability in [0, 1], got {s[key]!r}")
@@ -194,6 +187,83 @@ def _net(saved) -> ValueMap | None:
     return net.eval()
 
 
+class ValueMapRun:
+    """One training run's state, all that ``checkpoint.pt`` holds: every sample, the random pointer's generator, the
+    last fit (``net``), the fit the round in progress flies (``pointer_net``) and the counters."""
+
+    def __init__(self, env_config, settings: dict, seed: int, run_dir: str | Path) -> None:
+        self.env_config, self.s, self.seed = env_config, settings, int(seed)
+        self.device = resolve_device(settings["device"])
+        self.targets, self.path = training_targets(env_config), Path(run_dir) / "checkpoint.pt"
+        self.random, self.recorder = RandomPointer(seed), PointingRecorder(None)
+        self.agent_steps, self.batches, self.fitted, self.history = 0, 0, 0, []
+        self.net: ValueMap | None = None
+        self.pointer_net: ValueMap | None = None
+
+    def load(self, path: str | Path) -> None:
+        """Continue the run of checkpoint ``path``: a clear error unless it has this run's envs, targets and seed."""
+        state = read_checkpoint(path)
+        for key, now in (("n_envs", self.s["n_envs"]), ("targets", list(self.targets)), ("seed", self.seed)):
+            if state[key] != now:
+                raise ValueError(f"{path}: its run has {key}={state[key]!r}, this one {now!r}; resume with the same")
+        self.recorder.load_state(state["samples"])
+        self.random.state = state["random"]
+        self.agent_steps, self.batches = int(state["agent_steps"]), int(state["batches"])
+        self.history, self.fitted = list(state["history"]), int(state["fitted"])
+        self.net, self.pointer_net = _net(state["net"]), _net(state["pointer_net"])
+
+    def save(self) -> None:
+        from avist_ma.envs.config_io import env_config_to_dict
+
+        state = {
+            "format": CHECKPOINT_FORMAT,
+            "algo": "value_map",
+            "seed": self.seed,
+            "settings": self.s,
+            "n_envs": self.s["n_envs"],
+            "targets": list(self.targets),
+            "env": env_config_to_dict(self.env_config),
+            "agent_steps": self.agent_steps,
+            "batches": self.batches,
+            "history": self.history,
+            "samples": self.recorder.state(),
+            "random": self.random.state,
+            "net": _weights(self.net),
+            "pointer_net": _weights(self.pointer_net),
+            "fitted": self.fitted,
+        }
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write(self.path, lambda fh: torch.save(state, fh))
+
+    def batch(self, budget_spent) -> dict:
+        """Flies the next batch and fits where its round ends, or where ``budget_spent()`` says so after it and the
+        samples have no fit yet; returns its history row."""
+        round_, i = divmod(self.batches, len(self.targets))
+        self.recorder.pointer = self.random
+        if self.pointer_net is not None:
+            self.recorder.pointer = ValueMapPointer(self.pointer_net, self.s["explore"], self.seed + 1000 * round_)
+        began = time.perf_counter()
+        with one_torch_thread():  # acting: the env's rollout keeps the cores
+            config = replace(self.env_config, target=self.targets[i], target_mix=())
+            flown = fly_batch(config, self.recorder, self.s["n_envs"], 2000 + 100 * self.seed + 10 * round_ + i)
+        self.agent_steps, self.batches = self.agent_steps + flown.pop("decisions"), self.batches + 1
+        row = {"iteration": self.batches, "round": round_, "target": self.targets[i], "agent_steps": self.agent_steps}
+        row.update(flown, fly_s=round(time.perf_counter() - began, 3))
+        unfit = self.net is None or self.fitted < len(self.recorder.samples)
+        if i == len(self.targets) - 1 or (unfit and budget_spent()):
+            began = time.perf_counter()
+            self.net, losses = fit(self.recorder, self.s, self.seed, self.device)
+            self.fitted = len(self.recorder.samples)
+            row.update(fit_loss=losses[-1], fit_loss_first=losses[0], fit_s=round(time.perf_counter() - began, 3))
+            if i == len(self.targets) - 1:
+                self.pointer_net = self.net  # the next round flies it; each round's map is kept
+                info = {"seed": self.seed, "round": round_, "agent_steps": self.agent_steps, "pointings": self.fitted}
+                info["settings"] = self.s
+                save_value_map(self.path.parent / f"value_map_{self.agent_steps}.pt", self.net, info)
+        row["pointings"] = len(self.recorder.samples)
+        return row
+
+
 def train(
     env_config,
     agent: dict,
@@ -209,105 +279,48 @@ def train(
     """Collect and fit (or resume: ``resume=CKPT``) until ``agent_steps`` more decisions, or until ``rounds`` more
     rounds have ended (a round in progress counts as the first), or ``wall_seconds``; returns ``run_dir /
     "checkpoint.pt"``. ``on_log(row)`` is called with each history row (one per batch)."""
-    from avist_ma.envs.config_io import env_config_to_dict
-
     if agent_steps is not None and rounds is not None:
         raise ValueError("give agent_steps= or rounds=, not both")
     if rounds is not None and (isinstance(rounds, bool) or int(rounds) != rounds or rounds < 1):
         raise ValueError(f"rounds= must be an integer >= 1, got {rounds!r}")
     s = settings_from(agent)
     check_env_config(env_config)
-    device = resolve_device(s["device"])
-    targets, path = training_targets(env_config), Path(run_dir) / "checkpoint.pt"
-    random_pointer, recorder = RandomPointer(seed), PointingRecorder(None)
-    done, batches, history, net, pointer_net, fitted = 0, 0, [], None, None, 0
+    run = ValueMapRun(env_config, s, seed, run_dir)
     if resume is not None:
-        state = read_checkpoint(resume)
-        for key, now in (("n_envs", s["n_envs"]), ("targets", list(targets)), ("seed", seed)):
-            if state[key] != now:
-                raise ValueError(f"{resume}: its run has {key}={state[key]!r}, this one {now!r}; resume with the same")
-        recorder.load_state(state["samples"])
-        random_pointer.state = state["random"]
-        done, batches, history = int(state["agent_steps"]), int(state["batches"]), list(state["history"])
-        net, pointer_net, fitted = _net(state["net"]), _net(state["pointer_net"]), int(state["fitted"])
-    goal = done + int(agent_steps if agent_steps is not None else s["agent_steps"])
-    last_batch = None if rounds is None else (batches // len(targets) + int(rounds)) * len(targets)
-
-    def finished() -> bool:
-        return done >= goal if last_batch is None else batches >= last_batch
-
+        run.load(resume)
+    goal = run.agent_steps + int(agent_steps if agent_steps is not None else s["agent_steps"])
+    n = len(run.targets)
+    last_batch = None if rounds is None else (run.batches // n + int(rounds)) * n
     wall_seconds = wall_seconds if wall_seconds is not None else s["wall_seconds"]
-    wall0, t0 = (history[-1]["wall_s"] if history else 0.0), time.perf_counter()
-    stopped: list[str] = []
+    wall0, t0, stopped = (run.history[-1]["wall_s"] if run.history else 0.0), time.perf_counter(), []
 
-    def save() -> None:
-        state = {
-            "format": CHECKPOINT_FORMAT,
-            "algo": "value_map",
-            "seed": seed,
-            "settings": s,
-            "n_envs": s["n_envs"],
-            "targets": list(targets),
-            "env": env_config_to_dict(env_config),
-            "agent_steps": done,
-            "batches": batches,
-            "history": history,
-            "samples": recorder.state(),
-            "random": random_pointer.state,
-            "net": _weights(net),
-            "pointer_net": _weights(pointer_net),
-            "fitted": fitted,
-        }
-        path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write(path, lambda fh: torch.save(state, fh))
+    def spent() -> bool:
+        counted = run.agent_steps >= goal if last_batch is None else run.batches >= last_batch
+        return counted or (wall_seconds is not None and time.perf_counter() - t0 >= wall_seconds)
 
-    total = goal - done if last_batch is None else last_batch - batches
+    total = goal - run.agent_steps if last_batch is None else last_batch - run.batches
     unit = "step" if last_batch is None else "batch"
     bar = progress_bar("value_map", total, unit, wall_seconds) if progress else None
     with stop_on_signal(stopped.append, enabled=True):
-        while not finished() and not stopped and (wall_seconds is None or time.perf_counter() - t0 < wall_seconds):
-            round_, i = divmod(batches, len(targets))
-            recorder.pointer = random_pointer
-            if pointer_net is not None:
-                recorder.pointer = ValueMapPointer(pointer_net, s["explore"], seed + 1000 * round_)
-            began = time.perf_counter()
-            with one_torch_thread():  # acting: the env's rollout keeps the cores
-                flown = fly_batch(
-                    replace(env_config, target=targets[i], target_mix=()),
-                    recorder,
-                    s["n_envs"],
-                    2000 + 100 * seed + 10 * round_ + i,
-                )
-            decisions = flown.pop("decisions")
-            done, batches = done + decisions, batches + 1
-            row = {"iteration": batches, "round": round_, "target": targets[i], "agent_steps": done, **flown}
-            row["fly_s"], began = round(time.perf_counter() - began, 3), time.perf_counter()
-            ends = finished() or (wall_seconds is not None and time.perf_counter() - t0 >= wall_seconds)
-            if i == len(targets) - 1 or (ends and (net is None or fitted < len(recorder.samples))):
-                net, losses = fit(recorder, s, seed, device)
-                fitted = len(recorder.samples)
-                row.update(fit_loss=losses[-1], fit_loss_first=losses[0], fit_s=round(time.perf_counter() - began, 3))
-                if i == len(targets) - 1:
-                    pointer_net = net  # the next round flies it; each round's map is kept
-                    info = {"seed": seed, "round": round_, "agent_steps": done, "pointings": fitted, "settings": s}
-                    save_value_map(Path(run_dir) / f"value_map_{done}.pt", net, info)
-            row.update(pointings=len(recorder.samples), wall_s=round(wall0 + time.perf_counter() - t0, 3))
-            history.append(row)
+        while not spent() and not stopped:
+            before = run.agent_steps
+            row = run.batch(spent)
+            row["wall_s"] = round(wall0 + time.perf_counter() - t0, 3)
+            run.history.append(row)
             if on_log is not None:
                 on_log(row)
-            save()
+            run.save()
             if bar is not None:
-                elapsed = time.perf_counter() - t0
-                step = decisions if last_batch is None else 1
-                bar.update(step if wall_seconds is None else min(elapsed, wall_seconds) - bar.n)
+                step = run.agent_steps - before if last_batch is None else 1
+                bar.update(step if wall_seconds is None else min(time.perf_counter() - t0, wall_seconds) - bar.n)
                 bar.set_postfix(cov=f"{row['coverage']:.3f}", pts=row["pointings"])
     if bar is not None:
         bar.close()
-    if not history:
-        save()
+    if not run.history:
+        run.save()
     if stopped:
-        raise TrainingStopped(stopped[0], done, path)
-    return path
+        raise TrainingStopped(stopped[0], run.agent_steps, run.path)
+    return run.path
 
 
 class ValueMapPolicy(ValueMapPointer):

@@ -30,7 +30,15 @@ import torch
 
 from avist_ma.agents.offpolicy import OffPolicyTrainer, train_on_rows
 from avist_ma.agents.td3.agent import ACTIVATIONS, Actor, OwnRandom, build_agent
-from avist_ma.agents.training import HostToDevice, checkpoint_summary, load_learner_file, resolve_device, written_by
+from avist_ma.agents.training import (
+    HostToDevice,
+    agent_settings,
+    checkpoint_summary,
+    integer_setting,
+    load_learner_file,
+    resolve_device,
+    written_by,
+)
 
 __all__ = ["TD3Trainer", "check_agent_config", "checkpoint_summary", "export_policy", "load_policy", "train", "wrote"]
 
@@ -79,16 +87,9 @@ _NONNEGATIVE_INTS = ("curriculum_steps", "random_steps", "learning_starts")
 
 def settings_from(agent: dict) -> dict:
     """The ``agent`` block with defaults filled in; a ValueError naming the first bad ``agent.<key>``."""
-    agent = {k: v for k, v in dict(agent).items() if k != "name"}
-    unknown = sorted(set(agent) - set(DEFAULTS))
-    if unknown:
-        raise ValueError(f"agent: unknown key(s) {[f'agent.{k}' for k in unknown]}; allowed: {sorted(DEFAULTS)}")
-    s = {**DEFAULTS, **agent}
+    s = agent_settings(agent, DEFAULTS)
     for key in _POSITIVE_INTS + _NONNEGATIVE_INTS:
-        low = 1 if key in _POSITIVE_INTS else 0
-        if s[key] is None or isinstance(s[key], bool) or int(s[key]) != s[key] or s[key] < low:
-            raise ValueError(f"agent.{key} must be an integer >= {low}, got {s[key]!r}")
-        s[key] = int(s[key])
+        s[key] = integer_setting(s, key, 1 if key in _POSITIVE_INTS else 0)
     for key in ("discount", "polyak"):
         if not 0.0 < float(s[key]) <= 1.0:
             raise ValueError(f"agent.{key} must be in (0, 1], got {s[key]!r}")
