@@ -321,7 +321,8 @@ def farthest_from_box(position: np.ndarray, bounds: np.ndarray, along_an_axis: b
 
 
 def plot_training_curve(history: list[dict], path: str | Path) -> Path:
-    """Mean episode return and goal distance against agent-steps, from a checkpoint's history (PPO or Dreamer)."""
+    """Mean episode return and goal distance (or, without one, coverage) against agent-steps, from a checkpoint's
+    history."""
     plt = _pyplot()
     steps = np.array([h["agent_steps"] for h in history])
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
@@ -331,8 +332,22 @@ def plot_training_curve(history: list[dict], path: str | Path) -> Path:
         axes[0].set_ylabel("mean episode return"),
         axes[0].set_yscale("symlog", linthresh=100.0),
     )
-    axes[1].plot(steps, [h.get("goal_distance", np.nan) for h in history], lw=1.2, color="tab:orange")
-    axes[1].set_xlabel("agent-steps"), axes[1].set_ylabel("mean distance to goal (m)"), axes[1].set_yscale("log")
+    distance = np.array([h.get("goal_distance", np.nan) for h in history], dtype=float)
+    if np.isfinite(distance).any():
+        axes[1].plot(steps, distance, lw=1.2, color="tab:orange")
+        axes[1].set_ylabel("mean distance to goal (m)"), axes[1].set_yscale("log")
+    else:  # a learner with no goal to track (the value map): the coverage of its batches, one line per target
+        coverage = np.array([h.get("coverage", np.nan) for h in history], dtype=float)
+        targets = [h.get("target") for h in history]
+        for target in dict.fromkeys(targets):
+            mine = np.array([t == target for t in targets])
+            axes[1].plot(steps[mine], coverage[mine], "o-", lw=1.2, label=target)
+        if any(targets):
+            axes[1].legend(fontsize=8)
+        axes[1].set_ylabel("coverage of its episodes (reachable)")
+    axes[1].set_xlabel("agent-steps")
+    for ax in axes:
+        ax.ticklabel_format(axis="x", style="sci", scilimits=(-3, 4))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
