@@ -22,7 +22,8 @@ Prints per seed and target the median reachable coverage at 600 s (its minimum),
 collisions, then the median over seeds; the budget is the random pointing's decisions and the pointings among them.
 ``--records`` keeps each seed's figures in ``benchmarks/records/<out's name>/seed<seed>.json``; ``--reuse`` takes a
 seed's value map from ``<out>/seed<seed>/checkpoint.pt`` (and its budget from ``budget.json`` beside it) instead of
-collecting and fitting it again.
+collecting and fitting it again. ``--mean-of MAP...`` only flies the mean of the value maps given (``value_map_*.pt``
+files of the runs) at its best pixel, on ``--targets``.
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import torch
+import torch.nn as nn
 
 sys.path.insert(0, str(Path(__file__).parent))
 from common import RECORDS, composed, write_record  # noqa: E402
@@ -41,7 +44,7 @@ from learn_inspect import TARGETS, fly  # noqa: E402
 from look_rules import pointing  # noqa: E402
 
 from avist_ma.agents.learners import checkpoint_info  # noqa: E402
-from avist_ma.agents.value_map import ValueMapPointer  # noqa: E402
+from avist_ma.agents.value_map import ValueMapPointer, load_value_map  # noqa: E402
 
 
 def flown(cfg, pointer, episodes: int, seed: int) -> dict:
@@ -90,8 +93,6 @@ def learn(seed: int, args, out: Path) -> tuple[object, dict]:
 
 
 def run_seed(seed: int, args) -> dict:
-    import torch
-
     torch.set_num_threads(1)
     from avist_ma.agents import value_map_trainer
 
@@ -114,6 +115,31 @@ def run_seed(seed: int, args) -> dict:
     return record
 
 
+def run_mean(args) -> dict:
+    """The maps of ``--mean-of`` as one pointer: each agent points at the best pixel of their mean (explore 0)."""
+    torch.set_num_threads(1)
+    pointer = ValueMapPointer(MeanMap([load_value_map(path)[0] for path in args.mean_of]), 0.0)
+    figures = {}
+    for target in args.targets:
+        cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
+        figures[target] = flown(cfg, pointer, args.episodes, args.eval_seed)
+    record = {"maps": [str(p) for p in args.mean_of], "figures": figures, "settings": vars(args)}
+    if args.records:
+        write_record(RECORDS / Path(args.out).name / "mean.json", record)
+    return record
+
+
+class MeanMap(nn.Module):
+    """The mean of several value maps' pixel values (each the log of a rate, so a geometric mean of rates)."""
+
+    def __init__(self, nets) -> None:
+        super().__init__()
+        self.nets, self.channels = nn.ModuleList(nets), nets[0].channels
+
+    def forward(self, images):
+        return torch.stack([net(images) for net in self.nets]).mean(0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -132,12 +158,20 @@ def main() -> None:
     parser.add_argument("--out", default="runs/value_map")
     parser.add_argument("--records", action="store_true")
     parser.add_argument("--reuse", action="store_true")
+    parser.add_argument("--mean-of", nargs="+", type=Path, help="only fly the mean of these value_map_*.pt maps")
     parser.add_argument("--set", nargs="*", default=[], help="config overrides (KEY=VALUE)")
     args = parser.parse_args()
     if min(args.collect, args.episodes, args.epochs, args.jobs, args.rounds) < 1:
         parser.error("--collect, --episodes, --epochs, --jobs and --rounds are at least 1")
     if not 0.0 <= args.discount < 1.0 or args.sweeps < 0 or args.sweep_epochs < 1:
         parser.error("--discount is in [0, 1), --sweeps at least 0 and --sweep-epochs at least 1")
+    if args.mean_of:
+        for name, f in run_mean(args)["figures"].items():
+            print(
+                f"mean of {len(args.mean_of)} maps, best pixel: {name} {f['median']:.3f} ({f['min']:.3f}), "
+                f"{f['delta_v']:.1f} m/s, {f['collisions']} collisions"
+            )
+        return
     with mp.get_context("spawn").Pool(min(args.jobs, len(args.seeds))) as pool:
         records = pool.starmap(run_seed, [(seed, args) for seed in args.seeds])
     for record in records:

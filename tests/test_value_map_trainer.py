@@ -15,8 +15,9 @@ from avist_ma.agents.learners import checkpoint_info, load_checkpoint_policy
 from avist_ma.agents.value_map import PointingRecorder
 from avist_ma.cli import compose
 
-# two training targets of 90 s episodes, one env each: a round is two batches of 4 x 90 = 360 decisions
-OVERRIDES = ["experiment=inspector_value_map", "env.episode_seconds=90", "env.target_mix=[gateway,station-3]"]
+# two training targets of 90 s episodes (distance fields other tests build too), one env each: a round is two
+# batches of 4 x 90 = 360 decisions
+OVERRIDES = ["experiment=inspector_value_map", "env.episode_seconds=90", "env.target_mix=[gateway,venus_express]"]
 TINY = {"name": "value_map", "n_envs": 1, "epochs": 2, "device": "cpu"}
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
@@ -39,7 +40,7 @@ def test_rounds_refit_and_a_resumed_run_matches_the_uninterrupted_one(tmp_path, 
     are fit as they stand), and the resumed run flies round 1 with round 0's full fit, as the uninterrupted one."""
     whole = vt.train(env_config, TINY, tmp_path / "whole", seed=1, agent_steps=1080, progress=False)
     history = checkpoint_info(whole)["history"]
-    assert [(r["round"], r["target"]) for r in history] == [(0, "gateway"), (0, "station-3"), (1, "gateway")]
+    assert [(r["round"], r["target"]) for r in history] == [(0, "gateway"), (0, "venus_express"), (1, "gateway")]
     assert [r["agent_steps"] for r in history] == [360, 720, 1080]  # 1 env x 4 agents x 90 decisions a batch
     # a fit at the end of round 0, and at the end of the budget inside round 1
     assert ["fit_loss" in r for r in history] == [False, True, True]
