@@ -123,7 +123,7 @@ def run_mean(args) -> dict:
     for target in args.targets:
         cfg, _ = composed(["experiment=inspector_camera", f"target={target}", *args.set])
         figures[target] = flown(cfg, pointer, args.episodes, args.eval_seed)
-    record = {"maps": [str(p) for p in args.mean_of], "figures": figures, "settings": vars(args)}
+    record = {"maps": list(args.mean_of), "figures": figures, "settings": vars(args)}
     if args.records:
         write_record(RECORDS / Path(args.out).name / "mean.json", record)
     return record
@@ -158,7 +158,7 @@ def main() -> None:
     parser.add_argument("--out", default="runs/value_map")
     parser.add_argument("--records", action="store_true")
     parser.add_argument("--reuse", action="store_true")
-    parser.add_argument("--mean-of", nargs="+", type=Path, help="only fly the mean of these value_map_*.pt maps")
+    parser.add_argument("--mean-of", nargs="+", help="only fly the mean of these value_map_*.pt maps")
     parser.add_argument("--set", nargs="*", default=[], help="config overrides (KEY=VALUE)")
     args = parser.parse_args()
     if min(args.collect, args.episodes, args.epochs, args.jobs, args.rounds) < 1:
