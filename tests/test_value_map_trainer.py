@@ -65,7 +65,7 @@ def test_rounds_refit_and_a_resumed_run_matches_the_uninterrupted_one(tmp_path, 
 
     # the registry reads it, and its policy points every agent at the best pixel of its panorama
     assert checkpoint_info(whole)["algo"] == "value_map"
-    policy = load_checkpoint_policy(whole)
+    policy = load_checkpoint_policy(whole, device="auto")  # the CPU here, or the GPU where torch sees one
     assert isinstance(policy, vt.ValueMapPolicy) and policy.explore == 0.0 and policy.agent_steps == 1080
     from avist_ma.envs.factory import build_core
 

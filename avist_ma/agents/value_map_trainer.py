@@ -335,7 +335,8 @@ class ValueMapPolicy(ValueMapPointer):
 
 
 def load_policy(path: str | Path, device: str = "cpu") -> ValueMapPolicy:
-    """The checkpoint's last fit on ``device``; a clear error for a run stopped before its first fit."""
+    """The checkpoint's last fit on ``device`` (``auto``, ``cpu``, ``cuda`` or ``cuda:N``); a clear error for a run
+    stopped before its first fit."""
     from avist_ma.envs.config_io import env_config_from_dict
 
     state = read_checkpoint(path)
@@ -343,4 +344,5 @@ def load_policy(path: str | Path, device: str = "cpu") -> ValueMapPolicy:
         raise ValueError(f"{path}: the run stopped before its first fit; resume it (avist-ma train resume={path})")
     explore = state["settings"]["eval_explore"]
     env_config = env_config_from_dict(state["env"]) if state.get("env") else None
-    return ValueMapPolicy(_net(state["net"]), env_config, state["agent_steps"], explore, state["seed"], device)
+    net, device = _net(state["net"]), resolve_device(device, key="device")
+    return ValueMapPolicy(net, env_config, state["agent_steps"], explore, state["seed"], device)
