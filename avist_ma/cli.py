@@ -450,7 +450,8 @@ HELP = {
     "sweep.grid='{KEY: [V1, V2], ...}', sweep.seeds=[0,1,2], sweep.address=auto|ray://HOST:PORT (default: a local "
     "Ray), sweep.cpus=N and sweep.gpus=F per trial, sweep.eval=true|false, run_dir=DIR (the sweep's folder). Every "
     "other key is the trials' `avist-ma train` argument (budget, overrides). Run it again to resume.",
-    "train": "Train a shared policy (PPO from rsl-rl-lib, or DreamerV3) on a task, then evaluate it. Own keys: "
+    "train": "Train a shared policy (PPO from rsl-rl-lib, DreamerV3, TD3 from skrl, or the value-map camera "
+    "pointer) on a task, then evaluate it. Own keys: "
     "run_dir=DIR, "
     "resume=CKPT (continues the counters and optimizer; Dreamer: the replay too), agent_steps=N "
     "(every learner; PPO rounds up to whole iterations), iterations=N (PPO), rounds=N (value_map), wall_seconds=S, "

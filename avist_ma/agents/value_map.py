@@ -95,7 +95,8 @@ class RandomPointer:
 
 
 class PointingRecorder:
-    """Wraps a pointer flown on a look inspector (:func:`benchmarks.learn_inspect.fly`'s ``policy``) and records
+    """Wraps a pointer flown on a look inspector (:func:`~avist_ma.agents.value_map_trainer.fly_batch`'s
+    ``pointer``, or ``benchmarks/learn_inspect.py``'s ``fly``) and records
     every pointing as (image, action, area first seen during its hold in m^2, hold seconds, the image at the next
     pointing). A hold ends where its agent points again; holds still open when the episode ends are not recorded."""
 
