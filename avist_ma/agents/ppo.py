@@ -30,6 +30,7 @@ from tensordict import TensorDict
 
 from avist_ma.agents.cell_distribution import CellDistribution
 from avist_ma.agents.choice_advantages import choice_advantages, choosing_column
+from avist_ma.agents.pointer_cloning import clone_into, teacher_settings
 from avist_ma.agents.ppo_config import ppo_device, train_cfg_from, with_images
 from avist_ma.agents.training import (
     CHECKPOINT_FORMAT,
@@ -73,6 +74,8 @@ class AvistRunner(OnPolicyRunner):
         self.curriculum_steps = int(curriculum_steps)
         """The task's difficulty (``BatchedEnv.set_curriculum``) ramps from 0 to 1 over this many agent-steps (0:
         off)."""
+        self.teacher: dict | None = None
+        """With ``agent.teacher``, how the actor was cloned from a value map (kept in every checkpoint)."""
         self.choice_column = choosing_column(env.core) if choices_only else None
         """With ``agent.choices_only``, the observation's ``choosing`` column: the actor's loss counts those rows."""
 
@@ -86,6 +89,7 @@ class AvistRunner(OnPolicyRunner):
             "train_cfg": self.train_cfg,
             "agent_steps": self.agent_steps,
             "history": self.history,
+            "teacher": self.teacher,
             **(infos or {}),
         }
         atomic_write(Path(path), lambda fh: torch.save(state, fh))
@@ -97,6 +101,7 @@ class AvistRunner(OnPolicyRunner):
         infos = super().load(path, load_cfg, strict, map_location or self.device)  # any device's checkpoint
         self.agent_steps = int(infos.get("agent_steps", 0))
         self.history = list(infos.get("history", []))
+        self.teacher = infos.get("teacher")
         return infos
 
     # ------------------------------------------------------------------ learning
@@ -333,6 +338,7 @@ class PPOPolicy:
 def check_agent_config(agent: dict) -> None:
     """A ValueError naming the bad ``agent.<key>`` (the learner registry's check)."""
     train_cfg_from(agent)
+    teacher_settings(agent)
 
 
 def wrote(state) -> bool:
@@ -439,6 +445,7 @@ def train(
     from avist_ma.envs.adapters.rsl_rl_env import AvistRslRlEnv
 
     train_cfg = with_images(train_cfg_from(agent), env_config)
+    teacher = teacher_settings(agent)
     device, rank, world = ppo_device(agent)
     wall_seconds = wall_seconds if wall_seconds is not None else agent.get("wall_seconds")
     torch.manual_seed(seed + rank)
@@ -472,6 +479,9 @@ def train(
     if resume is not None:
         read_checkpoint(resume)  # a clear error before rsl-rl's
         runner.load(str(resume))
+    elif teacher["checkpoint"] is not None:  # the actor starts as the value map's clone (agents/pointer_cloning.py)
+        runner.teacher = clone_into(runner, teacher, seed)
+        runner.save(str(run_dir / "model_0.pt"))
     runner.learn(iterations, wall_seconds=wall_seconds)
     env.close()
     return run_dir / "checkpoint.pt"

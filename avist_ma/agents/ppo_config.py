@@ -36,6 +36,7 @@ def train_cfg_from(agent: dict) -> dict:
         "reward_scale",
         "curriculum_steps",
         "choices_only",
+        "teacher",
     }
     unknown = sorted(set(agent) - known)
     if unknown:

@@ -279,7 +279,8 @@ class ValueMapPointer:
         self.rng = np.random.default_rng(self.seed)
 
     @torch.inference_mode()
-    def act(self, env, obs) -> np.ndarray:
+    def best(self, env) -> np.ndarray:
+        """Every agent's look action [N, K, 2] at its map's best pixel."""
         if env.images is None or env.config.images.field != "sphere":
             raise ValueError("ValueMapPointer reads the panorama: env.images.field=sphere with look_field=sphere")
         images = env.images.cnn_inputs()["camera"]
@@ -287,7 +288,14 @@ class ValueMapPointer:
         if c != self.net.channels:
             raise ValueError(f"this value map reads {self.net.channels} image planes, the env gives {c}")
         values = self.net(torch.from_numpy(images.reshape(n * k, c, h, w)).to(self.device)).reshape(n, k, h * w)
-        action = pixel_actions(values.argmax(-1).cpu().numpy(), h, w)
+        return pixel_actions(values.argmax(-1).cpu().numpy(), h, w)
+
+    def act(self, env, obs) -> np.ndarray:
+        return self.explored(self.best(env))
+
+    def explored(self, action: np.ndarray) -> np.ndarray:
+        """The best-pixel actions [N, K, 2], each replaced by a uniform draw with probability ``explore``."""
+        n, k = action.shape[:2]
         drawn = self.rng.uniform(-1.0, 1.0, action.shape)
         return np.where(self.rng.random((n, k, 1)) < self.explore, drawn, action)
 
