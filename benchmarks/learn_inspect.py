@@ -16,7 +16,8 @@ and Venus Express (the last two never seen in training) beside the scripted orbi
 (median over seeds x episodes, and per seed), collisions and delta-v per agent; writes the coverage-over-time
 plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
 ``--set`` passes config overrides (``env.inspector.max_accel=0.02``) to every training and evaluation (the greedy
-and random baselines fly their own actions: ``env.inspector.residual`` is off for them).
+and random baselines fly their own actions: ``env.inspector.residual`` is off for them); ``{seed}`` in an override is
+each training run's seed (``agent.teacher.checkpoint=runs/vm{seed}/checkpoint.pt``: each seed its own value map).
 
 ``--budgets 5 10 15 30`` poses the task on a delta-v budget per craft (``env.fuel.budget``, m/s): each learner trains
 one policy over budgets drawn per episode from the range (``env.fuel.budget_range``; the observation tells it what is
@@ -148,7 +149,8 @@ def train_seeds(
         if not reuse:
             ckpt.unlink(missing_ok=True)
         how = f"wall_seconds={minutes * 60}" if agent_steps is None else budget(name, agent_steps, overrides)
-        args = (EXPERIMENTS[name], f"seed={seed}", how, "eval=false", *overrides)
+        seeded = (o.replace("{seed}", str(seed)) for o in overrides)  # a per-seed file, e.g. its teacher's map
+        args = (EXPERIMENTS[name], f"seed={seed}", how, "eval=false", *seeded)
         trials.append(sweep.Trial(run_dir.name, args, {"learner": name, "seed": seed}))
     if reuse:
         print(f"reusing {sorted(done)}; training {[t.name for t in trials]}", flush=True)

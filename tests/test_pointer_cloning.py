@@ -92,14 +92,21 @@ def test_train_clones_a_value_map_checkpoint_and_keeps_the_summary(tmp_path, env
     vm_cfg = compose(["experiment=inspector_value_map", *PANORAMA[1:-1], "env.episode_seconds=90"])[1]
     tiny = {"name": "value_map", "n_envs": 1, "epochs": 2, "device": "cpu"}
     vm = vt.train(vm_cfg, tiny, tmp_path / "vm", seed=1, agent_steps=180, progress=False)  # 1 env x 2 agents x 90
-    agent = {**TINY, "choices_only": True, "iterations": 1, "teacher": {"checkpoint": str(vm), "decisions": 80}}
+    teacher_block = {"checkpoint": str(vm), "decisions": 80, "critic_iterations": 1}
+    agent = {**TINY, "choices_only": True, "iterations": 2, "teacher": teacher_block}
     out = ppo.train(env_config, agent, tmp_path / "ppo", seed=0, progress=False)
-    first = torch.load(tmp_path / "ppo" / "model_0.pt", weights_only=False)["infos"]
-    assert first["teacher"]["checkpoint"] == str(vm) and first["agent_steps"] == 80
-    assert first["teacher"]["teacher_agent_steps"] == 180
+    first = torch.load(tmp_path / "ppo" / "model_0.pt", weights_only=False)
+    assert first["infos"]["teacher"]["checkpoint"] == str(vm) and first["infos"]["agent_steps"] == 80
+    assert first["infos"]["teacher"]["teacher_agent_steps"] == 180
     info = checkpoint_info(out)
-    assert info["agent_steps"] == 80 + 8 * 4  # the clone's decisions, then one iteration of 8 steps x 4 rows
-    assert torch.load(out, weights_only=False)["infos"]["teacher"] == first["teacher"]
+    assert info["agent_steps"] == 80 + 2 * 8 * 4  # the clone's decisions, then two iterations of 8 steps x 4 rows
+    assert torch.load(out, weights_only=False)["infos"]["teacher"] == first["infos"]["teacher"]
+    # the first iteration updates the critic alone: the actor (its std too) is the clone's; the second moves it
+    held, last = (torch.load(tmp_path / "ppo" / f"model_{i}.pt", weights_only=False) for i in (1, 2))
+    actor = {k: v for k, v in first["actor_state_dict"].items() if "normalizer" not in k}  # statistics go on
+    assert all(torch.equal(held["actor_state_dict"][k], v) for k, v in actor.items())
+    assert not all(torch.equal(held["critic_state_dict"][k], v) for k, v in first["critic_state_dict"].items())
+    assert not all(torch.equal(last["actor_state_dict"][k], v) for k, v in actor.items())
 
 
 def test_teacher_errors_name_the_key(env_config):

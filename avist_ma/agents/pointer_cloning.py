@@ -6,8 +6,10 @@ has too few of them to find where the unseen surface is (docs/results.md), while
 flies PPO's own training envs for ``teacher.decisions`` decisions; at every row that points, the actor's mean is
 fit to the map's best pixel (the label even where an ``explore`` draw flew instead, so the actor sees states off
 the map's own path), and the actor's and critic's observation normalizers take in every observation, as PPO's
-rollouts do. PPO then learns from this actor. Both the teacher's decisions and the map's own count toward the run's
-budget: ``agent_steps`` of the PPO checkpoint include the teacher's flights.
+rollouts do. PPO then learns from this actor; with ``critic_iterations`` its first iterations update the critic
+alone, so the actor's first policy gradients weigh its pointing against a value fit to the clone's own returns.
+The teacher's decisions count in the PPO checkpoint's ``agent_steps``; the map's own are in its checkpoint
+(``teacher_agent_steps`` of the summary).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ DEFAULTS = {
     "epochs": 30,  # Adam epochs over the pointing rows
     "learning_rate": 1.0e-3,
     "batch_size": 128,
+    "critic_iterations": 0,  # PPO's first this many iterations fit the critic alone, the cloned actor held
 }
 
 
@@ -35,7 +38,7 @@ def teacher_settings(agent: dict) -> dict:
     if unknown:
         raise ValueError(f"agent.teacher: unknown key(s) {unknown}; allowed: {sorted(DEFAULTS)}")
     s = {**DEFAULTS, **block}
-    for key, low in (("decisions", 1), ("epochs", 1), ("batch_size", 1)):
+    for key, low in (("decisions", 1), ("epochs", 1), ("batch_size", 1), ("critic_iterations", 0)):
         try:
             s[key] = integer_setting(s, key, low)
         except ValueError as err:
@@ -130,4 +133,5 @@ def clone_into(runner, settings: dict, seed: int, teacher=None) -> dict:
         "pointings": len(labels),
         "loss_before": before,
         "loss": losses[-1],
+        "critic_iterations": settings["critic_iterations"],
     }

@@ -74,6 +74,8 @@ class AvistRunner(OnPolicyRunner):
         self.curriculum_steps = int(curriculum_steps)
         """The task's difficulty (``BatchedEnv.set_curriculum``) ramps from 0 to 1 over this many agent-steps (0:
         off)."""
+        self.actor_held_until = 0
+        """Iterations before this one update the critic alone (``agent.teacher.critic_iterations``)."""
         self.teacher: dict | None = None
         """With ``agent.teacher``, how the actor was cloned from a value map (kept in every checkpoint)."""
         self.choice_column = choosing_column(env.core) if choices_only else None
@@ -102,6 +104,7 @@ class AvistRunner(OnPolicyRunner):
         self.agent_steps = int(infos.get("agent_steps", 0))
         self.history = list(infos.get("history", []))
         self.teacher = infos.get("teacher")
+        self.actor_held_until = int((self.teacher or {}).get("critic_iterations", 0))
         return infos
 
     # ------------------------------------------------------------------ learning
@@ -166,7 +169,9 @@ class AvistRunner(OnPolicyRunner):
                         st = self.alg.storage
                         choosing = st.observations["policy"][..., self.choice_column] > 0.5
                         st.advantages = choice_advantages(st.advantages, choosing)
+                self._hold_actor(it < self.actor_held_until)
                 loss_dict = self.alg.update()
+                self._hold_actor(False)
                 bad = [k for k, v in loss_dict.items() if not np.isfinite(v)]
                 if bad:
                     raise FloatingPointError(
@@ -199,6 +204,11 @@ class AvistRunner(OnPolicyRunner):
         if self.logger.writer is not None:
             self.save(os.path.join(self.logger.log_dir, "checkpoint.pt"))
             self.logger.stop_logging_writer()
+
+    def _hold_actor(self, held: bool) -> None:
+        """Keep the actor's parameters out of the update (no gradient: Adam leaves them as they are), or not."""
+        for param in self.alg.actor.parameters():
+            param.requires_grad_(not held)
 
     def _log_iteration(self, it, start_it, total_it, collect_time, learn_time, loss_dict) -> None:
         """rsl-rl's TensorBoard scalars of the iteration, without its console block."""
@@ -481,6 +491,7 @@ def train(
         runner.load(str(resume))
     elif teacher["checkpoint"] is not None:  # the actor starts as the value map's clone (agents/pointer_cloning.py)
         runner.teacher = clone_into(runner, teacher, seed)
+        runner.actor_held_until = teacher["critic_iterations"]
         runner.save(str(run_dir / "model_0.pt"))
     runner.learn(iterations, wall_seconds=wall_seconds)
     env.close()

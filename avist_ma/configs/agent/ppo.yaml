@@ -26,6 +26,7 @@ teacher:                   # the actor starts as a clone of a trained value map 
   epochs: 30
   learning_rate: 1.0e-3
   batch_size: 128
+  critic_iterations: 0     # PPO's first this many iterations update the critic alone, the cloned actor held
 curriculum_steps: 8000000  # goal speeds and spawn attitude spread ramp from 0 to the task's over this many agent-steps (0 = off)
 algorithm:
   learning_rate: 1.0e-3
