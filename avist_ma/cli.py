@@ -129,7 +129,12 @@ def cmd_train(args: list[str]) -> int:
     history = checkpoint_info(checkpoint)["history"]
     plot_training_curve(history, run_dir / "training_curve.png")
     last = history[-1]
-    count = f"{last['iteration']} iterations" if "iteration" in last else f"{last['updates']} updates"
+    if "round" in last:  # the value map: an iteration is one batch of episodes
+        count = f"{last['round'] + 1} rounds ({last['iteration']} batches of episodes)"
+    elif "iteration" in last:
+        count = f"{last['iteration']} iterations"
+    else:
+        count = f"{last['updates']} updates"
     print(
         f"trained {count}, {last['agent_steps']:,} agent-steps in {time.perf_counter() - t0:.0f} s; "
         f"checkpoint {checkpoint}",

@@ -17,7 +17,8 @@ and Venus Express (the last two never seen in training) beside the scripted orbi
 plot to ``--plot`` (default ``docs/images/learn_inspect_coverage.png``). The last line is one JSON object.
 ``--set`` passes config overrides (``env.inspector.max_accel=0.02``) to every training and evaluation (the greedy
 and random baselines fly their own actions: ``env.inspector.residual`` is off for them); ``{seed}`` in an override is
-each training run's seed (``agent.teacher.checkpoint=runs/vm{seed}/checkpoint.pt``: each seed its own value map).
+each training run's seed (``"agent.teacher.checkpoint='runs/vm{seed}/checkpoint.pt'"``, quoted for Hydra: each seed
+its own value map).
 
 ``--budgets 5 10 15 30`` poses the task on a delta-v budget per craft (``env.fuel.budget``, m/s): each learner trains
 one policy over budgets drawn per episode from the range (``env.fuel.budget_range``; the observation tells it what is

@@ -43,7 +43,8 @@ def test_reuse_keeps_a_finished_run_resumes_a_short_one_and_trains_a_missing_one
 
     monkeypatch.setattr(learn_inspect.sweep, "run_sweep", sweep_to_budget)
     runs = [("dreamer", 0), ("dreamer", 1), ("dreamer", 2)]
-    got = learn_inspect.train_seeds(runs, 30.0, 3, tmp_path, reuse=True, agent_steps=1000)
+    teacher = "agent.teacher.checkpoint='runs/vm{seed}/checkpoint.pt'"  # each seed its own file
+    got = learn_inspect.train_seeds(runs, 30.0, 3, tmp_path, reuse=True, overrides=[teacher], agent_steps=1000)
     assert sorted(got) == runs and all(
         p == tmp_path / f"dreamer_seed{s}" / "checkpoint.pt" for (_, s), p in got.items()
     )
@@ -53,6 +54,7 @@ def test_reuse_keeps_a_finished_run_resumes_a_short_one_and_trains_a_missing_one
     assert [t.name for t in trials] == ["dreamer_seed1", "dreamer_seed2"]  # seed 0 holds its budget: not trained again
     for t in trials:
         assert "agent_steps=1000" in t.args and "eval=false" in t.args
+        assert f"agent.teacher.checkpoint='runs/vm{t.values['seed']}/checkpoint.pt'" in t.args
         assert not any(a.startswith(("wall_seconds=", "resume=")) for a in t.args)
     assert (tmp_path / "dreamer_seed1" / "checkpoint.pt").is_file()  # kept: the trial resumes from it
     assert not (tmp_path / "dreamer_seed1" / "trial.json").exists()  # else the sweep would keep it as finished
