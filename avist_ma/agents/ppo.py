@@ -169,9 +169,7 @@ class AvistRunner(OnPolicyRunner):
                         st = self.alg.storage
                         choosing = st.observations["policy"][..., self.choice_column] > 0.5
                         st.advantages = choice_advantages(st.advantages, choosing)
-                self._hold_actor(it < self.actor_held_until)
-                loss_dict = self.alg.update()
-                self._hold_actor(False)
+                loss_dict = self._update(held=it < self.actor_held_until)
                 bad = [k for k, v in loss_dict.items() if not np.isfinite(v)]
                 if bad:
                     raise FloatingPointError(
@@ -205,10 +203,16 @@ class AvistRunner(OnPolicyRunner):
             self.save(os.path.join(self.logger.log_dir, "checkpoint.pt"))
             self.logger.stop_logging_writer()
 
-    def _hold_actor(self, held: bool) -> None:
-        """Keep the actor's parameters out of the update (no gradient: Adam leaves them as they are), or not."""
+    def _update(self, held: bool) -> dict:
+        """rsl-rl's PPO update; ``held``: of the critic alone (the actor's parameters take no gradient, so Adam leaves
+        them as they are)."""
         for param in self.alg.actor.parameters():
             param.requires_grad_(not held)
+        try:
+            return self.alg.update()
+        finally:
+            for param in self.alg.actor.parameters():
+                param.requires_grad_(True)
 
     def _log_iteration(self, it, start_it, total_it, collect_time, learn_time, loss_dict) -> None:
         """rsl-rl's TensorBoard scalars of the iteration, without its console block."""
@@ -436,6 +440,20 @@ def export_policy(path: str | Path, out_dir: str | Path, fmt: str = "jit") -> Pa
 
 
 # ----------------------------------------------------------------------------- training
+def start_from_teacher(runner: AvistRunner, teacher: dict, seed: int, run_dir: Path, verbose: bool) -> None:
+    """The actor as the value map's clone (agents/pointer_cloning.py), kept as ``model_0.pt``."""
+    runner.teacher = clone_into(runner, teacher, seed)
+    runner.actor_held_until = teacher["critic_iterations"]
+    runner.save(str(run_dir / "model_0.pt"))
+    if verbose:
+        t = runner.teacher
+        print(
+            f"ppo: actor cloned from {t['checkpoint']}: {t['pointings']} pointings in {t['decisions']:,} "
+            f"decisions, error {t['loss_before']:.3f} -> {t['loss']:.3f}",
+            flush=True,
+        )
+
+
 def train(
     env_config: EnvConfig,
     agent: dict,
@@ -489,10 +507,8 @@ def train(
     if resume is not None:
         read_checkpoint(resume)  # a clear error before rsl-rl's
         runner.load(str(resume))
-    elif teacher["checkpoint"] is not None:  # the actor starts as the value map's clone (agents/pointer_cloning.py)
-        runner.teacher = clone_into(runner, teacher, seed)
-        runner.actor_held_until = teacher["critic_iterations"]
-        runner.save(str(run_dir / "model_0.pt"))
+    elif teacher["checkpoint"] is not None:
+        start_from_teacher(runner, teacher, seed, run_dir, verbose=progress and rank == 0)
     runner.learn(iterations, wall_seconds=wall_seconds)
     env.close()
     return run_dir / "checkpoint.pt"
