@@ -61,13 +61,22 @@ def test_the_labels_are_the_maps_best_pixels_and_the_actor_learns_them(env_confi
     count = int(runner.alg.actor.obs_normalizer.count)
     seen = []
     best = pointer.best
-    pointer.best = lambda core: seen.append(best(core)) or seen[-1]  # the map's best pixel at each decision
+
+    def watched(core, rows):  # the map's best pixel at each decision, for the pointing rows and for all
+        seen.append((best(core, rows), best(core), rows))
+        return seen[-1][0]
+
+    pointer.best = watched
     summary = clone_into(runner, SETTINGS, seed=0, teacher=pointer)
     assert summary["decisions"] == 160 == runner.agent_steps  # 40 steps of 4 rows (2 envs x 2 agents), in the budget
     assert int(runner.alg.actor.obs_normalizer.count) == count + 160  # every observation, as PPO's rollouts
     assert len(seen) == 40 and 0 < summary["pointings"] < 160
+    pointed = np.concatenate([r.reshape(rows) for _, _, r in seen])
+    assert int(pointed.sum()) == summary["pointings"]
+    # the map runs on the pointing rows alone, and gives them the pixel it gives them among all the rows
+    labels = np.concatenate([b.reshape(rows, 2) for b, _, _ in seen])[pointed]
+    np.testing.assert_array_equal(labels, np.concatenate([a.reshape(rows, 2) for _, a, _ in seen])[pointed])
     # each label is a pixel centre of the 32 x 32 panorama: (u + 1) / 2 x 32 lies halfway between integers
-    labels = np.concatenate([s.reshape(rows, 2) for s in seen])
     np.testing.assert_allclose(np.mod((labels + 1) / 2 * 32, 1.0), 0.5, atol=1e-9)
     np.testing.assert_allclose(pixel_actions(np.array([0]), 32, 32)[0], [-1 + 1 / 32, -1 + 1 / 32])
     assert summary["loss"] < 0.5 * summary["loss_before"]  # the fit imitates the map at its pointing rows

@@ -18,6 +18,7 @@ from avist_ma.agents.value_map import (
     fit_value_map_returns,
     load_value_map,
     pixel_actions,
+    pointing_rows,
     save_value_map,
 )
 from avist_ma.coverage.images import sphere_direction, sphere_pixel_directions
@@ -182,6 +183,13 @@ def test_pointer_points_at_the_best_pixel_and_checks_its_input(tmp_path):
         ValueMapPointer(net, explore=1.5)
     with pytest.raises(ValueError, match="image planes"):
         ValueMapPointer(ValueMap(channels=4)).act(env, None)
+    # with the observation's choosing flag the map runs on the pointing agents alone; the others look ahead
+    env.observation_slices = {"choosing": slice(1, 2)}
+    flags = np.array([[[0.3, 0.0], [0.3, 1.0]]])  # agent 1 points, agent 0 does not
+    only = ValueMapPointer(net).act(env, flags)
+    np.testing.assert_array_equal(only[0, 1], action[0, 1])
+    np.testing.assert_array_equal(only[0, 0], [0.0, 0.0])
+    del env.observation_slices
     path = tmp_path / "value_map.pt"
     save_value_map(path, net, {"seed": 0})
     loaded, info = load_value_map(path)
@@ -190,3 +198,22 @@ def test_pointer_points_at_the_best_pixel_and_checks_its_input(tmp_path):
     torch.save({"something": 1}, tmp_path / "other.pt")
     with pytest.raises(ValueError, match="not a value map"):
         load_value_map(tmp_path / "other.pt")
+
+
+def test_the_choosing_flag_marks_the_agents_whose_look_action_counts():
+    """``pointing_rows`` reads the observation's flag: it is the env's own ``choice.choosing`` at each decision, so
+    a pointer that runs its map on those agents alone flies as one that runs it on all."""
+    from avist_ma.cli import compose
+    from avist_ma.envs.inspector import InspectorEnv
+
+    cfg = compose(["experiment=inspector_camera", "env.target=venus_express", "env.target_mix=[]",
+                   "env.episode_seconds=20", "env.n_agents=2"])[1]  # fmt: skip
+    env = InspectorEnv(cfg, n_envs=2, seed=4)
+    obs, rng, pointed = env.reset(), np.random.default_rng(0), 0
+    for _ in range(20):
+        rows = pointing_rows(env, obs)
+        np.testing.assert_array_equal(rows, env.choice.choosing)
+        pointed += int(rows.sum())
+        obs = env.step(rng.uniform(-1, 1, (2, 2, 2))).observation
+    assert 4 <= pointed < 80  # every agent points at its first decision, then only where its viewpoint is done
+    env.close()

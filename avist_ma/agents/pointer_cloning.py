@@ -72,9 +72,9 @@ def fly_teacher(env, actor, critic, teacher, column: int, decisions: int) -> tup
         for _ in range(steps):
             actor.update_normalization(obs)
             critic.update_normalization(obs)
-            best = teacher.best(core)
-            flown = teacher.explored(best)
             pointing = obs["policy"][:, column] > 0.5
+            best = teacher.best(core, pointing.numpy().reshape(core.n_envs, core.n_agents))
+            flown = teacher.explored(best)
             rows.append(obs[pointing].clone())
             labels.append(torch.as_tensor(best.reshape(env.num_envs, -1)[pointing.numpy()], dtype=torch.float32))
             obs, _, _, _ = env.step(torch.as_tensor(flown.reshape(env.num_envs, -1), dtype=torch.float32))

@@ -264,6 +264,15 @@ def fit_value_map_returns(
     return net.cpu().eval(), losses
 
 
+def pointing_rows(env, obs) -> np.ndarray | None:
+    """The agents [N, K] whose look action counts this decision, from the observation's ``choosing`` flag (None
+    where the observation has none)."""
+    slices = getattr(env, "observation_slices", {})
+    if obs is None or "choosing" not in slices:
+        return None
+    return np.asarray(obs)[..., slices["choosing"].start] > 0.5
+
+
 class ValueMapPointer:
     """Points each agent at its value map's best pixel; with probability ``explore`` (seeded) at a uniform draw
     instead, which keeps teammates that see alike from all pointing at one place."""
@@ -279,19 +288,25 @@ class ValueMapPointer:
         self.rng = np.random.default_rng(self.seed)
 
     @torch.inference_mode()
-    def best(self, env) -> np.ndarray:
-        """Every agent's look action [N, K, 2] at its map's best pixel."""
+    def best(self, env, rows: np.ndarray | None = None) -> np.ndarray:
+        """Every agent's look action [N, K, 2] at its map's best pixel; given ``rows`` [N, K] (bool), only those
+        agents' (the others look ahead, (0, 0)): a look action counts only where its agent points, about one
+        decision in thirty, and the map's convolutions are most of a flight's time."""
         if env.images is None or env.config.images.field != "sphere":
             raise ValueError("ValueMapPointer reads the panorama: env.images.field=sphere with look_field=sphere")
         images = env.images.cnn_inputs()["camera"]
         n, k, c, h, w = images.shape
         if c != self.net.channels:
             raise ValueError(f"this value map reads {self.net.channels} image planes, the env gives {c}")
-        values = self.net(torch.from_numpy(images.reshape(n * k, c, h, w)).to(self.device)).reshape(n, k, h * w)
-        return pixel_actions(values.argmax(-1).cpu().numpy(), h, w)
+        pick = np.arange(n * k) if rows is None else np.flatnonzero(np.asarray(rows).reshape(-1))
+        action = np.zeros((n * k, 2))
+        if len(pick):
+            values = self.net(torch.from_numpy(images.reshape(n * k, c, h, w)[pick]).to(self.device))
+            action[pick] = pixel_actions(values.reshape(len(pick), h * w).argmax(-1).cpu().numpy(), h, w)
+        return action.reshape(n, k, 2)
 
     def act(self, env, obs) -> np.ndarray:
-        return self.explored(self.best(env))
+        return self.explored(self.best(env, pointing_rows(env, obs)))
 
     def explored(self, action: np.ndarray) -> np.ndarray:
         """The best-pixel actions [N, K, 2], each replaced by a uniform draw with probability ``explore``."""
