@@ -19,14 +19,14 @@ save_interval: 50          # iterations between checkpoints (model_<iterations>.
 reward_scale: 0.01         # the learner sees reward x this (the env's reward terms stay as documented)
 # choices_only: true      # (unset: false) the actor's loss counts only the rows whose action chooses: with
 #                          # env.inspector.action=look or viewpoint (agents/choice_advantages.py)
-teacher:                   # the actor starts as a clone of a trained value map (agents/pointer_cloning.py)
-  checkpoint: null         # a value map's checkpoint.pt (avist-ma train agent=value_map); null: no cloning
-  decisions: 153600        # decisions the map flies PPO's envs; every pointing row is a label (they count as agent-steps)
-  explore: 0.2             # a uniform pointing flies instead of the best pixel this often (the label stays the best)
-  epochs: 30
-  learning_rate: 1.0e-3
-  batch_size: 128
-  critic_iterations: 0     # PPO's first this many iterations update the critic alone, the cloned actor held
+# teacher:                 # (unset: none) the actor starts as a clone of a trained value map (agents/pointer_cloning.py)
+#   checkpoint: RUN/checkpoint.pt  # a value map's (avist-ma train agent=value_map)
+#   decisions: 153600      # decisions the map flies PPO's envs; every pointing row is a label (they count as agent-steps)
+#   explore: 0.2           # a uniform pointing flies instead of the best pixel this often (the label stays the best)
+#   epochs: 30
+#   learning_rate: 1.0e-3
+#   batch_size: 128
+#   critic_iterations: 0   # PPO's first this many iterations update the critic alone, the cloned actor held
 curriculum_steps: 8000000  # goal speeds and spawn attitude spread ramp from 0 to the task's over this many agent-steps (0 = off)
 algorithm:
   learning_rate: 1.0e-3
