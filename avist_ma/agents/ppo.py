@@ -206,13 +206,16 @@ class AvistRunner(OnPolicyRunner):
     def _update(self, held: bool) -> dict:
         """rsl-rl's PPO update; ``held``: of the critic alone (the actor's parameters take no gradient, so Adam leaves
         them as they are)."""
-        for param in self.alg.actor.parameters():
-            param.requires_grad_(not held)
+        if not held:
+            return self.alg.update()
+        flags = [(param, param.requires_grad) for param in self.alg.actor.parameters()]
+        for param, _ in flags:
+            param.requires_grad_(False)
         try:
             return self.alg.update()
         finally:
-            for param in self.alg.actor.parameters():
-                param.requires_grad_(True)
+            for param, flag in flags:
+                param.requires_grad_(flag)
 
     def _log_iteration(self, it, start_it, total_it, collect_time, learn_time, loss_dict) -> None:
         """rsl-rl's TensorBoard scalars of the iteration, without its console block."""
