@@ -96,6 +96,7 @@ def bright_pixel_images(n: int, rng) -> tuple[np.ndarray, np.ndarray]:
     return images, where
 
 
+@pytest.mark.slow  # a fit of thousands of images: about 15 s on 2 cores
 def test_fit_finds_the_value_the_image_shows():
     rng = np.random.default_rng(0)
     images, where = bright_pixel_images(3000, rng)
@@ -132,6 +133,7 @@ def two_step_task(n: int, rng):
     return images, pixel_actions(pointed, 8, 16), areas, np.ones(n), next_images, kind, where
 
 
+@pytest.mark.slow  # a fit of thousands of images: about 15 s on 2 cores
 def test_return_fit_points_at_what_sets_up_the_next_pointing():
     rng = np.random.default_rng(2)
     images, actions, areas, seconds, after, _, _ = two_step_task(2400, rng)
